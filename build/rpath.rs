@@ -1,0 +1,23 @@
+//! Shared build script: embeds an rpath to the native libraries that `scripts/setup.sh`
+//! installs, so that binaries and tests run without `LD_LIBRARY_PATH`.
+//!
+//! `MUJOCO_DYNAMIC_LINK_DIR` comes from `.cargo/config.toml` (`.deps/mujoco/lib`, a symlink into
+//! the per-user cache); it is resolved to its real path so the rpath survives a new checkout.
+//! `cargo:rustc-link-arg` only reaches the targets of the package that runs the script, which is
+//! why every crate that links MuJoCo names this file as its `build` script.
+
+use std::path::PathBuf;
+
+fn main() {
+    println!("cargo::rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
+    match std::env::var_os("MUJOCO_DYNAMIC_LINK_DIR").map(PathBuf::from) {
+        Some(dir) => match dir.canonicalize() {
+            Ok(real) => println!("cargo::rustc-link-arg=-Wl,-rpath,{}", real.display()),
+            Err(_) => println!(
+                "cargo::warning=MuJoCo library folder {} is missing: run scripts/setup.sh",
+                dir.display()
+            ),
+        },
+        None => println!("cargo::warning=MUJOCO_DYNAMIC_LINK_DIR is not set: run scripts/setup.sh"),
+    }
+}

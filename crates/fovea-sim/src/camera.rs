@@ -1,0 +1,109 @@
+//! The six cameras of the robot (SPEC §2) and their dataset names.
+
+use crate::SimError;
+use serde::{Deserialize, Serialize};
+use std::str::FromStr;
+
+/// A camera of the scene. The name is the MJCF camera name and the dataset key suffix
+/// (`observation.images.<name>`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Camera {
+    /// Left camera of the stereo pair on the camera arm (fovy 95°): the policy's input.
+    ZedLeft,
+    /// Right camera of the stereo pair, 6 cm to the right of the left one.
+    ZedRight,
+    /// Wrist camera of the left gripper arm (fovy 58°).
+    WristLeft,
+    /// Wrist camera of the right gripper arm (fovy 58°).
+    WristRight,
+    /// Overhead camera looking straight down (fovy 58°).
+    Overhead,
+    /// Low camera in front of the table (fovy 58°).
+    WormsEye,
+}
+
+impl Camera {
+    /// All cameras, in dataset order.
+    pub const ALL: [Camera; 6] = [
+        Camera::ZedLeft,
+        Camera::ZedRight,
+        Camera::WristLeft,
+        Camera::WristRight,
+        Camera::Overhead,
+        Camera::WormsEye,
+    ];
+
+    /// MJCF and dataset name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Camera::ZedLeft => "zed_cam_left",
+            Camera::ZedRight => "zed_cam_right",
+            Camera::WristLeft => "wrist_cam_left",
+            Camera::WristRight => "wrist_cam_right",
+            Camera::Overhead => "overhead_cam",
+            Camera::WormsEye => "worms_eye_cam",
+        }
+    }
+
+    /// Parses `all` or a comma-separated list of camera names.
+    pub fn parse_list(list: &str) -> Result<Vec<Camera>, SimError> {
+        if list.trim() == "all" {
+            return Ok(Camera::ALL.to_vec());
+        }
+        let mut cams = Vec::new();
+        for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+            let cam: Camera = name.parse()?;
+            if !cams.contains(&cam) {
+                cams.push(cam);
+            }
+        }
+        if cams.is_empty() {
+            return Err(SimError::UnknownCamera { given: list.to_string(), known: known_names() });
+        }
+        Ok(cams)
+    }
+}
+
+fn known_names() -> String {
+    Camera::ALL.iter().map(|c| c.name()).collect::<Vec<_>>().join(", ")
+}
+
+impl FromStr for Camera {
+    type Err = SimError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Camera::ALL
+            .into_iter()
+            .find(|c| c.name() == s)
+            .ok_or_else(|| SimError::UnknownCamera { given: s.to_string(), known: known_names() })
+    }
+}
+
+impl std::fmt::Display for Camera {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_names_lists_and_all() {
+        assert_eq!("overhead_cam".parse::<Camera>().unwrap(), Camera::Overhead);
+        assert_eq!(Camera::parse_list("all").unwrap().len(), 6);
+        assert_eq!(
+            Camera::parse_list("zed_cam_left, worms_eye_cam,zed_cam_left").unwrap(),
+            vec![Camera::ZedLeft, Camera::WormsEye]
+        );
+    }
+
+    #[test]
+    fn unknown_camera_names_the_valid_ones() {
+        let err = Camera::parse_list("zed_cam_left,top").unwrap_err().to_string();
+        assert!(err.contains("unknown camera 'top'"), "{err}");
+        assert!(err.contains("worms_eye_cam"), "{err}");
+    }
+}

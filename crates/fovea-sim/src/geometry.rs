@@ -1,0 +1,130 @@
+//! Small rigid-body helpers. Quaternions are MuJoCo's (w, x, y, z); matrices are row-major 3×3
+//! rotation matrices mapping body-frame vectors to the world frame.
+
+/// 3-D vector.
+pub type Vec3 = [f64; 3];
+/// Unit quaternion (w, x, y, z).
+pub type Quat = [f64; 4];
+/// Row-major rotation matrix.
+pub type Mat3 = [f64; 9];
+
+/// The quaternion of a rotation by `yaw_rad` about the world z axis.
+pub fn yaw_quat(yaw_rad: f64) -> Quat {
+    let h = 0.5 * yaw_rad;
+    [h.cos(), 0.0, 0.0, h.sin()]
+}
+
+/// Rotation matrix of a unit quaternion.
+pub fn quat_to_mat(q: Quat) -> Mat3 {
+    let [w, x, y, z] = q;
+    [
+        1.0 - 2.0 * (y * y + z * z),
+        2.0 * (x * y - w * z),
+        2.0 * (x * z + w * y),
+        2.0 * (x * y + w * z),
+        1.0 - 2.0 * (x * x + z * z),
+        2.0 * (y * z - w * x),
+        2.0 * (x * z - w * y),
+        2.0 * (y * z + w * x),
+        1.0 - 2.0 * (x * x + y * y),
+    ]
+}
+
+/// `m · v`: a body-frame vector in the world frame.
+pub fn mat_mul_vec(m: &Mat3, v: Vec3) -> Vec3 {
+    [
+        m[0] * v[0] + m[1] * v[1] + m[2] * v[2],
+        m[3] * v[0] + m[4] * v[1] + m[5] * v[2],
+        m[6] * v[0] + m[7] * v[1] + m[8] * v[2],
+    ]
+}
+
+/// `mᵀ · v`: a world-frame vector in the body frame.
+pub fn mat_t_mul_vec(m: &Mat3, v: Vec3) -> Vec3 {
+    [
+        m[0] * v[0] + m[3] * v[1] + m[6] * v[2],
+        m[1] * v[0] + m[4] * v[1] + m[7] * v[2],
+        m[2] * v[0] + m[5] * v[1] + m[8] * v[2],
+    ]
+}
+
+/// `a + s·b`.
+pub fn add_scaled(a: Vec3, s: f64, b: Vec3) -> Vec3 {
+    [a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2]]
+}
+
+/// `a − b`.
+pub fn sub(a: Vec3, b: Vec3) -> Vec3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+/// A world point in the frame of a body at `pos` with orientation `mat`.
+pub fn world_to_local(pos: Vec3, mat: &Mat3, world: Vec3) -> Vec3 {
+    mat_t_mul_vec(mat, sub(world, pos))
+}
+
+/// Hamilton product `a ⊗ b` (apply `b`, then `a`).
+pub fn quat_mul(a: Quat, b: Quat) -> Quat {
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+
+/// Quaternion of a rotation matrix (Shepperd's method), w ≥ 0.
+pub fn mat_to_quat(m: &Mat3) -> Quat {
+    let tr = m[0] + m[4] + m[8];
+    let q = if tr > 0.0 {
+        let s = (tr + 1.0).sqrt() * 2.0;
+        [0.25 * s, (m[7] - m[5]) / s, (m[2] - m[6]) / s, (m[3] - m[1]) / s]
+    } else if m[0] > m[4] && m[0] > m[8] {
+        let s = (1.0 + m[0] - m[4] - m[8]).sqrt() * 2.0;
+        [(m[7] - m[5]) / s, 0.25 * s, (m[1] + m[3]) / s, (m[2] + m[6]) / s]
+    } else if m[4] > m[8] {
+        let s = (1.0 + m[4] - m[0] - m[8]).sqrt() * 2.0;
+        [(m[2] - m[6]) / s, (m[1] + m[3]) / s, 0.25 * s, (m[5] + m[7]) / s]
+    } else {
+        let s = (1.0 + m[8] - m[0] - m[4]).sqrt() * 2.0;
+        [(m[3] - m[1]) / s, (m[2] + m[6]) / s, (m[5] + m[7]) / s, 0.25 * s]
+    };
+    if q[0] < 0.0 {
+        [-q[0], -q[1], -q[2], -q[3]]
+    } else {
+        q
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: &[f64], b: &[f64]) -> bool {
+        a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12)
+    }
+
+    #[test]
+    fn yaw_of_a_quarter_turn_maps_x_to_y() {
+        let m = quat_to_mat(yaw_quat(std::f64::consts::FRAC_PI_2));
+        assert!(close(&mat_mul_vec(&m, [1.0, 0.0, 0.0]), &[0.0, 1.0, 0.0]));
+        assert!(close(&mat_t_mul_vec(&m, [0.0, 1.0, 0.0]), &[1.0, 0.0, 0.0]));
+    }
+
+    #[test]
+    fn world_to_local_undoes_the_body_pose() {
+        let m = quat_to_mat(yaw_quat(std::f64::consts::PI));
+        // A body at (1, 0, 0) turned half a turn: the world origin is 1 m along its +x.
+        assert!(close(&world_to_local([1.0, 0.0, 0.0], &m, [0.0, 0.0, 0.0]), &[1.0, 0.0, 0.0]));
+    }
+
+    #[test]
+    fn quaternion_matrix_round_trip_and_product() {
+        let q = quat_mul(yaw_quat(0.3), [0.0f64.cos(), 0.0, 0.0, 0.0]);
+        let q2 = [0.8775825618903728, 0.479425538604203, 0.0, 0.0]; // 1 rad about x
+        for q in [q, q2, quat_mul(q, q2)] {
+            assert!(close(&mat_to_quat(&quat_to_mat(q)), &q));
+        }
+        assert!(close(&quat_mul(yaw_quat(0.25), yaw_quat(0.5)), &yaw_quat(0.75)));
+    }
+}

@@ -1,0 +1,112 @@
+//! RGB images: PNG encoding with atomic writes, and tiling into contact sheets.
+
+use crate::SimError;
+use std::path::Path;
+
+/// An RGB image, uint8, row-major, rows top-down.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Image {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// `height * width * 3` bytes, (row, column, channel).
+    pub rgb: Vec<u8>,
+}
+
+impl Image {
+    /// A black image.
+    pub fn black(width: u32, height: u32) -> Self {
+        Image { width, height, rgb: vec![0; (width * height * 3) as usize] }
+    }
+
+    /// The pixel at column `x`, row `y`.
+    pub fn pixel(&self, x: u32, y: u32) -> [u8; 3] {
+        let i = ((y * self.width + x) * 3) as usize;
+        [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]
+    }
+
+    /// Encodes as PNG (fast compression: these are written often).
+    pub fn encode_png(&self) -> Vec<u8> {
+        let mut out = Vec::new();
+        {
+            let mut enc = png::Encoder::new(&mut out, self.width, self.height);
+            enc.set_color(png::ColorType::Rgb);
+            enc.set_depth(png::BitDepth::Eight);
+            enc.set_compression(png::Compression::Fast);
+            // Writing into a Vec cannot fail, and the size matches by construction.
+            let mut writer = enc.write_header().expect("PNG header into memory");
+            writer.write_image_data(&self.rgb).expect("PNG data into memory");
+        }
+        out
+    }
+
+    /// Writes a PNG atomically (temporary file, then rename).
+    pub fn save_png(&self, path: &Path) -> Result<(), SimError> {
+        write_atomic(path, &self.encode_png())
+    }
+
+    /// Tiles images of equal size into a grid with `columns` columns, separated by `gap_px`
+    /// pixels of dark grey.
+    pub fn tile(images: &[Image], columns: usize, gap_px: u32) -> Image {
+        let Some(first) = images.first() else {
+            return Image::black(1, 1);
+        };
+        let (w, h) = (first.width, first.height);
+        let columns = columns.clamp(1, images.len());
+        let rows = images.len().div_ceil(columns);
+        let sheet_w = columns as u32 * w + (columns as u32 + 1) * gap_px;
+        let sheet_h = rows as u32 * h + (rows as u32 + 1) * gap_px;
+        let mut sheet = Image { width: sheet_w, height: sheet_h, rgb: vec![40; (sheet_w * sheet_h * 3) as usize] };
+        for (k, img) in images.iter().enumerate() {
+            assert_eq!((img.width, img.height), (w, h), "tiled images must share one size");
+            let x0 = gap_px + (k % columns) as u32 * (w + gap_px);
+            let y0 = gap_px + (k / columns) as u32 * (h + gap_px);
+            for y in 0..h {
+                let src = (y * w * 3) as usize;
+                let dst = (((y0 + y) * sheet_w + x0) * 3) as usize;
+                sheet.rgb[dst..dst + (w * 3) as usize].copy_from_slice(&img.rgb[src..src + (w * 3) as usize]);
+            }
+        }
+        sheet
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so that
+/// a reader never sees a half-written file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|e| SimError::io("creating", dir, e))?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    std::fs::write(&tmp, bytes).map_err(|e| SimError::io("writing", &tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| SimError::io("renaming into", path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tile_places_images_in_a_grid() {
+        let mut a = Image::black(2, 1);
+        a.rgb[0] = 255;
+        let b = Image { width: 2, height: 1, rgb: vec![9; 6] };
+        let sheet = Image::tile(&[a, b.clone(), b], 2, 1);
+        assert_eq!((sheet.width, sheet.height), (7, 5));
+        assert_eq!(sheet.pixel(1, 1), [255, 0, 0]);
+        assert_eq!(sheet.pixel(4, 1), [9, 9, 9]);
+        assert_eq!(sheet.pixel(1, 3), [9, 9, 9]);
+        assert_eq!(sheet.pixel(0, 0), [40, 40, 40]);
+    }
+
+    #[test]
+    fn png_round_trips_through_the_decoder() {
+        let img = Image { width: 3, height: 2, rgb: (0..18).collect() };
+        let bytes = img.encode_png();
+        let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().unwrap();
+        let mut buf = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        assert_eq!(&buf[..info.buffer_size()], &img.rgb[..]);
+    }
+}

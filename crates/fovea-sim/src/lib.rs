@@ -1,0 +1,39 @@
+//! # fovea-sim
+//!
+//! A deterministic, headless MuJoCo simulation of the AV-ALOHA-style robot of SPEC §2 (two
+//! ViperX-300S-class gripper arms and a 7-DoF arm carrying a stereo camera) with the
+//! thread-needle task and its variants.
+//!
+//! ```no_run
+//! use fovea_sim::{Env, EnvConfig, Variant, Camera};
+//! let mut env = Env::new(EnvConfig::policy().with_cameras(vec![Camera::ZedLeft]))?;
+//! let first = env.reset(7, Variant::Distractors)?;
+//! let step = env.step(&first.state)?; // hold the current pose
+//! assert!(step.reward <= 5);
+//! # Ok::<(), fovea_sim::SimError>(())
+//! ```
+//!
+//! ## Conventions
+//! - World frame: z up, table top at z = 0; the camera arm stands at y < 0 and looks toward +y;
+//!   the left gripper arm is at x < 0. Metres, radians, seconds.
+//! - Quaternions are MuJoCo's (w, x, y, z).
+//! - Actions and states are 21-D in the SPEC order (see [`robot`]); joint values in radians,
+//!   gripper values normalised to 0..=1 (1 = open).
+//! - Images are RGB, uint8, row-major, rows top-down (pixel (0, 0) is the top-left corner).
+#![warn(missing_docs)]
+
+pub mod camera;
+pub mod env;
+pub mod geometry;
+pub mod error;
+pub mod image;
+pub mod mjcf;
+pub mod robot;
+pub mod task;
+
+pub use camera::Camera;
+pub use env::{ControlRate, Env, EnvConfig, Observation, Step};
+pub use error::SimError;
+pub use image::Image;
+pub use mjcf::VisualProfile;
+pub use task::{Layout, Task, Variant};

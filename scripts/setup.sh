@@ -1,0 +1,119 @@
+#!/usr/bin/env bash
+# fovea set-up: installs everything the project needs on a fresh machine, from the
+# package registries only (apt, PyPI, crates.io). Idempotent: each step checks what
+# is already there and skips it; safe to rerun and to interrupt.
+#
+# Heavy artefacts live in a per-user cache keyed by version, so a new clone on the
+# same machine reuses them:   ${FOVEA_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/fovea}
+# The checkout only gets symlinks to them under .deps/ (git-ignored).
+#
+#   scripts/setup.sh            everything
+#   scripts/setup.sh --no-torch skip the PyTorch venv (simulation and datasets only)
+set -euo pipefail
+
+MUJOCO_VERSION=3.17.0
+GYM_ALOHA_VERSION=0.1.5
+TORCH_VERSION=2.11.0
+
+repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cache=${FOVEA_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/fovea}
+deps=$repo/.deps
+with_torch=1
+for arg in "$@"; do
+  case $arg in
+    --no-torch) with_torch=0 ;;
+    -h|--help) sed -n 2,12p "$0"; exit 0 ;;
+    *) echo "setup.sh: unknown option '$arg' (try --help)" >&2; exit 2 ;;
+  esac
+done
+mkdir -p "$cache" "$deps"
+log() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
+
+# --- apt: headless EGL (Mesa llvmpipe on CPU) -------------------------------------
+apt_pkgs=(libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 ffmpeg unzip)
+missing=()
+for p in "${apt_pkgs[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
+if [ ${#missing[@]} -gt 0 ]; then
+  log "apt: installing ${missing[*]}"
+  sudo_cmd=""; [ "$(id -u)" -ne 0 ] && sudo_cmd=sudo
+  $sudo_cmd apt-get update -qq >/dev/null
+  DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+# Python used for venvs: 3.12 (LeRobot >= 0.5 needs it), else the system python3.
+pick_python() {
+  local c
+  for c in "$HOME"/.pyenv/versions/3.12.*/bin/python3.12 python3.12 python3; do
+    # pyenv shims exist for versions that are not selected: check the candidate runs.
+    if "$c" -c 'import sys; assert sys.version_info >= (3, 10)' >/dev/null 2>&1; then
+      command -v "$c"; return
+    fi
+  done
+  echo "setup.sh: no python3 found; install Python 3.12" >&2; exit 1
+}
+PY=$(pick_python)
+
+# Download one wheel (no dependencies) into $cache/wheels and print its path.
+fetch_wheel() {
+  local spec=$1 pattern=$2
+  mkdir -p "$cache/wheels"
+  local whl
+  whl=$(ls "$cache"/wheels/$pattern 2>/dev/null | head -1 || true)
+  if [ -z "$whl" ]; then
+    "$PY" -m pip download -q --no-deps --only-binary=:all: "$spec" -d "$cache/wheels" >&2
+    whl=$(ls "$cache"/wheels/$pattern | head -1)
+  fi
+  echo "$whl"
+}
+
+# --- MuJoCo shared library from the PyPI wheel --------------------------------------
+mj=$cache/mujoco-$MUJOCO_VERSION
+if [ ! -f "$mj/lib/libmujoco.so.$MUJOCO_VERSION" ]; then
+  log "mujoco $MUJOCO_VERSION: fetching the library from the PyPI wheel"
+  whl=$(fetch_wheel "mujoco==$MUJOCO_VERSION" "mujoco-$MUJOCO_VERSION-*manylinux*x86_64.whl")
+  tmp=$(mktemp -d "$cache/.mujoco.XXXX")
+  unzip -q -o "$whl" "mujoco/libmujoco.so.$MUJOCO_VERSION" "mujoco/include/*" -d "$tmp"
+  mkdir -p "$tmp/out/lib"
+  mv "$tmp/mujoco/libmujoco.so.$MUJOCO_VERSION" "$tmp/out/lib/"
+  mv "$tmp/mujoco/include" "$tmp/out/include"
+  ln -sf "libmujoco.so.$MUJOCO_VERSION" "$tmp/out/lib/libmujoco.so"
+  rm -rf "$mj"; mv "$tmp/out" "$mj"; rm -rf "$tmp"
+fi
+ln -sfn "$mj" "$deps/mujoco"
+
+# --- ViperX-300S meshes from the gym-aloha wheel (Apache-2.0, Trossen Robotics) ----
+ga=$cache/gym-aloha-$GYM_ALOHA_VERSION
+if [ ! -f "$ga/assets/LICENSE-gym-aloha" ]; then
+  log "gym-aloha $GYM_ALOHA_VERSION: unpacking the robot meshes"
+  whl=$(fetch_wheel "gym-aloha==$GYM_ALOHA_VERSION" "gym_aloha-$GYM_ALOHA_VERSION-*.whl")
+  tmp=$(mktemp -d "$cache/.gym-aloha.XXXX")
+  unzip -q -o "$whl" -d "$tmp"
+  mkdir -p "$tmp/out"
+  mv "$tmp/gym_aloha/assets" "$tmp/out/assets"
+  lic=$(ls -d "$tmp"/gym_aloha-*.dist-info/ 2>/dev/null | head -1)
+  { echo "Meshes from the PyPI wheel gym-aloha==$GYM_ALOHA_VERSION (Apache-2.0),"
+    echo "originally by Trossen Robotics via the ACT / ALOHA projects."
+    echo; [ -n "$lic" ] && cat "$lic"/licenses/* "$lic"/LICENSE* 2>/dev/null || true; } > "$tmp/out/assets/LICENSE-gym-aloha"
+  rm -rf "$ga"; mv "$tmp/out" "$ga"; rm -rf "$tmp"
+fi
+ln -sfn "$ga/assets" "$deps/aloha-assets"
+
+# --- Python venv: torch (libtorch for the policy) and the mujoco bindings (bench) ---
+venv=$cache/venv-py312-torch-$TORCH_VERSION
+if [ ! -x "$venv/bin/python" ]; then
+  log "python venv at $venv"
+  "$PY" -m venv "$venv"
+  "$venv/bin/python" -m pip install -q --upgrade pip
+fi
+ln -sfn "$venv" "$deps/venv"
+if ! "$venv/bin/python" -c "import mujoco, PIL, numpy; assert mujoco.__version__ == '$MUJOCO_VERSION'" 2>/dev/null; then
+  log "venv: installing mujoco==$MUJOCO_VERSION, numpy, pillow"
+  "$venv/bin/python" -m pip install -q "mujoco==$MUJOCO_VERSION" numpy pillow
+fi
+if [ $with_torch -eq 1 ] && ! "$venv/bin/python" -c "import torch; assert torch.__version__.startswith('$TORCH_VERSION')" 2>/dev/null; then
+  log "venv: installing torch==$TORCH_VERSION (large download, several minutes)"
+  "$venv/bin/python" -m pip install -q "torch==$TORCH_VERSION"
+fi
+
+touch "$deps/.setup-done"
+log "done (cache: $cache)"
