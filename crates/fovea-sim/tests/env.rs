@@ -1,0 +1,198 @@
+//! Integration tests of the environment: reward stages reached by setting the scene state
+//! directly, reset placement, determinism of layouts and images, and the error cases.
+
+use fovea_sim::geometry::{mat_to_quat, Mat3, Quat, Vec3};
+use fovea_sim::robot::{self, Arm};
+use fovea_sim::{Camera, Env, EnvConfig, SimError, Variant};
+
+fn env_without_images() -> Env {
+    Env::new(EnvConfig::policy().with_cameras(vec![])).expect("assets present (run scripts/setup.sh)")
+}
+
+/// The needle pose that puts it between the fingers of `arm`'s gripper, its long axis along
+/// the gripper's z axis and its 2 cm width across the fingers, shifted `offset_m` toward the
+/// gripper's +y finger.
+fn needle_in_gripper(env: &Env, arm: Arm, offset_m: f64) -> (Vec3, Quat) {
+    let (p, m) = env.site_pose(&format!("{}/tcp", arm.prefix())).unwrap();
+    let col = |j: usize| [m[j], m[3 + j], m[6 + j]];
+    let (gx, gy, gz) = (col(0), col(1), col(2));
+    // Columns of the needle's rotation: x = gripper z, y = gripper y, z = -gripper x.
+    let r: Mat3 = [gz[0], gy[0], -gx[0], gz[1], gy[1], -gx[1], gz[2], gy[2], -gx[2]];
+    ([p[0] + offset_m * gy[0], p[1] + offset_m * gy[1], p[2] + offset_m * gy[2]], mat_to_quat(&r))
+}
+
+/// Opening that brings the open fingers' pads onto the needle's 2 cm width, slightly squeezed.
+const GRASP_OPENING: f64 = 0.31;
+
+fn grasp_needle(env: &mut Env, arm: Arm) {
+    let (pos, quat) = needle_in_gripper(env, arm, 0.0);
+    env.set_object_pose("needle", pos, quat).unwrap();
+    env.set_gripper_opening(arm, GRASP_OPENING).unwrap();
+    let mut action = robot::start_action();
+    action[arm.gripper_index().unwrap()] = 0.0;
+    env.hold(&action, 15).unwrap();
+}
+
+#[test]
+fn reward_stages_one_to_three_from_scene_state() {
+    let mut env = env_without_images();
+    env.reset(0, Variant::InDistribution).unwrap();
+    assert_eq!(env.reward_now().unwrap(), 0, "the needle rests on the table at reset");
+
+    // Stage 1: the needle, in the air, touches one finger of the open right gripper.
+    let (pos, quat) = needle_in_gripper(&env, Arm::Right, 0.0336 - 0.01 + 0.001);
+    env.set_object_pose("needle", pos, quat).unwrap();
+    assert_eq!(env.reward_now().unwrap(), 1);
+
+    // Stage 2: held by both right fingers, off the table, after 0.6 s of simulated time.
+    grasp_needle(&mut env, Arm::Right);
+    assert_eq!(env.reward_now().unwrap(), 2);
+    let (needle_pos, _) = env.body_pose("needle").unwrap();
+    assert!(needle_pos[2] > 0.12, "the needle stays up in the gripper: z = {}", needle_pos[2]);
+
+    // Stage 3: the held needle touches the block (a post's top just under the needle's end).
+    let (tcp, _) = env.site_pose("right/tcp").unwrap();
+    let needle_bottom_z = tcp[2] - 0.05;
+    env.set_object_pose("block", [tcp[0], tcp[1] - 0.025, needle_bottom_z - 0.11 + 0.001], [1.0, 0.0, 0.0, 0.0])
+        .unwrap();
+    assert_eq!(env.reward_now().unwrap(), 3);
+}
+
+#[test]
+fn reward_stages_four_and_five_and_success_ends_the_episode() {
+    let mut env = env_without_images();
+    env.reset(3, Variant::InDistribution).unwrap();
+    assert!(!env.threaded());
+    // Stage 4: the needle lies through the slot, clear of the block's faces.
+    let (block, _) = env.body_pose("block").unwrap();
+    env.set_object_pose("needle", [block[0], block[1], 0.05], [1.0, 0.0, 0.0, 0.0]).unwrap();
+    assert_eq!(env.reward_now().unwrap(), 4);
+    assert!(env.threaded());
+
+    // Stage 4 is latched: the needle back on the table keeps it.
+    env.set_object_pose("needle", [0.17, 0.05, 0.01], [1.0, 0.0, 0.0, 0.0]).unwrap();
+    assert_eq!(env.reward_now().unwrap(), 4);
+
+    // Stage 5: the left gripper alone holds it, off the table, clear of the block.
+    grasp_needle(&mut env, Arm::Left);
+    assert_eq!(env.reward_now().unwrap(), 5);
+    let mut action = robot::start_action();
+    action[6] = 0.0;
+    let step = env.step(&action).unwrap();
+    assert_eq!(step.reward, 5);
+    assert!(step.success && step.done);
+}
+
+#[test]
+fn episode_ends_after_the_step_budget() {
+    let mut env = Env::new(EnvConfig::policy().with_cameras(vec![]).with_max_steps(3)).unwrap();
+    let obs = env.reset(1, Variant::InDistribution).unwrap();
+    let dones: Vec<bool> = (0..3).map(|_| env.step(&obs.state).unwrap().done).collect();
+    assert_eq!(dones, [false, false, true]);
+    assert_eq!(EnvConfig::policy().episode_steps(), 91);
+    assert_eq!(EnvConfig::recording().episode_steps(), 275);
+}
+
+#[test]
+fn holding_the_start_pose_keeps_the_robot_still() {
+    let mut env = env_without_images();
+    let obs = env.reset(2, Variant::InDistribution).unwrap();
+    let mut last = obs.clone();
+    for _ in 0..5 {
+        last = env.step(&obs.state).unwrap().observation;
+    }
+    for (i, (a, b)) in obs.state.iter().zip(&last.state).enumerate() {
+        assert!((a - b).abs() < 5e-3, "{}: {a} -> {b}", robot::ACTUATOR_NAMES[i]);
+    }
+    assert!((last.time_s - 5.0 * 0.12).abs() < 1e-9, "5 policy steps of 0.12 s: {}", last.time_s);
+    // The needle and block stay where reset put them.
+    for (a, b) in obs.environment_state.iter().zip(&last.environment_state) {
+        assert!((a - b).abs() < 2e-3);
+    }
+}
+
+#[test]
+fn no_interpenetration_at_reset_in_any_variant() {
+    let mut env = env_without_images();
+    for variant in Variant::ALL {
+        for seed in 0..25 {
+            env.reset(seed, variant).unwrap();
+            let deep = env.penetrations(1e-3).unwrap();
+            assert!(deep.is_empty(), "{variant} seed {seed}: {deep:?}");
+            let layout = env.layout().unwrap().clone();
+            for o in &layout.objects {
+                let (pos, _) = env.body_pose(&o.name).unwrap();
+                assert!((pos[0] - o.pos[0]).abs() < 1e-12 && (pos[1] - o.pos[1]).abs() < 1e-12);
+            }
+        }
+    }
+}
+
+#[test]
+fn equal_seeds_give_byte_identical_images_and_different_seeds_do_not() {
+    let config = EnvConfig::policy().with_cameras(vec![Camera::ZedLeft, Camera::Overhead]);
+    let mut a = Env::new(config.clone()).unwrap();
+    let mut b = Env::new(config).unwrap();
+    for variant in [Variant::Distractors, Variant::Lighting] {
+        let oa = a.reset(7, variant).unwrap();
+        let ob = b.reset(7, variant).unwrap();
+        assert_eq!(oa, ob, "{variant}");
+        let action = oa.state;
+        let sa = a.step(&action).unwrap();
+        let sb = b.step(&action).unwrap();
+        assert_eq!(sa.observation.images, sb.observation.images, "{variant} after a step");
+        let other = b.reset(8, variant).unwrap();
+        for cam in [Camera::ZedLeft, Camera::Overhead] {
+            assert_ne!(oa.images[&cam], other.images[&cam], "{variant} {cam}: seeds 7 and 8 look alike");
+        }
+    }
+    // The lighting variant changes the look of the same layout.
+    let plain = a.reset(7, Variant::InDistribution).unwrap();
+    let lit = a.reset(7, Variant::Lighting).unwrap();
+    assert_eq!(plain.environment_state, lit.environment_state);
+    assert_ne!(plain.images[&Camera::ZedLeft], lit.images[&Camera::ZedLeft]);
+    // Switching back restores the scene's own lights.
+    assert_eq!(a.reset(7, Variant::InDistribution).unwrap().images, plain.images);
+}
+
+#[test]
+fn images_have_the_requested_size_and_cameras() {
+    let config = EnvConfig::policy().with_cameras(vec![Camera::WristRight, Camera::WormsEye]).with_image_size(64, 48);
+    let mut env = Env::new(config).unwrap();
+    let obs = env.reset(0, Variant::Adverse).unwrap();
+    assert_eq!(obs.images.keys().copied().collect::<Vec<_>>(), vec![Camera::WristRight, Camera::WormsEye]);
+    for img in obs.images.values() {
+        assert_eq!((img.width, img.height, img.rgb.len()), (64, 48, 64 * 48 * 3));
+    }
+}
+
+#[test]
+fn bad_actions_are_errors_not_clamps() {
+    let mut env = env_without_images();
+    let before_reset = env.step(&robot::start_action()).unwrap_err();
+    assert!(matches!(before_reset, SimError::NotReset), "{before_reset}");
+    let obs = env.reset(0, Variant::InDistribution).unwrap();
+    let err = env.step(&obs.state[..20]).unwrap_err();
+    assert!(err.to_string().contains("action has 20 values but the robot has 21"), "{err}");
+    for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+        let mut action = obs.state;
+        action[13] = bad;
+        let err = env.step(&action).unwrap_err();
+        assert!(matches!(err, SimError::NonFiniteAction { index: 13, .. }), "{err}");
+        assert!(err.to_string().contains("right/gripper"), "{err}");
+    }
+    // The failed steps did not advance the episode.
+    assert_eq!(env.step(&obs.state).unwrap().observation.step_index, 1);
+}
+
+#[test]
+fn bad_names_and_sizes_are_clear_errors() {
+    let err = "threadneedle".parse::<fovea_sim::Task>().unwrap_err().to_string();
+    assert_eq!(err, "unknown task 'threadneedle'; known tasks: thread-needle");
+    let err = "distractor".parse::<Variant>().unwrap_err().to_string();
+    assert!(err.contains("known variants: in-distribution, distractors, adverse, lighting"), "{err}");
+    let err = Camera::parse_list("zed_cam_middle").unwrap_err().to_string();
+    assert!(err.contains("unknown camera 'zed_cam_middle'"), "{err}");
+    let err = Env::new(EnvConfig::policy().with_image_size(4000, 240)).err().unwrap().to_string();
+    assert!(err.contains("image size 4000x240"), "{err}");
+}
