@@ -33,7 +33,7 @@
               <geom class="visual" pos="-0.020175 0 0" quat="0.707107 0 0 0.707107" type="mesh" mesh="vx300s_9_gripper_bar"/>
               <geom class="visual" pos="-0.0205 0 0" quat="0.707107 0 0 0.707107" type="mesh" mesh="vx300s_8_gripper_prop"/>
               <!-- Wrist camera (SPEC §2, fovy 58°): above the gripper, looking along the fingers. -->
-              <camera name="wrist_cam_{{SIDE}}" pos="-0.01 0 0.07" xyaxes="0 -1 0 0.342 0 0.94" fovy="58"/>
+              <camera name="wrist_cam_{{SIDE}}" pos="0.05 0 0.07" xyaxes="0 -1 0 0.574 0 0.819" fovy="58"/>
               <!-- Tool centre point between the finger pads: IK target and grasp reference. -->
               <site name="{{SIDE}}/tcp" pos="0.135 0 0" size="0.004" rgba="1 0 0 0" group="3"/>
               <body name="{{SIDE}}/left_finger_link" pos="0.0687 0 0" gravcomp="1">

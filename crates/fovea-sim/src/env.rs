@@ -191,6 +191,8 @@ struct Scene {
     camera_ids: BTreeMap<Camera, usize>,
     /// The scene's own light directions and colours, restored for non-lighting variants.
     default_lights: Vec<([f64; 3], [f32; 3])>,
+    /// The scene's own headlight (ambient, diffuse).
+    default_headlight: ([f32; 3], [f32; 3]),
 }
 
 struct Episode {
@@ -279,7 +281,9 @@ impl Env {
         for cam in Camera::ALL {
             camera_ids.insert(cam, id_of(&model, MjtObjBase::mjOBJ_CAMERA, cam.name())?);
         }
-        let default_lights = model.light_dir().iter().copied().zip(model.light_diffuse().iter().copied()).collect();
+        let default_lights =
+            model.light_dir().iter().copied().zip(model.light_diffuse().iter().copied()).collect();
+        let default_headlight = (model.vis().headlight.ambient, model.vis().headlight.diffuse);
         let data = MjData::new(Box::new(model));
         self.scene = Some(Scene {
             key: variant.scene_key(),
@@ -289,6 +293,7 @@ impl Env {
             second_finger_qpos,
             camera_ids,
             default_lights,
+            default_headlight,
         });
         Ok(())
     }
@@ -330,7 +335,9 @@ impl Env {
         let new_target = action_to_targets(&action);
         for tick in 1..=ticks {
             let alpha = tick as f64 / ticks as f64;
-            for (c, (from, to)) in scene.data.ctrl_mut().iter_mut().zip(episode.target.iter().zip(&new_target)) {
+            for (c, (from, to)) in
+                scene.data.ctrl_mut().iter_mut().zip(episode.target.iter().zip(&new_target))
+            {
                 *c = from + (to - from) * alpha;
             }
             for _ in 0..substeps {
@@ -421,7 +428,11 @@ impl Env {
     pub fn set_arm_joints(&mut self, arm: Arm, joints: &[f64]) -> Result<(), SimError> {
         let n = arm.joint_names().len();
         if joints.len() != n {
-            return Err(SimError::InvalidConfig(format!("the {} arm has {n} joints, got {}", arm.prefix(), joints.len())));
+            return Err(SimError::InvalidConfig(format!(
+                "the {} arm has {n} joints, got {}",
+                arm.prefix(),
+                joints.len()
+            )));
         }
         let scene = self.scene_mut()?;
         for (i, q) in joints.iter().enumerate() {
@@ -435,7 +446,9 @@ impl Env {
 
     /// Sets a gripper's opening (0 = closed, 1 = open) in the state, both fingers.
     pub fn set_gripper_opening(&mut self, arm: Arm, opening: f64) -> Result<(), SimError> {
-        let index = arm.gripper_index().ok_or_else(|| SimError::InvalidConfig("the camera arm has no gripper".into()))?;
+        let index = arm
+            .gripper_index()
+            .ok_or_else(|| SimError::InvalidConfig("the camera arm has no gripper".into()))?;
         let scene = self.scene_mut()?;
         let finger = robot::gripper_to_finger_m(opening);
         let adr = scene.actuated_qpos[index];
@@ -471,6 +484,11 @@ impl Env {
         Ok(())
     }
 
+    /// MuJoCo's generalised positions (`qpos`), in the model's order.
+    pub fn qpos(&self) -> Result<&[f64], SimError> {
+        Ok(self.scene.as_ref().ok_or(SimError::NotReset)?.data.qpos())
+    }
+
     /// World pose (position, rotation matrix) of a site, e.g. `right/tcp`.
     pub fn site_pose(&self, name: &str) -> Result<(Vec3, Mat3), SimError> {
         let scene = self.scene.as_ref().ok_or(SimError::NotReset)?;
@@ -495,7 +513,11 @@ impl Env {
             .data
             .contact()
             .iter()
-            .filter(|c| c.dist < -depth_m && c.geom[0] as usize != scene.ids.table_geom && c.geom[1] as usize != scene.ids.table_geom)
+            .filter(|c| {
+                c.dist < -depth_m
+                    && c.geom[0] as usize != scene.ids.table_geom
+                    && c.geom[1] as usize != scene.ids.table_geom
+            })
             .map(|c| (name(c.geom[0]), name(c.geom[1]), -c.dist))
             .collect())
     }
@@ -510,8 +532,9 @@ fn validate_action(action: &[f32]) -> Result<[f32; ACTION_DIM], SimError> {
     Ok(action)
 }
 
-/// Action (grippers normalised) to actuator targets (grippers in finger metres).
-fn action_to_targets(action: &[f32; ACTION_DIM]) -> [f64; ACTION_DIM] {
+/// Action (grippers normalised) to actuator targets (grippers in finger metres): the values
+/// MuJoCo's `ctrl` receives.
+pub fn action_to_targets(action: &[f32; ACTION_DIM]) -> [f64; ACTION_DIM] {
     let mut t = action.map(f64::from);
     for arm in [Arm::Left, Arm::Right] {
         let g = arm.gripper_index().unwrap_or_default();
@@ -558,6 +581,13 @@ fn apply_lights(scene: &mut Scene, layout: &Layout) -> Result<(), SimError> {
         model.light_dir_mut()[id] = dir;
         model.light_diffuse_mut()[id] = diffuse;
     }
+    let (ambient, diffuse) = match layout.headlight {
+        Some(h) => ([h.ambient; 3], [h.diffuse; 3]),
+        None => scene.default_headlight,
+    };
+    let headlight = &mut scene.data.model_vis_mut().headlight;
+    headlight.ambient = ambient;
+    headlight.diffuse = diffuse;
     Ok(())
 }
 

@@ -57,7 +57,8 @@ impl Image {
         let rows = images.len().div_ceil(columns);
         let sheet_w = columns as u32 * w + (columns as u32 + 1) * gap_px;
         let sheet_h = rows as u32 * h + (rows as u32 + 1) * gap_px;
-        let mut sheet = Image { width: sheet_w, height: sheet_h, rgb: vec![40; (sheet_w * sheet_h * 3) as usize] };
+        let mut sheet =
+            Image { width: sheet_w, height: sheet_h, rgb: vec![40; (sheet_w * sheet_h * 3) as usize] };
         for (k, img) in images.iter().enumerate() {
             assert_eq!((img.width, img.height), (w, h), "tiled images must share one size");
             let x0 = gap_px + (k % columns) as u32 * (w + gap_px);

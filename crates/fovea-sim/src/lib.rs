@@ -24,8 +24,8 @@
 
 pub mod camera;
 pub mod env;
-pub mod geometry;
 pub mod error;
+pub mod geometry;
 pub mod image;
 pub mod mjcf;
 pub mod robot;

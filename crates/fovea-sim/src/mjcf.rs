@@ -43,9 +43,9 @@ impl VisualProfile {
         match s {
             "cpu" => Ok(VisualProfile::Cpu),
             "quality" => Ok(VisualProfile::Quality),
-            _ => Err(SimError::InvalidConfig(format!(
-                "unknown visual profile '{s}'; use 'cpu' or 'quality'"
-            ))),
+            _ => {
+                Err(SimError::InvalidConfig(format!("unknown visual profile '{s}'; use 'cpu' or 'quality'")))
+            }
         }
     }
 }
@@ -107,10 +107,8 @@ pub fn assemble(
     variant: Variant,
     profile: VisualProfile,
 ) -> Result<String, SimError> {
-    let mesh_dir = paths
-        .mesh_dir
-        .canonicalize()
-        .map_err(|e| SimError::io("resolving", &paths.mesh_dir, e))?;
+    let mesh_dir =
+        paths.mesh_dir.canonicalize().map_err(|e| SimError::io("resolving", &paths.mesh_dir, e))?;
     let (shadow_size, samples) = profile.shadow_size_and_samples();
     let gripper_arm = paths.read("robot/gripper_arm.xml")?;
     let arm_xml = |arm: Arm| {

@@ -71,15 +71,8 @@ impl Arm {
 pub const GRIPPER_ARM_JOINTS: [&str; 6] =
     ["waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate"];
 /// Camera-arm joints: four ViperX-like, then a 3-DoF wrist.
-pub const CAMERA_ARM_JOINTS: [&str; 7] = [
-    "waist",
-    "shoulder",
-    "elbow",
-    "forearm_roll",
-    "wrist_pitch",
-    "wrist_yaw",
-    "wrist_roll",
-];
+pub const CAMERA_ARM_JOINTS: [&str; 7] =
+    ["waist", "shoulder", "elbow", "forearm_roll", "wrist_pitch", "wrist_yaw", "wrist_roll"];
 
 /// Names of the 21 actuators in the SPEC order (also the names of `state` and `action`).
 pub const ACTUATOR_NAMES: [&str; ACTION_DIM] = [

@@ -53,8 +53,12 @@ fn reward_stages_one_to_three_from_scene_state() {
     // Stage 3: the held needle touches the block (a post's top just under the needle's end).
     let (tcp, _) = env.site_pose("right/tcp").unwrap();
     let needle_bottom_z = tcp[2] - 0.05;
-    env.set_object_pose("block", [tcp[0], tcp[1] - 0.025, needle_bottom_z - 0.11 + 0.001], [1.0, 0.0, 0.0, 0.0])
-        .unwrap();
+    env.set_object_pose(
+        "block",
+        [tcp[0], tcp[1] - 0.025, needle_bottom_z - 0.11 + 0.001],
+        [1.0, 0.0, 0.0, 0.0],
+    )
+    .unwrap();
     assert_eq!(env.reward_now().unwrap(), 3);
 }
 
@@ -157,7 +161,8 @@ fn equal_seeds_give_byte_identical_images_and_different_seeds_do_not() {
 
 #[test]
 fn images_have_the_requested_size_and_cameras() {
-    let config = EnvConfig::policy().with_cameras(vec![Camera::WristRight, Camera::WormsEye]).with_image_size(64, 48);
+    let config =
+        EnvConfig::policy().with_cameras(vec![Camera::WristRight, Camera::WormsEye]).with_image_size(64, 48);
     let mut env = Env::new(config).unwrap();
     let obs = env.reset(0, Variant::Adverse).unwrap();
     assert_eq!(obs.images.keys().copied().collect::<Vec<_>>(), vec![Camera::WristRight, Camera::WormsEye]);

@@ -151,6 +151,15 @@ pub struct LightSetting {
     pub diffuse: [f32; 3],
 }
 
+/// The camera-attached headlight's intensities (grey), set by the `lighting` variant.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Headlight {
+    /// Ambient intensity.
+    pub ambient: f32,
+    /// Diffuse intensity.
+    pub diffuse: f32,
+}
+
 /// Everything reset decides: a pure function of (task, variant, seed).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Layout {
@@ -164,6 +173,8 @@ pub struct Layout {
     pub objects: Vec<ObjectPose>,
     /// Light settings; empty means the scene's own lights.
     pub lights: Vec<LightSetting>,
+    /// Headlight setting; `None` means the scene's own.
+    pub headlight: Option<Headlight>,
 }
 
 impl Layout {

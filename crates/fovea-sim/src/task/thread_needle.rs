@@ -4,7 +4,7 @@
 //! Frames: world frame for placement; the *block frame* has its origin on the table at the
 //! block's centre, x across the wall (the direction the needle travels), z up.
 
-use super::{LightSetting, Layout, ObjectPose, Task, Variant};
+use super::{Headlight, Layout, LightSetting, ObjectPose, Task, Variant};
 use crate::geometry::{self, Mat3, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -82,11 +82,8 @@ fn dist_xy(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// Samples a reset layout (SPEC §2). Deterministic: a pure function of `(variant, seed)`.
 pub fn sample_layout(variant: Variant, seed: u64) -> Layout {
     let mut rng = rng_for(seed, STREAM_OBJECTS);
-    let needle = [
-        uniform(&mut rng, NEEDLE_X_RANGE_M),
-        uniform(&mut rng, NEEDLE_Y_RANGE_M),
-        NEEDLE_HALF_SIZE_M[2],
-    ];
+    let needle =
+        [uniform(&mut rng, NEEDLE_X_RANGE_M), uniform(&mut rng, NEEDLE_Y_RANGE_M), NEEDLE_HALF_SIZE_M[2]];
     let block = [uniform(&mut rng, BLOCK_X_RANGE_M), uniform(&mut rng, BLOCK_Y_RANGE_M), 0.0];
     let identity = [1.0, 0.0, 0.0, 0.0];
     let mut objects = vec![
@@ -110,7 +107,11 @@ pub fn sample_layout(variant: Variant, seed: u64) -> Layout {
                         let yaw = uniform(&mut rng, (-std::f64::consts::PI, std::f64::consts::PI));
                         let free = dist_xy(p, needle) >= DISTRACTOR_MIN_DIST_M
                             && placed.iter().all(|o| dist_xy(p, o.pos) >= DISTRACTOR_MIN_DIST_M);
-                        free.then(|| ObjectPose { name: spec.name.into(), pos: p, quat: geometry::yaw_quat(yaw) })
+                        free.then(|| ObjectPose {
+                            name: spec.name.into(),
+                            pos: p,
+                            quat: geometry::yaw_quat(yaw),
+                        })
                     });
                     match pose {
                         Some(p) => placed.push(p),
@@ -122,7 +123,11 @@ pub fn sample_layout(variant: Variant, seed: u64) -> Layout {
             }
         }
         Variant::Adverse => loop {
-            let p = [uniform(&mut rng, ADVERSE_X_RANGE_M), uniform(&mut rng, ADVERSE_Y_RANGE_M), ADVERSE.rest_z_m];
+            let p = [
+                uniform(&mut rng, ADVERSE_X_RANGE_M),
+                uniform(&mut rng, ADVERSE_Y_RANGE_M),
+                ADVERSE.rest_z_m,
+            ];
             let yaw = uniform(&mut rng, (-std::f64::consts::PI, std::f64::consts::PI));
             if dist_xy(p, needle) >= ADVERSE_MIN_DIST_M {
                 objects.push(ObjectPose { name: ADVERSE.name.into(), pos: p, quat: geometry::yaw_quat(yaw) });
@@ -131,32 +136,35 @@ pub fn sample_layout(variant: Variant, seed: u64) -> Layout {
         },
         Variant::InDistribution | Variant::Lighting => {}
     }
-    let lights = if variant == Variant::Lighting { sample_lights(seed) } else { Vec::new() };
-    Layout { task: Task::ThreadNeedle, variant, seed, objects, lights }
+    let (lights, headlight) =
+        if variant == Variant::Lighting { sample_lights(seed) } else { (Vec::new(), None) };
+    Layout { task: Task::ThreadNeedle, variant, seed, objects, lights, headlight }
 }
 
 /// Random lights: each shines from a random azimuth, 25–80° above the horizon, with a random
-/// intensity and a mild colour tint.
-fn sample_lights(seed: u64) -> Vec<LightSetting> {
+/// intensity and a mild colour tint; the headlight gets a random intensity too, so that the
+/// scene ranges from dim to bright.
+fn sample_lights(seed: u64) -> (Vec<LightSetting>, Option<Headlight>) {
     let mut rng = rng_for(seed, STREAM_LIGHTS);
-    LIGHT_NAMES
+    let lights = LIGHT_NAMES
         .iter()
         .map(|name| {
             let azimuth = uniform(&mut rng, (-std::f64::consts::PI, std::f64::consts::PI));
             let elevation = uniform(&mut rng, (25f64.to_radians(), 80f64.to_radians()));
-            let dir = [
-                -elevation.cos() * azimuth.cos(),
-                -elevation.cos() * azimuth.sin(),
-                -elevation.sin(),
-            ];
-            let intensity = uniform(&mut rng, (0.1, 0.7)) as f32;
+            let dir = [-elevation.cos() * azimuth.cos(), -elevation.cos() * azimuth.sin(), -elevation.sin()];
+            let intensity = uniform(&mut rng, (0.05, 0.9)) as f32;
             let mut diffuse = [0.0f32; 3];
             for c in &mut diffuse {
                 *c = intensity * uniform(&mut rng, (0.8, 1.2)) as f32;
             }
             LightSetting { name: (*name).into(), dir, diffuse }
         })
-        .collect()
+        .collect();
+    let headlight = Headlight {
+        ambient: uniform(&mut rng, (0.1, 0.5)) as f32,
+        diffuse: uniform(&mut rng, (0.05, 0.5)) as f32,
+    };
+    (lights, Some(headlight))
 }
 
 /// Which contacts the needle has, read from MuJoCo's contact list.

@@ -1,0 +1,269 @@
+//! `fovea sim ...`: render a scene, benchmark the simulation, export the assembled MJCF.
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use fovea_sim::image::write_atomic;
+use fovea_sim::robot::{self, ACTION_DIM};
+use fovea_sim::{Camera, Env, EnvConfig, Image, Task, Variant, VisualProfile};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Subcommands of `fovea sim`.
+#[derive(Subcommand)]
+pub enum SimCommand {
+    /// Renders one PNG per camera and writes layout.json (the reset's object poses).
+    Render(RenderArgs),
+    /// Prints physics steps/s, render frames/s per camera, and env steps/s at the policy rate.
+    Bench(BenchArgs),
+    /// Writes the assembled MJCF of a task variant, loadable by plain MuJoCo.
+    ExportMjcf(ExportArgs),
+}
+
+/// The scene to build.
+#[derive(Args, Clone)]
+pub struct SceneArgs {
+    /// Task name.
+    #[arg(long, default_value = "thread-needle")]
+    pub task: String,
+    /// Variant: in-distribution, distractors, adverse, lighting.
+    #[arg(long, default_value = "in-distribution")]
+    pub variant: String,
+    /// Visual profile: cpu (no shadows, no multisampling) or quality.
+    #[arg(long, default_value = "cpu")]
+    pub visual: String,
+}
+
+impl SceneArgs {
+    fn parse(&self) -> Result<(Task, Variant, VisualProfile)> {
+        Ok((self.task.parse()?, self.variant.parse()?, VisualProfile::parse(&self.visual)?))
+    }
+}
+
+/// Arguments of `fovea sim render`.
+#[derive(Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Reset seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Cameras: `all` or a comma-separated list (zed_cam_left, zed_cam_right, wrist_cam_left,
+    /// wrist_cam_right, overhead_cam, worms_eye_cam).
+    #[arg(long, default_value = "all")]
+    cameras: String,
+    /// Image width, pixels.
+    #[arg(long, default_value_t = 320)]
+    width: u32,
+    /// Image height, pixels.
+    #[arg(long, default_value_t = 240)]
+    height: u32,
+    /// Output folder (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// Also write contact_sheet.png: all rendered cameras tiled, three per row.
+    #[arg(long)]
+    sheet: bool,
+}
+
+/// Arguments of `fovea sim bench`.
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Env steps to time at the policy rate.
+    #[arg(long, default_value_t = 200)]
+    env_steps: u32,
+    /// Frames to render per camera.
+    #[arg(long, default_value_t = 100)]
+    frames: u32,
+    /// Image width, pixels.
+    #[arg(long, default_value_t = 320)]
+    width: u32,
+    /// Image height, pixels.
+    #[arg(long, default_value_t = 240)]
+    height: u32,
+    /// Variant to benchmark.
+    #[arg(long, default_value = "in-distribution")]
+    variant: String,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Write the timed episode's start state (`qpos`) and its `ctrl` targets per env step to
+    /// this JSON file, so that `bench/sim_bench.py` replays exactly the same steps.
+    #[arg(long)]
+    actions_out: Option<PathBuf>,
+}
+
+impl BenchArgs {
+    /// A shorter run for the demo.
+    pub fn quick() -> Self {
+        BenchArgs {
+            env_steps: 50,
+            frames: 30,
+            width: 320,
+            height: 240,
+            variant: "in-distribution".into(),
+            json: false,
+            actions_out: None,
+        }
+    }
+}
+
+/// Arguments of `fovea sim export-mjcf`.
+#[derive(Args)]
+pub struct ExportArgs {
+    #[command(flatten)]
+    scene: SceneArgs,
+    /// Output file.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Runs a `fovea sim` subcommand.
+pub fn run(cmd: SimCommand) -> Result<()> {
+    match cmd {
+        SimCommand::Render(a) => render(&a).map(|_| ()),
+        SimCommand::Bench(a) => bench(&a),
+        SimCommand::ExportMjcf(a) => export(&a),
+    }
+}
+
+/// Renders the cameras of one reset into `out`; returns the images in camera order.
+pub fn render(a: &RenderArgs) -> Result<Vec<(Camera, Image)>> {
+    let (task, variant, visual) = a.scene.parse()?;
+    let cameras = Camera::parse_list(&a.cameras)?;
+    render_scene(task, variant, visual, a.seed, &cameras, (a.width, a.height), &a.out, a.sheet)
+}
+
+/// Shared by `sim render` and `demo`.
+#[allow(clippy::too_many_arguments)]
+pub fn render_scene(
+    task: Task,
+    variant: Variant,
+    visual: VisualProfile,
+    seed: u64,
+    cameras: &[Camera],
+    (width, height): (u32, u32),
+    out: &Path,
+    sheet: bool,
+) -> Result<Vec<(Camera, Image)>> {
+    let config = EnvConfig { task, visual, ..EnvConfig::policy() }
+        .with_cameras(cameras.to_vec())
+        .with_image_size(width, height);
+    let mut env = Env::new(config)?;
+    let obs = env.reset(seed, variant)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let images: Vec<(Camera, Image)> = cameras.iter().map(|c| (*c, obs.images[c].clone())).collect();
+    for (cam, img) in &images {
+        img.save_png(&out.join(format!("{cam}.png")))?;
+    }
+    let layout = env.layout().context("layout after reset")?;
+    write_atomic(&out.join("layout.json"), serde_json::to_string_pretty(layout)?.as_bytes())?;
+    if sheet {
+        let tiles: Vec<Image> = images.iter().map(|(_, i)| i.clone()).collect();
+        Image::tile(&tiles, 3, 4).save_png(&out.join("contact_sheet.png"))?;
+    }
+    tracing::info!(
+        "{} camera(s) of {task} / {variant} / seed {seed} written to {}",
+        images.len(),
+        out.display()
+    );
+    Ok(images)
+}
+
+fn export(a: &ExportArgs) -> Result<()> {
+    let (task, variant, visual) = a.scene.parse()?;
+    let env = Env::new(EnvConfig { task, visual, ..EnvConfig::policy() })?;
+    write_atomic(&a.out, env.mjcf(variant)?.as_bytes())?;
+    println!("{}", a.out.display());
+    Ok(())
+}
+
+/// The benchmark's action sequence: every arm joint swings ±0.1 rad around the start pose at
+/// 0.5 Hz with its own phase; grippers open. `bench/sim_bench.py` uses the same sequence.
+pub fn bench_action(step: u32) -> [f32; ACTION_DIM] {
+    let mut a = robot::start_action();
+    let t = step as f64 * robot::CONTROL_DT_S * robot::POLICY_TICKS_PER_STEP as f64;
+    for (i, v) in a.iter_mut().enumerate() {
+        if i != 6 && i != 13 {
+            *v += (0.1 * (std::f64::consts::TAU * 0.5 * t + i as f64).sin()) as f32;
+        }
+    }
+    a
+}
+
+/// Results of `fovea sim bench`.
+#[derive(Serialize)]
+pub struct BenchReport {
+    /// Physics steps per second (no rendering).
+    pub physics_steps_per_s: f64,
+    /// Render frames per second, per camera, at the bench resolution.
+    pub render_fps: Vec<(String, f64)>,
+    /// Env steps per second at the policy rate with the left stereo camera.
+    pub env_steps_per_s: f64,
+    /// Image size used, width x height.
+    pub image_size: (u32, u32),
+}
+
+/// Measures the simulation's speed.
+pub fn measure(a: &BenchArgs) -> Result<BenchReport> {
+    let variant: Variant = a.variant.parse()?;
+    let config = EnvConfig::policy().with_cameras(vec![]).with_image_size(a.width, a.height);
+    let mut env = Env::new(config)?;
+    env.reset(0, variant)?;
+    let ticks = 250;
+    let t = Instant::now();
+    env.hold(&robot::start_action(), ticks)?;
+    let physics = (ticks * robot::physics_steps_per_tick()) as f64 / t.elapsed().as_secs_f64();
+
+    let mut render_fps = Vec::new();
+    for cam in Camera::ALL {
+        env.render(cam, a.width, a.height)?; // warm-up: GL context and buffers
+        let t = Instant::now();
+        for _ in 0..a.frames {
+            std::hint::black_box(env.render(cam, a.width, a.height)?);
+        }
+        render_fps.push((cam.name().to_string(), a.frames as f64 / t.elapsed().as_secs_f64()));
+    }
+
+    let config = EnvConfig::policy().with_cameras(vec![Camera::ZedLeft]).with_image_size(a.width, a.height);
+    let mut env = Env::new(config.with_max_steps(u32::MAX))?;
+    env.reset(0, variant)?;
+    if let Some(path) = &a.actions_out {
+        let ctrl: Vec<Vec<f64>> =
+            (0..=a.env_steps).map(|k| fovea_sim::env::action_to_targets(&bench_action(k)).to_vec()).collect();
+        let replay = serde_json::json!({ "qpos0": env.qpos()?, "ctrl0": fovea_sim::env::action_to_targets(&robot::start_action()), "ctrl": ctrl, "camera": Camera::ZedLeft.name() });
+        write_atomic(path, replay.to_string().as_bytes())?;
+    }
+    env.step(&bench_action(0))?;
+    let t = Instant::now();
+    for k in 0..a.env_steps {
+        std::hint::black_box(env.step(&bench_action(k + 1))?);
+    }
+    let env_rate = a.env_steps as f64 / t.elapsed().as_secs_f64();
+    Ok(BenchReport {
+        physics_steps_per_s: physics,
+        render_fps,
+        env_steps_per_s: env_rate,
+        image_size: (a.width, a.height),
+    })
+}
+
+fn bench(a: &BenchArgs) -> Result<()> {
+    let r = measure(a)?;
+    if a.json {
+        println!("{}", serde_json::to_string(&r)?);
+        return Ok(());
+    }
+    println!("physics:        {:>9.0} steps/s  (dt {} s)", r.physics_steps_per_s, robot::PHYSICS_DT_S);
+    for (cam, fps) in &r.render_fps {
+        println!("render {cam:<16} {fps:>7.1} frames/s at {}x{}", a.width, a.height);
+    }
+    println!(
+        "env, policy rate: {:>7.1} steps/s  (3 ticks x {} physics steps + zed_cam_left at {}x{})",
+        r.env_steps_per_s,
+        robot::physics_steps_per_tick(),
+        a.width,
+        a.height
+    );
+    Ok(())
+}

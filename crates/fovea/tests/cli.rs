@@ -1,0 +1,103 @@
+//! End-to-end tests of the `fovea` binary: determinism across processes and the error messages
+//! a user sees.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn fovea(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_fovea")).args(args).output().expect("run fovea")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn render(dir: &Path, seed: &str) -> Output {
+    fovea(&[
+        "sim",
+        "render",
+        "--task",
+        "thread-needle",
+        "--variant",
+        "distractors",
+        "--seed",
+        seed,
+        "--cameras",
+        "zed_cam_left,overhead_cam",
+        "--width",
+        "160",
+        "--height",
+        "120",
+        "--out",
+        dir.to_str().unwrap(),
+    ])
+}
+
+#[test]
+fn render_is_byte_identical_across_processes() {
+    let tmp = tempdir("render");
+    let (a, b, c) = (tmp.join("a"), tmp.join("b"), tmp.join("c"));
+    for (dir, seed) in [(&a, "7"), (&b, "7"), (&c, "8")] {
+        let out = render(dir, seed);
+        assert!(out.status.success(), "{}", stderr(&out));
+    }
+    for file in ["zed_cam_left.png", "overhead_cam.png", "layout.json"] {
+        let (fa, fb, fc) = (read(&a.join(file)), read(&b.join(file)), read(&c.join(file)));
+        assert_eq!(fa, fb, "{file} differs between two runs with seed 7");
+        assert_ne!(fa, fc, "{file} is the same for seeds 7 and 8");
+    }
+    let layout: serde_json::Value = serde_json::from_slice(&read(&a.join("layout.json"))).unwrap();
+    assert_eq!(layout["variant"], "distractors");
+    assert_eq!(layout["objects"].as_array().unwrap().len(), 5, "needle, block, 3 distractors");
+}
+
+#[test]
+fn bad_names_fail_with_the_valid_choices() {
+    let tmp = tempdir("bad");
+    let out_dir = tmp.to_str().unwrap();
+    for (flag, value, expected) in [
+        ("--variant", "distractor", "unknown variant 'distractor'; known variants: in-distribution"),
+        ("--task", "peg", "unknown task 'peg'; known tasks: thread-needle"),
+        ("--cameras", "zed_cam_left,nose_cam", "unknown camera 'nose_cam'"),
+        ("--visual", "ultra", "unknown visual profile 'ultra'"),
+    ] {
+        let out = fovea(&["sim", "render", flag, value, "--out", out_dir]);
+        assert_eq!(out.status.code(), Some(1), "{flag} {value}");
+        assert!(stderr(&out).contains(expected), "{flag} {value}: {}", stderr(&out));
+    }
+}
+
+#[test]
+fn missing_meshes_tell_the_user_to_run_the_setup() {
+    let tmp = tempdir("missing");
+    let out = Command::new(env!("CARGO_BIN_EXE_fovea"))
+        .args(["sim", "render", "--out", tmp.to_str().unwrap()])
+        .env("FOVEA_ALOHA_ASSETS", tmp.join("nowhere"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = stderr(&out);
+    assert!(err.contains("ViperX-300S meshes") && err.contains("run scripts/setup.sh"), "{err}");
+}
+
+#[test]
+fn exported_mjcf_is_self_contained() {
+    let tmp = tempdir("export");
+    let file = tmp.join("scene.xml");
+    let out = fovea(&["sim", "export-mjcf", "--variant", "adverse", "--out", file.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let xml = std::fs::read_to_string(&file).unwrap();
+    assert!(xml.contains("<mujoco model=\"fovea_av_aloha\">"));
+    assert!(xml.contains("distractor/adverse") && !xml.contains("{{"));
+}
+
+fn read(p: &Path) -> Vec<u8> {
+    std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn tempdir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("fovea-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
