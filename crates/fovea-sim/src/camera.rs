@@ -65,6 +65,35 @@ impl Camera {
     }
 }
 
+/// Projects a world point into a camera image (pinhole model, as MuJoCo renders).
+///
+/// `cam_pos` and `cam_mat` are the camera's world pose as MuJoCo reports it (`cam_xpos`,
+/// row-major `cam_xmat` whose columns are the camera's x = image right, y = image up, and z,
+/// the camera looks along −z). Returns pixel coordinates (x right, y down, origin at the
+/// top-left corner of the top-left pixel, so pixel `i` spans `i..i+1`), or `None` for points
+/// behind the camera. The point may land outside the image.
+pub fn project_to_pixel(
+    cam_pos: [f64; 3],
+    cam_mat: &[f64; 9],
+    fovy_deg: f64,
+    (width, height): (u32, u32),
+    point: [f64; 3],
+) -> Option<[f64; 2]> {
+    let p = crate::geometry::world_to_local(cam_pos, cam_mat, point);
+    let depth = -p[2];
+    if depth <= 1e-9 {
+        return None;
+    }
+    let focal_px = 0.5 * height as f64 / (0.5 * fovy_deg.to_radians()).tan();
+    Some([0.5 * width as f64 + focal_px * p[0] / depth, 0.5 * height as f64 - focal_px * p[1] / depth])
+}
+
+/// Pixel coordinates to the normalised gaze convention of the datasets (SPEC §3):
+/// x/W·2−1, y/H·2−1, so (−1, −1) is the top-left corner and (1, 1) the bottom-right.
+pub fn pixel_to_normalized([x, y]: [f64; 2], (width, height): (u32, u32)) -> [f64; 2] {
+    [x / width as f64 * 2.0 - 1.0, y / height as f64 * 2.0 - 1.0]
+}
+
 fn known_names() -> String {
     Camera::ALL.iter().map(|c| c.name()).collect::<Vec<_>>().join(", ")
 }
@@ -98,6 +127,17 @@ mod tests {
             Camera::parse_list("zed_cam_left, worms_eye_cam,zed_cam_left").unwrap(),
             vec![Camera::ZedLeft, Camera::WormsEye]
         );
+    }
+
+    #[test]
+    fn projection_by_hand() {
+        // Camera at the origin looking along -z, fovy 90°, 320x240: focal length 120 px.
+        let identity = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        let px = project_to_pixel([0.0; 3], &identity, 90.0, (320, 240), [0.5, 0.25, -1.0]).unwrap();
+        assert!((px[0] - 220.0).abs() < 1e-9 && (px[1] - 90.0).abs() < 1e-9, "{px:?}");
+        assert!(project_to_pixel([0.0; 3], &identity, 90.0, (320, 240), [0.0, 0.0, 1.0]).is_none());
+        assert_eq!(pixel_to_normalized([220.0, 90.0], (320, 240)), [0.375, -0.25]);
+        assert_eq!(pixel_to_normalized([0.0, 240.0], (320, 240)), [-1.0, 1.0]);
     }
 
     #[test]

@@ -484,6 +484,32 @@ impl Env {
         Ok(())
     }
 
+    /// An inverse-kinematics solver on a copy of the current scene's model.
+    pub fn ik_solver(&self, config: crate::ik::IkConfig) -> Result<crate::ik::IkSolver, SimError> {
+        crate::ik::IkSolver::new(self.scene.as_ref().ok_or(SimError::NotReset)?.data.model(), config)
+    }
+
+    /// World pose of a camera: position and row-major rotation (columns: image right, image
+    /// up, backward), and its vertical field of view in degrees.
+    pub fn camera_pose(&self, camera: Camera) -> Result<(Vec3, Mat3, f64), SimError> {
+        let scene = self.scene.as_ref().ok_or(SimError::NotReset)?;
+        let id = scene.camera_ids[&camera];
+        Ok((scene.data.cam_xpos()[id], scene.data.cam_xmat()[id], scene.data.model().cam_fovy()[id]))
+    }
+
+    /// Where a world point appears in `camera`'s image of `width`×`height` pixels (x right,
+    /// y down), or `None` behind the camera. See [`crate::camera::project_to_pixel`].
+    pub fn project(
+        &self,
+        camera: Camera,
+        point: Vec3,
+        width: u32,
+        height: u32,
+    ) -> Result<Option<[f64; 2]>, SimError> {
+        let (pos, mat, fovy) = self.camera_pose(camera)?;
+        Ok(crate::camera::project_to_pixel(pos, &mat, fovy, (width, height), point))
+    }
+
     /// MuJoCo's generalised positions (`qpos`), in the model's order.
     pub fn qpos(&self) -> Result<&[f64], SimError> {
         Ok(self.scene.as_ref().ok_or(SimError::NotReset)?.data.qpos())

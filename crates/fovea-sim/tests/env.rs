@@ -21,6 +21,9 @@ fn needle_in_gripper(env: &Env, arm: Arm, offset_m: f64) -> (Vec3, Quat) {
     ([p[0] + offset_m * gy[0], p[1] + offset_m * gy[1], p[2] + offset_m * gy[2]], mat_to_quat(&r))
 }
 
+/// Height of the block posts' tops above the block origin (assets/tasks/thread_needle.xml).
+const BLOCK_POST_TOP_Z_M: f64 = 0.08;
+
 /// Opening that brings the open fingers' pads onto the needle's 2 cm width, slightly squeezed.
 const GRASP_OPENING: f64 = 0.31;
 
@@ -55,7 +58,7 @@ fn reward_stages_one_to_three_from_scene_state() {
     let needle_bottom_z = tcp[2] - 0.05;
     env.set_object_pose(
         "block",
-        [tcp[0], tcp[1] - 0.025, needle_bottom_z - 0.11 + 0.001],
+        [tcp[0], tcp[1] - 0.025, needle_bottom_z - BLOCK_POST_TOP_Z_M + 0.001],
         [1.0, 0.0, 0.0, 0.0],
     )
     .unwrap();
@@ -200,4 +203,28 @@ fn bad_names_and_sizes_are_clear_errors() {
     assert!(err.contains("unknown camera 'zed_cam_middle'"), "{err}");
     let err = Env::new(EnvConfig::policy().with_image_size(4000, 240)).err().unwrap().to_string();
     assert!(err.contains("image size 4000x240"), "{err}");
+}
+
+#[test]
+fn projected_needle_centre_lands_on_green_pixels_in_both_stereo_images() {
+    let (w, h) = (320, 240);
+    let mut env =
+        Env::new(EnvConfig::policy().with_cameras(vec![Camera::ZedLeft, Camera::ZedRight])).unwrap();
+    for seed in 0..5 {
+        let obs = env.reset(seed, Variant::InDistribution).unwrap();
+        let (needle, _) = env.body_pose("needle").unwrap();
+        let mut xs = Vec::new();
+        for cam in [Camera::ZedLeft, Camera::ZedRight] {
+            let [x, y] = env.project(cam, needle, w, h).unwrap().expect("needle in front of the camera");
+            assert!(x > 0.0 && x < w as f64 && y > 0.0 && y < h as f64, "{cam} seed {seed}: ({x}, {y})");
+            let [r, g, b] = obs.images[&cam].pixel(x as u32, y as u32);
+            assert!(
+                g > 100 && g as u32 > 2 * r as u32 && g as u32 > 2 * b as u32,
+                "{cam} seed {seed}: rgb {r} {g} {b} at ({x:.1}, {y:.1})"
+            );
+            xs.push(x);
+        }
+        // The right camera sits 6 cm to the right: the needle appears further left in it.
+        assert!(xs[1] < xs[0], "stereo disparity has the wrong sign: {xs:?}");
+    }
 }
