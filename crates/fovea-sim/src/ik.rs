@@ -85,9 +85,7 @@ fn arm_index(arm: Arm) -> usize {
 impl IkSolver {
     /// A solver for `model` (a copy is made).
     pub fn new(model: &MjModel, config: IkConfig) -> Result<Self, SimError> {
-        let model = model
-            .try_clone()
-            .map_err(|e| SimError::ModelLoad { variant: "ik".into(), message: e.to_string() })?;
+        let model = model.clone();
         let chain = |arm: Arm, site: &str| -> Result<ArmChain, SimError> {
             let missing = |what: String| SimError::ModelLoad {
                 variant: "ik".into(),
