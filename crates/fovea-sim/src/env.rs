@@ -402,6 +402,11 @@ impl Env {
         Ok(Image { width, height, rgb })
     }
 
+    /// Simulated time since reset, seconds.
+    pub fn time_s(&self) -> f64 {
+        self.scene.as_ref().map_or(0.0, |s| s.data.ffi().time)
+    }
+
     /// The layout of the current episode.
     pub fn layout(&self) -> Option<&Layout> {
         self.episode.as_ref().map(|e| &e.layout)

@@ -96,12 +96,51 @@ pub fn mat_to_quat(m: &Mat3) -> Quat {
     }
 }
 
+/// Spherical linear interpolation between unit quaternions, `t` in 0..=1 (shortest arc).
+pub fn slerp(a: Quat, b: Quat, t: f64) -> Quat {
+    let mut dot: f64 = (0..4).map(|i| a[i] * b[i]).sum();
+    let b = if dot < 0.0 {
+        dot = -dot;
+        [-b[0], -b[1], -b[2], -b[3]]
+    } else {
+        b
+    };
+    let (wa, wb) = if dot > 0.9995 {
+        (1.0 - t, t)
+    } else {
+        let theta = dot.acos();
+        (((1.0 - t) * theta).sin() / theta.sin(), (t * theta).sin() / theta.sin())
+    };
+    let q = [wa * a[0] + wb * b[0], wa * a[1] + wb * b[1], wa * a[2] + wb * b[2], wa * a[3] + wb * b[3]];
+    let n = (q.iter().map(|v| v * v).sum::<f64>()).sqrt();
+    [q[0] / n, q[1] / n, q[2] / n, q[3] / n]
+}
+
+/// Smooth 0..=1 ramp with zero velocity and acceleration at both ends (minimum jerk).
+pub fn min_jerk(t: f64) -> f64 {
+    let t = t.clamp(0.0, 1.0);
+    t * t * t * (10.0 - 15.0 * t + 6.0 * t * t)
+}
+
+/// `a + t (b − a)`.
+pub fn lerp3(a: Vec3, b: Vec3, t: f64) -> Vec3 {
+    [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * (b[2] - a[2])]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn close(a: &[f64], b: &[f64]) -> bool {
         a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12)
+    }
+
+    #[test]
+    fn slerp_halfway_between_two_yaws_is_the_middle_yaw() {
+        assert!(close(&slerp(yaw_quat(0.2), yaw_quat(1.0), 0.5), &yaw_quat(0.6)));
+        assert!(close(&slerp(yaw_quat(0.2), yaw_quat(1.0), 0.0), &yaw_quat(0.2)));
+        assert_eq!(min_jerk(0.5), 0.5);
+        assert_eq!((min_jerk(-1.0), min_jerk(2.0)), (0.0, 1.0));
     }
 
     #[test]

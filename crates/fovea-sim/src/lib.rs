@@ -25,6 +25,8 @@
 pub mod camera;
 pub mod env;
 pub mod error;
+pub mod expert;
+pub mod gaze;
 pub mod geometry;
 pub mod ik;
 pub mod image;

@@ -1,0 +1,48 @@
+//! The scripted expert through the real env: success on a handful of seeds per variant, and
+//! deterministic, in-range synthetic gaze that looks ahead of the hands.
+
+use fovea_sim::expert::{run_scripted_episode, EpisodeSummary};
+use fovea_sim::gaze::GazeConfig;
+use fovea_sim::{Env, EnvConfig, Variant};
+
+fn run(env: &mut Env, seed: u64, variant: Variant) -> (EpisodeSummary, Vec<[f32; 4]>) {
+    let mut gaze = Vec::new();
+    let summary = run_scripted_episode(env, seed, variant, GazeConfig::default(), (320, 240), |f| {
+        let [lx, ly] = f.gaze.left_eye;
+        let [rx, ry] = f.gaze.right_eye;
+        gaze.push([lx, ly, rx, ry]);
+        Ok(())
+    })
+    .unwrap();
+    (summary, gaze)
+}
+
+#[test]
+fn scripted_expert_succeeds_on_a_handful_of_seeds_in_every_variant() {
+    let mut env = Env::new(EnvConfig::recording().with_cameras(vec![])).unwrap();
+    for variant in [Variant::InDistribution, Variant::Distractors, Variant::Adverse] {
+        for seed in [0, 17] {
+            let (s, gaze) = run(&mut env, seed, variant);
+            assert!(s.success, "{variant} seed {seed}: {s:?}");
+            assert_eq!(s.max_reward, 5);
+            assert_eq!(gaze.len(), s.frames);
+            assert!(s.frames < 275, "success ends the episode early: {} frames", s.frames);
+        }
+    }
+}
+
+#[test]
+fn synthetic_gaze_is_deterministic_in_range_and_moves() {
+    let mut env = Env::new(EnvConfig::recording().with_cameras(vec![])).unwrap();
+    let (_, a) = run(&mut env, 4, Variant::Distractors);
+    let (_, b) = run(&mut env, 4, Variant::Distractors);
+    assert_eq!(a, b, "same seed, same gaze");
+    assert!(a.iter().flatten().all(|v| (-1.0..=1.0).contains(v)));
+    // The eyes visit several places: the spread of the left-eye x is well above jitter.
+    let xs: Vec<f32> = a.iter().map(|g| g[0]).collect();
+    let (lo, hi) = xs.iter().fold((f32::MAX, f32::MIN), |(l, h), x| (l.min(*x), h.max(*x)));
+    assert!(hi - lo > 0.2, "left-eye x only spans {lo}..{hi}");
+    // Stereo: the right eye's x is left of the left eye's for points in front of the camera.
+    let mean_disparity: f32 = a.iter().map(|g| g[0] - g[2]).sum::<f32>() / a.len() as f32;
+    assert!(mean_disparity > 0.0, "{mean_disparity}");
+}
