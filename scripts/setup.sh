@@ -14,6 +14,7 @@ set -euo pipefail
 MUJOCO_VERSION=3.17.0
 GYM_ALOHA_VERSION=0.1.5
 TORCH_VERSION=2.11.0
+LEROBOT_VERSION=0.6.1
 
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cache=${FOVEA_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/fovea}
@@ -113,6 +114,12 @@ fi
 if [ $with_torch -eq 1 ] && ! "$venv/bin/python" -c "import torch; assert torch.__version__.startswith('$TORCH_VERSION')" 2>/dev/null; then
   log "venv: installing torch==$TORCH_VERSION (large download, several minutes)"
   "$venv/bin/python" -m pip install -q "torch==$TORCH_VERSION"
+fi
+
+# LeRobot, for the dataset compatibility tests (it resolves to the same torch).
+if [ $with_torch -eq 1 ] && ! "$venv/bin/python" -c "import lerobot, importlib.metadata as m; assert m.version('lerobot') == '$LEROBOT_VERSION'" 2>/dev/null; then
+  log "venv: installing lerobot[dataset]==$LEROBOT_VERSION (several minutes)"
+  "$venv/bin/python" -m pip install -q "lerobot[dataset]==$LEROBOT_VERSION" "torch==$TORCH_VERSION"
 fi
 
 touch "$deps/.setup-done"

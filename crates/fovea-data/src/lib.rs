@@ -1,8 +1,15 @@
 //! # fovea-data
 //!
-//! Datasets of demonstrations with gaze. So far: [`gaze`], the one synchronisation of gaze
-//! samples to recorded frames that scripted collection and teleoperation share. The LeRobot
-//! writer and reader and the training-sample cache join this crate next (issue 3).
+//! Datasets of demonstrations with gaze, in the LeRobot format (codebase v3.0) that Python
+//! LeRobot loads unchanged:
+//! - [`gaze`]: the one synchronisation of gaze samples to recorded frames, shared by scripted
+//!   collection and teleoperation;
+//! - [`lerobot`]: the crash-safe writer (create or append, whole episodes only);
+//! - [`reader`]: opening, describing and validating datasets;
+//! - [`stats`]: per-feature statistics with exact aggregation across episodes.
 #![warn(missing_docs)]
 
 pub mod gaze;
+pub mod lerobot;
+pub mod reader;
+pub mod stats;

@@ -353,6 +353,9 @@ pub struct DemoFrame {
     pub gaze: GazeSample,
     /// The joint targets commanded from this frame.
     pub action: [f32; ACTION_DIM],
+    /// End-effector poses at the frame, world frame, 4×4 row-major homogeneous transforms:
+    /// left TCP, right TCP, stereo camera optical centre.
+    pub ee_poses: [[f32; 16]; 3],
     /// Reward stage reached by that action.
     pub reward: u8,
 }
@@ -366,6 +369,20 @@ pub struct EpisodeSummary {
     pub max_reward: u8,
     /// Reward 5 was reached.
     pub success: bool,
+}
+
+/// A site's world pose as a 4×4 row-major homogeneous transform.
+pub fn site_transform(env: &Env, site: &str) -> Result<[f32; 16], SimError> {
+    let (p, m) = env.site_pose(site)?;
+    let mut t = [0.0f32; 16];
+    for r in 0..3 {
+        for c in 0..3 {
+            t[4 * r + c] = m[3 * r + c] as f32;
+        }
+        t[4 * r + 3] = p[r] as f32;
+    }
+    t[15] = 1.0;
+    Ok(t)
 }
 
 /// Where the stereo camera looks in its start pose: its optical axis meets the table.
@@ -411,10 +428,15 @@ pub fn run_scripted_episode(
         let (point, head, glancing) = gaze.advance(now, dt, target, &elsewhere);
         let sample = gaze.sample(env, point, head, glancing, gaze_image_size)?;
         let action = expert.act(env, now + dt, head)?;
+        let ee_poses = [
+            site_transform(env, "left/tcp")?,
+            site_transform(env, "right/tcp")?,
+            site_transform(env, "camera/optical_center")?,
+        ];
         let step = env.step(&action)?;
         max_reward = max_reward.max(step.reward);
         frames += 1;
-        on_frame(DemoFrame { observation, gaze: sample, action, reward: step.reward })?;
+        on_frame(DemoFrame { observation, gaze: sample, action, ee_poses, reward: step.reward })?;
         observation = step.observation;
         if step.done {
             return Ok(EpisodeSummary { frames, max_reward, success: step.success });

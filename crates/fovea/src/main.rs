@@ -19,6 +19,12 @@ enum Command {
     /// The simulation: render scenes, benchmark, export the MJCF.
     #[command(subcommand)]
     Sim(cmd::sim::SimCommand),
+    /// Collects demonstrations into a LeRobot dataset.
+    #[command(subcommand)]
+    Collect(cmd::collect::CollectCommand),
+    /// Describes and validates datasets.
+    #[command(subcommand)]
+    Dataset(cmd::dataset::DatasetCommand),
     /// Shows the scene end to end on this machine: renders every variant and benchmarks the
     /// simulation (the later stages join this command as they land).
     Demo(cmd::demo::DemoArgs),
@@ -34,6 +40,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sim(c) => cmd::sim::run(c),
+        Command::Collect(c) => cmd::collect::run(c),
+        Command::Dataset(c) => cmd::dataset::run(c),
         Command::Demo(a) => cmd::demo::run(a),
     };
     match result {

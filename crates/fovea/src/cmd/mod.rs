@@ -1,4 +1,6 @@
 //! One module per subcommand.
 
+pub mod collect;
+pub mod dataset;
 pub mod demo;
 pub mod sim;

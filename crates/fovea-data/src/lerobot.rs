@@ -1,0 +1,601 @@
+//! LeRobot datasets, codebase v3.0, as Python LeRobot 0.6.1 reads them (NOTES.md has the
+//! measured details).
+//!
+//! ```text
+//! ROOT/
+//!   meta/info.json                       format, fps, features, totals, path templates
+//!   meta/stats.json                      min/max/mean/std/count per feature (images per channel)
+//!   meta/tasks.parquet                   task_index, with the task string as the pandas index
+//!   meta/episodes/chunk-000/file-000.parquet   one row per episode: length, data file,
+//!                                              dataset_from/to_index, per-episode stats
+//!   data/chunk-CCC/file-FFF.parquet      frames; fovea writes one file per episode
+//! ```
+//!
+//! Crash safety: an episode's frames are written to a temporary file and renamed into
+//! `data/`; then the episode table, the stats, the tasks and last `info.json` (the commit
+//! point) are each replaced atomically. A run killed at any moment leaves whole episodes only:
+//! at worst an episode whose data file landed but whose `info.json` did not, which
+//! [`DatasetWriter::open_or_create`] and `fovea dataset validate --repair` roll back.
+
+use crate::stats::{aggregate, FeatureStats, StatsAccumulator};
+use arrow_array::builder::{ListBuilder, StringBuilder};
+use arrow_array::{
+    Array, ArrayRef, BinaryArray, FixedSizeListArray, Float32Array, Float64Array, Int64Array, ListArray,
+    RecordBatch, StringArray, StructArray,
+};
+use arrow_schema::{DataType, Field, Fields, Schema};
+use fovea_sim::image::write_atomic;
+use fovea_sim::robot::ACTUATOR_NAMES;
+use fovea_sim::{Camera, Image};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::arrow::ArrowWriter;
+use parquet::basic::Compression;
+use parquet::file::properties::WriterProperties;
+use serde_json::{json, Value};
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// The on-disk format version written.
+pub const CODEBASE_VERSION: &str = "v3.0";
+/// Files per chunk folder (LeRobot's default).
+pub const CHUNKS_SIZE: u64 = 1000;
+/// Path template of data files, relative to the root.
+pub const DATA_PATH: &str = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet";
+/// The episode table, relative to the root.
+pub const EPISODES_PATH: &str = "meta/episodes/chunk-000/file-000.parquet";
+
+/// Errors of the dataset code.
+#[derive(Debug, thiserror::Error)]
+pub enum DatasetError {
+    /// A file could not be read or written.
+    #[error("{path}: {message}")]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// The dataset on disk does not match what is being appended.
+    #[error("cannot append to {root}: {message}")]
+    Mismatch {
+        /// Dataset root.
+        root: PathBuf,
+        /// The difference.
+        message: String,
+    },
+    /// A frame does not fit the dataset's features.
+    #[error("frame does not fit the dataset: {0}")]
+    BadFrame(String),
+}
+
+fn file_err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
+    DatasetError::File { path: path.to_path_buf(), message: e.to_string() }
+}
+
+/// What a dataset holds: fixed when it is created.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DatasetSpec {
+    /// Frames per second (25 for fovea recordings, SPEC §4).
+    pub fps: u32,
+    /// `robot_type` in info.json.
+    pub robot_type: String,
+    /// Cameras stored, each as `observation.images.<name>`.
+    pub cameras: Vec<Camera>,
+    /// Image size (width, height).
+    pub image_size: (u32, u32),
+}
+
+/// The vector features of a frame, with their dimensions and component names.
+fn vector_features() -> Vec<(&'static str, usize, Vec<String>)> {
+    let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let pose: Vec<String> = (0..16).map(|i| format!("m{}{}", i / 4, i % 4)).collect();
+    vec![
+        ("observation.state", 21, names(&ACTUATOR_NAMES)),
+        (
+            "observation.environment_state",
+            14,
+            names(&[
+                "needle_x",
+                "needle_y",
+                "needle_z",
+                "needle_qw",
+                "needle_qx",
+                "needle_qy",
+                "needle_qz",
+                "block_x",
+                "block_y",
+                "block_z",
+                "block_qw",
+                "block_qx",
+                "block_qy",
+                "block_qz",
+            ]),
+        ),
+        ("action", 21, names(&ACTUATOR_NAMES)),
+        ("left_eye", 2, names(&["x", "y"])),
+        ("right_eye", 2, names(&["x", "y"])),
+        ("left_arm_pose", 16, pose.clone()),
+        ("right_arm_pose", 16, pose.clone()),
+        ("middle_arm_pose", 16, pose),
+    ]
+}
+
+/// One recorded frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    /// One image per camera of the spec.
+    pub images: BTreeMap<Camera, Image>,
+    /// The vector features by key (see the module's feature list), each of its dimension.
+    pub vectors: BTreeMap<&'static str, Vec<f32>>,
+}
+
+/// One row of the episode table.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpisodeRecord {
+    /// Index of the episode.
+    pub episode_index: u64,
+    /// Task strings of the episode.
+    pub tasks: Vec<String>,
+    /// Frames.
+    pub length: u64,
+    /// Data file of the episode: chunk and file index.
+    pub data_file: (u64, u64),
+    /// Global frame index range `[from, to)`.
+    pub dataset_range: (u64, u64),
+    /// Per-feature statistics of the episode.
+    pub stats: BTreeMap<String, FeatureStats>,
+}
+
+/// Writes episodes into a LeRobot v3.0 dataset, creating it or appending to it.
+pub struct DatasetWriter {
+    root: PathBuf,
+    spec: DatasetSpec,
+    episodes: Vec<EpisodeRecord>,
+    tasks: Vec<String>,
+    frames: Vec<Frame>,
+}
+
+fn data_file_path(chunk: u64, file: u64) -> String {
+    format!("data/chunk-{chunk:03}/file-{file:03}.parquet")
+}
+
+impl DatasetWriter {
+    /// Opens the dataset at `root` for appending (its spec must equal `spec`), or creates it.
+    /// Rolls back a half-committed episode left by an interrupted run.
+    pub fn open_or_create(root: &Path, spec: DatasetSpec) -> Result<Self, DatasetError> {
+        let mut w =
+            DatasetWriter { root: root.to_path_buf(), spec, episodes: vec![], tasks: vec![], frames: vec![] };
+        if root.join("meta/info.json").is_file() {
+            let existing = crate::reader::Dataset::open(root)?;
+            let on_disk = existing.spec();
+            if on_disk != w.spec {
+                return Err(DatasetError::Mismatch {
+                    root: root.to_path_buf(),
+                    message: format!("it holds {on_disk:?}, this run writes {:?}", w.spec),
+                });
+            }
+            w.episodes = existing.episodes.clone();
+            w.tasks = existing.tasks.clone();
+            existing.remove_orphans()?;
+        } else {
+            std::fs::create_dir_all(root.join("meta")).map_err(|e| file_err(root, e))?;
+            w.write_meta()?;
+        }
+        Ok(w)
+    }
+
+    /// Episodes committed so far.
+    pub fn episodes(&self) -> &[EpisodeRecord] {
+        &self.episodes
+    }
+
+    /// Frames committed so far.
+    pub fn total_frames(&self) -> u64 {
+        self.episodes.last().map_or(0, |e| e.dataset_range.1)
+    }
+
+    /// Adds a frame to the episode being recorded.
+    pub fn add_frame(&mut self, frame: Frame) -> Result<(), DatasetError> {
+        for cam in &self.spec.cameras {
+            let img =
+                frame.images.get(cam).ok_or_else(|| DatasetError::BadFrame(format!("no image for {cam}")))?;
+            if (img.width, img.height) != self.spec.image_size {
+                return Err(DatasetError::BadFrame(format!(
+                    "{cam} image is {}x{}, the dataset stores {}x{}",
+                    img.width, img.height, self.spec.image_size.0, self.spec.image_size.1
+                )));
+            }
+        }
+        for (key, dim, _) in vector_features() {
+            let v = frame.vectors.get(key).ok_or_else(|| DatasetError::BadFrame(format!("no '{key}'")))?;
+            if v.len() != dim {
+                return Err(DatasetError::BadFrame(format!(
+                    "'{key}' has {} values, expected {dim}",
+                    v.len()
+                )));
+            }
+        }
+        self.frames.push(frame);
+        Ok(())
+    }
+
+    /// Drops the frames of the episode being recorded (a failed or redone episode).
+    pub fn discard_episode(&mut self) {
+        self.frames.clear();
+    }
+
+    /// Commits the episode being recorded under `task`; returns its index.
+    pub fn finish_episode(&mut self, task: &str) -> Result<u64, DatasetError> {
+        if self.frames.is_empty() {
+            return Err(DatasetError::BadFrame("an episode needs at least one frame".into()));
+        }
+        let episode_index = self.episodes.len() as u64;
+        let task_index = match self.tasks.iter().position(|t| t == task) {
+            Some(i) => i,
+            None => {
+                self.tasks.push(task.to_string());
+                self.tasks.len() - 1
+            }
+        } as i64;
+        let from = self.total_frames();
+        let length = self.frames.len() as u64;
+        let data_file = (episode_index / CHUNKS_SIZE, episode_index % CHUNKS_SIZE);
+        let (batch, stats) = self.episode_batch(episode_index, task_index, from)?;
+        let path = self.root.join(data_file_path(data_file.0, data_file.1));
+        write_parquet(&path, &batch)?;
+        self.episodes.push(EpisodeRecord {
+            episode_index,
+            tasks: vec![task.to_string()],
+            length,
+            data_file,
+            dataset_range: (from, from + length),
+            stats,
+        });
+        self.frames.clear();
+        self.write_meta()?;
+        Ok(episode_index)
+    }
+
+    fn episode_batch(
+        &self,
+        episode_index: u64,
+        task_index: i64,
+        from: u64,
+    ) -> Result<(RecordBatch, BTreeMap<String, FeatureStats>), DatasetError> {
+        let n = self.frames.len();
+        let mut fields = Vec::new();
+        let mut columns: Vec<ArrayRef> = Vec::new();
+        let mut stats = BTreeMap::new();
+        for cam in &self.spec.cameras {
+            let mut acc = StatsAccumulator::new(3);
+            let mut pngs = Vec::with_capacity(n);
+            for f in &self.frames {
+                let img = &f.images[cam];
+                image_stats(img, &mut acc);
+                pngs.push(img.encode_png());
+            }
+            let key = format!("observation.images.{cam}");
+            stats.insert(key.clone(), acc.finish());
+            let bytes = BinaryArray::from_iter_values(pngs.iter().map(|p| p.as_slice()));
+            let paths = StringArray::from(vec![None::<&str>; n]);
+            let img_fields = image_struct_fields();
+            let arr = StructArray::try_new(img_fields.clone(), vec![Arc::new(bytes), Arc::new(paths)], None)
+                .map_err(|e| DatasetError::BadFrame(e.to_string()))?;
+            fields.push(Field::new(key, DataType::Struct(img_fields), true));
+            columns.push(Arc::new(arr));
+        }
+        for (key, dim, _) in vector_features() {
+            let mut acc = StatsAccumulator::new(dim);
+            let mut values = Vec::with_capacity(n * dim);
+            for f in &self.frames {
+                let v = &f.vectors[key];
+                acc.push(&v.iter().map(|x| *x as f64).collect::<Vec<_>>());
+                values.extend_from_slice(v);
+            }
+            stats.insert(key.to_string(), acc.finish());
+            let item = Arc::new(Field::new("item", DataType::Float32, true));
+            let arr = FixedSizeListArray::try_new(
+                item.clone(),
+                dim as i32,
+                Arc::new(Float32Array::from(values)),
+                None,
+            )
+            .map_err(|e| DatasetError::BadFrame(e.to_string()))?;
+            fields.push(Field::new(key, DataType::FixedSizeList(item, dim as i32), true));
+            columns.push(Arc::new(arr));
+        }
+        let fps = self.spec.fps as f64;
+        let timestamps: Vec<f32> = (0..n).map(|i| (i as f64 / fps) as f32).collect();
+        let scalar_i64: [(&str, Vec<i64>); 4] = [
+            ("frame_index", (0..n as i64).collect()),
+            ("episode_index", vec![episode_index as i64; n]),
+            ("index", (from as i64..from as i64 + n as i64).collect()),
+            ("task_index", vec![task_index; n]),
+        ];
+        stats.insert("timestamp".into(), scalar_stats(timestamps.iter().map(|t| *t as f64)));
+        fields.push(Field::new("timestamp", DataType::Float32, true));
+        columns.push(Arc::new(Float32Array::from(timestamps)));
+        for (key, values) in scalar_i64 {
+            stats.insert(key.into(), scalar_stats(values.iter().map(|v| *v as f64)));
+            fields.push(Field::new(key, DataType::Int64, true));
+            columns.push(Arc::new(Int64Array::from(values)));
+        }
+        let mut metadata = HashMap::new();
+        metadata.insert("huggingface".to_string(), self.huggingface_metadata().to_string());
+        let schema = Arc::new(Schema::new(fields).with_metadata(metadata));
+        let batch =
+            RecordBatch::try_new(schema, columns).map_err(|e| DatasetError::BadFrame(e.to_string()))?;
+        Ok((batch, stats))
+    }
+
+    /// Datasets' `features` schema for the parquet files (lets v2.1 readers type the columns).
+    fn huggingface_metadata(&self) -> Value {
+        let mut features = serde_json::Map::new();
+        for cam in &self.spec.cameras {
+            features.insert(format!("observation.images.{cam}"), json!({"_type": "Image"}));
+        }
+        for (key, dim, _) in vector_features() {
+            features.insert(
+                key.into(),
+                json!({"feature": {"dtype": "float32", "_type": "Value"}, "length": dim, "_type": "Sequence"}),
+            );
+        }
+        features.insert("timestamp".into(), json!({"dtype": "float32", "_type": "Value"}));
+        for key in ["frame_index", "episode_index", "index", "task_index"] {
+            features.insert(key.into(), json!({"dtype": "int64", "_type": "Value"}));
+        }
+        json!({"info": {"features": features}})
+    }
+
+    /// The `features` of info.json.
+    pub fn info_features(spec: &DatasetSpec) -> Value {
+        let mut f = serde_json::Map::new();
+        let (w, h) = spec.image_size;
+        for cam in &spec.cameras {
+            f.insert(
+                format!("observation.images.{cam}"),
+                json!({"dtype": "image", "shape": [h, w, 3], "names": ["height", "width", "channels"]}),
+            );
+        }
+        for (key, dim, names) in vector_features() {
+            f.insert(key.into(), json!({"dtype": "float32", "shape": [dim], "names": names}));
+        }
+        f.insert("timestamp".into(), json!({"dtype": "float32", "shape": [1], "names": null}));
+        for key in ["frame_index", "episode_index", "index", "task_index"] {
+            f.insert(key.into(), json!({"dtype": "int64", "shape": [1], "names": null}));
+        }
+        Value::Object(f)
+    }
+
+    fn write_meta(&self) -> Result<(), DatasetError> {
+        let root = &self.root;
+        write_parquet(&root.join(EPISODES_PATH), &episodes_batch(&self.episodes)?)?;
+        write_parquet(&root.join("meta/tasks.parquet"), &tasks_batch(&self.tasks)?)?;
+        let mut stats = serde_json::Map::new();
+        if !self.episodes.is_empty() {
+            for key in self.episodes[0].stats.keys() {
+                let parts: Vec<FeatureStats> =
+                    self.episodes.iter().filter_map(|e| e.stats.get(key).cloned()).collect();
+                if let Some(s) = aggregate(&parts) {
+                    stats.insert(key.clone(), stats_json(key, &s));
+                }
+            }
+        }
+        let stats_path = root.join("meta/stats.json");
+        write_atomic(&stats_path, Value::Object(stats).to_string().as_bytes())
+            .map_err(|e| file_err(&stats_path, e))?;
+        let total_frames = self.total_frames();
+        let n = self.episodes.len();
+        let info = json!({
+            "codebase_version": CODEBASE_VERSION,
+            "robot_type": self.spec.robot_type,
+            "total_episodes": n,
+            "total_frames": total_frames,
+            "total_tasks": self.tasks.len(),
+            "chunks_size": CHUNKS_SIZE,
+            "data_files_size_in_mb": 100,
+            "video_files_size_in_mb": 200,
+            "fps": self.spec.fps,
+            "splits": {"train": format!("0:{n}")},
+            "data_path": DATA_PATH,
+            "video_path": null,
+            "features": Self::info_features(&self.spec),
+        });
+        let info_path = root.join("meta/info.json");
+        write_atomic(&info_path, serde_json::to_string_pretty(&info).unwrap_or_default().as_bytes())
+            .map_err(|e| file_err(&info_path, e))
+    }
+}
+
+/// Image statistics over every 4th pixel in each direction, channels in [0, 1].
+fn image_stats(img: &Image, acc: &mut StatsAccumulator) {
+    for y in (0..img.height).step_by(4) {
+        for x in (0..img.width).step_by(4) {
+            let p = img.pixel(x, y);
+            acc.push(&[p[0] as f64 / 255.0, p[1] as f64 / 255.0, p[2] as f64 / 255.0]);
+        }
+    }
+}
+
+fn scalar_stats(values: impl Iterator<Item = f64>) -> FeatureStats {
+    let mut acc = StatsAccumulator::new(1);
+    values.for_each(|v| acc.push(&[v]));
+    acc.finish()
+}
+
+/// stats.json entry: images as (3, 1, 1) arrays, everything else flat.
+fn stats_json(key: &str, s: &FeatureStats) -> Value {
+    let shape = |v: &[f64]| -> Value {
+        if key.starts_with("observation.images.") {
+            json!(v.iter().map(|x| json!([[x]])).collect::<Vec<_>>())
+        } else {
+            json!(v)
+        }
+    };
+    json!({"min": shape(&s.min), "max": shape(&s.max), "mean": shape(&s.mean), "std": shape(&s.std), "count": [s.count]})
+}
+
+pub(crate) fn image_struct_fields() -> Fields {
+    Fields::from(vec![Field::new("bytes", DataType::Binary, true), Field::new("path", DataType::Utf8, true)])
+}
+
+const STAT_NAMES: [&str; 5] = ["min", "max", "mean", "std", "count"];
+
+fn episodes_batch(episodes: &[EpisodeRecord]) -> Result<RecordBatch, DatasetError> {
+    let int = |f: &dyn Fn(&EpisodeRecord) -> u64| -> ArrayRef {
+        Arc::new(Int64Array::from(episodes.iter().map(|e| f(e) as i64).collect::<Vec<_>>()))
+    };
+    let mut tasks = ListBuilder::new(StringBuilder::new());
+    for e in episodes {
+        for t in &e.tasks {
+            tasks.values().append_value(t);
+        }
+        tasks.append(true);
+    }
+    let mut fields = vec![
+        Field::new("episode_index", DataType::Int64, true),
+        Field::new("tasks", DataType::List(Arc::new(Field::new("item", DataType::Utf8, true))), true),
+        Field::new("length", DataType::Int64, true),
+        Field::new("data/chunk_index", DataType::Int64, true),
+        Field::new("data/file_index", DataType::Int64, true),
+        Field::new("dataset_from_index", DataType::Int64, true),
+        Field::new("dataset_to_index", DataType::Int64, true),
+        Field::new("meta/episodes/chunk_index", DataType::Int64, true),
+        Field::new("meta/episodes/file_index", DataType::Int64, true),
+    ];
+    let mut columns: Vec<ArrayRef> = vec![
+        int(&|e| e.episode_index),
+        Arc::new(tasks.finish()),
+        int(&|e| e.length),
+        int(&|e| e.data_file.0),
+        int(&|e| e.data_file.1),
+        int(&|e| e.dataset_range.0),
+        int(&|e| e.dataset_range.1),
+        int(&|_| 0),
+        int(&|_| 0),
+    ];
+    let keys: Vec<String> = episodes.first().map(|e| e.stats.keys().cloned().collect()).unwrap_or_default();
+    for key in keys {
+        for stat in STAT_NAMES {
+            let mut b = ListBuilder::new(arrow_array::builder::Float64Builder::new());
+            for e in episodes {
+                let s = e.stats.get(&key);
+                let values: Vec<f64> = match (s, stat) {
+                    (Some(s), "min") => s.min.clone(),
+                    (Some(s), "max") => s.max.clone(),
+                    (Some(s), "mean") => s.mean.clone(),
+                    (Some(s), "std") => s.std.clone(),
+                    (Some(s), _) => vec![s.count as f64],
+                    (None, _) => vec![],
+                };
+                b.values().append_slice(&values);
+                b.append(true);
+            }
+            let col: ListArray = b.finish();
+            fields.push(Field::new(
+                format!("stats/{key}/{stat}"),
+                DataType::List(Arc::new(Field::new("item", DataType::Float64, true))),
+                true,
+            ));
+            columns.push(Arc::new(col));
+        }
+    }
+    RecordBatch::try_new(Arc::new(Schema::new(fields)), columns)
+        .map_err(|e| DatasetError::BadFrame(e.to_string()))
+}
+
+fn tasks_batch(tasks: &[String]) -> Result<RecordBatch, DatasetError> {
+    // pandas reads "task" back as the index because of this metadata (NOTES.md): without it
+    // LeRobot returns the wrong task strings.
+    let pandas = json!({
+        "index_columns": ["task"],
+        "column_indexes": [{"name": null, "field_name": null, "pandas_type": "unicode", "numpy_type": "object", "metadata": {"encoding": "UTF-8"}}],
+        "columns": [
+            {"name": "task_index", "field_name": "task_index", "pandas_type": "int64", "numpy_type": "int64", "metadata": null},
+            {"name": "task", "field_name": "task", "pandas_type": "unicode", "numpy_type": "object", "metadata": null}
+        ],
+        "creator": {"library": "fovea", "version": env!("CARGO_PKG_VERSION")},
+        "pandas_version": "2.2.3"
+    });
+    let mut metadata = HashMap::new();
+    metadata.insert("pandas".to_string(), pandas.to_string());
+    let schema = Schema::new(vec![
+        Field::new("task_index", DataType::Int64, true),
+        Field::new("task", DataType::Utf8, true),
+    ])
+    .with_metadata(metadata);
+    RecordBatch::try_new(
+        Arc::new(schema),
+        vec![
+            Arc::new(Int64Array::from((0..tasks.len() as i64).collect::<Vec<_>>())),
+            Arc::new(StringArray::from(tasks.to_vec())),
+        ],
+    )
+    .map_err(|e| DatasetError::BadFrame(e.to_string()))
+}
+
+/// Writes one record batch as a parquet file, atomically.
+fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<(), DatasetError> {
+    let props = WriterProperties::builder().set_compression(Compression::SNAPPY).build();
+    let mut buf = Vec::new();
+    let mut writer =
+        ArrowWriter::try_new(&mut buf, batch.schema(), Some(props)).map_err(|e| file_err(path, e))?;
+    writer.write(batch).map_err(|e| file_err(path, e))?;
+    writer.close().map_err(|e| file_err(path, e))?;
+    write_atomic(path, &buf).map_err(|e| file_err(path, e))
+}
+
+/// Reads every record batch of a parquet file.
+pub(crate) fn read_parquet(path: &Path) -> Result<Vec<RecordBatch>, DatasetError> {
+    let file = std::fs::File::open(path).map_err(|e| file_err(path, e))?;
+    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
+        .map_err(|e| file_err(path, format!("not a readable parquet file ({e})")))?
+        .build()
+        .map_err(|e| file_err(path, e))?;
+    reader.map(|b| b.map_err(|e| file_err(path, e))).collect()
+}
+
+/// Column `name` of `batch` as a concrete array type.
+pub(crate) fn column<'a, T: 'static>(
+    batch: &'a RecordBatch,
+    name: &str,
+    path: &Path,
+) -> Result<&'a T, DatasetError> {
+    batch
+        .column_by_name(name)
+        .ok_or_else(|| file_err(path, format!("no column '{name}'")))?
+        .as_any()
+        .downcast_ref::<T>()
+        .ok_or_else(|| file_err(path, format!("column '{name}' has an unexpected type")))
+}
+
+/// The per-episode stats stored in an episode table row.
+pub(crate) fn episode_stats(batch: &RecordBatch, row: usize) -> BTreeMap<String, FeatureStats> {
+    let mut out: BTreeMap<String, FeatureStats> = BTreeMap::new();
+    let schema = batch.schema();
+    for (i, field) in schema.fields().iter().enumerate() {
+        let Some(rest) = field.name().strip_prefix("stats/") else { continue };
+        let Some((key, stat)) = rest.rsplit_once('/') else { continue };
+        let Some(list) = batch.column(i).as_any().downcast_ref::<ListArray>() else { continue };
+        let values = list.value(row);
+        let Some(values) = values.as_any().downcast_ref::<Float64Array>() else { continue };
+        let v: Vec<f64> = values.values().to_vec();
+        let e = out.entry(key.to_string()).or_insert(FeatureStats {
+            min: vec![],
+            max: vec![],
+            mean: vec![],
+            std: vec![],
+            count: 0,
+        });
+        match stat {
+            "min" => e.min = v,
+            "max" => e.max = v,
+            "mean" => e.mean = v,
+            "std" => e.std = v,
+            "count" => e.count = v.first().copied().unwrap_or(0.0) as u64,
+            _ => {}
+        }
+    }
+    out
+}

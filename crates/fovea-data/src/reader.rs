@@ -1,0 +1,215 @@
+//! Opening, describing and validating LeRobot v3.0 datasets.
+
+use crate::lerobot::{
+    column, episode_stats, read_parquet, DatasetError, DatasetSpec, EpisodeRecord, EPISODES_PATH,
+};
+use arrow_array::{Array, Int64Array, ListArray, StringArray};
+use fovea_sim::Camera;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+/// A dataset on disk: its metadata, loaded.
+#[derive(Clone, Debug)]
+pub struct Dataset {
+    /// Root folder.
+    pub root: PathBuf,
+    /// `meta/info.json`.
+    pub info: Value,
+    /// The committed episodes (as many as `info.json` counts).
+    pub episodes: Vec<EpisodeRecord>,
+    /// Task strings by task index.
+    pub tasks: Vec<String>,
+}
+
+fn err(path: &Path, message: impl Into<String>) -> DatasetError {
+    DatasetError::File { path: path.to_path_buf(), message: message.into() }
+}
+
+impl Dataset {
+    /// Reads the metadata of the dataset at `root`.
+    pub fn open(root: &Path) -> Result<Self, DatasetError> {
+        let info_path = root.join("meta/info.json");
+        let text = std::fs::read_to_string(&info_path)
+            .map_err(|e| err(&info_path, format!("{e}: is this a LeRobot dataset folder?")))?;
+        let info: Value =
+            serde_json::from_str(&text).map_err(|e| err(&info_path, format!("not valid JSON ({e})")))?;
+        let version = info["codebase_version"].as_str().unwrap_or("?");
+        if version != "v3.0" {
+            return Err(err(
+                &info_path,
+                format!("codebase_version {version} is not supported yet (fovea reads v3.0)"),
+            ));
+        }
+        let total =
+            info["total_episodes"].as_u64().ok_or_else(|| err(&info_path, "no total_episodes"))? as usize;
+
+        let tasks_path = root.join("meta/tasks.parquet");
+        let mut tasks: Vec<(i64, String)> = Vec::new();
+        for b in read_parquet(&tasks_path)? {
+            let idx = column::<Int64Array>(&b, "task_index", &tasks_path)?;
+            let names = column::<StringArray>(&b, "task", &tasks_path)?;
+            for i in 0..b.num_rows() {
+                tasks.push((idx.value(i), names.value(i).to_string()));
+            }
+        }
+        tasks.sort();
+
+        let ep_path = root.join(EPISODES_PATH);
+        let mut episodes = Vec::new();
+        for b in read_parquet(&ep_path)? {
+            let int = |name: &str| column::<Int64Array>(&b, name, &ep_path);
+            let (index, length) = (int("episode_index")?, int("length")?);
+            let (chunk, file) = (int("data/chunk_index")?, int("data/file_index")?);
+            let (from, to) = (int("dataset_from_index")?, int("dataset_to_index")?);
+            let task_lists = column::<ListArray>(&b, "tasks", &ep_path)?;
+            for i in 0..b.num_rows() {
+                let list = task_lists.value(i);
+                let names = list
+                    .as_any()
+                    .downcast_ref::<StringArray>()
+                    .ok_or_else(|| err(&ep_path, "tasks are not strings"))?;
+                episodes.push(EpisodeRecord {
+                    episode_index: index.value(i) as u64,
+                    tasks: (0..names.len()).map(|k| names.value(k).to_string()).collect(),
+                    length: length.value(i) as u64,
+                    data_file: (chunk.value(i) as u64, file.value(i) as u64),
+                    dataset_range: (from.value(i) as u64, to.value(i) as u64),
+                    stats: episode_stats(&b, i),
+                });
+            }
+        }
+        episodes.sort_by_key(|e| e.episode_index);
+        if episodes.len() < total {
+            return Err(err(
+                &ep_path,
+                format!("{} episodes listed but info.json counts {total}", episodes.len()),
+            ));
+        }
+        // Rows beyond info.json's count belong to an episode whose commit was interrupted.
+        episodes.truncate(total);
+        Ok(Dataset {
+            root: root.to_path_buf(),
+            info,
+            episodes,
+            tasks: tasks.into_iter().map(|(_, t)| t).collect(),
+        })
+    }
+
+    /// The spec the dataset was written with.
+    pub fn spec(&self) -> DatasetSpec {
+        let features = self.info["features"].as_object().cloned().unwrap_or_default();
+        let cameras: Vec<Camera> = Camera::ALL
+            .into_iter()
+            .filter(|c| features.contains_key(&format!("observation.images.{c}")))
+            .collect();
+        let (w, h) = cameras
+            .first()
+            .and_then(|c| {
+                let shape = features[&format!("observation.images.{c}")]["shape"].as_array()?.clone();
+                Some((shape.get(1)?.as_u64()? as u32, shape.first()?.as_u64()? as u32))
+            })
+            .unwrap_or((0, 0));
+        DatasetSpec {
+            fps: self.info["fps"].as_u64().unwrap_or(0) as u32,
+            robot_type: self.info["robot_type"].as_str().unwrap_or_default().to_string(),
+            cameras,
+            image_size: (w, h),
+        }
+    }
+
+    /// Total frames committed.
+    pub fn total_frames(&self) -> u64 {
+        self.episodes.last().map_or(0, |e| e.dataset_range.1)
+    }
+
+    fn data_path(&self, e: &EpisodeRecord) -> PathBuf {
+        self.root.join(format!("data/chunk-{:03}/file-{:03}.parquet", e.data_file.0, e.data_file.1))
+    }
+
+    /// Files under `data/` that no committed episode refers to (left by an interrupted run).
+    pub fn orphans(&self) -> Vec<PathBuf> {
+        let known: std::collections::HashSet<PathBuf> =
+            self.episodes.iter().map(|e| self.data_path(e)).collect();
+        let mut out = Vec::new();
+        let Ok(chunks) = std::fs::read_dir(self.root.join("data")) else { return out };
+        for chunk in chunks.flatten() {
+            let Ok(files) = std::fs::read_dir(chunk.path()) else { continue };
+            for f in files.flatten() {
+                if !known.contains(&f.path()) {
+                    out.push(f.path());
+                }
+            }
+        }
+        out.sort();
+        out
+    }
+
+    /// Deletes [`Dataset::orphans`].
+    pub fn remove_orphans(&self) -> Result<usize, DatasetError> {
+        let orphans = self.orphans();
+        for p in &orphans {
+            std::fs::remove_file(p).map_err(|e| err(p, e.to_string()))?;
+        }
+        Ok(orphans.len())
+    }
+
+    /// Checks the dataset; returns what is wrong (empty when it is valid).
+    pub fn validate(&self) -> Vec<String> {
+        let mut problems = Vec::new();
+        let mut expected_from = 0;
+        for e in &self.episodes {
+            if e.dataset_range.0 != expected_from || e.dataset_range.1 - e.dataset_range.0 != e.length {
+                problems.push(format!(
+                    "episode {}: frame range {:?} does not follow on from {expected_from} with length {}",
+                    e.episode_index, e.dataset_range, e.length
+                ));
+            }
+            expected_from = e.dataset_range.1;
+            let path = self.data_path(e);
+            match read_parquet(&path) {
+                Err(x) => problems.push(format!("episode {}: {x}", e.episode_index)),
+                Ok(batches) => {
+                    let rows: usize = batches.iter().map(|b| b.num_rows()).sum();
+                    if rows as u64 != e.length {
+                        problems.push(format!(
+                            "episode {}: {} has {rows} frames, the table says {}",
+                            e.episode_index,
+                            path.display(),
+                            e.length
+                        ));
+                    }
+                    for b in &batches {
+                        match column::<Int64Array>(b, "episode_index", &path) {
+                            Ok(c) if c.values().iter().all(|v| *v as u64 == e.episode_index) => {}
+                            Ok(_) => problems.push(format!(
+                                "episode {}: {} holds frames of another episode",
+                                e.episode_index,
+                                path.display()
+                            )),
+                            Err(x) => problems.push(x.to_string()),
+                        }
+                    }
+                }
+            }
+        }
+        let total_frames = self.info["total_frames"].as_u64().unwrap_or(u64::MAX);
+        if total_frames != expected_from {
+            problems
+                .push(format!("info.json counts {total_frames} frames, the episodes hold {expected_from}"));
+        }
+        if self.info["total_tasks"].as_u64() != Some(self.tasks.len() as u64) {
+            problems.push(format!(
+                "info.json counts {} tasks, tasks.parquet holds {}",
+                self.info["total_tasks"],
+                self.tasks.len()
+            ));
+        }
+        if !self.root.join("meta/stats.json").is_file() {
+            problems.push("meta/stats.json is missing (LeRobot's trainer needs it)".into());
+        }
+        for o in self.orphans() {
+            problems.push(format!("{} belongs to no committed episode (interrupted run; `fovea dataset validate --repair` removes it)", o.display()));
+        }
+        problems
+    }
+}

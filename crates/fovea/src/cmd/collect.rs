@@ -1,0 +1,141 @@
+//! `fovea collect scripted`: demonstrations by the scripted expert with synthetic gaze, written
+//! as a LeRobot dataset.
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Subcommand};
+use fovea_data::lerobot::{DatasetSpec, DatasetWriter, Frame};
+use fovea_sim::expert::{run_scripted_episode, DemoFrame};
+use fovea_sim::gaze::GazeConfig;
+use fovea_sim::{Camera, Env, EnvConfig, Task, Variant};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Subcommands of `fovea collect`.
+#[derive(Subcommand)]
+pub enum CollectCommand {
+    /// The scripted expert with human-like synthetic gaze.
+    Scripted(ScriptedArgs),
+}
+
+/// Arguments of `fovea collect scripted`.
+#[derive(Args)]
+pub struct ScriptedArgs {
+    /// Task name.
+    #[arg(long, default_value = "thread-needle")]
+    task: String,
+    /// Variant of every episode.
+    #[arg(long, default_value = "in-distribution")]
+    variant: String,
+    /// Episodes to keep (failed ones are retried with the next seed unless --keep-failed).
+    #[arg(long, default_value_t = 100)]
+    episodes: u64,
+    /// Dataset folder; an existing fovea dataset is appended to.
+    #[arg(long)]
+    out: PathBuf,
+    /// Cameras to store: `all` or a comma-separated list. The policy needs zed_cam_left.
+    #[arg(long, default_value = "all")]
+    cameras: String,
+    /// Image width, pixels.
+    #[arg(long, default_value_t = 320)]
+    width: u32,
+    /// Image height, pixels.
+    #[arg(long, default_value_t = 240)]
+    height: u32,
+    /// Seed of the first episode; later episodes use the following seeds. Default: continue
+    /// after the dataset's last episode (0 for a new dataset).
+    #[arg(long)]
+    seed_start: Option<u64>,
+    /// Keep episodes that do not reach reward 5.
+    #[arg(long)]
+    keep_failed: bool,
+}
+
+/// Runs a `fovea collect` subcommand.
+pub fn run(cmd: CollectCommand) -> Result<()> {
+    match cmd {
+        CollectCommand::Scripted(a) => scripted(&a),
+    }
+}
+
+fn to_frame(f: DemoFrame) -> Frame {
+    let mut vectors: BTreeMap<&'static str, Vec<f32>> = BTreeMap::new();
+    vectors.insert("observation.state", f.observation.state.to_vec());
+    vectors.insert("observation.environment_state", f.observation.environment_state.to_vec());
+    vectors.insert("action", f.action.to_vec());
+    vectors.insert("left_eye", f.gaze.left_eye.to_vec());
+    vectors.insert("right_eye", f.gaze.right_eye.to_vec());
+    vectors.insert("left_arm_pose", f.ee_poses[0].to_vec());
+    vectors.insert("right_arm_pose", f.ee_poses[1].to_vec());
+    vectors.insert("middle_arm_pose", f.ee_poses[2].to_vec());
+    Frame { images: f.observation.images, vectors }
+}
+
+/// Collects scripted demonstrations into a dataset.
+pub fn scripted(a: &ScriptedArgs) -> Result<()> {
+    let task: Task = a.task.parse()?;
+    let variant: Variant = a.variant.parse()?;
+    let cameras = Camera::parse_list(&a.cameras)?;
+    if a.episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    let spec = DatasetSpec {
+        fps: 25,
+        robot_type: "av_aloha".into(),
+        cameras: cameras.clone(),
+        image_size: (a.width, a.height),
+    };
+    let mut writer = DatasetWriter::open_or_create(&a.out, spec)
+        .with_context(|| format!("opening the dataset at {}", a.out.display()))?;
+    let already = writer.episodes().len() as u64;
+    let config =
+        EnvConfig { task, ..EnvConfig::recording() }.with_cameras(cameras).with_image_size(a.width, a.height);
+    let mut env = Env::new(config)?;
+    let mut seed = a.seed_start.unwrap_or(already);
+    let bar = ProgressBar::new(a.episodes).with_style(
+        ProgressStyle::with_template(
+            "{prefix:>8} [{bar:30}] {pos}/{len} episodes  {per_sec}  eta {eta}  {msg}",
+        )?
+        .progress_chars("=> "),
+    );
+    bar.set_prefix("collect");
+    let (mut kept, mut tried, mut succeeded) = (0u64, 0u64, 0u64);
+    let started = Instant::now();
+    // A bounded number of attempts: an expert that keeps failing must not loop forever.
+    let max_attempts = a.episodes * 3 + 10;
+    while kept < a.episodes && tried < max_attempts {
+        let mut frames = Vec::new();
+        let summary =
+            run_scripted_episode(&mut env, seed, variant, GazeConfig::default(), (a.width, a.height), |f| {
+                frames.push(to_frame(f));
+                Ok(())
+            })?;
+        tried += 1;
+        succeeded += summary.success as u64;
+        if summary.success || a.keep_failed {
+            for f in frames {
+                writer.add_frame(f)?;
+            }
+            writer.finish_episode(task.instruction())?;
+            kept += 1;
+            bar.inc(1);
+        }
+        bar.set_message(format!("seed {seed}, expert success {succeeded}/{tried}"));
+        seed += 1;
+    }
+    bar.finish();
+    let secs = started.elapsed().as_secs_f64();
+    println!(
+        "expert success {succeeded}/{tried} ({:.1} %); kept {kept} episode(s), {} in the dataset ({} frames) at {}",
+        100.0 * succeeded as f64 / tried.max(1) as f64,
+        writer.episodes().len(),
+        writer.total_frames(),
+        a.out.display()
+    );
+    println!("{:.2} episodes/minute", 60.0 * tried as f64 / secs);
+    if kept < a.episodes {
+        bail!("only {kept} of {} episodes succeeded within {tried} attempts", a.episodes);
+    }
+    Ok(())
+}
