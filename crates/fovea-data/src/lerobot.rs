@@ -121,6 +121,11 @@ fn vector_features() -> Vec<(&'static str, usize, Vec<String>)> {
     ]
 }
 
+/// The static key of a vector feature, if `name` is one.
+pub fn vector_feature_key(name: &str) -> Option<&'static str> {
+    vector_features().into_iter().map(|(k, _, _)| k).find(|k| *k == name)
+}
+
 /// One recorded frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {

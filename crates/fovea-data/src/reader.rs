@@ -1,10 +1,14 @@
 //! Opening, describing and validating LeRobot v3.0 datasets.
 
+use crate::lerobot::Frame;
 use crate::lerobot::{
     column, episode_stats, read_parquet, DatasetError, DatasetSpec, EpisodeRecord, EPISODES_PATH,
 };
-use arrow_array::{Array, Int64Array, ListArray, StringArray};
+use arrow_array::{
+    Array, BinaryArray, FixedSizeListArray, Float32Array, Int64Array, ListArray, StringArray, StructArray,
+};
 use fovea_sim::Camera;
+use fovea_sim::Image;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -126,6 +130,63 @@ impl Dataset {
         self.root.join(format!("data/chunk-{:03}/file-{:03}.parquet", e.data_file.0, e.data_file.1))
     }
 
+    /// The frames of one episode, images decoded, in frame order.
+    pub fn read_frames(&self, episode_index: u64) -> Result<Vec<Frame>, DatasetError> {
+        let e = self.episodes.iter().find(|e| e.episode_index == episode_index).ok_or_else(|| {
+            err(&self.root, format!("no episode {episode_index} (the dataset has {})", self.episodes.len()))
+        })?;
+        let path = self.data_path(e);
+        let spec = self.spec();
+        let mut frames = Vec::with_capacity(e.length as usize);
+        for b in read_parquet(&path)? {
+            let episode = column::<Int64Array>(&b, "episode_index", &path)?;
+            let mut images = Vec::new();
+            for cam in &spec.cameras {
+                let col = column::<StructArray>(&b, &format!("observation.images.{cam}"), &path)?;
+                let bytes = col
+                    .column_by_name("bytes")
+                    .and_then(|c| c.as_any().downcast_ref::<BinaryArray>())
+                    .ok_or_else(|| err(&path, format!("observation.images.{cam} has no PNG bytes")))?;
+                images.push((*cam, bytes.clone()));
+            }
+            let mut vectors = Vec::new();
+            let schema = b.schema();
+            for field in schema.fields() {
+                if let Some(list) = b
+                    .column_by_name(field.name())
+                    .and_then(|c| c.as_any().downcast_ref::<FixedSizeListArray>())
+                {
+                    if let Some(key) = crate::lerobot::vector_feature_key(field.name()) {
+                        vectors.push((key, list.clone()));
+                    }
+                }
+            }
+            for row in 0..b.num_rows() {
+                if episode.value(row) as u64 != episode_index {
+                    continue;
+                }
+                let mut frame = Frame { images: Default::default(), vectors: Default::default() };
+                for (cam, bytes) in &images {
+                    frame.images.insert(
+                        *cam,
+                        decode_png(bytes.value(row))
+                            .map_err(|m| err(&path, format!("{cam} frame {row}: {m}")))?,
+                    );
+                }
+                for (key, list) in &vectors {
+                    let v = list.value(row);
+                    let v = v
+                        .as_any()
+                        .downcast_ref::<Float32Array>()
+                        .ok_or_else(|| err(&path, format!("'{key}' is not float32")))?;
+                    frame.vectors.insert(key, v.values().to_vec());
+                }
+                frames.push(frame);
+            }
+        }
+        Ok(frames)
+    }
+
     /// Files under `data/` that no committed episode refers to (left by an interrupted run).
     pub fn orphans(&self) -> Vec<PathBuf> {
         let known: std::collections::HashSet<PathBuf> =
@@ -165,30 +226,38 @@ impl Dataset {
                 ));
             }
             expected_from = e.dataset_range.1;
-            let path = self.data_path(e);
-            match read_parquet(&path) {
-                Err(x) => problems.push(format!("episode {}: {x}", e.episode_index)),
-                Ok(batches) => {
-                    let rows: usize = batches.iter().map(|b| b.num_rows()).sum();
-                    if rows as u64 != e.length {
-                        problems.push(format!(
-                            "episode {}: {} has {rows} frames, the table says {}",
-                            e.episode_index,
-                            path.display(),
-                            e.length
-                        ));
-                    }
-                    for b in &batches {
-                        match column::<Int64Array>(b, "episode_index", &path) {
-                            Ok(c) if c.values().iter().all(|v| *v as u64 == e.episode_index) => {}
-                            Ok(_) => problems.push(format!(
-                                "episode {}: {} holds frames of another episode",
-                                e.episode_index,
-                                path.display()
-                            )),
-                            Err(x) => problems.push(x.to_string()),
-                        }
-                    }
+        }
+        // A data file may hold several episodes (LeRobot's writer packs them): read each file
+        // once and count its frames per episode.
+        let mut by_file: std::collections::BTreeMap<PathBuf, Vec<&EpisodeRecord>> = Default::default();
+        for e in &self.episodes {
+            by_file.entry(self.data_path(e)).or_default().push(e);
+        }
+        for (path, episodes) in by_file {
+            let batches = match read_parquet(&path) {
+                Ok(b) => b,
+                Err(x) => {
+                    let ids: Vec<u64> = episodes.iter().map(|e| e.episode_index).collect();
+                    problems.push(format!("episodes {ids:?}: {x}"));
+                    continue;
+                }
+            };
+            let mut counts: std::collections::HashMap<u64, u64> = Default::default();
+            for b in &batches {
+                match column::<Int64Array>(b, "episode_index", &path) {
+                    Ok(c) => c.values().iter().for_each(|v| *counts.entry(*v as u64).or_default() += 1),
+                    Err(x) => problems.push(x.to_string()),
+                }
+            }
+            for e in episodes {
+                let got = counts.get(&e.episode_index).copied().unwrap_or(0);
+                if got != e.length {
+                    problems.push(format!(
+                        "episode {}: {} holds {got} of its frames, the episode table says {}",
+                        e.episode_index,
+                        path.display(),
+                        e.length
+                    ));
                 }
             }
         }
@@ -212,4 +281,23 @@ impl Dataset {
         }
         problems
     }
+}
+
+/// Decodes an RGB (or RGBA/grey, converted) 8-bit PNG.
+pub fn decode_png(bytes: &[u8]) -> Result<Image, String> {
+    let mut decoder = png::Decoder::new(std::io::Cursor::new(bytes));
+    decoder.set_transformations(png::Transformations::EXPAND | png::Transformations::STRIP_16);
+    let mut reader = decoder.read_info().map_err(|e| format!("not a PNG ({e})"))?;
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).map_err(|e| format!("corrupt PNG ({e})"))?;
+    let (w, h) = (info.width, info.height);
+    let data = &buf[..info.buffer_size()];
+    let rgb = match info.color_type {
+        png::ColorType::Rgb => data.to_vec(),
+        png::ColorType::Rgba => data.chunks(4).flat_map(|p| [p[0], p[1], p[2]]).collect(),
+        png::ColorType::Grayscale => data.iter().flat_map(|g| [*g, *g, *g]).collect(),
+        png::ColorType::GrayscaleAlpha => data.chunks(2).flat_map(|p| [p[0], p[0], p[0]]).collect(),
+        other => return Err(format!("unsupported PNG colour type {other:?}")),
+    };
+    Ok(Image { width: w, height: h, rgb })
 }

@@ -1,0 +1,138 @@
+//! Writer → reader round trips, appending, and clear errors for damaged datasets.
+
+use fovea_data::lerobot::{DatasetError, DatasetSpec, DatasetWriter, Frame};
+use fovea_data::reader::Dataset;
+use fovea_sim::{Camera, Image};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+const KEYS: [(&str, usize); 8] = [
+    ("observation.state", 21),
+    ("observation.environment_state", 14),
+    ("action", 21),
+    ("left_eye", 2),
+    ("right_eye", 2),
+    ("left_arm_pose", 16),
+    ("right_arm_pose", 16),
+    ("middle_arm_pose", 16),
+];
+
+fn spec() -> DatasetSpec {
+    DatasetSpec { fps: 25, robot_type: "av_aloha".into(), cameras: vec![Camera::ZedLeft], image_size: (8, 6) }
+}
+
+/// Frame `i` of episode `e`: every vector value is `e + i/100`, the image a gradient.
+fn frame(e: usize, i: usize) -> Frame {
+    let mut vectors = BTreeMap::new();
+    for (k, dim) in KEYS {
+        vectors.insert(k, vec![e as f32 + i as f32 / 100.0; dim]);
+    }
+    let rgb = (0..8 * 6 * 3).map(|k| ((k * 5 + i + 40 * e) % 256) as u8).collect();
+    let mut images = BTreeMap::new();
+    images.insert(Camera::ZedLeft, Image { width: 8, height: 6, rgb });
+    Frame { images, vectors }
+}
+
+fn tempdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fovea-data-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn write(root: &PathBuf, episodes: &[usize]) -> DatasetWriter {
+    let mut w = DatasetWriter::open_or_create(root, spec()).unwrap();
+    for &len in episodes {
+        let e = w.episodes().len();
+        for i in 0..len {
+            w.add_frame(frame(e, i)).unwrap();
+        }
+        w.finish_episode("thread the needle").unwrap();
+    }
+    w
+}
+
+#[test]
+fn round_trip_and_append() {
+    let root = tempdir("roundtrip");
+    write(&root, &[5, 3]);
+    let d = Dataset::open(&root).unwrap();
+    assert_eq!(d.spec(), spec());
+    assert_eq!(d.episodes.len(), 2);
+    assert_eq!((d.episodes[1].length, d.episodes[1].dataset_range), (3, (5, 8)));
+    assert_eq!(d.tasks, vec!["thread the needle".to_string()]);
+    assert!(d.validate().is_empty(), "{:?}", d.validate());
+    let frames = d.read_frames(1).unwrap();
+    assert_eq!(frames.len(), 3);
+    assert_eq!(frames[2], frame(1, 2), "images and vectors survive the round trip exactly");
+    // Per-episode stats, by hand: episode 0's state is 0.00 .. 0.04 → mean 0.02.
+    let s = &d.episodes[0].stats["observation.state"];
+    assert!((s.mean[0] - 0.02).abs() < 1e-6 && s.count == 5);
+
+    // Appending continues the indices and keeps the earlier episodes.
+    write(&root, &[4]);
+    let d = Dataset::open(&root).unwrap();
+    assert_eq!(d.episodes.len(), 3);
+    assert_eq!(d.episodes[2].dataset_range, (8, 12));
+    assert!(d.validate().is_empty(), "{:?}", d.validate());
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("meta/stats.json")).unwrap()).unwrap();
+    assert_eq!(stats["observation.state"]["count"][0], 12);
+    assert_eq!(stats["observation.images.zed_cam_left"]["mean"].as_array().unwrap().len(), 3);
+}
+
+#[test]
+fn bad_frames_and_mismatched_appends_are_refused() {
+    let root = tempdir("mismatch");
+    let mut w = write(&root, &[2]);
+    let mut f = frame(0, 0);
+    f.vectors.insert("action", vec![0.0; 20]);
+    let err = w.add_frame(f).unwrap_err().to_string();
+    assert!(err.contains("'action' has 20 values, expected 21"), "{err}");
+    let mut f = frame(0, 0);
+    f.images.insert(Camera::ZedLeft, Image::black(4, 4));
+    assert!(w.add_frame(f).unwrap_err().to_string().contains("image is 4x4, the dataset stores 8x6"));
+    let other = DatasetSpec { cameras: vec![Camera::ZedLeft, Camera::Overhead], ..spec() };
+    match DatasetWriter::open_or_create(&root, other) {
+        Err(DatasetError::Mismatch { .. }) => {}
+        Err(e) => panic!("unexpected error {e}"),
+        Ok(_) => panic!("a dataset with other cameras was appended to"),
+    }
+}
+
+#[test]
+fn damaged_datasets_give_clear_errors() {
+    let root = tempdir("damaged");
+    write(&root, &[3, 3]);
+    // A truncated data file: validate names the episode and the file.
+    let data = root.join("data/chunk-000/file-001.parquet");
+    let bytes = std::fs::read(&data).unwrap();
+    std::fs::write(&data, &bytes[..bytes.len() / 2]).unwrap();
+    let problems = Dataset::open(&root).unwrap().validate();
+    assert!(
+        problems.iter().any(|p| p.contains("file-001.parquet") && p.contains("not a readable parquet file")),
+        "{problems:?}"
+    );
+    // A corrupt info.json: opening says so.
+    std::fs::write(root.join("meta/info.json"), b"{ truncated").unwrap();
+    let err = Dataset::open(&root).unwrap_err().to_string();
+    assert!(err.contains("info.json") && err.contains("not valid JSON"), "{err}");
+    // Not a dataset at all.
+    let err = Dataset::open(&root.join("nowhere")).unwrap_err().to_string();
+    assert!(err.contains("is this a LeRobot dataset folder?"), "{err}");
+}
+
+#[test]
+fn files_of_uncommitted_episodes_are_reported_and_rolled_back() {
+    let root = tempdir("orphan");
+    write(&root, &[2]);
+    // What a run killed between the data file's rename and the commit of info.json leaves.
+    std::fs::copy(root.join("data/chunk-000/file-000.parquet"), root.join("data/chunk-000/file-001.parquet"))
+        .unwrap();
+    let d = Dataset::open(&root).unwrap();
+    assert!(d.validate().iter().any(|p| p.contains("file-001.parquet") && p.contains("--repair")));
+    // Reopening for append rolls it back, and the next episode takes its place.
+    write(&root, &[2]);
+    let d = Dataset::open(&root).unwrap();
+    assert!(d.validate().is_empty(), "{:?}", d.validate());
+    assert_eq!(d.episodes.len(), 2);
+}
