@@ -196,7 +196,10 @@ impl Dataset {
         for chunk in chunks.flatten() {
             let Ok(files) = std::fs::read_dir(chunk.path()) else { continue };
             for f in files.flatten() {
-                if !known.contains(&f.path()) {
+                // Hidden files are the temporaries of an interrupted atomic write: no reader
+                // looks at them, and `remove_orphans` deletes them too.
+                let hidden = f.file_name().to_string_lossy().starts_with('.');
+                if !hidden && !known.contains(&f.path()) {
                     out.push(f.path());
                 }
             }
@@ -205,9 +208,31 @@ impl Dataset {
         out
     }
 
-    /// Deletes [`Dataset::orphans`].
+    /// Temporary files of interrupted atomic writes, anywhere under `data/` and `meta/`.
+    pub fn temporaries(&self) -> Vec<PathBuf> {
+        fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
+            let Ok(entries) = std::fs::read_dir(dir) else { return };
+            for e in entries.flatten() {
+                let p = e.path();
+                if p.is_dir() {
+                    walk(&p, out);
+                } else if e.file_name().to_string_lossy().starts_with('.')
+                    && e.file_name().to_string_lossy().contains(".tmp")
+                {
+                    out.push(p);
+                }
+            }
+        }
+        let mut out = Vec::new();
+        walk(&self.root.join("data"), &mut out);
+        walk(&self.root.join("meta"), &mut out);
+        out
+    }
+
+    /// Deletes [`Dataset::orphans`] and [`Dataset::temporaries`].
     pub fn remove_orphans(&self) -> Result<usize, DatasetError> {
-        let orphans = self.orphans();
+        let mut orphans = self.orphans();
+        orphans.extend(self.temporaries());
         for p in &orphans {
             std::fs::remove_file(p).map_err(|e| err(p, e.to_string()))?;
         }

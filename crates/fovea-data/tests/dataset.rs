@@ -39,7 +39,7 @@ fn tempdir(name: &str) -> PathBuf {
     d
 }
 
-fn write(root: &PathBuf, episodes: &[usize]) -> DatasetWriter {
+fn write(root: &std::path::Path, episodes: &[usize]) -> DatasetWriter {
     let mut w = DatasetWriter::open_or_create(root, spec()).unwrap();
     for &len in episodes {
         let e = w.episodes().len();

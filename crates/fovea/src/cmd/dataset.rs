@@ -3,6 +3,7 @@
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 use fovea_data::reader::Dataset;
+use fovea_sim::{Camera, Image};
 use std::path::PathBuf;
 
 /// Subcommands of `fovea dataset`.
@@ -12,6 +13,26 @@ pub enum DatasetCommand {
     Info(PathArgs),
     /// Checks a dataset and reports what is wrong; exits with status 1 if anything is.
     Validate(ValidateArgs),
+    /// Draws a strip of an episode's frames with both gaze points (the paper's Figure 6):
+    /// the left stereo image with the left eye's gaze (green) and, when stored, the right
+    /// image with the right eye's (magenta).
+    Show(ShowArgs),
+}
+
+/// Arguments of `fovea dataset show`.
+#[derive(Args)]
+pub struct ShowArgs {
+    /// Dataset root folder.
+    path: PathBuf,
+    /// Episode to draw.
+    #[arg(long, default_value_t = 0)]
+    episode: u64,
+    /// Frames in the strip, evenly spaced over the episode.
+    #[arg(long, default_value_t = 8)]
+    frames: usize,
+    /// Output PNG.
+    #[arg(long)]
+    out: PathBuf,
 }
 
 /// A dataset path.
@@ -65,6 +86,7 @@ pub fn run(cmd: DatasetCommand) -> Result<()> {
             }
             Ok(())
         }
+        DatasetCommand::Show(a) => show(&a),
         DatasetCommand::Validate(a) => {
             let d = Dataset::open(&a.path)?;
             if a.repair {
@@ -85,6 +107,54 @@ pub fn run(cmd: DatasetCommand) -> Result<()> {
                 println!("problem: {p}");
             }
             bail!("{} problem(s) in {}", problems.len(), a.path.display())
+        }
+    }
+}
+
+fn show(a: &ShowArgs) -> Result<()> {
+    let d = Dataset::open(&a.path)?;
+    let frames = d.read_frames(a.episode)?;
+    if !d.spec().cameras.contains(&Camera::ZedLeft) {
+        bail!("the dataset stores no zed_cam_left images, which the gaze refers to");
+    }
+    let n = a.frames.clamp(1, frames.len());
+    let picks: Vec<usize> = (0..n).map(|k| k * (frames.len() - 1) / (n - 1).max(1)).collect();
+    let mut rows: Vec<Vec<Image>> = vec![Vec::new(), Vec::new()];
+    for &i in &picks {
+        let f = &frames[i];
+        let radius = (f.images[&Camera::ZedLeft].height as i32 / 24).max(3);
+        for (row, cam, eye, color) in [
+            (0, Camera::ZedLeft, "left_eye", [40, 255, 60]),
+            (1, Camera::ZedRight, "right_eye", [255, 40, 220]),
+        ] {
+            if let (Some(img), Some(g)) = (f.images.get(&cam), f.vectors.get(eye)) {
+                let mut img = img.clone();
+                draw_gaze(&mut img, [g[0], g[1]], color, radius);
+                rows[row].push(img);
+            }
+        }
+    }
+    let tiles: Vec<Image> = rows.into_iter().flatten().collect();
+    Image::tile(&tiles, n, 3).save_png(&a.out)?;
+    println!("{} frames of episode {} with gaze: {}", n, a.episode, a.out.display());
+    Ok(())
+}
+
+/// Draws a ring of `radius` pixels centred on normalised gaze `g` ([-1, 1], x right, y down).
+pub fn draw_gaze(img: &mut Image, g: [f32; 2], color: [u8; 3], radius: i32) {
+    let cx = ((g[0] + 1.0) * 0.5 * img.width as f32) as i32;
+    let cy = ((g[1] + 1.0) * 0.5 * img.height as f32) as i32;
+    for dy in -radius - 1..=radius + 1 {
+        for dx in -radius - 1..=radius + 1 {
+            let d2 = dx * dx + dy * dy;
+            if d2 < (radius - 1) * (radius - 1) || d2 > (radius + 1) * (radius + 1) {
+                continue;
+            }
+            let (x, y) = (cx + dx, cy + dy);
+            if x >= 0 && y >= 0 && (x as u32) < img.width && (y as u32) < img.height {
+                let i = ((y as u32 * img.width + x as u32) * 3) as usize;
+                img.rgb[i..i + 3].copy_from_slice(&color);
+            }
         }
     }
 }

@@ -1,0 +1,138 @@
+//! Scripted collection end to end through the CLI: a dataset that validates, crash safety
+//! under `kill -9`, and compatibility with Python LeRobot 0.6.1 in both directions.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn fovea(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_fovea")).args(args).output().expect("run fovea")
+}
+
+fn ok(o: &Output) -> String {
+    let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{text}");
+    text
+}
+
+fn tempdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fovea-collect-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn collect_args<'a>(out: &'a str, episodes: &'a str) -> Vec<&'a str> {
+    vec![
+        "collect",
+        "scripted",
+        "--episodes",
+        episodes,
+        "--out",
+        out,
+        "--cameras",
+        "zed_cam_left",
+        "--width",
+        "64",
+        "--height",
+        "48",
+    ]
+}
+
+/// The set-up's venv (scripts/setup.sh installs lerobot[dataset]==0.6.1 there).
+fn python() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.deps/venv/bin/python")
+}
+
+fn script(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python").join(name)
+}
+
+#[test]
+fn scripted_collection_writes_a_valid_dataset_that_lerobot_loads() {
+    let dir = tempdir("lerobot");
+    let root = dir.join("ds");
+    let text = ok(&fovea(&collect_args(root.to_str().unwrap(), "2")));
+    assert!(text.contains("expert success 2/2"), "{text}");
+    assert!(ok(&fovea(&["dataset", "validate", root.to_str().unwrap()])).contains("valid (2 episodes"));
+    let info = ok(&fovea(&["dataset", "info", root.to_str().unwrap()]));
+    assert!(info.contains("LeRobot v3.0") && info.contains("left_eye"), "{info}");
+    // Appending continues with the next seeds.
+    ok(&fovea(&collect_args(root.to_str().unwrap(), "1")));
+    let strip = dir.join("ep0.png");
+    ok(&fovea(&[
+        "dataset",
+        "show",
+        root.to_str().unwrap(),
+        "--episode",
+        "2",
+        "--out",
+        strip.to_str().unwrap(),
+    ]));
+    assert!(std::fs::metadata(&strip).unwrap().len() > 1000);
+
+    let out = Command::new(python())
+        .arg(script("lerobot_reads_fovea.py"))
+        .arg(&root)
+        .arg("3")
+        .output()
+        .expect("the set-up's Python venv (run scripts/setup.sh)");
+    ok(&out);
+}
+
+#[test]
+fn fovea_reads_a_dataset_written_by_lerobot() {
+    let dir = tempdir("written");
+    let root = dir.join("lerobot_ds");
+    ok(&Command::new(python()).arg(script("lerobot_writes.py")).arg(&root).output().expect("python"));
+    let text = ok(&fovea(&["dataset", "validate", root.to_str().unwrap()]));
+    assert!(text.contains("valid (2 episodes, 10 frames)"), "{text}");
+    let info = ok(&fovea(&["dataset", "info", root.to_str().unwrap()]));
+    assert!(info.contains("zed_cam_left at 64x48") && info.contains("thread the needle"), "{info}");
+    let strip = dir.join("strip.png");
+    ok(&fovea(&[
+        "dataset",
+        "show",
+        root.to_str().unwrap(),
+        "--episode",
+        "1",
+        "--frames",
+        "4",
+        "--out",
+        strip.to_str().unwrap(),
+    ]));
+}
+
+#[test]
+fn a_killed_collection_leaves_whole_episodes_only() {
+    let dir = tempdir("kill");
+    let root = dir.join("ds");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_fovea"))
+        .args(collect_args(root.to_str().unwrap(), "50"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until at least one episode is committed, then kill mid-way through the next.
+    let start = Instant::now();
+    let committed = || {
+        std::fs::read_to_string(root.join("meta/info.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|v| v["total_episodes"].as_u64())
+            .unwrap_or(0)
+    };
+    while committed() < 1 {
+        assert!(start.elapsed() < Duration::from_secs(120), "no episode committed in 120 s");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    std::thread::sleep(Duration::from_millis(1500));
+    // SIGKILL: no destructor, no flush.
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let text = ok(&fovea(&["dataset", "validate", root.to_str().unwrap()]));
+    assert!(text.contains("valid ("), "{text}");
+    // The dataset can be appended to after the crash.
+    ok(&fovea(&collect_args(root.to_str().unwrap(), "1")));
+    assert!(ok(&fovea(&["dataset", "validate", root.to_str().unwrap()])).contains("valid ("));
+}
