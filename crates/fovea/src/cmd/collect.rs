@@ -52,6 +52,23 @@ pub struct ScriptedArgs {
     keep_failed: bool,
 }
 
+impl ScriptedArgs {
+    /// Thread-needle in distribution, both stereo cameras at 320x240 (the demo's settings).
+    pub fn stereo(episodes: u64, out: PathBuf) -> Self {
+        ScriptedArgs {
+            task: "thread-needle".into(),
+            variant: "in-distribution".into(),
+            episodes,
+            out,
+            cameras: "zed_cam_left,zed_cam_right".into(),
+            width: 320,
+            height: 240,
+            seed_start: None,
+            keep_failed: false,
+        }
+    }
+}
+
 /// Runs a `fovea collect` subcommand.
 pub fn run(cmd: CollectCommand) -> Result<()> {
     match cmd {

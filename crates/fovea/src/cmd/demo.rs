@@ -1,6 +1,10 @@
-//! `fovea demo`: the README's main command. For now it shows what exists end to end: every
-//! variant rendered from every camera into a contact sheet, and the simulation benchmark.
+//! `fovea demo`: the README's main command. It runs what exists end to end at small scale:
+//! every variant rendered from every camera, a few scripted demonstrations with synthetic gaze
+//! collected into a LeRobot dataset, a strip of one of them with its gaze, and the simulation
+//! benchmark. Training, evaluation and the report join it as they land.
 
+use super::collect::{self, ScriptedArgs};
+use super::dataset::{self, DatasetCommand};
 use super::sim::{self, BenchArgs};
 use anyhow::Result;
 use clap::Args;
@@ -17,6 +21,9 @@ pub struct DemoArgs {
     /// Reset seed of the rendered scenes.
     #[arg(long, default_value_t = 7)]
     seed: u64,
+    /// Scripted demonstrations to collect.
+    #[arg(long, default_value_t = 3)]
+    episodes: u64,
 }
 
 /// Runs the demo.
@@ -51,7 +58,18 @@ pub fn run(a: DemoArgs) -> Result<()> {
         Variant::ALL.map(|v| v.name()).join(", "),
         sheet.display()
     );
+
+    let data = a.out.join("dataset");
+    if data.exists() {
+        std::fs::remove_dir_all(&data)?;
+    }
+    collect::scripted(&ScriptedArgs::stereo(a.episodes, data.clone()))?;
+    dataset::run(DatasetCommand::Validate(dataset::ValidateArgs::new(data.clone())))?;
+    let strip = a.out.join("demonstration_with_gaze.png");
+    dataset::run(DatasetCommand::Show(dataset::ShowArgs::new(data.clone(), 0, strip)))?;
+
     sim::run(sim::SimCommand::Bench(BenchArgs::quick()))?;
-    println!("next stages (scripted demonstrations, training, evaluation) join this demo as they land");
+    println!("dataset (LeRobot v3.0, loads in Python LeRobot): {}", data.display());
+    println!("next stages (training, evaluation, report) join this demo as they land");
     Ok(())
 }
