@@ -6,10 +6,12 @@
 //!   collection and teleoperation;
 //! - [`lerobot`]: the crash-safe writer (create or append, whole episodes only);
 //! - [`reader`]: opening, describing and validating datasets;
-//! - [`stats`]: per-feature statistics with exact aggregation across episodes.
+//! - [`stats`]: per-feature statistics with exact aggregation across episodes;
+//! - [`windows`]: training windows (history, action chunk, padding) and the uint8 frame cache.
 #![warn(missing_docs)]
 
 pub mod gaze;
 pub mod lerobot;
 pub mod reader;
 pub mod stats;
+pub mod windows;

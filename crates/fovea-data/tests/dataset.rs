@@ -136,3 +136,23 @@ fn files_of_uncommitted_episodes_are_reported_and_rolled_back() {
     assert!(d.validate().is_empty(), "{:?}", d.validate());
     assert_eq!(d.episodes.len(), 2);
 }
+
+#[test]
+fn frame_cache_holds_every_frame_and_windows_index_it() {
+    use fovea_data::windows::{FrameCache, WindowSpec};
+    let root = tempdir("cache");
+    write(&root, &[5, 7]);
+    let d = Dataset::open(&root).unwrap();
+    let cache = FrameCache::build(&d, Camera::ZedLeft, (8, 6)).unwrap();
+    assert_eq!((cache.len(), cache.episodes.clone()), (12, vec![(0, 5), (5, 7)]));
+    assert_eq!(cache.anchors().len(), 12);
+    // Global frame 6 is episode 1, frame 1.
+    assert_eq!(cache.image(6), &frame(1, 1).images[&Camera::ZedLeft].rgb[..]);
+    assert!((cache.states[6 * 21] - 1.01).abs() < 1e-6);
+    let w = cache.window(&WindowSpec { history: 2, history_stride: 3, chunk: 3, action_stride: 3 }, 1, 2);
+    assert_eq!((w.observations, w.observation_pad), (vec![5, 7], vec![true, false]));
+    assert_eq!((w.actions, w.action_pad), (vec![7, 10, 11], vec![false, false, true]));
+    let small = FrameCache::build(&d, Camera::ZedLeft, (4, 3)).unwrap();
+    assert_eq!(small.image(0).len(), 4 * 3 * 3);
+    assert!(FrameCache::build(&d, Camera::Overhead, (8, 6)).is_err());
+}

@@ -1,0 +1,206 @@
+//! Training samples (SPEC §5): episode-aware windows of observations and action chunks, and a
+//! compact uint8 frame cache so that training never decodes PNG in its hot loop.
+//!
+//! A window is anchored at a frame `t` of an episode: observations at
+//! `t − (H−1)·s, …, t − s, t` (history `H`, stride `s` frames) and actions at
+//! `t, t + a, …, t + (C−1)·a` (chunk `C`, stride `a`). Indices outside the episode are clamped
+//! to its first or last frame and flagged in the padding masks, as LeRobot's
+//! `delta_timestamps` do; at rollout start the history is likewise filled with copies of the
+//! first observation.
+
+use crate::lerobot::DatasetError;
+use crate::reader::Dataset;
+use fovea_sim::{Camera, Image};
+
+/// How windows are cut.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WindowSpec {
+    /// Observations per window (1 or 8 in the paper).
+    pub history: usize,
+    /// Frames between observations (3: 0.12 s at 25 fps, the policy's rate).
+    pub history_stride: usize,
+    /// Actions per chunk (16).
+    pub chunk: usize,
+    /// Frames between actions (3).
+    pub action_stride: usize,
+}
+
+impl WindowSpec {
+    /// The paper's windows: `history` observations 3 frames apart, 16 actions 3 frames apart.
+    pub fn paper(history: usize) -> Self {
+        WindowSpec { history, history_stride: 3, chunk: 16, action_stride: 3 }
+    }
+}
+
+/// Frame indices (within one episode) of a window, with padding masks.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Window {
+    /// Observation frames, oldest first.
+    pub observations: Vec<usize>,
+    /// True where an observation index fell before the episode start (clamped to frame 0).
+    pub observation_pad: Vec<bool>,
+    /// Action frames, in order.
+    pub actions: Vec<usize>,
+    /// True where an action index fell past the episode end (clamped to the last frame).
+    pub action_pad: Vec<bool>,
+}
+
+/// The window anchored at frame `anchor` of an episode of `len` frames.
+pub fn window(spec: &WindowSpec, len: usize, anchor: usize) -> Window {
+    assert!(anchor < len, "anchor {anchor} outside an episode of {len} frames");
+    let mut w = Window { observations: vec![], observation_pad: vec![], actions: vec![], action_pad: vec![] };
+    for k in (0..spec.history).rev() {
+        let back = k * spec.history_stride;
+        w.observations.push(anchor.saturating_sub(back));
+        w.observation_pad.push(back > anchor);
+    }
+    for k in 0..spec.chunk {
+        let i = anchor + k * spec.action_stride;
+        w.actions.push(i.min(len - 1));
+        w.action_pad.push(i >= len);
+    }
+    w
+}
+
+/// Bilinear resize of an RGB image (pixel centres aligned, as `align_corners=False`).
+pub fn resize_bilinear(img: &Image, width: u32, height: u32) -> Image {
+    if (img.width, img.height) == (width, height) {
+        return img.clone();
+    }
+    let mut out = Image::black(width, height);
+    let sx = img.width as f32 / width as f32;
+    let sy = img.height as f32 / height as f32;
+    for y in 0..height {
+        let fy = ((y as f32 + 0.5) * sy - 0.5).clamp(0.0, (img.height - 1) as f32);
+        let (y0, ty) = (fy.floor() as u32, fy - fy.floor());
+        let y1 = (y0 + 1).min(img.height - 1);
+        for x in 0..width {
+            let fx = ((x as f32 + 0.5) * sx - 0.5).clamp(0.0, (img.width - 1) as f32);
+            let (x0, tx) = (fx.floor() as u32, fx - fx.floor());
+            let x1 = (x0 + 1).min(img.width - 1);
+            let (a, b, c, d) = (img.pixel(x0, y0), img.pixel(x1, y0), img.pixel(x0, y1), img.pixel(x1, y1));
+            let i = ((y * width + x) * 3) as usize;
+            for ch in 0..3 {
+                let top = a[ch] as f32 * (1.0 - tx) + b[ch] as f32 * tx;
+                let bottom = c[ch] as f32 * (1.0 - tx) + d[ch] as f32 * tx;
+                out.rgb[i + ch] = (top * (1.0 - ty) + bottom * ty).round() as u8;
+            }
+        }
+    }
+    out
+}
+
+/// Every frame of a dataset, decoded once: one camera's images as uint8 at the training
+/// resolution, and the vectors training needs, contiguous in memory.
+#[derive(Clone, Debug)]
+pub struct FrameCache {
+    /// The camera cached.
+    pub camera: Camera,
+    /// Image width and height, pixels.
+    pub image_size: (u32, u32),
+    /// `(N, H, W, 3)` uint8.
+    pub images: Vec<u8>,
+    /// `(N, 21)` joint states.
+    pub states: Vec<f32>,
+    /// `(N, 21)` actions.
+    pub actions: Vec<f32>,
+    /// `(N, 2)` left-eye gaze, [−1, 1].
+    pub gaze: Vec<f32>,
+    /// First frame and length of each episode, in cache order.
+    pub episodes: Vec<(usize, usize)>,
+}
+
+impl FrameCache {
+    /// Decodes `camera` of every episode of `dataset`, resized to `image_size` if needed.
+    pub fn build(dataset: &Dataset, camera: Camera, image_size: (u32, u32)) -> Result<Self, DatasetError> {
+        if !dataset.spec().cameras.contains(&camera) {
+            return Err(DatasetError::BadFrame(format!("the dataset stores no {camera} images")));
+        }
+        let total = dataset.total_frames() as usize;
+        let (w, h) = image_size;
+        let mut c = FrameCache {
+            camera,
+            image_size,
+            images: Vec::with_capacity(total * (w * h * 3) as usize),
+            states: Vec::with_capacity(total * 21),
+            actions: Vec::with_capacity(total * 21),
+            gaze: Vec::with_capacity(total * 2),
+            episodes: Vec::with_capacity(dataset.episodes.len()),
+        };
+        for e in &dataset.episodes {
+            let frames = dataset.read_frames(e.episode_index)?;
+            c.episodes.push((c.states.len() / 21, frames.len()));
+            for f in frames {
+                c.images.extend_from_slice(&resize_bilinear(&f.images[&camera], w, h).rgb);
+                let get = |k: &str, n: usize| f.vectors.get(k).cloned().unwrap_or_else(|| vec![0.0; n]);
+                c.states.extend(get("observation.state", 21));
+                c.actions.extend(get("action", 21));
+                c.gaze.extend(get("left_eye", 2));
+            }
+        }
+        Ok(c)
+    }
+
+    /// Frames cached.
+    pub fn len(&self) -> usize {
+        self.states.len() / 21
+    }
+
+    /// True when no frame is cached.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Every (episode, anchor) pair: each frame anchors one window.
+    pub fn anchors(&self) -> Vec<(usize, usize)> {
+        self.episodes.iter().enumerate().flat_map(|(e, &(_, len))| (0..len).map(move |t| (e, t))).collect()
+    }
+
+    /// The image of global frame `i`, `(H, W, 3)` bytes.
+    pub fn image(&self, i: usize) -> &[u8] {
+        let n = (self.image_size.0 * self.image_size.1 * 3) as usize;
+        &self.images[i * n..(i + 1) * n]
+    }
+
+    /// The window at `anchor` of cache episode `episode`, with global frame indices.
+    pub fn window(&self, spec: &WindowSpec, episode: usize, anchor: usize) -> Window {
+        let (start, len) = self.episodes[episode];
+        let mut w = window(spec, len, anchor);
+        w.observations.iter_mut().chain(w.actions.iter_mut()).for_each(|i| *i += start);
+        w
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn windows_by_hand() {
+        let spec = WindowSpec { history: 3, history_stride: 3, chunk: 4, action_stride: 3 };
+        // Episode of 10 frames, anchored at 4: observations 4-6 < 0 → 0 (pad), 1, 4;
+        // actions 4, 7, 10 → 9 (pad), 13 → 9 (pad).
+        let w = window(&spec, 10, 4);
+        assert_eq!(w.observations, vec![0, 1, 4]);
+        assert_eq!(w.observation_pad, vec![true, false, false]);
+        assert_eq!(w.actions, vec![4, 7, 9, 9]);
+        assert_eq!(w.action_pad, vec![false, false, true, true]);
+        let first = window(&WindowSpec::paper(8), 185, 0);
+        assert_eq!(first.observations, vec![0; 8]);
+        assert_eq!(first.observation_pad, [vec![true; 7], vec![false]].concat());
+        assert_eq!(first.actions, (0..16).map(|k| 3 * k).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn bilinear_resize_by_hand() {
+        // 2x1 black/white → 4x1: pixel centres at 0.25 and 0.75 of a source pixel.
+        let img = Image { width: 2, height: 1, rgb: vec![0, 0, 0, 200, 200, 200] };
+        let r = resize_bilinear(&img, 4, 1);
+        let xs: Vec<u8> = (0..4).map(|x| r.pixel(x, 0)[0]).collect();
+        assert_eq!(xs, vec![0, 50, 150, 200]);
+        // Halving a 2x2 block averages it.
+        let img =
+            Image { width: 2, height: 2, rgb: vec![0, 0, 0, 100, 100, 100, 100, 100, 100, 200, 200, 200] };
+        assert_eq!(resize_bilinear(&img, 1, 1).pixel(0, 0), [100, 100, 100]);
+    }
+}
