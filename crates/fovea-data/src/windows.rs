@@ -171,6 +171,91 @@ impl FrameCache {
     }
 }
 
+/// A batch of training windows, in flat row-major buffers (shape letters: `B` batch, `T`
+/// history, `C` chunk, `H`/`W` image).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Batch {
+    /// Windows in the batch.
+    pub size: usize,
+    /// `(B, T, H, W, 3)` uint8 images.
+    pub images: Vec<u8>,
+    /// `(B, T, 21)` joint states.
+    pub states: Vec<f32>,
+    /// `(B, T, 2)` left-eye gaze.
+    pub gaze: Vec<f32>,
+    /// `(B, T)` true where the observation is padding.
+    pub observation_pad: Vec<bool>,
+    /// `(B, C, 21)` actions.
+    pub actions: Vec<f32>,
+    /// `(B, C)` true where the action is padding.
+    pub action_pad: Vec<bool>,
+}
+
+impl FrameCache {
+    /// Fills `out` with the windows anchored at `picks` (cache episode, anchor frame), reusing
+    /// its buffers: no allocation once they have grown to size.
+    pub fn fill_batch(&self, spec: &WindowSpec, picks: &[(usize, usize)], out: &mut Batch) {
+        let img_len = (self.image_size.0 * self.image_size.1 * 3) as usize;
+        let (b, t, c) = (picks.len(), spec.history, spec.chunk);
+        out.size = b;
+        out.images.resize(b * t * img_len, 0);
+        out.states.resize(b * t * 21, 0.0);
+        out.gaze.resize(b * t * 2, 0.0);
+        out.observation_pad.resize(b * t, false);
+        out.actions.resize(b * c * 21, 0.0);
+        out.action_pad.resize(b * c, false);
+        for (k, &(episode, anchor)) in picks.iter().enumerate() {
+            let w = self.window(spec, episode, anchor);
+            for (j, (&i, &pad)) in w.observations.iter().zip(&w.observation_pad).enumerate() {
+                let slot = k * t + j;
+                out.images[slot * img_len..(slot + 1) * img_len].copy_from_slice(self.image(i));
+                out.states[slot * 21..(slot + 1) * 21].copy_from_slice(&self.states[i * 21..(i + 1) * 21]);
+                out.gaze[slot * 2..(slot + 1) * 2].copy_from_slice(&self.gaze[i * 2..(i + 1) * 2]);
+                out.observation_pad[slot] = pad;
+            }
+            for (j, (&i, &pad)) in w.actions.iter().zip(&w.action_pad).enumerate() {
+                let slot = k * c + j;
+                out.actions[slot * 21..(slot + 1) * 21].copy_from_slice(&self.actions[i * 21..(i + 1) * 21]);
+                out.action_pad[slot] = pad;
+            }
+        }
+    }
+}
+
+/// Shuffled passes over every anchor of a cache, deterministic for a seed.
+pub struct Sampler {
+    anchors: Vec<(usize, usize)>,
+    position: usize,
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+impl Sampler {
+    /// A sampler over `cache`'s anchors.
+    pub fn new(cache: &FrameCache, seed: u64) -> Self {
+        use rand::SeedableRng;
+        Sampler {
+            anchors: cache.anchors(),
+            position: usize::MAX,
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+
+    /// The next `batch` anchors (a new shuffled pass starts when one runs out).
+    pub fn next_batch(&mut self, batch: usize) -> Vec<(usize, usize)> {
+        use rand::seq::SliceRandom;
+        let mut out = Vec::with_capacity(batch);
+        while out.len() < batch && !self.anchors.is_empty() {
+            if self.position >= self.anchors.len() {
+                self.anchors.shuffle(&mut self.rng);
+                self.position = 0;
+            }
+            out.push(self.anchors[self.position]);
+            self.position += 1;
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

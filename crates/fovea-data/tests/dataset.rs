@@ -155,4 +155,32 @@ fn frame_cache_holds_every_frame_and_windows_index_it() {
     let small = FrameCache::build(&d, Camera::ZedLeft, (4, 3)).unwrap();
     assert_eq!(small.image(0).len(), 4 * 3 * 3);
     assert!(FrameCache::build(&d, Camera::Overhead, (8, 6)).is_err());
+
+    // A batch holds exactly the windows' frames, and a sampler visits every anchor per pass.
+    use fovea_data::windows::{Batch, Sampler};
+    let spec = WindowSpec { history: 2, history_stride: 3, chunk: 3, action_stride: 3 };
+    let mut batch = Batch::default();
+    cache.fill_batch(&spec, &[(1, 2), (0, 0)], &mut batch);
+    assert_eq!(batch.size, 2);
+    assert_eq!(&batch.images[8 * 6 * 3..2 * 8 * 6 * 3], cache.image(7));
+    assert_eq!(batch.observation_pad, vec![true, false, true, false]);
+    // Episode 0 has 5 frames: actions at 0, 3 and 6 → the last is padding.
+    assert_eq!(batch.action_pad, vec![false, false, true, false, false, true]);
+    assert!((batch.actions[2 * 21] - cache.actions[11 * 21]).abs() < 1e-12);
+    let mut sampler = Sampler::new(&cache, 3);
+    let mut seen: Vec<(usize, usize)> = (0..3).flat_map(|_| sampler.next_batch(4)).collect();
+    seen.sort();
+    assert_eq!(seen, cache.anchors(), "one pass of 12 anchors in 3 batches of 4");
+    let again: Vec<_> = {
+        let mut s = Sampler::new(&cache, 3);
+        s.next_batch(5)
+    };
+    assert_eq!(
+        again,
+        {
+            let mut s = Sampler::new(&cache, 3);
+            s.next_batch(5)
+        },
+        "seeded"
+    );
 }

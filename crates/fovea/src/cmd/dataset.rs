@@ -17,6 +17,28 @@ pub enum DatasetCommand {
     /// the left stereo image with the left eye's gaze (green) and, when stored, the right
     /// image with the right eye's (magenta).
     Show(ShowArgs),
+    /// Times the training-sample loader: decode once into the uint8 cache, then assemble
+    /// shuffled batches of windows (history at a stride of 3 frames, 16 actions at stride 3).
+    BenchLoader(BenchLoaderArgs),
+}
+
+/// Arguments of `fovea dataset bench-loader`.
+#[derive(Args)]
+pub struct BenchLoaderArgs {
+    /// Dataset root folder.
+    path: PathBuf,
+    /// Windows per batch.
+    #[arg(long, default_value_t = 64)]
+    batch: usize,
+    /// Observations per window.
+    #[arg(long, default_value_t = 8)]
+    history: usize,
+    /// Batches to time.
+    #[arg(long, default_value_t = 50)]
+    batches: usize,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `fovea dataset show`.
@@ -101,6 +123,7 @@ pub fn run(cmd: DatasetCommand) -> Result<()> {
             Ok(())
         }
         DatasetCommand::Show(a) => show(&a),
+        DatasetCommand::BenchLoader(a) => bench_loader(&a),
         DatasetCommand::Validate(a) => {
             let d = Dataset::open(&a.path)?;
             if a.repair {
@@ -123,6 +146,44 @@ pub fn run(cmd: DatasetCommand) -> Result<()> {
             bail!("{} problem(s) in {}", problems.len(), a.path.display())
         }
     }
+}
+
+fn bench_loader(a: &BenchLoaderArgs) -> Result<()> {
+    use fovea_data::windows::{Batch, FrameCache, Sampler, WindowSpec};
+    let d = Dataset::open(&a.path)?;
+    let spec = d.spec();
+    let t = std::time::Instant::now();
+    let cache = FrameCache::build(&d, Camera::ZedLeft, spec.image_size)?;
+    let build_s = t.elapsed().as_secs_f64();
+    let windows = WindowSpec::paper(a.history);
+    let mut sampler = Sampler::new(&cache, 0);
+    let mut batch = Batch::default();
+    cache.fill_batch(&windows, &sampler.next_batch(a.batch), &mut batch); // warm-up: buffers grow once
+    let t = std::time::Instant::now();
+    let mut checksum = 0u64;
+    for _ in 0..a.batches {
+        cache.fill_batch(&windows, &sampler.next_batch(a.batch), &mut batch);
+        checksum = checksum.wrapping_add(batch.images[batch.images.len() / 2] as u64);
+    }
+    let secs = t.elapsed().as_secs_f64();
+    let samples_per_s = (a.batches * a.batch) as f64 / secs;
+    if a.json {
+        println!(
+            "{}",
+            serde_json::json!({"frames": cache.len(), "cache_build_s": build_s, "samples_per_s": samples_per_s, "batch": a.batch, "history": a.history, "checksum": checksum})
+        );
+    } else {
+        println!(
+            "cache: {} frames of zed_cam_left decoded in {build_s:.1} s ({:.0} MB)",
+            cache.len(),
+            cache.images.len() as f64 / 1e6
+        );
+        println!(
+            "loader: {samples_per_s:.0} samples/s (batch {}, history {} at stride 3, 16 actions at stride 3)",
+            a.batch, a.history
+        );
+    }
+    Ok(())
 }
 
 fn show(a: &ShowArgs) -> Result<()> {

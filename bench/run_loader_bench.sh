@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Loader benchmark of issue 3: fovea's uint8 window cache against LeRobot's DataLoader.
+#   bench/run_loader_bench.sh [--batches N] [--workers W]
+# Collects a 10-episode zed_cam_left dataset first if it is not there (about a minute).
+set -euo pipefail
+repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cd "$repo"
+source scripts/env.sh
+scripts/setup.sh >&2
+cargo build --release --locked -p fovea >&2
+fovea="$CARGO_TARGET_DIR/release/fovea"
+data="${TMPDIR:-/tmp}/fovea-loader-bench/thread_needle_10"
+if ! "$fovea" dataset validate "$data" >/dev/null 2>&1; then
+  rm -rf "$data"
+  "$fovea" collect scripted --episodes 10 --cameras zed_cam_left --out "$data" >&2
+fi
+exec .deps/venv/bin/python bench/loader_bench.py --fovea "$fovea" --dataset "$data" "$@"
