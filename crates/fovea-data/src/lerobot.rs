@@ -36,8 +36,6 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// The on-disk format version written.
-pub const CODEBASE_VERSION: &str = "v3.0";
 /// Files per chunk folder (LeRobot's default).
 pub const CHUNKS_SIZE: u64 = 1000;
 /// Path template of data files, relative to the root.
@@ -73,9 +71,53 @@ fn file_err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
     DatasetError::File { path: path.to_path_buf(), message: e.to_string() }
 }
 
+/// The on-disk layout version.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum DatasetFormat {
+    /// LeRobot codebase v3.0 (current; LeRobot >= 0.4). Default.
+    #[default]
+    V3_0,
+    /// LeRobot codebase v2.1 (the reference's format; LeRobot 0.3.x): one parquet per episode
+    /// under `data/chunk-CCC/episode_EEEEEE.parquet`, `meta/episodes.jsonl`,
+    /// `meta/tasks.jsonl`, `meta/episodes_stats.jsonl`.
+    V2_1,
+}
+
+impl DatasetFormat {
+    /// `codebase_version` in info.json.
+    pub fn codebase_version(self) -> &'static str {
+        match self {
+            DatasetFormat::V3_0 => "v3.0",
+            DatasetFormat::V2_1 => "v2.1",
+        }
+    }
+
+    /// Parses `v3.0` or `v2.1`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "v3.0" | "v3" => Some(DatasetFormat::V3_0),
+            "v2.1" => Some(DatasetFormat::V2_1),
+            _ => None,
+        }
+    }
+
+    /// The data file of episode `index` stored at (chunk, file), relative to the root.
+    pub fn data_file(self, episode_index: u64, (chunk, file): (u64, u64)) -> String {
+        match self {
+            DatasetFormat::V3_0 => format!("data/chunk-{chunk:03}/file-{file:03}.parquet"),
+            DatasetFormat::V2_1 => format!("data/chunk-{chunk:03}/episode_{episode_index:06}.parquet"),
+        }
+    }
+}
+
+/// Path template of v2.1 data files.
+pub const DATA_PATH_V2_1: &str = "data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet";
+
 /// What a dataset holds: fixed when it is created.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DatasetSpec {
+    /// On-disk layout.
+    pub format: DatasetFormat,
     /// Frames per second (25 for fovea recordings, SPEC §4).
     pub fps: u32,
     /// `robot_type` in info.json.
@@ -161,10 +203,6 @@ pub struct DatasetWriter {
     frames: Vec<Frame>,
 }
 
-fn data_file_path(chunk: u64, file: u64) -> String {
-    format!("data/chunk-{chunk:03}/file-{file:03}.parquet")
-}
-
 impl DatasetWriter {
     /// Opens the dataset at `root` for appending (its spec must equal `spec`), or creates it.
     /// Rolls back a half-committed episode left by an interrupted run.
@@ -247,7 +285,7 @@ impl DatasetWriter {
         let length = self.frames.len() as u64;
         let data_file = (episode_index / CHUNKS_SIZE, episode_index % CHUNKS_SIZE);
         let (batch, stats) = self.episode_batch(episode_index, task_index, from)?;
-        let path = self.root.join(data_file_path(data_file.0, data_file.1));
+        let path = self.root.join(self.spec.format.data_file(episode_index, data_file));
         write_parquet(&path, &batch)?;
         self.episodes.push(EpisodeRecord {
             episode_index,
@@ -375,8 +413,13 @@ impl DatasetWriter {
 
     fn write_meta(&self) -> Result<(), DatasetError> {
         let root = &self.root;
-        write_parquet(&root.join(EPISODES_PATH), &episodes_batch(&self.episodes)?)?;
-        write_parquet(&root.join("meta/tasks.parquet"), &tasks_batch(&self.tasks)?)?;
+        match self.spec.format {
+            DatasetFormat::V3_0 => {
+                write_parquet(&root.join(EPISODES_PATH), &episodes_batch(&self.episodes)?)?;
+                write_parquet(&root.join("meta/tasks.parquet"), &tasks_batch(&self.tasks)?)?;
+            }
+            DatasetFormat::V2_1 => self.write_jsonl_meta()?,
+        }
         let mut stats = serde_json::Map::new();
         if !self.episodes.is_empty() {
             for key in self.episodes[0].stats.keys() {
@@ -392,8 +435,8 @@ impl DatasetWriter {
             .map_err(|e| file_err(&stats_path, e))?;
         let total_frames = self.total_frames();
         let n = self.episodes.len();
-        let info = json!({
-            "codebase_version": CODEBASE_VERSION,
+        let mut info = json!({
+            "codebase_version": self.spec.format.codebase_version(),
             "robot_type": self.spec.robot_type,
             "total_episodes": n,
             "total_frames": total_frames,
@@ -407,9 +450,47 @@ impl DatasetWriter {
             "video_path": null,
             "features": Self::info_features(&self.spec),
         });
+        if self.spec.format == DatasetFormat::V2_1 {
+            info["data_path"] = json!(DATA_PATH_V2_1);
+            info["total_videos"] = json!(0);
+            info["total_chunks"] = json!((n as u64).div_ceil(CHUNKS_SIZE).max(1));
+            if let Some(o) = info.as_object_mut() {
+                o.remove("data_files_size_in_mb");
+                o.remove("video_files_size_in_mb");
+            }
+        }
         let info_path = root.join("meta/info.json");
         write_atomic(&info_path, serde_json::to_string_pretty(&info).unwrap_or_default().as_bytes())
             .map_err(|e| file_err(&info_path, e))
+    }
+}
+
+impl DatasetWriter {
+    /// v2.1 metadata: episodes, tasks and per-episode stats as JSON lines.
+    fn write_jsonl_meta(&self) -> Result<(), DatasetError> {
+        let lines = |rows: Vec<Value>| rows.iter().map(|r| r.to_string() + "\n").collect::<String>();
+        let episodes = self
+            .episodes
+            .iter()
+            .map(|e| json!({"episode_index": e.episode_index, "tasks": e.tasks, "length": e.length}))
+            .collect();
+        let tasks = self.tasks.iter().enumerate().map(|(i, t)| json!({"task_index": i, "task": t})).collect();
+        let stats = self
+            .episodes
+            .iter()
+            .map(|e| {
+                let s: serde_json::Map<String, Value> =
+                    e.stats.iter().map(|(k, v)| (k.clone(), stats_json(k, v))).collect();
+                json!({"episode_index": e.episode_index, "stats": s})
+            })
+            .collect();
+        for (name, rows) in
+            [("episodes.jsonl", episodes), ("tasks.jsonl", tasks), ("episodes_stats.jsonl", stats)]
+        {
+            let path = self.root.join("meta").join(name);
+            write_atomic(&path, lines(rows).as_bytes()).map_err(|e| file_err(&path, e))?;
+        }
+        Ok(())
     }
 }
 
@@ -430,7 +511,7 @@ fn scalar_stats(values: impl Iterator<Item = f64>) -> FeatureStats {
 }
 
 /// stats.json entry: images as (3, 1, 1) arrays, everything else flat.
-fn stats_json(key: &str, s: &FeatureStats) -> Value {
+pub(crate) fn stats_json(key: &str, s: &FeatureStats) -> Value {
     let shape = |v: &[f64]| -> Value {
         if key.starts_with("observation.images.") {
             json!(v.iter().map(|x| json!([[x]])).collect::<Vec<_>>())

@@ -1,9 +1,11 @@
-//! Opening, describing and validating LeRobot v3.0 datasets.
+//! Opening, describing and validating LeRobot datasets (codebase v3.0 and v2.1).
 
 use crate::lerobot::Frame;
 use crate::lerobot::{
-    column, episode_stats, read_parquet, DatasetError, DatasetSpec, EpisodeRecord, EPISODES_PATH,
+    column, episode_stats, read_parquet, DatasetError, DatasetFormat, DatasetSpec, EpisodeRecord,
+    EPISODES_PATH,
 };
+use crate::stats::FeatureStats;
 use arrow_array::{
     Array, BinaryArray, FixedSizeListArray, Float32Array, Int64Array, ListArray, StringArray, StructArray,
 };
@@ -38,14 +40,17 @@ impl Dataset {
         let info: Value =
             serde_json::from_str(&text).map_err(|e| err(&info_path, format!("not valid JSON ({e})")))?;
         let version = info["codebase_version"].as_str().unwrap_or("?");
-        if version != "v3.0" {
-            return Err(err(
+        let format = DatasetFormat::parse(version).ok_or_else(|| {
+            err(
                 &info_path,
-                format!("codebase_version {version} is not supported yet (fovea reads v3.0)"),
-            ));
-        }
+                format!("codebase_version {version} is not supported (fovea reads v3.0 and v2.1)"),
+            )
+        })?;
         let total =
             info["total_episodes"].as_u64().ok_or_else(|| err(&info_path, "no total_episodes"))? as usize;
+        if format == DatasetFormat::V2_1 {
+            return Self::open_v2_1(root, info, total);
+        }
 
         let tasks_path = root.join("meta/tasks.parquet");
         let mut tasks: Vec<(i64, String)> = Vec::new();
@@ -99,6 +104,87 @@ impl Dataset {
         })
     }
 
+    fn open_v2_1(root: &Path, info: Value, total: usize) -> Result<Self, DatasetError> {
+        let read_lines = |name: &str| -> Result<Vec<Value>, DatasetError> {
+            let path = root.join("meta").join(name);
+            let text = std::fs::read_to_string(&path).map_err(|e| err(&path, e.to_string()))?;
+            text.lines()
+                .filter(|l| !l.trim().is_empty())
+                .enumerate()
+                .map(|(i, l)| {
+                    serde_json::from_str(l)
+                        .map_err(|e| err(&path, format!("line {}: not valid JSON ({e})", i + 1)))
+                })
+                .collect()
+        };
+        let mut tasks: Vec<(u64, String)> = read_lines("tasks.jsonl")?
+            .iter()
+            .map(|t| {
+                (t["task_index"].as_u64().unwrap_or(0), t["task"].as_str().unwrap_or_default().to_string())
+            })
+            .collect();
+        tasks.sort();
+        let mut stats_by_episode = std::collections::HashMap::new();
+        if root.join("meta/episodes_stats.jsonl").is_file() {
+            for row in read_lines("episodes_stats.jsonl")? {
+                let index = row["episode_index"].as_u64().unwrap_or(u64::MAX);
+                let mut stats = std::collections::BTreeMap::new();
+                for (key, s) in row["stats"].as_object().cloned().unwrap_or_default() {
+                    let flat = |v: &Value| -> Vec<f64> { flatten(v) };
+                    stats.insert(
+                        key,
+                        FeatureStats {
+                            min: flat(&s["min"]),
+                            max: flat(&s["max"]),
+                            mean: flat(&s["mean"]),
+                            std: flat(&s["std"]),
+                            count: flatten(&s["count"]).first().copied().unwrap_or(0.0) as u64,
+                        },
+                    );
+                }
+                stats_by_episode.insert(index, stats);
+            }
+        }
+        let chunks_size = info["chunks_size"].as_u64().unwrap_or(1000).max(1);
+        let mut rows = read_lines("episodes.jsonl")?;
+        rows.sort_by_key(|r| r["episode_index"].as_u64().unwrap_or(u64::MAX));
+        let mut episodes = Vec::new();
+        let mut from = 0;
+        for r in rows.into_iter().take(total) {
+            let index = r["episode_index"].as_u64().unwrap_or(0);
+            let length = r["length"].as_u64().unwrap_or(0);
+            episodes.push(EpisodeRecord {
+                episode_index: index,
+                tasks: r["tasks"]
+                    .as_array()
+                    .map(|a| a.iter().filter_map(|t| t.as_str().map(String::from)).collect())
+                    .unwrap_or_default(),
+                length,
+                data_file: (index / chunks_size, index % chunks_size),
+                dataset_range: (from, from + length),
+                stats: stats_by_episode.remove(&index).unwrap_or_default(),
+            });
+            from += length;
+        }
+        if episodes.len() < total {
+            return Err(err(
+                &root.join("meta/episodes.jsonl"),
+                format!("{} episodes listed but info.json counts {total}", episodes.len()),
+            ));
+        }
+        Ok(Dataset {
+            root: root.to_path_buf(),
+            info,
+            episodes,
+            tasks: tasks.into_iter().map(|(_, t)| t).collect(),
+        })
+    }
+
+    /// The on-disk format.
+    pub fn format(&self) -> DatasetFormat {
+        DatasetFormat::parse(self.info["codebase_version"].as_str().unwrap_or_default()).unwrap_or_default()
+    }
+
     /// The spec the dataset was written with.
     pub fn spec(&self) -> DatasetSpec {
         let features = self.info["features"].as_object().cloned().unwrap_or_default();
@@ -114,6 +200,7 @@ impl Dataset {
             })
             .unwrap_or((0, 0));
         DatasetSpec {
+            format: self.format(),
             fps: self.info["fps"].as_u64().unwrap_or(0) as u32,
             robot_type: self.info["robot_type"].as_str().unwrap_or_default().to_string(),
             cameras,
@@ -127,7 +214,7 @@ impl Dataset {
     }
 
     fn data_path(&self, e: &EpisodeRecord) -> PathBuf {
-        self.root.join(format!("data/chunk-{:03}/file-{:03}.parquet", e.data_file.0, e.data_file.1))
+        self.root.join(self.format().data_file(e.episode_index, e.data_file))
     }
 
     /// The frames of one episode, images decoded, in frame order.
@@ -305,6 +392,15 @@ impl Dataset {
             problems.push(format!("{} belongs to no committed episode (interrupted run; `fovea dataset validate --repair` removes it)", o.display()));
         }
         problems
+    }
+}
+
+/// All numbers of a nested JSON array, in order (image stats are stored as (3, 1, 1)).
+fn flatten(v: &Value) -> Vec<f64> {
+    match v {
+        Value::Array(a) => a.iter().flat_map(flatten).collect(),
+        Value::Number(n) => n.as_f64().into_iter().collect(),
+        _ => vec![],
     }
 }
 

@@ -1,6 +1,6 @@
 //! Writer → reader round trips, appending, and clear errors for damaged datasets.
 
-use fovea_data::lerobot::{DatasetError, DatasetSpec, DatasetWriter, Frame};
+use fovea_data::lerobot::{DatasetError, DatasetFormat, DatasetSpec, DatasetWriter, Frame};
 use fovea_data::reader::Dataset;
 use fovea_sim::{Camera, Image};
 use std::collections::BTreeMap;
@@ -18,7 +18,13 @@ const KEYS: [(&str, usize); 8] = [
 ];
 
 fn spec() -> DatasetSpec {
-    DatasetSpec { fps: 25, robot_type: "av_aloha".into(), cameras: vec![Camera::ZedLeft], image_size: (8, 6) }
+    DatasetSpec {
+        format: DatasetFormat::V3_0,
+        fps: 25,
+        robot_type: "av_aloha".into(),
+        cameras: vec![Camera::ZedLeft],
+        image_size: (8, 6),
+    }
 }
 
 /// Frame `i` of episode `e`: every vector value is `e + i/100`, the image a gradient.
@@ -183,4 +189,35 @@ fn frame_cache_holds_every_frame_and_windows_index_it() {
         },
         "seeded"
     );
+}
+
+#[test]
+fn v2_1_round_trip_and_append() {
+    let root = tempdir("v21");
+    let spec21 = DatasetSpec { format: DatasetFormat::V2_1, ..spec() };
+    for _ in 0..2 {
+        let mut w = DatasetWriter::open_or_create(&root, spec21.clone()).unwrap();
+        let e = w.episodes().len();
+        for i in 0..4 {
+            w.add_frame(frame(e, i)).unwrap();
+        }
+        w.finish_episode("thread the needle").unwrap();
+    }
+    assert!(root.join("data/chunk-000/episode_000001.parquet").is_file());
+    for f in ["episodes.jsonl", "tasks.jsonl", "episodes_stats.jsonl"] {
+        assert!(root.join("meta").join(f).is_file(), "{f}");
+    }
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("meta/info.json")).unwrap()).unwrap();
+    assert_eq!(info["codebase_version"], "v2.1");
+    assert_eq!(info["data_path"], "data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet");
+    let d = Dataset::open(&root).unwrap();
+    assert_eq!(d.spec(), spec21);
+    assert_eq!((d.episodes.len(), d.total_frames()), (2, 8));
+    assert!(d.validate().is_empty(), "{:?}", d.validate());
+    assert_eq!(d.read_frames(1).unwrap()[3], frame(1, 3));
+    assert!((d.episodes[1].stats["observation.state"].mean[0] - 1.015).abs() < 1e-6);
+    assert_eq!(d.episodes[0].stats["observation.images.zed_cam_left"].mean.len(), 3);
+    // A v3.0 writer does not append to a v2.1 dataset.
+    assert!(matches!(DatasetWriter::open_or_create(&root, spec()), Err(DatasetError::Mismatch { .. })));
 }

@@ -3,7 +3,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
-use fovea_data::lerobot::{DatasetSpec, DatasetWriter, Frame};
+use fovea_data::lerobot::{DatasetFormat, DatasetSpec, DatasetWriter, Frame};
 use fovea_sim::expert::{run_scripted_episode, DemoFrame};
 use fovea_sim::gaze::GazeConfig;
 use fovea_sim::{Camera, Env, EnvConfig, Task, Variant};
@@ -50,6 +50,9 @@ pub struct ScriptedArgs {
     /// Keep episodes that do not reach reward 5.
     #[arg(long)]
     keep_failed: bool,
+    /// LeRobot format: v3.0 (current) or v2.1 (the reference's).
+    #[arg(long, default_value = "v3.0")]
+    format: String,
 }
 
 impl ScriptedArgs {
@@ -65,6 +68,7 @@ impl ScriptedArgs {
             height: 240,
             seed_start: None,
             keep_failed: false,
+            format: "v3.0".into(),
         }
     }
 }
@@ -97,7 +101,10 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
     if a.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
+    let format = DatasetFormat::parse(&a.format)
+        .with_context(|| format!("unknown dataset format '{}'; use v3.0 or v2.1", a.format))?;
     let spec = DatasetSpec {
+        format,
         fps: 25,
         robot_type: "av_aloha".into(),
         cameras: cameras.clone(),
