@@ -40,6 +40,8 @@ use std::sync::Arc;
 pub const CHUNKS_SIZE: u64 = 1000;
 /// Path template of data files, relative to the root.
 pub const DATA_PATH: &str = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet";
+/// Path template of video files, relative to the root.
+pub const VIDEO_PATH: &str = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4";
 /// The episode table, relative to the root.
 pub const EPISODES_PATH: &str = "meta/episodes/chunk-000/file-000.parquet";
 
@@ -126,6 +128,22 @@ pub struct DatasetSpec {
     pub cameras: Vec<Camera>,
     /// Image size (width, height).
     pub image_size: (u32, u32),
+    /// Images stored as AV1 video (v3.0 only) instead of PNG in parquet.
+    pub video: bool,
+}
+
+/// Where one episode's frames of a video feature are: file (chunk, index) and time span.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VideoRef {
+    /// Chunk and file index of the MP4.
+    pub file: (u64, u64),
+    /// First and last timestamp of the episode in the file, seconds.
+    pub span_s: (f64, f64),
+}
+
+/// Path of a video file of feature `key`, relative to the root.
+pub fn video_file(key: &str, (chunk, file): (u64, u64)) -> String {
+    format!("videos/{key}/chunk-{chunk:03}/file-{file:03}.mp4")
 }
 
 /// The vector features of a frame, with their dimensions and component names.
@@ -192,6 +210,8 @@ pub struct EpisodeRecord {
     pub dataset_range: (u64, u64),
     /// Per-feature statistics of the episode.
     pub stats: BTreeMap<String, FeatureStats>,
+    /// Video features of the episode, by feature key (empty for PNG datasets).
+    pub videos: BTreeMap<String, VideoRef>,
 }
 
 /// Writes episodes into a LeRobot v3.0 dataset, creating it or appending to it.
@@ -207,6 +227,18 @@ impl DatasetWriter {
     /// Opens the dataset at `root` for appending (its spec must equal `spec`), or creates it.
     /// Rolls back a half-committed episode left by an interrupted run.
     pub fn open_or_create(root: &Path, spec: DatasetSpec) -> Result<Self, DatasetError> {
+        let refuse = |message: String| Err(DatasetError::Mismatch { root: root.to_path_buf(), message });
+        if spec.video && spec.format == DatasetFormat::V2_1 {
+            return refuse(
+                "video features are written for v3.0 only; drop --video or use --format v3.0".into(),
+            );
+        }
+        if spec.video && (spec.image_size.0 < 64 || spec.image_size.1 < 64) {
+            return refuse(format!(
+                "the AV1 encoder needs images of at least 64x64, these are {}x{}; store PNG instead",
+                spec.image_size.0, spec.image_size.1
+            ));
+        }
         let mut w =
             DatasetWriter { root: root.to_path_buf(), spec, episodes: vec![], tasks: vec![], frames: vec![] };
         if root.join("meta/info.json").is_file() {
@@ -285,6 +317,16 @@ impl DatasetWriter {
         let length = self.frames.len() as u64;
         let data_file = (episode_index / CHUNKS_SIZE, episode_index % CHUNKS_SIZE);
         let (batch, stats) = self.episode_batch(episode_index, task_index, from)?;
+        let mut videos = BTreeMap::new();
+        if self.spec.video {
+            let span = (0.0, length as f64 / self.spec.fps as f64);
+            for cam in &self.spec.cameras {
+                let key = format!("observation.images.{cam}");
+                let frames: Vec<&Image> = self.frames.iter().map(|f| &f.images[cam]).collect();
+                crate::video::encode(&frames, self.spec.fps, &self.root.join(video_file(&key, data_file)))?;
+                videos.insert(key, VideoRef { file: data_file, span_s: span });
+            }
+        }
         let path = self.root.join(self.spec.format.data_file(episode_index, data_file));
         write_parquet(&path, &batch)?;
         self.episodes.push(EpisodeRecord {
@@ -294,6 +336,7 @@ impl DatasetWriter {
             data_file,
             dataset_range: (from, from + length),
             stats,
+            videos,
         });
         self.frames.clear();
         self.write_meta()?;
@@ -316,10 +359,15 @@ impl DatasetWriter {
             for f in &self.frames {
                 let img = &f.images[cam];
                 image_stats(img, &mut acc);
-                pngs.push(img.encode_png());
+                if !self.spec.video {
+                    pngs.push(img.encode_png());
+                }
             }
             let key = format!("observation.images.{cam}");
             stats.insert(key.clone(), acc.finish());
+            if self.spec.video {
+                continue; // the frames go into the episode's MP4, not the parquet
+            }
             let bytes = BinaryArray::from_iter_values(pngs.iter().map(|p| p.as_slice()));
             let paths = StringArray::from(vec![None::<&str>; n]);
             let img_fields = image_struct_fields();
@@ -375,7 +423,7 @@ impl DatasetWriter {
     /// Datasets' `features` schema for the parquet files (lets v2.1 readers type the columns).
     fn huggingface_metadata(&self) -> Value {
         let mut features = serde_json::Map::new();
-        for cam in &self.spec.cameras {
+        for cam in self.spec.cameras.iter().filter(|_| !self.spec.video) {
             features.insert(format!("observation.images.{cam}"), json!({"_type": "Image"}));
         }
         for (key, dim, _) in vector_features() {
@@ -396,10 +444,17 @@ impl DatasetWriter {
         let mut f = serde_json::Map::new();
         let (w, h) = spec.image_size;
         for cam in &spec.cameras {
-            f.insert(
-                format!("observation.images.{cam}"),
-                json!({"dtype": "image", "shape": [h, w, 3], "names": ["height", "width", "channels"]}),
-            );
+            let mut feature =
+                json!({"dtype": "image", "shape": [h, w, 3], "names": ["height", "width", "channels"]});
+            if spec.video {
+                feature["dtype"] = json!("video");
+                feature["info"] = json!({
+                    "video.height": h, "video.width": w, "video.codec": crate::video::CODEC,
+                    "video.pix_fmt": "yuv420p", "video.is_depth_map": false, "video.fps": spec.fps,
+                    "video.channels": 3, "has_audio": false
+                });
+            }
+            f.insert(format!("observation.images.{cam}"), feature);
         }
         for (key, dim, names) in vector_features() {
             f.insert(key.into(), json!({"dtype": "float32", "shape": [dim], "names": names}));
@@ -447,7 +502,7 @@ impl DatasetWriter {
             "fps": self.spec.fps,
             "splits": {"train": format!("0:{n}")},
             "data_path": DATA_PATH,
-            "video_path": null,
+            "video_path": if self.spec.video { json!(VIDEO_PATH) } else { Value::Null },
             "features": Self::info_features(&self.spec),
         });
         if self.spec.format == DatasetFormat::V2_1 {
@@ -561,6 +616,27 @@ fn episodes_batch(episodes: &[EpisodeRecord]) -> Result<RecordBatch, DatasetErro
         int(&|_| 0),
         int(&|_| 0),
     ];
+    let video_keys: Vec<String> =
+        episodes.first().map(|e| e.videos.keys().cloned().collect()).unwrap_or_default();
+    for key in &video_keys {
+        let refs: Vec<Option<&VideoRef>> = episodes.iter().map(|e| e.videos.get(key)).collect();
+        for (name, pick) in [("chunk_index", 0usize), ("file_index", 1)] {
+            fields.push(Field::new(format!("videos/{key}/{name}"), DataType::Int64, true));
+            let v: Vec<i64> = refs
+                .iter()
+                .map(|r| r.map_or(0, |r| if pick == 0 { r.file.0 } else { r.file.1 }) as i64)
+                .collect();
+            columns.push(Arc::new(Int64Array::from(v)));
+        }
+        for (name, pick) in [("from_timestamp", 0usize), ("to_timestamp", 1)] {
+            fields.push(Field::new(format!("videos/{key}/{name}"), DataType::Float64, true));
+            let v: Vec<f64> = refs
+                .iter()
+                .map(|r| r.map_or(0.0, |r| if pick == 0 { r.span_s.0 } else { r.span_s.1 }))
+                .collect();
+            columns.push(Arc::new(Float64Array::from(v)));
+        }
+    }
     let keys: Vec<String> = episodes.first().map(|e| e.stats.keys().cloned().collect()).unwrap_or_default();
     for key in keys {
         for stat in STAT_NAMES {
@@ -654,6 +730,34 @@ pub(crate) fn column<'a, T: 'static>(
         .as_any()
         .downcast_ref::<T>()
         .ok_or_else(|| file_err(path, format!("column '{name}' has an unexpected type")))
+}
+
+/// The video references stored in an episode table row (`videos/<key>/...` columns).
+pub(crate) fn episode_videos(batch: &RecordBatch, row: usize) -> BTreeMap<String, VideoRef> {
+    let mut out = BTreeMap::new();
+    let schema = batch.schema();
+    for field in schema.fields() {
+        let Some(key) = field.name().strip_prefix("videos/").and_then(|r| r.strip_suffix("/chunk_index"))
+        else {
+            continue;
+        };
+        let int = |n: &str| {
+            batch
+                .column_by_name(&format!("videos/{key}/{n}"))
+                .and_then(|c| c.as_any().downcast_ref::<Int64Array>().map(|a| a.value(row) as u64))
+        };
+        let float = |n: &str| {
+            batch
+                .column_by_name(&format!("videos/{key}/{n}"))
+                .and_then(|c| c.as_any().downcast_ref::<Float64Array>().map(|a| a.value(row)))
+        };
+        if let (Some(c), Some(f), Some(a), Some(b)) =
+            (int("chunk_index"), int("file_index"), float("from_timestamp"), float("to_timestamp"))
+        {
+            out.insert(key.to_string(), VideoRef { file: (c, f), span_s: (a, b) });
+        }
+    }
+    out
 }
 
 /// The per-episode stats stored in an episode table row.

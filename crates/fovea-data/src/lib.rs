@@ -7,6 +7,7 @@
 //! - [`lerobot`]: the crash-safe writer (create or append, whole episodes only);
 //! - [`reader`]: opening, describing and validating datasets;
 //! - [`stats`]: per-feature statistics with exact aggregation across episodes;
+//! - [`video`]: AV1 video features through ffmpeg;
 //! - [`windows`]: training windows (history, action chunk, padding) and the uint8 frame cache.
 #![warn(missing_docs)]
 
@@ -14,4 +15,5 @@ pub mod gaze;
 pub mod lerobot;
 pub mod reader;
 pub mod stats;
+pub mod video;
 pub mod windows;

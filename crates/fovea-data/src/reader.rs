@@ -2,8 +2,8 @@
 
 use crate::lerobot::Frame;
 use crate::lerobot::{
-    column, episode_stats, read_parquet, DatasetError, DatasetFormat, DatasetSpec, EpisodeRecord,
-    EPISODES_PATH,
+    column, episode_stats, episode_videos, read_parquet, video_file, DatasetError, DatasetFormat,
+    DatasetSpec, EpisodeRecord, EPISODES_PATH,
 };
 use crate::stats::FeatureStats;
 use arrow_array::{
@@ -84,6 +84,7 @@ impl Dataset {
                     data_file: (chunk.value(i) as u64, file.value(i) as u64),
                     dataset_range: (from.value(i) as u64, to.value(i) as u64),
                     stats: episode_stats(&b, i),
+                    videos: episode_videos(&b, i),
                 });
             }
         }
@@ -163,6 +164,7 @@ impl Dataset {
                 data_file: (index / chunks_size, index % chunks_size),
                 dataset_range: (from, from + length),
                 stats: stats_by_episode.remove(&index).unwrap_or_default(),
+                videos: Default::default(),
             });
             from += length;
         }
@@ -192,6 +194,8 @@ impl Dataset {
             .into_iter()
             .filter(|c| features.contains_key(&format!("observation.images.{c}")))
             .collect();
+        let video =
+            cameras.first().is_some_and(|c| features[&format!("observation.images.{c}")]["dtype"] == "video");
         let (w, h) = cameras
             .first()
             .and_then(|c| {
@@ -205,6 +209,7 @@ impl Dataset {
             robot_type: self.info["robot_type"].as_str().unwrap_or_default().to_string(),
             cameras,
             image_size: (w, h),
+            video,
         }
     }
 
@@ -225,10 +230,24 @@ impl Dataset {
         let path = self.data_path(e);
         let spec = self.spec();
         let mut frames = Vec::with_capacity(e.length as usize);
+        let mut decoded = std::collections::BTreeMap::new();
+        if spec.video {
+            for cam in &spec.cameras {
+                let key = format!("observation.images.{cam}");
+                let r = e.videos.get(&key).ok_or_else(|| {
+                    err(&self.root, format!("episode {episode_index} has no video for {key}"))
+                })?;
+                let file = self.root.join(video_file(&key, r.file));
+                decoded.insert(
+                    *cam,
+                    crate::video::decode(&file, r.span_s.0, e.length as usize, spec.image_size)?,
+                );
+            }
+        }
         for b in read_parquet(&path)? {
             let episode = column::<Int64Array>(&b, "episode_index", &path)?;
             let mut images = Vec::new();
-            for cam in &spec.cameras {
+            for cam in spec.cameras.iter().filter(|_| !spec.video) {
                 let col = column::<StructArray>(&b, &format!("observation.images.{cam}"), &path)?;
                 let bytes = col
                     .column_by_name("bytes")
@@ -253,6 +272,9 @@ impl Dataset {
                     continue;
                 }
                 let mut frame = Frame { images: Default::default(), vectors: Default::default() };
+                for (cam, video) in &decoded {
+                    frame.images.insert(*cam, video[frames.len()].clone());
+                }
                 for (cam, bytes) in &images {
                     frame.images.insert(
                         *cam,
@@ -369,6 +391,18 @@ impl Dataset {
                         e.episode_index,
                         path.display(),
                         e.length
+                    ));
+                }
+            }
+        }
+        for e in &self.episodes {
+            for (key, r) in &e.videos {
+                let file = self.root.join(video_file(key, r.file));
+                if !file.is_file() {
+                    problems.push(format!(
+                        "episode {}: video {} is missing",
+                        e.episode_index,
+                        file.display()
                     ));
                 }
             }

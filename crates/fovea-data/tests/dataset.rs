@@ -24,6 +24,7 @@ fn spec() -> DatasetSpec {
         robot_type: "av_aloha".into(),
         cameras: vec![Camera::ZedLeft],
         image_size: (8, 6),
+        video: false,
     }
 }
 
@@ -220,4 +221,40 @@ fn v2_1_round_trip_and_append() {
     assert_eq!(d.episodes[0].stats["observation.images.zed_cam_left"].mean.len(), 3);
     // A v3.0 writer does not append to a v2.1 dataset.
     assert!(matches!(DatasetWriter::open_or_create(&root, spec()), Err(DatasetError::Mismatch { .. })));
+}
+
+#[test]
+fn video_features_round_trip_through_ffmpeg() {
+    let root = tempdir("video");
+    let spec = DatasetSpec { video: true, image_size: (64, 64), ..spec() };
+    let mut w = DatasetWriter::open_or_create(&root, spec.clone()).unwrap();
+    let flat = |v: u8| Image { width: 64, height: 64, rgb: vec![v; 64 * 64 * 3] };
+    for e in 0..2 {
+        for i in 0..6 {
+            let mut f = frame(e, i);
+            f.images.insert(Camera::ZedLeft, flat((20 * i + 100 * e) as u8));
+            w.add_frame(f).unwrap();
+        }
+        w.finish_episode("thread the needle").unwrap();
+    }
+    assert!(root.join("videos/observation.images.zed_cam_left/chunk-000/file-001.mp4").is_file());
+    let d = Dataset::open(&root).unwrap();
+    assert_eq!(d.spec(), spec);
+    assert!(d.validate().is_empty(), "{:?}", d.validate());
+    let frames = d.read_frames(1).unwrap();
+    assert_eq!(frames.len(), 6);
+    for (i, f) in frames.iter().enumerate() {
+        let got = f.images[&Camera::ZedLeft].pixel(32, 24)[1] as i32;
+        let want = (20 * i + 100) as i32;
+        assert!((got - want).abs() <= 4, "frame {i}: grey {got}, wrote {want} (lossy AV1, but close)");
+    }
+    // PNG bytes are not in the parquet, the video carries them.
+    let size: u64 = std::fs::metadata(root.join("data/chunk-000/file-001.parquet")).unwrap().len();
+    assert!(size < 40_000, "{size}");
+    let tiny = DatasetSpec { image_size: (64, 48), ..spec.clone() };
+    let err = DatasetWriter::open_or_create(&tempdir("video-tiny"), tiny).err().unwrap().to_string();
+    assert!(err.contains("at least 64x64"), "{err}");
+    let v21 = DatasetSpec { format: DatasetFormat::V2_1, ..spec };
+    let err = DatasetWriter::open_or_create(&tempdir("video21"), v21).err().unwrap().to_string();
+    assert!(err.contains("video features are written for v3.0 only"), "{err}");
 }

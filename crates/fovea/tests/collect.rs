@@ -81,6 +81,37 @@ fn scripted_collection_writes_a_valid_dataset_that_lerobot_loads() {
 }
 
 #[test]
+fn video_datasets_load_in_lerobot() {
+    let dir = tempdir("video");
+    let root = dir.join("ds");
+    let out = root.to_str().unwrap();
+    let args = [
+        "collect",
+        "scripted",
+        "--episodes",
+        "1",
+        "--out",
+        out,
+        "--cameras",
+        "zed_cam_left",
+        "--width",
+        "96",
+        "--height",
+        "64",
+        "--video",
+    ];
+    ok(&fovea(&args));
+    assert!(ok(&fovea(&["dataset", "validate", out])).contains("valid (1 episodes"));
+    let out = Command::new(python())
+        .arg(script("lerobot_reads_video.py"))
+        .arg(&root)
+        .args(["1", "64", "96"])
+        .output()
+        .expect("python");
+    ok(&out);
+}
+
+#[test]
 fn fovea_reads_a_dataset_written_by_lerobot() {
     let dir = tempdir("written");
     let root = dir.join("lerobot_ds");

@@ -53,6 +53,9 @@ pub struct ScriptedArgs {
     /// LeRobot format: v3.0 (current) or v2.1 (the reference's).
     #[arg(long, default_value = "v3.0")]
     format: String,
+    /// Store images as AV1 video through ffmpeg (v3.0) instead of PNG in parquet.
+    #[arg(long)]
+    video: bool,
 }
 
 impl ScriptedArgs {
@@ -69,6 +72,7 @@ impl ScriptedArgs {
             seed_start: None,
             keep_failed: false,
             format: "v3.0".into(),
+            video: false,
         }
     }
 }
@@ -109,6 +113,7 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
         robot_type: "av_aloha".into(),
         cameras: cameras.clone(),
         image_size: (a.width, a.height),
+        video: a.video,
     };
     let mut writer = DatasetWriter::open_or_create(&a.out, spec)
         .with_context(|| format!("opening the dataset at {}", a.out.display()))?;

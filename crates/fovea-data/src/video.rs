@@ -1,0 +1,114 @@
+//! Video features through an `ffmpeg` subprocess (Debian's ffmpeg, installed by the set-up):
+//! AV1 with LeRobot's default settings (libsvtav1, crf 30, GOP 2, yuv420p), which LeRobot
+//! decodes frame-accurately.
+
+use crate::lerobot::DatasetError;
+use fovea_sim::Image;
+use std::io::{Read, Write};
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+/// Codec name recorded in info.json.
+pub const CODEC: &str = "av1";
+
+fn ffmpeg_error(path: &Path, what: &str, e: impl std::fmt::Display) -> DatasetError {
+    DatasetError::File {
+        path: path.to_path_buf(),
+        message: format!("{what}: {e} (video needs ffmpeg with libsvtav1: run scripts/setup.sh)"),
+    }
+}
+
+/// Encodes `frames` (all the same size) at `fps` into an MP4 at `path`, written atomically.
+pub fn encode(frames: &[&Image], fps: u32, path: &Path) -> Result<(), DatasetError> {
+    let Some(first) = frames.first() else { return Ok(()) };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|e| ffmpeg_error(path, "creating the folder", e))?;
+    let tmp = dir.join(format!(
+        ".{}.tmp{}.mp4",
+        path.file_name().unwrap_or_default().to_string_lossy(),
+        std::process::id()
+    ));
+    let size = format!("{}x{}", first.width, first.height);
+    let mut child = Command::new("ffmpeg")
+        .args([
+            "-v",
+            "error",
+            "-y",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+            &size,
+            "-r",
+            &fps.to_string(),
+            "-i",
+            "-",
+        ])
+        .args(["-c:v", "libsvtav1", "-crf", "30", "-g", "2", "-pix_fmt", "yuv420p"])
+        .arg(&tmp)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| ffmpeg_error(path, "starting ffmpeg", e))?;
+    {
+        let stdin = child.stdin.as_mut().ok_or_else(|| ffmpeg_error(path, "ffmpeg stdin", "closed"))?;
+        for f in frames {
+            stdin.write_all(&f.rgb).map_err(|e| ffmpeg_error(path, "piping frames to ffmpeg", e))?;
+        }
+    }
+    let out = child.wait_with_output().map_err(|e| ffmpeg_error(path, "waiting for ffmpeg", e))?;
+    if !out.status.success() {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(ffmpeg_error(path, "ffmpeg failed", String::from_utf8_lossy(&out.stderr).trim()));
+    }
+    std::fs::rename(&tmp, path).map_err(|e| ffmpeg_error(path, "renaming the video into place", e))
+}
+
+/// Decodes `frames` frames of `width`×`height` starting at `from_s` seconds.
+pub fn decode(
+    path: &Path,
+    from_s: f64,
+    frames: usize,
+    (width, height): (u32, u32),
+) -> Result<Vec<Image>, DatasetError> {
+    let mut child = Command::new("ffmpeg")
+        .args(["-v", "error", "-ss", &format!("{from_s:.6}"), "-i"])
+        .arg(path)
+        .args([
+            "-frames:v",
+            &frames.to_string(),
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+            &format!("{width}x{height}"),
+            "-",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| ffmpeg_error(path, "starting ffmpeg", e))?;
+    let mut raw = Vec::new();
+    child
+        .stdout
+        .take()
+        .map(|mut s| s.read_to_end(&mut raw))
+        .transpose()
+        .map_err(|e| ffmpeg_error(path, "reading frames", e))?;
+    let out = child.wait_with_output().map_err(|e| ffmpeg_error(path, "waiting for ffmpeg", e))?;
+    if !out.status.success() {
+        return Err(ffmpeg_error(
+            path,
+            "ffmpeg could not decode",
+            String::from_utf8_lossy(&out.stderr).trim(),
+        ));
+    }
+    let n = (width * height * 3) as usize;
+    if raw.len() < frames * n {
+        return Err(ffmpeg_error(path, "decoding", format!("got {} of {frames} frames", raw.len() / n)));
+    }
+    Ok(raw.chunks_exact(n).take(frames).map(|c| Image { width, height, rgb: c.to_vec() }).collect())
+}
