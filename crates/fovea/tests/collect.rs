@@ -81,6 +81,25 @@ fn scripted_collection_writes_a_valid_dataset_that_lerobot_loads() {
 }
 
 #[test]
+fn v2_1_datasets_pass_lerobots_own_converter() {
+    let dir = tempdir("v21");
+    let root = dir.join("ds");
+    let out = root.to_str().unwrap();
+    let mut args = collect_args(out, "2");
+    args.extend(["--format", "v2.1"]);
+    ok(&fovea(&args));
+    assert!(ok(&fovea(&["dataset", "validate", out])).contains("valid (2 episodes"));
+    ok(&Command::new(python())
+        .arg(script("lerobot_converts_v21.py"))
+        .arg(&root)
+        .arg("2")
+        .output()
+        .expect("python"));
+    // The converted dataset (LeRobot packs episodes into one file) reads back in fovea too.
+    assert!(ok(&fovea(&["dataset", "validate", out])).contains("valid (2 episodes"));
+}
+
+#[test]
 fn video_datasets_load_in_lerobot() {
     let dir = tempdir("video");
     let root = dir.join("ds");
