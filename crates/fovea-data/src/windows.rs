@@ -171,6 +171,118 @@ impl FrameCache {
     }
 }
 
+/// Where frame caches are kept: `$FOVEA_CACHE/frames`, else `$XDG_CACHE_HOME/fovea/frames`,
+/// else `~/.cache/fovea/frames` (the set-up's cache folder).
+pub fn default_cache_dir() -> std::path::PathBuf {
+    let base = std::env::var_os("FOVEA_CACHE").map(std::path::PathBuf::from).unwrap_or_else(|| {
+        std::env::var_os("XDG_CACHE_HOME")
+            .map(std::path::PathBuf::from)
+            .or_else(|| std::env::var_os("HOME").map(|h| std::path::PathBuf::from(h).join(".cache")))
+            .unwrap_or_else(std::env::temp_dir)
+            .join("fovea")
+    });
+    base.join("frames")
+}
+
+/// First line of a cache file; the version changes whenever the layout does.
+const CACHE_MAGIC: &[u8] = b"FOVEA-FRAME-CACHE 1\n";
+
+/// FNV-1a, 64 bit: a stable fingerprint (std's hasher is not stable across releases).
+fn fnv1a(bytes: &[u8], mut h: u64) -> u64 {
+    for b in bytes {
+        h ^= *b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    h
+}
+
+impl FrameCache {
+    /// The cache file name for `camera` at `image_size` of `dataset`: it changes whenever the
+    /// dataset's info or stats do (appending, re-collecting).
+    pub fn cache_key(dataset: &Dataset, camera: Camera, image_size: (u32, u32)) -> String {
+        let mut h = 0xcbf29ce484222325;
+        for f in ["meta/info.json", "meta/stats.json"] {
+            h = fnv1a(&std::fs::read(dataset.root.join(f)).unwrap_or_default(), h);
+        }
+        h = fnv1a(format!("{camera}:{}x{}", image_size.0, image_size.1).as_bytes(), h);
+        format!("{h:016x}.fvcache")
+    }
+
+    /// Loads the cache of `dataset` from `cache_dir` if a current one is there, else builds it
+    /// and saves it (atomically) for the next run. Returns the cache and whether it was loaded.
+    pub fn load_or_build(
+        dataset: &Dataset,
+        camera: Camera,
+        image_size: (u32, u32),
+        cache_dir: &std::path::Path,
+    ) -> Result<(Self, bool), DatasetError> {
+        let path = cache_dir.join(Self::cache_key(dataset, camera, image_size));
+        if let Ok(bytes) = std::fs::read(&path) {
+            if let Some(c) = Self::decode(&bytes, camera) {
+                return Ok((c, true));
+            }
+        }
+        let c = Self::build(dataset, camera, image_size)?;
+        fovea_sim::image::write_atomic(&path, &c.encode())
+            .map_err(|e| DatasetError::File { path: path.clone(), message: e.to_string() })?;
+        Ok((c, false))
+    }
+
+    fn encode(&self) -> Vec<u8> {
+        let header = format!(
+            "{} {} {} {}\n",
+            self.image_size.0,
+            self.image_size.1,
+            self.len(),
+            self.episodes.iter().map(|(s, l)| format!("{s}:{l}")).collect::<Vec<_>>().join(",")
+        );
+        let mut out =
+            Vec::with_capacity(CACHE_MAGIC.len() + header.len() + self.images.len() + 4 * 44 * self.len());
+        out.extend_from_slice(CACHE_MAGIC);
+        out.extend_from_slice(header.as_bytes());
+        out.extend_from_slice(&self.images);
+        for v in [&self.states, &self.actions, &self.gaze] {
+            v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes()));
+        }
+        out
+    }
+
+    /// Parses a cache file; `None` if it is damaged or of another layout (then it is rebuilt).
+    fn decode(bytes: &[u8], camera: Camera) -> Option<Self> {
+        let rest = bytes.strip_prefix(CACHE_MAGIC)?;
+        let nl = rest.iter().position(|b| *b == b'\n')?;
+        let header = std::str::from_utf8(&rest[..nl]).ok()?;
+        let mut parts = header.split(' ');
+        let w: u32 = parts.next()?.parse().ok()?;
+        let h: u32 = parts.next()?.parse().ok()?;
+        let n: usize = parts.next()?.parse().ok()?;
+        let episodes: Vec<(usize, usize)> = parts
+            .next()?
+            .split(',')
+            .filter(|s| !s.is_empty())
+            .map(|e| e.split_once(':').and_then(|(a, b)| Some((a.parse().ok()?, b.parse().ok()?))))
+            .collect::<Option<_>>()?;
+        let body = &rest[nl + 1..];
+        let img_len = n * (w * h * 3) as usize;
+        let floats = |from: usize, count: usize| -> Option<Vec<f32>> {
+            let b = body.get(from..from + 4 * count)?;
+            Some(b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+        };
+        if body.len() != img_len + 4 * 44 * n {
+            return None;
+        }
+        Some(FrameCache {
+            camera,
+            image_size: (w, h),
+            images: body[..img_len].to_vec(),
+            states: floats(img_len, 21 * n)?,
+            actions: floats(img_len + 4 * 21 * n, 21 * n)?,
+            gaze: floats(img_len + 8 * 21 * n, 2 * n)?,
+            episodes,
+        })
+    }
+}
+
 /// A batch of training windows, in flat row-major buffers (shape letters: `B` batch, `T`
 /// history, `C` chunk, `H`/`W` image).
 #[derive(Clone, Debug, Default, PartialEq)]

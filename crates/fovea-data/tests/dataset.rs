@@ -258,3 +258,30 @@ fn video_features_round_trip_through_ffmpeg() {
     let err = DatasetWriter::open_or_create(&tempdir("video21"), v21).err().unwrap().to_string();
     assert!(err.contains("video features are written for v3.0 only"), "{err}");
 }
+
+#[test]
+fn frame_cache_is_saved_and_reloaded_until_the_dataset_changes() {
+    use fovea_data::windows::FrameCache;
+    let root = tempdir("cachefile");
+    let cache_dir = tempdir("cachefile-store");
+    write(&root, &[3, 2]);
+    let d = Dataset::open(&root).unwrap();
+    let (built, loaded) = FrameCache::load_or_build(&d, Camera::ZedLeft, (8, 6), &cache_dir).unwrap();
+    assert!(!loaded);
+    let (again, loaded) = FrameCache::load_or_build(&d, Camera::ZedLeft, (8, 6), &cache_dir).unwrap();
+    assert!(loaded, "the second run reads the saved cache");
+    assert_eq!(
+        (again.images, again.states, again.actions, again.gaze, again.episodes),
+        (built.images, built.states, built.actions, built.gaze, built.episodes)
+    );
+    // Appending an episode changes the dataset, so the cache is rebuilt.
+    write(&root, &[4]);
+    let d = Dataset::open(&root).unwrap();
+    let (grown, loaded) = FrameCache::load_or_build(&d, Camera::ZedLeft, (8, 6), &cache_dir).unwrap();
+    assert!(!loaded && grown.len() == 9);
+    // A damaged cache file is rebuilt, not trusted.
+    let file = cache_dir.join(FrameCache::cache_key(&d, Camera::ZedLeft, (8, 6)));
+    std::fs::write(&file, b"FOVEA-FRAME-CACHE 1\n8 6 9 0:9\nshort").unwrap();
+    let (fixed, loaded) = FrameCache::load_or_build(&d, Camera::ZedLeft, (8, 6), &cache_dir).unwrap();
+    assert!(!loaded && fixed.len() == 9);
+}

@@ -39,6 +39,9 @@ pub struct BenchLoaderArgs {
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
+    /// Decode the dataset again instead of using the saved frame cache.
+    #[arg(long)]
+    no_cache_file: bool,
 }
 
 /// Arguments of `fovea dataset show`.
@@ -153,7 +156,16 @@ fn bench_loader(a: &BenchLoaderArgs) -> Result<()> {
     let d = Dataset::open(&a.path)?;
     let spec = d.spec();
     let t = std::time::Instant::now();
-    let cache = FrameCache::build(&d, Camera::ZedLeft, spec.image_size)?;
+    let (cache, from_file) = if a.no_cache_file {
+        (FrameCache::build(&d, Camera::ZedLeft, spec.image_size)?, false)
+    } else {
+        FrameCache::load_or_build(
+            &d,
+            Camera::ZedLeft,
+            spec.image_size,
+            &fovea_data::windows::default_cache_dir(),
+        )?
+    };
     let build_s = t.elapsed().as_secs_f64();
     let windows = WindowSpec::paper(a.history);
     let mut sampler = Sampler::new(&cache, 0);
@@ -170,12 +182,13 @@ fn bench_loader(a: &BenchLoaderArgs) -> Result<()> {
     if a.json {
         println!(
             "{}",
-            serde_json::json!({"frames": cache.len(), "cache_build_s": build_s, "samples_per_s": samples_per_s, "batch": a.batch, "history": a.history, "checksum": checksum})
+            serde_json::json!({"frames": cache.len(), "cache_build_s": build_s, "cache_from_file": from_file, "samples_per_s": samples_per_s, "batch": a.batch, "history": a.history, "checksum": checksum})
         );
     } else {
         println!(
-            "cache: {} frames of zed_cam_left decoded in {build_s:.1} s ({:.0} MB)",
+            "cache: {} frames of zed_cam_left {} in {build_s:.1} s ({:.0} MB)",
             cache.len(),
+            if from_file { "loaded from the cache file" } else { "decoded" },
             cache.images.len() as f64 / 1e6
         );
         println!(
