@@ -1,12 +1,13 @@
 //! `fovea collect scripted`: demonstrations by the scripted expert with synthetic gaze, written
 //! as a LeRobot dataset.
 
+use super::common::CameraArgs;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use fovea_data::lerobot::{DatasetFormat, DatasetSpec, DatasetWriter, Frame};
 use fovea_sim::expert::{run_scripted_episode, DemoFrame};
 use fovea_sim::gaze::GazeConfig;
-use fovea_sim::{Camera, Env, EnvConfig, Task, Variant};
+use fovea_sim::{Env, EnvConfig, Task, Variant};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -34,15 +35,8 @@ pub struct ScriptedArgs {
     /// Dataset folder; an existing fovea dataset is appended to.
     #[arg(long)]
     out: PathBuf,
-    /// Cameras to store: `all` or a comma-separated list. The policy needs zed_cam_left.
-    #[arg(long, default_value = "all")]
-    cameras: String,
-    /// Image width, pixels.
-    #[arg(long, default_value_t = 320)]
-    width: u32,
-    /// Image height, pixels.
-    #[arg(long, default_value_t = 240)]
-    height: u32,
+    #[command(flatten)]
+    images: CameraArgs,
     /// Seed of the first episode; later episodes use the following seeds. Default: continue
     /// after the dataset's last episode (0 for a new dataset).
     #[arg(long)]
@@ -66,9 +60,7 @@ impl ScriptedArgs {
             variant: "in-distribution".into(),
             episodes,
             out,
-            cameras: "zed_cam_left,zed_cam_right".into(),
-            width: 320,
-            height: 240,
+            images: CameraArgs { cameras: "zed_cam_left,zed_cam_right".into(), width: 320, height: 240 },
             seed_start: None,
             keep_failed: false,
             format: "v3.0".into(),
@@ -101,7 +93,7 @@ fn to_frame(f: DemoFrame) -> Frame {
 pub fn scripted(a: &ScriptedArgs) -> Result<()> {
     let task: Task = a.task.parse()?;
     let variant: Variant = a.variant.parse()?;
-    let cameras = Camera::parse_list(&a.cameras)?;
+    let cameras = a.images.camera_list()?;
     if a.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
@@ -112,14 +104,15 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
         fps: 25,
         robot_type: "av_aloha".into(),
         cameras: cameras.clone(),
-        image_size: (a.width, a.height),
+        image_size: a.images.size(),
         video: a.video,
     };
     let mut writer = DatasetWriter::open_or_create(&a.out, spec)
         .with_context(|| format!("opening the dataset at {}", a.out.display()))?;
     let already = writer.episodes().len() as u64;
-    let config =
-        EnvConfig { task, ..EnvConfig::recording() }.with_cameras(cameras).with_image_size(a.width, a.height);
+    let config = EnvConfig { task, ..EnvConfig::recording() }
+        .with_cameras(cameras)
+        .with_image_size(a.images.width, a.images.height);
     let mut env = Env::new(config)?;
     let mut seed = a.seed_start.unwrap_or(already);
     let bar = ProgressBar::new(a.episodes).with_style(
@@ -136,7 +129,7 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
     while kept < a.episodes && tried < max_attempts {
         let mut frames = Vec::new();
         let summary =
-            run_scripted_episode(&mut env, seed, variant, GazeConfig::default(), (a.width, a.height), |f| {
+            run_scripted_episode(&mut env, seed, variant, GazeConfig::default(), a.images.size(), |f| {
                 frames.push(to_frame(f));
                 Ok(())
             })?;

@@ -1,5 +1,6 @@
 //! `fovea sim ...`: render a scene, benchmark the simulation, export the assembled MJCF.
 
+use super::common::CameraArgs;
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use fovea_sim::image::write_atomic;
@@ -48,16 +49,8 @@ pub struct RenderArgs {
     /// Reset seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Cameras: `all` or a comma-separated list (zed_cam_left, zed_cam_right, wrist_cam_left,
-    /// wrist_cam_right, overhead_cam, worms_eye_cam).
-    #[arg(long, default_value = "all")]
-    cameras: String,
-    /// Image width, pixels.
-    #[arg(long, default_value_t = 320)]
-    width: u32,
-    /// Image height, pixels.
-    #[arg(long, default_value_t = 240)]
-    height: u32,
+    #[command(flatten)]
+    images: CameraArgs,
     /// Output folder (created if missing).
     #[arg(long)]
     out: PathBuf,
@@ -130,8 +123,8 @@ pub fn run(cmd: SimCommand) -> Result<()> {
 /// Renders the cameras of one reset into `out`; returns the images in camera order.
 pub fn render(a: &RenderArgs) -> Result<Vec<(Camera, Image)>> {
     let (task, variant, visual) = a.scene.parse()?;
-    let cameras = Camera::parse_list(&a.cameras)?;
-    render_scene(task, variant, visual, a.seed, &cameras, (a.width, a.height), &a.out, a.sheet)
+    let cameras = a.images.camera_list()?;
+    render_scene(task, variant, visual, a.seed, &cameras, a.images.size(), &a.out, a.sheet)
 }
 
 /// Shared by `sim render` and `demo`.
