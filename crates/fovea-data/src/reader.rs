@@ -227,21 +227,56 @@ impl Dataset {
         let e = self.episodes.iter().find(|e| e.episode_index == episode_index).ok_or_else(|| {
             err(&self.root, format!("no episode {episode_index} (the dataset has {})", self.episodes.len()))
         })?;
-        let path = self.data_path(e);
+        let mut by_episode = self.read_file_frames(&[e])?;
+        Ok(by_episode.remove(&episode_index).unwrap_or_default())
+    }
+
+    /// The frames of every episode, in episode order; each data file is read once even when
+    /// it holds many episodes (LeRobot's writer packs them).
+    pub fn for_each_episode(
+        &self,
+        mut f: impl FnMut(&EpisodeRecord, Vec<Frame>) -> Result<(), DatasetError>,
+    ) -> Result<(), DatasetError> {
+        let mut k = 0;
+        while k < self.episodes.len() {
+            let path = self.data_path(&self.episodes[k]);
+            let mut end = k + 1;
+            while end < self.episodes.len() && self.data_path(&self.episodes[end]) == path {
+                end += 1;
+            }
+            let group: Vec<&EpisodeRecord> = self.episodes[k..end].iter().collect();
+            let mut frames = self.read_file_frames(&group)?;
+            for e in group {
+                f(e, frames.remove(&e.episode_index).unwrap_or_default())?;
+            }
+            k = end;
+        }
+        Ok(())
+    }
+
+    /// Decodes the frames of `episodes`, which must share one data file.
+    fn read_file_frames(
+        &self,
+        episodes: &[&EpisodeRecord],
+    ) -> Result<std::collections::HashMap<u64, Vec<Frame>>, DatasetError> {
+        let Some(first) = episodes.first() else { return Ok(Default::default()) };
+        let path = self.data_path(first);
         let spec = self.spec();
-        let mut frames = Vec::with_capacity(e.length as usize);
-        let mut decoded = std::collections::BTreeMap::new();
+        let mut out: std::collections::HashMap<u64, Vec<Frame>> =
+            episodes.iter().map(|e| (e.episode_index, Vec::with_capacity(e.length as usize))).collect();
+        // Video features: each episode's span of its MP4, decoded up front.
+        let mut decoded: std::collections::HashMap<(u64, Camera), Vec<Image>> = Default::default();
         if spec.video {
-            for cam in &spec.cameras {
-                let key = format!("observation.images.{cam}");
-                let r = e.videos.get(&key).ok_or_else(|| {
-                    err(&self.root, format!("episode {episode_index} has no video for {key}"))
-                })?;
-                let file = self.root.join(video_file(&key, r.file));
-                decoded.insert(
-                    *cam,
-                    crate::video::decode(&file, r.span_s.0, e.length as usize, spec.image_size)?,
-                );
+            for e in episodes {
+                for cam in &spec.cameras {
+                    let key = format!("observation.images.{cam}");
+                    let r = e.videos.get(&key).ok_or_else(|| {
+                        err(&self.root, format!("episode {} has no video for {key}", e.episode_index))
+                    })?;
+                    let file = self.root.join(video_file(&key, r.file));
+                    let frames = crate::video::decode(&file, r.span_s.0, e.length as usize, spec.image_size)?;
+                    decoded.insert((e.episode_index, *cam), frames);
+                }
             }
         }
         for b in read_parquet(&path)? {
@@ -268,12 +303,15 @@ impl Dataset {
                 }
             }
             for row in 0..b.num_rows() {
-                if episode.value(row) as u64 != episode_index {
-                    continue;
-                }
+                let index = episode.value(row) as u64;
+                let Some(frames) = out.get_mut(&index) else { continue };
                 let mut frame = Frame { images: Default::default(), vectors: Default::default() };
-                for (cam, video) in &decoded {
-                    frame.images.insert(*cam, video[frames.len()].clone());
+                for cam in spec.cameras.iter().filter(|_| spec.video) {
+                    let image =
+                        decoded.get(&(index, *cam)).and_then(|v| v.get(frames.len())).ok_or_else(|| {
+                            err(&path, format!("episode {index} has more frames than its {cam} video"))
+                        })?;
+                    frame.images.insert(*cam, image.clone());
                 }
                 for (cam, bytes) in &images {
                     frame.images.insert(
@@ -293,7 +331,7 @@ impl Dataset {
                 frames.push(frame);
             }
         }
-        Ok(frames)
+        Ok(out)
     }
 
     /// Files under `data/` that no committed episode refers to (left by an interrupted run).

@@ -127,8 +127,7 @@ impl FrameCache {
             gaze: Vec::with_capacity(total * 2),
             episodes: Vec::with_capacity(dataset.episodes.len()),
         };
-        for e in &dataset.episodes {
-            let frames = dataset.read_frames(e.episode_index)?;
+        dataset.for_each_episode(|_, frames| {
             c.episodes.push((c.states.len() / 21, frames.len()));
             for f in frames {
                 c.images.extend_from_slice(&resize_bilinear(&f.images[&camera], w, h).rgb);
@@ -137,7 +136,8 @@ impl FrameCache {
                 c.actions.extend(get("action", 21));
                 c.gaze.extend(get("left_eye", 2));
             }
-        }
+            Ok(())
+        })?;
         Ok(c)
     }
 

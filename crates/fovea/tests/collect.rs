@@ -151,6 +151,18 @@ fn fovea_reads_a_dataset_written_by_lerobot() {
         "--out",
         strip.to_str().unwrap(),
     ]));
+    // The training cache reads LeRobot's packed data file once for both episodes.
+    let text = ok(&fovea(&[
+        "dataset",
+        "bench-loader",
+        root.to_str().unwrap(),
+        "--batch",
+        "4",
+        "--batches",
+        "2",
+        "--no-cache-file",
+    ]));
+    assert!(text.contains("cache: 10 frames of zed_cam_left decoded"), "{text}");
 }
 
 #[test]
