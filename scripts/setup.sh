@@ -31,7 +31,7 @@ mkdir -p "$cache" "$deps"
 log() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 
 # --- apt: headless EGL (Mesa llvmpipe on CPU) -------------------------------------
-apt_pkgs=(libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 ffmpeg unzip)
+apt_pkgs=(libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 ffmpeg unzip python3-venv python3-pip)
 missing=()
 for p in "${apt_pkgs[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
 if [ ${#missing[@]} -gt 0 ]; then
@@ -41,16 +41,17 @@ if [ ${#missing[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive $sudo_cmd apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
 
-# Python used for venvs: 3.12 (LeRobot >= 0.5 needs it), else the system python3.
+# Python used for the venv: 3.12 or newer (LeRobot >= 0.5 needs it).
 pick_python() {
   local c
-  for c in "$HOME"/.pyenv/versions/3.12.*/bin/python3.12 python3.12 python3; do
+  for c in "$HOME"/.pyenv/versions/3.12.*/bin/python3.12 python3.12 python3.13 python3; do
     # pyenv shims exist for versions that are not selected: check the candidate runs.
-    if "$c" -c 'import sys; assert sys.version_info >= (3, 10)' >/dev/null 2>&1; then
+    if "$c" -c 'import sys, venv; assert sys.version_info >= (3, 12)' >/dev/null 2>&1; then
       command -v "$c"; return
     fi
   done
-  echo "setup.sh: no python3 found; install Python 3.12" >&2; exit 1
+  echo "setup.sh: no Python >= 3.12 with venv found; install one (e.g. 'pyenv install 3.12' or apt python3.12-venv)" >&2
+  exit 1
 }
 PY=$(pick_python)
 

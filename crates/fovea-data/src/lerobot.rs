@@ -212,6 +212,9 @@ pub struct EpisodeRecord {
     pub stats: BTreeMap<String, FeatureStats>,
     /// Video features of the episode, by feature key (empty for PNG datasets).
     pub videos: BTreeMap<String, VideoRef>,
+    /// The simulation seed the episode was recorded with, when known (a `seed` column of the
+    /// episode table; LeRobot ignores it).
+    pub seed: Option<u64>,
 }
 
 /// Writes episodes into a LeRobot v3.0 dataset, creating it or appending to it.
@@ -226,7 +229,10 @@ pub struct DatasetWriter {
 impl DatasetWriter {
     /// Opens the dataset at `root` for appending (its spec must equal `spec`), or creates it.
     /// Rolls back a half-committed episode left by an interrupted run.
-    pub fn open_or_create(root: &Path, spec: DatasetSpec) -> Result<Self, DatasetError> {
+    pub fn open_or_create(root: &Path, mut spec: DatasetSpec) -> Result<Self, DatasetError> {
+        // Canonical camera order, so that the order given on the command line does not matter.
+        spec.cameras.sort();
+        spec.cameras.dedup();
         let refuse = |message: String| Err(DatasetError::Mismatch { root: root.to_path_buf(), message });
         if spec.video && spec.format == DatasetFormat::V2_1 {
             return refuse(
@@ -252,7 +258,10 @@ impl DatasetWriter {
             }
             w.episodes = existing.episodes.clone();
             w.tasks = existing.tasks.clone();
+            // Roll back what an interrupted commit left: files of the uncommitted episode, and
+            // metadata (episode table, tasks, stats) that already counted it.
             existing.remove_orphans()?;
+            w.write_meta()?;
         } else {
             std::fs::create_dir_all(root.join("meta")).map_err(|e| file_err(root, e))?;
             w.write_meta()?;
@@ -301,18 +310,14 @@ impl DatasetWriter {
     }
 
     /// Commits the episode being recorded under `task`; returns its index.
-    pub fn finish_episode(&mut self, task: &str) -> Result<u64, DatasetError> {
+    pub fn finish_episode(&mut self, task: &str, seed: Option<u64>) -> Result<u64, DatasetError> {
         if self.frames.is_empty() {
             return Err(DatasetError::BadFrame("an episode needs at least one frame".into()));
         }
         let episode_index = self.episodes.len() as u64;
-        let task_index = match self.tasks.iter().position(|t| t == task) {
-            Some(i) => i,
-            None => {
-                self.tasks.push(task.to_string());
-                self.tasks.len() - 1
-            }
-        } as i64;
+        // A new task is only recorded once the episode's files are written (no phantom tasks).
+        let known_task = self.tasks.iter().position(|t| t == task);
+        let task_index = known_task.unwrap_or(self.tasks.len()) as i64;
         let from = self.total_frames();
         let length = self.frames.len() as u64;
         let data_file = (episode_index / CHUNKS_SIZE, episode_index % CHUNKS_SIZE);
@@ -329,6 +334,9 @@ impl DatasetWriter {
         }
         let path = self.root.join(self.spec.format.data_file(episode_index, data_file));
         write_parquet(&path, &batch)?;
+        if known_task.is_none() {
+            self.tasks.push(task.to_string());
+        }
         self.episodes.push(EpisodeRecord {
             episode_index,
             tasks: vec![task.to_string()],
@@ -337,6 +345,7 @@ impl DatasetWriter {
             dataset_range: (from, from + length),
             stats,
             videos,
+            seed,
         });
         self.frames.clear();
         self.write_meta()?;
@@ -527,7 +536,13 @@ impl DatasetWriter {
         let episodes = self
             .episodes
             .iter()
-            .map(|e| json!({"episode_index": e.episode_index, "tasks": e.tasks, "length": e.length}))
+            .map(|e| {
+                let mut row = json!({"episode_index": e.episode_index, "tasks": e.tasks, "length": e.length});
+                if let Some(seed) = e.seed {
+                    row["seed"] = json!(seed);
+                }
+                row
+            })
             .collect();
         let tasks = self.tasks.iter().enumerate().map(|(i, t)| json!({"task_index": i, "task": t})).collect();
         let stats = self
@@ -616,6 +631,11 @@ fn episodes_batch(episodes: &[EpisodeRecord]) -> Result<RecordBatch, DatasetErro
         int(&|_| 0),
         int(&|_| 0),
     ];
+    if episodes.iter().any(|e| e.seed.is_some()) {
+        fields.push(Field::new("seed", DataType::Int64, true));
+        let seeds: Vec<Option<i64>> = episodes.iter().map(|e| e.seed.map(|v| v as i64)).collect();
+        columns.push(Arc::new(Int64Array::from(seeds)));
+    }
     let video_keys: Vec<String> =
         episodes.first().map(|e| e.videos.keys().cloned().collect()).unwrap_or_default();
     for key in &video_keys {

@@ -85,10 +85,17 @@ impl Dataset {
                     dataset_range: (from.value(i) as u64, to.value(i) as u64),
                     stats: episode_stats(&b, i),
                     videos: episode_videos(&b, i),
+                    seed: b
+                        .column_by_name("seed")
+                        .and_then(|c| c.as_any().downcast_ref::<Int64Array>())
+                        .filter(|c| c.is_valid(i))
+                        .map(|c| c.value(i) as u64),
                 });
             }
         }
         episodes.sort_by_key(|e| e.episode_index);
+        // Tasks only grow: those beyond info.json's count came with an uncommitted episode.
+        tasks.truncate(info["total_tasks"].as_u64().unwrap_or(u64::MAX) as usize);
         if episodes.len() < total {
             return Err(err(
                 &ep_path,
@@ -125,6 +132,7 @@ impl Dataset {
             })
             .collect();
         tasks.sort();
+        tasks.truncate(info["total_tasks"].as_u64().unwrap_or(u64::MAX) as usize);
         let mut stats_by_episode = std::collections::HashMap::new();
         if root.join("meta/episodes_stats.jsonl").is_file() {
             for row in read_lines("episodes_stats.jsonl")? {
@@ -165,6 +173,7 @@ impl Dataset {
                 dataset_range: (from, from + length),
                 stats: stats_by_episode.remove(&index).unwrap_or_default(),
                 videos: Default::default(),
+                seed: r["seed"].as_u64(),
             });
             from += length;
         }
@@ -336,17 +345,24 @@ impl Dataset {
 
     /// Files under `data/` that no committed episode refers to (left by an interrupted run).
     pub fn orphans(&self) -> Vec<PathBuf> {
-        let known: std::collections::HashSet<PathBuf> =
+        let mut known: std::collections::HashSet<PathBuf> =
             self.episodes.iter().map(|e| self.data_path(e)).collect();
+        for e in &self.episodes {
+            known.extend(e.videos.iter().map(|(key, r)| self.root.join(video_file(key, r.file))));
+        }
+        // data/chunk-*/FILE and videos/KEY/chunk-*/FILE.
+        let mut chunk_dirs: Vec<PathBuf> = list_dirs(&self.root.join("data"));
+        for key_dir in list_dirs(&self.root.join("videos")) {
+            chunk_dirs.extend(list_dirs(&key_dir));
+        }
         let mut out = Vec::new();
-        let Ok(chunks) = std::fs::read_dir(self.root.join("data")) else { return out };
-        for chunk in chunks.flatten() {
-            let Ok(files) = std::fs::read_dir(chunk.path()) else { continue };
+        for chunk in chunk_dirs {
+            let Ok(files) = std::fs::read_dir(&chunk) else { continue };
             for f in files.flatten() {
                 // Hidden files are the temporaries of an interrupted atomic write: no reader
                 // looks at them, and `remove_orphans` deletes them too.
                 let hidden = f.file_name().to_string_lossy().starts_with('.');
-                if !hidden && !known.contains(&f.path()) {
+                if !hidden && f.path().is_file() && !known.contains(&f.path()) {
                     out.push(f.path());
                 }
             }
@@ -371,8 +387,9 @@ impl Dataset {
             }
         }
         let mut out = Vec::new();
-        walk(&self.root.join("data"), &mut out);
-        walk(&self.root.join("meta"), &mut out);
+        for dir in ["data", "meta", "videos"] {
+            walk(&self.root.join(dir), &mut out);
+        }
         out
     }
 
@@ -465,6 +482,13 @@ impl Dataset {
         }
         problems
     }
+}
+
+/// The sub-folders of `dir` (none if it does not exist).
+fn list_dirs(dir: &Path) -> Vec<PathBuf> {
+    std::fs::read_dir(dir)
+        .map(|r| r.flatten().map(|e| e.path()).filter(|p| p.is_dir()).collect())
+        .unwrap_or_default()
 }
 
 /// All numbers of a nested JSON array, in order (image stats are stored as (3, 1, 1)).

@@ -52,14 +52,14 @@ pub fn encode(frames: &[&Image], fps: u32, path: &Path) -> Result<(), DatasetErr
         .stderr(Stdio::piped())
         .spawn()
         .map_err(|e| ffmpeg_error(path, "starting ffmpeg", e))?;
-    {
-        let stdin = child.stdin.as_mut().ok_or_else(|| ffmpeg_error(path, "ffmpeg stdin", "closed"))?;
-        for f in frames {
-            stdin.write_all(&f.rgb).map_err(|e| ffmpeg_error(path, "piping frames to ffmpeg", e))?;
-        }
+    let mut piped = Ok(());
+    if let Some(stdin) = child.stdin.as_mut() {
+        piped = frames.iter().try_for_each(|f| stdin.write_all(&f.rgb));
     }
+    drop(child.stdin.take());
+    // Wait even when piping failed: ffmpeg's own message says why it stopped reading.
     let out = child.wait_with_output().map_err(|e| ffmpeg_error(path, "waiting for ffmpeg", e))?;
-    if !out.status.success() {
+    if !out.status.success() || piped.is_err() {
         let _ = std::fs::remove_file(&tmp);
         return Err(ffmpeg_error(path, "ffmpeg failed", String::from_utf8_lossy(&out.stderr).trim()));
     }
@@ -107,6 +107,9 @@ pub fn decode(
         ));
     }
     let n = (width * height * 3) as usize;
+    if n == 0 {
+        return Err(ffmpeg_error(path, "decoding", "the dataset's info.json gives no image size"));
+    }
     if raw.len() < frames * n {
         return Err(ffmpeg_error(path, "decoding", format!("got {} of {frames} frames", raw.len() / n)));
     }

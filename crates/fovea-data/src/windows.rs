@@ -223,8 +223,11 @@ impl FrameCache {
             }
         }
         let c = Self::build(dataset, camera, image_size)?;
-        fovea_sim::image::write_atomic(&path, &c.encode())
-            .map_err(|e| DatasetError::File { path: path.clone(), message: e.to_string() })?;
+        // Saving is an optimisation for the next run: a full disk or a read-only cache folder
+        // must not fail this one.
+        if let Err(e) = fovea_sim::image::write_atomic(&path, &c.encode()) {
+            tracing::warn!("could not save the frame cache to {}: {e}", path.display());
+        }
         Ok((c, false))
     }
 

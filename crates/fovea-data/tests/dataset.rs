@@ -53,7 +53,7 @@ fn write(root: &std::path::Path, episodes: &[usize]) -> DatasetWriter {
         for i in 0..len {
             w.add_frame(frame(e, i)).unwrap();
         }
-        w.finish_episode("thread the needle").unwrap();
+        w.finish_episode("thread the needle", None).unwrap();
     }
     w
 }
@@ -202,7 +202,7 @@ fn v2_1_round_trip_and_append() {
         for i in 0..4 {
             w.add_frame(frame(e, i)).unwrap();
         }
-        w.finish_episode("thread the needle").unwrap();
+        w.finish_episode("thread the needle", None).unwrap();
     }
     assert!(root.join("data/chunk-000/episode_000001.parquet").is_file());
     for f in ["episodes.jsonl", "tasks.jsonl", "episodes_stats.jsonl"] {
@@ -235,7 +235,7 @@ fn video_features_round_trip_through_ffmpeg() {
             f.images.insert(Camera::ZedLeft, flat((20 * i + 100 * e) as u8));
             w.add_frame(f).unwrap();
         }
-        w.finish_episode("thread the needle").unwrap();
+        w.finish_episode("thread the needle", None).unwrap();
     }
     assert!(root.join("videos/observation.images.zed_cam_left/chunk-000/file-001.mp4").is_file());
     let d = Dataset::open(&root).unwrap();
@@ -284,4 +284,52 @@ fn frame_cache_is_saved_and_reloaded_until_the_dataset_changes() {
     std::fs::write(&file, b"FOVEA-FRAME-CACHE 1\n8 6 9 0:9\nshort").unwrap();
     let (fixed, loaded) = FrameCache::load_or_build(&d, Camera::ZedLeft, (8, 6), &cache_dir).unwrap();
     assert!(!loaded && fixed.len() == 9);
+}
+
+#[test]
+fn a_commit_interrupted_before_info_json_is_rolled_back_completely() {
+    let root = tempdir("rollback");
+    write(&root, &[3]);
+    let committed_info = std::fs::read(root.join("meta/info.json")).unwrap();
+    // The next episode brings a new task; the run "dies" just before info.json is replaced.
+    let mut w = DatasetWriter::open_or_create(&root, spec()).unwrap();
+    for i in 0..2 {
+        w.add_frame(frame(1, i)).unwrap();
+    }
+    w.finish_episode("a second task", Some(9)).unwrap();
+    std::fs::write(root.join("meta/info.json"), &committed_info).unwrap();
+
+    let d = Dataset::open(&root).unwrap();
+    assert_eq!((d.episodes.len(), d.tasks.len()), (1, 1), "only what info.json committed counts");
+    assert!(d.validate().iter().any(|p| p.contains("file-001.parquet")), "{:?}", d.validate());
+    // Reopening rewrites the episode table, tasks and stats from the committed episodes.
+    let w = DatasetWriter::open_or_create(&root, spec()).unwrap();
+    assert_eq!(w.episodes().len(), 1);
+    let d = Dataset::open(&root).unwrap();
+    assert!(d.validate().is_empty(), "{:?}", d.validate());
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("meta/stats.json")).unwrap()).unwrap();
+    assert_eq!(stats["observation.state"]["count"][0], 3);
+}
+
+#[test]
+fn camera_order_does_not_matter_and_seeds_are_kept() {
+    let root = tempdir("order");
+    let two = |cams: Vec<Camera>| DatasetSpec { cameras: cams, ..spec() };
+    let with_both = |e: usize, i: usize| {
+        let mut f = frame(e, i);
+        f.images.insert(Camera::Overhead, f.images[&Camera::ZedLeft].clone());
+        f
+    };
+    for (k, cams) in [vec![Camera::Overhead, Camera::ZedLeft], vec![Camera::ZedLeft, Camera::Overhead]]
+        .into_iter()
+        .enumerate()
+    {
+        let mut w = DatasetWriter::open_or_create(&root, two(cams)).unwrap();
+        w.add_frame(with_both(k, 0)).unwrap();
+        w.finish_episode("thread the needle", Some(40 + k as u64)).unwrap();
+    }
+    let d = Dataset::open(&root).unwrap();
+    assert_eq!(d.spec().cameras, vec![Camera::ZedLeft, Camera::Overhead]);
+    assert_eq!(d.episodes.iter().map(|e| e.seed).collect::<Vec<_>>(), vec![Some(40), Some(41)]);
 }

@@ -630,7 +630,8 @@ fn read_state(scene: &Scene) -> [f32; ACTION_DIM] {
     }
     for arm in [Arm::Left, Arm::Right] {
         let g = arm.gripper_index().unwrap_or_default();
-        state[g] = robot::finger_m_to_gripper(qpos[scene.actuated_qpos[g]]) as f32;
+        // Clamped: contact can push a finger a hair past its range.
+        state[g] = robot::finger_m_to_gripper(qpos[scene.actuated_qpos[g]]).clamp(0.0, 1.0) as f32;
     }
     state
 }

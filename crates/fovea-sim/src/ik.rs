@@ -176,13 +176,13 @@ impl IkSolver {
         let mut q = initial.to_vec();
         let n = q.len();
         let w = cfg.rotation_weight_m_per_rad;
-        let mut last = (f64::INFINITY, 0.0);
+        let mut iterations = 0;
         for it in 0..cfg.max_iterations {
+            iterations = it;
             let (p, m) = self.forward(arm, &q);
             let e_p = crate::geometry::sub(target_pos, p);
             let e_r = target_rot.map_or([0.0; 3], |t| rotation_error(&m, t));
             let (pe, re) = (norm(e_p), norm(e_r));
-            last = (pe, re);
             if pe < cfg.position_tolerance_m && re < cfg.rotation_tolerance_rad {
                 return IkSolution {
                     joints: q,
@@ -203,15 +203,14 @@ impl IkSolver {
             let rows = e.len();
             let Some(dq) = damped_least_squares(&j, rows, n, &e, cfg.damping) else { break };
             self.clamp_step(arm, &mut q, &dq);
+            iterations = it + 1;
         }
-        let (pe, re) = last;
-        IkSolution {
-            joints: q,
-            position_error_m: pe,
-            rotation_error_rad: re,
-            iterations: cfg.max_iterations,
-            converged: false,
-        }
+        // The errors of the joints returned, not of the last iterate before the update.
+        let (p, m) = self.forward(arm, &q);
+        let pe = norm(crate::geometry::sub(target_pos, p));
+        let re = target_rot.map_or(0.0, |t| norm(rotation_error(&m, t)));
+        let converged = pe < cfg.position_tolerance_m && re < cfg.rotation_tolerance_rad;
+        IkSolution { joints: q, position_error_m: pe, rotation_error_rad: re, iterations, converged }
     }
 
     /// Camera-arm joints that point the stereo pair's optical axis at `target` (world) with a
@@ -221,12 +220,13 @@ impl IkSolver {
         let cfg = self.config;
         let mut q = initial.to_vec();
         let n = q.len();
-        let mut err = f64::INFINITY;
+        let mut iterations = 0;
         for it in 0..cfg.max_iterations {
+            iterations = it;
             let (p, m) = self.forward(Arm::Camera, &q);
             let desired = look_at_rotation(p, target);
             let e_r = rotation_error(&m, &desired);
-            err = norm(e_r);
+            let err = norm(e_r);
             if err < cfg.rotation_tolerance_rad {
                 return IkSolution {
                     joints: q,
@@ -260,14 +260,12 @@ impl IkSolver {
                 }
             }
             self.clamp_step(Arm::Camera, &mut q, &dq);
+            iterations = it + 1;
         }
-        IkSolution {
-            joints: q,
-            position_error_m: 0.0,
-            rotation_error_rad: err,
-            iterations: cfg.max_iterations,
-            converged: false,
-        }
+        let (p, m) = self.forward(Arm::Camera, &q);
+        let err = norm(rotation_error(&m, &look_at_rotation(p, target)));
+        let converged = err < cfg.rotation_tolerance_rad;
+        IkSolution { joints: q, position_error_m: 0.0, rotation_error_rad: err, iterations, converged }
     }
 }
 

@@ -59,6 +59,9 @@ fn scripted_collection_writes_a_valid_dataset_that_lerobot_loads() {
     assert!(info.contains("LeRobot v3.0") && info.contains("left_eye"), "{info}");
     // Appending continues with the next seeds.
     ok(&fovea(&collect_args(root.to_str().unwrap(), "1")));
+    let seeds: Vec<Option<u64>> =
+        fovea_data::reader::Dataset::open(&root).unwrap().episodes.iter().map(|e| e.seed).collect();
+    assert_eq!(seeds, vec![Some(0), Some(1), Some(2)]);
     let strip = dir.join("ep0.png");
     ok(&fovea(&[
         "dataset",

@@ -114,7 +114,9 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
         .with_cameras(cameras)
         .with_image_size(a.images.width, a.images.height);
     let mut env = Env::new(config)?;
-    let mut seed = a.seed_start.unwrap_or(already);
+    // Continue after the highest recorded seed, so that appending never repeats an episode.
+    let next_seed = writer.episodes().iter().filter_map(|e| e.seed).max().map_or(already, |s| s + 1);
+    let mut seed = a.seed_start.unwrap_or(next_seed);
     let bar = ProgressBar::new(a.episodes).with_style(
         ProgressStyle::with_template(
             "{prefix:>8} [{bar:30}] {pos}/{len} episodes  {per_sec}  eta {eta}  {msg}",
@@ -139,7 +141,7 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
             for f in frames {
                 writer.add_frame(f)?;
             }
-            writer.finish_episode(task.instruction())?;
+            writer.finish_episode(task.instruction(), Some(seed))?;
             kept += 1;
             bar.inc(1);
         }

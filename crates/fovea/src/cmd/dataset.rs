@@ -129,10 +129,16 @@ pub fn run(cmd: DatasetCommand) -> Result<()> {
         DatasetCommand::BenchLoader(a) => bench_loader(&a),
         DatasetCommand::Validate(a) => {
             let d = Dataset::open(&a.path)?;
-            if a.repair {
-                let n = d.remove_orphans()?;
-                println!("removed {n} file(s) of uncommitted episodes");
-            }
+            let d = if a.repair {
+                let n = d.orphans().len() + d.temporaries().len();
+                // Opening for append rolls back an interrupted commit: leftover files, and
+                // metadata that already counted the uncommitted episode.
+                fovea_data::lerobot::DatasetWriter::open_or_create(&a.path, d.spec())?;
+                println!("removed {n} file(s) of uncommitted episodes; metadata rewritten from the committed episodes");
+                Dataset::open(&a.path)?
+            } else {
+                d
+            };
             let problems = d.validate();
             if problems.is_empty() {
                 println!(
