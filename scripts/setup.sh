@@ -117,6 +117,12 @@ if [ $with_torch -eq 1 ] && ! "$venv/bin/python" -c "import torch; assert torch.
   "$venv/bin/python" -m pip install -q "torch==$TORCH_VERSION"
 fi
 
+# libtorch for the tch crate: the torch package folder (include/, lib/) of the venv.
+if [ $with_torch -eq 1 ]; then
+  torch_dir=$("$venv/bin/python" -c "import torch, os; print(os.path.dirname(torch.__file__))")
+  ln -sfn "$torch_dir" "$deps/torch"
+fi
+
 # LeRobot, for the dataset compatibility tests (it resolves to the same torch).
 if [ $with_torch -eq 1 ] && ! "$venv/bin/python" -c "import lerobot, importlib.metadata as m; assert m.version('lerobot') == '$LEROBOT_VERSION'" 2>/dev/null; then
   log "venv: installing lerobot[dataset]==$LEROBOT_VERSION (several minutes)"

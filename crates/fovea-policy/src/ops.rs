@@ -1,0 +1,255 @@
+//! Small pure tensor functions of the policy (SPEC §5). Shape letters: see the crate docs.
+
+use tch::Tensor;
+
+/// Spatial softmax: the expected (x, y) of a heatmap under its softmax (no temperature), on
+/// the pixel-centre grid x_j = (2j + 1)/W − 1, y_i = (2i + 1)/H − 1.
+///
+/// # Shapes
+/// `heatmap`: (B, 1, H, W) logits → (B, 2) as (x, y) in [−1, 1].
+pub fn spatial_softmax(heatmap: &Tensor) -> Tensor {
+    let (b, _, h, w) = heatmap.size4().expect("heatmap must be (B, 1, H, W)");
+    let opts = (heatmap.kind(), heatmap.device());
+    let p = heatmap.reshape([b, h * w]).softmax(-1, heatmap.kind()).reshape([b, h, w]);
+    let xs = (Tensor::arange(w, opts) * 2.0 + 1.0) / (w as f64) - 1.0; // (W)
+    let ys = (Tensor::arange(h, opts) * 2.0 + 1.0) / (h as f64) - 1.0; // (H)
+    let ex = (p.sum_dim_intlist([1i64].as_slice(), false, heatmap.kind()) * xs).sum_dim_intlist(
+        [1i64].as_slice(),
+        false,
+        heatmap.kind(),
+    ); // (B)
+    let ey = (p.sum_dim_intlist([2i64].as_slice(), false, heatmap.kind()) * ys).sum_dim_intlist(
+        [1i64].as_slice(),
+        false,
+        heatmap.kind(),
+    ); // (B)
+    Tensor::stack(&[ex, ey], 1)
+}
+
+/// The foveal crop: a `crop_h × crop_w` patch at native resolution centred on `centers`,
+/// bilinear, zeros outside the image. Gradients reach `centers` unless they are detached by the
+/// caller (the reference's ROI-align passes none).
+///
+/// # Shapes
+/// `images`: (B, C, H, W); `centers`: (B, 2) as (x, y) in [−1, 1] → (B, C, crop_h, crop_w).
+pub fn crop_at(images: &Tensor, centers: &Tensor, (crop_h, crop_w): (i64, i64)) -> Tensor {
+    let (b, c, h, w) = images.size4().expect("images must be (B, C, H, W)");
+    let kind = images.kind();
+    let sx = crop_w as f64 / w as f64;
+    let sy = crop_h as f64 / h as f64;
+    let zeros = Tensor::zeros([b], (kind, images.device()));
+    let cx = centers.select(1, 0);
+    let cy = centers.select(1, 1);
+    // theta (B, 2, 3): [[sx, 0, cx], [0, sy, cy]] maps crop coordinates to image coordinates.
+    let row0 = Tensor::stack(&[zeros.shallow_clone() + sx, zeros.shallow_clone(), cx], 1);
+    let row1 = Tensor::stack(&[zeros.shallow_clone(), zeros + sy, cy], 1);
+    let theta = Tensor::stack(&[row0, row1], 1);
+    let grid = Tensor::affine_grid_generator(&theta, [b, c, crop_h, crop_w], false); // (B, h, w, 2)
+                                                                                     // interpolation 0 = bilinear, padding 0 = zeros.
+    images.grid_sampler(&grid, 0, 0, false)
+}
+
+/// Bilinear resize of whole images (the gaze branch's 48×64 input and the "downscaled"
+/// variants), `align_corners = false`, no antialiasing (as the reference's interpolate).
+///
+/// # Shapes
+/// `images`: (B, C, H, W) → (B, C, out_h, out_w).
+pub fn resize(images: &Tensor, (out_h, out_w): (i64, i64)) -> Tensor {
+    images.upsample_bilinear2d([out_h, out_w], false, None, None)
+}
+
+/// Sinusoidal embedding of flow times `t` in [0, 1]: `[sin(1000·t·f_k), cos(1000·t·f_k)]`
+/// with f_k = 10000^(−k/(d/2 − 1)), k = 0..d/2 — the DiT embedding, with t scaled so that
+/// [0, 1] spans the frequencies a diffusion step index in 0..1000 would.
+///
+/// # Shapes
+/// `t`: (B) → (B, dim); `dim` even.
+pub fn sinusoidal_embedding(t: &Tensor, dim: i64) -> Tensor {
+    assert!(dim % 2 == 0 && dim >= 4, "embedding dim must be even and at least 4, got {dim}");
+    let half = dim / 2;
+    let opts = (t.kind(), t.device());
+    let freqs = (Tensor::arange(half, opts) * (-(10000f64.ln()) / (half - 1) as f64)).exp(); // (half)
+    let args = (t * 1000.0).unsqueeze(1) * freqs.unsqueeze(0); // (B, half)
+    Tensor::cat(&[args.sin(), args.cos()], 1)
+}
+
+/// Flow matching (rectified flow, σ = 0; t = 0 is noise, t = 1 is data): the point
+/// `x_t = t·x₁ + (1 − t)·ε` on the straight path from noise to data.
+///
+/// # Shapes
+/// `x1`, `noise`: (B, K, A); `t`: (B) → (B, K, A).
+pub fn flow_point(x1: &Tensor, noise: &Tensor, t: &Tensor) -> Tensor {
+    let t = t.reshape([-1, 1, 1]);
+    &t * x1 + (1.0 - &t) * noise
+}
+
+/// The velocity the denoiser learns along the path: `x₁ − ε` (constant in t).
+pub fn flow_target(x1: &Tensor, noise: &Tensor) -> Tensor {
+    x1 - noise
+}
+
+/// Euler integration from noise at t = 0 to data at t = 1 in `steps` equal steps (6 in the
+/// paper): `x ← x + v(x, t)/steps`.
+///
+/// `velocity(x, t)` gets `x` of the noise's shape and `t` as (B).
+pub fn euler_sample(
+    noise: &Tensor,
+    steps: usize,
+    mut velocity: impl FnMut(&Tensor, &Tensor) -> Tensor,
+) -> Tensor {
+    assert!(steps > 0, "at least one Euler step");
+    let b = noise.size()[0];
+    let dt = 1.0 / steps as f64;
+    let mut x = noise.shallow_clone();
+    for k in 0..steps {
+        let t = Tensor::full([b], k as f64 * dt, (noise.kind(), noise.device()));
+        x = &x + velocity(&x, &t) * dt;
+    }
+    x
+}
+
+/// Min–max normalisation to [−1, 1] per component (state and action, SPEC §5); components
+/// with max = min map to 0.
+pub fn normalize_min_max(x: &Tensor, min: &Tensor, max: &Tensor) -> Tensor {
+    let range = (max - min).clamp_min(1e-8);
+    ((x - min) / range) * 2.0 - 1.0
+}
+
+/// The inverse of [`normalize_min_max`].
+pub fn unnormalize_min_max(x: &Tensor, min: &Tensor, max: &Tensor) -> Tensor {
+    let range = (max - min).clamp_min(1e-8);
+    (x + 1.0) / 2.0 * range + min
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::Kind;
+
+    fn v(t: &Tensor) -> Vec<f32> {
+        Vec::<f32>::try_from(t.flatten(0, -1).to_kind(Kind::Float)).unwrap()
+    }
+
+    fn close(a: &[f32], b: &[f32], tol: f32) -> bool {
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < tol)
+    }
+
+    #[test]
+    fn spatial_softmax_by_hand() {
+        // 2x2 heatmap, all mass on the bottom-right pixel: its centre is (0.5, 0.5).
+        let hm = Tensor::from_slice(&[-1e4f32, -1e4, -1e4, 0.0]).reshape([1, 1, 2, 2]);
+        assert!(close(&v(&spatial_softmax(&hm)), &[0.5, 0.5], 1e-5));
+        // Uniform 1x4: the mean of x = -0.75, -0.25, 0.25, 0.75 is 0; y of a 1-row map is 0.
+        let hm = Tensor::zeros([1, 1, 1, 4], (Kind::Float, tch::Device::Cpu));
+        assert!(close(&v(&spatial_softmax(&hm)), &[0.0, 0.0], 1e-6));
+        // Logits (0, ln 3) on a 1x2 map: probabilities 1/4, 3/4 → x = -0.5/4 + 1.5/4 = 0.25.
+        let hm = Tensor::from_slice(&[0.0f32, 3f32.ln()]).reshape([1, 1, 1, 2]);
+        assert!(close(&v(&spatial_softmax(&hm)), &[0.25, 0.0], 1e-6));
+    }
+
+    /// Bilinear sample of a (H, W) single-channel image at continuous pixel coordinates
+    /// (pixel centres at i + 0.5), zero outside: the reference for `crop_at`.
+    fn manual_sample(img: &[f32], h: usize, w: usize, x: f32, y: f32) -> f32 {
+        let (fx, fy) = (x - 0.5, y - 0.5);
+        let (x0, y0) = (fx.floor() as i64, fy.floor() as i64);
+        let (tx, ty) = (fx - x0 as f32, fy - y0 as f32);
+        let at = |yy: i64, xx: i64| {
+            if xx < 0 || yy < 0 || xx >= w as i64 || yy >= h as i64 {
+                0.0
+            } else {
+                img[yy as usize * w + xx as usize]
+            }
+        };
+        let top = at(y0, x0) * (1.0 - tx) + at(y0, x0 + 1) * tx;
+        let bottom = at(y0 + 1, x0) * (1.0 - tx) + at(y0 + 1, x0 + 1) * tx;
+        top * (1.0 - ty) + bottom * ty
+    }
+
+    #[test]
+    fn crop_matches_a_manual_bilinear_crop_with_zeros_outside() {
+        let (h, w) = (6usize, 8usize);
+        let img: Vec<f32> = (0..h * w).map(|i| (i * 7 % 23) as f32).collect();
+        let images = Tensor::from_slice(&img).reshape([1, 1, h as i64, w as i64]);
+        // Centre near the top-right corner, off the pixel grid, so part of the crop is outside.
+        let (cx, cy) = (0.8f32, -0.7f32);
+        let centers = Tensor::from_slice(&[cx, cy]).reshape([1, 2]);
+        let (ch, cw) = (3usize, 4usize);
+        let got = v(&crop_at(&images, &centers, (ch as i64, cw as i64)));
+        // Crop pixel (i, j) samples the image at centre + (j + 0.5 - cw/2, i + 0.5 - ch/2) px.
+        let (px, py) = ((cx + 1.0) / 2.0 * w as f32, (cy + 1.0) / 2.0 * h as f32);
+        let mut want = Vec::new();
+        for i in 0..ch {
+            for j in 0..cw {
+                want.push(manual_sample(
+                    &img,
+                    h,
+                    w,
+                    px + j as f32 + 0.5 - cw as f32 / 2.0,
+                    py + i as f32 + 0.5 - ch as f32 / 2.0,
+                ));
+            }
+        }
+        assert!(close(&got, &want, 1e-4), "{got:?} vs {want:?}");
+        // The rightmost crop column samples beyond the last pixel centre: it blends with zeros.
+        let last_x = px + (cw - 1) as f32 + 0.5 - cw as f32 / 2.0;
+        assert!(last_x > w as f32 - 0.5, "the case must reach outside the image ({last_x})");
+    }
+
+    #[test]
+    fn crop_passes_gradients_to_the_centre_unless_detached() {
+        let images = Tensor::rand([1, 3, 12, 16], (Kind::Float, tch::Device::Cpu));
+        let centers = Tensor::from_slice(&[0.1f32, -0.2]).reshape([1, 2]).set_requires_grad(true);
+        crop_at(&images, &centers, (4, 4)).sum(Kind::Float).backward();
+        assert!(centers.grad().abs().sum(Kind::Float).double_value(&[]) > 0.0);
+    }
+
+    #[test]
+    fn resize_halves_by_averaging_and_keeps_constants() {
+        let img = Tensor::from_slice(&[0.0f32, 2.0, 4.0, 6.0]).reshape([1, 1, 2, 2]);
+        assert!(close(&v(&resize(&img, (1, 1))), &[3.0], 1e-6));
+        let ones = Tensor::ones([1, 3, 240, 320], (Kind::Float, tch::Device::Cpu));
+        assert_eq!(resize(&ones, (48, 64)).size(), vec![1, 3, 48, 64]);
+        assert!(close(&v(&resize(&ones, (48, 64)).mean(Kind::Float)), &[1.0], 1e-6));
+    }
+
+    #[test]
+    fn time_embedding_by_hand() {
+        // dim 4: freqs (1, 1e-4); t = 0 → (sin 0, sin 0, cos 0, cos 0).
+        let e = sinusoidal_embedding(&Tensor::from_slice(&[0.0f32, 0.5]), 4);
+        assert_eq!(e.size(), vec![2, 4]);
+        let e = v(&e);
+        assert!(close(&e[..4], &[0.0, 0.0, 1.0, 1.0], 1e-6));
+        // t = 0.5: args (500, 0.05).
+        assert!(close(&e[4..], &[500f32.sin(), 0.05f32.sin(), 500f32.cos(), 0.05f32.cos()], 1e-4));
+    }
+
+    #[test]
+    fn flow_path_target_and_euler_by_hand() {
+        let x1 = Tensor::from_slice(&[2.0f32, -4.0]).reshape([1, 1, 2]);
+        let eps = Tensor::from_slice(&[0.0f32, 4.0]).reshape([1, 1, 2]);
+        let t = Tensor::from_slice(&[0.25f32]);
+        assert!(close(&v(&flow_point(&x1, &eps, &t)), &[0.5, 2.0], 1e-6));
+        assert!(close(&v(&flow_target(&x1, &eps)), &[2.0, -8.0], 1e-6));
+        // With the true straight-path velocity, Euler lands on the data exactly in 6 steps.
+        let target = flow_target(&x1, &eps);
+        let out = euler_sample(&eps, 6, |_, _| target.shallow_clone());
+        assert!(close(&v(&out), &[2.0, -4.0], 1e-5));
+        // Steps see t = 0, 1/6, ..., 5/6.
+        let mut seen = Vec::new();
+        let _ = euler_sample(&eps, 6, |x, t| {
+            seen.push(t.double_value(&[0]));
+            x.zeros_like()
+        });
+        assert!(seen.iter().enumerate().all(|(k, t)| (t - k as f64 / 6.0).abs() < 1e-6), "{seen:?}");
+    }
+
+    #[test]
+    fn min_max_normalisation_round_trips() {
+        let min = Tensor::from_slice(&[0.0f32, -1.0, 5.0]);
+        let max = Tensor::from_slice(&[2.0f32, 1.0, 5.0]);
+        let x = Tensor::from_slice(&[1.0f32, 1.0, 5.0]);
+        let n = normalize_min_max(&x, &min, &max);
+        assert!(close(&v(&n), &[0.0, 1.0, -1.0], 1e-6));
+        assert!(close(&v(&unnormalize_min_max(&n, &min, &max)), &[1.0, 1.0, 5.0], 1e-5));
+    }
+}
