@@ -2,7 +2,8 @@
 //!
 //! The gaze-guided flow-matching policy of SPEC §5 on libtorch (`tch`), on a GPU when there is
 //! one and on the CPU otherwise. So far: [`ops`], the small pure tensor functions the model is
-//! built from (spatial softmax, foveal crop, downsampling, time embedding, flow matching,
+//! built from (spatial softmax, foveal crop, downsampling, time embedding, RMSNorm, rotary
+//! position embedding, flow matching,
 //! min–max normalisation), each tested against a hand-worked case. The model, training loop,
 //! checkpoints and presets are issue 4.
 //!

@@ -108,6 +108,36 @@ pub fn euler_sample(
     x
 }
 
+/// RMSNorm without its learned gain: `x / sqrt(mean(x²) + eps)` over the last dimension
+/// (the DiT's normalisation, SPEC §5).
+///
+/// # Shapes
+/// `x`: (..., D) → (..., D).
+pub fn rms_norm(x: &Tensor, eps: f64) -> Tensor {
+    let ms = x.square().mean_dim([-1i64].as_slice(), true, x.kind());
+    x * (ms + eps).rsqrt()
+}
+
+/// Rotary position embedding (RoPE) over the sequence dimension: each consecutive pair of
+/// features `(x₂ᵢ, x₂ᵢ₊₁)` at position `p` is rotated by the angle `p · θᵢ`, θᵢ = 10000^(−2i/D).
+/// Applied to queries and keys, it makes attention depend on relative positions only.
+///
+/// # Shapes
+/// `x`: (B, heads, K, D) with D even → same.
+pub fn rotary_embedding(x: &Tensor) -> Tensor {
+    let (b, h, k, d) = x.size4().expect("x must be (B, heads, K, D)");
+    assert!(d % 2 == 0, "rotary embedding needs an even feature size, got {d}");
+    let opts = (x.kind(), x.device());
+    let theta = (Tensor::arange(d / 2, opts) * (-2.0 * 10000f64.ln() / d as f64)).exp(); // (D/2)
+    let angles = Tensor::arange(k, opts).unsqueeze(1) * theta.unsqueeze(0); // (K, D/2)
+    let (cos, sin) = (angles.cos(), angles.sin());
+    let pairs = x.reshape([b, h, k, d / 2, 2]);
+    let (x0, x1) = (pairs.select(-1, 0), pairs.select(-1, 1)); // (B, heads, K, D/2)
+    let r0 = &x0 * &cos - &x1 * &sin;
+    let r1 = &x0 * &sin + &x1 * &cos;
+    Tensor::stack(&[r0, r1], -1).reshape([b, h, k, d])
+}
+
 /// Min–max normalisation to [−1, 1] per component (state and action, SPEC §5); components
 /// with max = min map to 0.
 pub fn normalize_min_max(x: &Tensor, min: &Tensor, max: &Tensor) -> Tensor {
@@ -241,6 +271,28 @@ mod tests {
             x.zeros_like()
         });
         assert!(seen.iter().enumerate().all(|(k, t)| (t - k as f64 / 6.0).abs() < 1e-6), "{seen:?}");
+    }
+
+    #[test]
+    fn rms_norm_by_hand() {
+        // (3, 4): mean of squares 12.5 → divide by sqrt(12.5).
+        let x = Tensor::from_slice(&[3.0f32, 4.0]).reshape([1, 2]);
+        let r = 12.5f32.sqrt();
+        assert!(close(&v(&rms_norm(&x, 0.0)), &[3.0 / r, 4.0 / r], 1e-6));
+    }
+
+    #[test]
+    fn rotary_embedding_by_hand() {
+        // D = 2: θ₀ = 1, so position p rotates (1, 0) by p radians.
+        let x = Tensor::from_slice(&[1.0f32, 0.0, 1.0, 0.0, 1.0, 0.0]).reshape([1, 1, 3, 2]);
+        let got = v(&rotary_embedding(&x));
+        let want = [1.0, 0.0, 1f32.cos(), 1f32.sin(), 2f32.cos(), 2f32.sin()];
+        assert!(close(&got, &want, 1e-6), "{got:?}");
+        // Relative positions only: q·k between positions (p, p + 1) is the same for every p.
+        let q = Tensor::from_slice(&[0.3f32, -0.7, 0.2, 0.9]).reshape([1, 1, 1, 4]).repeat([1, 1, 4, 1]);
+        let rq = rotary_embedding(&q);
+        let dot = |i: i64, j: i64| (rq.select(2, i) * rq.select(2, j)).sum(Kind::Float).double_value(&[]);
+        assert!((dot(0, 1) - dot(2, 3)).abs() < 1e-6);
     }
 
     #[test]
