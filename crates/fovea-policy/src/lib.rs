@@ -4,8 +4,9 @@
 //! one and on the CPU otherwise. So far: [`ops`], the small pure tensor functions the model is
 //! built from (spatial softmax, foveal crop, downsampling, time embedding, RMSNorm, rotary
 //! position embedding, flow matching,
-//! min–max normalisation), each tested against a hand-worked case. The model, training loop,
-//! checkpoints and presets are issue 4.
+//! min–max normalisation), each tested against a hand-worked case; and [`dit`], the
+//! AdaLN-Zero transformer block. The full model, training loop, checkpoints and presets are
+//! issue 4.
 //!
 //! ## Shapes
 //! `B` batch, `T` history, `C` channels, `H`/`W` image height and width, `A` action dim (21),
@@ -13,4 +14,5 @@
 //! the pixel-centre convention of `align_corners = false` (−1 is the left edge of the image).
 #![warn(missing_docs)]
 
+pub mod dit;
 pub mod ops;
