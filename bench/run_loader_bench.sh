@@ -5,10 +5,7 @@
 set -euo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$repo"
-source scripts/env.sh
-scripts/setup.sh >&2
-cargo build --release --locked -p fovea >&2
-fovea="$CARGO_TARGET_DIR/release/fovea"
+fovea=$(scripts/build-release.sh)
 data="${TMPDIR:-/tmp}/fovea-loader-bench/thread_needle_10"
 if ! "$fovea" dataset validate "$data" >/dev/null 2>&1; then
   rm -rf "$data"

@@ -4,7 +4,5 @@
 set -euo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$repo"
-source scripts/env.sh
-scripts/setup.sh >&2
-cargo build --release --locked -p fovea >&2
-exec .deps/venv/bin/python bench/sim_bench.py --fovea "$CARGO_TARGET_DIR/release/fovea" --work "${TMPDIR:-/tmp}/fovea-sim-bench" "$@"
+fovea=$(scripts/build-release.sh)
+exec .deps/venv/bin/python bench/sim_bench.py --fovea "$fovea" --work "${TMPDIR:-/tmp}/fovea-sim-bench" "$@"

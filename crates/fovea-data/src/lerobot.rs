@@ -730,11 +730,32 @@ fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<(), DatasetError> {
 
 /// Reads every record batch of a parquet file.
 pub(crate) fn read_parquet(path: &Path) -> Result<Vec<RecordBatch>, DatasetError> {
+    read_parquet_columns(path, None)
+}
+
+/// Reads only the top-level columns `names` (all of them for `None`): checks that need one
+/// small column do not decode the images.
+pub(crate) fn read_parquet_columns(
+    path: &Path,
+    names: Option<&[&str]>,
+) -> Result<Vec<RecordBatch>, DatasetError> {
     let file = std::fs::File::open(path).map_err(|e| file_err(path, e))?;
-    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-        .map_err(|e| file_err(path, format!("not a readable parquet file ({e})")))?
-        .build()
-        .map_err(|e| file_err(path, e))?;
+    let mut builder = ParquetRecordBatchReaderBuilder::try_new(file)
+        .map_err(|e| file_err(path, format!("not a readable parquet file ({e})")))?;
+    if let Some(names) = names {
+        // Column names hold dots ("observation.state"), so select root fields by index.
+        let roots: Vec<usize> = builder
+            .schema()
+            .fields()
+            .iter()
+            .enumerate()
+            .filter(|(_, f)| names.contains(&f.name().as_str()))
+            .map(|(i, _)| i)
+            .collect();
+        let mask = parquet::arrow::ProjectionMask::roots(builder.parquet_schema(), roots);
+        builder = builder.with_projection(mask);
+    }
+    let reader = builder.build().map_err(|e| file_err(path, e))?;
     reader.map(|b| b.map_err(|e| file_err(path, e))).collect()
 }
 

@@ -2,8 +2,8 @@
 
 use crate::lerobot::Frame;
 use crate::lerobot::{
-    column, episode_stats, episode_videos, read_parquet, video_file, DatasetError, DatasetFormat,
-    DatasetSpec, EpisodeRecord, EPISODES_PATH,
+    column, episode_stats, episode_videos, read_parquet, read_parquet_columns, video_file, DatasetError,
+    DatasetFormat, DatasetSpec, EpisodeRecord, EPISODES_PATH,
 };
 use crate::stats::FeatureStats;
 use arrow_array::{
@@ -423,7 +423,7 @@ impl Dataset {
             by_file.entry(self.data_path(e)).or_default().push(e);
         }
         for (path, episodes) in by_file {
-            let batches = match read_parquet(&path) {
+            let batches = match read_parquet_columns(&path, Some(&["episode_index"])) {
                 Ok(b) => b,
                 Err(x) => {
                     let ids: Vec<u64> = episodes.iter().map(|e| e.episode_index).collect();
