@@ -222,6 +222,35 @@ impl Dataset {
         }
     }
 
+    /// True when `info.json` declares the feature (`left_eye`, `observation.state`, …).
+    pub fn has_feature(&self, name: &str) -> bool {
+        self.info["features"].get(name).is_some()
+    }
+
+    /// `meta/stats.json`: per-feature statistics over the whole dataset (image statistics per
+    /// channel).
+    pub fn stats(&self) -> Result<std::collections::BTreeMap<String, FeatureStats>, DatasetError> {
+        let path = self.root.join("meta/stats.json");
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| err(&path, format!("{e}: training normalises with these statistics (fovea and LeRobot write them with every episode)")))?;
+        let v: Value = serde_json::from_str(&text).map_err(|e| err(&path, format!("not JSON: {e}")))?;
+        let obj = v.as_object().ok_or_else(|| err(&path, "not a JSON object"))?;
+        Ok(obj
+            .iter()
+            .map(|(key, s)| {
+                let count = flatten(&s["count"]).first().copied().unwrap_or(0.0) as u64;
+                let stats = FeatureStats {
+                    min: flatten(&s["min"]),
+                    max: flatten(&s["max"]),
+                    mean: flatten(&s["mean"]),
+                    std: flatten(&s["std"]),
+                    count,
+                };
+                (key.clone(), stats)
+            })
+            .collect())
+    }
+
     /// Total frames committed.
     pub fn total_frames(&self) -> u64 {
         self.episodes.last().map_or(0, |e| e.dataset_range.1)

@@ -1,12 +1,19 @@
 //! # fovea-policy
 //!
 //! The gaze-guided flow-matching policy of SPEC §5 on libtorch (`tch`), on a GPU when there is
-//! one and on the CPU otherwise. So far: [`ops`], the small pure tensor functions the model is
-//! built from (spatial softmax, foveal crop, downsampling, time embedding, RMSNorm, rotary
-//! position embedding, flow matching,
-//! min–max normalisation), each tested against a hand-worked case; and [`dit`], the
-//! AdaLN-Zero transformer block. The full model, training loop, checkpoints and presets are
-//! issue 4.
+//! one and on the CPU otherwise.
+//!
+//! - [`config`]: the model's and trainer's settings, the presets (`paper`, `cpu`, `tiny`) and
+//!   the six ablation variants.
+//! - [`ops`]: the small pure tensor functions (spatial softmax, foveal crop, downsampling,
+//!   time embedding, RMSNorm, rotary embedding, flow matching, min–max normalisation), each
+//!   tested against a hand-worked case.
+//! - [`resnet`], [`unet`], [`dit`]: the networks — ResNet18 (BatchNorm or GroupNorm), the gaze
+//!   heatmap UNet, the AdaLN-Zero transformer block.
+//! - [`model`]: the policy — observation encoder, denoiser, training loss, `act`.
+//! - [`optim`]: AdamW, gradient clipping, cosine schedule, EMA, with saveable state.
+//! - [`train`]: the training loop, run folders, checkpoints and exact resumption.
+//! - [`memory`]: peak memory figures.
 //!
 //! ## Shapes
 //! `B` batch, `T` history, `C` channels, `H`/`W` image height and width, `A` action dim (21),
@@ -14,5 +21,15 @@
 //! the pixel-centre convention of `align_corners = false` (−1 is the left edge of the image).
 #![warn(missing_docs)]
 
+pub mod config;
 pub mod dit;
+pub mod memory;
+pub mod model;
 pub mod ops;
+pub mod optim;
+pub mod resnet;
+pub mod train;
+pub mod unet;
+
+pub use config::{ImageInput, PolicyConfig, TrainConfig, Variant};
+pub use model::{Action, NormStats, Policy};

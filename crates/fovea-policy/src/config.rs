@@ -1,0 +1,381 @@
+//! The policy's and the trainer's configuration: serde structs with defaults and named
+//! presets (`paper`: exactly SPEC §5; `cpu`: reduced so that a run learns on 2 cores; `tiny`:
+//! for tests), and the six ablation variants of SPEC §5 as settings of their knobs.
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// What the image encoder sees (SPEC §5, "Ablation variants").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ImageInput {
+    /// The whole (training-cropped) image at full resolution.
+    Full,
+    /// A foveal patch at native resolution centred on the predicted gaze (the gaze branch).
+    Fovea,
+    /// The whole image resized down to the fovea's pixel count.
+    Downscaled,
+}
+
+/// An ablation variant: the image input and the observation history.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Variant {
+    /// What the image encoder sees; [`ImageInput::Fovea`] is the paper's "crop".
+    pub image: ImageInput,
+    /// Observations in the history (1 or 8 in the paper).
+    pub history: usize,
+}
+
+impl Variant {
+    /// The six variants of the paper, in its order.
+    pub const PAPER: [&'static str; 6] =
+        ["1obs", "8obs", "crop+1obs", "crop+8obs", "downscaled+1obs", "downscaled+8obs"];
+
+    /// Parses a paper name: `[crop+|downscaled+]Nobs`.
+    pub fn parse(name: &str) -> Result<Self, String> {
+        let bad = || {
+            format!(
+                "unknown variant '{name}': use one of {} (any history N as `Nobs`)",
+                Self::PAPER.join(", ")
+            )
+        };
+        let (image, rest) = match name.split_once('+') {
+            Some(("crop", rest)) => (ImageInput::Fovea, rest),
+            Some(("downscaled", rest)) => (ImageInput::Downscaled, rest),
+            Some(_) => return Err(bad()),
+            None => (ImageInput::Full, name),
+        };
+        let history: usize = rest.strip_suffix("obs").and_then(|n| n.parse().ok()).ok_or_else(bad)?;
+        if history == 0 || history > 64 {
+            return Err(format!("variant '{name}': the history must be 1..=64 observations"));
+        }
+        Ok(Variant { image, history })
+    }
+
+    /// True when the variant predicts gaze (and so needs gaze labels).
+    pub fn uses_gaze(&self) -> bool {
+        self.image == ImageInput::Fovea
+    }
+}
+
+impl fmt::Display for Variant {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.image {
+            ImageInput::Full => write!(f, "{}obs", self.history),
+            ImageInput::Fovea => write!(f, "crop+{}obs", self.history),
+            ImageInput::Downscaled => write!(f, "downscaled+{}obs", self.history),
+        }
+    }
+}
+
+/// The model's sizes (SPEC §5). Image sizes are `(height, width)` in pixels.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PolicyConfig {
+    /// The preset this configuration started from (recorded; checked when resuming).
+    pub preset: String,
+    /// Ablation variant.
+    pub variant: Variant,
+    /// Dataset camera the policy sees.
+    pub camera: String,
+    /// Frames as stored for training (240×320 in the paper).
+    pub image_size: (i64, i64),
+    /// Random crop at training, centre crop at evaluation (228×304).
+    pub train_crop: (i64, i64),
+    /// The gaze UNet's input: the whole image downsampled (48×64).
+    pub gaze_input: (i64, i64),
+    /// The foveal patch at native resolution (48×64).
+    pub fovea: (i64, i64),
+    /// "Downscaled" variants: the whole image resized to this (53×71) then cropped to `fovea`.
+    pub downscaled_resize: (i64, i64),
+    /// Base width of the UNet's ResNet18 encoder (64 = ResNet18).
+    pub unet_width: i64,
+    /// UNet decoder channels, deepest first (256/128/64/32/16).
+    pub unet_decoder: Vec<i64>,
+    /// Base width of the image encoder's ResNet18 (64).
+    pub encoder_width: i64,
+    /// Image feature after the encoder's Linear (512).
+    pub feature_dim: i64,
+    /// Dropout after the image feature (0.1).
+    pub feature_dropout: f64,
+    /// Dropout after the state projection (0.3).
+    pub state_dropout: f64,
+    /// Joint state and action dimension (21).
+    pub state_dim: i64,
+    /// Action dimension (21).
+    pub action_dim: i64,
+    /// Actions per chunk (16).
+    pub chunk: i64,
+    /// Frames between observations of the history and between actions (3).
+    pub frame_stride: usize,
+    /// Transformer width (512), also the condition width.
+    pub dit_width: i64,
+    /// Transformer layers (6).
+    pub dit_layers: i64,
+    /// Attention heads (8).
+    pub dit_heads: i64,
+    /// MLP hidden width (2048).
+    pub dit_mlp: i64,
+    /// Sinusoidal time-embedding width (128).
+    pub time_embedding: i64,
+    /// Euler steps at sampling (6).
+    pub flow_steps: usize,
+    /// Weight of the gaze MSE in the loss (1.0).
+    pub gaze_loss_weight: f64,
+    /// Let the action loss's gradient reach the crop position (the reference's ROI-align
+    /// cannot); off by default.
+    pub crop_gradient: bool,
+}
+
+impl Default for PolicyConfig {
+    fn default() -> Self {
+        Self::paper(Variant { image: ImageInput::Fovea, history: 8 })
+    }
+}
+
+/// Named presets.
+pub const PRESETS: [&str; 3] = ["paper", "cpu", "tiny"];
+
+impl PolicyConfig {
+    /// Exactly the dimensions of SPEC §5 (≈55 M parameters for crop variants).
+    pub fn paper(variant: Variant) -> Self {
+        PolicyConfig {
+            preset: "paper".into(),
+            variant,
+            camera: "zed_cam_left".into(),
+            image_size: (240, 320),
+            train_crop: (228, 304),
+            gaze_input: (48, 64),
+            fovea: (48, 64),
+            downscaled_resize: (53, 71),
+            unet_width: 64,
+            unet_decoder: vec![256, 128, 64, 32, 16],
+            encoder_width: 64,
+            feature_dim: 512,
+            feature_dropout: 0.1,
+            state_dropout: 0.3,
+            state_dim: 21,
+            action_dim: 21,
+            chunk: 16,
+            frame_stride: 3,
+            dit_width: 512,
+            dit_layers: 6,
+            dit_heads: 8,
+            dit_mlp: 2048,
+            time_embedding: 128,
+            flow_steps: 6,
+            gaze_loss_weight: 1.0,
+            crop_gradient: false,
+        }
+    }
+
+    /// The shape that trains on a 2-core CPU (NOTES.md, "What the paper's model costs"):
+    /// every image size halved (the fovea keeps the paper's *fraction* of the image, 1/5 of
+    /// its height), the UNet's ResNet18 at base width 16 (decoder 64/32/16/8/8), the encoder's
+    /// at 32 with a 256 feature, the transformer 256 wide × 4 layers × 4 heads (MLP 1024).
+    /// Everything else (history, chunk, dropouts, flow, losses) as in the paper.
+    pub fn cpu(variant: Variant) -> Self {
+        PolicyConfig {
+            preset: "cpu".into(),
+            image_size: (120, 160),
+            train_crop: (114, 152),
+            gaze_input: (24, 32),
+            fovea: (24, 32),
+            downscaled_resize: (26, 35),
+            unet_width: 16,
+            unet_decoder: vec![64, 32, 16, 8, 8],
+            encoder_width: 32,
+            feature_dim: 256,
+            dit_width: 256,
+            dit_layers: 4,
+            dit_heads: 4,
+            dit_mlp: 1024,
+            ..Self::paper(variant)
+        }
+    }
+
+    /// A minute model for tests and smoke runs (seconds per hundred steps).
+    pub fn tiny(variant: Variant) -> Self {
+        PolicyConfig {
+            preset: "tiny".into(),
+            image_size: (48, 64),
+            train_crop: (44, 60),
+            gaze_input: (12, 16),
+            fovea: (12, 16),
+            downscaled_resize: (13, 18),
+            unet_width: 8,
+            unet_decoder: vec![32, 16, 8, 8, 8],
+            encoder_width: 8,
+            feature_dim: 32,
+            dit_width: 32,
+            dit_layers: 2,
+            dit_heads: 2,
+            dit_mlp: 64,
+            time_embedding: 16,
+            ..Self::paper(variant)
+        }
+    }
+
+    /// The named preset for `variant`.
+    pub fn preset(name: &str, variant: Variant) -> Result<Self, String> {
+        match name {
+            "paper" => Ok(Self::paper(variant)),
+            "cpu" => Ok(Self::cpu(variant)),
+            "tiny" => Ok(Self::tiny(variant)),
+            _ => Err(format!("unknown preset '{name}': use one of {}", PRESETS.join(", "))),
+        }
+    }
+
+    /// Checks the sizes fit together; the message says what to change.
+    pub fn validate(&self) -> Result<(), String> {
+        let (h, w) = self.image_size;
+        let (ch, cw) = self.train_crop;
+        if ch > h || cw > w || ch <= 0 || cw <= 0 {
+            return Err(format!("train_crop {ch}×{cw} must fit inside image_size {h}×{w}"));
+        }
+        let (fh, fw) = self.fovea;
+        let (dh, dw) = self.downscaled_resize;
+        if fh > dh || fw > dw {
+            return Err(format!("fovea {fh}×{fw} must fit inside downscaled_resize {dh}×{dw}"));
+        }
+        if self.unet_decoder.len() != 5 {
+            return Err(format!("unet_decoder needs 5 channel counts, got {:?}", self.unet_decoder));
+        }
+        if self.dit_width % self.dit_heads != 0 || (self.dit_width / self.dit_heads) % 2 != 0 {
+            return Err(format!(
+                "dit_width {} must split into {} heads of even width (rotary embedding)",
+                self.dit_width, self.dit_heads
+            ));
+        }
+        if self.encoder_width < 1
+            || self.unet_width < 1
+            || (self.encoder_width >= 16 && self.encoder_width % 16 != 0)
+        {
+            return Err(format!(
+                "encoder_width {} and unet_width {} must be positive, encoder_width below 16 or a multiple of 16 (GroupNorm of channels/16 groups)",
+                self.encoder_width, self.unet_width
+            ));
+        }
+        if self.flow_steps == 0 {
+            return Err("flow_steps must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    /// The size of the image the encoder sees.
+    pub fn encoder_input(&self) -> (i64, i64) {
+        match self.variant.image {
+            ImageInput::Full => self.train_crop,
+            ImageInput::Fovea | ImageInput::Downscaled => self.fovea,
+        }
+    }
+}
+
+/// The optimiser, schedule and loop (SPEC §5, "Training").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct TrainConfig {
+    /// Optimiser steps.
+    pub steps: u64,
+    /// Windows per batch (64).
+    pub batch_size: usize,
+    /// Peak learning rate (1e-4).
+    pub lr: f64,
+    /// Linear warm-up steps before the cosine decay (500).
+    pub warmup_steps: u64,
+    /// AdamW β₁ (0.95).
+    pub beta1: f64,
+    /// AdamW β₂ (0.999).
+    pub beta2: f64,
+    /// AdamW ε (1e-8).
+    pub eps: f64,
+    /// Decoupled weight decay (1e-6).
+    pub weight_decay: f64,
+    /// Global gradient-norm clip (1.0).
+    pub grad_clip: f64,
+    /// EMA decay of the weights (0.99, the follow-up's; the EMA is what evaluation uses).
+    pub ema_decay: f64,
+    /// Leave padded actions (past the episode's end) out of the flow loss. The reference
+    /// trains on them (copies of the last action); off by default.
+    pub mask_padded_actions: bool,
+    /// Save a checkpoint every this many steps (and at the end).
+    pub checkpoint_every: u64,
+    /// Append a metrics line every this many steps.
+    pub log_every: u64,
+    /// Seed of everything random in training (sampling, crops, noise, dropout, init).
+    pub seed: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            steps: 100_000,
+            batch_size: 64,
+            lr: 1e-4,
+            warmup_steps: 500,
+            beta1: 0.95,
+            beta2: 0.999,
+            eps: 1e-8,
+            weight_decay: 1e-6,
+            grad_clip: 1.0,
+            ema_decay: 0.99,
+            mask_padded_actions: false,
+            checkpoint_every: 10_000,
+            log_every: 50,
+            seed: 0,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// The trainer of a preset: `paper` as SPEC §5; `cpu` batch 16, 20 k steps; `tiny` batch
+    /// 8, 200 steps.
+    pub fn preset(name: &str) -> Result<Self, String> {
+        match name {
+            "paper" => Ok(Self::default()),
+            "cpu" => {
+                Ok(TrainConfig { steps: 20_000, batch_size: 16, checkpoint_every: 2_000, ..Self::default() })
+            }
+            "tiny" => Ok(TrainConfig {
+                steps: 200,
+                batch_size: 8,
+                warmup_steps: 10,
+                checkpoint_every: 100,
+                log_every: 10,
+                ..Self::default()
+            }),
+            _ => Err(format!("unknown preset '{name}': use one of {}", PRESETS.join(", "))),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_variant_names_round_trip() {
+        for name in Variant::PAPER {
+            assert_eq!(Variant::parse(name).unwrap().to_string(), name);
+        }
+        assert_eq!(Variant::parse("crop+8obs").unwrap(), Variant { image: ImageInput::Fovea, history: 8 });
+        for bad in ["crop8obs", "crop+obs", "zoom+1obs", "0obs", "crop+8"] {
+            assert!(Variant::parse(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn presets_are_valid_and_serde_fills_defaults() {
+        for p in PRESETS {
+            for v in Variant::PAPER {
+                PolicyConfig::preset(p, Variant::parse(v).unwrap()).unwrap().validate().unwrap();
+            }
+            TrainConfig::preset(p).unwrap();
+        }
+        let c: PolicyConfig = serde_json::from_str(r#"{"dit_layers": 2}"#).unwrap();
+        assert_eq!(c.dit_layers, 2);
+        assert_eq!(c.dit_width, 512);
+        let bad = PolicyConfig { train_crop: (300, 304), ..PolicyConfig::default() };
+        assert!(bad.validate().unwrap_err().contains("train_crop"));
+    }
+}

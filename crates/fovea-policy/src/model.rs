@@ -1,0 +1,380 @@
+//! The gaze-guided flow-matching policy of SPEC §5, read top to bottom:
+//!
+//! ```text
+//! image (B,T,H,W,3) u8 ──crop 228×304 (random at training, centre at evaluation)──ImageNet norm──┐
+//!   Fovea:      resize 48×64 → UNet → heatmap → spatial softmax → gaze ─┐                          │
+//!               crop 48×64 at native resolution around the gaze ◄───────┘◄──────────────────────────┤
+//!   Full:       the whole 228×304 image ◄───────────────────────────────────────────────────────────┤
+//!   Downscaled: the whole image resized to 53×71, cropped to 48×64 ◄────────────────────────────────┘
+//!   → ResNet18 (GroupNorm) → avg pool → Linear → GELU → Dropout (→ ‖ gaze)           (B,T,F)
+//! state (B,T,21) → min–max → Linear → GELU → Dropout                                 (B,T,21)
+//! concat, flatten over T → Linear → condition                                          (B,D)
+//! noisy actions (B,16,21) → Linear → 6 × AdaLN-Zero DiT block (time emb + condition) → (B,16,21)
+//! ```
+//!
+//! The normalisation statistics live in the var store as non-trainable tensors, so the weights
+//! file alone is a complete policy.
+
+use crate::config::{ImageInput, PolicyConfig};
+use crate::dit::{DitBlock, DitBlockConfig};
+use crate::ops::{
+    crop_at, euler_sample, flow_point, flow_target, normalize_min_max, resize, rms_norm,
+    sinusoidal_embedding, spatial_softmax, unnormalize_min_max,
+};
+use crate::resnet::{Norm, ResNet18};
+use crate::unet::GazeUnet;
+use tch::nn::{self, Module};
+use tch::{Device, Kind, Tensor};
+
+/// ImageNet channel means and standard deviations (images in [0, 1]).
+pub const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
+/// See [`IMAGENET_MEAN`].
+pub const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
+
+/// Per-component minimum and maximum of state and action (dataset statistics).
+#[derive(Clone, Debug, PartialEq)]
+pub struct NormStats {
+    /// `observation.state` minimum, 21 values.
+    pub state_min: Vec<f32>,
+    /// `observation.state` maximum.
+    pub state_max: Vec<f32>,
+    /// `action` minimum.
+    pub action_min: Vec<f32>,
+    /// `action` maximum.
+    pub action_max: Vec<f32>,
+}
+
+/// Where the training crop of a batch starts: `(top, left)` pixels; `None` is the centre crop.
+pub type CropOffset = Option<(i64, i64)>;
+
+/// A batch as tensors, on the policy's device.
+pub struct BatchTensors {
+    /// (B, T, H, W, 3) uint8.
+    pub images: Tensor,
+    /// (B, T, S) raw joint states.
+    pub states: Tensor,
+    /// (B, T, 2) gaze labels in [−1, 1] of the whole image.
+    pub gaze: Tensor,
+    /// (B, K, A) raw actions.
+    pub actions: Tensor,
+    /// (B, K) true where the action is padding.
+    pub action_pad: Tensor,
+}
+
+/// The loss terms of one batch.
+pub struct Losses {
+    /// Flow-matching MSE.
+    pub flow: Tensor,
+    /// Gaze MSE (zero for variants without gaze).
+    pub gaze: Tensor,
+    /// flow + weight · gaze.
+    pub total: Tensor,
+}
+
+/// What [`Policy::act`] returns.
+pub struct Action {
+    /// (B, K, A) unnormalised action chunk.
+    pub actions: Tensor,
+    /// (B, T, 2) predicted gaze in [−1, 1] of the *whole* input image (Fovea variants).
+    pub gaze: Option<Tensor>,
+    /// (B, T, h, w) heatmap probabilities (softmax of the logits) of the gaze UNet.
+    pub heatmap: Option<Tensor>,
+    /// (B, T, 3, fh, fw) the foveal crops the encoder saw, ImageNet-normalised.
+    pub crops: Option<Tensor>,
+}
+
+/// The observation encoder's output.
+struct Encoded {
+    /// (B, D) condition.
+    condition: Tensor,
+    /// (B·T, 2) predicted gaze in the training-crop frame.
+    gaze: Option<Tensor>,
+    /// (B·T, 1, h, w) heatmap logits.
+    heatmap: Option<Tensor>,
+    /// (B·T, 3, fh, fw) crops.
+    crops: Option<Tensor>,
+}
+
+/// The policy: its configuration, its parameters and the layers built on them.
+pub struct Policy {
+    /// Sizes and variant.
+    pub config: PolicyConfig,
+    /// All parameters and buffers (normalisation statistics included).
+    pub vs: nn::VarStore,
+    gaze_net: Option<GazeUnet>,
+    encoder: ResNet18,
+    feature: nn::Linear,
+    state_proj: nn::Linear,
+    cond_proj: nn::Linear,
+    time_fc1: nn::Linear,
+    time_fc2: nn::Linear,
+    action_in: nn::Linear,
+    blocks: Vec<DitBlock>,
+    final_modulation: nn::Linear,
+    action_out: nn::Linear,
+    state_min: Tensor,
+    state_max: Tensor,
+    action_min: Tensor,
+    action_max: Tensor,
+}
+
+impl std::fmt::Debug for Policy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Policy")
+            .field("variant", &self.config.variant.to_string())
+            .field("preset", &self.config.preset)
+            .field("parameters", &self.parameter_count())
+            .field("device", &self.device())
+            .finish()
+    }
+}
+
+fn zero_linear(vs: nn::Path, cin: i64, cout: i64) -> nn::Linear {
+    let zero =
+        nn::LinearConfig { ws_init: nn::Init::Const(0.0), bs_init: Some(nn::Init::Const(0.0)), bias: true };
+    nn::linear(vs, cin, cout, zero)
+}
+
+impl Policy {
+    /// A freshly initialised policy on `device` (initialisation from the global torch seed).
+    pub fn new(config: PolicyConfig, stats: &NormStats, device: Device) -> Result<Self, String> {
+        config.validate()?;
+        let s = config.state_dim as usize;
+        let a = config.action_dim as usize;
+        for (name, v, n) in [
+            ("state_min", &stats.state_min, s),
+            ("state_max", &stats.state_max, s),
+            ("action_min", &stats.action_min, a),
+            ("action_max", &stats.action_max, a),
+        ] {
+            if v.len() != n {
+                return Err(format!("normalisation {name} has {} values, the policy needs {n}", v.len()));
+            }
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(format!("normalisation {name} is not finite: recompute the dataset's stats"));
+            }
+        }
+        let vs = nn::VarStore::new(device);
+        let root = vs.root();
+        let c = &config;
+        let gaze_net =
+            c.variant.uses_gaze().then(|| GazeUnet::new(&root / "gaze_unet", c.unet_width, &c.unet_decoder));
+        let encoder = ResNet18::new(&root / "encoder", Norm::Group, c.encoder_width);
+        let gaze_feats = if c.variant.uses_gaze() { 2 } else { 0 };
+        let per_step = c.feature_dim + gaze_feats + c.state_dim;
+        let d = c.dit_width;
+        let block_cfg = DitBlockConfig { width: d, heads: c.dit_heads, mlp_width: c.dit_mlp };
+        let norm = &root / "normalizer";
+        let buffer = |name: &str, v: &[f32]| norm.add(name, Tensor::from_slice(v).to_device(device), false);
+        let p = Policy {
+            gaze_net,
+            feature: nn::linear(&root / "feature", encoder.out_channels(), c.feature_dim, Default::default()),
+            encoder,
+            state_proj: nn::linear(&root / "state_proj", c.state_dim, c.state_dim, Default::default()),
+            cond_proj: nn::linear(
+                &root / "cond_proj",
+                per_step * c.variant.history as i64,
+                d,
+                Default::default(),
+            ),
+            time_fc1: nn::linear(&root / "time_fc1", c.time_embedding, d, Default::default()),
+            time_fc2: nn::linear(&root / "time_fc2", d, d, Default::default()),
+            action_in: nn::linear(&root / "action_in", c.action_dim, d, Default::default()),
+            blocks: (0..c.dit_layers).map(|i| DitBlock::new(&root / "blocks" / i, block_cfg)).collect(),
+            final_modulation: zero_linear(&root / "final_modulation", d, 2 * d),
+            action_out: zero_linear(&root / "action_out", d, c.action_dim),
+            state_min: buffer("state_min", &stats.state_min),
+            state_max: buffer("state_max", &stats.state_max),
+            action_min: buffer("action_min", &stats.action_min),
+            action_max: buffer("action_max", &stats.action_max),
+            config,
+            vs,
+        };
+        Ok(p)
+    }
+
+    /// Trainable parameters.
+    pub fn parameter_count(&self) -> i64 {
+        self.vs.trainable_variables().iter().map(|t| t.numel() as i64).sum()
+    }
+
+    /// The device the policy lives on.
+    pub fn device(&self) -> Device {
+        self.vs.device()
+    }
+
+    /// The normalisation statistics stored in the policy.
+    pub fn norm_stats(&self) -> NormStats {
+        let v = |t: &Tensor| Vec::<f32>::try_from(t.to_device(Device::Cpu)).expect("f32 buffer");
+        NormStats {
+            state_min: v(&self.state_min),
+            state_max: v(&self.state_max),
+            action_min: v(&self.action_min),
+            action_max: v(&self.action_max),
+        }
+    }
+
+    /// Crops, normalises and encodes the observation history.
+    ///
+    /// `images`: (B, T, H, W, 3) u8; `states`: (B, T, S) raw.
+    fn encode(&self, images: &Tensor, states: &Tensor, offset: CropOffset, train: bool) -> Encoded {
+        let c = &self.config;
+        let (b, t, h, w, _) = images.size5().expect("images must be (B, T, H, W, 3)");
+        let dev = self.device();
+        let (ch, cw) = c.train_crop;
+        let (top, left) = offset.unwrap_or(((h - ch) / 2, (w - cw) / 2));
+        let mean = Tensor::from_slice(&IMAGENET_MEAN).to_device(dev).view([1, 3, 1, 1]);
+        let std = Tensor::from_slice(&IMAGENET_STD).to_device(dev).view([1, 3, 1, 1]);
+        let whole = images.reshape([b * t, h, w, 3]).permute([0, 3, 1, 2]).to_kind(Kind::Float) / 255.0;
+        let whole = (whole - mean) / std; // (B·T, 3, H, W)
+        let x = whole.narrow(2, top, ch).narrow(3, left, cw); // (B·T, 3, ch, cw)
+
+        let (mut gaze, mut heatmap, mut crops) = (None, None, None);
+        let encoder_input = match c.variant.image {
+            ImageInput::Full => x,
+            ImageInput::Fovea => {
+                let net = self.gaze_net.as_ref().expect("fovea variants have a gaze UNet");
+                let logits = net.forward_t(&resize(&x, c.gaze_input), train); // (B·T, 1, h, w)
+                let g = spatial_softmax(&logits); // (B·T, 2)
+                let centre = if c.crop_gradient { g.shallow_clone() } else { g.detach() };
+                let patch = crop_at(&x, &centre, c.fovea); // (B·T, 3, fh, fw)
+                gaze = Some(g);
+                heatmap = Some(logits);
+                crops = Some(patch.shallow_clone());
+                patch
+            }
+            ImageInput::Downscaled => {
+                // The whole image resized, then cropped to the fovea's size at the position
+                // of the training crop, scaled (the centre at evaluation).
+                let (dh, dw) = c.downscaled_resize;
+                let (fh, fw) = c.fovea;
+                let scaled = |o: i64, room: i64, small_room: i64| {
+                    if room == 0 {
+                        small_room / 2
+                    } else {
+                        (o as f64 / room as f64 * small_room as f64).round() as i64
+                    }
+                };
+                let (st, sl) = (scaled(top, h - ch, dh - fh), scaled(left, w - cw, dw - fw));
+                resize(&whole, c.downscaled_resize).narrow(2, st, fh).narrow(3, sl, fw)
+                // (B·T, 3, fh, fw)
+            }
+        };
+        let pooled = self.encoder.pooled(&encoder_input, train); // (B·T, 8w)
+        let mut feat = self.feature.forward(&pooled).gelu("none").dropout(c.feature_dropout, train); // (B·T, F)
+        if let Some(g) = &gaze {
+            feat = Tensor::cat(&[feat, g.shallow_clone()], 1); // (B·T, F + 2)
+        }
+        let s = normalize_min_max(states, &self.state_min, &self.state_max).reshape([b * t, c.state_dim]);
+        let s = self.state_proj.forward(&s).gelu("none").dropout(c.state_dropout, train); // (B·T, S)
+        let per_step = Tensor::cat(&[feat, s], 1); // (B·T, F' + S)
+        let condition = self.cond_proj.forward(&per_step.reshape([b, -1])); // (B, D)
+        Encoded { condition, gaze, heatmap, crops }
+    }
+
+    /// The denoiser's velocity.
+    ///
+    /// # Shapes
+    /// `x`: (B, K, A) noisy normalised actions; `t`: (B) flow time; `condition`: (B, D) → (B, K, A).
+    fn velocity(&self, x: &Tensor, t: &Tensor, condition: &Tensor) -> Tensor {
+        let temb = sinusoidal_embedding(t, self.config.time_embedding);
+        let temb = self.time_fc2.forward(&self.time_fc1.forward(&temb).mish()); // (B, D)
+        let cond = temb + condition;
+        let mut h = self.action_in.forward(x); // (B, K, D)
+        for block in &self.blocks {
+            h = block.forward(&h, &cond);
+        }
+        let m = self.final_modulation.forward(&cond.silu()).chunk(2, -1); // shift, scale: (B, D)
+        let h = rms_norm(&h, 1e-6) * (m[1].unsqueeze(1) + 1.0) + m[0].unsqueeze(1);
+        self.action_out.forward(&h)
+    }
+
+    /// The training loss of a batch. Noise, flow times and dropout come from torch's global
+    /// generator; `offset` is the batch's training crop (`None`: centre).
+    pub fn loss(&self, batch: &BatchTensors, offset: CropOffset, mask_padded_actions: bool) -> Losses {
+        let c = &self.config;
+        let (h, w) = (batch.images.size()[2], batch.images.size()[3]);
+        let enc = self.encode(&batch.images, &batch.states, offset, true);
+        let x1 = normalize_min_max(&batch.actions, &self.action_min, &self.action_max); // (B, K, A)
+        let b = x1.size()[0];
+        let noise = x1.randn_like();
+        let t = Tensor::rand([b], (Kind::Float, x1.device()));
+        let v = self.velocity(&flow_point(&x1, &noise, &t), &t, &enc.condition);
+        let err = (v - flow_target(&x1, &noise)).square(); // (B, K, A)
+        let flow = if mask_padded_actions {
+            let keep = batch.action_pad.logical_not().to_kind(Kind::Float).unsqueeze(-1); // (B, K, 1)
+            (err * &keep).sum(Kind::Float) / (keep.sum(Kind::Float) * c.action_dim as f64).clamp_min(1.0)
+        } else {
+            err.mean(Kind::Float)
+        };
+        let gaze = match &enc.gaze {
+            Some(pred) => {
+                let (top, left) = offset.unwrap_or(((h - c.train_crop.0) / 2, (w - c.train_crop.1) / 2));
+                let label =
+                    gaze_to_crop_frame(&batch.gaze.reshape([-1, 2]), (h, w), c.train_crop, (top, left));
+                (pred - label).square().mean(Kind::Float)
+            }
+            None => Tensor::zeros([], (Kind::Float, x1.device())),
+        };
+        let total = &flow + &gaze * c.gaze_loss_weight;
+        Losses { flow, gaze, total }
+    }
+
+    /// An action chunk for each of a batch of observation histories (evaluation mode, centre
+    /// crop, `flow_steps` Euler steps from noise drawn from torch's global generator).
+    ///
+    /// `images`: (B, T, H, W, 3) u8 at `config.image_size`; `states`: (B, T, S) raw.
+    pub fn act(&self, images: &Tensor, states: &Tensor) -> Action {
+        let c = &self.config;
+        let (b, t, h, w, _) = images.size5().expect("images must be (B, T, H, W, 3)");
+        tch::no_grad(|| {
+            let enc = self.encode(images, states, None, false);
+            let noise = Tensor::randn([b, c.chunk, c.action_dim], (Kind::Float, self.device()));
+            let x = euler_sample(&noise, c.flow_steps, |x, tt| self.velocity(x, tt, &enc.condition));
+            let actions = unnormalize_min_max(&x.clamp(-1.0, 1.0), &self.action_min, &self.action_max);
+            let centre = ((h - c.train_crop.0) / 2, (w - c.train_crop.1) / 2);
+            let gaze =
+                enc.gaze.map(|g| gaze_from_crop_frame(&g, (h, w), c.train_crop, centre).reshape([b, t, 2]));
+            let heatmap = enc.heatmap.map(|l| {
+                let (hh, hw) = (l.size()[2], l.size()[3]);
+                l.reshape([b * t, hh * hw]).softmax(-1, Kind::Float).reshape([b, t, hh, hw])
+            });
+            let crops = enc.crops.map(|p| p.reshape([b, t, 3, c.fovea.0, c.fovea.1]));
+            Action { actions, gaze, heatmap, crops }
+        })
+    }
+}
+
+/// Gaze in [−1, 1] of the whole `(h, w)` image → [−1, 1] of the `(ch, cw)` crop at `(top, left)`
+/// (pixel-centre convention: x = −1 is the left edge).
+///
+/// # Shapes
+/// `gaze`: (N, 2) as (x, y) → (N, 2).
+pub fn gaze_to_crop_frame(
+    gaze: &Tensor,
+    (h, w): (i64, i64),
+    (ch, cw): (i64, i64),
+    (top, left): (i64, i64),
+) -> Tensor {
+    let dev = gaze.device();
+    let scale = Tensor::from_slice(&[w as f32 / cw as f32, h as f32 / ch as f32]).to_device(dev);
+    let shift =
+        Tensor::from_slice(&[(w - cw - 2 * left) as f32 / cw as f32, (h - ch - 2 * top) as f32 / ch as f32])
+            .to_device(dev);
+    gaze * scale + shift
+}
+
+/// The inverse of [`gaze_to_crop_frame`].
+pub fn gaze_from_crop_frame(
+    gaze: &Tensor,
+    (h, w): (i64, i64),
+    (ch, cw): (i64, i64),
+    (top, left): (i64, i64),
+) -> Tensor {
+    let dev = gaze.device();
+    let scale = Tensor::from_slice(&[cw as f32 / w as f32, ch as f32 / h as f32]).to_device(dev);
+    let shift =
+        Tensor::from_slice(&[(2 * left + cw - w) as f32 / w as f32, (2 * top + ch - h) as f32 / h as f32])
+            .to_device(dev);
+    gaze * scale + shift
+}

@@ -1,0 +1,612 @@
+//! Training runs: the loop, the run folder, checkpoints and exact resumption.
+//!
+//! ```text
+//! RUN/
+//!   run.json                      policy + trainer configuration, dataset, parameter count
+//!   metrics.jsonl                 one line per `log_every` steps
+//!   summary.json                  steps, wall time, peak memory, device (rewritten at each checkpoint)
+//!   checkpoints/002000/           model.safetensors (live weights + normalisation buffers),
+//!                                 ema.safetensors (same names), optimizer.safetensors,
+//!                                 checkpoint.json (step, configs, elapsed time)
+//!   checkpoints/latest            the newest checkpoint's folder name
+//! ```
+//!
+//! A checkpoint is written into `checkpoints/.tmp-STEP` and renamed: a run killed at any point
+//! leaves whole checkpoints only. Randomness is re-seeded from `(seed, step)` at every step
+//! (noise, flow times, dropout, the training crop) and the sampler is replayed, so a resumed
+//! run continues bit for bit where an uninterrupted one would be (on the CPU).
+
+use crate::config::{PolicyConfig, TrainConfig};
+use crate::memory;
+use crate::model::{BatchTensors, NormStats, Policy};
+use crate::optim::{clip_grad_norm, cosine_lr, AdamW, AdamWConfig, Ema};
+use fovea_data::windows::{Batch, FrameCache, Sampler, WindowSpec};
+use rand::{Rng, SeedableRng};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use tch::{Device, Tensor};
+
+/// Layout version of run folders and checkpoints.
+pub const RUN_VERSION: u32 = 1;
+
+/// Why training stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// The configuration or the data cannot work together.
+    #[error("{0}")]
+    Config(String),
+    /// A file could not be read or written.
+    #[error("{path}: {message}")]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// The loss or the gradient became NaN or infinite; nothing was saved from this step.
+    #[error("the loss became {value} at step {step}; the last checkpoint is intact (lower --lr, or check the dataset for NaN)")]
+    NonFinite {
+        /// The step.
+        step: u64,
+        /// The value.
+        value: f64,
+    },
+}
+
+fn file_err(path: &Path, e: impl std::fmt::Display) -> TrainError {
+    TrainError::File { path: path.to_path_buf(), message: e.to_string() }
+}
+
+/// What the run was trained on.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DatasetInfo {
+    /// Dataset root as given.
+    pub path: String,
+    /// Episodes used.
+    pub episodes: usize,
+    /// Frames used.
+    pub frames: usize,
+    /// Whether it has gaze labels (`left_eye`).
+    pub has_gaze: bool,
+}
+
+/// `run.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RunInfo {
+    /// [`RUN_VERSION`].
+    pub version: u32,
+    /// Model configuration.
+    pub policy: PolicyConfig,
+    /// Trainer configuration.
+    pub train: TrainConfig,
+    /// Training data.
+    pub dataset: DatasetInfo,
+    /// Trainable parameters.
+    pub parameters: i64,
+}
+
+/// `checkpoint.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CheckpointInfo {
+    /// [`RUN_VERSION`].
+    pub version: u32,
+    /// Optimiser steps done.
+    pub step: u64,
+    /// Model configuration (a checkpoint folder is a complete policy on its own).
+    pub policy: PolicyConfig,
+    /// Trainer configuration.
+    pub train: TrainConfig,
+    /// Training time up to this checkpoint, over all resumptions, seconds.
+    pub elapsed_s: f64,
+    /// Peak memory so far (see [`Summary::peak_memory_bytes`]).
+    pub peak_memory_bytes: u64,
+}
+
+/// One logged step.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StepMetrics {
+    /// Step just completed (1-based).
+    pub step: u64,
+    /// Total loss of this step.
+    pub loss: f64,
+    /// Flow-matching term.
+    pub flow_loss: f64,
+    /// Gaze term (0 without gaze).
+    pub gaze_loss: f64,
+    /// Gradient norm before clipping.
+    pub grad_norm: f64,
+    /// Learning rate used.
+    pub lr: f64,
+    /// Steps per second over the last logging window.
+    pub steps_per_s: f64,
+    /// Training time so far, seconds.
+    pub elapsed_s: f64,
+}
+
+/// `summary.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Summary {
+    /// Steps done.
+    pub steps: u64,
+    /// Training wall time over all resumptions, seconds.
+    pub wall_time_s: f64,
+    /// Mean steps per second.
+    pub steps_per_s: f64,
+    /// Peak memory: the CUDA process's device memory (nvidia-smi) on a GPU, else the peak
+    /// resident set of the process (frame cache included).
+    pub peak_memory_bytes: u64,
+    /// `cuda-process` or `cpu-rss`.
+    pub memory_kind: String,
+    /// The process's resident set before the model was built (frame cache, libraries).
+    pub baseline_rss_bytes: u64,
+    /// `cpu` or `cuda:N`.
+    pub device: String,
+    /// Trainable parameters.
+    pub parameters: i64,
+}
+
+/// Progress reported to the caller (the CLI draws a bar from it).
+pub enum Event<'a> {
+    /// Training starts or resumes at `step` of `total`.
+    Start {
+        /// First step to run (0 for a new run).
+        step: u64,
+        /// Steps the run will reach.
+        total: u64,
+        /// Trainable parameters.
+        parameters: i64,
+    },
+    /// A step finished (every step; `metrics` is filled for every one).
+    Step(&'a StepMetrics),
+    /// A checkpoint landed.
+    Checkpoint(&'a Path),
+}
+
+/// How to run.
+#[derive(Clone, Debug, Default)]
+pub struct TrainOptions {
+    /// Continue the run in the folder from its latest checkpoint.
+    pub resume: bool,
+    /// Stop (with a checkpoint) after this many steps of this invocation.
+    pub stop_after: Option<u64>,
+    /// torchvision ResNet18 ImageNet weights (safetensors) for both ResNets of a new run.
+    pub resnet18_weights: Option<PathBuf>,
+    /// Device; `None` = CUDA if available.
+    pub device: Option<Device>,
+}
+
+/// The newest checkpoint folder of a run, if any.
+pub fn latest_checkpoint(run: &Path) -> Option<PathBuf> {
+    let dir = run.join("checkpoints");
+    if let Ok(name) = std::fs::read_to_string(dir.join("latest")) {
+        let p = dir.join(name.trim());
+        if p.join("checkpoint.json").is_file() {
+            return Some(p);
+        }
+    }
+    list_checkpoints(run).pop()
+}
+
+/// Every complete checkpoint folder of a run, oldest first.
+pub fn list_checkpoints(run: &Path) -> Vec<PathBuf> {
+    let mut found: Vec<(u64, PathBuf)> = std::fs::read_dir(run.join("checkpoints"))
+        .map(|r| {
+            r.flatten()
+                .filter_map(|e| {
+                    let step = e.file_name().to_str()?.parse::<u64>().ok()?;
+                    e.path().join("checkpoint.json").is_file().then(|| (step, e.path()))
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    found.sort();
+    found.into_iter().map(|(_, p)| p).collect()
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, TrainError> {
+    let text = std::fs::read_to_string(path).map_err(|e| file_err(path, e))?;
+    serde_json::from_str(&text).map_err(|e| file_err(path, format!("unreadable ({e})")))
+}
+
+fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), TrainError> {
+    let text = serde_json::to_string_pretty(value).expect("serialisable");
+    fovea_sim::image::write_atomic(path, text.as_bytes()).map_err(|e| file_err(path, e))
+}
+
+/// Which weights of a checkpoint to load.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Weights {
+    /// The EMA (what evaluation uses by default).
+    Ema,
+    /// The live training weights.
+    Live,
+}
+
+/// Loads the policy of a checkpoint folder, or of a run folder's latest checkpoint.
+pub fn load_policy(
+    path: &Path,
+    weights: Weights,
+    device: Device,
+) -> Result<(Policy, CheckpointInfo), TrainError> {
+    let dir = if path.join("checkpoint.json").is_file() {
+        path.to_path_buf()
+    } else if path.join("run.json").is_file() {
+        latest_checkpoint(path).ok_or_else(|| {
+            TrainError::Config(format!("{} is a run without checkpoints yet: train it first", path.display()))
+        })?
+    } else {
+        return Err(TrainError::Config(format!(
+            "{} is neither a checkpoint (checkpoint.json) nor a run folder (run.json)",
+            path.display()
+        )));
+    };
+    let info: CheckpointInfo = read_json(&dir.join("checkpoint.json"))?;
+    if info.version != RUN_VERSION {
+        return Err(TrainError::Config(format!(
+            "{} has checkpoint layout {} but this fovea reads {RUN_VERSION}",
+            dir.display(),
+            info.version
+        )));
+    }
+    let zeros = |n: i64| vec![0.0; n as usize];
+    let placeholder = NormStats {
+        state_min: zeros(info.policy.state_dim),
+        state_max: zeros(info.policy.state_dim),
+        action_min: zeros(info.policy.action_dim),
+        action_max: zeros(info.policy.action_dim),
+    };
+    let mut policy = Policy::new(info.policy.clone(), &placeholder, device).map_err(TrainError::Config)?;
+    let file = dir.join(match weights {
+        Weights::Ema => "ema.safetensors",
+        Weights::Live => "model.safetensors",
+    });
+    policy
+        .vs
+        .load(&file)
+        .map_err(|e| file_err(&file, format!("{e} (is it a checkpoint of this fovea version?)")))?;
+    Ok((policy, info))
+}
+
+/// Min–max statistics of state and action from a dataset's `meta/stats.json`.
+pub fn norm_stats_from(
+    stats: &std::collections::BTreeMap<String, fovea_data::stats::FeatureStats>,
+) -> Result<NormStats, TrainError> {
+    let get = |key: &str| {
+        stats
+            .get(key)
+            .map(|s| (s.min.iter().map(|&x| x as f32).collect(), s.max.iter().map(|&x| x as f32).collect()))
+            .ok_or_else(|| {
+                TrainError::Config(format!("the dataset's meta/stats.json has no '{key}' statistics"))
+            })
+    };
+    let (state_min, state_max) = get("observation.state")?;
+    let (action_min, action_max) = get("action")?;
+    Ok(NormStats { state_min, state_max, action_min, action_max })
+}
+
+impl BatchTensors {
+    /// Moves a loader batch to `device`.
+    pub fn from_batch(batch: &Batch, history: i64, chunk: i64, (h, w): (i64, i64), device: Device) -> Self {
+        let b = batch.size as i64;
+        BatchTensors {
+            images: Tensor::from_slice(&batch.images).view([b, history, h, w, 3]).to_device(device),
+            states: Tensor::from_slice(&batch.states).view([b, history, -1]).to_device(device),
+            gaze: Tensor::from_slice(&batch.gaze).view([b, history, 2]).to_device(device),
+            actions: Tensor::from_slice(&batch.actions).view([b, chunk, -1]).to_device(device),
+            action_pad: Tensor::from_slice(&batch.action_pad).view([b, chunk]).to_device(device),
+        }
+    }
+}
+
+/// The seed of everything random at `step`.
+fn step_seed(seed: u64, step: u64) -> u64 {
+    seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(step.wrapping_mul(0xD1B5_4A32_D192_ED03)) >> 1
+}
+
+/// The windows a policy of `config` trains on.
+pub fn window_spec(config: &PolicyConfig) -> WindowSpec {
+    WindowSpec {
+        history: config.variant.history,
+        history_stride: config.frame_stride,
+        chunk: config.chunk as usize,
+        action_stride: config.frame_stride,
+    }
+}
+
+/// What a run trains on.
+pub struct TrainData<'a> {
+    /// The frames, at the policy's `image_size`.
+    pub cache: &'a FrameCache,
+    /// Where they came from (recorded in `run.json`).
+    pub dataset: DatasetInfo,
+    /// State and action statistics for the min–max normalisation.
+    pub stats: NormStats,
+}
+
+/// Trains (or resumes) the run in `run_dir`.
+pub fn train(
+    run_dir: &Path,
+    data: &TrainData<'_>,
+    policy_cfg: PolicyConfig,
+    mut train_cfg: TrainConfig,
+    options: &TrainOptions,
+    mut on_event: impl FnMut(Event<'_>),
+) -> Result<Summary, TrainError> {
+    let TrainData { cache, dataset, stats } = data;
+    let device = options.device.unwrap_or_else(Device::cuda_if_available);
+    policy_cfg.validate().map_err(TrainError::Config)?;
+    let (h, w) = policy_cfg.image_size;
+    if cache.image_size != (w as u32, h as u32) {
+        return Err(TrainError::Config(format!(
+            "frames are cached at {}×{} but the policy wants {h}×{w}",
+            cache.image_size.1, cache.image_size.0
+        )));
+    }
+    if cache.is_empty() {
+        return Err(TrainError::Config("the dataset has no frames: collect episodes first".into()));
+    }
+    if policy_cfg.variant.uses_gaze() && !dataset.has_gaze {
+        return Err(TrainError::Config(format!(
+            "variant {} learns gaze but the dataset has no left_eye feature: collect with gaze, or train 1obs/8obs",
+            policy_cfg.variant
+        )));
+    }
+    if train_cfg.batch_size == 0 || train_cfg.steps == 0 {
+        return Err(TrainError::Config("batch size and steps must be at least 1".into()));
+    }
+
+    // The run folder: new, or resumed with the same model.
+    let run_json = run_dir.join("run.json");
+    let mut resume_from = None;
+    if run_json.is_file() {
+        let existing: RunInfo = read_json(&run_json)?;
+        if !options.resume {
+            return Err(TrainError::Config(format!(
+                "{} already holds a run: pass --resume to continue it, or choose another --out",
+                run_dir.display()
+            )));
+        }
+        if existing.policy != policy_cfg {
+            return Err(TrainError::Config(format!(
+                "{} was trained as {} with preset {}; resume it with the same variant and preset (asked: {} / {})",
+                run_dir.display(),
+                existing.policy.variant,
+                existing.policy.preset,
+                policy_cfg.variant,
+                policy_cfg.preset
+            )));
+        }
+        let requested_steps = train_cfg.steps;
+        train_cfg = TrainConfig { steps: requested_steps, ..existing.train };
+        resume_from = latest_checkpoint(run_dir);
+    } else if options.resume {
+        return Err(TrainError::Config(format!("--resume: {} holds no run to resume", run_dir.display())));
+    }
+    std::fs::create_dir_all(run_dir.join("checkpoints")).map_err(|e| file_err(run_dir, e))?;
+    // Leftovers of a checkpoint interrupted mid-write.
+    if let Ok(entries) = std::fs::read_dir(run_dir.join("checkpoints")) {
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().starts_with(".tmp-") {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
+    }
+
+    let baseline_rss = memory::current_rss_bytes();
+    tch::manual_seed(train_cfg.seed as i64);
+    let mut policy = Policy::new(policy_cfg.clone(), stats, device).map_err(TrainError::Config)?;
+    if resume_from.is_none() {
+        if let Some(file) = &options.resnet18_weights {
+            for prefix in ["encoder", "gaze_unet.encoder"] {
+                if prefix == "encoder" || policy_cfg.variant.uses_gaze() {
+                    crate::resnet::load_torchvision_weights(&policy.vs, prefix, file)
+                        .map_err(TrainError::Config)?;
+                }
+            }
+        }
+    }
+    let mut opt = AdamW::new(
+        &policy.vs,
+        AdamWConfig {
+            beta1: train_cfg.beta1,
+            beta2: train_cfg.beta2,
+            eps: train_cfg.eps,
+            weight_decay: train_cfg.weight_decay,
+        },
+    );
+    let mut ema = Ema::new(&policy.vs, train_cfg.ema_decay);
+    let mut step = 0;
+    let mut elapsed_before = 0.0;
+    let mut peak_before = 0;
+    if let Some(dir) = &resume_from {
+        let info: CheckpointInfo = read_json(&dir.join("checkpoint.json"))?;
+        let model = dir.join("model.safetensors");
+        policy.vs.load(&model).map_err(|e| file_err(&model, e))?;
+        opt.load(&dir.join("optimizer.safetensors")).map_err(TrainError::Config)?;
+        ema.load(&dir.join("ema.safetensors")).map_err(TrainError::Config)?;
+        step = info.step;
+        elapsed_before = info.elapsed_s;
+        peak_before = info.peak_memory_bytes;
+        truncate_metrics(&run_dir.join("metrics.jsonl"), step)?;
+    } else {
+        let _ = std::fs::remove_file(run_dir.join("metrics.jsonl"));
+    }
+    let parameters = policy.parameter_count();
+    write_json(
+        &run_json,
+        &RunInfo {
+            version: RUN_VERSION,
+            policy: policy_cfg.clone(),
+            train: train_cfg.clone(),
+            dataset: (*dataset).clone(),
+            parameters,
+        },
+    )?;
+    if step >= train_cfg.steps {
+        on_event(Event::Start { step, total: train_cfg.steps, parameters });
+        return summary_of(run_dir, &policy, step, elapsed_before, peak_before, baseline_rss);
+    }
+
+    let spec = window_spec(&policy_cfg);
+    let mut sampler = Sampler::new(cache, train_cfg.seed);
+    for _ in 0..step {
+        sampler.next_batch(train_cfg.batch_size);
+    }
+    let mut batch = Batch::default();
+    let mut metrics_file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(run_dir.join("metrics.jsonl"))
+        .map_err(|e| file_err(&run_dir.join("metrics.jsonl"), e))?;
+    let (ch, cw) = policy_cfg.train_crop;
+    let start = Instant::now();
+    let mut window_start = (Instant::now(), step);
+    let stop_at = options.stop_after.map_or(train_cfg.steps, |n| (step + n).min(train_cfg.steps));
+    let mut peak = peak_before;
+    on_event(Event::Start { step, total: train_cfg.steps, parameters });
+    while step < stop_at {
+        let seed = step_seed(train_cfg.seed, step);
+        tch::manual_seed(seed as i64);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let offset = (rng.gen_range(0..=h - ch), rng.gen_range(0..=w - cw));
+        let picks = sampler.next_batch(train_cfg.batch_size);
+        cache.fill_batch(&spec, &picks, &mut batch);
+        let tensors =
+            BatchTensors::from_batch(&batch, spec.history as i64, spec.chunk as i64, (h, w), device);
+
+        let lr = cosine_lr(step, train_cfg.lr, train_cfg.warmup_steps, train_cfg.steps);
+        opt.zero_grad();
+        let losses = policy.loss(&tensors, Some(offset), train_cfg.mask_padded_actions);
+        let loss = losses.total.double_value(&[]);
+        if !loss.is_finite() {
+            return Err(TrainError::NonFinite { step: step + 1, value: loss });
+        }
+        losses.total.backward();
+        let grad_norm = clip_grad_norm(opt.params(), train_cfg.grad_clip);
+        if !grad_norm.is_finite() {
+            return Err(TrainError::NonFinite { step: step + 1, value: grad_norm });
+        }
+        opt.step(lr);
+        step += 1;
+        ema.update(step);
+
+        let elapsed_s = elapsed_before + start.elapsed().as_secs_f64();
+        let window_s = window_start.0.elapsed().as_secs_f64();
+        let m = StepMetrics {
+            step,
+            loss,
+            flow_loss: losses.flow.double_value(&[]),
+            gaze_loss: losses.gaze.double_value(&[]),
+            grad_norm,
+            lr,
+            steps_per_s: (step - window_start.1) as f64 / window_s.max(1e-9),
+            elapsed_s,
+        };
+        if step % train_cfg.log_every.max(1) == 0 || step == stop_at {
+            use std::io::Write;
+            let line = serde_json::to_string(&m).expect("serialisable") + "\n";
+            metrics_file
+                .write_all(line.as_bytes())
+                .map_err(|e| file_err(&run_dir.join("metrics.jsonl"), e))?;
+            peak = peak.max(memory::peak_bytes(device));
+            window_start = (Instant::now(), step);
+        }
+        on_event(Event::Step(&m));
+        if step % train_cfg.checkpoint_every.max(1) == 0 || step == stop_at {
+            peak = peak.max(memory::peak_bytes(device));
+            let dir = save_checkpoint(run_dir, step, &policy, &opt, &ema, &train_cfg, elapsed_s, peak)?;
+            summary_of(run_dir, &policy, step, elapsed_s, peak, baseline_rss)?;
+            on_event(Event::Checkpoint(&dir));
+        }
+    }
+    let elapsed = elapsed_before + start.elapsed().as_secs_f64();
+    summary_of(run_dir, &policy, step, elapsed, peak, baseline_rss)
+}
+
+fn summary_of(
+    run_dir: &Path,
+    policy: &Policy,
+    steps: u64,
+    wall_time_s: f64,
+    peak: u64,
+    baseline_rss: u64,
+) -> Result<Summary, TrainError> {
+    let device = policy.device();
+    let s = Summary {
+        steps,
+        wall_time_s,
+        steps_per_s: steps as f64 / wall_time_s.max(1e-9),
+        peak_memory_bytes: peak.max(memory::peak_bytes(device)),
+        memory_kind: if device.is_cuda() { "cuda-process".into() } else { "cpu-rss".into() },
+        baseline_rss_bytes: baseline_rss,
+        device: match device {
+            Device::Cuda(i) => format!("cuda:{i}"),
+            _ => "cpu".into(),
+        },
+        parameters: policy.parameter_count(),
+    };
+    write_json(&run_dir.join("summary.json"), &s)?;
+    Ok(s)
+}
+
+/// Keeps only the metric lines up to `step` (a resumed run rewrites what came after).
+fn truncate_metrics(path: &Path, step: u64) -> Result<(), TrainError> {
+    let Ok(text) = std::fs::read_to_string(path) else { return Ok(()) };
+    let kept: String = text
+        .lines()
+        .filter(|l| serde_json::from_str::<StepMetrics>(l).is_ok_and(|m| m.step <= step))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    fovea_sim::image::write_atomic(path, kept.as_bytes()).map_err(|e| file_err(path, e))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn save_checkpoint(
+    run_dir: &Path,
+    step: u64,
+    policy: &Policy,
+    opt: &AdamW,
+    ema: &Ema,
+    train_cfg: &TrainConfig,
+    elapsed_s: f64,
+    peak: u64,
+) -> Result<PathBuf, TrainError> {
+    let dir = run_dir.join("checkpoints");
+    let name = format!("{step:06}");
+    let tmp = dir.join(format!(".tmp-{name}"));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).map_err(|e| file_err(&tmp, e))?;
+    let model = tmp.join("model.safetensors");
+    policy.vs.save(&model).map_err(|e| file_err(&model, e))?;
+    ema.save(&tmp.join("ema.safetensors")).map_err(TrainError::Config)?;
+    opt.save(&tmp.join("optimizer.safetensors")).map_err(TrainError::Config)?;
+    let info = CheckpointInfo {
+        version: RUN_VERSION,
+        step,
+        policy: policy.config.clone(),
+        train: train_cfg.clone(),
+        elapsed_s,
+        peak_memory_bytes: peak,
+    };
+    write_json(&tmp.join("checkpoint.json"), &info)?;
+    let target = dir.join(&name);
+    let _ = std::fs::remove_dir_all(&target);
+    std::fs::rename(&tmp, &target).map_err(|e| file_err(&target, e))?;
+    fovea_sim::image::write_atomic(&dir.join("latest"), name.as_bytes()).map_err(|e| file_err(&dir, e))?;
+    Ok(target)
+}
+
+/// Mean of a loss over `repeats` draws of noise and flow time, evaluation mode off (as in
+/// training) but with fixed seeds: a low-variance probe for tests and diagnostics.
+pub fn probe_loss(policy: &Policy, batch: &BatchTensors, repeats: usize, seed: i64) -> f64 {
+    tch::no_grad(|| {
+        (0..repeats)
+            .map(|i| {
+                tch::manual_seed(seed + i as i64);
+                policy.loss(batch, None, false).total.double_value(&[])
+            })
+            .sum::<f64>()
+            / repeats as f64
+    })
+}

@@ -1,0 +1,362 @@
+//! The policy end to end on synthetic data: sizes, learning, checkpoints, resumption, errors.
+
+use fovea_data::windows::{Batch, FrameCache};
+use fovea_policy::config::{PolicyConfig, TrainConfig, Variant};
+use fovea_policy::model::{gaze_from_crop_frame, gaze_to_crop_frame, BatchTensors, NormStats, Policy};
+use fovea_policy::train::{self, DatasetInfo, TrainError, TrainOptions, Weights};
+use fovea_sim::Camera;
+use tch::{Device, Kind, Tensor};
+
+/// torch's generator is global to the process: tests that draw from it run one at a time so
+/// that each sees only its own seeds.
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn stats() -> NormStats {
+    NormStats {
+        state_min: vec![-1.0; 21],
+        state_max: vec![1.0; 21],
+        action_min: vec![-1.0; 21],
+        action_max: vec![1.0; 21],
+    }
+}
+
+/// Episodes whose image shows a bright square at the gaze point, moving smoothly; the state
+/// follows a smooth path and the action is the next state.
+fn synthetic_cache(episodes: usize, len: usize, (h, w): (usize, usize)) -> FrameCache {
+    let mut c = FrameCache {
+        camera: Camera::ZedLeft,
+        image_size: (w as u32, h as u32),
+        images: vec![],
+        states: vec![],
+        actions: vec![],
+        gaze: vec![],
+        episodes: vec![],
+    };
+    for e in 0..episodes {
+        c.episodes.push((c.len(), len));
+        for f in 0..len {
+            let phase = e as f32 * 1.3 + f as f32 * 0.05;
+            let (gx, gy) = (0.6 * phase.sin(), 0.5 * (1.7 * phase).cos());
+            let (px, py) = (((gx + 1.0) / 2.0 * w as f32) as i64, ((gy + 1.0) / 2.0 * h as f32) as i64);
+            for y in 0..h as i64 {
+                for x in 0..w as i64 {
+                    let inside = (x - px).abs() <= 3 && (y - py).abs() <= 3;
+                    let v = if inside { 250 } else { ((x * 3 + y * 2) % 40) as u8 + 20 };
+                    c.images.extend([v, v / 2, 255 - v]);
+                }
+            }
+            let state = |k: f32| (0..21).map(move |j| 0.8 * (k * 0.07 + j as f32 * 0.3 + e as f32).sin());
+            c.states.extend(state(f as f32));
+            c.actions.extend(state(f as f32 + 1.0));
+            c.gaze.extend([gx, gy]);
+        }
+    }
+    c
+}
+
+fn info(cache: &FrameCache, has_gaze: bool) -> DatasetInfo {
+    DatasetInfo { path: "synthetic".into(), episodes: cache.episodes.len(), frames: cache.len(), has_gaze }
+}
+
+fn data(cache: &FrameCache, has_gaze: bool) -> train::TrainData<'_> {
+    train::TrainData { cache, dataset: info(cache, has_gaze), stats: stats() }
+}
+
+fn tiny(variant: &str) -> PolicyConfig {
+    PolicyConfig::tiny(Variant::parse(variant).unwrap())
+}
+
+fn one_batch(cache: &FrameCache, config: &PolicyConfig, picks: &[(usize, usize)]) -> BatchTensors {
+    let mut b = Batch::default();
+    cache.fill_batch(&train::window_spec(config), picks, &mut b);
+    BatchTensors::from_batch(&b, config.variant.history as i64, config.chunk, config.image_size, Device::Cpu)
+}
+
+#[test]
+fn paper_preset_has_the_papers_size() {
+    let _serial = serial();
+    tch::set_num_threads(1);
+    let mut counts = vec![];
+    for name in ["crop+8obs", "crop+1obs", "8obs", "1obs", "downscaled+1obs"] {
+        let p =
+            Policy::new(PolicyConfig::paper(Variant::parse(name).unwrap()), &stats(), Device::Cpu).unwrap();
+        counts.push((name, p.parameter_count()));
+    }
+    eprintln!("paper parameter counts: {counts:?}");
+    let crop8 = counts[0].1;
+    // SPEC §5: "about 55 M parameters".
+    assert!((50_000_000..60_000_000).contains(&crop8), "crop+8obs has {crop8} parameters");
+    // Full-image variants have no UNet (≈ 14 M fewer).
+    assert!(counts[3].1 < crop8 - 10_000_000);
+}
+
+#[test]
+fn gaze_frames_by_hand() {
+    // A 240×320 image, a 228×304 crop at (top 6, left 8): the image centre (0, 0) is pixel
+    // (160, 120), which is crop pixel (152, 114): the crop's centre → (0, 0).
+    let g = Tensor::from_slice(&[0.0f32, 0.0, -1.0, -1.0]).view([2, 2]);
+    let c = gaze_to_crop_frame(&g, (240, 320), (228, 304), (6, 8));
+    let v: Vec<f32> = c.view([-1]).try_into().unwrap();
+    assert!(v[0].abs() < 1e-6 && v[1].abs() < 1e-6);
+    // The image's top-left corner is 8 px left of the crop's: x = −1 − 2·8/304.
+    assert!((v[2] - (-1.0 - 16.0 / 304.0)).abs() < 1e-6, "{v:?}");
+    assert!((v[3] - (-1.0 - 12.0 / 228.0)).abs() < 1e-6);
+    // Off-centre crops shift it; the inverse returns.
+    let c = gaze_to_crop_frame(&g, (240, 320), (228, 304), (0, 16));
+    let back = gaze_from_crop_frame(&c, (240, 320), (228, 304), (0, 16));
+    assert!((back - g).abs().max().double_value(&[]) < 1e-6);
+}
+
+#[test]
+fn a_fresh_policy_predicts_zero_velocity_and_every_variant_runs() {
+    let _serial = serial();
+    tch::set_num_threads(1);
+    let cache = synthetic_cache(2, 30, (48, 64));
+    for name in Variant::PAPER {
+        tch::manual_seed(0);
+        let cfg = tiny(name);
+        let p = Policy::new(cfg.clone(), &stats(), Device::Cpu).unwrap();
+        let batch = one_batch(&cache, &cfg, &[(0, 5), (1, 20)]);
+        // The zero-initialised output layer: the loss is E|x₁ − ε|², whatever the input.
+        let losses = p.loss(&batch, Some((1, 2)), false);
+        assert!(losses.flow.double_value(&[]) > 0.5, "{name}");
+        assert_eq!(losses.gaze.double_value(&[]) > 0.0, cfg.variant.uses_gaze(), "{name}");
+        let out = p.act(&batch.images, &batch.states);
+        assert_eq!(out.actions.size(), vec![2, 16, 21]);
+        // Zero velocity: the chunk is the (clamped, unnormalised) initial noise — within range.
+        assert!(out.actions.abs().max().double_value(&[]) <= 1.0 + 1e-6);
+        assert_eq!(out.gaze.is_some(), cfg.variant.uses_gaze());
+        if let Some(h) = out.heatmap {
+            assert_eq!(h.size(), vec![2, cfg.variant.history as i64, 12, 16]);
+            let sums = h.sum_dim_intlist([2i64, 3].as_slice(), false, Kind::Float);
+            assert!((sums - 1.0).abs().max().double_value(&[]) < 1e-5);
+        }
+    }
+}
+
+#[test]
+fn a_tiny_policy_overfits_one_batch() {
+    let _serial = serial();
+    tch::set_num_threads(1);
+    tch::manual_seed(0);
+    let cache = synthetic_cache(2, 40, (48, 64));
+    let cfg = PolicyConfig { feature_dropout: 0.0, state_dropout: 0.0, ..tiny("crop+1obs") };
+    let policy = Policy::new(cfg.clone(), &stats(), Device::Cpu).unwrap();
+    let batch = one_batch(&cache, &cfg, &[(0, 3), (0, 17), (1, 8), (1, 30)]);
+    let before = train::probe_loss(&policy, &batch, 16, 100);
+    let mut opt = fovea_policy::optim::AdamW::new(
+        &policy.vs,
+        fovea_policy::optim::AdamWConfig { beta1: 0.9, beta2: 0.999, eps: 1e-8, weight_decay: 0.0 },
+    );
+    for step in 0..400 {
+        tch::manual_seed(step);
+        opt.zero_grad();
+        policy.loss(&batch, None, false).total.backward();
+        fovea_policy::optim::clip_grad_norm(opt.params(), 1.0);
+        opt.step(2e-3);
+    }
+    let after = train::probe_loss(&policy, &batch, 16, 100);
+    eprintln!("probe loss {before:.4} → {after:.4}");
+    assert!(after * 10.0 < before, "loss fell only from {before} to {after}");
+}
+
+#[test]
+fn flow_matching_learns_a_2d_distribution() {
+    // A small MLP velocity field trained with the policy's flow functions on a 2-D Gaussian
+    // N((2, −1), diag(0.5², 0.2²)); 6 Euler steps must reproduce its moments.
+    use fovea_policy::ops::{euler_sample, flow_point, flow_target, sinusoidal_embedding};
+    use tch::nn::{self, Module};
+    let _serial = serial();
+    tch::set_num_threads(1);
+    tch::manual_seed(3);
+    let vs = nn::VarStore::new(Device::Cpu);
+    let r = vs.root();
+    let net = nn::seq()
+        .add(nn::linear(&r / "l1", 2 + 16, 128, Default::default()))
+        .add_fn(|x| x.gelu("none"))
+        .add(nn::linear(&r / "l2", 128, 128, Default::default()))
+        .add_fn(|x| x.gelu("none"))
+        .add(nn::linear(&r / "l3", 128, 2, Default::default()));
+    let velocity = |x: &Tensor, t: &Tensor| {
+        let (b, k, a) = x.size3().unwrap();
+        let inp = Tensor::cat(&[x.reshape([b, k * a]), sinusoidal_embedding(t, 16)], 1);
+        net.forward(&inp).reshape([b, k, a])
+    };
+    let mean = Tensor::from_slice(&[2.0f32, -1.0]).view([1, 1, 2]);
+    let std = Tensor::from_slice(&[0.5f32, 0.2]).view([1, 1, 2]);
+    let mut opt = fovea_policy::optim::AdamW::new(
+        &vs,
+        fovea_policy::optim::AdamWConfig { beta1: 0.9, beta2: 0.999, eps: 1e-8, weight_decay: 0.0 },
+    );
+    for _ in 0..1500 {
+        let x1 = Tensor::randn([256, 1, 2], (Kind::Float, Device::Cpu)) * &std + &mean;
+        let noise = x1.randn_like();
+        let t = Tensor::rand([256], (Kind::Float, Device::Cpu));
+        let loss = (velocity(&flow_point(&x1, &noise, &t), &t) - flow_target(&x1, &noise))
+            .square()
+            .mean(Kind::Float);
+        opt.zero_grad();
+        loss.backward();
+        opt.step(3e-3);
+    }
+    let moments = |steps: usize| {
+        tch::manual_seed(9);
+        let x = tch::no_grad(|| {
+            euler_sample(&Tensor::randn([4000, 1, 2], (Kind::Float, Device::Cpu)), steps, velocity)
+                .view([-1, 2])
+        });
+        let m: Vec<f32> = x.mean_dim([0i64].as_slice(), false, Kind::Float).try_into().unwrap();
+        let s: Vec<f32> = x.std_dim([0i64].as_slice(), true, false).try_into().unwrap();
+        (m, s)
+    };
+    // Euler's own error, by hand: the exact velocity of N(0, 1) → N(μ, σ²) on straight paths
+    // is linear, v = a(t)·(x − t·μ) + μ with a(t) = (tσ² − (1 − t))/(t²σ² + (1 − t)²); each
+    // step multiplies the spread by 1 + a(t)/n. With 6 steps σ = 0.5 comes out as 0.389.
+    let euler_std = |sigma: f64, n: usize| {
+        (0..n).fold(1.0, |s, k| {
+            let t = k as f64 / n as f64;
+            let a = (t * sigma * sigma - (1.0 - t)) / (t * t * sigma * sigma + (1.0 - t).powi(2));
+            s * (1.0 + a / n as f64)
+        })
+    };
+    assert!((euler_std(0.5, 6) - 0.389).abs() < 1e-3);
+    let (m6, s6) = moments(6);
+    let (m60, s60) = moments(60);
+    eprintln!("6 steps: mean {m6:?} std {s6:?}; 60 steps: mean {m60:?} std {s60:?}");
+    for (m, s, n) in [(&m6, &s6, 6), (&m60, &s60, 60)] {
+        assert!((m[0] - 2.0).abs() < 0.1 && (m[1] + 1.0).abs() < 0.1, "{n} steps: mean {m:?}");
+        for (j, sigma) in [0.5, 0.2].into_iter().enumerate() {
+            let expected = euler_std(sigma, n);
+            assert!(
+                (s[j] as f64 - expected).abs() < 0.05,
+                "{n} steps: std {s:?}, Euler predicts {expected:.3}"
+            );
+        }
+    }
+    // With enough steps the samples match the distribution itself.
+    assert!((s60[0] - 0.5).abs() < 0.06 && (s60[1] - 0.2).abs() < 0.05, "std {s60:?}");
+}
+
+fn train_cfg(steps: u64) -> TrainConfig {
+    TrainConfig {
+        steps,
+        batch_size: 4,
+        warmup_steps: 3,
+        checkpoint_every: 5,
+        log_every: 1,
+        ..TrainConfig::preset("tiny").unwrap()
+    }
+}
+
+fn losses(run: &std::path::Path) -> Vec<(u64, f64)> {
+    std::fs::read_to_string(run.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let m: train::StepMetrics = serde_json::from_str(l).unwrap();
+            (m.step, m.loss)
+        })
+        .collect()
+}
+
+#[test]
+fn resume_continues_the_same_loss_curve_and_checkpoints_reload() {
+    let _serial = serial();
+    tch::set_num_threads(1);
+    let cache = synthetic_cache(3, 30, (48, 64));
+    let tmp = std::env::temp_dir().join(format!("fovea-policy-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let cpu = TrainOptions { device: Some(Device::Cpu), ..Default::default() };
+    let cfg = tiny("crop+8obs");
+
+    let whole = tmp.join("whole");
+    let s = train::train(&whole, &data(&cache, true), cfg.clone(), train_cfg(12), &cpu, |_| {}).unwrap();
+    assert_eq!(s.steps, 12);
+    let part = tmp.join("part");
+    let first = TrainOptions { stop_after: Some(7), ..cpu.clone() };
+    train::train(&part, &data(&cache, true), cfg.clone(), train_cfg(12), &first, |_| {}).unwrap();
+    // Without --resume an existing run is refused.
+    let again = train::train(&part, &data(&cache, true), cfg.clone(), train_cfg(12), &cpu, |_| {});
+    assert!(again.unwrap_err().to_string().contains("--resume"));
+    // Simulate a crash after step 7's checkpoint: a half-written checkpoint and extra metrics.
+    std::fs::create_dir_all(part.join("checkpoints/.tmp-000009")).unwrap();
+    let resume = TrainOptions { resume: true, ..cpu.clone() };
+    train::train(&part, &data(&cache, true), cfg.clone(), train_cfg(12), &resume, |_| {}).unwrap();
+    assert!(!part.join("checkpoints/.tmp-000009").exists());
+    let (a, b) = (losses(&whole), losses(&part));
+    assert_eq!(a.len(), 12);
+    assert_eq!(a, b, "a resumed run must repeat the uninterrupted loss curve exactly");
+    assert_eq!(
+        train::list_checkpoints(&part)
+            .iter()
+            .map(|p| p.file_name().unwrap().to_str().unwrap().to_string())
+            .collect::<Vec<_>>(),
+        ["000005", "000007", "000010", "000012"]
+    );
+
+    // Save → load → identical outputs, for both weight sets; EMA differs from live weights.
+    let batch = one_batch(&cache, &cfg, &[(0, 10), (2, 29)]);
+    let act = |p: &Policy| {
+        tch::manual_seed(5);
+        p.act(&batch.images, &batch.states).actions
+    };
+    let (live_a, _) = train::load_policy(&whole, Weights::Live, Device::Cpu).unwrap();
+    let (live_b, info_b) =
+        train::load_policy(&part.join("checkpoints/000012"), Weights::Live, Device::Cpu).unwrap();
+    assert_eq!(info_b.step, 12);
+    assert!(act(&live_a).equal(&act(&live_b)));
+    let (ema, _) = train::load_policy(&whole, Weights::Ema, Device::Cpu).unwrap();
+    assert!(!act(&ema).equal(&act(&live_a)));
+    assert_eq!(ema.norm_stats(), stats());
+
+    // Resuming as another variant is refused and changes nothing.
+    let other = train::train(&part, &data(&cache, true), tiny("crop+1obs"), train_cfg(20), &resume, |_| {});
+    assert!(other.unwrap_err().to_string().contains("same variant"));
+    assert_eq!(losses(&part).len(), 12);
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+#[test]
+fn bad_input_is_refused_with_a_reason() {
+    let _serial = serial();
+    tch::set_num_threads(1);
+    let cache = synthetic_cache(1, 20, (48, 64));
+    let tmp = std::env::temp_dir().join(format!("fovea-policy-bad-{}", std::process::id()));
+    let cpu = TrainOptions { device: Some(Device::Cpu), ..Default::default() };
+    let run = |cfg: PolicyConfig, c: &FrameCache, gaze: bool, st: &NormStats, name: &str| {
+        train::train(
+            &tmp.join(name),
+            &train::TrainData { cache: c, dataset: info(c, gaze), stats: st.clone() },
+            cfg,
+            train_cfg(3),
+            &cpu,
+            |_| {},
+        )
+    };
+    let e = run(tiny("crop+8obs"), &cache, false, &stats(), "nogaze").unwrap_err();
+    assert!(e.to_string().contains("no left_eye"), "{e}");
+    assert!(run(tiny("8obs"), &cache, false, &stats(), "nogaze-ok").is_ok());
+    let small = synthetic_cache(1, 20, (24, 32));
+    let e = run(tiny("1obs"), &small, false, &stats(), "size").unwrap_err();
+    assert!(e.to_string().contains("cached at"), "{e}");
+    let short = NormStats { state_min: vec![0.0; 14], ..stats() };
+    assert!(run(tiny("1obs"), &cache, false, &short, "stats").unwrap_err().to_string().contains("needs 21"));
+    // A NaN in the data: a clear error, and the run keeps no checkpoint from it.
+    let mut poisoned = cache.clone();
+    poisoned.actions.iter_mut().for_each(|a| *a = f32::NAN);
+    let e = run(tiny("1obs"), &poisoned, false, &stats(), "nan").unwrap_err();
+    assert!(matches!(e, TrainError::NonFinite { step: 1, .. }), "{e}");
+    assert!(train::list_checkpoints(&tmp.join("nan")).is_empty());
+    assert!(train::load_policy(&tmp.join("nan"), Weights::Ema, Device::Cpu)
+        .unwrap_err()
+        .to_string()
+        .contains("without checkpoints"));
+    assert!(train::load_policy(&tmp.join("missing"), Weights::Ema, Device::Cpu)
+        .unwrap_err()
+        .to_string()
+        .contains("neither"));
+    let _ = std::fs::remove_dir_all(&tmp);
+}
