@@ -325,12 +325,22 @@ impl Policy {
     ///
     /// `images`: (B, T, H, W, 3) u8 at `config.image_size`; `states`: (B, T, S) raw.
     pub fn act(&self, images: &Tensor, states: &Tensor) -> Action {
+        let b = images.size()[0];
+        let noise =
+            Tensor::randn([b, self.config.chunk, self.config.action_dim], (Kind::Float, self.device()));
+        self.act_from_noise(images, states, &noise)
+    }
+
+    /// [`Policy::act`] from given initial noise (B, K, A): the caller owns the randomness, so
+    /// that each environment's rollout is reproducible whatever it is batched with.
+    pub fn act_from_noise(&self, images: &Tensor, states: &Tensor, noise: &Tensor) -> Action {
         let c = &self.config;
         let (b, t, h, w, _) = images.size5().expect("images must be (B, T, H, W, 3)");
         tch::no_grad(|| {
             let enc = self.encode(images, states, None, false);
-            let noise = Tensor::randn([b, c.chunk, c.action_dim], (Kind::Float, self.device()));
-            let x = euler_sample(&noise, c.flow_steps, |x, tt| self.velocity(x, tt, &enc.condition));
+            let x = euler_sample(&noise.to_device(self.device()), c.flow_steps, |x, tt| {
+                self.velocity(x, tt, &enc.condition)
+            });
             let actions = unnormalize_min_max(&x.clamp(-1.0, 1.0), &self.action_min, &self.action_max);
             let centre = ((h - c.train_crop.0) / 2, (w - c.train_crop.1) / 2);
             let gaze =

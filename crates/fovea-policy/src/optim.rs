@@ -61,6 +61,12 @@ pub struct AdamWConfig {
     pub weight_decay: f64,
 }
 
+impl From<&crate::config::TrainConfig> for AdamWConfig {
+    fn from(c: &crate::config::TrainConfig) -> Self {
+        AdamWConfig { beta1: c.beta1, beta2: c.beta2, eps: c.eps, weight_decay: c.weight_decay }
+    }
+}
+
 /// AdamW with its moments, one pair per trainable variable, by name.
 pub struct AdamW {
     cfg: AdamWConfig,
@@ -104,12 +110,22 @@ impl AdamW {
                 if !g.defined() {
                     continue;
                 }
+                // PyTorch's single-tensor AdamW, in place; tch's addcmul_/addcdiv_ take no
+                // `value`, so the scalars are folded into the tensors they multiply.
                 let _ = p.g_mul_scalar_(1.0 - lr * weight_decay);
                 let _ = m.lerp_(&g, 1.0 - beta1);
-                let _ = v.g_mul_scalar_(beta2);
-                let _ = v.addcmul_(&g, &(&g * (1.0 - beta2)));
-                let denom = v.sqrt() / bc2.sqrt() + eps;
-                let _ = p.addcdiv_(&(&*m * (-lr / bc1)), &denom);
+                // v ← β₂·v + (1 − β₂)·g² = (1 − β₂)·(v·β₂/(1 − β₂) + g²)
+                let _ = v.g_mul_scalar_(beta2 / (1.0 - beta2));
+                let _ = v.addcmul_(&g, &g);
+                let _ = v.g_mul_scalar_(1.0 - beta2);
+                // p ← p − (lr/bc1)·m/(√v/√bc2 + ε) = p + m/((√v/√bc2 + ε)·(−bc1/lr))
+                if lr != 0.0 {
+                    let mut denom = v.sqrt();
+                    let _ = denom.g_div_scalar_(bc2.sqrt());
+                    let _ = denom.g_add_scalar_(eps);
+                    let _ = denom.g_mul_scalar_(-bc1 / lr);
+                    let _ = p.addcdiv_(m, &denom);
+                }
             }
         });
     }

@@ -69,6 +69,29 @@ pub struct DatasetInfo {
     pub frames: usize,
     /// Whether it has gaze labels (`left_eye`).
     pub has_gaze: bool,
+    /// Recorded image size (width, height): evaluation renders at it and resizes as training
+    /// did.
+    #[serde(default = "recorded_image_size")]
+    pub image_size: (u32, u32),
+}
+
+fn recorded_image_size() -> (u32, u32) {
+    (320, 240)
+}
+
+/// The run folder a checkpoint folder belongs to (`RUN/checkpoints/STEP` → `RUN`), or the path
+/// itself when it is a run folder.
+pub fn run_dir_of(path: &Path) -> Option<PathBuf> {
+    if path.join("run.json").is_file() {
+        return Some(path.to_path_buf());
+    }
+    let run = path.parent()?.parent()?;
+    run.join("run.json").is_file().then(|| run.to_path_buf())
+}
+
+/// `run.json` of a run folder.
+pub fn read_run_info(run: &Path) -> Result<RunInfo, TrainError> {
+    read_json(&run.join("run.json"))
 }
 
 /// `run.json`.
@@ -406,15 +429,7 @@ pub fn train(
             }
         }
     }
-    let mut opt = AdamW::new(
-        &policy.vs,
-        AdamWConfig {
-            beta1: train_cfg.beta1,
-            beta2: train_cfg.beta2,
-            eps: train_cfg.eps,
-            weight_decay: train_cfg.weight_decay,
-        },
-    );
+    let mut opt = AdamW::new(&policy.vs, AdamWConfig::from(&train_cfg));
     let mut ema = Ema::new(&policy.vs, train_cfg.ema_decay);
     let mut step = 0;
     let mut elapsed_before = 0.0;
@@ -476,18 +491,8 @@ pub fn train(
             BatchTensors::from_batch(&batch, spec.history as i64, spec.chunk as i64, (h, w), device);
 
         let lr = cosine_lr(step, train_cfg.lr, train_cfg.warmup_steps, train_cfg.steps);
-        opt.zero_grad();
-        let losses = policy.loss(&tensors, Some(offset), train_cfg.mask_padded_actions);
-        let loss = losses.total.double_value(&[]);
-        if !loss.is_finite() {
-            return Err(TrainError::NonFinite { step: step + 1, value: loss });
-        }
-        losses.total.backward();
-        let grad_norm = clip_grad_norm(opt.params(), train_cfg.grad_clip);
-        if !grad_norm.is_finite() {
-            return Err(TrainError::NonFinite { step: step + 1, value: grad_norm });
-        }
-        opt.step(lr);
+        let done = optimisation_step(&policy, &mut opt, &tensors, Some(offset), lr, &train_cfg)
+            .map_err(|value| TrainError::NonFinite { step: step + 1, value })?;
         step += 1;
         ema.update(step);
 
@@ -495,10 +500,10 @@ pub fn train(
         let window_s = window_start.0.elapsed().as_secs_f64();
         let m = StepMetrics {
             step,
-            loss,
-            flow_loss: losses.flow.double_value(&[]),
-            gaze_loss: losses.gaze.double_value(&[]),
-            grad_norm,
+            loss: done.loss,
+            flow_loss: done.flow_loss,
+            gaze_loss: done.gaze_loss,
+            grad_norm: done.grad_norm,
             lr,
             steps_per_s: (step - window_start.1) as f64 / window_s.max(1e-9),
             elapsed_s,
@@ -522,6 +527,49 @@ pub fn train(
     }
     let elapsed = elapsed_before + start.elapsed().as_secs_f64();
     summary_of(run_dir, &policy, step, elapsed, peak, baseline_rss)
+}
+
+/// What one optimisation step measured.
+#[derive(Clone, Copy, Debug)]
+pub struct StepDone {
+    /// Total loss.
+    pub loss: f64,
+    /// Flow term.
+    pub flow_loss: f64,
+    /// Gaze term.
+    pub gaze_loss: f64,
+    /// Gradient norm before clipping.
+    pub grad_norm: f64,
+}
+
+/// One optimisation step: loss, backward, gradient clip, AdamW at `lr`. A non-finite loss or
+/// gradient norm returns it as the error, before any weight changes.
+pub fn optimisation_step(
+    policy: &Policy,
+    opt: &mut AdamW,
+    batch: &BatchTensors,
+    offset: crate::model::CropOffset,
+    lr: f64,
+    cfg: &TrainConfig,
+) -> Result<StepDone, f64> {
+    opt.zero_grad();
+    let losses = policy.loss(batch, offset, cfg.mask_padded_actions);
+    let loss = losses.total.double_value(&[]);
+    if !loss.is_finite() {
+        return Err(loss);
+    }
+    losses.total.backward();
+    let grad_norm = clip_grad_norm(opt.params(), cfg.grad_clip);
+    if !grad_norm.is_finite() {
+        return Err(grad_norm);
+    }
+    opt.step(lr);
+    Ok(StepDone {
+        loss,
+        flow_loss: losses.flow.double_value(&[]),
+        gaze_loss: losses.gaze.double_value(&[]),
+        grad_norm,
+    })
 }
 
 fn summary_of(

@@ -58,7 +58,13 @@ fn synthetic_cache(episodes: usize, len: usize, (h, w): (usize, usize)) -> Frame
 }
 
 fn info(cache: &FrameCache, has_gaze: bool) -> DatasetInfo {
-    DatasetInfo { path: "synthetic".into(), episodes: cache.episodes.len(), frames: cache.len(), has_gaze }
+    DatasetInfo {
+        path: "synthetic".into(),
+        episodes: cache.episodes.len(),
+        frames: cache.len(),
+        has_gaze,
+        image_size: cache.image_size,
+    }
 }
 
 fn data(cache: &FrameCache, has_gaze: bool) -> train::TrainData<'_> {

@@ -386,7 +386,7 @@ pub fn site_transform(env: &Env, site: &str) -> Result<[f32; 16], SimError> {
 }
 
 /// Where the stereo camera looks in its start pose: its optical axis meets the table.
-fn initial_look_point(env: &Env) -> Result<Vec3, SimError> {
+pub fn initial_look_point(env: &Env) -> Result<Vec3, SimError> {
     let (eye, m) = env.site_pose("camera/optical_center")?;
     let axis = [m[0], m[3], m[6]];
     let t = if axis[2] < -1e-6 { -eye[2] / axis[2] } else { 0.5 };

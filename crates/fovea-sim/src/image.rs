@@ -46,6 +46,68 @@ impl Image {
         write_atomic(path, &self.encode_png())
     }
 
+    /// Draws a ring of `radius` pixels centred on the normalised point `g` ([−1, 1], x right,
+    /// y down, −1 the image's left/top edge): how gaze is shown.
+    pub fn draw_ring(&mut self, g: [f32; 2], color: [u8; 3], radius: i32) {
+        let (cx, cy) = self.to_pixel(g);
+        for dy in -radius - 1..=radius + 1 {
+            for dx in -radius - 1..=radius + 1 {
+                let d2 = dx * dx + dy * dy;
+                if d2 >= (radius - 1) * (radius - 1) && d2 <= (radius + 1) * (radius + 1) {
+                    self.put(cx + dx, cy + dy, color);
+                }
+            }
+        }
+    }
+
+    /// Draws the outline of a `w × h`-pixel box centred on the normalised point `g` (the foveal
+    /// crop's footprint).
+    pub fn draw_box(&mut self, g: [f32; 2], (w, h): (i32, i32), color: [u8; 3]) {
+        let (cx, cy) = self.to_pixel(g);
+        let (x0, y0, x1, y1) = (cx - w / 2, cy - h / 2, cx - w / 2 + w - 1, cy - h / 2 + h - 1);
+        for x in x0..=x1 {
+            self.put(x, y0, color);
+            self.put(x, y1, color);
+        }
+        for y in y0..=y1 {
+            self.put(x0, y, color);
+            self.put(x1, y, color);
+        }
+    }
+
+    /// Blends a heatmap of probabilities (`rows × cols`, row-major, any scale) over the image,
+    /// stretched to its size: transparent at 0, warm and opaque towards the maximum.
+    pub fn overlay_heatmap(&mut self, heat: &[f32], (rows, cols): (usize, usize)) {
+        assert_eq!(heat.len(), rows * cols, "heatmap of {rows}×{cols} needs {} values", rows * cols);
+        let max = heat.iter().copied().fold(f32::MIN_POSITIVE, f32::max);
+        for y in 0..self.height {
+            for x in 0..self.width {
+                let r = (y as usize * rows) / self.height as usize;
+                let c = (x as usize * cols) / self.width as usize;
+                let v = (heat[r * cols + c] / max).clamp(0.0, 1.0);
+                let color = [255.0, 255.0 * (1.0 - v).min(0.8) + 40.0 * v, 40.0];
+                let alpha = 0.75 * v;
+                let i = ((y * self.width + x) * 3) as usize;
+                for (p, c) in self.rgb[i..i + 3].iter_mut().zip(color) {
+                    *p = (*p as f32 * (1.0 - alpha) + c * alpha).round() as u8;
+                }
+            }
+        }
+    }
+
+    /// Pixel under a normalised point (pixel-centre convention).
+    fn to_pixel(&self, g: [f32; 2]) -> (i32, i32) {
+        (((g[0] + 1.0) * 0.5 * self.width as f32) as i32, ((g[1] + 1.0) * 0.5 * self.height as f32) as i32)
+    }
+
+    /// Sets a pixel; outside the image nothing happens.
+    fn put(&mut self, x: i32, y: i32, color: [u8; 3]) {
+        if x >= 0 && y >= 0 && (x as u32) < self.width && (y as u32) < self.height {
+            let i = ((y as u32 * self.width + x as u32) * 3) as usize;
+            self.rgb[i..i + 3].copy_from_slice(&color);
+        }
+    }
+
     /// Tiles images of equal size into a grid with `columns` columns, separated by `gap_px`
     /// pixels of dark grey.
     pub fn tile(images: &[Image], columns: usize, gap_px: u32) -> Image {

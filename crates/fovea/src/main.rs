@@ -25,6 +25,17 @@ enum Command {
     /// Describes and validates datasets.
     #[command(subcommand)]
     Dataset(cmd::dataset::DatasetCommand),
+    /// Evaluates a checkpoint (or a run's checkpoints, or the scripted expert) over task variants.
+    Eval(Box<cmd::eval::EvalArgs>),
+    /// Writes the paper's tables and figures (report.md + PNGs) from run folders.
+    Report(cmd::report::ReportArgs),
+    /// Trains and evaluates a grid of variants from one TOML file, then writes the report.
+    Ablate(cmd::ablate::AblateArgs),
+    /// Policy sizes and the training-step benchmark.
+    #[command(subcommand)]
+    Policy(cmd::policy::PolicyCommand),
+    /// Trains a policy variant on a dataset into a run folder (CPU or GPU).
+    Train(Box<cmd::train::TrainArgs>),
     /// Shows the scene end to end on this machine: renders every variant and benchmarks the
     /// simulation (the later stages join this command as they land).
     Demo(cmd::demo::DemoArgs),
@@ -42,6 +53,11 @@ fn main() -> ExitCode {
         Command::Sim(c) => cmd::sim::run(c),
         Command::Collect(c) => cmd::collect::run(c),
         Command::Dataset(c) => cmd::dataset::run(c),
+        Command::Eval(a) => cmd::eval::run(*a).map(|_| ()),
+        Command::Report(a) => cmd::report::run(&a).map(|_| ()),
+        Command::Ablate(a) => cmd::ablate::run(&a).map(|_| ()),
+        Command::Policy(c) => cmd::policy::run(c),
+        Command::Train(a) => cmd::train::run(*a),
         Command::Demo(a) => cmd::demo::run(a),
     };
     match result {

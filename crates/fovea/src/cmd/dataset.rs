@@ -223,7 +223,7 @@ fn show(a: &ShowArgs) -> Result<()> {
         ] {
             if let (Some(img), Some(g)) = (f.images.get(&cam), f.vectors.get(eye)) {
                 let mut img = img.clone();
-                draw_gaze(&mut img, [g[0], g[1]], color, radius);
+                img.draw_ring([g[0], g[1]], color, radius);
                 rows[row].push(img);
             }
         }
@@ -232,23 +232,4 @@ fn show(a: &ShowArgs) -> Result<()> {
     Image::tile(&tiles, n, 3).save_png(&a.out)?;
     println!("{} frames of episode {} with gaze: {}", n, a.episode, a.out.display());
     Ok(())
-}
-
-/// Draws a ring of `radius` pixels centred on normalised gaze `g` ([-1, 1], x right, y down).
-pub fn draw_gaze(img: &mut Image, g: [f32; 2], color: [u8; 3], radius: i32) {
-    let cx = ((g[0] + 1.0) * 0.5 * img.width as f32) as i32;
-    let cy = ((g[1] + 1.0) * 0.5 * img.height as f32) as i32;
-    for dy in -radius - 1..=radius + 1 {
-        for dx in -radius - 1..=radius + 1 {
-            let d2 = dx * dx + dy * dy;
-            if d2 < (radius - 1) * (radius - 1) || d2 > (radius + 1) * (radius + 1) {
-                continue;
-            }
-            let (x, y) = (cx + dx, cy + dy);
-            if x >= 0 && y >= 0 && (x as u32) < img.width && (y as u32) < img.height {
-                let i = ((y as u32 * img.width + x as u32) * 3) as usize;
-                img.rgb[i..i + 3].copy_from_slice(&color);
-            }
-        }
-    }
 }

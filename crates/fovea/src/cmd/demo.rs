@@ -1,11 +1,15 @@
-//! `fovea demo`: the README's main command. It runs what exists end to end at small scale:
-//! every variant rendered from every camera, a few scripted demonstrations with synthetic gaze
-//! collected into a LeRobot dataset, a strip of one of them with its gaze, and the simulation
-//! benchmark. Training, evaluation and the report join it as they land.
+//! `fovea demo`: the README's main command. The whole loop at small scale on a laptop-class
+//! CPU (≤ 45 minutes on 2 cores): every task variant rendered from every camera; scripted
+//! demonstrations with synthetic gaze collected into a LeRobot dataset and validated; a
+//! `cpu`-preset crop+8obs policy trained on them; its rollouts evaluated over the task
+//! variants; and the report with the paper's figures.
 
 use super::collect::{self, ScriptedArgs};
 use super::dataset::{self, DatasetCommand};
+use super::eval::{self, EvalArgs};
+use super::report::{self, ReportArgs};
 use super::sim::{self, BenchArgs};
+use super::train::{self, TrainArgs};
 use anyhow::Result;
 use clap::Args;
 use fovea_sim::{Camera, Image, Task, Variant, VisualProfile};
@@ -22,8 +26,17 @@ pub struct DemoArgs {
     #[arg(long, default_value_t = 7)]
     seed: u64,
     /// Scripted demonstrations to collect.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 10)]
     episodes: u64,
+    /// Policy variant to train.
+    #[arg(long, default_value = "crop+8obs")]
+    variant: String,
+    /// Training steps (`cpu` preset, batch 16).
+    #[arg(long, default_value_t = 2000)]
+    steps: u64,
+    /// Evaluation rollouts per task variant.
+    #[arg(long, default_value_t = 10)]
+    eval_episodes: usize,
 }
 
 /// Runs the demo.
@@ -60,8 +73,11 @@ pub fn run(a: DemoArgs) -> Result<()> {
     );
 
     let data = a.out.join("dataset");
-    if data.exists() {
-        std::fs::remove_dir_all(&data)?;
+    // The demo runs from scratch: a previous demo's dataset, runs and report go.
+    for old in [data.clone(), a.out.join("runs"), a.out.join("report")] {
+        if old.exists() {
+            std::fs::remove_dir_all(&old)?;
+        }
     }
     collect::scripted(&ScriptedArgs::stereo(a.episodes, data.clone()))?;
     dataset::run(DatasetCommand::Validate(dataset::ValidateArgs::new(data.clone())))?;
@@ -70,6 +86,24 @@ pub fn run(a: DemoArgs) -> Result<()> {
 
     sim::run(sim::SimCommand::Bench(BenchArgs::quick()))?;
     println!("dataset (LeRobot v3.0, loads in Python LeRobot): {}", data.display());
-    println!("next stages (training, evaluation, report) join this demo as they land");
+
+    let run = a.out.join("runs").join(&a.variant);
+    let mut t = TrainArgs::new(data.clone(), &a.variant, "cpu", run.clone());
+    t.steps = Some(a.steps);
+    t.checkpoint_every = Some((a.steps / 2).max(1));
+    train::run(t)?;
+    for ckpt in fovea_policy::train::list_checkpoints(&run) {
+        eval::run(EvalArgs::new(ckpt, "in-distribution,distractors,adverse", a.eval_episodes))?;
+    }
+    let path = report::run(&ReportArgs { runs: vec![run], out: a.out.join("report"), dataset: Some(data) })?;
+    println!(
+        "demo finished. The report (training cost, success with intervals, where the policy looks): {}",
+        path.display()
+    );
+    println!(
+        "At this scale ({} demonstrations, {} steps) expect little or no success: the point is the loop; \
+         docs/results/ has a CPU-scale ablation.",
+        a.episodes, a.steps
+    );
     Ok(())
 }

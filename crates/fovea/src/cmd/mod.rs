@@ -1,7 +1,12 @@
 //! One module per subcommand.
 
+pub mod ablate;
 pub mod collect;
 pub mod common;
 pub mod dataset;
 pub mod demo;
+pub mod eval;
+pub mod policy;
+pub mod report;
 pub mod sim;
+pub mod train;

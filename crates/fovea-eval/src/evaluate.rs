@@ -1,0 +1,255 @@
+//! Evaluating a checkpoint (or the scripted expert) over task variants into a folder:
+//!
+//! ```text
+//! OUT/
+//!   eval.json        what is evaluated (checkpoint, step, weights, episodes per variant)
+//!   episodes.jsonl   one line per finished rollout (appended; an interrupted run resumes)
+//!   summary.json     aggregates per task variant with Wilson 95 % intervals
+//!   media/VARIANT-SEED-frames.png, media/VARIANT-SEED-crops.png
+//! ```
+//! The default folder of checkpoint `RUN/checkpoints/STEP` is `RUN/eval/STEP`.
+
+use crate::media::{crop_history_strip, frame_strip};
+use crate::metrics::{aggregate, Aggregate, EpisodeResult};
+use crate::rollout::{run_rollouts, Agent, ExpertAgent, PolicyAgent, RolloutConfig, RolloutError};
+use crate::seeds::seeds;
+use fovea_policy::train::{load_policy, TrainError, Weights};
+use fovea_sim::Variant;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Why an evaluation stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    /// Loading the checkpoint failed.
+    #[error(transparent)]
+    Checkpoint(#[from] TrainError),
+    /// A rollout failed.
+    #[error(transparent)]
+    Rollout(#[from] RolloutError),
+    /// A file could not be read or written.
+    #[error("{path}: {message}")]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// The request does not fit what is on disk.
+    #[error("{0}")]
+    Config(String),
+}
+
+fn file_err(path: &Path, e: impl std::fmt::Display) -> EvalError {
+    EvalError::File { path: path.to_path_buf(), message: e.to_string() }
+}
+
+/// What to evaluate and how.
+#[derive(Clone, Debug)]
+pub struct EvalOptions {
+    /// Task variants, in order.
+    pub variants: Vec<Variant>,
+    /// Rollouts per variant (the first ones of its published seed list).
+    pub episodes: usize,
+    /// Environments, image size, media, episode length.
+    pub rollout: RolloutConfig,
+    /// Actions executed per predicted chunk (8).
+    pub execute: usize,
+    /// EMA (default) or live weights.
+    pub weights: Weights,
+    /// Device for the policy.
+    pub device: tch::Device,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        EvalOptions {
+            variants: vec![Variant::InDistribution, Variant::Distractors, Variant::Adverse],
+            episodes: 50,
+            rollout: RolloutConfig::default(),
+            execute: 8,
+            weights: Weights::Ema,
+            device: tch::Device::cuda_if_available(),
+        }
+    }
+}
+
+/// `eval.json`: what the folder evaluates. A resumed evaluation must match it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EvalInfo {
+    /// Checkpoint folder, or `expert`.
+    pub agent: String,
+    /// Training step of the checkpoint (0 for the expert).
+    pub step: u64,
+    /// Policy variant (`crop+8obs`, ...) or `expert`.
+    pub policy_variant: String,
+    /// Preset of the policy.
+    pub preset: String,
+    /// `ema` or `live`.
+    pub weights: String,
+    /// Actions executed per chunk.
+    pub execute: usize,
+}
+
+/// `summary.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct EvalSummary {
+    /// What was evaluated.
+    pub info: EvalInfo,
+    /// Per task variant.
+    pub aggregates: Vec<Aggregate>,
+}
+
+/// Where `fovea eval` writes by default for a checkpoint folder `RUN/checkpoints/STEP`.
+pub fn default_eval_dir(checkpoint: &Path) -> PathBuf {
+    let step = checkpoint.file_name().map(|s| s.to_os_string()).unwrap_or_default();
+    match checkpoint.parent().and_then(Path::parent) {
+        Some(run) => run.join("eval").join(step),
+        None => PathBuf::from("eval").join(step),
+    }
+}
+
+/// Reads `episodes.jsonl`, dropping a torn last line (an interrupted append).
+pub fn read_episodes(path: &Path) -> Vec<EpisodeResult> {
+    std::fs::read_to_string(path)
+        .map(|t| t.lines().filter_map(|l| serde_json::from_str(l).ok()).collect())
+        .unwrap_or_default()
+}
+
+/// Evaluates the policy of a checkpoint (or of a run's latest checkpoint).
+pub fn evaluate_checkpoint(
+    checkpoint: &Path,
+    out: &Path,
+    options: &EvalOptions,
+    on_episode: impl FnMut(&EpisodeResult, usize, usize),
+) -> Result<EvalSummary, EvalError> {
+    let (policy, info) = load_policy(checkpoint, options.weights, options.device)?;
+    let (h, w) = policy.config.image_size;
+    let (rw, rh) = options.rollout.image_size;
+    // The fovea's footprint in the rendered frame's pixels.
+    let fovea_px = policy.config.variant.uses_gaze().then(|| {
+        let (fh, fw) = policy.config.fovea;
+        ((fw as f64 * rw as f64 / w as f64) as i32, (fh as f64 * rh as f64 / h as f64) as i32)
+    });
+    let eval_info = EvalInfo {
+        agent: checkpoint.display().to_string(),
+        step: info.step,
+        policy_variant: policy.config.variant.to_string(),
+        preset: policy.config.preset.clone(),
+        weights: match options.weights {
+            Weights::Ema => "ema".into(),
+            Weights::Live => "live".into(),
+        },
+        execute: options.execute,
+    };
+    let mut agent = PolicyAgent::new(policy, options.rollout.envs, options.execute)?;
+    run_eval(&mut agent, eval_info, out, options, fovea_px, on_episode)
+}
+
+/// Evaluates the scripted expert through the same rollout path.
+pub fn evaluate_expert(
+    out: &Path,
+    options: &EvalOptions,
+    on_episode: impl FnMut(&EpisodeResult, usize, usize),
+) -> Result<EvalSummary, EvalError> {
+    let info = EvalInfo {
+        agent: "expert".into(),
+        step: 0,
+        policy_variant: "expert".into(),
+        preset: "-".into(),
+        weights: "-".into(),
+        execute: 1,
+    };
+    let mut agent = ExpertAgent::new(options.rollout.envs);
+    run_eval(&mut agent, info, out, options, None, on_episode)
+}
+
+fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), EvalError> {
+    let text = serde_json::to_string_pretty(value).expect("serialisable");
+    fovea_sim::image::write_atomic(path, text.as_bytes()).map_err(|e| file_err(path, e))
+}
+
+fn run_eval(
+    agent: &mut dyn Agent,
+    info: EvalInfo,
+    out: &Path,
+    options: &EvalOptions,
+    fovea_px: Option<(i32, i32)>,
+    mut on_episode: impl FnMut(&EpisodeResult, usize, usize),
+) -> Result<EvalSummary, EvalError> {
+    if options.episodes == 0 || options.variants.is_empty() {
+        return Err(EvalError::Config("evaluate at least one episode of one task variant".into()));
+    }
+    std::fs::create_dir_all(out.join("media")).map_err(|e| file_err(out, e))?;
+    let info_path = out.join("eval.json");
+    if info_path.is_file() {
+        let text = std::fs::read_to_string(&info_path).map_err(|e| file_err(&info_path, e))?;
+        let existing: EvalInfo = serde_json::from_str(&text).map_err(|e| file_err(&info_path, e))?;
+        if existing != info {
+            return Err(EvalError::Config(format!(
+                "{} holds an evaluation of {} (step {}, {} weights); choose another --out or remove it",
+                out.display(),
+                existing.agent,
+                existing.step,
+                existing.weights
+            )));
+        }
+    }
+    write_json(&info_path, &info)?;
+    let episodes_path = out.join("episodes.jsonl");
+    let mut results = read_episodes(&episodes_path);
+    // Rewrite without a torn line, keeping only episodes of the requested lists.
+    let wanted: Vec<(String, u64)> = options
+        .variants
+        .iter()
+        .flat_map(|&v| seeds(v, options.episodes).into_iter().map(move |s| (v.name().to_string(), s)))
+        .collect();
+    results.retain(|r| wanted.contains(&(r.variant.clone(), r.seed)));
+    let text: String =
+        results.iter().map(|r| serde_json::to_string(r).expect("serialisable") + "\n").collect();
+    fovea_sim::image::write_atomic(&episodes_path, text.as_bytes())
+        .map_err(|e| file_err(&episodes_path, e))?;
+    let mut file = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&episodes_path)
+        .map_err(|e| file_err(&episodes_path, e))?;
+    let total = wanted.len();
+    let mut done = results.len();
+    for &variant in &options.variants {
+        let todo: Vec<u64> = seeds(variant, options.episodes)
+            .into_iter()
+            .filter(|s| !results.iter().any(|r| r.variant == variant.name() && r.seed == *s))
+            .collect();
+        if todo.is_empty() {
+            continue;
+        }
+        run_rollouts(agent, variant, &todo, &options.rollout, |result, media| {
+            file.write_all((serde_json::to_string(&result).expect("serialisable") + "\n").as_bytes())
+                .and_then(|_| file.flush())
+                .map_err(|e| RolloutError::Other(format!("{}: {e}", episodes_path.display())))?;
+            if let Some(m) = media {
+                let file =
+                    |kind: &str| out.join("media").join(format!("{}-{}-{kind}.png", variant.name(), m.seed));
+                if let Some(strip) = frame_strip(&m, 8, fovea_px) {
+                    strip.save_png(&file("frames"))?;
+                }
+                if let Some(strip) = crop_history_strip(&m) {
+                    strip.save_png(&file("crops"))?;
+                }
+            }
+            done += 1;
+            on_episode(&result, done, total);
+            results.push(result);
+            Ok(())
+        })?;
+    }
+    // Aggregate in the requested variant order.
+    let mut ordered = Vec::with_capacity(results.len());
+    for v in &options.variants {
+        ordered.extend(results.iter().filter(|r| r.variant == v.name()).cloned());
+    }
+    let summary = EvalSummary { info, aggregates: aggregate(&ordered) };
+    write_json(&out.join("summary.json"), &summary)?;
+    Ok(summary)
+}

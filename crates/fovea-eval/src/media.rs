@@ -1,0 +1,76 @@
+//! Rollout pictures: a strip of frames with the predicted gaze, its heatmap and the crop's
+//! footprint (the paper's Figure 4), and the history of foveal crops the encoder saw at one
+//! replanning (Figure 5).
+
+use crate::rollout::EpisodeMedia;
+use fovea_sim::Image;
+
+/// Nearest-neighbour enlargement by an integer factor (small crops become visible).
+pub fn upscale(img: &Image, factor: u32) -> Image {
+    let (w, h) = (img.width * factor, img.height * factor);
+    let mut out = Image::black(w, h);
+    for y in 0..h {
+        for x in 0..w {
+            let p = img.pixel(x / factor, y / factor);
+            let i = ((y * w + x) * 3) as usize;
+            out.rgb[i..i + 3].copy_from_slice(&p);
+        }
+    }
+    out
+}
+
+/// `n` frames spread over the episode; each with the heatmap blended in, the predicted gaze
+/// as a green ring and the fovea's footprint as a box (`fovea_px`: its size in the frame's
+/// pixels; `None` for variants without gaze).
+pub fn frame_strip(media: &EpisodeMedia, n: usize, fovea_px: Option<(i32, i32)>) -> Option<Image> {
+    let len = media.frames.len();
+    if len == 0 {
+        return None;
+    }
+    let n = n.clamp(1, len);
+    let picks: Vec<usize> = (0..n).map(|k| k * (len - 1) / (n - 1).max(1)).collect();
+    let tiles: Vec<Image> = picks
+        .iter()
+        .map(|&i| {
+            let (img, a) = &media.frames[i];
+            let mut img = img.clone();
+            if let Some((r, c, heat)) = &a.heatmap {
+                img.overlay_heatmap(heat, (*r, *c));
+            }
+            if let Some(g) = a.gaze {
+                let radius = (img.height as i32 / 30).max(2);
+                img.draw_ring(g, [40, 255, 60], radius);
+                if let Some(size) = fovea_px {
+                    img.draw_box(g, size, [255, 255, 255]);
+                }
+            }
+            img
+        })
+        .collect();
+    Some(Image::tile(&tiles, n, 3))
+}
+
+/// The crops of the history at the middle of the episode, oldest first, enlarged to at least
+/// 96 pixels high.
+pub fn crop_history_strip(media: &EpisodeMedia) -> Option<Image> {
+    let with_crops: Vec<&Vec<Image>> =
+        media.frames.iter().map(|(_, a)| &a.crops).filter(|c| !c.is_empty()).collect();
+    let crops = with_crops.get(with_crops.len() / 2)?;
+    let factor = (96 / crops[0].height.max(1)).max(1);
+    let tiles: Vec<Image> = crops.iter().map(|c| upscale(c, factor)).collect();
+    Some(Image::tile(&tiles, tiles.len(), 3))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn upscale_repeats_pixels() {
+        let img = Image { width: 2, height: 1, rgb: vec![10, 20, 30, 40, 50, 60] };
+        let u = upscale(&img, 2);
+        assert_eq!((u.width, u.height), (4, 2));
+        assert_eq!(u.pixel(1, 1), [10, 20, 30]);
+        assert_eq!(u.pixel(2, 0), [40, 50, 60]);
+    }
+}

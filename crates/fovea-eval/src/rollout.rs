@@ -1,0 +1,381 @@
+//! Rollouts: several environments side by side (SPEC §6: the reference runs 10), one agent
+//! acting for all of them so that a policy's inference is batched across environments.
+//!
+//! The same loop runs the trained policy ([`PolicyAgent`]) and the scripted expert
+//! ([`ExpertAgent`]); the expert's known success rate validates the loop itself.
+
+use crate::metrics::EpisodeResult;
+use fovea_data::windows::resize_bilinear;
+use fovea_policy::Policy;
+use fovea_sim::expert::ScriptedExpert;
+use fovea_sim::gaze::{GazeConfig, SyntheticGaze};
+use fovea_sim::geometry::Vec3;
+use fovea_sim::robot::ACTION_DIM;
+use fovea_sim::{Camera, Env, EnvConfig, Image, Observation, SimError, Variant};
+use std::collections::VecDeque;
+use tch::{Kind, Tensor};
+
+/// What went wrong in a rollout.
+#[derive(Debug, thiserror::Error)]
+pub enum RolloutError {
+    /// The simulation refused.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    /// Anything else, said plainly.
+    #[error("{0}")]
+    Other(String),
+}
+
+/// How rollouts run.
+#[derive(Clone, Debug)]
+pub struct RolloutConfig {
+    /// Environments side by side.
+    pub envs: usize,
+    /// Rendered image size (width, height): the training dataset's (SPEC: 320×240); the
+    /// policy resizes it to its own input as the training loader did.
+    pub image_size: (u32, u32),
+    /// Episodes (the first ones of the seed list) whose frames are kept for media.
+    pub media_episodes: usize,
+    /// Steps per episode; `None` = the task's (91 policy steps for thread-needle).
+    pub max_steps: Option<u32>,
+}
+
+impl Default for RolloutConfig {
+    fn default() -> Self {
+        RolloutConfig { envs: 10, image_size: (320, 240), media_episodes: 2, max_steps: None }
+    }
+}
+
+/// What an agent showed at one step, for media: the predicted gaze, the gaze heatmap and the
+/// history of foveal crops (Figures 4 and 5).
+#[derive(Clone, Debug, Default)]
+pub struct Annotation {
+    /// Predicted gaze of the newest frame, [−1, 1] of the image.
+    pub gaze: Option<[f32; 2]>,
+    /// Heatmap probabilities of the newest frame, (rows, cols, values).
+    pub heatmap: Option<(usize, usize, Vec<f32>)>,
+    /// The crops the encoder saw, oldest first (de-normalised to RGB).
+    pub crops: Vec<Image>,
+}
+
+/// The frames of one recorded episode.
+#[derive(Clone, Debug)]
+pub struct EpisodeMedia {
+    /// Task variant.
+    pub variant: Variant,
+    /// Reset seed.
+    pub seed: u64,
+    /// The rendered image before each step, with the agent's annotation at that step.
+    pub frames: Vec<(Image, Annotation)>,
+}
+
+/// Acts for a set of environment slots.
+pub trait Agent {
+    /// A new episode starts in `slot` with observation `first`.
+    fn begin(&mut self, slot: usize, env: &Env, seed: u64, first: &Observation) -> Result<(), RolloutError>;
+    /// One action per entry of `slots`, for environments `envs[slots[k]]` showing `obs[k]`.
+    fn act(
+        &mut self,
+        envs: &[Env],
+        slots: &[usize],
+        obs: &[&Observation],
+    ) -> Result<Vec<[f32; ACTION_DIM]>, RolloutError>;
+    /// The observation after the step of `slot`.
+    fn observe(&mut self, _slot: usize, _obs: &Observation) {}
+    /// What `slot`'s agent showed at its last action (for media).
+    fn annotation(&self, _slot: usize) -> Annotation {
+        Annotation::default()
+    }
+}
+
+struct Running {
+    seed: u64,
+    obs: Observation,
+    max_reward: u8,
+    sum_reward: u64,
+    steps: u32,
+    media: Option<EpisodeMedia>,
+}
+
+/// Runs `agent` on `seeds` of `variant`, `config.envs` at a time; `on_episode` gets each
+/// finished episode (in completion order) and its media if it was recorded.
+pub fn run_rollouts(
+    agent: &mut dyn Agent,
+    variant: Variant,
+    seeds: &[u64],
+    config: &RolloutConfig,
+    mut on_episode: impl FnMut(EpisodeResult, Option<EpisodeMedia>) -> Result<(), RolloutError>,
+) -> Result<(), RolloutError> {
+    let n_envs = config.envs.clamp(1, seeds.len().max(1));
+    let (w, h) = config.image_size;
+    let mut env_cfg = EnvConfig::policy().with_cameras(vec![Camera::ZedLeft]).with_image_size(w, h);
+    if let Some(m) = config.max_steps {
+        env_cfg = env_cfg.with_max_steps(m);
+    }
+    let mut envs: Vec<Env> = (0..n_envs).map(|_| Env::new(env_cfg.clone())).collect::<Result<_, _>>()?;
+    let mut running: Vec<Option<Running>> = (0..n_envs).map(|_| None).collect();
+    let mut next = 0;
+    let media_seeds: Vec<u64> = seeds.iter().take(config.media_episodes).copied().collect();
+    loop {
+        // Fill idle slots with the next seeds.
+        for slot in 0..n_envs {
+            if running[slot].is_none() && next < seeds.len() {
+                let seed = seeds[next];
+                next += 1;
+                let obs = envs[slot].reset(seed, variant)?;
+                agent.begin(slot, &envs[slot], seed, &obs)?;
+                let media =
+                    media_seeds.contains(&seed).then(|| EpisodeMedia { variant, seed, frames: vec![] });
+                running[slot] = Some(Running { seed, obs, max_reward: 0, sum_reward: 0, steps: 0, media });
+            }
+        }
+        let slots: Vec<usize> = (0..n_envs).filter(|&s| running[s].is_some()).collect();
+        if slots.is_empty() {
+            return Ok(());
+        }
+        let obs: Vec<&Observation> =
+            slots.iter().map(|&s| &running[s].as_ref().expect("running").obs).collect();
+        let actions = agent.act(&envs, &slots, &obs)?;
+        for (k, &slot) in slots.iter().enumerate() {
+            let annotation =
+                running[slot].as_ref().and_then(|r| r.media.as_ref()).map(|_| agent.annotation(slot));
+            let step = envs[slot].step(&actions[k])?;
+            let r = running[slot].as_mut().expect("running");
+            if let (Some(m), Some(a)) = (r.media.as_mut(), annotation) {
+                m.frames.push((r.obs.images[&Camera::ZedLeft].clone(), a));
+            }
+            r.max_reward = r.max_reward.max(step.reward);
+            r.sum_reward += step.reward as u64;
+            r.steps += 1;
+            agent.observe(slot, &step.observation);
+            r.obs = step.observation;
+            if step.done {
+                let r = running[slot].take().expect("running");
+                let result = EpisodeResult {
+                    variant: variant.name().to_string(),
+                    seed: r.seed,
+                    success: step.success,
+                    max_reward: r.max_reward,
+                    sum_reward: r.sum_reward,
+                    steps: r.steps,
+                    gaze_error: None,
+                };
+                on_episode(result, r.media)?;
+            }
+        }
+    }
+}
+
+/// The scripted expert with its synthetic gaze driving the camera arm, as in collection.
+pub struct ExpertAgent {
+    gaze_config: GazeConfig,
+    slots: Vec<Option<(ScriptedExpert, SyntheticGaze, Vec<String>)>>,
+}
+
+impl ExpertAgent {
+    /// An expert for up to `envs` slots.
+    pub fn new(envs: usize) -> Self {
+        ExpertAgent { gaze_config: GazeConfig::default(), slots: (0..envs).map(|_| None).collect() }
+    }
+}
+
+impl Agent for ExpertAgent {
+    fn begin(&mut self, slot: usize, env: &Env, seed: u64, _first: &Observation) -> Result<(), RolloutError> {
+        let expert = ScriptedExpert::new(env)?;
+        let look = fovea_sim::expert::initial_look_point(env)?;
+        let gaze = SyntheticGaze::new(seed, self.gaze_config, look);
+        let others = env
+            .layout()
+            .map(|l| l.objects.iter().map(|o| o.name.clone()).filter(|n| n != "needle").collect())
+            .unwrap_or_default();
+        self.slots[slot] = Some((expert, gaze, others));
+        Ok(())
+    }
+
+    fn act(
+        &mut self,
+        envs: &[Env],
+        slots: &[usize],
+        _obs: &[&Observation],
+    ) -> Result<Vec<[f32; ACTION_DIM]>, RolloutError> {
+        let mut out = Vec::with_capacity(slots.len());
+        for &slot in slots {
+            let env = &envs[slot];
+            let (expert, gaze, others) = self.slots[slot].as_mut().expect("begin before act");
+            let now = env.time_s();
+            let dt = env.config().rate.step_dt_s();
+            let attention = if expert.time_to_next_stage_s(now) < gaze.config().lead_s {
+                expert.next_attention()
+            } else {
+                expert.attention()
+            };
+            let target = expert.attention_point(env, attention)?;
+            let elsewhere: Vec<Vec3> =
+                others.iter().map(|n| env.body_pose(n).map(|p| p.0)).collect::<Result<_, _>>()?;
+            let (_, head, _) = gaze.advance(now, dt, target, &elsewhere);
+            out.push(expert.act(env, now + dt, head)?);
+        }
+        Ok(out)
+    }
+}
+
+struct PolicySlot {
+    /// (T) frames at the policy's image size, (H, W, 3) bytes each, oldest first.
+    images: VecDeque<Vec<u8>>,
+    /// (T) joint states.
+    states: VecDeque<[f32; ACTION_DIM]>,
+    /// Actions still to execute from the last chunk.
+    plan: VecDeque<[f32; ACTION_DIM]>,
+    annotation: Annotation,
+    /// The episode's own noise source (seeded by its reset seed).
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+/// Standard normal samples (Box–Muller), deterministic for the generator's state.
+pub fn gaussian(rng: &mut impl rand::Rng, n: usize) -> Vec<f32> {
+    (0..n)
+        .map(|_| {
+            let u1: f64 = 1.0 - rng.gen::<f64>(); // (0, 1]: ln is finite
+            let u2: f64 = rng.gen();
+            ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
+        })
+        .collect()
+}
+
+/// A trained policy: observation history per slot, action chunks predicted for all slots
+/// that need one in a single batch, `execute` actions of each chunk run before replanning
+/// (8 of 16, SPEC §5). At an episode's start the history is filled with copies of the first
+/// observation.
+pub struct PolicyAgent {
+    policy: Policy,
+    execute: usize,
+    slots: Vec<Option<PolicySlot>>,
+}
+
+impl PolicyAgent {
+    /// An agent for up to `envs` slots.
+    pub fn new(policy: Policy, envs: usize, execute: usize) -> Result<Self, RolloutError> {
+        if execute == 0 || execute as i64 > policy.config.chunk {
+            return Err(RolloutError::Other(format!(
+                "execute {execute} actions per chunk: must be 1..={}",
+                policy.config.chunk
+            )));
+        }
+        Ok(PolicyAgent { policy, execute, slots: (0..envs).map(|_| None).collect() })
+    }
+
+    /// The policy.
+    pub fn policy(&self) -> &Policy {
+        &self.policy
+    }
+
+    fn frame(&self, obs: &Observation) -> Vec<u8> {
+        let (h, w) = self.policy.config.image_size;
+        let img = &obs.images[&Camera::ZedLeft];
+        if (img.width, img.height) == (w as u32, h as u32) {
+            img.rgb.clone()
+        } else {
+            resize_bilinear(img, w as u32, h as u32).rgb
+        }
+    }
+}
+
+/// ImageNet-normalised (3, h, w) crop → RGB image.
+fn crop_image(t: &Tensor) -> Image {
+    let mean = Tensor::from_slice(&fovea_policy::model::IMAGENET_MEAN).view([3, 1, 1]);
+    let std = Tensor::from_slice(&fovea_policy::model::IMAGENET_STD).view([3, 1, 1]);
+    let rgb = ((t.to_device(tch::Device::Cpu) * std + mean) * 255.0).clamp(0.0, 255.0).to_kind(Kind::Uint8);
+    let (h, w) = (rgb.size()[1], rgb.size()[2]);
+    let bytes: Vec<u8> = rgb.permute([1, 2, 0]).contiguous().view([-1]).try_into().expect("u8 crop");
+    Image { width: w as u32, height: h as u32, rgb: bytes }
+}
+
+impl Agent for PolicyAgent {
+    fn begin(&mut self, slot: usize, _env: &Env, seed: u64, first: &Observation) -> Result<(), RolloutError> {
+        use rand::SeedableRng;
+        let t = self.policy.config.variant.history;
+        let frame = self.frame(first);
+        self.slots[slot] = Some(PolicySlot {
+            images: std::iter::repeat_n(frame, t).collect(),
+            states: std::iter::repeat_n(first.state, t).collect(),
+            plan: VecDeque::new(),
+            annotation: Annotation::default(),
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+        });
+        Ok(())
+    }
+
+    fn act(
+        &mut self,
+        _envs: &[Env],
+        slots: &[usize],
+        _obs: &[&Observation],
+    ) -> Result<Vec<[f32; ACTION_DIM]>, RolloutError> {
+        let cfg = &self.policy.config;
+        let (h, w) = cfg.image_size;
+        let t = cfg.variant.history as i64;
+        let need: Vec<usize> = slots
+            .iter()
+            .copied()
+            .filter(|&s| self.slots[s].as_ref().expect("begin before act").plan.is_empty())
+            .collect();
+        if !need.is_empty() {
+            let b = need.len() as i64;
+            let mut images = Vec::with_capacity((b * t * h * w * 3) as usize);
+            let mut states = Vec::with_capacity((b * t) as usize * ACTION_DIM);
+            let per_chunk = (cfg.chunk * cfg.action_dim) as usize;
+            let mut noise = Vec::with_capacity(need.len() * per_chunk);
+            for &s in &need {
+                let slot = self.slots[s].as_mut().expect("slot");
+                slot.images.iter().for_each(|i| images.extend_from_slice(i));
+                slot.states.iter().for_each(|x| states.extend_from_slice(x));
+                noise.extend(gaussian(&mut slot.rng, per_chunk));
+            }
+            let dev = self.policy.device();
+            let images = Tensor::from_slice(&images).view([b, t, h, w, 3]).to_device(dev);
+            let states = Tensor::from_slice(&states).view([b, t, ACTION_DIM as i64]).to_device(dev);
+            let noise = Tensor::from_slice(&noise).view([b, cfg.chunk, cfg.action_dim]);
+            let out = self.policy.act_from_noise(&images, &states, &noise);
+            let actions = out.actions.to_device(tch::Device::Cpu).to_kind(Kind::Float);
+            for (k, &s) in need.iter().enumerate() {
+                let chunk: Vec<f32> = actions.get(k as i64).view([-1]).try_into().expect("f32 actions");
+                let slot = self.slots[s].as_mut().expect("slot");
+                for a in chunk.chunks_exact(ACTION_DIM).take(self.execute) {
+                    slot.plan.push_back(a.try_into().expect("21 values"));
+                }
+                let gaze = out.gaze.as_ref().map(|g| {
+                    let v: Vec<f32> =
+                        g.get(k as i64).get(t - 1).to_device(tch::Device::Cpu).try_into().expect("gaze");
+                    [v[0], v[1]]
+                });
+                let heatmap = out.heatmap.as_ref().map(|hm| {
+                    let last = hm.get(k as i64).get(t - 1).to_device(tch::Device::Cpu);
+                    let (r, c) = (last.size()[0] as usize, last.size()[1] as usize);
+                    (r, c, Vec::<f32>::try_from(last.view([-1])).expect("heatmap"))
+                });
+                let crops = out
+                    .crops
+                    .as_ref()
+                    .map_or(vec![], |c| (0..t).map(|j| crop_image(&c.get(k as i64).get(j))).collect());
+                slot.annotation = Annotation { gaze, heatmap, crops };
+            }
+        }
+        Ok(slots
+            .iter()
+            .map(|&s| self.slots[s].as_mut().expect("slot").plan.pop_front().expect("a planned action"))
+            .collect())
+    }
+
+    fn observe(&mut self, slot: usize, obs: &Observation) {
+        let frame = self.frame(obs);
+        let s = self.slots[slot].as_mut().expect("slot");
+        s.images.pop_front();
+        s.images.push_back(frame);
+        s.states.pop_front();
+        s.states.push_back(obs.state);
+    }
+
+    fn annotation(&self, slot: usize) -> Annotation {
+        self.slots[slot].as_ref().map(|s| s.annotation.clone()).unwrap_or_default()
+    }
+}

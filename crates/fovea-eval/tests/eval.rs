@@ -1,0 +1,147 @@
+//! The evaluation path end to end: the scripted expert through it reaches its known success,
+//! a policy's rollouts are reproducible whatever they are batched with, an interrupted
+//! evaluation resumes, media and summaries are written.
+
+use fovea_data::windows::FrameCache;
+use fovea_eval::evaluate::{evaluate_checkpoint, evaluate_expert, read_episodes, EvalOptions};
+use fovea_eval::rollout::RolloutConfig;
+use fovea_policy::model::NormStats;
+use fovea_policy::train::{self, DatasetInfo, TrainData, TrainOptions, Weights};
+use fovea_policy::{PolicyConfig, TrainConfig, Variant as PolicyVariant};
+use fovea_sim::{Camera, Variant};
+use std::path::{Path, PathBuf};
+
+fn tmp(name: &str) -> PathBuf {
+    let p = std::env::temp_dir().join(format!("fovea-eval-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&p);
+    p
+}
+
+#[test]
+fn the_expert_through_the_rollout_path_succeeds_as_it_does_in_collection() {
+    // The scripted expert succeeds on every seed (docs/sim.md: 100/100 per variant); the
+    // rollout loop, at the policy's 8.3 Hz, must not lose that.
+    let out = tmp("expert");
+    let options = EvalOptions {
+        variants: vec![Variant::InDistribution, Variant::Distractors],
+        episodes: 2,
+        rollout: RolloutConfig { envs: 2, image_size: (64, 48), media_episodes: 0, max_steps: None },
+        ..Default::default()
+    };
+    let s = evaluate_expert(&out, &options, |_, _, _| {}).unwrap();
+    for a in &s.aggregates {
+        assert_eq!((a.successes, a.episodes), (2, 2), "{a:?}");
+        assert_eq!(a.mean_max_reward, 5.0);
+        assert!(a.ci_low > 0.3 && a.ci_high == 1.0);
+    }
+    assert_eq!(read_episodes(&out.join("episodes.jsonl")).len(), 4);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+fn tiny_checkpoint(dir: &Path) -> PathBuf {
+    // A few steps on synthetic frames: not a good policy, but a real checkpoint.
+    let (h, w) = (48usize, 64usize);
+    let mut cache = FrameCache {
+        camera: Camera::ZedLeft,
+        image_size: (w as u32, h as u32),
+        images: vec![],
+        states: vec![],
+        actions: vec![],
+        gaze: vec![],
+        episodes: vec![(0, 30)],
+    };
+    for f in 0..30 {
+        cache.images.extend((0..h * w * 3).map(|i| ((i + f * 7) % 251) as u8));
+        let state: Vec<f32> = fovea_sim::robot::GRIPPER_ARM_START
+            .iter()
+            .chain(&[1.0])
+            .chain(fovea_sim::robot::GRIPPER_ARM_START.iter().chain(&[1.0]))
+            .map(|&x| x as f32)
+            .chain(std::iter::repeat_n(0.0, 7))
+            .collect();
+        cache.states.extend(&state[..21]);
+        cache.actions.extend(&state[..21]);
+        cache.gaze.extend([0.1, -0.2]);
+    }
+    let stats = NormStats {
+        state_min: vec![-3.0; 21],
+        state_max: vec![3.0; 21],
+        action_min: vec![-3.0; 21],
+        action_max: vec![3.0; 21],
+    };
+    let data = TrainData {
+        cache: &cache,
+        dataset: DatasetInfo {
+            path: "synthetic".into(),
+            episodes: 1,
+            frames: 30,
+            has_gaze: true,
+            image_size: (64, 48),
+        },
+        stats,
+    };
+    let cfg = PolicyConfig::tiny(PolicyVariant::parse("crop+8obs").unwrap());
+    let tc =
+        TrainConfig { steps: 3, batch_size: 2, checkpoint_every: 3, ..TrainConfig::preset("tiny").unwrap() };
+    let options = TrainOptions { device: Some(tch::Device::Cpu), ..Default::default() };
+    train::train(dir, &data, cfg, tc, &options, |_| {}).unwrap();
+    train::latest_checkpoint(dir).unwrap()
+}
+
+#[test]
+fn policy_rollouts_are_reproducible_resumable_and_illustrated() {
+    tch::set_num_threads(1);
+    let run = tmp("run");
+    let ckpt = tiny_checkpoint(&run);
+    let opts = |envs, episodes| EvalOptions {
+        variants: vec![Variant::Distractors],
+        episodes,
+        rollout: RolloutConfig { envs, image_size: (64, 48), media_episodes: 1, max_steps: Some(12) },
+        device: tch::Device::Cpu,
+        ..Default::default()
+    };
+    // Two episodes batched together, and the same two one at a time after an interruption.
+    let together = tmp("together");
+    let a = evaluate_checkpoint(&ckpt, &together, &opts(2, 2), |_, _, _| {}).unwrap();
+    let apart = tmp("apart");
+    let mut seen = 0;
+    evaluate_checkpoint(&ckpt, &apart, &opts(1, 1), |_, _, _| seen += 1).unwrap();
+    // A torn line from a crash must not break resumption.
+    use std::io::Write;
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(apart.join("episodes.jsonl"))
+        .unwrap()
+        .write_all(b"{\"variant\":")
+        .unwrap();
+    let b = evaluate_checkpoint(&ckpt, &apart, &opts(1, 2), |_, _, _| seen += 1).unwrap();
+    assert_eq!(seen, 2, "the resumed evaluation ran only the missing episode");
+    let key = |p: &Path| {
+        let mut v: Vec<_> = read_episodes(&p.join("episodes.jsonl"))
+            .into_iter()
+            .map(|r| (r.seed, r.max_reward, r.sum_reward, r.steps))
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(key(&together), key(&apart), "batching must not change a rollout");
+    assert_eq!(a.aggregates[0].episodes, 2);
+    assert_eq!(b.aggregates[0].episodes, 2);
+    assert_eq!(key(&together)[0].3, 12);
+    // Media: the frame strip and the crop history of the first seed.
+    for kind in ["frames", "crops"] {
+        let f = together.join(format!("media/distractors-2000000-{kind}.png"));
+        assert!(f.is_file(), "{} missing", f.display());
+    }
+    // Another checkpoint into the same folder is refused.
+    let other = evaluate_checkpoint(
+        &ckpt,
+        &together,
+        &EvalOptions { weights: Weights::Live, ..opts(2, 2) },
+        |_, _, _| {},
+    );
+    assert!(other.unwrap_err().to_string().contains("choose another --out"));
+    for d in [run, together, apart] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}

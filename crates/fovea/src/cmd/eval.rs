@@ -1,0 +1,210 @@
+//! `fovea eval`: rollouts of a checkpoint (or of every checkpoint of a run, or of the scripted
+//! expert) over task variants, with success rates and Wilson intervals (SPEC §6).
+
+use super::train::parse_device;
+use anyhow::{bail, Result};
+use clap::Args;
+use fovea_eval::evaluate::{
+    default_eval_dir, evaluate_checkpoint, evaluate_expert, EvalOptions, EvalSummary,
+};
+use fovea_eval::rollout::RolloutConfig;
+use fovea_policy::train::{list_checkpoints, read_run_info, run_dir_of, Weights};
+use fovea_sim::Variant;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+
+/// Arguments of `fovea eval`.
+#[derive(Args, Clone, Debug)]
+pub struct EvalArgs {
+    /// A checkpoint folder (RUN/checkpoints/STEP) or a run folder (its latest checkpoint).
+    #[arg(long, required_unless_present = "expert")]
+    pub checkpoint: Option<PathBuf>,
+    /// Evaluate the scripted expert through the same rollout path instead of a policy.
+    #[arg(long, conflicts_with = "checkpoint")]
+    pub expert: bool,
+    /// Task variants, comma-separated (in-distribution, distractors, adverse, lighting).
+    #[arg(long, default_value = "in-distribution,distractors,adverse")]
+    pub variants: String,
+    /// Rollouts per variant: the first N seeds of its published list (docs/eval.md).
+    #[arg(long, default_value_t = 50)]
+    pub episodes: usize,
+    /// Environments side by side (policy inference is batched across them).
+    #[arg(long, default_value_t = 10)]
+    pub envs: usize,
+    /// Output folder (default RUN/eval/STEP; required with --expert).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Every checkpoint of the run, each into its default folder.
+    #[arg(long)]
+    pub all_checkpoints: bool,
+    /// `ema` (default) or `live` weights.
+    #[arg(long, default_value = "ema")]
+    pub weights: String,
+    /// Episodes per variant saved as pictures.
+    #[arg(long, default_value_t = 2)]
+    pub media: usize,
+    /// Actions executed per predicted chunk of 16.
+    #[arg(long, default_value_t = 8)]
+    pub execute: usize,
+    /// Steps per episode (default: the task's 91).
+    #[arg(long)]
+    pub max_steps: Option<u32>,
+    /// auto, cpu or cuda.
+    #[arg(long, default_value = "auto")]
+    pub device: String,
+    /// CPU threads for torch.
+    #[arg(long)]
+    pub threads: Option<i32>,
+}
+
+impl EvalArgs {
+    /// Evaluation of `checkpoint` with the defaults.
+    pub fn new(checkpoint: PathBuf, variants: &str, episodes: usize) -> Self {
+        EvalArgs {
+            checkpoint: Some(checkpoint),
+            expert: false,
+            variants: variants.into(),
+            episodes,
+            envs: 10,
+            out: None,
+            all_checkpoints: false,
+            weights: "ema".into(),
+            media: 2,
+            execute: 8,
+            max_steps: None,
+            device: "auto".into(),
+            threads: None,
+        }
+    }
+}
+
+fn parse_variants(list: &str) -> Result<Vec<Variant>> {
+    list.split(',').map(str::trim).filter(|s| !s.is_empty()).map(|s| Ok(s.parse::<Variant>()?)).collect()
+}
+
+/// Prints an evaluation's aggregates as a table.
+pub fn print_summary(s: &EvalSummary) {
+    println!(
+        "{} (step {}, {} weights): {:<16} {:>9} {:>16} {:>15}",
+        s.info.policy_variant,
+        s.info.step,
+        s.info.weights,
+        "variant",
+        "success",
+        "95 % interval",
+        "mean max reward"
+    );
+    for a in &s.aggregates {
+        println!(
+            "    {:<16} {:>3}/{:<3} {:>5.1} %  [{:>5.1}, {:>5.1}] %  {:>10.2}",
+            a.variant,
+            a.successes,
+            a.episodes,
+            100.0 * a.success_rate,
+            100.0 * a.ci_low,
+            100.0 * a.ci_high,
+            a.mean_max_reward
+        );
+    }
+}
+
+/// Runs `fovea eval`; returns the summaries written.
+pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
+    if let Some(n) = a.threads {
+        tch::set_num_threads(n);
+    }
+    let weights = match a.weights.as_str() {
+        "ema" => Weights::Ema,
+        "live" => Weights::Live,
+        other => bail!("unknown --weights '{other}': use ema or live"),
+    };
+    let mut options = EvalOptions {
+        variants: parse_variants(&a.variants)?,
+        episodes: a.episodes,
+        rollout: RolloutConfig {
+            envs: a.envs,
+            media_episodes: a.media,
+            max_steps: a.max_steps,
+            ..Default::default()
+        },
+        execute: a.execute,
+        weights,
+        device: parse_device(&a.device)?,
+    };
+    if a.expert {
+        let out = a.out.clone().ok_or_else(|| anyhow::anyhow!("--expert needs --out"))?;
+        let s = with_bar(&options, "expert", |cb| evaluate_expert(&out, &options, cb))?;
+        print_summary(&s);
+        println!("episodes and summary: {}", out.display());
+        return Ok(vec![s]);
+    }
+    let path = a.checkpoint.clone().expect("clap requires --checkpoint without --expert");
+    let run = run_dir_of(&path);
+    if let Some(run) = &run {
+        options.rollout.image_size = read_run_info(run)?.dataset.image_size;
+    }
+    let targets: Vec<PathBuf> = if a.all_checkpoints {
+        let run =
+            run.ok_or_else(|| anyhow::anyhow!("--all-checkpoints needs a run folder (with run.json)"))?;
+        let all = list_checkpoints(&run);
+        if all.is_empty() {
+            bail!("{} has no checkpoints yet: train it first (fovea train)", run.display());
+        }
+        all
+    } else if path.join("checkpoint.json").is_file() {
+        vec![path.clone()]
+    } else {
+        match run.as_ref().and_then(|r| fovea_policy::train::latest_checkpoint(r)) {
+            Some(c) => vec![c],
+            None => bail!(
+                "{} is neither a checkpoint folder nor a run with checkpoints (train it first: fovea train)",
+                path.display()
+            ),
+        }
+    };
+    let mut summaries = Vec::new();
+    for ckpt in &targets {
+        let out = match (&a.out, a.all_checkpoints) {
+            (Some(o), false) => o.clone(),
+            (Some(o), true) => o.join(ckpt.file_name().unwrap_or_default()),
+            (None, _) => default_eval_dir(ckpt),
+        };
+        let label = ckpt.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+        let s = with_bar(&options, &label, |cb| evaluate_checkpoint(ckpt, &out, &options, cb))?;
+        print_summary(&s);
+        println!("episodes, summary and media: {}", out.display());
+        summaries.push(s);
+    }
+    Ok(summaries)
+}
+
+fn with_bar<T>(
+    options: &EvalOptions,
+    label: &str,
+    f: impl FnOnce(
+        &mut dyn FnMut(&fovea_eval::metrics::EpisodeResult, usize, usize),
+    ) -> Result<T, fovea_eval::evaluate::EvalError>,
+) -> Result<T> {
+    let total = (options.episodes * options.variants.len()) as u64;
+    let bar = ProgressBar::new(total).with_style(
+        ProgressStyle::with_template(
+            "{prefix:>8} [{bar:30}] {pos}/{len} rollouts  {per_sec}  eta {eta}  {msg}",
+        )?
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(label.to_string());
+    let mut successes = 0;
+    let mut cb = |r: &fovea_eval::metrics::EpisodeResult, done: usize, _total: usize| {
+        successes += r.success as usize;
+        bar.set_position(done as u64);
+        bar.set_message(format!(
+            "{} seed {} → {}; {successes} successes this run",
+            r.variant,
+            r.seed,
+            if r.success { "success" } else { "fail" }
+        ));
+    };
+    let out = f(&mut cb);
+    bar.finish_and_clear();
+    Ok(out?)
+}

@@ -1,0 +1,155 @@
+//! `fovea policy`: sizes of the variants and the training-step / inference benchmark (the
+//! Rust half of bench/run_policy_bench.sh; bench/policy_torch.py is the PyTorch half).
+
+use super::train::parse_device;
+use anyhow::Result;
+use clap::{Args, Subcommand};
+use fovea_policy::model::{BatchTensors, NormStats, Policy};
+use fovea_policy::optim::{AdamW, AdamWConfig};
+use fovea_policy::train::optimisation_step;
+use fovea_policy::{PolicyConfig, TrainConfig, Variant};
+use std::time::Instant;
+use tch::{Device, Kind, Tensor};
+
+/// `fovea policy ...`
+#[derive(Subcommand)]
+pub enum PolicyCommand {
+    /// Parameter counts of every variant at a preset.
+    Info {
+        /// Preset: paper, cpu or tiny.
+        #[arg(long, default_value = "paper")]
+        preset: String,
+    },
+    /// Times training steps (forward, backward, clip, AdamW) on random data; prints one JSON line.
+    Bench(BenchArgs),
+}
+
+/// Arguments of `fovea policy bench`.
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Preset: paper, cpu or tiny.
+    #[arg(long, default_value = "cpu")]
+    preset: String,
+    /// Variant.
+    #[arg(long, default_value = "crop+8obs")]
+    variant: String,
+    /// Batch size (default: the preset's).
+    #[arg(long)]
+    batch_size: Option<usize>,
+    /// Measured steps, after one warm-up step.
+    #[arg(long, default_value_t = 5)]
+    steps: usize,
+    /// Also time `act` (one action chunk, 6 Euler steps) at batch 1 and 10.
+    #[arg(long)]
+    inference: bool,
+    /// auto, cpu or cuda.
+    #[arg(long, default_value = "auto")]
+    device: String,
+    /// CPU threads for torch.
+    #[arg(long)]
+    threads: Option<i32>,
+}
+
+fn unit_stats() -> NormStats {
+    NormStats {
+        state_min: vec![-1.0; 21],
+        state_max: vec![1.0; 21],
+        action_min: vec![-1.0; 21],
+        action_max: vec![1.0; 21],
+    }
+}
+
+/// Runs `fovea policy ...`.
+pub fn run(c: PolicyCommand) -> Result<()> {
+    match c {
+        PolicyCommand::Info { preset } => {
+            println!("{:<18} {:>12}", "variant", "parameters");
+            for name in Variant::PAPER {
+                let cfg = PolicyConfig::preset(&preset, Variant::parse(name).map_err(anyhow::Error::msg)?)
+                    .map_err(anyhow::Error::msg)?;
+                let p = Policy::new(cfg, &unit_stats(), Device::Cpu).map_err(anyhow::Error::msg)?;
+                println!("{name:<18} {:>12}", p.parameter_count());
+            }
+            Ok(())
+        }
+        PolicyCommand::Bench(a) => bench(&a),
+    }
+}
+
+fn sync(device: Device) {
+    if let Device::Cuda(i) = device {
+        tch::Cuda::synchronize(i as i64);
+    }
+}
+
+fn median_ms(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    1000.0 * v[v.len() / 2]
+}
+
+fn bench(a: &BenchArgs) -> Result<()> {
+    if let Some(n) = a.threads {
+        tch::set_num_threads(n);
+    }
+    let device = parse_device(&a.device)?;
+    let variant = Variant::parse(&a.variant).map_err(anyhow::Error::msg)?;
+    let cfg = PolicyConfig::preset(&a.preset, variant).map_err(anyhow::Error::msg)?;
+    let train = TrainConfig::preset(&a.preset).map_err(anyhow::Error::msg)?;
+    let b = a.batch_size.unwrap_or(train.batch_size) as i64;
+    tch::manual_seed(0);
+    let policy = Policy::new(cfg.clone(), &unit_stats(), device).map_err(anyhow::Error::msg)?;
+    let (h, w) = cfg.image_size;
+    let t = cfg.variant.history as i64;
+    let batch = BatchTensors {
+        images: Tensor::randint(256, [b, t, h, w, 3], (Kind::Uint8, device)),
+        states: Tensor::rand([b, t, 21], (Kind::Float, device)) * 2.0 - 1.0,
+        gaze: Tensor::rand([b, t, 2], (Kind::Float, device)) * 2.0 - 1.0,
+        actions: Tensor::rand([b, cfg.chunk, 21], (Kind::Float, device)) * 2.0 - 1.0,
+        action_pad: Tensor::zeros([b, cfg.chunk], (Kind::Bool, device)),
+    };
+    let mut opt = AdamW::new(&policy.vs, AdamWConfig::from(&train));
+    let mut times = Vec::new();
+    for i in 0..=a.steps {
+        sync(device);
+        let t0 = Instant::now();
+        optimisation_step(&policy, &mut opt, &batch, None, 1e-4, &train)
+            .map_err(|v| anyhow::anyhow!("non-finite loss {v}"))?;
+        sync(device);
+        if i > 0 {
+            times.push(t0.elapsed().as_secs_f64());
+        }
+    }
+    let mut out = serde_json::json!({
+        "impl": "fovea",
+        "preset": a.preset,
+        "variant": variant.to_string(),
+        "batch": b,
+        "parameters": policy.parameter_count(),
+        "device": format!("{device:?}").to_lowercase(),
+        "threads": tch::get_num_threads(),
+        "step_ms": median_ms(times),
+        "peak_rss_bytes": fovea_policy::memory::peak_rss_bytes(),
+    });
+    if device.is_cuda() {
+        out["cuda_process_bytes"] = fovea_policy::memory::cuda_process_bytes().into();
+    }
+    if a.inference {
+        for nb in [1i64, 10] {
+            let images = batch.images.narrow(0, 0, 1).expand([nb, -1, -1, -1, -1], false).contiguous();
+            let states = batch.states.narrow(0, 0, 1).expand([nb, -1, -1], false).contiguous();
+            let mut lat = Vec::new();
+            for i in 0..6 {
+                sync(device);
+                let t0 = Instant::now();
+                let _ = policy.act(&images, &states);
+                sync(device);
+                if i > 0 {
+                    lat.push(t0.elapsed().as_secs_f64());
+                }
+            }
+            out[format!("act_b{nb}_ms")] = median_ms(lat).into();
+        }
+    }
+    println!("{out}");
+    Ok(())
+}

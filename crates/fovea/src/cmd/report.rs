@@ -1,0 +1,39 @@
+//! `fovea report`: the paper's tables and figures from run folders.
+
+use anyhow::Result;
+use clap::Args;
+use fovea_eval::report::{load_run, write_report};
+use std::path::PathBuf;
+
+/// Arguments of `fovea report`.
+#[derive(Args, Clone, Debug)]
+pub struct ReportArgs {
+    /// Run folders (each trained with fovea train and evaluated with fovea eval).
+    #[arg(required = true)]
+    pub runs: Vec<PathBuf>,
+    /// Report folder (report.md and PNG figures).
+    #[arg(long, default_value = "report")]
+    pub out: PathBuf,
+    /// A dataset with both stereo cameras: its first episode is drawn with gaze (Figure 6).
+    #[arg(long)]
+    pub dataset: Option<PathBuf>,
+}
+
+/// Runs `fovea report`; returns the path of report.md.
+pub fn run(a: &ReportArgs) -> Result<PathBuf> {
+    let runs = a.runs.iter().map(|r| load_run(r)).collect::<Result<Vec<_>, _>>()?;
+    let mut demonstration = None;
+    if let Some(d) = &a.dataset {
+        std::fs::create_dir_all(&a.out)?;
+        let strip = a.out.join("demonstration_with_gaze.png");
+        super::dataset::run(super::dataset::DatasetCommand::Show(super::dataset::ShowArgs::new(
+            d.clone(),
+            0,
+            strip.clone(),
+        )))?;
+        demonstration = Some(strip);
+    }
+    let path = write_report(&runs, &a.out, demonstration.as_deref())?;
+    println!("report: {}", path.display());
+    Ok(path)
+}

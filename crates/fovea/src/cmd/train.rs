@@ -1,0 +1,210 @@
+//! `fovea train`: trains one policy variant on a dataset into a run folder (SPEC §5).
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use fovea_data::reader::Dataset;
+use fovea_data::windows::{default_cache_dir, FrameCache};
+use fovea_policy::train::{self, DatasetInfo, Event, TrainData, TrainOptions};
+use fovea_policy::{PolicyConfig, TrainConfig, Variant};
+use fovea_sim::Camera;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+
+/// Arguments of `fovea train`.
+#[derive(Args, Clone, Debug)]
+pub struct TrainArgs {
+    /// The LeRobot dataset (zed_cam_left images; gaze for crop variants).
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// Ablation variant: 1obs, 8obs, crop+1obs, crop+8obs, downscaled+1obs, downscaled+8obs.
+    #[arg(long, default_value = "crop+8obs")]
+    pub variant: String,
+    /// Size preset: `paper` (SPEC §5 exactly, for a GPU), `cpu` (trains on 2 cores in hours),
+    /// `tiny` (smoke tests).
+    #[arg(long, default_value = "paper")]
+    pub preset: String,
+    /// Run folder (created; with --resume, continued).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Optimiser steps (default: the preset's; 100 000 for `paper`).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Windows per batch (default: the preset's; 64 for `paper`).
+    #[arg(long)]
+    pub batch_size: Option<usize>,
+    /// Peak learning rate (default 1e-4).
+    #[arg(long)]
+    pub lr: Option<f64>,
+    /// Checkpoint every N steps (default: the preset's).
+    #[arg(long)]
+    pub checkpoint_every: Option<u64>,
+    /// Seed of initialisation, sampling, crops, noise and dropout.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Train on the first N episodes only (the paper used the first 100 of 200).
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    /// Continue the run in --out from its latest checkpoint, exactly.
+    #[arg(long)]
+    pub resume: bool,
+    /// Stop after N steps of this invocation (with a checkpoint); --resume continues.
+    #[arg(long)]
+    pub stop_after: Option<u64>,
+    /// torchvision ResNet18 ImageNet weights as safetensors (scripts/convert-resnet18.py);
+    /// random initialisation without it. Fits the `paper` preset's widths only.
+    #[arg(long)]
+    pub resnet18_weights: Option<PathBuf>,
+    /// Let the action loss's gradient reach the crop position (the reference cannot).
+    #[arg(long)]
+    pub crop_gradient: bool,
+    /// `auto` (CUDA when present), `cpu` or `cuda`.
+    #[arg(long, default_value = "auto")]
+    pub device: String,
+    /// CPU threads for torch (default: all cores).
+    #[arg(long)]
+    pub threads: Option<i32>,
+    /// No progress bar (logs a line per checkpoint instead).
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl TrainArgs {
+    /// A `cpu`-preset run of `variant` on `dataset` (used by the demo and the ablation).
+    pub fn new(dataset: PathBuf, variant: &str, preset: &str, out: PathBuf) -> Self {
+        TrainArgs {
+            dataset,
+            variant: variant.into(),
+            preset: preset.into(),
+            out,
+            steps: None,
+            batch_size: None,
+            lr: None,
+            checkpoint_every: None,
+            seed: 0,
+            episodes: None,
+            resume: false,
+            stop_after: None,
+            resnet18_weights: None,
+            crop_gradient: false,
+            device: "auto".into(),
+            threads: None,
+            quiet: false,
+        }
+    }
+}
+
+/// The device named on the command line.
+pub fn parse_device(name: &str) -> Result<tch::Device> {
+    match name {
+        "auto" => Ok(tch::Device::cuda_if_available()),
+        "cpu" => Ok(tch::Device::Cpu),
+        "cuda" if tch::Cuda::is_available() => Ok(tch::Device::Cuda(0)),
+        "cuda" => bail!("--device cuda: no CUDA device is visible to libtorch (use --device cpu or auto)"),
+        other => bail!("unknown --device '{other}': use auto, cpu or cuda"),
+    }
+}
+
+/// Runs `fovea train`.
+pub fn run(a: TrainArgs) -> Result<()> {
+    let variant = Variant::parse(&a.variant).map_err(anyhow::Error::msg)?;
+    let mut policy = PolicyConfig::preset(&a.preset, variant).map_err(anyhow::Error::msg)?;
+    policy.crop_gradient = a.crop_gradient;
+    let preset_train = TrainConfig::preset(&a.preset).map_err(anyhow::Error::msg)?;
+    let mut cfg = TrainConfig {
+        steps: a.steps.unwrap_or(preset_train.steps),
+        batch_size: a.batch_size.unwrap_or(preset_train.batch_size),
+        lr: a.lr.unwrap_or(preset_train.lr),
+        checkpoint_every: a.checkpoint_every.unwrap_or(preset_train.checkpoint_every),
+        seed: a.seed,
+        ..preset_train
+    };
+    cfg.log_every = cfg.log_every.min(cfg.checkpoint_every).max(1);
+    let device = parse_device(&a.device)?;
+    if let Some(n) = a.threads {
+        tch::set_num_threads(n);
+    }
+
+    let dataset = Dataset::open(&a.dataset)
+        .with_context(|| format!("opening the training dataset {}", a.dataset.display()))?;
+    let camera: Camera = policy.camera.parse()?;
+    let (h, w) = policy.image_size;
+    let t = std::time::Instant::now();
+    let (mut cache, loaded) =
+        FrameCache::load_or_build(&dataset, camera, (w as u32, h as u32), &default_cache_dir())?;
+    if let Some(n) = a.episodes {
+        if n == 0 || n > cache.episodes.len() {
+            bail!("--episodes {n}: the dataset has {} episodes", cache.episodes.len());
+        }
+        cache.episodes.truncate(n);
+    }
+    let frames: usize = cache.episodes.iter().map(|e| e.1).sum();
+    eprintln!(
+        "frames: {} episodes, {frames} frames of {camera} at {w}×{h} ({} in {:.1} s)",
+        cache.episodes.len(),
+        if loaded { "cache loaded" } else { "decoded" },
+        t.elapsed().as_secs_f64()
+    );
+    let stats = train::norm_stats_from(&dataset.stats()?)?;
+    let data = TrainData {
+        cache: &cache,
+        dataset: DatasetInfo {
+            path: a.dataset.display().to_string(),
+            episodes: cache.episodes.len(),
+            frames,
+            has_gaze: dataset.has_feature("left_eye"),
+            image_size: dataset.spec().image_size,
+        },
+        stats,
+    };
+    let options = TrainOptions {
+        resume: a.resume,
+        stop_after: a.stop_after,
+        resnet18_weights: a.resnet18_weights.clone(),
+        device: Some(device),
+    };
+
+    let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(cfg.steps) };
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len} steps  {msg}  eta {eta}")?
+            .progress_chars("=> "),
+    );
+    bar.set_prefix(variant.to_string());
+    let summary = train::train(&a.out, &data, policy, cfg, &options, |e| match e {
+        Event::Start { step, total, parameters } => {
+            bar.set_length(total);
+            bar.set_position(step);
+            bar.reset_eta();
+            bar.println(format!(
+                "{} {variant} ({}, {:.1} M parameters) on {device:?} at step {step} of {total} → {}",
+                if step == 0 { "training" } else { "resuming" },
+                a.preset,
+                parameters as f64 / 1e6,
+                a.out.display()
+            ));
+        }
+        Event::Step(m) => {
+            bar.set_position(m.step);
+            bar.set_message(format!(
+                "loss {:.4} (flow {:.4} gaze {:.4})  lr {:.1e}  {:.2} steps/s",
+                m.loss, m.flow_loss, m.gaze_loss, m.lr, m.steps_per_s
+            ));
+        }
+        Event::Checkpoint(path) => {
+            if a.quiet {
+                eprintln!("checkpoint {}", path.display());
+            }
+        }
+    })?;
+    bar.finish();
+    println!(
+        "trained {} steps in {:.0} s ({:.2} steps/s) on {}; peak memory {:.2} GiB ({}); run: {}",
+        summary.steps,
+        summary.wall_time_s,
+        summary.steps_per_s,
+        summary.device,
+        summary.peak_memory_bytes as f64 / (1u64 << 30) as f64,
+        summary.memory_kind,
+        a.out.display()
+    );
+    Ok(())
+}
