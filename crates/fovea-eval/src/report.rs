@@ -161,6 +161,8 @@ fn success_chart(
             .x_desc("training step")
             .y_desc("success % (Wilson 95 %)")
             .x_labels(5)
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y:.0}"))
             .draw()
             .map_err(|e| draw(&e))?;
         for (label, color, pts) in &series {
@@ -201,7 +203,13 @@ fn loss_chart(path: &Path, runs: &[&RunReport]) -> Result<(), ReportError> {
         .y_label_area_size(50)
         .build_cartesian_2d(0f64..max_step, 0f64..max_loss * 1.05)
         .map_err(|e| draw(&e))?;
-    chart.configure_mesh().x_desc("training step").y_desc("loss").draw().map_err(|e| draw(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("training step")
+        .y_desc("loss")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .draw()
+        .map_err(|e| draw(&e))?;
     for (k, r) in runs.iter().enumerate() {
         let c = PALETTE[k % PALETTE.len()];
         // A running mean over ~2 % of the run smooths the per-step noise.

@@ -223,6 +223,36 @@ mod tests {
     }
 
     #[test]
+    fn torchvision_weights_load_by_name_into_both_norms() {
+        tch::manual_seed(2);
+        let dir = std::env::temp_dir().join(format!("fovea-resnet-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("resnet18.safetensors");
+        // A "torchvision" state dict: a BatchNorm trunk at the root, plus an fc layer.
+        let src = nn::VarStore::new(Device::Cpu);
+        let _ = ResNet18::new(src.root(), Norm::Batch, 16);
+        let _ = src.root().var("fc.weight", &[10, 128], nn::Init::Const(1.0));
+        src.save(&file).unwrap();
+        let src_vars = src.variables();
+        for norm in [Norm::Batch, Norm::Group] {
+            let vs = nn::VarStore::new(Device::Cpu);
+            let _ = ResNet18::new(vs.root() / "encoder", norm, 16);
+            let n = load_torchvision_weights(&vs, "encoder", &file).unwrap();
+            let dst = vs.variables();
+            assert_eq!(n, dst.len(), "{norm:?}: every variable comes from the file");
+            for key in ["conv1.weight", "layer3.1.conv2.weight", "layer2.0.bn1.weight"] {
+                assert!(dst[&format!("encoder.{key}")].equal(&src_vars[key]), "{key}");
+            }
+        }
+        // Another width does not fit, and says so.
+        let vs = nn::VarStore::new(Device::Cpu);
+        let _ = ResNet18::new(vs.root() / "encoder", Norm::Group, 32);
+        let e = load_torchvision_weights(&vs, "encoder", &file).unwrap_err();
+        assert!(e.contains("base width 64"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
     fn group_norm_trunk_is_batch_independent() {
         tch::manual_seed(0);
         let vs = nn::VarStore::new(Device::Cpu);

@@ -76,15 +76,18 @@ impl Image {
     }
 
     /// Blends a heatmap of probabilities (`rows × cols`, row-major, any scale) over the image,
-    /// stretched to its size: transparent at 0, warm and opaque towards the maximum.
+    /// stretched to its size: transparent at its minimum, warm and opaque towards its maximum.
     pub fn overlay_heatmap(&mut self, heat: &[f32], (rows, cols): (usize, usize)) {
         assert_eq!(heat.len(), rows * cols, "heatmap of {rows}×{cols} needs {} values", rows * cols);
-        let max = heat.iter().copied().fold(f32::MIN_POSITIVE, f32::max);
+        // Stretched between its minimum and maximum: a flat (uninformative) map tints nothing.
+        let max = heat.iter().copied().fold(f32::MIN, f32::max);
+        let min = heat.iter().copied().fold(f32::MAX, f32::min);
+        let range = (max - min).max(f32::MIN_POSITIVE);
         for y in 0..self.height {
             for x in 0..self.width {
                 let r = (y as usize * rows) / self.height as usize;
                 let c = (x as usize * cols) / self.width as usize;
-                let v = (heat[r * cols + c] / max).clamp(0.0, 1.0);
+                let v = ((heat[r * cols + c] - min) / range).clamp(0.0, 1.0);
                 let color = [255.0, 255.0 * (1.0 - v).min(0.8) + 40.0 * v, 40.0];
                 let alpha = 0.75 * v;
                 let i = ((y * self.width + x) * 3) as usize;

@@ -66,6 +66,16 @@ pub struct TrainArgs {
     /// No progress bar (logs a line per checkpoint instead).
     #[arg(long)]
     pub quiet: bool,
+    /// Evaluate the checkpoints whose step is a multiple of N while training (into
+    /// RUN/eval/STEP, as `fovea eval` does).
+    #[arg(long)]
+    pub eval_every: Option<u64>,
+    /// Rollouts per task variant of those evaluations.
+    #[arg(long, default_value_t = 10)]
+    pub eval_episodes: usize,
+    /// Task variants of those evaluations.
+    #[arg(long, default_value = "in-distribution,distractors,adverse")]
+    pub eval_variants: String,
 }
 
 impl TrainArgs {
@@ -89,6 +99,9 @@ impl TrainArgs {
             device: "auto".into(),
             threads: None,
             quiet: false,
+            eval_every: None,
+            eval_episodes: 10,
+            eval_variants: "in-distribution,distractors,adverse".into(),
         }
     }
 }
@@ -169,18 +182,27 @@ pub fn run(a: TrainArgs) -> Result<()> {
             .progress_chars("=> "),
     );
     bar.set_prefix(variant.to_string());
+    if a.eval_every == Some(0) {
+        bail!("--eval-every must be at least 1 step");
+    }
+    let mut eval_error = None;
     let summary = train::train(&a.out, &data, policy, cfg, &options, |e| match e {
         Event::Start { step, total, parameters } => {
             bar.set_length(total);
             bar.set_position(step);
             bar.reset_eta();
-            bar.println(format!(
+            let line = format!(
                 "{} {variant} ({}, {:.1} M parameters) on {device:?} at step {step} of {total} → {}",
                 if step == 0 { "training" } else { "resuming" },
                 a.preset,
                 parameters as f64 / 1e6,
                 a.out.display()
-            ));
+            );
+            if a.quiet {
+                eprintln!("{line}");
+            } else {
+                bar.println(line);
+            }
         }
         Event::Step(m) => {
             bar.set_position(m.step);
@@ -193,9 +215,23 @@ pub fn run(a: TrainArgs) -> Result<()> {
             if a.quiet {
                 eprintln!("checkpoint {}", path.display());
             }
+            let step: u64 = path.file_name().and_then(|n| n.to_str()?.parse().ok()).unwrap_or(0);
+            if let (Some(every), None) = (a.eval_every, &eval_error) {
+                if step % every == 0 {
+                    let mut e =
+                        super::eval::EvalArgs::new(path.to_path_buf(), &a.eval_variants, a.eval_episodes);
+                    e.device = a.device.clone();
+                    if let Err(err) = bar.suspend(|| super::eval::run(e)) {
+                        eval_error = Some(err);
+                    }
+                }
+            }
         }
     })?;
     bar.finish();
+    if let Some(err) = eval_error {
+        return Err(err.context("evaluating a checkpoint during training (the training itself finished)"));
+    }
     println!(
         "trained {} steps in {:.0} s ({:.2} steps/s) on {}; peak memory {:.2} GiB ({}); run: {}",
         summary.steps,

@@ -1,0 +1,189 @@
+//! Train → evaluate → report through the CLI on a tiny dataset and model, with the errors a
+//! user meets on the way.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn fovea(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_fovea"))
+        .args(args)
+        .env("OMP_NUM_THREADS", "1")
+        .output()
+        .expect("run fovea")
+}
+
+fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+fn ok(o: &Output) -> String {
+    assert!(o.status.success(), "{}", text(o));
+    text(o)
+}
+
+fn fails(o: &Output) -> String {
+    assert!(!o.status.success(), "expected a failure:\n{}", text(o));
+    text(o)
+}
+
+fn tempdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fovea-learn-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn train_evaluate_and_report_from_the_command_line() {
+    let dir = tempdir("loop");
+    let data = dir.join("data");
+    let run = dir.join("run");
+    let (d, r) = (data.to_str().unwrap(), run.to_str().unwrap());
+    // FOVEA_CACHE keeps the frame cache of this throw-away dataset out of the user's cache.
+    std::env::set_var("FOVEA_CACHE", dir.join("cache"));
+    ok(&fovea(&[
+        "collect",
+        "scripted",
+        "--episodes",
+        "2",
+        "--out",
+        d,
+        "--cameras",
+        "zed_cam_left,zed_cam_right",
+        "--width",
+        "64",
+        "--height",
+        "48",
+    ]));
+    let train = |extra: &[&str]| {
+        let mut args = vec![
+            "train",
+            "--dataset",
+            d,
+            "--variant",
+            "crop+8obs",
+            "--preset",
+            "tiny",
+            "--out",
+            r,
+            "--device",
+            "cpu",
+            "--threads",
+            "1",
+            "--quiet",
+        ];
+        args.extend_from_slice(extra);
+        fovea(&args)
+    };
+    let out = ok(&train(&[
+        "--steps",
+        "20",
+        "--checkpoint-every",
+        "10",
+        "--eval-every",
+        "20",
+        "--eval-episodes",
+        "1",
+        "--eval-variants",
+        "in-distribution",
+    ]));
+    assert!(out.contains("trained 20 steps"), "{out}");
+    assert!(run.join("checkpoints/000010/ema.safetensors").is_file());
+    assert!(run.join("eval/000020/summary.json").is_file(), "periodic evaluation: {out}");
+    assert!(fails(&train(&["--steps", "30"])).contains("--resume"));
+    let other = fovea(&[
+        "train",
+        "--dataset",
+        d,
+        "--variant",
+        "1obs",
+        "--preset",
+        "tiny",
+        "--out",
+        r,
+        "--device",
+        "cpu",
+        "--resume",
+    ]);
+    assert!(fails(&other).contains("same variant"));
+    let out = ok(&train(&["--steps", "30", "--resume"]));
+    assert!(out.contains("resuming") && out.contains("trained 30 steps"), "{out}");
+
+    // Evaluation of the run's latest checkpoint, and of every checkpoint.
+    let out = ok(&fovea(&[
+        "eval",
+        "--checkpoint",
+        r,
+        "--variants",
+        "distractors",
+        "--episodes",
+        "1",
+        "--envs",
+        "1",
+        "--max-steps",
+        "6",
+        "--device",
+        "cpu",
+    ]));
+    assert!(out.contains("distractors") && (out.contains("0/1") || out.contains("1/1")), "{out}");
+    assert!(run.join("eval/000030/episodes.jsonl").is_file());
+    let out = ok(&fovea(&[
+        "eval",
+        "--checkpoint",
+        r,
+        "--all-checkpoints",
+        "--variants",
+        "adverse",
+        "--episodes",
+        "1",
+        "--max-steps",
+        "3",
+        "--media",
+        "0",
+        "--out",
+        dir.join("all").to_str().unwrap(),
+        "--device",
+        "cpu",
+    ]));
+    assert_eq!(out.matches("adverse").count(), 3, "three checkpoints: {out}");
+
+    // The report.
+    let report = dir.join("report");
+    ok(&fovea(&["report", r, "--out", report.to_str().unwrap(), "--dataset", d]));
+    let md = std::fs::read_to_string(report.join("report.md")).unwrap();
+    for needle in [
+        "Table 1",
+        "success_vs_step.png",
+        "training_loss.png",
+        "heatmaps-run.png",
+        "demonstration_with_gaze.png",
+    ] {
+        assert!(md.contains(needle), "report.md lacks {needle}:\n{md}");
+    }
+    for f in ["success_vs_step.png", "training_loss.png", "crops-run.png", "demonstration_with_gaze.png"] {
+        assert!(report.join(f).is_file(), "{f}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_requests_say_what_to_do() {
+    let dir = tempdir("bad");
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let e = empty.to_str().unwrap();
+    assert!(
+        fails(&fovea(&["train", "--dataset", e, "--out", e, "--variant", "zoom+1obs"])).contains("crop+8obs")
+    );
+    assert!(fails(&fovea(&["train", "--dataset", e, "--out", e, "--preset", "huge"]))
+        .contains("paper, cpu, tiny"));
+    assert!(fails(&fovea(&["train", "--dataset", e, "--out", e, "--device", "tpu"]))
+        .contains("auto, cpu or cuda"));
+    assert!(fails(&fovea(&["train", "--dataset", e, "--out", e])).contains("training dataset"));
+    assert!(fails(&fovea(&["eval", "--checkpoint", e])).contains("neither a checkpoint"));
+    assert!(fails(&fovea(&["eval", "--checkpoint", e, "--variants", "moon"])).contains("in-distribution"));
+    assert!(fails(&fovea(&["report", e])).contains("not a run folder"));
+    let info = ok(&fovea(&["policy", "info", "--preset", "tiny"]));
+    assert_eq!(info.lines().count(), 7, "{info}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
