@@ -231,7 +231,7 @@ mod tests {
         // A "torchvision" state dict: a BatchNorm trunk at the root, plus an fc layer.
         let src = nn::VarStore::new(Device::Cpu);
         let _ = ResNet18::new(src.root(), Norm::Batch, 16);
-        let _ = src.root().var("fc.weight", &[10, 128], nn::Init::Const(1.0));
+        let _ = (src.root() / "fc").var("weight", &[10, 128], nn::Init::Const(1.0));
         src.save(&file).unwrap();
         let src_vars = src.variables();
         for norm in [Norm::Batch, Norm::Group] {
