@@ -508,7 +508,7 @@ pub fn train(
             steps_per_s: (step - window_start.1) as f64 / window_s.max(1e-9),
             elapsed_s,
         };
-        if step % train_cfg.log_every.max(1) == 0 || step == stop_at {
+        if step.is_multiple_of(train_cfg.log_every.max(1)) || step == stop_at {
             use std::io::Write;
             let line = serde_json::to_string(&m).expect("serialisable") + "\n";
             metrics_file
@@ -518,7 +518,7 @@ pub fn train(
             window_start = (Instant::now(), step);
         }
         on_event(Event::Step(&m));
-        if step % train_cfg.checkpoint_every.max(1) == 0 || step == stop_at {
+        if step.is_multiple_of(train_cfg.checkpoint_every.max(1)) || step == stop_at {
             peak = peak.max(memory::peak_bytes(device));
             let dir = save_checkpoint(run_dir, step, &policy, &opt, &ema, &train_cfg, elapsed_s, peak)?;
             summary_of(run_dir, &policy, step, elapsed_s, peak, baseline_rss)?;

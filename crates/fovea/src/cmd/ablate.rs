@@ -130,7 +130,7 @@ pub fn run_config(c: &AblationConfig) -> Result<PathBuf> {
         let checkpoints = fovea_policy::train::list_checkpoints(&run_dir);
         let k = c.evaluate_every_checkpoint.max(1);
         for (i, ckpt) in checkpoints.iter().enumerate() {
-            if (i + 1) % k != 0 && i + 1 != checkpoints.len() {
+            if !(i + 1).is_multiple_of(k) && i + 1 != checkpoints.len() {
                 continue;
             }
             let mut e = EvalArgs::new(ckpt.clone(), &c.eval_variants.join(","), c.eval_episodes);

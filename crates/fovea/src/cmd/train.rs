@@ -217,7 +217,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
             }
             let step: u64 = path.file_name().and_then(|n| n.to_str()?.parse().ok()).unwrap_or(0);
             if let (Some(every), None) = (a.eval_every, &eval_error) {
-                if step % every == 0 {
+                if step.is_multiple_of(every) {
                     let mut e =
                         super::eval::EvalArgs::new(path.to_path_buf(), &a.eval_variants, a.eval_episodes);
                     e.device = a.device.clone();
