@@ -479,22 +479,37 @@ pub fn train(
     let mut window_start = (Instant::now(), step);
     let stop_at = options.stop_after.map_or(train_cfg.steps, |n| (step + n).min(train_cfg.steps));
     let mut peak = peak_before;
+    let profile_steps = std::env::var_os("FOVEA_PROFILE_STEPS").is_some();
     on_event(Event::Start { step, total: train_cfg.steps, parameters });
     while step < stop_at {
         let seed = step_seed(train_cfg.seed, step);
         tch::manual_seed(seed as i64);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let offset = (rng.gen_range(0..=h - ch), rng.gen_range(0..=w - cw));
+        let t_data = Instant::now();
         let picks = sampler.next_batch(train_cfg.batch_size);
         cache.fill_batch(&spec, &picks, &mut batch);
         let tensors =
             BatchTensors::from_batch(&batch, spec.history as i64, spec.chunk as i64, (h, w), device);
+        let data_s = t_data.elapsed().as_secs_f64();
+        let t_step = Instant::now();
 
         let lr = cosine_lr(step, train_cfg.lr, train_cfg.warmup_steps, train_cfg.steps);
         let done = optimisation_step(&policy, &mut opt, &tensors, Some(offset), lr, &train_cfg)
             .map_err(|value| TrainError::NonFinite { step: step + 1, value })?;
         step += 1;
+        let step_s = t_step.elapsed().as_secs_f64();
+        let t_ema = Instant::now();
         ema.update(step);
+        // A per-step breakdown on stderr for diagnosing throughput (docs/policy.md).
+        if profile_steps {
+            eprintln!(
+                "step {step}: data {:.1} ms, optimisation {:.1} ms, ema {:.1} ms",
+                data_s * 1e3,
+                step_s * 1e3,
+                t_ema.elapsed().as_secs_f64() * 1e3
+            );
+        }
 
         let elapsed_s = elapsed_before + start.elapsed().as_secs_f64();
         let window_s = window_start.0.elapsed().as_secs_f64();
