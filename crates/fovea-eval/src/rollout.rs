@@ -7,9 +7,8 @@
 use crate::metrics::EpisodeResult;
 use fovea_data::windows::resize_bilinear;
 use fovea_policy::Policy;
-use fovea_sim::expert::ScriptedExpert;
-use fovea_sim::gaze::{GazeConfig, SyntheticGaze};
-use fovea_sim::geometry::Vec3;
+use fovea_sim::expert::GazingExpert;
+use fovea_sim::gaze::GazeConfig;
 use fovea_sim::robot::ACTION_DIM;
 use fovea_sim::{Camera, Env, EnvConfig, Image, Observation, SimError, Variant};
 use std::collections::VecDeque;
@@ -169,7 +168,7 @@ pub fn run_rollouts(
 /// The scripted expert with its synthetic gaze driving the camera arm, as in collection.
 pub struct ExpertAgent {
     gaze_config: GazeConfig,
-    slots: Vec<Option<(ScriptedExpert, SyntheticGaze, Vec<String>)>>,
+    slots: Vec<Option<GazingExpert>>,
 }
 
 impl ExpertAgent {
@@ -181,14 +180,7 @@ impl ExpertAgent {
 
 impl Agent for ExpertAgent {
     fn begin(&mut self, slot: usize, env: &Env, seed: u64, _first: &Observation) -> Result<(), RolloutError> {
-        let expert = ScriptedExpert::new(env)?;
-        let look = fovea_sim::expert::initial_look_point(env)?;
-        let gaze = SyntheticGaze::new(seed, self.gaze_config, look);
-        let others = env
-            .layout()
-            .map(|l| l.objects.iter().map(|o| o.name.clone()).filter(|n| n != "needle").collect())
-            .unwrap_or_default();
-        self.slots[slot] = Some((expert, gaze, others));
+        self.slots[slot] = Some(GazingExpert::new(env, seed, self.gaze_config)?);
         Ok(())
     }
 
@@ -198,24 +190,13 @@ impl Agent for ExpertAgent {
         slots: &[usize],
         _obs: &[&Observation],
     ) -> Result<Vec<[f32; ACTION_DIM]>, RolloutError> {
-        let mut out = Vec::with_capacity(slots.len());
-        for &slot in slots {
-            let env = &envs[slot];
-            let (expert, gaze, others) = self.slots[slot].as_mut().expect("begin before act");
-            let now = env.time_s();
-            let dt = env.config().rate.step_dt_s();
-            let attention = if expert.time_to_next_stage_s(now) < gaze.config().lead_s {
-                expert.next_attention()
-            } else {
-                expert.attention()
-            };
-            let target = expert.attention_point(env, attention)?;
-            let elsewhere: Vec<Vec3> =
-                others.iter().map(|n| env.body_pose(n).map(|p| p.0)).collect::<Result<_, _>>()?;
-            let (_, head, _) = gaze.advance(now, dt, target, &elsewhere);
-            out.push(expert.act(env, now + dt, head)?);
-        }
-        Ok(out)
+        slots
+            .iter()
+            .map(|&slot| {
+                let expert = self.slots[slot].as_mut().expect("begin before act");
+                Ok(expert.step(&envs[slot])?.1)
+            })
+            .collect()
     }
 }
 

@@ -386,11 +386,66 @@ pub fn site_transform(env: &Env, site: &str) -> Result<[f32; 16], SimError> {
 }
 
 /// Where the stereo camera looks in its start pose: its optical axis meets the table.
-pub fn initial_look_point(env: &Env) -> Result<Vec3, SimError> {
+fn initial_look_point(env: &Env) -> Result<Vec3, SimError> {
     let (eye, m) = env.site_pose("camera/optical_center")?;
     let axis = [m[0], m[3], m[6]];
     let t = if axis[2] < -1e-6 { -eye[2] / axis[2] } else { 0.5 };
     Ok(geometry::add_scaled(eye, t, axis))
+}
+
+/// The scripted expert paired with its synthetic gaze, as collection and evaluation both run
+/// it: each step picks what to attend to (looking ahead before a stage change), advances the
+/// gaze model towards it, and points the camera arm at the head direction.
+pub struct GazingExpert {
+    /// The expert.
+    pub expert: ScriptedExpert,
+    /// Its gaze model.
+    pub gaze: SyntheticGaze,
+    /// Bodies other than the needle that glances may go to.
+    elsewhere: Vec<String>,
+}
+
+/// Where the gazing expert looked at one step.
+#[derive(Clone, Copy, Debug)]
+pub struct Look {
+    /// Gaze point, world frame.
+    pub point: Vec3,
+    /// Head (camera-arm) target, world frame.
+    pub head: Vec3,
+    /// True during a glance away.
+    pub glancing: bool,
+}
+
+impl GazingExpert {
+    /// Plans from the current scene (call right after reset).
+    pub fn new(env: &Env, seed: u64, gaze_config: GazeConfig) -> Result<Self, SimError> {
+        let expert = ScriptedExpert::new(env)?;
+        let gaze = SyntheticGaze::new(seed, gaze_config, initial_look_point(env)?);
+        let elsewhere = env
+            .layout()
+            .map(|l| l.objects.iter().map(|o| o.name.clone()).filter(|n| n != "needle").collect())
+            .unwrap_or_default();
+        Ok(GazingExpert { expert, gaze, elsewhere })
+    }
+
+    /// Where to look and the action for the env step that starts now.
+    pub fn step(&mut self, env: &Env) -> Result<(Look, [f32; ACTION_DIM]), SimError> {
+        let now = env.time_s();
+        let dt = env.config().rate.step_dt_s();
+        let attention = if self.expert.time_to_next_stage_s(now) < self.gaze.config().lead_s {
+            self.expert.next_attention()
+        } else {
+            self.expert.attention()
+        };
+        let target = self.expert.attention_point(env, attention)?;
+        let mut elsewhere = Vec::with_capacity(self.elsewhere.len());
+        for name in &self.elsewhere {
+            elsewhere.push(env.body_pose(name)?.0);
+        }
+        let (point, head, glancing) = self.gaze.advance(now, dt, target, &elsewhere);
+        let action = self.expert.act(env, now + dt, head)?;
+        Ok((Look { point, head, glancing }, action))
+    }
 }
 
 /// Runs one scripted episode with synthetic gaze from `reset(seed, variant)` to success or the
@@ -405,29 +460,11 @@ pub fn run_scripted_episode(
     mut on_frame: impl FnMut(DemoFrame) -> Result<(), SimError>,
 ) -> Result<EpisodeSummary, SimError> {
     let mut observation = env.reset(seed, variant)?;
-    let mut expert = ScriptedExpert::new(env)?;
-    let mut gaze = SyntheticGaze::new(seed, gaze_config, initial_look_point(env)?);
-    let dt = env.config().rate.step_dt_s();
-    let elsewhere_names: Vec<String> = env
-        .layout()
-        .map(|l| l.objects.iter().map(|o| o.name.clone()).filter(|n| n != "needle").collect())
-        .unwrap_or_default();
+    let mut agent = GazingExpert::new(env, seed, gaze_config)?;
     let (mut frames, mut max_reward) = (0, 0);
     loop {
-        let now = env.time_s();
-        let attention = if expert.time_to_next_stage_s(now) < gaze.config().lead_s {
-            expert.next_attention()
-        } else {
-            expert.attention()
-        };
-        let target = expert.attention_point(env, attention)?;
-        let mut elsewhere = Vec::with_capacity(elsewhere_names.len() + 1);
-        for name in &elsewhere_names {
-            elsewhere.push(env.body_pose(name)?.0);
-        }
-        let (point, head, glancing) = gaze.advance(now, dt, target, &elsewhere);
-        let sample = gaze.sample(env, point, head, glancing, gaze_image_size)?;
-        let action = expert.act(env, now + dt, head)?;
+        let (look, action) = agent.step(env)?;
+        let sample = agent.gaze.sample(env, look.point, look.head, look.glancing, gaze_image_size)?;
         let ee_poses = [
             site_transform(env, "left/tcp")?,
             site_transform(env, "right/tcp")?,
