@@ -195,6 +195,31 @@ pub struct Frame {
     pub vectors: BTreeMap<&'static str, Vec<f32>>,
 }
 
+impl Frame {
+    /// A frame of a demonstration, keyed as the datasets store it: what the robot saw
+    /// (`observation`), the joint targets commanded from it, the gaze of each eye (normalised,
+    /// SPEC §3) and the end-effector poses (left TCP, right TCP, camera optical centre; 4×4
+    /// row-major world transforms).
+    pub fn recorded(
+        observation: fovea_sim::Observation,
+        action: &[f32],
+        left_eye: [f32; 2],
+        right_eye: [f32; 2],
+        ee_poses: &[[f32; 16]; 3],
+    ) -> Frame {
+        let mut vectors: BTreeMap<&'static str, Vec<f32>> = BTreeMap::new();
+        vectors.insert("observation.state", observation.state.to_vec());
+        vectors.insert("observation.environment_state", observation.environment_state.to_vec());
+        vectors.insert("action", action.to_vec());
+        vectors.insert("left_eye", left_eye.to_vec());
+        vectors.insert("right_eye", right_eye.to_vec());
+        vectors.insert("left_arm_pose", ee_poses[0].to_vec());
+        vectors.insert("right_arm_pose", ee_poses[1].to_vec());
+        vectors.insert("middle_arm_pose", ee_poses[2].to_vec());
+        Frame { images: observation.images, vectors }
+    }
+}
+
 /// One row of the episode table.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EpisodeRecord {

@@ -48,6 +48,22 @@ pub fn mat_t_mul_vec(m: &Mat3, v: Vec3) -> Vec3 {
     ]
 }
 
+/// `a · b` of row-major rotation matrices (apply `b`, then `a`).
+pub fn mat_mul(a: &Mat3, b: &Mat3) -> Mat3 {
+    let mut m = [0.0; 9];
+    for r in 0..3 {
+        for c in 0..3 {
+            m[3 * r + c] = (0..3).map(|k| a[3 * r + k] * b[3 * k + c]).sum();
+        }
+    }
+    m
+}
+
+/// `mᵀ`: the inverse of a rotation matrix.
+pub fn transpose(m: &Mat3) -> Mat3 {
+    [m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]]
+}
+
 /// `a + s·b`.
 pub fn add_scaled(a: Vec3, s: f64, b: Vec3) -> Vec3 {
     [a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2]]
@@ -148,6 +164,14 @@ mod tests {
         let m = quat_to_mat(yaw_quat(std::f64::consts::FRAC_PI_2));
         assert!(close(&mat_mul_vec(&m, [1.0, 0.0, 0.0]), &[0.0, 1.0, 0.0]));
         assert!(close(&mat_t_mul_vec(&m, [0.0, 1.0, 0.0]), &[1.0, 0.0, 0.0]));
+    }
+
+    #[test]
+    fn composing_two_quarter_yaws_is_a_half_turn_and_the_transpose_undoes_it() {
+        let q = quat_to_mat(yaw_quat(std::f64::consts::FRAC_PI_2));
+        let half = mat_mul(&q, &q);
+        assert!(close(&half, &quat_to_mat(yaw_quat(std::f64::consts::PI))));
+        assert!(close(&mat_mul(&q, &transpose(&q)), &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]));
     }
 
     #[test]

@@ -34,6 +34,9 @@ enum Command {
     /// Policy sizes and the training-step benchmark.
     #[command(subcommand)]
     Policy(cmd::policy::PolicyCommand),
+    /// Human teleoperation with gaze: the server for browsers and headsets, and a scripted bot.
+    #[command(subcommand)]
+    Teleop(cmd::teleop::TeleopCommand),
     /// Trains a policy variant on a dataset into a run folder (CPU or GPU).
     Train(Box<cmd::train::TrainArgs>),
     /// Shows the scene end to end on this machine: renders every variant and benchmarks the
@@ -58,6 +61,7 @@ fn main() -> ExitCode {
         Command::Ablate(a) => cmd::ablate::run(&a).map(|_| ()),
         Command::Policy(c) => cmd::policy::run(c),
         Command::Train(a) => cmd::train::run(*a),
+        Command::Teleop(c) => cmd::teleop::run(c),
         Command::Demo(a) => cmd::demo::run(a),
     };
     match result {

@@ -9,7 +9,6 @@ use fovea_sim::expert::{run_scripted_episode, DemoFrame};
 use fovea_sim::gaze::GazeConfig;
 use fovea_sim::{Env, EnvConfig, Task, Variant};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -77,16 +76,7 @@ pub fn run(cmd: CollectCommand) -> Result<()> {
 }
 
 fn to_frame(f: DemoFrame) -> Frame {
-    let mut vectors: BTreeMap<&'static str, Vec<f32>> = BTreeMap::new();
-    vectors.insert("observation.state", f.observation.state.to_vec());
-    vectors.insert("observation.environment_state", f.observation.environment_state.to_vec());
-    vectors.insert("action", f.action.to_vec());
-    vectors.insert("left_eye", f.gaze.left_eye.to_vec());
-    vectors.insert("right_eye", f.gaze.right_eye.to_vec());
-    vectors.insert("left_arm_pose", f.ee_poses[0].to_vec());
-    vectors.insert("right_arm_pose", f.ee_poses[1].to_vec());
-    vectors.insert("middle_arm_pose", f.ee_poses[2].to_vec());
-    Frame { images: f.observation.images, vectors }
+    Frame::recorded(f.observation, &f.action, f.gaze.left_eye, f.gaze.right_eye, &f.ee_poses)
 }
 
 /// Collects scripted demonstrations into a dataset.

@@ -9,4 +9,5 @@ pub mod eval;
 pub mod policy;
 pub mod report;
 pub mod sim;
+pub mod teleop;
 pub mod train;

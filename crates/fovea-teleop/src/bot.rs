@@ -1,0 +1,273 @@
+//! A scripted client that speaks the protocol like a headset would: for every stereo frame it
+//! receives it replies with the scripted expert's next controller and head poses and the
+//! synthetic gaze, tagged with that frame's id. It runs the expert in its own copy of the scene
+//! (reset with the seed each `episode` message announces), so the server reproduces the
+//! expert's motion through the relative pose mapping and its own IK — a test of the whole
+//! teleoperation path, and the load for the latency benchmark.
+
+use crate::mapping::world_to_xr_pose;
+use crate::protocol::{
+    decode_frame, ClientMessage, Command, Control, Controller, Displayed, EpisodeState, Eye, Gaze, GazeSource,
+    LatencyStats, Pose, ServerMessage, PROTOCOL_VERSION,
+};
+use crate::TeleopError;
+use fovea_sim::expert::GazingExpert;
+use fovea_sim::gaze::GazeConfig;
+use fovea_sim::ik::{IkConfig, IkSolver};
+use fovea_sim::robot::{Arm, ACTION_DIM};
+use fovea_sim::{Env, EnvConfig, Task, Variant};
+use futures_util::{SinkExt, StreamExt};
+use std::time::{Duration, Instant};
+use tokio_tungstenite::tungstenite::Message;
+
+/// Settings of the bot.
+#[derive(Clone, Debug)]
+pub struct BotConfig {
+    /// `ws://HOST:PORT/ws` (with `?token=…` when the server has one).
+    pub url: String,
+    /// Episodes to get saved.
+    pub episodes: u64,
+    /// Give up after this many episodes (saved or not).
+    pub max_attempts: u64,
+    /// Give up when nothing arrives for this long.
+    pub idle_timeout: Duration,
+}
+
+impl BotConfig {
+    /// `episodes` episodes from the server at `ws://host:port/ws`.
+    pub fn new(host: &str, port: u16, episodes: u64) -> Self {
+        BotConfig {
+            url: format!("ws://{host}:{port}/ws"),
+            episodes,
+            max_attempts: episodes * 3 + 2,
+            idle_timeout: Duration::from_secs(30),
+        }
+    }
+}
+
+/// What the bot saw.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BotSummary {
+    /// Episodes the server saved.
+    pub saved: u64,
+    /// Episodes started.
+    pub attempts: u64,
+    /// Stereo frames received (a frame = both eyes).
+    pub frames: u64,
+    /// Frame bytes received.
+    pub bytes: u64,
+    /// Seconds from the welcome to the end.
+    pub elapsed_s: f64,
+    /// Round trips of each saved episode, as the server measured them.
+    pub latency: Vec<LatencyStats>,
+    /// Error messages received from the server.
+    pub errors: Vec<String>,
+}
+
+impl BotSummary {
+    /// Stereo frames per second.
+    pub fn frames_per_s(&self) -> f64 {
+        self.frames as f64 / self.elapsed_s.max(1e-9)
+    }
+}
+
+/// The expert replaying in the bot's own scene.
+struct Replay {
+    env: Env,
+    agent: GazingExpert,
+    ik: IkSolver,
+    /// The operator "holds" the engage control from the first frame on.
+    engaged: bool,
+    finished_locally: bool,
+}
+
+fn hand(ik: &mut IkSolver, arm: Arm, joints: &[f64], gripper: f32) -> Controller {
+    let (p, m) = ik.forward(arm, joints);
+    Controller {
+        pose: world_to_xr_pose(p, &m),
+        trigger: (1.0 - gripper as f64).clamp(0.0, 1.0),
+        grip: 1.0,
+        thumbstick: [0.0, 0.0],
+        buttons: Vec::new(),
+    }
+}
+
+/// The controller and head poses that command `action` (forward kinematics of its joints).
+fn control_for(ik: &mut IkSolver, action: &[f32; ACTION_DIM], engaged: bool) -> Control {
+    let joints = |arm: Arm, n: usize| -> Vec<f64> {
+        let o = arm.action_offset();
+        action[o..o + n].iter().map(|v| *v as f64).collect()
+    };
+    let left = hand(ik, Arm::Left, &joints(Arm::Left, 6), action[6]);
+    let right = hand(ik, Arm::Right, &joints(Arm::Right, 6), action[13]);
+    let (p, m) = ik.forward(Arm::Camera, &joints(Arm::Camera, 7));
+    Control {
+        engaged,
+        head: world_to_xr_pose(p, &m),
+        left,
+        right,
+        gaze: Gaze::default(),
+        displayed: Displayed::default(),
+        t_ms: None,
+    }
+}
+
+impl Replay {
+    fn new(task: Task, seed: u64, variant: Variant, max_steps: u32) -> Result<Self, TeleopError> {
+        // No cameras: the bot only needs the scene's state and the camera poses for its gaze.
+        let config = EnvConfig { task, ..EnvConfig::recording() }.with_cameras(Vec::new()).with_max_steps(max_steps);
+        let mut env = Env::new(config)?;
+        env.reset(seed, variant)?;
+        let agent = GazingExpert::new(&env, seed, GazeConfig::default())?;
+        let ik = env.ik_solver(IkConfig::default())?;
+        Ok(Replay { env, agent, ik, engaged: false, finished_locally: false })
+    }
+
+    /// The reply to frame `id`.
+    fn reply(&mut self, id: u32, image_size: (u32, u32)) -> Result<Control, TeleopError> {
+        let state = self.env.observe()?.state;
+        let (mut control, gaze) = if !self.engaged || self.finished_locally {
+            // Engage at the current poses (the anchor), or hold after the expert is done.
+            self.engaged = true;
+            (control_for(&mut self.ik, &state, true), None)
+        } else {
+            let (look, action) = self.agent.step(&self.env)?;
+            let sample = self.agent.gaze.sample(&self.env, look.point, look.head, look.glancing, image_size)?;
+            let control = control_for(&mut self.ik, &action, true);
+            self.finished_locally = self.env.step(&action)?.done;
+            (control, Some((sample.left_eye, sample.right_eye)))
+        };
+        let to_px = |n: [f32; 2]| {
+            [(n[0] as f64 + 1.0) * 0.5 * image_size.0 as f64, (n[1] as f64 + 1.0) * 0.5 * image_size.1 as f64]
+        };
+        // Before the first expert step the gaze is where the scene starts: the image centre.
+        let (l, r) = gaze.unwrap_or(([0.0, 0.0], [0.0, 0.0]));
+        control.gaze = Gaze { left: Some(to_px(l)), right: Some(to_px(r)) };
+        control.displayed = Displayed { left: Some(id), right: Some(id) };
+        Ok(control)
+    }
+}
+
+fn text(message: &ClientMessage) -> Message {
+    Message::Text(serde_json::to_string(message).expect("serialisable").into())
+}
+
+/// Connects, records `config.episodes` episodes, and returns what it saw. Blocking.
+pub fn run_bot(config: &BotConfig, mut on_saved: impl FnMut(u64, &LatencyStats)) -> Result<BotSummary, TeleopError> {
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| TeleopError::Network(e.to_string()))?;
+    runtime.block_on(bot(config, &mut on_saved))
+}
+
+async fn bot(config: &BotConfig, on_saved: &mut dyn FnMut(u64, &LatencyStats)) -> Result<BotSummary, TeleopError> {
+    let (mut ws, _) = tokio_tungstenite::connect_async(config.url.as_str())
+        .await
+        .map_err(|e| TeleopError::Network(format!("{}: {e} (is `fovea teleop serve` running?)", config.url)))?;
+    let hello = ClientMessage::Hello {
+        protocol: PROTOCOL_VERSION,
+        client: format!("fovea-bot/{}", env!("CARGO_PKG_VERSION")),
+        gaze_source: GazeSource::Scripted,
+        stereo: true,
+    };
+    ws.send(text(&hello)).await.map_err(|e| TeleopError::Network(e.to_string()))?;
+    let mut summary = BotSummary::default();
+    let mut task = Task::ThreadNeedle;
+    let mut image_size = (0, 0);
+    let mut replay: Option<Replay> = None;
+    let mut decided = false;
+    let mut pending: Option<(u32, bool)> = None; // (frame id, left seen) awaiting its right eye
+    let started = Instant::now();
+    let net = |e: tokio_tungstenite::tungstenite::Error| TeleopError::Network(e.to_string());
+    loop {
+        let next = tokio::time::timeout(config.idle_timeout, ws.next()).await.map_err(|_| {
+            TeleopError::Network(format!("nothing from the server for {:?}", config.idle_timeout))
+        })?;
+        let Some(message) = next else { break };
+        match message.map_err(net)? {
+            Message::Text(t) => {
+                let message: ServerMessage = serde_json::from_str(t.as_str())
+                    .map_err(|e| TeleopError::Network(format!("unexpected server message {t}: {e}")))?;
+                match message {
+                    ServerMessage::Welcome { protocol, task: t, image, .. } => {
+                        if protocol != PROTOCOL_VERSION {
+                            return Err(TeleopError::Network(format!("server speaks protocol {protocol}")));
+                        }
+                        task = t.parse()?;
+                        image_size = (image.width, image.height);
+                    }
+                    ServerMessage::Episode { seed, variant, max_steps, .. } => {
+                        if summary.attempts >= config.max_attempts {
+                            break;
+                        }
+                        summary.attempts += 1;
+                        replay = Some(Replay::new(task, seed, variant.parse()?, max_steps)?);
+                        decided = false;
+                    }
+                    ServerMessage::Feedback(f) => {
+                        if f.state == EpisodeState::Done && !decided {
+                            decided = true;
+                            let action = if f.max_reward == 5 { Command::Save } else { Command::Redo };
+                            ws.send(text(&ClientMessage::Command { action })).await.map_err(net)?;
+                        }
+                    }
+                    ServerMessage::Saved { episode_index, latency, .. } => {
+                        summary.saved += 1;
+                        summary.latency.push(latency);
+                        on_saved(episode_index, &latency);
+                        if summary.saved >= config.episodes {
+                            break;
+                        }
+                    }
+                    ServerMessage::Error { code, message } => {
+                        if code == "busy" || code == "protocol" || code == "hello" {
+                            return Err(TeleopError::Network(format!("server refused the bot: {message}")));
+                        }
+                        summary.errors.push(format!("{code}: {message}"));
+                    }
+                }
+            }
+            Message::Binary(b) => {
+                let (id, eye, jpeg) = decode_frame(&b).map_err(|e| TeleopError::Network(e.to_string()))?;
+                summary.bytes += jpeg.len() as u64;
+                // Reply once both eyes of a frame are in.
+                let complete = match (eye, pending) {
+                    (Eye::Left, _) => {
+                        pending = Some((id, true));
+                        false
+                    }
+                    (Eye::Right, Some((p, true))) => p == id,
+                    (Eye::Right, _) => false,
+                };
+                if !complete {
+                    continue;
+                }
+                pending = None;
+                summary.frames += 1;
+                let Some(r) = replay.as_mut() else { continue };
+                let control = r.reply(id, image_size)?;
+                ws.send(text(&ClientMessage::Control(Box::new(control)))).await.map_err(net)?;
+            }
+            Message::Close(_) => break,
+            _ => {}
+        }
+    }
+    summary.elapsed_s = started.elapsed().as_secs_f64();
+    let _ = ws.close(None).await;
+    Ok(summary)
+}
+
+/// A control message with every pose at the identity (for tests and examples).
+pub fn idle_control(engaged: bool, displayed: Option<u32>) -> Control {
+    let hand = Controller { pose: Pose::IDENTITY, trigger: 0.0, grip: 0.0, thumbstick: [0.0; 2], buttons: vec![] };
+    Control {
+        engaged,
+        head: Pose::IDENTITY,
+        left: hand.clone(),
+        right: hand,
+        gaze: Gaze::default(),
+        displayed: Displayed { left: displayed, right: displayed },
+        t_ms: None,
+    }
+}

@@ -1,0 +1,509 @@
+//! The teleoperation server: axum + tokio for the network, one simulation thread that owns
+//! the [`Session`] (the simulation's OpenGL context cannot move between threads).
+//!
+//! - `GET /` → the desktop / WebXR page (`web/teleop.html`, built into the binary);
+//!   `GET /ws` → the WebSocket of the protocol (`?token=…` when the server has a token).
+//! - One operator at a time: a second connection gets a `busy` error and is closed.
+//! - Bad client messages are answered with an `error` message and counted; they never stop
+//!   the server. A frame the client cannot take in time is dropped, never queued without end.
+//! - Timing: the simulation thread ticks at `fps` (25 Hz): a step while the operator is engaged,
+//!   then a new frame. In *lockstep* mode it instead steps once per control message that
+//!   acknowledges the newest frame (deterministic; for tests and benchmarks).
+
+use crate::protocol::{parse_client_message, ClientMessage, ServerMessage, PROTOCOL_VERSION};
+use crate::session::{ClientInfo, Session, SessionConfig};
+use crate::TeleopError;
+use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
+use axum::extract::{Query, State};
+use axum::http::{header, StatusCode};
+use axum::response::{Html, IntoResponse, Response};
+use axum::routing::get;
+use axum::Router;
+use futures_util::{SinkExt, StreamExt};
+use std::collections::HashMap;
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{mpsc, Arc};
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc as tmpsc;
+
+/// The desktop / WebXR client page.
+const PAGE_HTML: &str = include_str!("../../../web/teleop.html");
+/// Its script.
+const PAGE_JS: &str = include_str!("../../../web/teleop.js");
+
+/// Frames queued for a client before new ones are dropped (2 per tick: 2 ticks).
+const FRAME_QUEUE: usize = 4;
+/// A connection must say hello within this time.
+const HELLO_TIMEOUT: Duration = Duration::from_secs(10);
+/// The WebSocket layer closes connections whose messages exceed this (our own, politer
+/// limit, [`crate::protocol::MAX_CLIENT_MESSAGE_BYTES`], is checked first).
+const HARD_MESSAGE_LIMIT: usize = 1 << 20;
+/// Feedback period (about 10 Hz, SPEC §3).
+const FEEDBACK_PERIOD: Duration = Duration::from_millis(100);
+
+/// Settings of a server.
+#[derive(Clone, Debug)]
+pub struct ServeConfig {
+    /// What to simulate and where to record.
+    pub session: SessionConfig,
+    /// Address to bind (port 0: any free port).
+    pub addr: SocketAddr,
+    /// Clients must present it (`/ws?token=…`); required unless `addr` is a loopback address.
+    pub token: Option<String>,
+    /// Frame rate, Hz.
+    pub fps: f64,
+    /// Step once per acknowledged frame instead of at `fps`.
+    pub lockstep: bool,
+    /// Stop after this many saved episodes.
+    pub stop_after_episodes: Option<u64>,
+}
+
+impl ServeConfig {
+    /// Checks the settings: a non-loopback address needs a token.
+    pub fn validate(&self) -> Result<(), TeleopError> {
+        if !self.addr.ip().is_loopback() && self.token.as_deref().is_none_or(str::is_empty) {
+            return Err(TeleopError::Config(format!(
+                "binding {} exposes the robot to the network: pass --token SECRET (the page is then opened as http://HOST:{}/?token=SECRET), or bind 127.0.0.1",
+                self.addr.ip(),
+                self.addr.port()
+            )));
+        }
+        if !(1.0..=120.0).contains(&self.fps) {
+            return Err(TeleopError::Config(format!("--fps must be 1..=120, got {}", self.fps)));
+        }
+        Ok(())
+    }
+}
+
+/// What a server did, when it stops.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ServeSummary {
+    /// Episodes written.
+    pub saved_episodes: u64,
+    /// Frame messages (one eye each) handed to clients.
+    pub frames_sent: u64,
+    /// Frame messages dropped because a client was slow.
+    pub frames_dropped: u64,
+    /// Ticks that started late by more than a period.
+    pub late_ticks: u64,
+    /// Client messages rejected (malformed, too large, binary, out of order).
+    pub rejected_messages: u64,
+    /// Connections accepted, and refused because one was active.
+    pub connections: u64,
+    /// Connections refused (busy, bad hello).
+    pub refused_connections: u64,
+}
+
+/// Counters shared by the network tasks and the simulation thread.
+#[derive(Default)]
+struct Counters {
+    rejected: AtomicU64,
+    rejected_this_connection: AtomicU64,
+    connections: AtomicU64,
+    refused: AtomicU64,
+}
+
+enum ToSim {
+    Connect { conn: u64, client: ClientInfo, text: tmpsc::UnboundedSender<String>, frames: tmpsc::Sender<Vec<u8>> },
+    Message { conn: u64, message: ClientMessage, at: Instant },
+    Disconnect { conn: u64 },
+    Shutdown,
+}
+
+#[derive(Clone)]
+struct AppState {
+    to_sim: mpsc::Sender<ToSim>,
+    busy: Arc<AtomicBool>,
+    token: Option<Arc<str>>,
+    next_conn: Arc<AtomicU64>,
+    counters: Arc<Counters>,
+}
+
+/// A running server (see [`Server::start`]).
+pub struct Server {
+    addr: SocketAddr,
+    to_sim: mpsc::Sender<ToSim>,
+    shutdown: Option<tokio::sync::oneshot::Sender<()>>,
+    sim: Option<std::thread::JoinHandle<Result<ServeSummary, TeleopError>>>,
+    net: Option<std::thread::JoinHandle<()>>,
+    counters: Arc<Counters>,
+}
+
+impl Server {
+    /// Binds, starts the simulation thread and the network, and returns once both are ready.
+    pub fn start(config: ServeConfig) -> Result<Server, TeleopError> {
+        config.validate()?;
+        let listener = std::net::TcpListener::bind(config.addr)
+            .map_err(|e| TeleopError::Network(format!("cannot listen on {}: {e} (is the port in use?)", config.addr)))?;
+        listener.set_nonblocking(true).map_err(|e| TeleopError::Network(e.to_string()))?;
+        let addr = listener.local_addr().map_err(|e| TeleopError::Network(e.to_string()))?;
+        let counters = Arc::new(Counters::default());
+        let (to_sim, from_net) = mpsc::channel();
+        let (ready_tx, ready_rx) = mpsc::channel();
+        let sim_config = config.clone();
+        let sim_counters = counters.clone();
+        let sim = std::thread::Builder::new()
+            .name("fovea-teleop-sim".into())
+            .spawn(move || simulation_thread(sim_config, from_net, ready_tx, sim_counters))
+            .map_err(|e| TeleopError::Network(e.to_string()))?;
+        match ready_rx.recv() {
+            Ok(Ok(())) => {}
+            Ok(Err(message)) => {
+                let _ = sim.join();
+                return Err(TeleopError::Config(message));
+            }
+            Err(_) => {
+                return Err(match sim.join() {
+                    Ok(Err(e)) => e,
+                    _ => TeleopError::Config("the simulation thread stopped while starting".into()),
+                })
+            }
+        }
+        let state = AppState {
+            to_sim: to_sim.clone(),
+            busy: Arc::new(AtomicBool::new(false)),
+            token: config.token.map(Arc::from),
+            next_conn: Arc::new(AtomicU64::new(1)),
+            counters: counters.clone(),
+        };
+        let (shutdown, shutdown_rx) = tokio::sync::oneshot::channel::<()>();
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .thread_name("fovea-teleop-net")
+            .enable_all()
+            .build()
+            .map_err(|e| TeleopError::Network(e.to_string()))?;
+        let net = std::thread::Builder::new()
+            .name("fovea-teleop-serve".into())
+            .spawn(move || {
+                runtime.block_on(async move {
+                    let listener = match tokio::net::TcpListener::from_std(listener) {
+                        Ok(l) => l,
+                        Err(e) => {
+                            tracing::error!("teleop listener: {e}");
+                            return;
+                        }
+                    };
+                    let app = Router::new()
+                        .route("/", get(|| async { Html(PAGE_HTML) }))
+                        .route(
+                            "/teleop.js",
+                            get(|| async { ([(header::CONTENT_TYPE, "text/javascript; charset=utf-8")], PAGE_JS) }),
+                        )
+                        .route("/ws", get(ws_handler))
+                        .with_state(state);
+                    let serve = axum::serve(listener, app).with_graceful_shutdown(async move {
+                        let _ = shutdown_rx.await;
+                    });
+                    if let Err(e) = serve.await {
+                        tracing::error!("teleop server: {e}");
+                    }
+                });
+                // Connections still open are dropped with the runtime.
+                runtime.shutdown_timeout(Duration::from_secs(1));
+            })
+            .map_err(|e| TeleopError::Network(e.to_string()))?;
+        Ok(Server { addr, to_sim, shutdown: Some(shutdown), sim: Some(sim), net: Some(net), counters })
+    }
+
+    /// The bound address.
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// Blocks until the simulation thread ends (after `stop_after_episodes`, or a fatal
+    /// error), then stops the network.
+    pub fn wait(mut self) -> Result<ServeSummary, TeleopError> {
+        let result = self.sim.take().map(|h| h.join());
+        self.finish(result)
+    }
+
+    /// Stops the server; an episode in progress is discarded.
+    pub fn stop(mut self) -> Result<ServeSummary, TeleopError> {
+        let _ = self.to_sim.send(ToSim::Shutdown);
+        let result = self.sim.take().map(|h| h.join());
+        self.finish(result)
+    }
+
+    fn finish(
+        &mut self,
+        result: Option<std::thread::Result<Result<ServeSummary, TeleopError>>>,
+    ) -> Result<ServeSummary, TeleopError> {
+        if let Some(tx) = self.shutdown.take() {
+            let _ = tx.send(());
+        }
+        if let Some(h) = self.net.take() {
+            let _ = h.join();
+        }
+        let mut summary = match result {
+            Some(Ok(r)) => r?,
+            Some(Err(_)) => return Err(TeleopError::Config("the simulation thread panicked".into())),
+            None => ServeSummary::default(),
+        };
+        summary.rejected_messages = self.counters.rejected.load(Ordering::Relaxed);
+        summary.connections = self.counters.connections.load(Ordering::Relaxed);
+        summary.refused_connections = self.counters.refused.load(Ordering::Relaxed);
+        Ok(summary)
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        if self.sim.is_some() {
+            let _ = self.to_sim.send(ToSim::Shutdown);
+            let result = self.sim.take().map(|h| h.join());
+            let _ = self.finish(result);
+        }
+    }
+}
+
+fn error_json(code: &str, message: impl Into<String>) -> String {
+    serde_json::to_string(&ServerMessage::Error { code: code.into(), message: message.into() })
+        .expect("serialisable")
+}
+
+async fn ws_handler(
+    ws: WebSocketUpgrade,
+    Query(query): Query<HashMap<String, String>>,
+    State(state): State<AppState>,
+) -> Response {
+    if let Some(token) = &state.token {
+        if query.get("token").map(String::as_str) != Some(&**token) {
+            state.counters.refused.fetch_add(1, Ordering::Relaxed);
+            return (
+                StatusCode::UNAUTHORIZED,
+                "this server needs its token: open the page as http://HOST:PORT/?token=SECRET",
+            )
+                .into_response();
+        }
+    }
+    ws.max_message_size(HARD_MESSAGE_LIMIT)
+        .max_frame_size(HARD_MESSAGE_LIMIT)
+        .on_upgrade(move |socket| connection(socket, state))
+}
+
+/// Frees the single-operator slot when a connection ends, however it ends.
+struct SlotGuard(Arc<AtomicBool>);
+
+impl Drop for SlotGuard {
+    fn drop(&mut self) {
+        self.0.store(false, Ordering::SeqCst);
+    }
+}
+
+async fn close_with(socket: &mut WebSocket, code: &str, message: &str, close_code: u16) {
+    let _ = socket.send(Message::Text(error_json(code, message).into())).await;
+    let _ = socket.send(Message::Close(Some(CloseFrame { code: close_code, reason: code.into() }))).await;
+}
+
+async fn connection(mut socket: WebSocket, state: AppState) {
+    if state.busy.swap(true, Ordering::SeqCst) {
+        state.counters.refused.fetch_add(1, Ordering::Relaxed);
+        close_with(&mut socket, "busy", "another operator is connected; try again when they have finished", 1013).await;
+        return;
+    }
+    let _slot = SlotGuard(state.busy.clone());
+    let client = match tokio::time::timeout(HELLO_TIMEOUT, socket.recv()).await {
+        Ok(Some(Ok(Message::Text(text)))) => match parse_client_message(text.as_str()) {
+            Ok(ClientMessage::Hello { protocol, client, gaze_source, stereo }) if protocol == PROTOCOL_VERSION => {
+                ClientInfo { name: client, gaze_source, stereo }
+            }
+            Ok(ClientMessage::Hello { protocol, .. }) => {
+                state.counters.refused.fetch_add(1, Ordering::Relaxed);
+                let m = format!("this server speaks protocol {PROTOCOL_VERSION}, the client {protocol}: update the client");
+                close_with(&mut socket, "protocol", &m, 1002).await;
+                return;
+            }
+            Ok(_) | Err(_) => {
+                state.counters.refused.fetch_add(1, Ordering::Relaxed);
+                let m = format!(
+                    "the first message must be {{\"type\":\"hello\",\"protocol\":{PROTOCOL_VERSION},...}} (docs/teleop-protocol.md)"
+                );
+                close_with(&mut socket, "hello", &m, 1002).await;
+                return;
+            }
+        },
+        _ => {
+            state.counters.refused.fetch_add(1, Ordering::Relaxed);
+            close_with(&mut socket, "hello", "no hello within 10 s", 1002).await;
+            return;
+        }
+    };
+    let conn = state.next_conn.fetch_add(1, Ordering::Relaxed);
+    state.counters.connections.fetch_add(1, Ordering::Relaxed);
+    state.counters.rejected_this_connection.store(0, Ordering::Relaxed);
+    let (text_tx, mut text_rx) = tmpsc::unbounded_channel::<String>();
+    let (frame_tx, mut frame_rx) = tmpsc::channel::<Vec<u8>>(FRAME_QUEUE);
+    if state.to_sim.send(ToSim::Connect { conn, client, text: text_tx.clone(), frames: frame_tx }).is_err() {
+        close_with(&mut socket, "internal", "the simulation has stopped", 1011).await;
+        return;
+    }
+    let (mut sink, mut stream) = socket.split();
+    let writer = tokio::spawn(async move {
+        loop {
+            let message = tokio::select! {
+                biased;
+                t = text_rx.recv() => match t { Some(t) => Message::Text(t.into()), None => break },
+                f = frame_rx.recv() => match f { Some(f) => Message::Binary(f.into()), None => break },
+            };
+            if sink.send(message).await.is_err() {
+                break;
+            }
+        }
+        let _ = sink.close().await;
+    });
+    let reject = |code: &str, message: String| {
+        state.counters.rejected.fetch_add(1, Ordering::Relaxed);
+        state.counters.rejected_this_connection.fetch_add(1, Ordering::Relaxed);
+        let _ = text_tx.send(error_json(code, message));
+    };
+    while let Some(received) = stream.next().await {
+        match received {
+            Ok(Message::Text(text)) => match parse_client_message(text.as_str()) {
+                Ok(ClientMessage::Hello { .. }) => reject("malformed", "hello was already received".into()),
+                Ok(message) => {
+                    if state.to_sim.send(ToSim::Message { conn, message, at: Instant::now() }).is_err() {
+                        break;
+                    }
+                }
+                Err(e) => reject(e.code(), e.to_string()),
+            },
+            Ok(Message::Binary(b)) => reject(
+                "binary",
+                format!("clients send JSON text messages only (got {} binary bytes)", b.len()),
+            ),
+            Ok(Message::Close(_)) => break,
+            Ok(Message::Ping(_) | Message::Pong(_)) => {}
+            // A transport error or a protocol violation (e.g. over the hard size limit) ends
+            // the connection (not counted as a rejected message: a vanished client looks alike).
+            Err(e) => {
+                tracing::info!("teleop connection {conn} ended: {e}");
+                break;
+            }
+        }
+    }
+    let _ = state.to_sim.send(ToSim::Disconnect { conn });
+    drop(text_tx);
+    let _ = tokio::time::timeout(Duration::from_secs(1), writer).await;
+}
+
+struct Client {
+    conn: u64,
+    text: tmpsc::UnboundedSender<String>,
+    frames: tmpsc::Sender<Vec<u8>>,
+}
+
+impl Client {
+    fn send(&self, message: &ServerMessage) {
+        let _ = self.text.send(serde_json::to_string(message).expect("serialisable"));
+    }
+}
+
+fn simulation_thread(
+    config: ServeConfig,
+    from_net: mpsc::Receiver<ToSim>,
+    ready: mpsc::Sender<Result<(), String>>,
+    counters: Arc<Counters>,
+) -> Result<ServeSummary, TeleopError> {
+    let mut session = match Session::new(config.session.clone()) {
+        Ok(s) => {
+            let _ = ready.send(Ok(()));
+            s
+        }
+        Err(e) => {
+            let _ = ready.send(Err(e.to_string()));
+            return Err(e);
+        }
+    };
+    let period = Duration::from_secs_f64(1.0 / config.fps);
+    let mut summary = ServeSummary::default();
+    let mut client: Option<Client> = None;
+    let mut next_tick = Instant::now() + period;
+    let mut next_feedback = Instant::now();
+    let send_frame = |session: &mut Session, client: &Client, summary: &mut ServeSummary| -> Result<(), TeleopError> {
+        for bytes in session.next_frame(Instant::now())? {
+            match client.frames.try_send(bytes) {
+                Ok(()) => summary.frames_sent += 1,
+                Err(_) => summary.frames_dropped += 1,
+            }
+        }
+        Ok(())
+    };
+    loop {
+        let now = Instant::now();
+        let wait = next_tick.min(next_feedback).saturating_duration_since(now);
+        match from_net.recv_timeout(wait) {
+            Ok(ToSim::Connect { conn, client: info, text, frames }) => {
+                session.connect(info);
+                let c = Client { conn, text, frames };
+                c.send(&session.welcome(config.fps, config.lockstep));
+                c.send(&session.episode_message());
+                send_frame(&mut session, &c, &mut summary)?;
+                client = Some(c);
+            }
+            Ok(ToSim::Message { conn, message, at }) => {
+                let Some(c) = client.as_ref().filter(|c| c.conn == conn) else { continue };
+                match message {
+                    ClientMessage::Control(control) => {
+                        let step_now = session.control(*control, at)?;
+                        if config.lockstep && step_now {
+                            for m in session.step()? {
+                                c.send(&m);
+                            }
+                            send_frame(&mut session, c, &mut summary)?;
+                        }
+                    }
+                    ClientMessage::Command { action } => {
+                        for m in session.command(action)? {
+                            c.send(&m);
+                        }
+                        summary.saved_episodes = session.saved();
+                    }
+                    ClientMessage::Hello { .. } => {}
+                }
+            }
+            Ok(ToSim::Disconnect { conn }) => {
+                if client.as_ref().is_some_and(|c| c.conn == conn) {
+                    client = None;
+                    session.disconnect()?;
+                }
+            }
+            Ok(ToSim::Shutdown) | Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+        }
+        let now = Instant::now();
+        if now >= next_tick {
+            if let Some(c) = &client {
+                let running = session.state() == crate::protocol::EpisodeState::Running;
+                if !config.lockstep {
+                    for m in session.step()? {
+                        c.send(&m);
+                    }
+                }
+                // In lockstep a running episode's frames follow its steps, not the clock.
+                if !(config.lockstep && running) {
+                    send_frame(&mut session, c, &mut summary)?;
+                }
+            }
+            next_tick += period;
+            if next_tick < now {
+                summary.late_ticks += 1;
+                next_tick = now + period;
+            }
+        }
+        if now >= next_feedback {
+            if let Some(c) = &client {
+                let mut feedback = session.feedback()?;
+                feedback.rejected_messages = counters.rejected_this_connection.load(Ordering::Relaxed);
+                c.send(&ServerMessage::Feedback(Box::new(feedback)));
+            }
+            next_feedback = now + FEEDBACK_PERIOD;
+        }
+        if config.stop_after_episodes.is_some_and(|n| session.saved() >= n) {
+            break;
+        }
+    }
+    summary.saved_episodes = session.saved();
+    Ok(summary)
+}

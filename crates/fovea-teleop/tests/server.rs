@@ -1,0 +1,267 @@
+//! The teleoperation server end to end on loopback: the bot records a successful episode,
+//! malformed input never stops it, one operator at a time, a disconnect loses only its
+//! episode, and the token guards non-loopback addresses.
+
+use fovea_data::reader::Dataset;
+use fovea_teleop::bot::{idle_control, run_bot, BotConfig};
+use fovea_teleop::protocol::{ClientMessage, GazeSource, ServerMessage, PROTOCOL_VERSION};
+use fovea_teleop::server::{ServeConfig, Server};
+use fovea_teleop::session::{read_teleop_episodes, SessionConfig};
+use fovea_teleop::TeleopError;
+use futures_util::{SinkExt, StreamExt};
+use rand::{Rng, SeedableRng};
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+use tokio_tungstenite::tungstenite::Message;
+
+fn tempdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fovea-teleop-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn config(out: PathBuf, image_size: (u32, u32), lockstep: bool) -> ServeConfig {
+    let mut session = SessionConfig::new(out);
+    session.image_size = image_size;
+    session.max_steps = Some(600);
+    ServeConfig {
+        session,
+        addr: "127.0.0.1:0".parse().unwrap(),
+        token: None,
+        fps: 25.0,
+        lockstep,
+        stop_after_episodes: None,
+    }
+}
+
+fn hello() -> Message {
+    let m = ClientMessage::Hello {
+        protocol: PROTOCOL_VERSION,
+        client: "test".into(),
+        gaze_source: GazeSource::Mouse,
+        stereo: true,
+    };
+    Message::Text(serde_json::to_string(&m).unwrap().into())
+}
+
+type Ws = tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+async fn open(addr: SocketAddr) -> Ws {
+    tokio_tungstenite::connect_async(format!("ws://{addr}/ws")).await.expect("connect").0
+}
+
+/// The next text message, skipping frames; None when the connection ends or nothing comes.
+async fn next_text(ws: &mut Ws) -> Option<ServerMessage> {
+    loop {
+        match tokio::time::timeout(Duration::from_secs(20), ws.next()).await.ok()?? {
+            Ok(Message::Text(t)) => return Some(serde_json::from_str(t.as_str()).expect("server JSON")),
+            Ok(Message::Binary(_)) | Ok(Message::Ping(_)) | Ok(Message::Pong(_)) => {}
+            _ => return None,
+        }
+    }
+}
+
+/// The next frame message's id.
+async fn next_frame_id(ws: &mut Ws) -> u32 {
+    loop {
+        match tokio::time::timeout(Duration::from_secs(20), ws.next()).await.expect("a frame in time") {
+            Some(Ok(Message::Binary(b))) => return fovea_teleop::protocol::decode_frame(&b).unwrap().0,
+            Some(Ok(_)) => {}
+            other => panic!("connection ended: {other:?}"),
+        }
+    }
+}
+
+fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap()
+}
+
+#[test]
+fn the_bot_records_a_successful_episode_with_gaze_through_the_server() {
+    let out = tempdir("bot");
+    let mut cfg = config(out.clone(), (160, 120), true);
+    cfg.stop_after_episodes = Some(1);
+    let server = Server::start(cfg).unwrap();
+    let bot = BotConfig::new("127.0.0.1", server.addr().port(), 1);
+    let summary = run_bot(&bot, |_, _| {}).unwrap();
+    let served = server.wait().unwrap();
+    assert_eq!((summary.saved, served.saved_episodes), (1, 1), "{summary:?}");
+    assert!(summary.errors.is_empty(), "{:?}", summary.errors);
+    let dataset = Dataset::open(&out).unwrap();
+    assert!(dataset.validate().is_empty(), "{:?}", dataset.validate());
+    assert_eq!(dataset.episodes.len(), 1);
+    let frames = dataset.read_frames(0).unwrap();
+    assert!(frames.len() > 100, "{} frames", frames.len());
+    // The gaze moved with the expert's attention and stayed on the image.
+    let left: Vec<[f32; 2]> = frames.iter().map(|f| [f.vectors["left_eye"][0], f.vectors["left_eye"][1]]).collect();
+    assert!(left.iter().all(|g| g.iter().all(|v| (-1.0..=1.0).contains(v))));
+    let spread = left.iter().map(|g| g[0]).fold(f32::MIN, f32::max) - left.iter().map(|g| g[0]).fold(f32::MAX, f32::min);
+    assert!(spread > 0.05, "gaze x spread {spread}");
+    let teleop = read_teleop_episodes(&out).unwrap();
+    assert_eq!(teleop.len(), 1);
+    let e = &teleop[0];
+    assert!(e.success && e.max_reward == 5, "{e:?}");
+    assert_eq!(e.gaze_source, GazeSource::Scripted);
+    assert!(!e.right_eye_from_left);
+    assert_eq!(e.gaze_labelled_frames, e.frames, "the bot labels every frame");
+    assert!(e.latency.count as f64 > 0.9 * e.frames as f64, "{:?}", e.latency);
+    assert_eq!(e.frames, frames.len());
+}
+
+#[test]
+fn malformed_messages_are_answered_counted_and_survived() {
+    let server = Server::start(config(tempdir("fuzz"), (64, 48), false)).unwrap();
+    let addr = server.addr();
+    let sent = 300;
+    runtime().block_on(async {
+        let mut ws = open(addr).await;
+        ws.send(hello()).await.unwrap();
+        assert!(matches!(next_text(&mut ws).await, Some(ServerMessage::Welcome { .. })));
+        let valid = serde_json::to_string(&ClientMessage::Control(Box::new(idle_control(false, Some(0))))).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for i in 0..sent {
+            let message = match i % 6 {
+                0 => Message::Text((0..rng.gen_range(0..200)).map(|_| rng.gen::<char>()).collect::<String>().into()),
+                1 => Message::Text(valid[..rng.gen_range(0..valid.len())].to_string().into()),
+                2 => {
+                    // A valid message with one character changed.
+                    let mut bytes = valid.clone().into_bytes();
+                    let k = rng.gen_range(0..bytes.len());
+                    bytes[k] = b"{}[]\":,0x-e9"[rng.gen_range(0..12)];
+                    let text = String::from_utf8(bytes).unwrap();
+                    if fovea_teleop::protocol::parse_client_message(&text).is_ok() {
+                        Message::Text("{\"type\":\"control\"}".into())
+                    } else {
+                        Message::Text(text.into())
+                    }
+                }
+                3 => Message::Binary((0..rng.gen_range(0..64)).map(|_| rng.gen::<u8>()).collect::<Vec<u8>>().into()),
+                4 => Message::Text(format!("{{\"type\":\"command\",\"action\":\"{}\"}}", "x".repeat(20_000)).into()),
+                _ => Message::Text(valid.replace("\"trigger\":0.0", "\"trigger\":7.0").into()),
+            };
+            ws.send(message).await.unwrap();
+        }
+        let mut errors = 0;
+        while errors < sent {
+            match next_text(&mut ws).await {
+                Some(ServerMessage::Error { .. }) => errors += 1,
+                Some(ServerMessage::Feedback(f)) => assert!(f.rejected_messages <= sent as u64),
+                Some(_) => {}
+                None => panic!("the server closed the connection after {errors} errors"),
+            }
+        }
+        // Still serving this client: a valid control is taken and frames keep coming.
+        ws.send(Message::Text(valid.clone().into())).await.unwrap();
+        let a = next_frame_id(&mut ws).await;
+        let mut b = a;
+        while b == a {
+            b = next_frame_id(&mut ws).await; // both eyes of a frame share its id
+        }
+        assert!(b > a);
+        ws.close(None).await.unwrap();
+        // And the next client too.
+        tokio::time::sleep(Duration::from_millis(200)).await;
+        let mut ws = open(addr).await;
+        ws.send(hello()).await.unwrap();
+        assert!(matches!(next_text(&mut ws).await, Some(ServerMessage::Welcome { .. })));
+    });
+    let summary = server.stop().unwrap();
+    assert_eq!(summary.rejected_messages, sent as u64);
+    assert_eq!(summary.connections, 2);
+}
+
+#[test]
+fn a_second_operator_is_refused_and_a_disconnect_loses_only_its_episode() {
+    let out = tempdir("single");
+    let server = Server::start(config(out.clone(), (64, 48), false)).unwrap();
+    let addr = server.addr();
+    runtime().block_on(async {
+        let mut first = open(addr).await;
+        first.send(hello()).await.unwrap();
+        assert!(matches!(next_text(&mut first).await, Some(ServerMessage::Welcome { .. })));
+        let seed = match next_text(&mut first).await {
+            Some(ServerMessage::Episode { seed, .. }) => seed,
+            other => panic!("{other:?}"),
+        };
+        let mut second = open(addr).await;
+        second.send(hello()).await.unwrap();
+        match next_text(&mut second).await {
+            Some(ServerMessage::Error { code, .. }) => assert_eq!(code, "busy"),
+            other => panic!("{other:?}"),
+        }
+        // Engage and record a few frames, then vanish mid-episode.
+        for _ in 0..8 {
+            let id = next_frame_id(&mut first).await;
+            let c = ClientMessage::Control(Box::new(idle_control(true, Some(id))));
+            first.send(Message::Text(serde_json::to_string(&c).unwrap().into())).await.unwrap();
+        }
+        loop {
+            match next_text(&mut first).await {
+                Some(ServerMessage::Feedback(f)) if f.recorded_frames > 2 => break,
+                Some(_) => {}
+                None => panic!("closed"),
+            }
+        }
+        drop(first);
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let mut third = open(addr).await;
+        third.send(hello()).await.unwrap();
+        assert!(matches!(next_text(&mut third).await, Some(ServerMessage::Welcome { .. })));
+        match next_text(&mut third).await {
+            Some(ServerMessage::Episode { seed: s, index, .. }) => assert_eq!((s, index), (seed, 0), "the same episode again"),
+            other => panic!("{other:?}"),
+        }
+    });
+    let summary = server.stop().unwrap();
+    assert_eq!((summary.connections, summary.refused_connections, summary.saved_episodes), (2, 1, 0));
+    let dataset = Dataset::open(&out).unwrap();
+    assert!(dataset.episodes.is_empty() && dataset.validate().is_empty());
+}
+
+#[test]
+fn other_addresses_need_a_token_and_clients_must_present_it() {
+    let mut cfg = config(tempdir("token"), (64, 48), false);
+    cfg.addr = "0.0.0.0:0".parse().unwrap();
+    match Server::start(cfg.clone()) {
+        Err(TeleopError::Config(m)) => assert!(m.contains("--token"), "{m}"),
+        other => panic!("{:?}", other.map(|s| s.addr())),
+    }
+    cfg.token = Some("s3cret".into());
+    let server = Server::start(cfg).unwrap();
+    let port = server.addr().port();
+    runtime().block_on(async {
+        let refused = tokio_tungstenite::connect_async(format!("ws://127.0.0.1:{port}/ws?token=wrong")).await;
+        assert!(refused.is_err(), "a wrong token must be refused");
+        let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://127.0.0.1:{port}/ws?token=s3cret")).await.unwrap();
+        ws.send(hello()).await.unwrap();
+        assert!(matches!(next_text(&mut ws).await, Some(ServerMessage::Welcome { .. })));
+    });
+    server.stop().unwrap();
+}
+
+#[test]
+fn saving_an_unfinished_episode_is_refused_unless_failures_are_kept() {
+    let out = tempdir("save");
+    let server = Server::start(config(out.clone(), (64, 48), false)).unwrap();
+    let addr = server.addr();
+    let command = |action: &str| Message::Text(format!("{{\"type\":\"command\",\"action\":\"{action}\"}}").into());
+    runtime().block_on(async {
+        let mut ws = open(addr).await;
+        ws.send(hello()).await.unwrap();
+        ws.send(command("save")).await.unwrap();
+        loop {
+            match next_text(&mut ws).await {
+                Some(ServerMessage::Error { code, message }) => {
+                    assert_eq!(code, "not_done", "{message}");
+                    break;
+                }
+                Some(_) => {}
+                None => panic!("closed"),
+            }
+        }
+    });
+    server.stop().unwrap();
+    assert!(Dataset::open(&out).unwrap().episodes.is_empty());
+}

@@ -1,0 +1,174 @@
+//! `fovea teleop serve | bot`: human teleoperation with gaze, and its scripted client.
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use fovea_data::lerobot::DatasetFormat;
+use fovea_teleop::bot::{run_bot, BotConfig};
+use fovea_teleop::server::{ServeConfig, Server};
+use fovea_teleop::session::SessionConfig;
+use std::net::{IpAddr, SocketAddr};
+use std::path::PathBuf;
+
+/// Subcommands of `fovea teleop`.
+#[derive(Subcommand)]
+pub enum TeleopCommand {
+    /// Serves the simulation to one operator (browser page at http://HOST:PORT/) and records
+    /// the episodes they save, with their gaze, into a LeRobot dataset.
+    Serve(Box<ServeArgs>),
+    /// A scripted client: replays the scripted expert's poses and gaze through the protocol.
+    Bot(BotArgs),
+}
+
+/// Arguments of `fovea teleop serve`.
+#[derive(Args)]
+pub struct ServeArgs {
+    /// Task name.
+    #[arg(long, default_value = "thread-needle")]
+    task: String,
+    /// Task variant of every episode.
+    #[arg(long, default_value = "in-distribution")]
+    variant: String,
+    /// Dataset folder (created, or appended to).
+    #[arg(long)]
+    out: PathBuf,
+    /// Address to bind; anything but a loopback address needs --token.
+    #[arg(long, default_value = "127.0.0.1")]
+    host: IpAddr,
+    /// Port (0: any free port; the one chosen is printed).
+    #[arg(long, default_value_t = 8765)]
+    port: u16,
+    /// Secret that clients must present (`/?token=…`).
+    #[arg(long)]
+    token: Option<String>,
+    /// Stereo image width, pixels.
+    #[arg(long, default_value_t = 320)]
+    width: u32,
+    /// Stereo image height, pixels.
+    #[arg(long, default_value_t = 240)]
+    height: u32,
+    /// Frame rate, Hz.
+    #[arg(long, default_value_t = 25.0)]
+    fps: f64,
+    /// Step once per acknowledged frame instead of at --fps (deterministic; tests, benchmarks).
+    #[arg(long)]
+    lockstep: bool,
+    /// JPEG quality 1..=100.
+    #[arg(long, default_value_t = 85)]
+    jpeg_quality: u8,
+    /// Also save episodes that did not reach reward 5.
+    #[arg(long)]
+    keep_failed: bool,
+    /// Stop after this many saved episodes (default: run until interrupted).
+    #[arg(long)]
+    episodes: Option<u64>,
+    /// Seed of the first episode (default: after the dataset's highest seed).
+    #[arg(long)]
+    seed_start: Option<u64>,
+    /// Step budget per episode at 25 Hz (1500 = 60 s: people are slower than the expert).
+    #[arg(long, default_value_t = 1500)]
+    max_steps: u32,
+    /// TCP metres per hand metre.
+    #[arg(long, default_value_t = 1.0)]
+    position_scale: f64,
+    /// LeRobot format: v3.0 or v2.1.
+    #[arg(long, default_value = "v3.0")]
+    format: String,
+}
+
+/// Arguments of `fovea teleop bot`.
+#[derive(Args)]
+pub struct BotArgs {
+    /// Server host.
+    #[arg(long, default_value = "127.0.0.1")]
+    host: String,
+    /// Server port.
+    #[arg(long, default_value_t = 8765)]
+    port: u16,
+    /// The server's token, if it has one.
+    #[arg(long)]
+    token: Option<String>,
+    /// Episodes to get saved.
+    #[arg(long, default_value_t = 1)]
+    episodes: u64,
+}
+
+/// Runs a `fovea teleop` subcommand.
+pub fn run(cmd: TeleopCommand) -> Result<()> {
+    match cmd {
+        TeleopCommand::Serve(a) => serve(&a),
+        TeleopCommand::Bot(a) => bot(&a),
+    }
+}
+
+fn serve(a: &ServeArgs) -> Result<()> {
+    let format = DatasetFormat::parse(&a.format)
+        .with_context(|| format!("unknown dataset format '{}'; use v3.0 or v2.1", a.format))?;
+    let session = SessionConfig {
+        task: a.task.parse()?,
+        variant: a.variant.parse()?,
+        out: a.out.clone(),
+        image_size: (a.width, a.height),
+        jpeg_quality: a.jpeg_quality,
+        keep_failed: a.keep_failed,
+        seed_start: a.seed_start,
+        max_steps: Some(a.max_steps),
+        format,
+        mapping: fovea_teleop::mapping::MappingConfig { position_scale: a.position_scale },
+    };
+    let config = ServeConfig {
+        session,
+        addr: SocketAddr::new(a.host, a.port),
+        token: a.token.clone(),
+        fps: a.fps,
+        lockstep: a.lockstep,
+        stop_after_episodes: a.episodes,
+    };
+    let server = Server::start(config).with_context(|| format!("starting the teleop server for {}", a.out.display()))?;
+    let addr = server.addr();
+    let query = a.token.as_ref().map(|t| format!("?token={t}")).unwrap_or_default();
+    // Scripts and tests read this line for the port.
+    println!("listening on {addr}");
+    println!("open http://{addr}/{query} in a browser (desktop, or a headset's browser for WebXR)");
+    println!("recording into {} (Ctrl-C stops; only saved episodes are written)", a.out.display());
+    let summary = server.wait()?;
+    println!(
+        "saved {} episode(s); {} frame messages sent, {} dropped for slow clients, {} late ticks; {} message(s) rejected; {} connection(s), {} refused",
+        summary.saved_episodes,
+        summary.frames_sent,
+        summary.frames_dropped,
+        summary.late_ticks,
+        summary.rejected_messages,
+        summary.connections,
+        summary.refused_connections
+    );
+    Ok(())
+}
+
+fn bot(a: &BotArgs) -> Result<()> {
+    let mut config = BotConfig::new(&a.host, a.port, a.episodes);
+    if let Some(t) = &a.token {
+        config.url.push_str(&format!("?token={t}"));
+    }
+    let summary = run_bot(&config, |index, latency| {
+        println!(
+            "saved episode {index}: round trip mean {:.1} ms, p95 {:.1} ms, max {:.1} ms over {} frames",
+            latency.mean_ms, latency.p95_ms, latency.max_ms, latency.count
+        );
+    })?;
+    println!(
+        "bot: {} of {} episode(s) saved; {} stereo frames in {:.1} s = {:.1} frames/s, {:.1} KiB per frame",
+        summary.saved,
+        summary.attempts,
+        summary.frames,
+        summary.elapsed_s,
+        summary.frames_per_s(),
+        summary.bytes as f64 / summary.frames.max(1) as f64 / 1024.0
+    );
+    for e in &summary.errors {
+        println!("server said: {e}");
+    }
+    if summary.saved < a.episodes {
+        anyhow::bail!("only {} of {} episodes were saved", summary.saved, a.episodes);
+    }
+    Ok(())
+}
