@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # fovea set-up: installs everything the project needs on a fresh machine, from the
-# package registries only (apt, PyPI, crates.io). Idempotent: each step checks what
+# package registries only (apt, PyPI, crates.io, npm). Idempotent: each step checks what
 # is already there and skips it; safe to rerun and to interrupt.
 #
 # Heavy artefacts live in a per-user cache keyed by version, so a new clone on the
@@ -31,7 +31,10 @@ mkdir -p "$cache" "$deps"
 log() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 
 # --- apt: headless EGL (Mesa llvmpipe on CPU) -------------------------------------
-apt_pkgs=(libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 ffmpeg unzip python3-venv python3-pip)
+# chromium: the browser test of the teleop page (driven by npm playwright-core, below).
+apt_pkgs=(libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 ffmpeg unzip python3-venv python3-pip chromium)
+command -v node >/dev/null 2>&1 || apt_pkgs+=(nodejs)
+command -v npm >/dev/null 2>&1 || apt_pkgs+=(npm)
 missing=()
 for p in "${apt_pkgs[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
 if [ ${#missing[@]} -gt 0 ]; then
@@ -127,6 +130,12 @@ fi
 if [ $with_torch -eq 1 ] && ! "$venv/bin/python" -c "import lerobot, importlib.metadata as m; assert m.version('lerobot') == '$LEROBOT_VERSION'" 2>/dev/null; then
   log "venv: installing lerobot[dataset]==$LEROBOT_VERSION (several minutes)"
   "$venv/bin/python" -m pip install -q "lerobot[dataset]==$LEROBOT_VERSION" "torch==$TORCH_VERSION"
+fi
+
+# --- playwright-core for the browser test (no browser download: it drives /usr/bin/chromium)
+if [ ! -f "$repo/web/node_modules/playwright-core/package.json" ]; then
+  log "npm: installing web/ test dependencies (playwright-core)"
+  (cd "$repo/web" && npm ci --no-audit --no-fund --loglevel=error >/dev/null)
 fi
 
 touch "$deps/.setup-done"

@@ -1,0 +1,97 @@
+//! `fovea teleop serve` driven by a real browser: headless Chromium opens the desktop page,
+//! receives frames, the mouse rests on a known point of the left image, the operator engages
+//! and saves; the dataset's gaze must be that point. Needs the system Chromium and the npm
+//! package playwright-core, both installed by scripts/setup.sh.
+
+use fovea_data::reader::Dataset;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+
+fn tempdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("fovea-cli-teleop-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Kills the server if the test fails before it exits by itself.
+struct Server(Child);
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+}
+
+#[test]
+fn the_desktop_page_in_headless_chromium_records_the_mouse_as_gaze() {
+    let repo = repo();
+    let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
+    assert!(Path::new(&chromium).exists(), "{chromium} is missing: run scripts/setup.sh (it installs Debian's chromium)");
+    assert!(
+        repo.join("web/node_modules/playwright-core").is_dir(),
+        "web/node_modules/playwright-core is missing: run scripts/setup.sh (npm ci in web/)"
+    );
+    let out = tempdir("desktop");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_fovea"))
+        .args(["teleop", "serve", "--port", "0", "--keep-failed", "--episodes", "1", "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("run fovea");
+    let stdout = child.stdout.take().unwrap();
+    let mut server = Server(child);
+    let mut lines = BufReader::new(stdout).lines();
+    let addr = loop {
+        let line = lines.next().expect("the server printed its address").unwrap();
+        if let Some(a) = line.strip_prefix("listening on ") {
+            break a.to_string();
+        }
+    };
+    let (fx, fy) = (0.25, 0.75);
+    let page = Command::new("node")
+        .arg(repo.join("web/tests/desktop.mjs"))
+        .arg(format!("http://{addr}/"))
+        .args([fx.to_string(), fy.to_string()])
+        .env("CHROMIUM", &chromium)
+        .output()
+        .expect("run node");
+    let report = String::from_utf8_lossy(&page.stdout).to_string();
+    assert!(page.status.success(), "browser driver failed:\n{report}\n{}", String::from_utf8_lossy(&page.stderr));
+    let seen: serde_json::Value = serde_json::from_str(report.trim().lines().last().unwrap()).unwrap();
+    assert_eq!(seen["xr_offered"], false, "headless Chromium has no immersive-vr");
+    assert!(seen["errors"].as_array().unwrap().is_empty(), "{seen}");
+    let status = server.0.wait().unwrap();
+    assert!(status.success(), "the server should stop after one saved episode");
+
+    let dataset = Dataset::open(&out).unwrap();
+    assert!(dataset.validate().is_empty(), "{:?}", dataset.validate());
+    assert_eq!(dataset.episodes.len(), 1);
+    let frames = dataset.read_frames(0).unwrap();
+    assert!(frames.len() >= 25, "{} frames", frames.len());
+    assert_eq!(seen["saved"]["frames"].as_u64().unwrap() as usize, frames.len());
+    // The pointer at (0.25, 0.75) of the image is (-0.5, 0.5) in the datasets' convention.
+    let expected = [2.0 * fx as f32 - 1.0, 2.0 * fy as f32 - 1.0];
+    for (i, f) in frames.iter().enumerate() {
+        for eye in ["left_eye", "right_eye"] {
+            let g = &f.vectors[eye];
+            assert!(
+                (g[0] - expected[0]).abs() < 0.01 && (g[1] - expected[1]).abs() < 0.01,
+                "frame {i} {eye} {g:?}, expected {expected:?}"
+            );
+        }
+    }
+    // The right hand was nudged forward (+y in the world): its TCP moved.
+    let y = |f: &fovea_data::lerobot::Frame| f.vectors["right_arm_pose"][7];
+    let moved = y(frames.last().unwrap()) - y(&frames[0]);
+    assert!(moved > 0.005, "right TCP moved {moved} m along y");
+    let teleop = std::fs::read_to_string(out.join("meta/teleop_episodes.jsonl")).unwrap();
+    assert!(teleop.contains("\"gaze_source\":\"mouse\""), "{teleop}");
+}
