@@ -7,8 +7,8 @@
 
 use crate::mapping::world_to_xr_pose;
 use crate::protocol::{
-    decode_frame, ClientMessage, Command, Control, Controller, Displayed, EpisodeState, Eye, Gaze, GazeSource,
-    LatencyStats, Pose, ServerMessage, PROTOCOL_VERSION,
+    decode_frame, ClientMessage, Command, Control, Controller, Displayed, EpisodeState, Eye, Gaze,
+    GazeSource, LatencyStats, Pose, ServerMessage, PROTOCOL_VERSION,
 };
 use crate::TeleopError;
 use fovea_sim::expert::GazingExpert;
@@ -115,7 +115,8 @@ fn control_for(ik: &mut IkSolver, action: &[f32; ACTION_DIM], engaged: bool) -> 
 impl Replay {
     fn new(task: Task, seed: u64, variant: Variant, max_steps: u32) -> Result<Self, TeleopError> {
         // No cameras: the bot only needs the scene's state and the camera poses for its gaze.
-        let config = EnvConfig { task, ..EnvConfig::recording() }.with_cameras(Vec::new()).with_max_steps(max_steps);
+        let config =
+            EnvConfig { task, ..EnvConfig::recording() }.with_cameras(Vec::new()).with_max_steps(max_steps);
         let mut env = Env::new(config)?;
         env.reset(seed, variant)?;
         let agent = GazingExpert::new(&env, seed, GazeConfig::default())?;
@@ -132,7 +133,8 @@ impl Replay {
             (control_for(&mut self.ik, &state, true), None)
         } else {
             let (look, action) = self.agent.step(&self.env)?;
-            let sample = self.agent.gaze.sample(&self.env, look.point, look.head, look.glancing, image_size)?;
+            let sample =
+                self.agent.gaze.sample(&self.env, look.point, look.head, look.glancing, image_size)?;
             let control = control_for(&mut self.ik, &action, true);
             self.finished_locally = self.env.step(&action)?.done;
             (control, Some((sample.left_eye, sample.right_eye)))
@@ -153,7 +155,10 @@ fn text(message: &ClientMessage) -> Message {
 }
 
 /// Connects, records `config.episodes` episodes, and returns what it saw. Blocking.
-pub fn run_bot(config: &BotConfig, mut on_saved: impl FnMut(u64, &LatencyStats)) -> Result<BotSummary, TeleopError> {
+pub fn run_bot(
+    config: &BotConfig,
+    mut on_saved: impl FnMut(u64, &LatencyStats),
+) -> Result<BotSummary, TeleopError> {
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -161,10 +166,13 @@ pub fn run_bot(config: &BotConfig, mut on_saved: impl FnMut(u64, &LatencyStats))
     runtime.block_on(bot(config, &mut on_saved))
 }
 
-async fn bot(config: &BotConfig, on_saved: &mut dyn FnMut(u64, &LatencyStats)) -> Result<BotSummary, TeleopError> {
-    let (mut ws, _) = tokio_tungstenite::connect_async(config.url.as_str())
-        .await
-        .map_err(|e| TeleopError::Network(format!("{}: {e} (is `fovea teleop serve` running?)", config.url)))?;
+async fn bot(
+    config: &BotConfig,
+    on_saved: &mut dyn FnMut(u64, &LatencyStats),
+) -> Result<BotSummary, TeleopError> {
+    let (mut ws, _) = tokio_tungstenite::connect_async(config.url.as_str()).await.map_err(|e| {
+        TeleopError::Network(format!("{}: {e} (is `fovea teleop serve` running?)", config.url))
+    })?;
     let hello = ClientMessage::Hello {
         protocol: PROTOCOL_VERSION,
         client: format!("fovea-bot/{}", env!("CARGO_PKG_VERSION")),
@@ -260,7 +268,8 @@ async fn bot(config: &BotConfig, on_saved: &mut dyn FnMut(u64, &LatencyStats)) -
 
 /// A control message with every pose at the identity (for tests and examples).
 pub fn idle_control(engaged: bool, displayed: Option<u32>) -> Control {
-    let hand = Controller { pose: Pose::IDENTITY, trigger: 0.0, grip: 0.0, thumbstick: [0.0; 2], buttons: vec![] };
+    let hand =
+        Controller { pose: Pose::IDENTITY, trigger: 0.0, grip: 0.0, thumbstick: [0.0; 2], buttons: vec![] };
     Control {
         engaged,
         head: Pose::IDENTITY,

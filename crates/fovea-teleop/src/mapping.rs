@@ -157,7 +157,9 @@ impl TeleopMapping {
     /// The joint targets for `control` (the last targets again when not engaged).
     pub fn action(&mut self, control: &Control) -> [f32; ACTION_DIM] {
         if let Some(anchor) = self.anchor {
-            for (k, (arm, hand)) in [(Arm::Left, &control.left), (Arm::Right, &control.right)].into_iter().enumerate() {
+            for (k, (arm, hand)) in
+                [(Arm::Left, &control.left), (Arm::Right, &control.right)].into_iter().enumerate()
+            {
                 let (pos, rot) = relative_target(
                     anchor.hands[k],
                     anchor.tcps[k],

@@ -414,7 +414,13 @@ mod tests {
     use super::*;
 
     fn control() -> Control {
-        let hand = Controller { pose: Pose::IDENTITY, trigger: 0.25, grip: 1.0, thumbstick: [0.0, -1.0], buttons: vec![true] };
+        let hand = Controller {
+            pose: Pose::IDENTITY,
+            trigger: 0.25,
+            grip: 1.0,
+            thumbstick: [0.0, -1.0],
+            buttons: vec![true],
+        };
         Control {
             engaged: true,
             head: Pose { position: [0.0, 1.6, 0.0], orientation: [0.0, 0.0, 0.0, 1.0] },
@@ -438,7 +444,12 @@ mod tests {
     #[test]
     fn every_message_round_trips_through_json() {
         let messages = [
-            ClientMessage::Hello { protocol: 1, client: "t".into(), gaze_source: GazeSource::HeadRay, stereo: false },
+            ClientMessage::Hello {
+                protocol: 1,
+                client: "t".into(),
+                gaze_source: GazeSource::HeadRay,
+                stereo: false,
+            },
             ClientMessage::Control(Box::new(control())),
             ClientMessage::Command { action: Command::Redo },
         ];

@@ -105,9 +105,20 @@ struct Counters {
 }
 
 enum ToSim {
-    Connect { conn: u64, client: ClientInfo, text: tmpsc::UnboundedSender<String>, frames: tmpsc::Sender<Vec<u8>> },
-    Message { conn: u64, message: ClientMessage, at: Instant },
-    Disconnect { conn: u64 },
+    Connect {
+        conn: u64,
+        client: ClientInfo,
+        text: tmpsc::UnboundedSender<String>,
+        frames: tmpsc::Sender<Vec<u8>>,
+    },
+    Message {
+        conn: u64,
+        message: ClientMessage,
+        at: Instant,
+    },
+    Disconnect {
+        conn: u64,
+    },
     Shutdown,
 }
 
@@ -134,8 +145,9 @@ impl Server {
     /// Binds, starts the simulation thread and the network, and returns once both are ready.
     pub fn start(config: ServeConfig) -> Result<Server, TeleopError> {
         config.validate()?;
-        let listener = std::net::TcpListener::bind(config.addr)
-            .map_err(|e| TeleopError::Network(format!("cannot listen on {}: {e} (is the port in use?)", config.addr)))?;
+        let listener = std::net::TcpListener::bind(config.addr).map_err(|e| {
+            TeleopError::Network(format!("cannot listen on {}: {e} (is the port in use?)", config.addr))
+        })?;
         listener.set_nonblocking(true).map_err(|e| TeleopError::Network(e.to_string()))?;
         let addr = listener.local_addr().map_err(|e| TeleopError::Network(e.to_string()))?;
         let counters = Arc::new(Counters::default());
@@ -189,7 +201,9 @@ impl Server {
                         .route("/", get(|| async { Html(PAGE_HTML) }))
                         .route(
                             "/teleop.js",
-                            get(|| async { ([(header::CONTENT_TYPE, "text/javascript; charset=utf-8")], PAGE_JS) }),
+                            get(|| async {
+                                ([(header::CONTENT_TYPE, "text/javascript; charset=utf-8")], PAGE_JS)
+                            }),
                         )
                         .route("/ws", get(ws_handler))
                         .with_state(state);
@@ -216,6 +230,8 @@ impl Server {
     /// error), then stops the network.
     pub fn wait(mut self) -> Result<ServeSummary, TeleopError> {
         let result = self.sim.take().map(|h| h.join());
+        // Let the connection's writer flush what the simulation sent last (the `saved`).
+        std::thread::sleep(Duration::from_millis(300));
         self.finish(result)
     }
 
@@ -300,13 +316,21 @@ async fn close_with(socket: &mut WebSocket, code: &str, message: &str, close_cod
 async fn connection(mut socket: WebSocket, state: AppState) {
     if state.busy.swap(true, Ordering::SeqCst) {
         state.counters.refused.fetch_add(1, Ordering::Relaxed);
-        close_with(&mut socket, "busy", "another operator is connected; try again when they have finished", 1013).await;
+        close_with(
+            &mut socket,
+            "busy",
+            "another operator is connected; try again when they have finished",
+            1013,
+        )
+        .await;
         return;
     }
     let _slot = SlotGuard(state.busy.clone());
     let client = match tokio::time::timeout(HELLO_TIMEOUT, socket.recv()).await {
         Ok(Some(Ok(Message::Text(text)))) => match parse_client_message(text.as_str()) {
-            Ok(ClientMessage::Hello { protocol, client, gaze_source, stereo }) if protocol == PROTOCOL_VERSION => {
+            Ok(ClientMessage::Hello { protocol, client, gaze_source, stereo })
+                if protocol == PROTOCOL_VERSION =>
+            {
                 ClientInfo { name: client, gaze_source, stereo }
             }
             Ok(ClientMessage::Hello { protocol, .. }) => {
@@ -421,15 +445,16 @@ fn simulation_thread(
     let mut client: Option<Client> = None;
     let mut next_tick = Instant::now() + period;
     let mut next_feedback = Instant::now();
-    let send_frame = |session: &mut Session, client: &Client, summary: &mut ServeSummary| -> Result<(), TeleopError> {
-        for bytes in session.next_frame(Instant::now())? {
-            match client.frames.try_send(bytes) {
-                Ok(()) => summary.frames_sent += 1,
-                Err(_) => summary.frames_dropped += 1,
+    let send_frame =
+        |session: &mut Session, client: &Client, summary: &mut ServeSummary| -> Result<(), TeleopError> {
+            for bytes in session.next_frame(Instant::now())? {
+                match client.frames.try_send(bytes) {
+                    Ok(()) => summary.frames_sent += 1,
+                    Err(_) => summary.frames_dropped += 1,
+                }
             }
-        }
-        Ok(())
-    };
+            Ok(())
+        };
     loop {
         let now = Instant::now();
         let wait = next_tick.min(next_feedback).saturating_duration_since(now);

@@ -169,7 +169,10 @@ impl Session {
     /// Opens (or creates) the dataset and resets the first episode.
     pub fn new(config: SessionConfig) -> Result<Self, TeleopError> {
         if !(1..=100).contains(&config.jpeg_quality) {
-            return Err(TeleopError::Config(format!("JPEG quality must be 1..=100, got {}", config.jpeg_quality)));
+            return Err(TeleopError::Config(format!(
+                "JPEG quality must be 1..=100, got {}",
+                config.jpeg_quality
+            )));
         }
         let cameras = vec![Camera::ZedLeft, Camera::ZedRight];
         let spec = DatasetSpec {
@@ -303,10 +306,13 @@ impl Session {
         }
         if let Some(newest) = self.frame_id {
             let stereo = self.client.as_ref().is_none_or(|c| c.stereo);
-            let behind = |shown: Option<u32>| shown.is_none_or(|id| newest.saturating_sub(id) > MAX_FRAMES_BEHIND);
+            let behind =
+                |shown: Option<u32>| shown.is_none_or(|id| newest.saturating_sub(id) > MAX_FRAMES_BEHIND);
             let mismatch = stereo && control.displayed.left != control.displayed.right;
-            self.out_of_sync =
-                [behind(control.displayed.left) || mismatch, stereo && (behind(control.displayed.right) || mismatch)];
+            self.out_of_sync = [
+                behind(control.displayed.left) || mismatch,
+                stereo && (behind(control.displayed.right) || mismatch),
+            ];
         }
         match (self.state, control.engaged) {
             (EpisodeState::Waiting | EpisodeState::Paused, true) => {
@@ -329,7 +335,8 @@ impl Session {
 
     /// One env step from the latest control (only while running; otherwise nothing).
     pub fn step(&mut self) -> Result<Outbox, TeleopError> {
-        let (EpisodeState::Running, Some(control), Some(frame_id)) = (self.state, &self.control, self.frame_id)
+        let (EpisodeState::Running, Some(control), Some(frame_id)) =
+            (self.state, &self.control, self.frame_id)
         else {
             return Ok(Vec::new());
         };
@@ -435,7 +442,10 @@ impl Session {
 
     fn save(&mut self) -> Result<Outbox, TeleopError> {
         if self.recorded.is_empty() {
-            return Ok(Self::refuse("not_done", "nothing recorded yet: engage and perform the task first".into()));
+            return Ok(Self::refuse(
+                "not_done",
+                "nothing recorded yet: engage and perform the task first".into(),
+            ));
         }
         if !self.success && !self.config.keep_failed {
             return Ok(Self::refuse(
@@ -505,7 +515,9 @@ impl Session {
         // Lines of episodes the dataset no longer has (rolled back after a crash) are dropped.
         let keep: Vec<&str> = text
             .lines()
-            .filter(|l| serde_json::from_str::<TeleopEpisode>(l).is_ok_and(|r| r.episode_index < record.episode_index))
+            .filter(|l| {
+                serde_json::from_str::<TeleopEpisode>(l).is_ok_and(|r| r.episode_index < record.episode_index)
+            })
             .collect();
         let mut out = keep.join("\n");
         if !out.is_empty() {
@@ -529,7 +541,8 @@ pub fn read_teleop_episodes(dataset: &std::path::Path) -> Result<Vec<TeleopEpiso
     };
     text.lines()
         .map(|l| {
-            serde_json::from_str(l).map_err(|e| TeleopError::Config(format!("{}: bad line: {e}", path.display())))
+            serde_json::from_str(l)
+                .map_err(|e| TeleopError::Config(format!("{}: bad line: {e}", path.display())))
         })
         .collect()
 }

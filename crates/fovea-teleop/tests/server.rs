@@ -95,9 +95,11 @@ fn the_bot_records_a_successful_episode_with_gaze_through_the_server() {
     let frames = dataset.read_frames(0).unwrap();
     assert!(frames.len() > 100, "{} frames", frames.len());
     // The gaze moved with the expert's attention and stayed on the image.
-    let left: Vec<[f32; 2]> = frames.iter().map(|f| [f.vectors["left_eye"][0], f.vectors["left_eye"][1]]).collect();
+    let left: Vec<[f32; 2]> =
+        frames.iter().map(|f| [f.vectors["left_eye"][0], f.vectors["left_eye"][1]]).collect();
     assert!(left.iter().all(|g| g.iter().all(|v| (-1.0..=1.0).contains(v))));
-    let spread = left.iter().map(|g| g[0]).fold(f32::MIN, f32::max) - left.iter().map(|g| g[0]).fold(f32::MAX, f32::min);
+    let spread = left.iter().map(|g| g[0]).fold(f32::MIN, f32::max)
+        - left.iter().map(|g| g[0]).fold(f32::MAX, f32::min);
     assert!(spread > 0.05, "gaze x spread {spread}");
     let teleop = read_teleop_episodes(&out).unwrap();
     assert_eq!(teleop.len(), 1);
@@ -119,11 +121,14 @@ fn malformed_messages_are_answered_counted_and_survived() {
         let mut ws = open(addr).await;
         ws.send(hello()).await.unwrap();
         assert!(matches!(next_text(&mut ws).await, Some(ServerMessage::Welcome { .. })));
-        let valid = serde_json::to_string(&ClientMessage::Control(Box::new(idle_control(false, Some(0))))).unwrap();
+        let valid =
+            serde_json::to_string(&ClientMessage::Control(Box::new(idle_control(false, Some(0))))).unwrap();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         for i in 0..sent {
             let message = match i % 6 {
-                0 => Message::Text((0..rng.gen_range(0..200)).map(|_| rng.gen::<char>()).collect::<String>().into()),
+                0 => Message::Text(
+                    (0..rng.gen_range(0..200)).map(|_| rng.gen::<char>()).collect::<String>().into(),
+                ),
                 1 => Message::Text(valid[..rng.gen_range(0..valid.len())].to_string().into()),
                 2 => {
                     // A valid message with one character changed.
@@ -137,8 +142,12 @@ fn malformed_messages_are_answered_counted_and_survived() {
                         Message::Text(text.into())
                     }
                 }
-                3 => Message::Binary((0..rng.gen_range(0..64)).map(|_| rng.gen::<u8>()).collect::<Vec<u8>>().into()),
-                4 => Message::Text(format!("{{\"type\":\"command\",\"action\":\"{}\"}}", "x".repeat(20_000)).into()),
+                3 => Message::Binary(
+                    (0..rng.gen_range(0..64)).map(|_| rng.gen::<u8>()).collect::<Vec<u8>>().into(),
+                ),
+                4 => Message::Text(
+                    format!("{{\"type\":\"command\",\"action\":\"{}\"}}", "x".repeat(20_000)).into(),
+                ),
                 _ => Message::Text(valid.replace("\"trigger\":0.0", "\"trigger\":7.0").into()),
             };
             ws.send(message).await.unwrap();
@@ -210,7 +219,9 @@ fn a_second_operator_is_refused_and_a_disconnect_loses_only_its_episode() {
         third.send(hello()).await.unwrap();
         assert!(matches!(next_text(&mut third).await, Some(ServerMessage::Welcome { .. })));
         match next_text(&mut third).await {
-            Some(ServerMessage::Episode { seed: s, index, .. }) => assert_eq!((s, index), (seed, 0), "the same episode again"),
+            Some(ServerMessage::Episode { seed: s, index, .. }) => {
+                assert_eq!((s, index), (seed, 0), "the same episode again")
+            }
             other => panic!("{other:?}"),
         }
     });
@@ -234,7 +245,8 @@ fn other_addresses_need_a_token_and_clients_must_present_it() {
     runtime().block_on(async {
         let refused = tokio_tungstenite::connect_async(format!("ws://127.0.0.1:{port}/ws?token=wrong")).await;
         assert!(refused.is_err(), "a wrong token must be refused");
-        let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://127.0.0.1:{port}/ws?token=s3cret")).await.unwrap();
+        let (mut ws, _) =
+            tokio_tungstenite::connect_async(format!("ws://127.0.0.1:{port}/ws?token=s3cret")).await.unwrap();
         ws.send(hello()).await.unwrap();
         assert!(matches!(next_text(&mut ws).await, Some(ServerMessage::Welcome { .. })));
     });
@@ -246,7 +258,8 @@ fn saving_an_unfinished_episode_is_refused_unless_failures_are_kept() {
     let out = tempdir("save");
     let server = Server::start(config(out.clone(), (64, 48), false)).unwrap();
     let addr = server.addr();
-    let command = |action: &str| Message::Text(format!("{{\"type\":\"command\",\"action\":\"{action}\"}}").into());
+    let command =
+        |action: &str| Message::Text(format!("{{\"type\":\"command\",\"action\":\"{action}\"}}").into());
     runtime().block_on(async {
         let mut ws = open(addr).await;
         ws.send(hello()).await.unwrap();

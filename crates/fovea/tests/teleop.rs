@@ -33,7 +33,10 @@ fn repo() -> PathBuf {
 fn the_desktop_page_in_headless_chromium_records_the_mouse_as_gaze() {
     let repo = repo();
     let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
-    assert!(Path::new(&chromium).exists(), "{chromium} is missing: run scripts/setup.sh (it installs Debian's chromium)");
+    assert!(
+        Path::new(&chromium).exists(),
+        "{chromium} is missing: run scripts/setup.sh (it installs Debian's chromium)"
+    );
     assert!(
         repo.join("web/node_modules/playwright-core").is_dir(),
         "web/node_modules/playwright-core is missing: run scripts/setup.sh (npm ci in web/)"
@@ -64,7 +67,11 @@ fn the_desktop_page_in_headless_chromium_records_the_mouse_as_gaze() {
         .output()
         .expect("run node");
     let report = String::from_utf8_lossy(&page.stdout).to_string();
-    assert!(page.status.success(), "browser driver failed:\n{report}\n{}", String::from_utf8_lossy(&page.stderr));
+    assert!(
+        page.status.success(),
+        "browser driver failed:\n{report}\n{}",
+        String::from_utf8_lossy(&page.stderr)
+    );
     let seen: serde_json::Value = serde_json::from_str(report.trim().lines().last().unwrap()).unwrap();
     assert_eq!(seen["xr_offered"], false, "headless Chromium has no immersive-vr");
     assert!(seen["errors"].as_array().unwrap().is_empty(), "{seen}");

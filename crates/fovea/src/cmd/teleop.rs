@@ -123,7 +123,8 @@ fn serve(a: &ServeArgs) -> Result<()> {
         lockstep: a.lockstep,
         stop_after_episodes: a.episodes,
     };
-    let server = Server::start(config).with_context(|| format!("starting the teleop server for {}", a.out.display()))?;
+    let server = Server::start(config)
+        .with_context(|| format!("starting the teleop server for {}", a.out.display()))?;
     let addr = server.addr();
     let query = a.token.as_ref().map(|t| format!("?token={t}")).unwrap_or_default();
     // Scripts and tests read this line for the port.
