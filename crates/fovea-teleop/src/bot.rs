@@ -170,7 +170,8 @@ async fn bot(
     config: &BotConfig,
     on_saved: &mut dyn FnMut(u64, &LatencyStats),
 ) -> Result<BotSummary, TeleopError> {
-    let (mut ws, _) = tokio_tungstenite::connect_async(config.url.as_str()).await.map_err(|e| {
+    // TCP_NODELAY (the `true`): small control messages must not wait for ACKs.
+    let (mut ws, _) = tokio_tungstenite::connect_async_with_config(config.url.as_str(), None, true).await.map_err(|e| {
         TeleopError::Network(format!("{}: {e} (is `fovea teleop serve` running?)", config.url))
     })?;
     let hello = ClientMessage::Hello {

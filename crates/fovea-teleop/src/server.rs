@@ -18,6 +18,7 @@ use axum::extract::{Query, State};
 use axum::http::{header, StatusCode};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
+use axum::serve::ListenerExt;
 use axum::Router;
 use futures_util::{SinkExt, StreamExt};
 use std::collections::HashMap;
@@ -191,7 +192,11 @@ impl Server {
             .spawn(move || {
                 runtime.block_on(async move {
                     let listener = match tokio::net::TcpListener::from_std(listener) {
-                        Ok(l) => l,
+                        // Without TCP_NODELAY, Nagle's algorithm and the peer's delayed ACK
+                        // hold the tail of each JPEG back by up to 40 ms: a whole frame period.
+                        Ok(l) => l.tap_io(|tcp| {
+                            let _ = tcp.set_nodelay(true);
+                        }),
                         Err(e) => {
                             tracing::error!("teleop listener: {e}");
                             return;
