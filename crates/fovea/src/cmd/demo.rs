@@ -1,6 +1,7 @@
 //! `fovea demo`: the README's main command. The whole loop at small scale on a laptop-class
 //! CPU (≤ 45 minutes on 2 cores): every task variant rendered from every camera; scripted
-//! demonstrations with synthetic gaze collected into a LeRobot dataset and validated; a
+//! demonstrations with synthetic gaze collected into a LeRobot dataset and validated; one
+//! episode teleoperated through the teleop server by the scripted bot; a
 //! `cpu`-preset crop+8obs policy trained on them; its rollouts evaluated over the task
 //! variants; and the report with the paper's figures.
 
@@ -9,6 +10,7 @@ use super::dataset::{self, DatasetCommand};
 use super::eval::{self, EvalArgs};
 use super::report::{self, ReportArgs};
 use super::sim::{self, BenchArgs};
+use super::teleop;
 use super::train::{self, TrainArgs};
 use anyhow::Result;
 use clap::Args;
@@ -74,7 +76,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
 
     let data = a.out.join("dataset");
     // The demo runs from scratch: a previous demo's dataset, runs and report go.
-    for old in [data.clone(), a.out.join("runs"), a.out.join("report")] {
+    for old in [data.clone(), a.out.join("runs"), a.out.join("report"), a.out.join("teleop")] {
         if old.exists() {
             std::fs::remove_dir_all(&old)?;
         }
@@ -86,6 +88,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
 
     sim::run(sim::SimCommand::Bench(BenchArgs::quick()))?;
     println!("dataset (LeRobot v3.0, loads in Python LeRobot): {}", data.display());
+    teleop::bot_through_server(&a.out.join("teleop"), 1)?;
 
     let run = a.out.join("runs").join(&a.variant);
     let mut t = TrainArgs::new(data.clone(), &a.variant, "cpu", run.clone());
