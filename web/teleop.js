@@ -60,8 +60,19 @@ const contexts = { left: canvases.left.getContext('2d'), right: canvases.right.g
 const bitmaps = { left: null, right: null };
 
 // --- connection ---------------------------------------------------------------------------
+// Reconnects after the old socket has closed (the server keeps one operator at a time), and
+// retries while the server says it is busy.
 function connect() {
-  if (state.ws) state.ws.close();
+  const old = state.ws;
+  if (old && old.readyState !== WebSocket.CLOSED) {
+    old.onclose = () => openSocket();
+    old.close();
+  } else {
+    openSocket();
+  }
+}
+
+function openSocket() {
   const url = new URL('ws', location.href);
   url.protocol = location.protocol === 'https:' ? 'wss:' : 'ws:';
   if (params.get('token')) url.searchParams.set('token', params.get('token'));
@@ -80,6 +91,7 @@ function connect() {
     if (state.ws !== ws) return;
     $('connection').textContent = 'disconnected' + (ev.reason ? ` (${ev.reason})` : '');
     $('connection').className = 'closed';
+    if (ev.code === 1013) setTimeout(() => { if (state.ws === ws) openSocket(); }, 1000); // busy: retry
   };
   ws.onmessage = (ev) => {
     if (typeof ev.data === 'string') onText(JSON.parse(ev.data));
@@ -138,7 +150,10 @@ async function onFrame(buffer) {
   const eye = view.getUint8(4) === 0 ? 'left' : 'right';
   const bitmap = await createImageBitmap(new Blob([new Uint8Array(buffer, 5)], { type: 'image/jpeg' }));
   // Decoding is asynchronous: never replace a newer image with an older one.
-  if (state.displayed[eye] !== null && id < state.displayed[eye]) return;
+  if (state.displayed[eye] !== null && id < state.displayed[eye]) {
+    bitmap.close();
+    return;
+  }
   if (bitmaps[eye]) bitmaps[eye].close();
   bitmaps[eye] = bitmap;
   contexts[eye].drawImage(bitmap, 0, 0, canvases[eye].width, canvases[eye].height);
@@ -251,8 +266,8 @@ function integrateKeys(dt) {
   if (pitch) state.head.orientation = qnorm(qmul(state.head.orientation, qaxis([1, 0, 0], pitch * HEAD_RAD_PER_S * dt)));
 }
 
-// A control message at least every 100 ms even without new frames (engage, redo after a stall).
-setInterval(() => { if (state.displayed.left !== null) sendControl(); }, 100);
+// A control message at least every 50 ms even without new frames (engage, redo after a stall).
+setInterval(() => { if (state.displayed.left !== null) sendControl(); }, 50);
 
 // --- WebXR ---------------------------------------------------------------------------------
 async function offerXR() {

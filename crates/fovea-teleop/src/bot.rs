@@ -171,9 +171,10 @@ async fn bot(
     on_saved: &mut dyn FnMut(u64, &LatencyStats),
 ) -> Result<BotSummary, TeleopError> {
     // TCP_NODELAY (the `true`): small control messages must not wait for ACKs.
-    let (mut ws, _) = tokio_tungstenite::connect_async_with_config(config.url.as_str(), None, true).await.map_err(|e| {
-        TeleopError::Network(format!("{}: {e} (is `fovea teleop serve` running?)", config.url))
-    })?;
+    let (mut ws, _) =
+        tokio_tungstenite::connect_async_with_config(config.url.as_str(), None, true).await.map_err(|e| {
+            TeleopError::Network(format!("{}: {e} (is `fovea teleop serve` running?)", config.url))
+        })?;
     let hello = ClientMessage::Hello {
         protocol: PROTOCOL_VERSION,
         client: format!("fovea-bot/{}", env!("CARGO_PKG_VERSION")),

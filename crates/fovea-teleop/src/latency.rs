@@ -1,5 +1,6 @@
 //! The frame-id round trip: the time from sending frame `f` to receiving the first control
-//! message that names `f` (or a later frame) as displayed by the left eye. It covers the
+//! message that names `f` as displayed by the left eye (frames a client skipped measure
+//! nothing). It covers the
 //! network both ways, the client's decoding and display, and its reply.
 
 use crate::protocol::LatencyStats;

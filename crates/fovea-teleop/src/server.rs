@@ -42,6 +42,12 @@ const HELLO_TIMEOUT: Duration = Duration::from_secs(10);
 const HARD_MESSAGE_LIMIT: usize = 1 << 20;
 /// Feedback period (about 10 Hz, SPEC §3).
 const FEEDBACK_PERIOD: Duration = Duration::from_millis(100);
+/// A running real-time episode pauses when the last control message is older than this.
+const STALE_CONTROL: Duration = Duration::from_millis(500);
+/// A lockstep server re-sends its frame when nothing acknowledged it for this long.
+const LOCKSTEP_RESEND: Duration = Duration::from_secs(1);
+/// A connection that sends nothing for this long is closed (it holds the operator slot).
+const SILENT_CLIENT: Duration = Duration::from_secs(30);
 
 /// Settings of a server.
 #[derive(Clone, Debug)]
@@ -355,7 +361,13 @@ async fn connection(mut socket: WebSocket, state: AppState) {
         },
         _ => {
             state.counters.refused.fetch_add(1, Ordering::Relaxed);
-            close_with(&mut socket, "hello", "no hello within 10 s", 1002).await;
+            close_with(
+                &mut socket,
+                "hello",
+                "the first message must be a hello text message, within 10 s",
+                1002,
+            )
+            .await;
             return;
         }
     };
@@ -387,7 +399,11 @@ async fn connection(mut socket: WebSocket, state: AppState) {
         state.counters.rejected_this_connection.fetch_add(1, Ordering::Relaxed);
         let _ = text_tx.send(error_json(code, message));
     };
-    while let Some(received) = stream.next().await {
+    loop {
+        let Ok(Some(received)) = tokio::time::timeout(SILENT_CLIENT, stream.next()).await else {
+            let _ = text_tx.send(error_json("hello", "nothing received for 30 s: closing the connection"));
+            break;
+        };
         match received {
             Ok(Message::Text(text)) => match parse_client_message(text.as_str()) {
                 Ok(ClientMessage::Hello { .. }) => reject("malformed", "hello was already received".into()),
@@ -413,8 +429,23 @@ async fn connection(mut socket: WebSocket, state: AppState) {
         }
     }
     let _ = state.to_sim.send(ToSim::Disconnect { conn });
+    // Free the slot now (the Disconnect is queued before any later Connect): a client that
+    // reconnects at once is not refused as busy while this writer drains.
+    drop(_slot);
     drop(text_tx);
     let _ = tokio::time::timeout(Duration::from_secs(1), writer).await;
+}
+
+/// An error the session cannot go on from: the client is told before the server stops.
+fn fatal_to_client<T>(client: &Client, result: Result<T, TeleopError>) -> Result<T, TeleopError> {
+    if let Err(e) = &result {
+        client.send(&internal(e));
+    }
+    result
+}
+
+fn internal(e: &TeleopError) -> ServerMessage {
+    ServerMessage::Error { code: "internal".into(), message: e.to_string() }
 }
 
 struct Client {
@@ -450,16 +481,28 @@ fn simulation_thread(
     let mut client: Option<Client> = None;
     let mut next_tick = Instant::now() + period;
     let mut next_feedback = Instant::now();
-    let send_frame =
-        |session: &mut Session, client: &Client, summary: &mut ServeSummary| -> Result<(), TeleopError> {
-            for bytes in session.next_frame(Instant::now())? {
-                match client.frames.try_send(bytes) {
-                    Ok(()) => summary.frames_sent += 1,
-                    Err(_) => summary.frames_dropped += 1,
-                }
+    let mut last_frame_at = Instant::now();
+    // Both eyes or neither: a half-dropped frame could never be acknowledged as displayed.
+    fn send_frame(
+        session: &mut Session,
+        client: &Client,
+        summary: &mut ServeSummary,
+        last_frame_at: &mut Instant,
+    ) -> Result<(), TeleopError> {
+        let messages = session.next_frame(Instant::now())?;
+        *last_frame_at = Instant::now();
+        if client.frames.capacity() < messages.len() {
+            summary.frames_dropped += messages.len() as u64;
+            return Ok(());
+        }
+        for bytes in messages {
+            match client.frames.try_send(bytes) {
+                Ok(()) => summary.frames_sent += 1,
+                Err(_) => summary.frames_dropped += 1,
             }
-            Ok(())
-        };
+        }
+        Ok(())
+    }
     loop {
         let now = Instant::now();
         let wait = next_tick.min(next_feedback).saturating_duration_since(now);
@@ -469,26 +512,33 @@ fn simulation_thread(
                 let c = Client { conn, text, frames };
                 c.send(&session.welcome(config.fps, config.lockstep));
                 c.send(&session.episode_message());
-                send_frame(&mut session, &c, &mut summary)?;
+                fatal_to_client(&c, send_frame(&mut session, &c, &mut summary, &mut last_frame_at))?;
                 client = Some(c);
             }
             Ok(ToSim::Message { conn, message, at }) => {
                 let Some(c) = client.as_ref().filter(|c| c.conn == conn) else { continue };
                 match message {
-                    ClientMessage::Control(control) => {
-                        let step_now = session.control(*control, at)?;
-                        if config.lockstep && step_now {
-                            for m in session.step()? {
+                    ClientMessage::Control(control) => match session.control(*control, at) {
+                        Ok(true) if config.lockstep => {
+                            for m in fatal_to_client(c, session.step())? {
                                 c.send(&m);
                             }
-                            send_frame(&mut session, c, &mut summary)?;
+                            fatal_to_client(
+                                c,
+                                send_frame(&mut session, c, &mut summary, &mut last_frame_at),
+                            )?;
                         }
-                    }
+                        Ok(_) => {}
+                        Err(e) => c.send(&internal(&e)),
+                    },
                     ClientMessage::Command { action } => {
-                        for m in session.command(action)? {
-                            c.send(&m);
+                        match session.command(action) {
+                            Ok(messages) => messages.iter().for_each(|m| c.send(m)),
+                            Err(e) => c.send(&internal(&e)),
                         }
                         summary.saved_episodes = session.saved();
+                        // The next episode's first frame at once (lockstep would otherwise wait).
+                        fatal_to_client(c, send_frame(&mut session, c, &mut summary, &mut last_frame_at))?;
                     }
                     ClientMessage::Hello { .. } => {}
                 }
@@ -505,15 +555,18 @@ fn simulation_thread(
         let now = Instant::now();
         if now >= next_tick {
             if let Some(c) = &client {
-                let running = session.state() == crate::protocol::EpisodeState::Running;
                 if !config.lockstep {
-                    for m in session.step()? {
+                    session.pause_if_stale(now, STALE_CONTROL);
+                    for m in fatal_to_client(c, session.step())? {
                         c.send(&m);
                     }
                 }
-                // In lockstep a running episode's frames follow its steps, not the clock.
-                if !(config.lockstep && running) {
-                    send_frame(&mut session, c, &mut summary)?;
+                let running = session.state() == crate::protocol::EpisodeState::Running;
+                // In lockstep a running episode's frames follow its steps, not the clock — unless
+                // nothing was acknowledged for a while (a lost frame): then the frame again.
+                let stalled = now.saturating_duration_since(last_frame_at) > LOCKSTEP_RESEND;
+                if !(config.lockstep && running) || stalled {
+                    fatal_to_client(c, send_frame(&mut session, c, &mut summary, &mut last_frame_at))?;
                 }
             }
             next_tick += period;

@@ -158,6 +158,7 @@ pub struct Session {
     saved: u64,
     client: Option<ClientInfo>,
     status: String,
+    control_at: Option<Instant>,
 }
 
 fn world_pose(env: &Env, site: &str) -> Result<WorldPose, TeleopError> {
@@ -218,6 +219,7 @@ impl Session {
             saved: 0,
             client: None,
             status: "connect a client".into(),
+            control_at: None,
         })
     }
 
@@ -259,6 +261,7 @@ impl Session {
         self.client = Some(client);
         self.round_trips.reset();
         self.control = None;
+        self.out_of_sync = [false; 2];
     }
 
     /// The client left: an episode in progress is lost (only that one) and starts again.
@@ -284,6 +287,9 @@ impl Session {
         self.out_of_sync_frames = 0;
         (self.reward, self.max_reward, self.success) = (0, 0, false);
         self.engaged_at = None;
+        // The old episode's last frame id must not label the new episode's first frame.
+        self.frame_id = None;
+        self.control = None;
         Ok(())
     }
 
@@ -299,9 +305,12 @@ impl Session {
                 .into_iter()
                 .enumerate()
         {
-            if let (Some(p), Some(id)) = (point, shown) {
+            // Only frames that were sent can be displayed; an operator cannot look off the
+            // display, so points outside the image are held at its edge.
+            if let (Some(p), Some(id)) = (point, shown.filter(|id| self.frame_id.is_some_and(|f| *id <= f))) {
                 let n = pixel_to_normalized(p, (w, h));
-                self.gaze[k].push(GazeSample { frame_id: id as u64, point: [n[0] as f32, n[1] as f32] });
+                let point = [n[0].clamp(-1.0, 1.0) as f32, n[1].clamp(-1.0, 1.0) as f32];
+                self.gaze[k].push(GazeSample { frame_id: id as u64, point });
             }
         }
         if let Some(newest) = self.frame_id {
@@ -316,6 +325,13 @@ impl Session {
         }
         match (self.state, control.engaged) {
             (EpisodeState::Waiting | EpisodeState::Paused, true) => {
+                // Samples for frames shown before engaging label nothing that will be recorded.
+                if let Some(now) = self.frame_id {
+                    let first = self.recorded.first().map_or(now, |f| f.frame_id) as u64;
+                    for g in &mut self.gaze {
+                        g.retain(|s| s.frame_id >= first);
+                    }
+                }
                 self.mapping.engage(&self.env, &control)?;
                 self.engaged_at.get_or_insert(at);
                 self.state = EpisodeState::Running;
@@ -330,7 +346,22 @@ impl Session {
         }
         let acknowledges_newest = control.displayed.left.is_some() && control.displayed.left == self.frame_id;
         self.control = Some(control);
+        self.control_at = Some(at);
         Ok(acknowledges_newest && self.state == EpisodeState::Running)
+    }
+
+    /// Pauses a running episode whose last control message is older than `max_age` at `now`
+    /// (a frozen tab, a headset taken off with the grip held): the robot must not keep
+    /// following a stale pose. Returns true when it paused.
+    pub fn pause_if_stale(&mut self, now: Instant, max_age: std::time::Duration) -> bool {
+        let stale = self.control_at.is_none_or(|t| now.saturating_duration_since(t) > max_age);
+        if self.state == EpisodeState::Running && stale {
+            self.mapping.disengage();
+            self.state = EpisodeState::Paused;
+            self.status = format!("paused: no control message for {} ms; engage again", max_age.as_millis());
+            return true;
+        }
+        false
     }
 
     /// One env step from the latest control (only while running; otherwise nothing).
@@ -471,10 +502,30 @@ impl Session {
             ids.iter().filter(|id| known.contains(id)).count()
         };
         let frames = self.recorded.len();
-        for (f, (l, r)) in std::mem::take(&mut self.recorded).into_iter().zip(left.into_iter().zip(right)) {
-            self.writer.add_frame(Frame::recorded(f.observation, &f.action, l, r, &f.ee_poses))?;
+        for (f, (l, r)) in self.recorded.iter().zip(left.into_iter().zip(right)) {
+            let frame = Frame::recorded(f.observation.clone(), &f.action, l, r, &f.ee_poses);
+            if let Err(e) = self.writer.add_frame(frame) {
+                self.writer.discard_episode();
+                return Ok(Self::refuse(
+                    "internal",
+                    format!("the episode could not be stored ({e}); save again or redo"),
+                ));
+            }
         }
-        let episode_index = self.writer.finish_episode(self.config.task.instruction(), Some(self.seed))?;
+        let episode_index = match self.writer.finish_episode(self.config.task.instruction(), Some(self.seed))
+        {
+            Ok(i) => i,
+            Err(e) => {
+                // The writer rolls a half-written episode back; the recording is still here.
+                self.writer.discard_episode();
+                return Ok(Self::refuse(
+                    "internal",
+                    format!(
+                        "writing the episode failed ({e}); free the disk or fix the folder, then save again"
+                    ),
+                ));
+            }
+        };
         let latency = self.round_trips.take_episode();
         let client = self.client.clone().unwrap_or(ClientInfo {
             name: "unknown".into(),
@@ -496,7 +547,10 @@ impl Session {
             out_of_sync_frames: self.out_of_sync_frames,
             wall_s: self.engaged_at.map_or(0.0, |t| t.elapsed().as_secs_f64()),
         };
-        self.append_record(&record)?;
+        if let Err(e) = self.append_record(&record) {
+            // The episode itself is in the dataset; only its teleop line is missing.
+            tracing::warn!("episode {episode_index} saved, but {TELEOP_EPISODES_FILE} was not updated: {e}");
+        }
         self.saved += 1;
         let success = self.success;
         self.restart(self.seed + 1)?;

@@ -278,3 +278,33 @@ fn saving_an_unfinished_episode_is_refused_unless_failures_are_kept() {
     server.stop().unwrap();
     assert!(Dataset::open(&out).unwrap().episodes.is_empty());
 }
+
+#[test]
+fn a_running_episode_pauses_when_the_controls_stop() {
+    let server = Server::start(config(tempdir("stale"), (64, 48), false)).unwrap();
+    let addr = server.addr();
+    runtime().block_on(async {
+        let mut ws = open(addr).await;
+        ws.send(hello()).await.unwrap();
+        let id = next_frame_id(&mut ws).await;
+        let c = ClientMessage::Control(Box::new(idle_control(true, Some(id))));
+        ws.send(Message::Text(serde_json::to_string(&c).unwrap().into())).await.unwrap();
+        let mut seen_running = false;
+        // Then silence: the server must stop following within about half a second.
+        loop {
+            match next_text(&mut ws).await {
+                Some(ServerMessage::Feedback(f)) => match f.state {
+                    fovea_teleop::protocol::EpisodeState::Running => seen_running = true,
+                    fovea_teleop::protocol::EpisodeState::Paused => {
+                        assert!(seen_running && f.status.contains("no control"), "{}", f.status);
+                        break;
+                    }
+                    _ => {}
+                },
+                Some(_) => {}
+                None => panic!("closed"),
+            }
+        }
+    });
+    server.stop().unwrap();
+}
