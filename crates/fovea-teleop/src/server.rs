@@ -520,9 +520,7 @@ fn simulation_thread(
                 match message {
                     ClientMessage::Control(control) => match session.control(*control, at) {
                         Ok(true) if config.lockstep => {
-                            for m in fatal_to_client(c, session.step())? {
-                                c.send(&m);
-                            }
+                            fatal_to_client(c, session.step())?;
                             fatal_to_client(
                                 c,
                                 send_frame(&mut session, c, &mut summary, &mut last_frame_at),
@@ -557,9 +555,7 @@ fn simulation_thread(
             if let Some(c) = &client {
                 if !config.lockstep {
                     session.pause_if_stale(now, STALE_CONTROL);
-                    for m in fatal_to_client(c, session.step())? {
-                        c.send(&m);
-                    }
+                    fatal_to_client(c, session.step())?;
                 }
                 let running = session.state() == crate::protocol::EpisodeState::Running;
                 // In lockstep a running episode's frames follow its steps, not the clock — unless

@@ -22,7 +22,7 @@ use fovea_data::lerobot::{DatasetFormat, DatasetSpec, DatasetWriter, Frame};
 use fovea_sim::camera::pixel_to_normalized;
 use fovea_sim::expert::site_transform;
 use fovea_sim::image::write_atomic;
-use fovea_sim::{geometry, Camera, Env, EnvConfig, Image, Observation, Task, Variant};
+use fovea_sim::{geometry, Camera, Env, EnvConfig, Observation, Task, Variant};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -365,11 +365,11 @@ impl Session {
     }
 
     /// One env step from the latest control (only while running; otherwise nothing).
-    pub fn step(&mut self) -> Result<Outbox, TeleopError> {
+    pub fn step(&mut self) -> Result<(), TeleopError> {
         let (EpisodeState::Running, Some(control), Some(frame_id)) =
             (self.state, &self.control, self.frame_id)
         else {
-            return Ok(Vec::new());
+            return Ok(());
         };
         let action = self.mapping.action(control);
         let ee_poses = [
@@ -396,7 +396,7 @@ impl Session {
                 format!("time is up at stage {}/5: redo", self.max_reward)
             };
         }
-        Ok(Vec::new())
+        Ok(())
     }
 
     /// The binary messages of the next frame (both eyes, or the left only for a mono client),
@@ -420,14 +420,6 @@ impl Session {
             out.push(crate::protocol::encode_frame(id, Eye::Right, &jpeg[1]));
         }
         Ok(out)
-    }
-
-    /// The image on display for `eye` (tests).
-    pub fn image(&self, eye: Eye) -> &Image {
-        &self.observation.images[&match eye {
-            Eye::Left => Camera::ZedLeft,
-            Eye::Right => Camera::ZedRight,
-        }]
     }
 
     /// The status message.
@@ -561,11 +553,7 @@ impl Session {
     /// Rewrites the per-episode teleop file with one more line (atomically).
     fn append_record(&self, record: &TeleopEpisode) -> Result<(), TeleopError> {
         let path = self.config.out.join(TELEOP_EPISODES_FILE);
-        let mut text = match std::fs::read_to_string(&path) {
-            Ok(t) => t,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
-            Err(e) => return Err(TeleopError::Io(path.display().to_string(), e)),
-        };
+        let text = read_or_empty(&path)?;
         // Lines of episodes the dataset no longer has (rolled back after a crash) are dropped.
         let keep: Vec<&str> = text
             .lines()
@@ -579,8 +567,7 @@ impl Session {
         }
         out.push_str(&serde_json::to_string(record).expect("serialisable"));
         out.push('\n');
-        text = out;
-        write_atomic(&path, text.as_bytes())?;
+        write_atomic(&path, out.as_bytes())?;
         Ok(())
     }
 }
@@ -588,15 +575,20 @@ impl Session {
 /// Reads [`TELEOP_EPISODES_FILE`] of a dataset (empty when there is none).
 pub fn read_teleop_episodes(dataset: &std::path::Path) -> Result<Vec<TeleopEpisode>, TeleopError> {
     let path = dataset.join(TELEOP_EPISODES_FILE);
-    let text = match std::fs::read_to_string(&path) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(TeleopError::Io(path.display().to_string(), e)),
-    };
-    text.lines()
+    read_or_empty(&path)?
+        .lines()
         .map(|l| {
             serde_json::from_str(l)
                 .map_err(|e| TeleopError::Config(format!("{}: bad line: {e}", path.display())))
         })
         .collect()
+}
+
+/// A text file's contents; empty when it does not exist yet.
+fn read_or_empty(path: &std::path::Path) -> Result<String, TeleopError> {
+    match std::fs::read_to_string(path) {
+        Ok(t) => Ok(t),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(String::new()),
+        Err(e) => Err(TeleopError::Io(path.display().to_string(), e)),
+    }
 }
