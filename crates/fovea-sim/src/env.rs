@@ -1,18 +1,20 @@
 //! The environment: reset to a seeded layout, step with 21-D joint targets, observe state,
 //! environment state and camera images.
 //!
-//! Timing (SPEC §2): one physics step is [`robot::PHYSICS_DT_S`]; a control tick is
+//! Timing (AV-ALOHA.md §7): one physics step is [`robot::PHYSICS_DT_S`]; a control tick is
 //! [`robot::CONTROL_DT_S`] (20 physics steps, 25 Hz). At [`ControlRate::Policy`] one env step is
 //! 3 ticks (8.333 Hz) and the joint target moves linearly from the previous target to the new
-//! one over those ticks; at [`ControlRate::Recording`] one env step is one tick (25 Hz).
+//! one over those ticks; at [`ControlRate::Recording`] one env step is one tick (25 Hz). The
+//! reward (and the threading latch) is evaluated once per env step, after its last tick, as in
+//! the original.
 
 use crate::camera::Camera;
 use crate::geometry::{Mat3, Quat, Vec3};
 use crate::image::Image;
-use crate::mjcf::{self, AssetPaths, VisualProfile, MAX_RENDER_SIZE};
+use crate::mjcf::{self, AssetPaths, SceneConfig, VisualProfile, MAX_RENDER_SIZE};
 use crate::robot::{self, Arm, ACTION_DIM, ACTUATOR_NAMES, ENV_STATE_DIM};
-use crate::task::thread_needle::{self, NeedleContacts};
-use crate::task::{Layout, Task, Variant};
+use crate::task::thread_needle::{self, GeomRole, Touches};
+use crate::task::{Layout, LightSetting, Task, Variant, LIGHT_NAME};
 use crate::SimError;
 use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::MjRenderer;
@@ -64,6 +66,8 @@ pub struct EnvConfig {
     pub max_steps: Option<u32>,
     /// Rendering quality. Default: cpu.
     pub visual: VisualProfile,
+    /// Switches for deviations from the original scene. Default: none (the original's values).
+    pub scene: SceneConfig,
 }
 
 impl Default for EnvConfig {
@@ -76,6 +80,7 @@ impl Default for EnvConfig {
             rate: ControlRate::Policy,
             max_steps: None,
             visual: VisualProfile::Cpu,
+            scene: SceneConfig::default(),
         }
     }
 }
@@ -144,9 +149,10 @@ fn check_image_size(width: u32, height: u32) -> Result<(), SimError> {
 /// What the robot sees after a reset or a step.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Observation {
-    /// Joint positions in the action layout (SPEC §2); grippers normalised 0..=1.
+    /// Joint positions in the action layout; grippers normalised (0 closed, 1 open, not
+    /// clipped: a squeezing gripper reads a little below 0).
     pub state: [f32; ACTION_DIM],
-    /// Needle position + quaternion (w, x, y, z), then the block's (world frame).
+    /// The needle's free-joint qpos (position, quaternion w-x-y-z), then the wall's (world).
     pub environment_state: [f32; ENV_STATE_DIM],
     /// One image per configured camera.
     pub images: BTreeMap<Camera, Image>,
@@ -161,9 +167,9 @@ pub struct Observation {
 pub struct Step {
     /// The observation after the step.
     pub observation: Observation,
-    /// Reward stage 0..=5 after the step (SPEC §2).
+    /// Reward stage 0..=5 after the step (AV-ALOHA.md §5.2).
     pub reward: u8,
-    /// Reward 5 was reached.
+    /// The reward is the task's maximum.
     pub success: bool,
     /// The episode is over: success, or the step budget is spent.
     pub done: bool,
@@ -171,28 +177,41 @@ pub struct Step {
 
 /// MuJoCo ids the task needs, resolved once per compiled scene.
 struct TaskIds {
-    needle_body: usize,
-    block_body: usize,
-    table_geom: usize,
-    /// Bodies of each gripper: (gripper link, left finger, right finger).
-    right_gripper: [usize; 3],
-    left_gripper: [usize; 3],
+    /// qpos address of the needle's and the wall's free joints (the environment state).
+    needle_qpos: usize,
+    wall_qpos: usize,
+    /// The reward's view of every geom, by geom id.
+    roles: Vec<GeomRole>,
+    needle_geom: usize,
+    pin_needle: usize,
+    pin_wall: usize,
+    /// The optional objects (distractors, adverse): name, geom ids, free-joint dof address.
+    optional: Vec<OptionalObject>,
+    light: usize,
 }
+
+struct OptionalObject {
+    name: &'static str,
+    geoms: Vec<usize>,
+    dof: usize,
+}
+
+/// Free-joint damping of a parked object (AV-ALOHA.md §6.1): it does not move.
+const PARKED_DAMPING: f64 = 1e8;
+/// Where parked objects wait: under the table.
+const PARKED_POS: Vec3 = [0.0, 0.0, -1.0];
 
 /// A compiled scene and its simulation state.
 struct Scene {
-    /// Which extra MJCF files it was built with (variants sharing it share this key).
-    key: &'static [&'static str],
     data: MjData<Box<MjModel>>,
     ids: TaskIds,
-    /// qpos address of the joint each actuator drives, and of the mirrored second fingers.
+    /// qpos address of the joint each actuator drives, of each gripper arm's follower finger,
+    /// and of the finger each gripper reports (left arm: its actuated finger; right arm: its
+    /// follower, as the original reads them).
     actuated_qpos: [usize; ACTION_DIM],
-    second_finger_qpos: [usize; 2],
+    follower_finger_qpos: [usize; 2],
+    reported_finger_qpos: [usize; 2],
     camera_ids: BTreeMap<Camera, usize>,
-    /// The scene's own light directions and colours, restored for non-lighting variants.
-    default_lights: Vec<([f64; 3], [f32; 3])>,
-    /// The scene's own headlight (ambient, diffuse).
-    default_headlight: ([f32; 3], [f32; 3]),
 }
 
 struct Episode {
@@ -232,47 +251,57 @@ impl Env {
         &self.config
     }
 
-    /// The MJCF of the task in `variant`, as MuJoCo will load it.
-    pub fn mjcf(&self, variant: Variant) -> Result<String, SimError> {
-        mjcf::assemble(&self.paths, self.config.task, variant, self.config.visual)
+    /// The MJCF of the task, as MuJoCo will load it (every variant shares it).
+    pub fn mjcf(&self) -> Result<String, SimError> {
+        mjcf::assemble(&self.paths, self.config.task, &self.config.scene, self.config.visual)
     }
 
-    fn load_scene(&mut self, variant: Variant) -> Result<(), SimError> {
-        if self.scene.as_ref().is_some_and(|s| s.key == variant.scene_key()) {
+    fn load_scene(&mut self) -> Result<(), SimError> {
+        if self.scene.is_some() {
             return Ok(());
         }
-        let xml = self.mjcf(variant)?;
+        let xml = self.mjcf()?;
         let model = MjModel::from_xml_string(&xml)
-            .map_err(|e| SimError::ModelLoad { variant: variant.name().into(), message: e.to_string() })?;
-        let body = |n: &str| id_of(&model, MjtObjBase::mjOBJ_BODY, n);
-        let gripper = |side: &str| -> Result<[usize; 3], SimError> {
-            Ok([
-                body(&format!("{side}/gripper_link"))?,
-                body(&format!("{side}/left_finger_link"))?,
-                body(&format!("{side}/right_finger_link"))?,
-            ])
-        };
-        let ids = TaskIds {
-            needle_body: body("needle")?,
-            block_body: body("block")?,
-            table_geom: id_of(&model, MjtObjBase::mjOBJ_GEOM, "table")?,
-            right_gripper: gripper("right")?,
-            left_gripper: gripper("left")?,
-        };
+            .map_err(|e| SimError::ModelLoad { variant: "all".into(), message: e.to_string() })?;
+        let geom = |n: &str| id_of(&model, MjtObjBase::mjOBJ_GEOM, n);
         let qpos_of = |joint: &str| -> Result<usize, SimError> {
             let j = id_of(&model, MjtObjBase::mjOBJ_JOINT, joint)?;
             Ok(model.jnt_qposadr()[j] as usize)
+        };
+        let roles = (0..model.ffi().ngeom as usize)
+            .map(|g| thread_needle::geom_role(model.id_to_name(MjtObjBase::mjOBJ_GEOM, g).unwrap_or("")))
+            .collect();
+        let mut optional = Vec::new();
+        for name in self.config.task.optional_objects() {
+            let body = id_of(&model, MjtObjBase::mjOBJ_BODY, name)?;
+            let joint = id_of(&model, MjtObjBase::mjOBJ_JOINT, &format!("{name}_joint"))?;
+            let geoms = (0..model.ffi().ngeom as usize).filter(|g| model.geom_bodyid()[*g] as usize == body).collect();
+            optional.push(OptionalObject { name, geoms, dof: model.jnt_dofadr()[joint] as usize });
+        }
+        let ids = TaskIds {
+            needle_qpos: qpos_of("needle_joint")?,
+            wall_qpos: qpos_of("wall_joint")?,
+            roles,
+            needle_geom: geom("needle")?,
+            pin_needle: geom(thread_needle::PIN_NEEDLE)?,
+            pin_wall: geom(thread_needle::PIN_WALL)?,
+            optional,
+            light: id_of(&model, MjtObjBase::mjOBJ_LIGHT, LIGHT_NAME)?,
         };
         let mut actuated_qpos = [0usize; ACTION_DIM];
         for (i, slot) in actuated_qpos.iter_mut().enumerate() {
             *slot = qpos_of(&robot::actuated_joint_name(i))?;
         }
-        let second_finger_qpos = [qpos_of("left/right_finger")?, qpos_of("right/right_finger")?];
+        let finger = |f: fn(Arm) -> Option<&'static str>| -> Result<[usize; 2], SimError> {
+            Ok([qpos_of(f(Arm::Left).unwrap_or_default())?, qpos_of(f(Arm::Right).unwrap_or_default())?])
+        };
+        let follower_finger_qpos = finger(robot::follower_finger_joint)?;
+        let reported_finger_qpos = finger(robot::reported_finger_joint)?;
         // The actuators must be in the SPEC order, which the rest of fovea relies on.
         for (i, name) in ACTUATOR_NAMES.iter().enumerate() {
             if model.name_to_id(MjtObjBase::mjOBJ_ACTUATOR, name) != Some(i) {
                 return Err(SimError::ModelLoad {
-                    variant: variant.name().into(),
+                    variant: "all".into(),
                     message: format!("actuator {i} is not '{name}' (assets/scene.xml out of order)"),
                 });
             }
@@ -281,20 +310,9 @@ impl Env {
         for cam in Camera::ALL {
             camera_ids.insert(cam, id_of(&model, MjtObjBase::mjOBJ_CAMERA, cam.name())?);
         }
-        let default_lights =
-            model.light_dir().iter().copied().zip(model.light_diffuse().iter().copied()).collect();
-        let default_headlight = (model.vis().headlight.ambient, model.vis().headlight.diffuse);
         let data = MjData::new(Box::new(model));
-        self.scene = Some(Scene {
-            key: variant.scene_key(),
-            data,
-            ids,
-            actuated_qpos,
-            second_finger_qpos,
-            camera_ids,
-            default_lights,
-            default_headlight,
-        });
+        self.scene =
+            Some(Scene { data, ids, actuated_qpos, follower_finger_qpos, reported_finger_qpos, camera_ids });
         Ok(())
     }
 
@@ -304,27 +322,39 @@ impl Env {
 
     /// Starts an episode: the layout of `(task, variant, seed)`, the robot in its start pose.
     /// Deterministic: equal arguments give equal observations, images included.
+    ///
+    /// Order as the original's: physics reset, light, robot pose and targets, then the task
+    /// parks every optional object (no collisions, damped still) and places the objects in play.
     pub fn reset(&mut self, seed: u64, variant: Variant) -> Result<Observation, SimError> {
-        self.load_scene(variant)?;
+        self.load_scene()?;
         let layout = Layout::sample(self.config.task, variant, seed);
         let scene = self.scene_mut()?;
         scene.data.reset();
-        apply_lights(scene, &layout)?;
+        apply_light(scene, &layout.light);
         let start = robot::start_action();
         let target = action_to_targets(&start);
         set_robot_positions(scene, &target);
+        scene.data.ctrl_mut().copy_from_slice(&target);
+        for k in 0..scene.ids.optional.len() {
+            let name = scene.ids.optional[k].name;
+            set_optional_enabled(scene, k, false);
+            set_free_pose(scene, name, PARKED_POS, [1.0, 0.0, 0.0, 0.0])?;
+        }
         for object in &layout.objects {
+            if let Some(k) = scene.ids.optional.iter().position(|o| o.name == object.name) {
+                set_optional_enabled(scene, k, true);
+            }
             set_free_pose(scene, &object.name, object.pos, object.quat)?;
         }
-        scene.data.ctrl_mut().copy_from_slice(&target);
         scene.data.forward();
         self.episode = Some(Episode { layout, threaded: false, steps: 0, target });
         self.observe()
     }
 
-    /// Advances one env step towards the joint targets `action` (SPEC §2 layout: joint angles
-    /// in radians, grippers 0..=1). Values beyond a joint's range are limited by its actuator;
-    /// NaN or infinity is an error.
+    /// Advances one env step towards the joint targets `action` (joint angles in radians,
+    /// grippers 0..=1). Joint targets beyond a joint's range are clipped to its actuator's
+    /// control range and gripper values to 0..=1, as the original does; NaN or infinity is an
+    /// error.
     pub fn step(&mut self, action: &[f32]) -> Result<Step, SimError> {
         let action = validate_action(action)?;
         let ticks = self.config.rate.ticks_per_step();
@@ -343,17 +373,14 @@ impl Env {
             for _ in 0..substeps {
                 scene.data.step();
             }
-            // Checked every tick: a fast pass through the slot is not missed between steps.
-            episode.threaded |= needle_in_slot(scene);
         }
         // Recompute positions and contacts for the state after the last physics step, so that
         // the reward, the state and the images all describe the same instant.
         scene.data.forward();
-        episode.threaded |= needle_in_slot(scene);
         episode.target = new_target;
         episode.steps += 1;
-        let reward = thread_needle::reward_stage(&needle_contacts(scene), episode.threaded);
-        let success = reward == 5;
+        let reward = evaluate_reward(scene, &mut episode.threaded);
+        let success = reward == self.config.task.max_reward();
         let done = success || episode.steps >= max_steps;
         Ok(Step { observation: self.observe()?, reward, success, done })
     }
@@ -417,14 +444,13 @@ impl Env {
         self.episode.as_ref().is_some_and(|e| e.threaded)
     }
 
-    /// The reward stage of the current state, after recomputing contacts.
+    /// The reward of the current state, after recomputing contacts (updates the latch, as the
+    /// original's reward does).
     pub fn reward_now(&mut self) -> Result<u8, SimError> {
         let scene = self.scene.as_mut().ok_or(SimError::NotReset)?;
-        scene.data.forward();
-        let threaded_now = needle_in_slot(scene);
         let episode = self.episode.as_mut().ok_or(SimError::NotReset)?;
-        episode.threaded |= threaded_now;
-        Ok(thread_needle::reward_stage(&needle_contacts(scene), episode.threaded))
+        scene.data.forward();
+        Ok(evaluate_reward(scene, &mut episode.threaded))
     }
 
     // --- Direct access to the scene state: for tests, inverse kinematics and teleoperation. ---
@@ -457,14 +483,15 @@ impl Env {
         let scene = self.scene_mut()?;
         let finger = robot::gripper_to_finger_m(opening);
         let adr = scene.actuated_qpos[index];
-        let second = scene.second_finger_qpos[if arm == Arm::Left { 0 } else { 1 }];
+        let second = scene.follower_finger_qpos[if arm == Arm::Left { 0 } else { 1 }];
         scene.data.qpos_mut()[adr] = finger;
         scene.data.qpos_mut()[second] = finger;
         scene.data.forward();
         Ok(())
     }
 
-    /// Places a free object (`needle`, `block`, `distractor/...`) at a world pose, at rest.
+    /// Places a free object (`needle`, `wall`, `distractor1`, ...) at a world pose (its body
+    /// origin), at rest.
     pub fn set_object_pose(&mut self, name: &str, pos: Vec3, quat: Quat) -> Result<(), SimError> {
         let scene = self.scene_mut()?;
         set_free_pose(scene, name, pos, quat)?;
@@ -484,7 +511,7 @@ impl Env {
             scene.data.step();
         }
         scene.data.forward();
-        episode.threaded |= needle_in_slot(scene);
+        evaluate_reward(scene, &mut episode.threaded);
         episode.target = target;
         Ok(())
     }
@@ -520,7 +547,7 @@ impl Env {
         Ok(self.scene.as_ref().ok_or(SimError::NotReset)?.data.qpos())
     }
 
-    /// World pose (position, rotation matrix) of a site, e.g. `right/tcp`.
+    /// World pose (position, rotation matrix) of a site, e.g. `right_gripper`.
     pub fn site_pose(&self, name: &str) -> Result<(Vec3, Mat3), SimError> {
         let scene = self.scene.as_ref().ok_or(SimError::NotReset)?;
         let id = id_of(scene.data.model(), MjtObjBase::mjOBJ_SITE, name)?;
@@ -539,16 +566,20 @@ impl Env {
     pub fn penetrations(&self, depth_m: f64) -> Result<Vec<(String, String, f64)>, SimError> {
         let scene = self.scene.as_ref().ok_or(SimError::NotReset)?;
         let model = scene.data.model();
-        let name = |g: i32| model.id_to_name(MjtObjBase::mjOBJ_GEOM, g as usize).unwrap_or("?").to_string();
+        // Unnamed geoms (most robot links) are shown as "<body>#<geom id>".
+        let name = |g: i32| match model.id_to_name(MjtObjBase::mjOBJ_GEOM, g as usize) {
+            Some(n) if !n.is_empty() => n.to_string(),
+            _ => {
+                let body = model.geom_bodyid()[g as usize] as usize;
+                format!("{}#{g}", model.id_to_name(MjtObjBase::mjOBJ_BODY, body).unwrap_or("?"))
+            }
+        };
+        let on_table = |g: i32| scene.ids.roles[g as usize] == GeomRole::Table;
         Ok(scene
             .data
             .contact()
             .iter()
-            .filter(|c| {
-                c.dist < -depth_m
-                    && c.geom[0] as usize != scene.ids.table_geom
-                    && c.geom[1] as usize != scene.ids.table_geom
-            })
+            .filter(|c| c.dist < -depth_m && !on_table(c.geom[0]) && !on_table(c.geom[1]))
             .map(|c| (name(c.geom[0]), name(c.geom[1]), -c.dist))
             .collect())
     }
@@ -579,13 +610,28 @@ fn set_robot_positions(scene: &mut Scene, target: &[f64; ACTION_DIM]) {
     for (adr, q) in scene.actuated_qpos.iter().zip(target) {
         qpos[*adr] = *q;
     }
-    qpos[scene.second_finger_qpos[0]] = target[6];
-    qpos[scene.second_finger_qpos[1]] = target[13];
+    qpos[scene.follower_finger_qpos[0]] = target[6];
+    qpos[scene.follower_finger_qpos[1]] = target[13];
+}
+
+/// Switches an optional object's collisions and lets it move (enabled) or parks it: no
+/// collisions and a free joint damped still (AV-ALOHA.md §6.1).
+fn set_optional_enabled(scene: &mut Scene, index: usize, enabled: bool) {
+    let (contact, damping) = if enabled { (1, 0.0) } else { (0, PARKED_DAMPING) };
+    let object = &scene.ids.optional[index];
+    // SAFETY: only contact flags and damping of existing geoms and dofs change; no size, index
+    // or address of the model is touched, so the data stays consistent with the model.
+    let model = unsafe { scene.data.model_mut() };
+    for g in &object.geoms {
+        model.geom_contype_mut()[*g] = contact;
+        model.geom_conaffinity_mut()[*g] = contact;
+    }
+    model.dof_damping_mut()[object.dof..object.dof + 6].fill(damping);
 }
 
 fn set_free_pose(scene: &mut Scene, name: &str, pos: Vec3, quat: Quat) -> Result<(), SimError> {
     let model = scene.data.model();
-    let joint = id_of(model, MjtObjBase::mjOBJ_JOINT, name)?;
+    let joint = id_of(model, MjtObjBase::mjOBJ_JOINT, &format!("{name}_joint"))?;
     let qadr = model.jnt_qposadr()[joint] as usize;
     let vadr = model.jnt_dofadr()[joint] as usize;
     scene.data.qpos_mut()[qadr..qadr + 3].copy_from_slice(&pos);
@@ -594,32 +640,16 @@ fn set_free_pose(scene: &mut Scene, name: &str, pos: Vec3, quat: Quat) -> Result
     Ok(())
 }
 
-fn apply_lights(scene: &mut Scene, layout: &Layout) -> Result<(), SimError> {
-    let settings: Vec<(usize, [f64; 3], [f32; 3])> = if layout.lights.is_empty() {
-        scene.default_lights.iter().enumerate().map(|(i, (d, c))| (i, *d, *c)).collect()
-    } else {
-        let model = scene.data.model();
-        layout
-            .lights
-            .iter()
-            .map(|l| Ok((id_of(model, MjtObjBase::mjOBJ_LIGHT, &l.name)?, l.dir, l.diffuse)))
-            .collect::<Result<_, SimError>>()?
-    };
-    // SAFETY: only the direction and colour of existing lights change; no size, index or address
-    // of the model is touched, so the data stays consistent with the model.
+fn apply_light(scene: &mut Scene, light: &LightSetting) {
+    let id = scene.ids.light;
+    // SAFETY: as in `set_optional_enabled`: the light's own fields only.
     let model = unsafe { scene.data.model_mut() };
-    for (id, dir, diffuse) in settings {
-        model.light_dir_mut()[id] = dir;
-        model.light_diffuse_mut()[id] = diffuse;
-    }
-    let (ambient, diffuse) = match layout.headlight {
-        Some(h) => ([h.ambient; 3], [h.diffuse; 3]),
-        None => scene.default_headlight,
-    };
-    let headlight = &mut scene.data.model_vis_mut().headlight;
-    headlight.ambient = ambient;
-    headlight.diffuse = diffuse;
-    Ok(())
+    model.light_type_mut()[id] =
+        if light.directional { MjtLightType::mjLIGHT_DIRECTIONAL } else { MjtLightType::mjLIGHT_SPOT };
+    model.light_pos_mut()[id] = light.pos;
+    model.light_dir_mut()[id] = light.dir;
+    model.light_ambient_mut()[id] = light.ambient;
+    model.light_diffuse_mut()[id] = light.diffuse;
 }
 
 fn read_state(scene: &Scene) -> [f32; ACTION_DIM] {
@@ -628,63 +658,45 @@ fn read_state(scene: &Scene) -> [f32; ACTION_DIM] {
     for (i, adr) in scene.actuated_qpos.iter().enumerate() {
         state[i] = qpos[*adr] as f32;
     }
-    for arm in [Arm::Left, Arm::Right] {
+    for (k, arm) in [Arm::Left, Arm::Right].into_iter().enumerate() {
         let g = arm.gripper_index().unwrap_or_default();
-        // Clamped: contact can push a finger a hair past its range.
-        state[g] = robot::finger_m_to_gripper(qpos[scene.actuated_qpos[g]]).clamp(0.0, 1.0) as f32;
+        state[g] = robot::finger_m_to_gripper(qpos[scene.reported_finger_qpos[k]]) as f32;
     }
     state
 }
 
 fn read_environment_state(scene: &Scene) -> [f32; ENV_STATE_DIM] {
+    let qpos = scene.data.qpos();
     let mut s = [0.0f32; ENV_STATE_DIM];
-    for (k, body) in [scene.ids.needle_body, scene.ids.block_body].into_iter().enumerate() {
-        let pos = scene.data.xpos()[body];
-        let quat = scene.data.xquat()[body];
-        for (i, v) in pos.iter().chain(quat.iter()).enumerate() {
-            s[7 * k + i] = *v as f32;
+    for (k, adr) in [scene.ids.needle_qpos, scene.ids.wall_qpos].into_iter().enumerate() {
+        for i in 0..7 {
+            s[7 * k + i] = qpos[adr + i] as f32;
         }
     }
     s
 }
 
-fn needle_in_slot(scene: &Scene) -> bool {
-    let (n, b) = (scene.ids.needle_body, scene.ids.block_body);
-    let xpos = scene.data.xpos();
-    let xmat = scene.data.xmat();
-    thread_needle::needle_in_slot(xpos[n], &xmat[n], xpos[b], &xmat[b])
+/// Whether two geoms overlap, by MuJoCo's own narrow phase (the original's pin "contacts").
+fn overlap(scene: &mut Scene, a: usize, b: usize) -> bool {
+    scene.data.geom_distance(a, b, PIN_QUERY_DIST_M, None) < 0.0
 }
 
-fn needle_contacts(scene: &Scene) -> NeedleContacts {
-    let ids = &scene.ids;
-    let geom_body = scene.data.model().geom_bodyid();
-    let mut c = NeedleContacts::default();
-    for contact in scene.data.contact() {
-        let (g1, g2) = (contact.geom[0] as usize, contact.geom[1] as usize);
-        let (b1, b2) = (geom_body[g1] as usize, geom_body[g2] as usize);
-        let (other_geom, other_body) = if b1 == ids.needle_body {
-            (g2, b2)
-        } else if b2 == ids.needle_body {
-            (g1, b1)
-        } else {
-            continue;
-        };
-        if other_geom == ids.table_geom {
-            c.table = true;
-        } else if other_body == ids.block_body {
-            c.block = true;
-        }
-        for (gripper, any, fingers) in [
-            (&ids.right_gripper, &mut c.right_any, &mut c.right_fingers),
-            (&ids.left_gripper, &mut c.left_any, &mut c.left_fingers),
-        ] {
-            if let Some(k) = gripper.iter().position(|b| *b == other_body) {
-                *any = true;
-                if k > 0 {
-                    fingers[k - 1] = true;
-                }
-            }
+/// Distances beyond this are not resolved: only the sign matters.
+const PIN_QUERY_DIST_M: f64 = 0.01;
+
+/// The reward of the current state (positions and contacts computed); updates the latch.
+fn evaluate_reward(scene: &mut Scene, threaded: &mut bool) -> u8 {
+    let mut t = Touches::default();
+    let roles = &scene.ids.roles;
+    for c in scene.data.contact() {
+        // Only contacts the solver acts on: those the original's contact list holds.
+        if c.exclude == 0 {
+            t.add_contact(roles[c.geom[0] as usize], roles[c.geom[1] as usize]);
         }
     }
-    c
+    let (needle, pin_needle, pin_wall) = (scene.ids.needle_geom, scene.ids.pin_needle, scene.ids.pin_wall);
+    t.pins = overlap(scene, pin_needle, pin_wall);
+    t.needle_in_pin = overlap(scene, needle, pin_wall);
+    *threaded |= t.pins;
+    thread_needle::reward(&t, *threaded)
 }

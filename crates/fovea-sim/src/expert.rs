@@ -1,10 +1,15 @@
 //! The scripted thread-needle expert: a closed-loop sequence of Cartesian stages, turned into
 //! joint targets by inverse kinematics at every env step.
 //!
-//! The right gripper grasps the needle top-down near its right end, lifts it to slot height,
-//! and pushes it through the slot along −x; the left gripper takes the protruding end top-down
-//! on the far side, the right one lets go and withdraws, and the left pulls the needle clear
-//! (reward 5). Targets that depend on where things really are (the grasp offset, the needle
+//! The right gripper grasps the needle top-down near its right end, lifts it to the height of
+//! the wall's hole, and pushes it through along −x; the left gripper takes the protruding end
+//! top-down on the far side, the right one lets go and withdraws, and the left pulls the needle
+//! out of the hole along −x, then lifts it (reward 5).
+//!
+//! The arms have no gravity compensation (as in the original), so a position target alone sags
+//! and lags: each commanded joint target is the IK solution plus what its actuator needs to hold
+//! the arm there against gravity and to move it against damping and friction
+//! ([`IkSolver::actuator_targets`]). Targets that depend on where things really are (the grasp offset, the needle
 //! after insertion) are measured from the simulation when their stage starts, so small slips
 //! do not accumulate. Each stage also names what the operator would look at
 //! ([`Attention`]), which the synthetic gaze model uses.
@@ -14,7 +19,7 @@ use crate::gaze::{GazeConfig, GazeSample, SyntheticGaze};
 use crate::geometry::{self, Mat3, Quat, Vec3};
 use crate::ik::{IkConfig, IkSolver};
 use crate::robot::{self, Arm, ACTION_DIM};
-use crate::task::thread_needle::NEEDLE_HALF_SIZE_M;
+use crate::task::thread_needle::{HOLE, NEEDLE_CENTRE_Z_M, NEEDLE_HALF_SIZE_M};
 use crate::{Camera, Env, SimError, Variant};
 
 /// What the expert's next action concerns: the place an operator's eyes would go.
@@ -22,7 +27,7 @@ use crate::{Camera, Env, SimError, Variant};
 pub enum Attention {
     /// Where the right gripper will grasp the needle.
     NeedleGrasp,
-    /// The slot of the block.
+    /// The hole in the wall.
     Slot,
     /// The needle's end protruding on the far side, where the left gripper will take it.
     NeedleTip,
@@ -30,19 +35,29 @@ pub enum Attention {
     NeedleHeld,
 }
 
-/// TCP height above the needle's centre when grasping: the finger tips stay 3 mm above the
-/// table while the pads cover the needle's side faces.
-const GRASP_TCP_ABOVE_CENTRE_M: f64 = 0.012;
+/// Height of the `<arm>_gripper` site above the needle's centre when grasping top-down: the
+/// fingertip spheres then sit at the needle's mid-height and the finger tips ~5 mm above the
+/// table.
+const GRASP_TCP_ABOVE_CENTRE_M: f64 = 0.013;
 /// Grasp point of each gripper along the needle, from its centre (right: +x end, left: −x).
 const GRASP_FROM_CENTRE_M: f64 = 0.035;
-/// Height of the slot's centre above the block origin (assets/tasks/thread_needle.xml).
-const SLOT_CENTRE_Z_M: f64 = 0.05;
-/// Needle centre x relative to the block when the needle waits in front of the slot, and when
+/// Height of the hole's centre above the wall origin (assets/tasks/thread_needle.xml).
+const SLOT_CENTRE_Z_M: f64 = (HOLE.z_range_m.0 + HOLE.z_range_m.1) / 2.0;
+/// Needle centre x relative to the wall when the needle waits in front of the hole, and when
 /// it is fully inserted (its left end then protrudes 5.5 cm beyond the far face).
 const PRE_INSERT_X_M: f64 = 0.085;
 const INSERTED_X_M: f64 = -0.015;
+/// How far the left gripper pulls the needle along −x after the hand-over: its right end then
+/// clears the wall's far face (and the hole's sensor) by 1.5 cm.
+const PULL_OUT_X_M: f64 = 0.065;
 /// Hover height above a grasp point before descending.
 const HOVER_M: f64 = 0.08;
+/// Height of the right gripper's site after lifting the needle.
+const LIFT_Z_M: f64 = 0.10;
+/// Where the left gripper's site waits during the insertion, in x from the wall: its
+/// fingertips then stay ~10 cm short of the needle's protruding end. (Both grippers top-down
+/// would put their wrist cameras into each other: the left takes the needle level, from −x.)
+const LEFT_WAIT_X_M: f64 = -0.16;
 
 #[derive(Clone, Copy, Debug)]
 struct ArmTarget {
@@ -70,6 +85,15 @@ struct Targets {
     grasp_offset: Vec3,
 }
 
+/// The gripper level, pointing along +x (left arm) or −x (right arm), fingers closing along
+/// world y: the start orientation.
+fn level(arm: Arm) -> Quat {
+    match arm {
+        Arm::Right => [0.0, 0.0, 0.0, 1.0],
+        _ => [1.0, 0.0, 0.0, 0.0],
+    }
+}
+
 fn top_down(arm: Arm) -> Quat {
     // Columns: gripper x straight down, gripper y along ∓world y, z completing the frame.
     let m: Mat3 = match arm {
@@ -79,12 +103,16 @@ fn top_down(arm: Arm) -> Quat {
     geometry::mat_to_quat(&m)
 }
 
+/// The needle's centre (its body origin is its bottom centre), world frame.
 fn needle(env: &Env) -> Result<Vec3, SimError> {
-    Ok(env.body_pose("needle")?.0)
+    let (pos, quat) = env.body_pose("needle")?;
+    let up = geometry::mat_mul_vec(&geometry::quat_to_mat(quat), [0.0, 0.0, NEEDLE_CENTRE_Z_M]);
+    Ok(add(pos, up))
 }
 
-fn block(env: &Env) -> Result<Vec3, SimError> {
-    Ok(env.body_pose("block")?.0)
+/// The wall's origin: on the table at its centre.
+fn wall(env: &Env) -> Result<Vec3, SimError> {
+    Ok(env.body_pose("wall")?.0)
 }
 
 fn add(a: Vec3, b: Vec3) -> Vec3 {
@@ -128,7 +156,7 @@ fn stages() -> Vec<Stage> {
             attention: Attention::Slot,
             plan: |_, t| {
                 let mut right = t.right;
-                right.pos[2] = 0.10;
+                right.pos[2] = LIFT_Z_M;
                 Ok((t.left, right))
             },
         },
@@ -136,44 +164,39 @@ fn stages() -> Vec<Stage> {
             duration_s: 1.2,
             attention: Attention::Slot,
             plan: |env, t| {
-                let b = block(env)?;
+                let b = wall(env)?;
                 let right = ArmTarget {
-                    pos: add([b[0] + PRE_INSERT_X_M, b[1], SLOT_CENTRE_Z_M], t.grasp_offset),
+                    pos: add([b[0] + PRE_INSERT_X_M, b[1], b[2] + SLOT_CENTRE_Z_M], t.grasp_offset),
                     ..t.right
                 };
+                // The left gripper waits level, fingers along +x, well clear of the wall.
                 let left = ArmTarget {
-                    pos: [
-                        b[0] + INSERTED_X_M - GRASP_FROM_CENTRE_M,
-                        b[1],
-                        SLOT_CENTRE_Z_M + GRASP_TCP_ABOVE_CENTRE_M + HOVER_M,
-                    ],
-                    quat: top_down(Arm::Left),
+                    pos: [b[0] + LEFT_WAIT_X_M, b[1], b[2] + SLOT_CENTRE_Z_M],
+                    quat: level(Arm::Left),
                     gripper: 1.0,
                 };
                 Ok((left, right))
             },
         },
         Stage {
-            duration_s: 1.2,
+            duration_s: 1.4,
             attention: Attention::Slot,
             plan: |env, t| {
-                let b = block(env)?;
+                let b = wall(env)?;
                 let right = ArmTarget {
-                    pos: add([b[0] + INSERTED_X_M, b[1], SLOT_CENTRE_Z_M], t.grasp_offset),
+                    pos: add([b[0] + INSERTED_X_M, b[1], b[2] + SLOT_CENTRE_Z_M], t.grasp_offset),
                     ..t.right
                 };
                 Ok((t.left, right))
             },
         },
         Stage {
-            duration_s: 0.8,
+            duration_s: 1.0,
             attention: Attention::NeedleTip,
             plan: |env, t| {
+                // Slide the open fingers along the needle's axis over its protruding end.
                 let n = needle(env)?;
-                let left = ArmTarget {
-                    pos: [n[0] - GRASP_FROM_CENTRE_M, n[1], n[2] + GRASP_TCP_ABOVE_CENTRE_M],
-                    ..t.left
-                };
+                let left = ArmTarget { pos: [n[0] - GRASP_FROM_CENTRE_M, n[1], n[2]], ..t.left };
                 Ok((left, t.right))
             },
         },
@@ -188,14 +211,24 @@ fn stages() -> Vec<Stage> {
             plan: |_, t| Ok((t.left, ArmTarget { gripper: 1.0, ..t.right })),
         },
         Stage {
-            duration_s: 1.2,
+            duration_s: 1.0,
             attention: Attention::NeedleHeld,
             plan: |_, t| {
                 let mut right = t.right;
                 right.pos = add(right.pos, [0.06, 0.0, 0.08]);
+                // Straight out of the hole first: lifting inside it would jam on the hole's edge.
                 let mut left = t.left;
-                left.pos = add(left.pos, [-(2.0 * NEEDLE_HALF_SIZE_M[0] + 0.05), 0.0, 0.08]);
+                left.pos = add(left.pos, [-PULL_OUT_X_M, 0.0, 0.0]);
                 Ok((left, right))
+            },
+        },
+        Stage {
+            duration_s: 0.8,
+            attention: Attention::NeedleHeld,
+            plan: |_, t| {
+                let mut left = t.left;
+                left.pos = add(left.pos, [-0.03, 0.0, 0.08]);
+                Ok((left, t.right))
             },
         },
     ]
@@ -214,6 +247,8 @@ pub struct ScriptedExpert {
     from: Targets,
     to: Targets,
     joints: [Vec<f64>; 3],
+    /// Time of the targets in `joints` (their velocity is taken between calls).
+    joints_time_s: f64,
     camera_target: Vec3,
 }
 
@@ -239,6 +274,7 @@ impl ScriptedExpert {
             from: targets,
             to: targets,
             joints: [start.clone(), start, robot::CAMERA_ARM_START.to_vec()],
+            joints_time_s: env.time_s(),
             camera_target: needle(env)?,
         };
         expert.begin_stage(env, 0, 0.0)?;
@@ -249,7 +285,7 @@ impl ScriptedExpert {
         self.from = self.to;
         if index == GRASP_CLOSED_STAGE + 1 {
             // The needle now sits wherever the fingers put it: remember where, relative to the TCP.
-            let (tcp, _) = env.site_pose("right/tcp")?;
+            let (tcp, _) = env.site_pose(Arm::Right.tool_site())?;
             self.from.grasp_offset = geometry::sub(tcp, needle(env)?);
         }
         self.stage = index;
@@ -279,7 +315,7 @@ impl ScriptedExpert {
     /// The world point that `attention` refers to in the current scene.
     pub fn attention_point(&self, env: &Env, attention: Attention) -> Result<Vec3, SimError> {
         let n = needle(env)?;
-        let b = block(env)?;
+        let b = wall(env)?;
         Ok(match attention {
             Attention::NeedleGrasp => [n[0] + GRASP_FROM_CENTRE_M, n[1], n[2]],
             Attention::Slot => [b[0], b[1], SLOT_CENTRE_Z_M],
@@ -314,6 +350,9 @@ impl ScriptedExpert {
             .get(self.stage)
             .map_or(1.0, |s| geometry::min_jerk((target_time_s - self.stage_start_s) / s.duration_s));
         let mut action = [0.0f32; ACTION_DIM];
+        let dt = (target_time_s - self.joints_time_s).max(1e-6);
+        self.joints_time_s = target_time_s;
+        let velocity = |new: &[f64], old: &[f64]| new.iter().zip(old).map(|(a, b)| (a - b) / dt).collect::<Vec<_>>();
         for (arm, from, to) in
             [(Arm::Left, self.from.left, self.to.left), (Arm::Right, self.from.right, self.to.right)]
         {
@@ -321,9 +360,10 @@ impl ScriptedExpert {
             let rot = geometry::quat_to_mat(geometry::slerp(from.quat, to.quat, alpha));
             let k = if arm == Arm::Left { 0 } else { 1 };
             let sol = self.ik.solve_tcp(arm, pos, Some(&rot), &self.joints[k]);
+            let v = velocity(&sol.joints, &self.joints[k]);
             self.joints[k] = sol.joints;
             let o = arm.action_offset();
-            for (i, q) in self.joints[k].iter().enumerate() {
+            for (i, q) in self.ik.actuator_targets(arm, &self.joints[k], &v).iter().enumerate() {
                 action[o + i] = *q as f32;
             }
             let g = from.gripper + (to.gripper - from.gripper) * alpha;
@@ -331,8 +371,9 @@ impl ScriptedExpert {
         }
         self.camera_target = look_at;
         let sol = self.ik.solve_look_at(self.camera_target, &self.joints[2]);
+        let v = velocity(&sol.joints, &self.joints[2]);
         self.joints[2] = sol.joints;
-        for (i, q) in self.joints[2].iter().enumerate() {
+        for (i, q) in self.ik.actuator_targets(Arm::Camera, &self.joints[2], &v).iter().enumerate() {
             action[Arm::Camera.action_offset() + i] = *q as f32;
         }
         Ok(action)
@@ -353,8 +394,8 @@ pub struct DemoFrame {
     pub gaze: GazeSample,
     /// The joint targets commanded from this frame.
     pub action: [f32; ACTION_DIM],
-    /// End-effector poses at the frame, world frame, 4×4 row-major homogeneous transforms:
-    /// left TCP, right TCP, stereo camera optical centre.
+    /// End-effector poses at the frame, world frame, 4×4 row-major homogeneous transforms of
+    /// the left, right and camera arm's [`Arm::pose_site`] (the datasets' `*_arm_pose`).
     pub ee_poses: [[f32; 16]; 3],
     /// Reward stage reached by that action.
     pub reward: u8,
@@ -387,7 +428,7 @@ pub fn site_transform(env: &Env, site: &str) -> Result<[f32; 16], SimError> {
 
 /// Where the stereo camera looks in its start pose: its optical axis meets the table.
 fn initial_look_point(env: &Env) -> Result<Vec3, SimError> {
-    let (eye, m) = env.site_pose("camera/optical_center")?;
+    let (eye, m) = env.site_pose(Arm::Camera.tool_site())?;
     let axis = [m[0], m[3], m[6]];
     let t = if axis[2] < -1e-6 { -eye[2] / axis[2] } else { 0.5 };
     Ok(geometry::add_scaled(eye, t, axis))
@@ -466,9 +507,9 @@ pub fn run_scripted_episode(
         let (look, action) = agent.step(env)?;
         let sample = agent.gaze.sample(env, look.point, look.head, look.glancing, gaze_image_size)?;
         let ee_poses = [
-            site_transform(env, "left/tcp")?,
-            site_transform(env, "right/tcp")?,
-            site_transform(env, "camera/optical_center")?,
+            site_transform(env, Arm::Left.pose_site())?,
+            site_transform(env, Arm::Right.pose_site())?,
+            site_transform(env, Arm::Camera.pose_site())?,
         ];
         let step = env.step(&action)?;
         max_reward = max_reward.max(step.reward);

@@ -1,8 +1,8 @@
 //! Inverse kinematics on MuJoCo's Jacobians: damped least squares with joint limits.
 //!
-//! - Gripper arms: the `<arm>/tcp` site (between the finger pads) to a world position and,
+//! - Gripper arms: the `<arm>_gripper` site (between the fingertips) to a world position and,
 //!   optionally, an orientation.
-//! - Camera arm: *look-at* — the stereo pair's optical axis (x of the `camera/optical_center`
+//! - Camera arm: *look-at* — the stereo pair's optical axis (x of the `middle_zed_camera_center`
 //!   site) through a world point with the image horizon level, the remaining redundancy pulled
 //!   toward the start pose (damping 0.1 and a null-space pull, as in the reference, SPEC §3).
 //!
@@ -64,8 +64,16 @@ struct ArmChain {
     qpos: Vec<usize>,
     dofs: Vec<usize>,
     ranges: Vec<(f64, f64)>,
+    /// Position gain of the actuator driving each joint, N·m/rad.
+    kp: Vec<f64>,
+    /// Viscous damping and dry friction of each joint (N·m·s/rad, N·m).
+    damping: Vec<f64>,
+    frictionloss: Vec<f64>,
     site: usize,
 }
+
+/// Joint speed below which dry friction is feed-forward only in part (smooth sign).
+const FRICTION_SMOOTHING_RAD_S: f64 = 0.02;
 
 /// An inverse-kinematics solver for the three arms.
 pub struct IkSolver {
@@ -91,9 +99,17 @@ impl IkSolver {
                 variant: "ik".into(),
                 message: format!("the MJCF has no {what} (assets/ out of date?)"),
             };
-            let mut c = ArmChain { qpos: vec![], dofs: vec![], ranges: vec![], site: 0 };
+            let mut c = ArmChain {
+                qpos: vec![],
+                dofs: vec![],
+                ranges: vec![],
+                kp: vec![],
+                damping: vec![],
+                frictionloss: vec![],
+                site: 0,
+            };
             for j in arm.joint_names() {
-                let name = format!("{}/{j}", arm.prefix());
+                let name = arm.joint(j);
                 let id = model
                     .name_to_id(MjtObjBase::mjOBJ_JOINT, &name)
                     .ok_or_else(|| missing(format!("joint {name}")))?;
@@ -101,6 +117,15 @@ impl IkSolver {
                 c.dofs.push(model.jnt_dofadr()[id] as usize);
                 let r = model.jnt_range()[id];
                 c.ranges.push((r[0], r[1]));
+                let actuator = model
+                    .actuator_trnid()
+                    .iter()
+                    .position(|t| t[0] as usize == id)
+                    .ok_or_else(|| missing(format!("actuator on joint {name}")))?;
+                c.kp.push(model.actuator_gainprm()[actuator][0]);
+                let dof = model.jnt_dofadr()[id] as usize;
+                c.damping.push(model.dof_damping()[dof]);
+                c.frictionloss.push(model.dof_frictionloss()[dof]);
             }
             c.site = model
                 .name_to_id(MjtObjBase::mjOBJ_SITE, site)
@@ -108,9 +133,9 @@ impl IkSolver {
             Ok(c)
         };
         let chains = [
-            chain(Arm::Left, "left/tcp")?,
-            chain(Arm::Right, "right/tcp")?,
-            chain(Arm::Camera, "camera/optical_center")?,
+            chain(Arm::Left, Arm::Left.tool_site())?,
+            chain(Arm::Right, Arm::Right.tool_site())?,
+            chain(Arm::Camera, Arm::Camera.tool_site())?,
         ];
         Ok(IkSolver { data: MjData::new(Box::new(model)), chains, config })
     }
@@ -131,6 +156,26 @@ impl IkSolver {
         }
         self.data.kinematics();
         self.data.com_pos();
+    }
+
+    /// The position-actuator targets that make `arm` follow `joints` moving at `velocities`
+    /// (rad/s): each joint's target leads by what its spring must supply against gravity, the
+    /// joint's damping and its dry friction, divided by the gain. A position actuator given
+    /// the bare joint angle settles short of it (the original has no gravity compensation) and
+    /// lags 0.08–0.17 s behind a moving target, each joint by its own damping/gain.
+    pub fn actuator_targets(&mut self, arm: Arm, joints: &[f64], velocities: &[f64]) -> Vec<f64> {
+        self.set_joints(arm, joints);
+        self.data.com_vel();
+        let bias = self.data.rne(false);
+        let c = &self.chains[arm_index(arm)];
+        (0..c.dofs.len())
+            .map(|k| {
+                let (q, v) = (joints[k], velocities[k]);
+                let torque =
+                    bias[c.dofs[k]] + c.damping[k] * v + c.frictionloss[k] * (v / FRICTION_SMOOTHING_RAD_S).tanh();
+                q + torque / c.kp[k]
+            })
+            .collect()
     }
 
     /// The Jacobian rows (position, rotation) of the arm's end site restricted to the arm's

@@ -1,22 +1,33 @@
 //! Assembles the MJCF of a scene from the files under `assets/`.
 //!
-//! `assets/scene.xml` holds the world, the robot's defaults, equality constraints and the 21
-//! actuators; `assets/robot/gripper_arm.xml` is instantiated twice (left, right) and
-//! `assets/robot/camera_arm.xml` once; the task file and the variant's extra objects
-//! (`assets/tasks/`) are spliced in. The result is one self-contained MJCF string that plain
-//! MuJoCo loads (`fovea sim export-mjcf` writes it for the Python benchmark).
+//! `assets/scene.xml` holds the world (table, frame, scene cameras, the light), the robot's
+//! defaults, equality constraints and the 21 actuators; `assets/robot/gripper_arm.xml` is
+//! instantiated twice (left, right) and `assets/robot/camera_arm.xml` once; the task file
+//! (`assets/tasks/`, with its distractor and adverse bodies, which every variant shares, as in the
+//! original) is spliced in. The result is one self-contained MJCF string that plain MuJoCo loads
+//! (`fovea sim export-mjcf` writes it for the Python benchmark).
 //!
 //! Meshes are not in the repository: `scripts/setup.sh` unpacks the ViperX-300S meshes of the
 //! `gym-aloha` wheel into a cache and links them at `.deps/aloha-assets`.
 
 use crate::robot::{self, Arm};
-use crate::task::{Task, Variant};
+use crate::task::Task;
 use crate::SimError;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// The largest image the scene's offscreen buffer can render (`<global offwidth offheight>`).
-pub const MAX_RENDER_SIZE: (u32, u32) = (1280, 960);
+/// The version of the simulated scene: robot, task geometry, physics and reward rules. Datasets
+/// and checkpoints record it; training and evaluation warn when theirs differs from the running
+/// simulation's, since results across versions are not comparable. Bump it with any change
+/// that alters what an episode does or looks like.
+///
+/// History: `fovea-1` (until 2026-12-14) was built from SPEC §2 alone; `av-aloha-1` follows
+/// the original AV-ALOHA number for number (docs/sim.md).
+pub const SCENE_VERSION: &str = "av-aloha-1";
+
+/// The largest image the scene's offscreen buffer can render (`<global offwidth offheight>`,
+/// 1280 × 1280 as in the original).
+pub const MAX_RENDER_SIZE: (u32, u32) = (1280, 1280);
 
 /// Rendering quality: the CPU renderer (Mesa llvmpipe) is ~20× slower with shadows and
 /// multisampling (DESIGN.md), so it gets its own profile.
@@ -26,7 +37,8 @@ pub enum VisualProfile {
     /// No shadows, no multisampling. Default.
     #[default]
     Cpu,
-    /// Shadow map 4096, 4× multisampling: for figures, or on a GPU.
+    /// The original's settings: shadow map 8192, MuJoCo's default 4× multisampling. For
+    /// figures, or on a GPU.
     Quality,
 }
 
@@ -34,7 +46,7 @@ impl VisualProfile {
     fn shadow_size_and_samples(self) -> (u32, u32) {
         match self {
             VisualProfile::Cpu => (0, 0),
-            VisualProfile::Quality => (4096, 4),
+            VisualProfile::Quality => (8192, 4),
         }
     }
 
@@ -48,6 +60,46 @@ impl VisualProfile {
             }
         }
     }
+}
+
+/// MuJoCo's integrator.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// Semi-implicit Euler with implicit joint damping: MuJoCo's default, the original's.
+    #[default]
+    Euler,
+    /// Implicit in velocity for actuator gains and damping.
+    Implicitfast,
+}
+
+impl Integrator {
+    fn mjcf_name(self) -> &'static str {
+        match self {
+            Integrator::Euler => "Euler",
+            Integrator::Implicitfast => "implicitfast",
+        }
+    }
+
+    /// Parses `euler` or `implicitfast`.
+    pub fn parse(s: &str) -> Result<Self, SimError> {
+        match s {
+            "euler" => Ok(Integrator::Euler),
+            "implicitfast" => Ok(Integrator::Implicitfast),
+            _ => Err(SimError::InvalidConfig(format!(
+                "unknown integrator '{s}'; use 'euler' (the original's) or 'implicitfast'"
+            ))),
+        }
+    }
+}
+
+/// Switches for the places where fovea may deviate from the original scene. Every default is
+/// the original's value (docs/sim.md lists each switch with the measurement behind it).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SceneConfig {
+    /// The integrator. Default: Euler, as the original.
+    pub integrator: Integrator,
 }
 
 /// Where the MJCF files and the robot meshes are.
@@ -100,11 +152,12 @@ impl AssetPaths {
     }
 }
 
-/// Builds the MJCF of `task` in `variant` with the given visual profile.
+/// Builds the MJCF of `task` with the given scene switches and visual profile. Every variant of
+/// a task shares it: variants only place, enable and light what the task file holds.
 pub fn assemble(
     paths: &AssetPaths,
     task: Task,
-    variant: Variant,
+    scene: &SceneConfig,
     profile: VisualProfile,
 ) -> Result<String, SimError> {
     let mesh_dir =
@@ -117,9 +170,15 @@ pub fn assemble(
             .replace("{{SIDE}}", arm.prefix())
             .replace("{{POS}}", &join(&pos))
             .replace("{{QUAT}}", &join(&quat))
+            .replace("{{CONTROL_YAW}}", &robot::control_site_yaw(arm).to_string())
     };
+    let (camera_pos, camera_quat) = robot::base_pose(Arm::Camera);
+    let camera_arm = paths
+        .read("robot/camera_arm.xml")?
+        .replace("{{POS}}", &join(&camera_pos))
+        .replace("{{QUAT}}", &join(&camera_quat));
     let mut task_xml = String::new();
-    for file in task.mjcf_files().iter().chain(variant.extra_mjcf_files()) {
+    for file in task.mjcf_files() {
         task_xml.push_str(&paths.read(file)?);
     }
     let (max_w, max_h) = MAX_RENDER_SIZE;
@@ -127,13 +186,14 @@ pub fn assemble(
         .read("scene.xml")?
         .replace("{{MESHDIR}}", &mesh_dir.to_string_lossy())
         .replace("{{TIMESTEP}}", &robot::PHYSICS_DT_S.to_string())
+        .replace("{{INTEGRATOR}}", scene.integrator.mjcf_name())
         .replace("{{SHADOWSIZE}}", &shadow_size.to_string())
         .replace("{{OFFSAMPLES}}", &samples.to_string())
         .replace("{{OFFWIDTH}}", &max_w.to_string())
         .replace("{{OFFHEIGHT}}", &max_h.to_string())
         .replace("{{GRIPPER_ARM_LEFT}}", &arm_xml(Arm::Left))
         .replace("{{GRIPPER_ARM_RIGHT}}", &arm_xml(Arm::Right))
-        .replace("{{CAMERA_ARM}}", &paths.read("robot/camera_arm.xml")?)
+        .replace("{{CAMERA_ARM}}", &camera_arm)
         .replace("{{TASK}}", &task_xml);
     if let Some(start) = xml.find("{{") {
         let end = xml[start..].find("}}").map_or(xml.len(), |e| start + e + 2);

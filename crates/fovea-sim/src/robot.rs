@@ -1,5 +1,6 @@
-//! The robot's constants: one source of truth for the actuator order, joint names, start pose,
-//! gripper range and timing (SPEC §2). Everything else (MJCF assembly, env, datasets) reads
+//! The robot's constants: one source of truth for the actuator order, joint, site and actuator
+//! names, start pose, gripper range and timing, as in the original AV-ALOHA
+//! (../shared/AV-ALOHA.md §2, §3, §7). Everything else (MJCF assembly, env, datasets) reads
 //! these.
 
 /// Length of an action and of the `state` observation.
@@ -31,12 +32,38 @@ pub enum Arm {
 }
 
 impl Arm {
-    /// Prefix of the arm's names in the MJCF (`left/waist`, ...).
+    /// Prefix of the arm's names in the MJCF (`left_waist`, `middle_wrist_1_joint`, ...).
     pub fn prefix(self) -> &'static str {
         match self {
             Arm::Left => "left",
             Arm::Right => "right",
-            Arm::Camera => "camera",
+            Arm::Camera => "middle",
+        }
+    }
+
+    /// The MJCF name of one of the arm's joints (`left_waist`, `middle_wrist_3_joint`).
+    pub fn joint(self, joint: &str) -> String {
+        format!("{}_{joint}", self.prefix())
+    }
+
+    /// The site that inverse kinematics and the scripted expert drive: between the fingertips
+    /// for the gripper arms (`<arm>_gripper`), the stereo pair's centre for the camera arm
+    /// (`middle_zed_camera_center`, x = optical axis, y = image left, z = image up).
+    pub const fn tool_site(self) -> &'static str {
+        match self {
+            Arm::Left => "left_gripper",
+            Arm::Right => "right_gripper",
+            Arm::Camera => "middle_zed_camera_center",
+        }
+    }
+
+    /// The end-effector site whose pose the datasets record (`<arm>_arm_pose`): the original's
+    /// teleoperation site (`<arm>_gripper_control`, `middle_zed_camera_center`).
+    pub const fn pose_site(self) -> &'static str {
+        match self {
+            Arm::Left => "left_gripper_control",
+            Arm::Right => "right_gripper_control",
+            Arm::Camera => "middle_zed_camera_center",
         }
     }
 
@@ -70,75 +97,117 @@ impl Arm {
 /// Gripper-arm joints (ViperX-300S), in actuator order.
 pub const GRIPPER_ARM_JOINTS: [&str; 6] =
     ["waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate"];
-/// Camera-arm joints: four ViperX-like, then a 3-DoF wrist.
-pub const CAMERA_ARM_JOINTS: [&str; 7] =
-    ["waist", "shoulder", "elbow", "forearm_roll", "wrist_pitch", "wrist_yaw", "wrist_roll"];
-
-/// Names of the 21 actuators in the SPEC order (also the names of `state` and `action`).
-pub const ACTUATOR_NAMES: [&str; ACTION_DIM] = [
-    "left/waist",
-    "left/shoulder",
-    "left/elbow",
-    "left/forearm_roll",
-    "left/wrist_angle",
-    "left/wrist_rotate",
-    "left/gripper",
-    "right/waist",
-    "right/shoulder",
-    "right/elbow",
-    "right/forearm_roll",
-    "right/wrist_angle",
-    "right/wrist_rotate",
-    "right/gripper",
-    "camera/waist",
-    "camera/shoulder",
-    "camera/elbow",
-    "camera/forearm_roll",
-    "camera/wrist_pitch",
-    "camera/wrist_yaw",
-    "camera/wrist_roll",
+/// Camera-arm joints: four as on the ViperX, then wrist_1 (x), wrist_2 (−y), wrist_3 (−z).
+pub const CAMERA_ARM_JOINTS: [&str; 7] = [
+    "waist",
+    "shoulder",
+    "elbow",
+    "forearm_roll",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
 ];
 
-/// The MJCF joint each actuator drives (a gripper drives its first finger; the second finger
-/// follows through an equality constraint).
+/// Names of the 21 actuators in the original's order (also the names of `state` and
+/// `action`).
+pub const ACTUATOR_NAMES: [&str; ACTION_DIM] = [
+    "left_waist",
+    "left_shoulder",
+    "left_elbow",
+    "left_forearm_roll",
+    "left_wrist_angle",
+    "left_wrist_rotate",
+    "left_gripper",
+    "right_waist",
+    "right_shoulder",
+    "right_elbow",
+    "right_forearm_roll",
+    "right_wrist_angle",
+    "right_wrist_rotate",
+    "right_gripper",
+    "middle_waist",
+    "middle_shoulder",
+    "middle_elbow",
+    "middle_forearm_roll",
+    "middle_wrist_1_joint",
+    "middle_wrist_2_joint",
+    "middle_wrist_3_joint",
+];
+
+/// The MJCF joint each actuator drives (a gripper drives its arm's `left_finger`; the
+/// `right_finger` follows through an equality constraint).
 pub fn actuated_joint_name(index: usize) -> String {
     match index {
-        6 => "left/left_finger".to_string(),
-        13 => "right/left_finger".to_string(),
+        6 => "left_left_finger".to_string(),
+        13 => "right_left_finger".to_string(),
         i => ACTUATOR_NAMES[i].to_string(),
     }
 }
 
-/// Start pose of each gripper arm (SPEC §2).
+/// The finger joint whose position a gripper arm reports as its gripper state. The original
+/// reads the actuated finger on the left arm but the follower on the right arm
+/// (AV-ALOHA.md §2.6); kept, since datasets made for the original carry that value.
+pub fn reported_finger_joint(arm: Arm) -> Option<&'static str> {
+    match arm {
+        Arm::Left => Some("left_left_finger"),
+        Arm::Right => Some("right_right_finger"),
+        Arm::Camera => None,
+    }
+}
+
+/// The follower finger of a gripper arm (it mirrors the actuated one).
+pub fn follower_finger_joint(arm: Arm) -> Option<&'static str> {
+    match arm {
+        Arm::Left => Some("left_right_finger"),
+        Arm::Right => Some("right_right_finger"),
+        Arm::Camera => None,
+    }
+}
+
+/// Start pose of each gripper arm (AV-ALOHA.md §7).
 pub const GRIPPER_ARM_START: [f64; 6] = [0.0, -0.082, 1.06, 0.0, -0.953, 0.0];
-/// Start pose of the camera arm (SPEC §2).
+/// Start pose of the camera arm (AV-ALOHA.md §3: G, every task).
 pub const CAMERA_ARM_START: [f64; 7] = [0.0, -0.6, 0.5, 0.0, 0.5, 0.0, 0.0];
 
-/// Finger travel of each gripper finger, metres (SPEC §2): closed .. open.
+/// Commanded finger travel, metres (AV-ALOHA.md §2.6, the actuator's ctrlrange): closed ..
+/// open. The joint itself ranges over 0 .. 0.041 m.
 pub const FINGER_RANGE_M: (f64, f64) = (0.002, 0.037);
 
 /// Normalised gripper command (0 = closed, 1 = open) to finger position, metres.
-/// Values outside 0..=1 are clamped to the finger range.
+/// The command is clipped to 0..=1 first, as the original does.
 pub fn gripper_to_finger_m(gripper: f64) -> f64 {
     let (lo, hi) = FINGER_RANGE_M;
     lo + gripper.clamp(0.0, 1.0) * (hi - lo)
 }
 
-/// Finger position, metres, to the normalised gripper value (0 = closed, 1 = open).
+/// Finger position, metres, to the normalised gripper value (0 = closed, 1 = open). Not
+/// clipped (the original's state ranges about −0.057 .. 1.114).
 pub fn finger_m_to_gripper(finger_m: f64) -> f64 {
     let (lo, hi) = FINGER_RANGE_M;
     (finger_m - lo) / (hi - lo)
 }
 
-/// Base poses (position, quaternion w-x-y-z) of the arms in the world frame (SPEC §2).
+/// Base poses (position, quaternion w-x-y-z) of the arms in the world frame (AV-ALOHA.md
+/// §2.1, §3: the camera arm's base is turned by euler z = 1.5707, as written there).
 pub fn base_pose(arm: Arm) -> ([f64; 3], [f64; 4]) {
     match arm {
         Arm::Left => ([-0.469, 0.032, 0.02], [1.0, 0.0, 0.0, 0.0]),
         Arm::Right => ([0.469, 0.032, 0.02], [0.0, 0.0, 0.0, 1.0]),
-        Arm::Camera => ([0.0, -0.513, 0.02], [FRAC_1_SQRT_2, 0.0, 0.0, FRAC_1_SQRT_2]),
+        Arm::Camera => {
+            let half_yaw = 1.5707f64 / 2.0;
+            ([0.0, -0.513, 0.02], [half_yaw.cos(), 0.0, 0.0, half_yaw.sin()])
+        }
     }
 }
-use std::f64::consts::FRAC_1_SQRT_2;
+
+/// Yaw of each gripper arm's `<arm>_gripper_control` site about its gripper link's z
+/// (AV-ALOHA.md §2.2): +1.57 on the left arm, −1.57 on the right.
+pub fn control_site_yaw(arm: Arm) -> f64 {
+    match arm {
+        Arm::Right => -1.57,
+        _ => 1.57,
+    }
+}
 
 /// The start action: both gripper arms and the camera arm at their start pose, grippers open.
 pub fn start_action() -> [f32; ACTION_DIM] {
@@ -173,6 +242,8 @@ mod tests {
         assert!((gripper_to_finger_m(1.0) - 0.037).abs() < 1e-12);
         assert!((finger_m_to_gripper(gripper_to_finger_m(0.25)) - 0.25).abs() < 1e-12);
         assert_eq!(gripper_to_finger_m(7.0), gripper_to_finger_m(1.0));
+        // The state is not clipped: a finger pressed past the closed command reads below 0.
+        assert!((finger_m_to_gripper(0.0) + 0.002 / 0.035).abs() < 1e-12);
     }
 
     #[test]
@@ -183,7 +254,9 @@ mod tests {
         assert_eq!(a[9], 1.06);
         assert_eq!(a[13], 1.0);
         assert_eq!(a[15], -0.6);
-        assert_eq!(ACTUATOR_NAMES[13], "right/gripper");
-        assert_eq!(actuated_joint_name(6), "left/left_finger");
+        assert_eq!(ACTUATOR_NAMES[13], "right_gripper");
+        assert_eq!(ACTUATOR_NAMES[20], "middle_wrist_3_joint");
+        assert_eq!(actuated_joint_name(6), "left_left_finger");
+        assert_eq!(Arm::Camera.joint(CAMERA_ARM_JOINTS[4]), "middle_wrist_1_joint");
     }
 }

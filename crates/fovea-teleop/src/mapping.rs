@@ -107,10 +107,10 @@ pub struct TeleopMapping {
     anchor: Option<Anchor>,
 }
 
-/// The sites whose poses the mapping moves.
-pub const TCP_SITES: [&str; 2] = ["left/tcp", "right/tcp"];
+/// The sites whose poses the mapping moves (the IK's tool sites).
+pub const TCP_SITES: [&str; 2] = [Arm::Left.tool_site(), Arm::Right.tool_site()];
 /// The camera arm's optical centre site (x axis = optical axis).
-pub const CAMERA_SITE: &str = "camera/optical_center";
+pub const CAMERA_SITE: &str = Arm::Camera.tool_site();
 
 impl TeleopMapping {
     /// A mapping that starts from the joints of `state` (the 21-D state after reset).

@@ -22,6 +22,7 @@ use fovea_data::lerobot::{DatasetFormat, DatasetSpec, DatasetWriter, Frame};
 use fovea_sim::camera::pixel_to_normalized;
 use fovea_sim::expert::site_transform;
 use fovea_sim::image::write_atomic;
+use fovea_sim::robot::Arm;
 use fovea_sim::{geometry, Camera, Env, EnvConfig, Observation, Task, Variant};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -373,9 +374,9 @@ impl Session {
         };
         let action = self.mapping.action(control);
         let ee_poses = [
-            site_transform(&self.env, TCP_SITES[0])?,
-            site_transform(&self.env, TCP_SITES[1])?,
-            site_transform(&self.env, CAMERA_SITE)?,
+            site_transform(&self.env, Arm::Left.pose_site())?,
+            site_transform(&self.env, Arm::Right.pose_site())?,
+            site_transform(&self.env, Arm::Camera.pose_site())?,
         ];
         let step = self.env.step(&action)?;
         let observation = std::mem::replace(&mut self.observation, step.observation);

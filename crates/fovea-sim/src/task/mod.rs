@@ -12,7 +12,7 @@ use std::str::FromStr;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Task {
-    /// Thread a needle through a slot and hand it over (SPEC §2).
+    /// Thread a needle through the hole of a wall and hand it over (AV-ALOHA.md §5.2).
     #[default]
     ThreadNeedle,
 }
@@ -28,16 +28,21 @@ impl Task {
         }
     }
 
-    /// Natural-language instruction stored with each dataset episode.
+    /// The prompt stored as each dataset episode's task (the original's, AV-ALOHA.md §5.1).
     pub fn instruction(self) -> &'static str {
         match self {
-            Task::ThreadNeedle => {
-                "Pick up the needle with the right arm, thread it through the slot and take it with the left arm."
-            }
+            Task::ThreadNeedle => thread_needle::PROMPT,
         }
     }
 
-    /// Episode duration: 11 s, i.e. 91 policy steps at 8.333 Hz (SPEC §2).
+    /// The reward that means success (`reward == max`, AV-ALOHA.md §5).
+    pub fn max_reward(self) -> u8 {
+        match self {
+            Task::ThreadNeedle => thread_needle::MAX_REWARD,
+        }
+    }
+
+    /// Episode duration: 11 s, i.e. 91 policy steps at 8.333 Hz (the paper's evaluation).
     pub fn episode_duration_s(self) -> f64 {
         match self {
             Task::ThreadNeedle => 11.0,
@@ -68,18 +73,19 @@ impl std::fmt::Display for Task {
     }
 }
 
-/// A variant of the scene, chosen at reset (SPEC §2).
+/// A variant of the scene, chosen at reset (AV-ALOHA.md §6; the paper's four evaluation modes).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Variant {
-    /// Needle and block only.
+    /// The task's objects only.
     #[default]
     InDistribution,
-    /// Three collidable distractor objects of other colours and shapes.
+    /// Three collidable distractors of other colours and shapes (`distractors`).
     Distractors,
-    /// One distractor of the needle's own green, of a different shape.
+    /// One small object of the task object's colour (`adverse`).
     Adverse,
-    /// Random light directions and colours (in the reference code, not in the paper).
+    /// One spot light at a random place with random ambient and diffuse colour
+    /// (`randomize_light`, the paper's ranges).
     Lighting,
 }
 
@@ -98,19 +104,6 @@ impl Variant {
         }
     }
 
-    /// Extra MJCF files the variant adds to the task's scene.
-    pub(crate) fn extra_mjcf_files(self) -> &'static [&'static str] {
-        match self {
-            Variant::Distractors => &["tasks/distractors.xml"],
-            Variant::Adverse => &["tasks/adverse.xml"],
-            Variant::InDistribution | Variant::Lighting => &[],
-        }
-    }
-
-    /// Variants that share one compiled model (they differ only in layout or lights).
-    pub(crate) fn scene_key(self) -> &'static [&'static str] {
-        self.extra_mjcf_files()
-    }
 }
 
 impl FromStr for Variant {
@@ -132,7 +125,7 @@ impl std::fmt::Display for Variant {
 /// Pose of a free object at reset, world frame.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ObjectPose {
-    /// MJCF body name (its free joint has the same name).
+    /// MJCF body name; its free joint is `<name>_joint`, as in the original.
     pub name: String,
     /// Position, metres.
     pub pos: [f64; 3],
@@ -140,25 +133,35 @@ pub struct ObjectPose {
     pub quat: [f64; 4],
 }
 
-/// A light's setting at reset (the `lighting` variant changes them).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// The scene light's setting at reset (the original's one light, `light`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LightSetting {
-    /// MJCF light name.
-    pub name: String,
+    /// Directional (true) or spot light.
+    pub directional: bool,
+    /// Position, world frame, metres.
+    pub pos: [f64; 3],
     /// Direction the light shines in, world frame, unit length.
     pub dir: [f64; 3],
+    /// Ambient colour, linear RGB.
+    pub ambient: [f32; 3],
     /// Diffuse colour, linear RGB.
     pub diffuse: [f32; 3],
 }
 
-/// The camera-attached headlight's intensities (grey), set by the `lighting` variant.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Headlight {
-    /// Ambient intensity.
-    pub ambient: f32,
-    /// Diffuse intensity.
-    pub diffuse: f32,
+impl LightSetting {
+    /// The state every reset without light randomisation restores (AV-ALOHA.md §1.4):
+    /// directional from (0, 1, 1.5) straight down, ambient 0, diffuse 0.7.
+    pub const DEFAULT: LightSetting = LightSetting {
+        directional: true,
+        pos: [0.0, 1.0, 1.5],
+        dir: [0.0, 0.0, -1.0],
+        ambient: [0.0; 3],
+        diffuse: [0.7; 3],
+    };
 }
+
+/// The MJCF name of the scene's light.
+pub const LIGHT_NAME: &str = "light";
 
 /// Everything reset decides: a pure function of (task, variant, seed).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -169,12 +172,12 @@ pub struct Layout {
     pub variant: Variant,
     /// The reset seed.
     pub seed: u64,
-    /// Poses of the free objects.
+    /// Poses of the free objects in play (the task's, then the enabled distractors or the
+    /// adverse object). Optional objects not listed stay parked under the table, without
+    /// collisions.
     pub objects: Vec<ObjectPose>,
-    /// Light settings; empty means the scene's own lights.
-    pub lights: Vec<LightSetting>,
-    /// Headlight setting; `None` means the scene's own.
-    pub headlight: Option<Headlight>,
+    /// The scene light.
+    pub light: LightSetting,
 }
 
 impl Layout {
@@ -188,5 +191,15 @@ impl Layout {
     /// The pose of the object called `name`.
     pub fn object(&self, name: &str) -> Option<&ObjectPose> {
         self.objects.iter().find(|o| o.name == name)
+    }
+}
+
+impl Task {
+    /// Bodies of the task's file that variants switch on (distractors, adverse object); every
+    /// reset parks them first (AV-ALOHA.md §6.1).
+    pub fn optional_objects(self) -> &'static [&'static str] {
+        match self {
+            Task::ThreadNeedle => &thread_needle::OPTIONAL_OBJECTS,
+        }
     }
 }

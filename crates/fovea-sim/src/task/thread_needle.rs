@@ -1,66 +1,75 @@
-//! The thread-needle task (SPEC §2): placement of the needle, the slotted block and the
-//! distractors; the five reward stages; the threading test.
+//! The thread-needle task of AV-ALOHA (../shared/AV-ALOHA.md §5.2, §6): placement of the needle,
+//! the wall, the distractors and the adverse object; the paper's light randomisation; the five
+//! reward stages on named contacts and sensor ("pin") overlaps.
 //!
-//! Frames: world frame for placement; the *block frame* has its origin on the table at the
-//! block's centre, x across the wall (the direction the needle travels), z up.
+//! Frames: world frame for placement. The *wall frame* has its origin on the table at the wall's
+//! centre, x across the 2 cm slab (the direction the needle travels through the hole), z up.
 
-use super::{Headlight, Layout, LightSetting, ObjectPose, Task, Variant};
-use crate::geometry::{self, Mat3, Vec3};
+use super::{Layout, LightSetting, ObjectPose, Task, Variant};
+use crate::geometry;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// Half extents of the needle box (10 × 2 × 2 cm), metres.
+/// The prompt stored as each episode's task (G's PROMPTS).
+pub const PROMPT: &str = "thread needle through wall";
+/// Reward stage of success.
+pub const MAX_REWARD: u8 = 5;
+
+/// Half extents of the needle box (10 × 2 × 2 cm), metres; its body origin is its bottom
+/// centre (the geom sits 1 cm above it).
 pub const NEEDLE_HALF_SIZE_M: [f64; 3] = [0.05, 0.01, 0.01];
-/// Needle placement range on the table, world x and y, metres.
+/// Height of the needle's centre above its body origin, metres.
+pub const NEEDLE_CENTRE_Z_M: f64 = 0.01;
+/// Needle placement range on the table, world x and y, metres (z 0, yaw 0).
 pub const NEEDLE_X_RANGE_M: (f64, f64) = (0.15, 0.20);
 /// See [`NEEDLE_X_RANGE_M`].
 pub const NEEDLE_Y_RANGE_M: (f64, f64) = (-0.025, 0.10);
-/// Block placement range, world x and y, metres.
-pub const BLOCK_X_RANGE_M: (f64, f64) = (-0.025, 0.025);
-/// See [`BLOCK_X_RANGE_M`].
-pub const BLOCK_Y_RANGE_M: (f64, f64) = (-0.025, 0.10);
+/// Wall placement range, world x and y, metres (z 0, yaw 0).
+pub const WALL_X_RANGE_M: (f64, f64) = (-0.025, 0.025);
+/// See [`WALL_X_RANGE_M`].
+pub const WALL_Y_RANGE_M: (f64, f64) = (-0.025, 0.10);
 
-/// The slot through the block, in the block frame.
+/// The hole through the wall, in the wall frame: y within ± half width, z in the range.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Slot {
-    /// Half width across the slot (block y), metres.
+pub struct Hole {
+    /// Half width across the hole (wall y), metres.
     pub half_width_m: f64,
-    /// Lower and upper edge (block z), metres.
+    /// Lower and upper edge (wall z), metres.
     pub z_range_m: (f64, f64),
+    /// Half thickness of the wall (wall x), metres.
+    pub half_depth_m: f64,
 }
 
-/// The slot of `assets/tasks/thread_needle.xml`: 3 cm wide, z 0.035..0.065.
-pub const SLOT: Slot = Slot { half_width_m: 0.015, z_range_m: (0.035, 0.065) };
+/// The hole of `assets/tasks/thread_needle.xml`: 3 × 3 cm, z 0.035..0.065, through 2 cm.
+pub const HOLE: Hole = Hole { half_width_m: 0.015, z_range_m: (0.035, 0.065), half_depth_m: 0.01 };
 
-/// Placement rule of one distractor object.
-struct DistractorSpec {
-    name: &'static str,
-    /// Height of the object's centre when it rests on the table.
-    rest_z_m: f64,
-}
+/// Bodies the variants switch on, in the task file's order.
+pub const OPTIONAL_OBJECTS: [&str; 4] = ["distractor1", "distractor2", "distractor3", "adverse"];
 
-/// The "distractors" variant (SPEC §2): yellow box, magenta cylinder, cyan ellipsoid.
-const DISTRACTORS: [DistractorSpec; 3] = [
-    DistractorSpec { name: "distractor/box", rest_z_m: 0.015 },
-    DistractorSpec { name: "distractor/cylinder", rest_z_m: 0.02 },
-    DistractorSpec { name: "distractor/ellipsoid", rest_z_m: 0.015 },
-];
+const DISTRACTORS: [&str; 3] = ["distractor1", "distractor2", "distractor3"];
 const DISTRACTOR_X_RANGE_M: (f64, f64) = (0.15, 0.30);
 const DISTRACTOR_Y_RANGE_M: (f64, f64) = (-0.075, 0.15);
-/// Minimum centre distance of a distractor from the needle and from each other.
+/// Distance a distractor keeps from the needle and from each other (strictly more).
 pub const DISTRACTOR_MIN_DIST_M: f64 = 0.10;
+/// Tries per distractor before the whole set is drawn again.
+const DISTRACTOR_TRIES: usize = 50;
 
-const ADVERSE: DistractorSpec = DistractorSpec { name: "distractor/adverse", rest_z_m: 0.012 };
+const ADVERSE: &str = "adverse";
 const ADVERSE_X_RANGE_M: (f64, f64) = (0.15, 0.25);
 const ADVERSE_Y_RANGE_M: (f64, f64) = (-0.075, 0.15);
-/// Minimum centre distance of the adverse distractor from the needle.
+/// Distance the adverse object keeps from the needle (strictly more).
 pub const ADVERSE_MIN_DIST_M: f64 = 0.08;
 
-/// Names of the scene's lights (assets/scene.xml) that the `lighting` variant changes.
-const LIGHT_NAMES: [&str; 3] = ["key", "fill", "back"];
+/// The paper's light randomisation (H): a spot light at x, y ∈ U[−0.3, 0.3], z 1.5, shining
+/// down; ambient U[0, 1] and diffuse U[0.1, 1] per channel.
+const LIGHT_XY_RANGE_M: (f64, f64) = (-0.3, 0.3);
+const LIGHT_Z_M: f64 = 1.5;
+const LIGHT_AMBIENT_RANGE: (f64, f64) = (0.0, 1.0);
+const LIGHT_DIFFUSE_RANGE: (f64, f64) = (0.1, 1.0);
 
-/// Random-number streams: one per concern, so that the needle and block of a seed are the same
-/// in every variant, and the variants only add their own draws.
+/// Random-number streams: one per concern, so that the needle and wall of a seed are the same
+/// in every variant, and the variants only add their own draws. (The original draws from
+/// NumPy's unseeded global generator, so its resets cannot be reproduced; ours can.)
 const STREAM_OBJECTS: u64 = 0;
 const STREAM_DISTRACTORS: u64 = 1;
 const STREAM_LIGHTS: u64 = 2;
@@ -75,162 +84,163 @@ fn uniform(rng: &mut ChaCha8Rng, (lo, hi): (f64, f64)) -> f64 {
     rng.gen_range(lo..hi)
 }
 
-fn dist_xy(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+/// Distance between two placements; both lie at z = 0, so this is the original's 3-D norm.
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
-/// Samples a reset layout (SPEC §2). Deterministic: a pure function of `(variant, seed)`.
+fn random_yaw(rng: &mut ChaCha8Rng) -> [f64; 4] {
+    geometry::yaw_quat(uniform(rng, (0.0, std::f64::consts::TAU)))
+}
+
+/// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`.
 pub fn sample_layout(variant: Variant, seed: u64) -> Layout {
     let mut rng = rng_for(seed, STREAM_OBJECTS);
-    let needle =
-        [uniform(&mut rng, NEEDLE_X_RANGE_M), uniform(&mut rng, NEEDLE_Y_RANGE_M), NEEDLE_HALF_SIZE_M[2]];
-    let block = [uniform(&mut rng, BLOCK_X_RANGE_M), uniform(&mut rng, BLOCK_Y_RANGE_M), 0.0];
+    let needle = [uniform(&mut rng, NEEDLE_X_RANGE_M), uniform(&mut rng, NEEDLE_Y_RANGE_M), 0.0];
+    let wall = [uniform(&mut rng, WALL_X_RANGE_M), uniform(&mut rng, WALL_Y_RANGE_M), 0.0];
     let identity = [1.0, 0.0, 0.0, 0.0];
     let mut objects = vec![
+        ObjectPose { name: "wall".into(), pos: wall, quat: identity },
         ObjectPose { name: "needle".into(), pos: needle, quat: identity },
-        ObjectPose { name: "block".into(), pos: block, quat: identity },
     ];
     let mut rng = rng_for(seed, STREAM_DISTRACTORS);
     match variant {
         Variant::Distractors => {
-            // Rejection sampling; the whole set restarts if one object finds no place, so the
-            // result never depends on an arbitrary retry budget being hit mid-way.
-            'restart: loop {
-                let mut placed: Vec<ObjectPose> = Vec::new();
-                for spec in &DISTRACTORS {
-                    let pose = (0..1000).find_map(|_| {
-                        let p = [
-                            uniform(&mut rng, DISTRACTOR_X_RANGE_M),
-                            uniform(&mut rng, DISTRACTOR_Y_RANGE_M),
-                            spec.rest_z_m,
-                        ];
-                        let yaw = uniform(&mut rng, (-std::f64::consts::PI, std::f64::consts::PI));
-                        let free = dist_xy(p, needle) >= DISTRACTOR_MIN_DIST_M
-                            && placed.iter().all(|o| dist_xy(p, o.pos) >= DISTRACTOR_MIN_DIST_M);
-                        free.then(|| ObjectPose {
-                            name: spec.name.into(),
-                            pos: p,
-                            quat: geometry::yaw_quat(yaw),
-                        })
-                    });
-                    match pose {
-                        Some(p) => placed.push(p),
-                        None => continue 'restart,
-                    }
+            // As the original: up to 50 tries per object, and the whole list restarts when one
+            // finds no place; all positions first, then the three yaws.
+            let mut placed: Vec<[f64; 3]> = Vec::new();
+            while placed.len() < DISTRACTORS.len() {
+                let found = (0..DISTRACTOR_TRIES).find_map(|_| {
+                    let p = [uniform(&mut rng, DISTRACTOR_X_RANGE_M), uniform(&mut rng, DISTRACTOR_Y_RANGE_M), 0.0];
+                    let free = dist(p, needle) > DISTRACTOR_MIN_DIST_M
+                        && placed.iter().all(|q| dist(p, *q) > DISTRACTOR_MIN_DIST_M);
+                    free.then_some(p)
+                });
+                match found {
+                    Some(p) => placed.push(p),
+                    None => placed.clear(),
                 }
-                objects.extend(placed);
-                break;
+            }
+            for (name, pos) in DISTRACTORS.iter().zip(placed) {
+                objects.push(ObjectPose { name: (*name).into(), pos, quat: random_yaw(&mut rng) });
             }
         }
         Variant::Adverse => loop {
-            let p = [
-                uniform(&mut rng, ADVERSE_X_RANGE_M),
-                uniform(&mut rng, ADVERSE_Y_RANGE_M),
-                ADVERSE.rest_z_m,
-            ];
-            let yaw = uniform(&mut rng, (-std::f64::consts::PI, std::f64::consts::PI));
-            if dist_xy(p, needle) >= ADVERSE_MIN_DIST_M {
-                objects.push(ObjectPose { name: ADVERSE.name.into(), pos: p, quat: geometry::yaw_quat(yaw) });
+            let p = [uniform(&mut rng, ADVERSE_X_RANGE_M), uniform(&mut rng, ADVERSE_Y_RANGE_M), 0.0];
+            if dist(p, needle) > ADVERSE_MIN_DIST_M {
+                objects.push(ObjectPose { name: ADVERSE.into(), pos: p, quat: random_yaw(&mut rng) });
                 break;
             }
         },
         Variant::InDistribution | Variant::Lighting => {}
     }
-    let (lights, headlight) =
-        if variant == Variant::Lighting { sample_lights(seed) } else { (Vec::new(), None) };
-    Layout { task: Task::ThreadNeedle, variant, seed, objects, lights, headlight }
+    let light = if variant == Variant::Lighting { sample_light(seed) } else { LightSetting::DEFAULT };
+    Layout { task: Task::ThreadNeedle, variant, seed, objects, light }
 }
 
-/// Random lights: each shines from a random azimuth, 25–80° above the horizon, with a random
-/// intensity and a mild colour tint; the headlight gets a random intensity too, so that the
-/// scene ranges from dim to bright.
-fn sample_lights(seed: u64) -> (Vec<LightSetting>, Option<Headlight>) {
+/// The paper's randomised light (`randomize_light` in H's sim_env).
+fn sample_light(seed: u64) -> LightSetting {
     let mut rng = rng_for(seed, STREAM_LIGHTS);
-    let lights = LIGHT_NAMES
-        .iter()
-        .map(|name| {
-            let azimuth = uniform(&mut rng, (-std::f64::consts::PI, std::f64::consts::PI));
-            let elevation = uniform(&mut rng, (25f64.to_radians(), 80f64.to_radians()));
-            let dir = [-elevation.cos() * azimuth.cos(), -elevation.cos() * azimuth.sin(), -elevation.sin()];
-            let intensity = uniform(&mut rng, (0.05, 0.9)) as f32;
-            let mut diffuse = [0.0f32; 3];
-            for c in &mut diffuse {
-                *c = intensity * uniform(&mut rng, (0.8, 1.2)) as f32;
-            }
-            LightSetting { name: (*name).into(), dir, diffuse }
-        })
-        .collect();
-    let headlight = Headlight {
-        ambient: uniform(&mut rng, (0.1, 0.5)) as f32,
-        diffuse: uniform(&mut rng, (0.05, 0.5)) as f32,
-    };
-    (lights, Some(headlight))
+    let pos = [uniform(&mut rng, LIGHT_XY_RANGE_M), uniform(&mut rng, LIGHT_XY_RANGE_M), LIGHT_Z_M];
+    let mut channels = |range| [0; 3].map(|_| uniform(&mut rng, range) as f32);
+    let ambient = channels(LIGHT_AMBIENT_RANGE);
+    let diffuse = channels(LIGHT_DIFFUSE_RANGE);
+    LightSetting { directional: false, pos, dir: LightSetting::DEFAULT.dir, ambient, diffuse }
 }
 
-/// Which contacts the needle has, read from MuJoCo's contact list.
+/// What a geom is to the reward, decided once per compiled scene from its name (the
+/// original's name rules: any geom whose name starts with "right"/"left" is that gripper).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GeomRole {
+    /// The needle box, `needle`.
+    Needle,
+    /// The table box, `table`.
+    Table,
+    /// A part of the wall, `wall-*`.
+    Wall,
+    /// A geom of the right gripper (`right*`: its finger meshes and fingertip spheres).
+    RightGripper,
+    /// A geom of the left gripper.
+    LeftGripper,
+    /// Anything else (unnamed robot links, the frame, distractors, sensors).
+    Other,
+}
+
+/// The role of a geom called `name`.
+pub fn geom_role(name: &str) -> GeomRole {
+    match name {
+        "needle" => GeomRole::Needle,
+        "table" => GeomRole::Table,
+        n if n.starts_with("wall-") => GeomRole::Wall,
+        n if n.starts_with("right") => GeomRole::RightGripper,
+        n if n.starts_with("left") => GeomRole::LeftGripper,
+        _ => GeomRole::Other,
+    }
+}
+
+/// The sensor geoms: the needle's centre slice and the cube in the wall's hole.
+pub const PIN_NEEDLE: &str = "pin-needle";
+/// See [`PIN_NEEDLE`].
+pub const PIN_WALL: &str = "pin-wall";
+
+/// What the reward reads from one state of the scene.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct NeedleContacts {
+pub struct Touches {
+    /// The needle touches a right-gripper geom.
+    pub right: bool,
+    /// The needle touches a left-gripper geom.
+    pub left: bool,
     /// The needle touches the table.
     pub table: bool,
-    /// The needle touches any part of the slotted block.
-    pub block: bool,
-    /// The needle touches any part of the right gripper (fingers or gripper body).
-    pub right_any: bool,
-    /// The needle touches the right gripper's two fingers (index 0: left finger, 1: right).
-    pub right_fingers: [bool; 2],
-    /// The needle touches any part of the left gripper.
-    pub left_any: bool,
-    /// The needle touches the left gripper's two fingers.
-    pub left_fingers: [bool; 2],
+    /// The needle touches a part of the wall.
+    pub wall: bool,
+    /// The needle box overlaps the hole's sensor cube.
+    pub needle_in_pin: bool,
+    /// The needle's centre slice overlaps the hole's sensor cube (sets the latch).
+    pub pins: bool,
 }
 
-/// The reward stage, 0..=5 (SPEC §2; later stages override earlier ones):
-/// 1 the needle touches the right gripper; 2 the right gripper holds it off the table;
-/// 3 it touches the block, off the table; 4 it has been threaded (latched);
-/// 5 after threading, the left gripper alone holds it, off the table and clear of the block.
-pub fn reward_stage(c: &NeedleContacts, threaded: bool) -> u8 {
-    let off_table = !c.table;
-    let right_holds = c.right_fingers[0] && c.right_fingers[1];
-    let left_holds = c.left_fingers[0] && c.left_fingers[1];
+impl Touches {
+    /// Records a contact between geoms of roles `a` and `b` (either order).
+    pub fn add_contact(&mut self, a: GeomRole, b: GeomRole) {
+        let other = match (a, b) {
+            (GeomRole::Needle, o) | (o, GeomRole::Needle) => o,
+            _ => return,
+        };
+        match other {
+            GeomRole::RightGripper => self.right = true,
+            GeomRole::LeftGripper => self.left = true,
+            GeomRole::Table => self.table = true,
+            GeomRole::Wall => self.wall = true,
+            GeomRole::Needle | GeomRole::Other => {}
+        }
+    }
+}
+
+/// The reward, 0..=5, as the original computes it: a sequence of checks where a later true
+/// condition overwrites an earlier one. `threaded` is the latch, already updated with
+/// `t.pins` by the caller.
+/// 1 the right gripper touches the needle; 2 … and the needle is off the table; 3 the needle
+/// touches the wall, off the table; 4 threaded; 5 threaded, the left gripper alone touches it,
+/// off the table and clear of the hole's sensor.
+pub fn reward(t: &Touches, threaded: bool) -> u8 {
     let mut reward = 0;
-    if c.right_any {
+    if t.right {
         reward = 1;
     }
-    if right_holds && off_table {
+    if t.right && !t.table {
         reward = 2;
     }
-    if c.block && off_table {
+    if t.wall && !t.table {
         reward = 3;
     }
     if threaded {
         reward = 4;
-        if left_holds && !c.right_any && off_table && !c.block {
-            reward = 5;
-        }
+    }
+    if t.left && !t.right && !t.table && !t.needle_in_pin && threaded {
+        reward = 5;
     }
     reward
-}
-
-/// Whether the needle's axis passes through the slot: the segment between its two end points
-/// crosses the block's mid-plane (block x = 0) inside the slot's opening.
-///
-/// `needle_pos`/`needle_mat` and `block_pos`/`block_mat` are world poses of the two bodies.
-pub fn needle_in_slot(needle_pos: Vec3, needle_mat: &Mat3, block_pos: Vec3, block_mat: &Mat3) -> bool {
-    let half = geometry::mat_mul_vec(needle_mat, [NEEDLE_HALF_SIZE_M[0], 0.0, 0.0]);
-    let a = geometry::world_to_local(block_pos, block_mat, geometry::add_scaled(needle_pos, 1.0, half));
-    let b = geometry::world_to_local(block_pos, block_mat, geometry::add_scaled(needle_pos, -1.0, half));
-    segment_crosses_slot(a, b, &SLOT)
-}
-
-/// The pure test behind [`needle_in_slot`], on end points given in the block frame.
-pub fn segment_crosses_slot(a: Vec3, b: Vec3, slot: &Slot) -> bool {
-    if (a[0] > 0.0) == (b[0] > 0.0) {
-        return false;
-    }
-    let t = a[0] / (a[0] - b[0]);
-    let y = a[1] + t * (b[1] - a[1]);
-    let z = a[2] + t * (b[2] - a[2]);
-    y.abs() < slot.half_width_m && z > slot.z_range_m.0 && z < slot.z_range_m.1
 }
 
 #[cfg(test)]
@@ -238,74 +248,87 @@ mod tests {
     use super::*;
 
     #[test]
-    fn reward_stages_on_hand_made_contact_sets() {
-        let none = NeedleContacts::default();
-        assert_eq!(reward_stage(&none, false), 0);
-        let touch = NeedleContacts { right_any: true, right_fingers: [true, false], table: true, ..none };
-        assert_eq!(reward_stage(&touch, false), 1);
-        let lifted = NeedleContacts { right_any: true, right_fingers: [true, true], ..none };
-        assert_eq!(reward_stage(&lifted, false), 2);
-        // Held but still on the table is only a touch.
-        assert_eq!(reward_stage(&NeedleContacts { table: true, ..lifted }, false), 1);
-        assert_eq!(reward_stage(&NeedleContacts { block: true, ..lifted }, false), 3);
-        assert_eq!(reward_stage(&lifted, true), 4);
-        let handed = NeedleContacts { left_any: true, left_fingers: [true, true], ..none };
-        assert_eq!(reward_stage(&handed, true), 5);
-        // Without threading first, a left-hand hold is worth nothing.
-        assert_eq!(reward_stage(&handed, false), 0);
-        // Both hands on it: not yet handed over.
-        assert_eq!(reward_stage(&NeedleContacts { right_any: true, ..handed }, true), 4);
-        assert_eq!(reward_stage(&NeedleContacts { block: true, ..handed }, true), 4);
+    fn reward_on_hand_made_touch_sets() {
+        let none = Touches::default();
+        assert_eq!(reward(&none, false), 0);
+        let touch = Touches { right: true, table: true, ..none };
+        assert_eq!(reward(&touch, false), 1);
+        let lifted = Touches { right: true, ..none };
+        assert_eq!(reward(&lifted, false), 2);
+        // Touching the wall off the table is stage 3 whoever holds the needle ...
+        assert_eq!(reward(&Touches { wall: true, ..none }, false), 3);
+        // ... and not while the needle touches the table.
+        assert_eq!(reward(&Touches { wall: true, table: true, right: true, ..none }, false), 1);
+        // The latch overwrites everything before it, even a needle lying on the table.
+        assert_eq!(reward(&Touches { table: true, ..none }, true), 4);
+        let handed = Touches { left: true, ..none };
+        assert_eq!(reward(&handed, true), 5);
+        // Without the latch a left-hand hold is worth nothing.
+        assert_eq!(reward(&handed, false), 0);
+        // Both hands on it, or the needle still in the hole's sensor: not yet handed over.
+        assert_eq!(reward(&Touches { right: true, ..handed }, true), 4);
+        assert_eq!(reward(&Touches { needle_in_pin: true, ..handed }, true), 4);
+        // Touching the wall does not stop the hand-over (the original does not test it).
+        assert_eq!(reward(&Touches { wall: true, ..handed }, true), 5);
     }
 
     #[test]
-    fn slot_crossing_by_hand() {
-        let s = SLOT;
-        // Straight through the middle of the opening.
-        assert!(segment_crosses_slot([0.05, 0.0, 0.05], [-0.05, 0.0, 0.05], &s));
-        // Same line, but entirely on one side.
-        assert!(!segment_crosses_slot([0.15, 0.0, 0.05], [0.05, 0.0, 0.05], &s));
-        // Crossing above the slot (z 0.07 > 0.065) or beside it (|y| 0.02 > 0.015).
-        assert!(!segment_crosses_slot([0.05, 0.0, 0.07], [-0.05, 0.0, 0.07], &s));
-        assert!(!segment_crosses_slot([0.05, 0.02, 0.05], [-0.05, 0.02, 0.05], &s));
-        // Slanted: from (0.05, 0, 0.03) to (-0.05, 0, 0.07) crosses x = 0 at z = 0.05.
-        assert!(segment_crosses_slot([0.05, 0.0, 0.03], [-0.05, 0.0, 0.07], &s));
+    fn roles_follow_the_name_rules() {
+        assert_eq!(geom_role("needle"), GeomRole::Needle);
+        assert_eq!(geom_role("right_left_g0"), GeomRole::RightGripper);
+        assert_eq!(geom_role("left_right_finger"), GeomRole::LeftGripper);
+        assert_eq!(geom_role("wall-4"), GeomRole::Wall);
+        assert_eq!(geom_role("pin-wall"), GeomRole::Other);
+        assert_eq!(geom_role(""), GeomRole::Other);
+        let mut t = Touches::default();
+        t.add_contact(GeomRole::Wall, GeomRole::RightGripper);
+        assert_eq!(t, Touches::default(), "contacts without the needle do not count");
+        t.add_contact(GeomRole::RightGripper, GeomRole::Needle);
+        t.add_contact(GeomRole::Needle, GeomRole::Table);
+        assert!(t.right && t.table && !t.left);
     }
 
     #[test]
     fn layouts_respect_ranges_and_distances_over_many_seeds() {
+        let within = |v: f64, (lo, hi): (f64, f64)| (lo..hi).contains(&v);
         for seed in 0..500 {
             for variant in Variant::ALL {
                 let l = sample_layout(variant, seed);
                 let needle = l.object("needle").unwrap().pos;
-                let block = l.object("block").unwrap().pos;
-                assert!((NEEDLE_X_RANGE_M.0..NEEDLE_X_RANGE_M.1).contains(&needle[0]));
-                assert!((NEEDLE_Y_RANGE_M.0..NEEDLE_Y_RANGE_M.1).contains(&needle[1]));
-                assert!((BLOCK_X_RANGE_M.0..BLOCK_X_RANGE_M.1).contains(&block[0]));
-                assert!((BLOCK_Y_RANGE_M.0..BLOCK_Y_RANGE_M.1).contains(&block[1]));
-                let extra: Vec<_> = l.objects.iter().filter(|o| o.name.starts_with("distractor/")).collect();
+                let wall = l.object("wall").unwrap().pos;
+                assert!(within(needle[0], NEEDLE_X_RANGE_M) && within(needle[1], NEEDLE_Y_RANGE_M));
+                assert!(within(wall[0], WALL_X_RANGE_M) && within(wall[1], WALL_Y_RANGE_M));
+                assert_eq!((needle[2], wall[2]), (0.0, 0.0));
+                let extra: Vec<_> = l.objects.iter().filter(|o| OPTIONAL_OBJECTS.contains(&o.name.as_str())).collect();
                 match variant {
                     Variant::Distractors => {
                         assert_eq!(extra.len(), 3);
                         for (i, o) in extra.iter().enumerate() {
-                            assert!((DISTRACTOR_X_RANGE_M.0..DISTRACTOR_X_RANGE_M.1).contains(&o.pos[0]));
-                            assert!((DISTRACTOR_Y_RANGE_M.0..DISTRACTOR_Y_RANGE_M.1).contains(&o.pos[1]));
-                            assert!(dist_xy(o.pos, needle) >= DISTRACTOR_MIN_DIST_M);
+                            assert_eq!(o.name, DISTRACTORS[i]);
+                            assert!(within(o.pos[0], DISTRACTOR_X_RANGE_M) && within(o.pos[1], DISTRACTOR_Y_RANGE_M));
+                            assert!(dist(o.pos, needle) > DISTRACTOR_MIN_DIST_M);
                             for other in &extra[i + 1..] {
-                                assert!(dist_xy(o.pos, other.pos) >= DISTRACTOR_MIN_DIST_M);
+                                assert!(dist(o.pos, other.pos) > DISTRACTOR_MIN_DIST_M);
                             }
                         }
                     }
                     Variant::Adverse => {
                         assert_eq!(extra.len(), 1);
                         let o = extra[0];
-                        assert!((ADVERSE_X_RANGE_M.0..ADVERSE_X_RANGE_M.1).contains(&o.pos[0]));
-                        assert!((ADVERSE_Y_RANGE_M.0..ADVERSE_Y_RANGE_M.1).contains(&o.pos[1]));
-                        assert!(dist_xy(o.pos, needle) >= ADVERSE_MIN_DIST_M);
+                        assert!(within(o.pos[0], ADVERSE_X_RANGE_M) && within(o.pos[1], ADVERSE_Y_RANGE_M));
+                        assert!(dist(o.pos, needle) > ADVERSE_MIN_DIST_M);
                     }
                     _ => assert!(extra.is_empty()),
                 }
-                assert_eq!(l.lights.len(), if variant == Variant::Lighting { 3 } else { 0 });
+                if variant == Variant::Lighting {
+                    let light = l.light;
+                    assert!(!light.directional);
+                    assert!(within(light.pos[0], LIGHT_XY_RANGE_M) && within(light.pos[1], LIGHT_XY_RANGE_M));
+                    assert!(light.ambient.iter().all(|c| (0.0..1.0).contains(c)));
+                    assert!(light.diffuse.iter().all(|c| (0.1..1.0).contains(c)));
+                } else {
+                    assert_eq!(l.light, LightSetting::DEFAULT);
+                }
             }
         }
     }
@@ -316,7 +339,7 @@ mod tests {
             assert_eq!(sample_layout(variant, 11), sample_layout(variant, 11));
             assert_ne!(sample_layout(variant, 11), sample_layout(variant, 12));
         }
-        // The needle and block of a seed do not depend on the variant.
+        // The needle and wall of a seed do not depend on the variant.
         let a = sample_layout(Variant::InDistribution, 5);
         let b = sample_layout(Variant::Distractors, 5);
         assert_eq!(a.objects[..2], b.objects[..2]);

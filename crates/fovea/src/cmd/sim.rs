@@ -164,9 +164,11 @@ pub fn render_scene(
 }
 
 fn export(a: &ExportArgs) -> Result<()> {
-    let (task, variant, visual) = a.scene.parse()?;
+    // Every variant of a task shares one model (the variant only places, enables and lights
+    // its bodies at reset); the variant is parsed so that a wrong one is still an error.
+    let (task, _variant, visual) = a.scene.parse()?;
     let env = Env::new(EnvConfig { task, visual, ..EnvConfig::policy() })?;
-    write_atomic(&a.out, env.mjcf(variant)?.as_bytes())?;
+    write_atomic(&a.out, env.mjcf()?.as_bytes())?;
     println!("{}", a.out.display());
     Ok(())
 }
