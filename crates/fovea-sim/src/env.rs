@@ -676,9 +676,10 @@ fn read_environment_state(scene: &Scene) -> [f32; ENV_STATE_DIM] {
     s
 }
 
-/// Whether two geoms overlap, by MuJoCo's own narrow phase (the original's pin "contacts").
+/// Whether two geoms overlap, by MuJoCo's own distance (the original's pin "contacts"). For
+/// convex pairs `mj_geomDistance` reports overlap as 0, not as a negative depth (measured).
 fn overlap(scene: &mut Scene, a: usize, b: usize) -> bool {
-    scene.data.geom_distance(a, b, PIN_QUERY_DIST_M, None) < 0.0
+    scene.data.geom_distance(a, b, PIN_QUERY_DIST_M, None) <= 0.0
 }
 
 /// Distances beyond this are not resolved: only the sign matters.

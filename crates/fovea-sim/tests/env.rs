@@ -9,26 +9,28 @@ fn env_without_images() -> Env {
     Env::new(EnvConfig::policy().with_cameras(vec![])).expect("assets present (run scripts/setup.sh)")
 }
 
-/// The needle pose that puts it between the fingers of `arm`'s gripper, its long axis along
-/// the gripper's z axis and its 2 cm width across the fingers, shifted `offset_m` toward the
-/// gripper's +y finger.
-fn needle_in_gripper(env: &Env, arm: Arm, offset_m: f64) -> (Vec3, Quat) {
-    let (p, m) = env.site_pose(&format!("{}/tcp", arm.prefix())).unwrap();
+/// The needle pose that puts its centre between the fingertips of `arm`'s gripper, its long
+/// axis along the gripper's z axis and its 2 cm width across the fingers.
+fn needle_in_gripper(env: &Env, arm: Arm) -> (Vec3, Quat) {
+    let (p, m) = env.site_pose(arm.tool_site()).unwrap();
     let col = |j: usize| [m[j], m[3 + j], m[6 + j]];
     let (gx, gy, gz) = (col(0), col(1), col(2));
     // Columns of the needle's rotation: x = gripper z, y = gripper y, z = -gripper x.
     let r: Mat3 = [gz[0], gy[0], -gx[0], gz[1], gy[1], -gx[1], gz[2], gy[2], -gx[2]];
-    ([p[0] + offset_m * gy[0], p[1] + offset_m * gy[1], p[2] + offset_m * gy[2]], mat_to_quat(&r))
+    // The fingertip spheres lie 1.25 cm beyond the site; the body origin is 1 cm below the
+    // needle's centre along its z (= the gripper's −x).
+    let centre = fovea_sim::geometry::add_scaled(p, FINGERTIP_BEYOND_SITE_M, gx);
+    (fovea_sim::geometry::add_scaled(centre, NEEDLE_CENTRE_Z_M, gx), mat_to_quat(&r))
 }
 
-/// Height of the block posts' tops above the block origin (assets/tasks/thread_needle.xml).
-const BLOCK_POST_TOP_Z_M: f64 = 0.08;
+const FINGERTIP_BEYOND_SITE_M: f64 = 0.0125;
 
-/// Opening that brings the open fingers' pads onto the needle's 2 cm width, slightly squeezed.
-const GRASP_OPENING: f64 = 0.31;
+/// Opening at which the fingertip spheres just touch the needle's 2 cm width: a sphere row
+/// lies at ±(finger − 7.7 mm), so finger = 1 cm + 0.6 mm + 7.7 mm = 18.3 mm, i.e. (18.3 − 2) / 35.
+const GRASP_OPENING: f64 = 0.45;
 
 fn grasp_needle(env: &mut Env, arm: Arm) {
-    let (pos, quat) = needle_in_gripper(env, arm, 0.0);
+    let (pos, quat) = needle_in_gripper(env, arm);
     env.set_object_pose("needle", pos, quat).unwrap();
     env.set_gripper_opening(arm, GRASP_OPENING).unwrap();
     let mut action = robot::start_action();
@@ -37,50 +39,53 @@ fn grasp_needle(env: &mut Env, arm: Arm) {
 }
 
 #[test]
-fn reward_stages_one_to_three_from_scene_state() {
+fn reward_stages_from_scene_state() {
     let mut env = env_without_images();
     env.reset(0, Variant::InDistribution).unwrap();
     assert_eq!(env.reward_now().unwrap(), 0, "the needle rests on the table at reset");
 
-    // Stage 1: the needle, in the air, touches one finger of the open right gripper.
-    let (pos, quat) = needle_in_gripper(&env, Arm::Right, 0.0336 - 0.01 + 0.001);
-    env.set_object_pose("needle", pos, quat).unwrap();
-    assert_eq!(env.reward_now().unwrap(), 1);
-
-    // Stage 2: held by both right fingers, off the table, after 0.6 s of simulated time.
+    // Stage 2: held by the right gripper, off the table, after 0.6 s of simulated time.
     grasp_needle(&mut env, Arm::Right);
     assert_eq!(env.reward_now().unwrap(), 2);
     let (needle_pos, _) = env.body_pose("needle").unwrap();
     assert!(needle_pos[2] > 0.12, "the needle stays up in the gripper: z = {}", needle_pos[2]);
 
-    // Stage 3: the held needle touches the block (a post's top just under the needle's end).
-    let (tcp, _) = env.site_pose("right/tcp").unwrap();
-    let needle_bottom_z = tcp[2] - 0.05;
+    // Stage 3: the held needle touches the wall (a side panel's top just under its lower end).
+    let (lower_end, _) = env.body_pose("needle").unwrap();
+    let (tcp, _) = env.site_pose(Arm::Right.tool_site()).unwrap();
+    let lower_z = tcp[2] - NEEDLE_HALF_LENGTH_M;
     env.set_object_pose(
-        "block",
-        [tcp[0], tcp[1] - 0.025, needle_bottom_z - BLOCK_POST_TOP_Z_M + 0.001],
+        "wall",
+        [lower_end[0], lower_end[1] - WALL_SIDE_PANEL_Y_M, lower_z - WALL_TOP_Z_M + 0.001],
         [1.0, 0.0, 0.0, 0.0],
     )
     .unwrap();
     assert_eq!(env.reward_now().unwrap(), 3);
 }
 
+/// Geometry of assets/tasks/thread_needle.xml: the side panels' centre (wall y) and top.
+const WALL_SIDE_PANEL_Y_M: f64 = 0.0575;
+const WALL_TOP_Z_M: f64 = 0.085;
+const NEEDLE_HALF_LENGTH_M: f64 = 0.05;
+const NEEDLE_CENTRE_Z_M: f64 = 0.01;
+
 #[test]
-fn reward_stages_four_and_five_and_success_ends_the_episode() {
+fn threading_latches_and_the_left_hand_over_succeeds() {
     let mut env = env_without_images();
     env.reset(3, Variant::InDistribution).unwrap();
     assert!(!env.threaded());
-    // Stage 4: the needle lies through the slot, clear of the block's faces.
-    let (block, _) = env.body_pose("block").unwrap();
-    env.set_object_pose("needle", [block[0], block[1], 0.05], [1.0, 0.0, 0.0, 0.0]).unwrap();
+    // Stage 4: the needle floats centred in the hole, touching nothing; its centre slice
+    // overlaps the hole's sensor.
+    let (wall, _) = env.body_pose("wall").unwrap();
+    env.set_object_pose("needle", [wall[0], wall[1], wall[2] + 0.04], [1.0, 0.0, 0.0, 0.0]).unwrap();
     assert_eq!(env.reward_now().unwrap(), 4);
     assert!(env.threaded());
 
     // Stage 4 is latched: the needle back on the table keeps it.
-    env.set_object_pose("needle", [0.17, 0.05, 0.01], [1.0, 0.0, 0.0, 0.0]).unwrap();
+    env.set_object_pose("needle", [0.17, 0.05, 0.0], [1.0, 0.0, 0.0, 0.0]).unwrap();
     assert_eq!(env.reward_now().unwrap(), 4);
 
-    // Stage 5: the left gripper alone holds it, off the table, clear of the block.
+    // Stage 5: the left gripper alone holds it, off the table, clear of the hole's sensor.
     grasp_needle(&mut env, Arm::Left);
     assert_eq!(env.reward_now().unwrap(), 5);
     let mut action = robot::start_action();
@@ -101,18 +106,22 @@ fn episode_ends_after_the_step_budget() {
 }
 
 #[test]
-fn holding_the_start_pose_keeps_the_robot_still() {
+fn holding_the_start_pose_settles_where_the_actuators_balance_gravity() {
     let mut env = env_without_images();
     let obs = env.reset(2, Variant::InDistribution).unwrap();
-    let mut last = obs.clone();
-    for _ in 0..5 {
-        last = env.step(&obs.state).unwrap().observation;
+    let mut states = Vec::new();
+    for _ in 0..10 {
+        states.push(env.step(&obs.state).unwrap().observation);
     }
-    for (i, (a, b)) in obs.state.iter().zip(&last.state).enumerate() {
-        assert!((a - b).abs() < 5e-3, "{}: {a} -> {b}", robot::ACTUATOR_NAMES[i]);
+    let (settled, last) = (&states[4], &states[9]);
+    for (i, ((a, b), c)) in obs.state.iter().zip(&settled.state).zip(&last.state).enumerate() {
+        // No gravity compensation (as in the original): the arms sag by up to ~0.03 rad ...
+        assert!((a - b).abs() < 0.04, "{}: {a} -> {b}", robot::ACTUATOR_NAMES[i]);
+        // ... and then stay still.
+        assert!((b - c).abs() < 1e-3, "{}: {b} -> {c}", robot::ACTUATOR_NAMES[i]);
     }
-    assert!((last.time_s - 5.0 * 0.12).abs() < 1e-9, "5 policy steps of 0.12 s: {}", last.time_s);
-    // The needle and block stay where reset put them.
+    assert!((last.time_s - 10.0 * 0.12).abs() < 1e-9, "10 policy steps of 0.12 s: {}", last.time_s);
+    // The needle and wall stay where reset put them (they drop 0.9 mm onto the table).
     for (a, b) in obs.environment_state.iter().zip(&last.environment_state) {
         assert!((a - b).abs() < 2e-3);
     }
@@ -187,7 +196,7 @@ fn bad_actions_are_errors_not_clamps() {
         action[13] = bad;
         let err = env.step(&action).unwrap_err();
         assert!(matches!(err, SimError::NonFiniteAction { index: 13, .. }), "{err}");
-        assert!(err.to_string().contains("right/gripper"), "{err}");
+        assert!(err.to_string().contains("right_gripper"), "{err}");
     }
     // The failed steps did not advance the episode.
     assert_eq!(env.step(&obs.state).unwrap().observation.step_index, 1);
@@ -212,14 +221,16 @@ fn projected_needle_centre_lands_on_green_pixels_in_both_stereo_images() {
         Env::new(EnvConfig::policy().with_cameras(vec![Camera::ZedLeft, Camera::ZedRight])).unwrap();
     for seed in 0..5 {
         let obs = env.reset(seed, Variant::InDistribution).unwrap();
-        let (needle, _) = env.body_pose("needle").unwrap();
+        let (origin, _) = env.body_pose("needle").unwrap();
+        let needle = [origin[0], origin[1], origin[2] + NEEDLE_CENTRE_Z_M];
         let mut xs = Vec::new();
         for cam in [Camera::ZedLeft, Camera::ZedRight] {
             let [x, y] = env.project(cam, needle, w, h).unwrap().expect("needle in front of the camera");
             assert!(x > 0.0 && x < w as f64 && y > 0.0 && y < h as f64, "{cam} seed {seed}: ({x}, {y})");
             let [r, g, b] = obs.images[&cam].pixel(x as u32, y as u32);
+            // The needle's green (0.4, 0.8, 0.4), lit.
             assert!(
-                g > 100 && g as u32 > 2 * r as u32 && g as u32 > 2 * b as u32,
+                g > 100 && 2 * g as u32 > 3 * r as u32 && 2 * g as u32 > 3 * b as u32,
                 "{cam} seed {seed}: rgb {r} {g} {b} at ({x:.1}, {y:.1})"
             );
             xs.push(x);
