@@ -130,7 +130,14 @@ pub struct DatasetSpec {
     pub image_size: (u32, u32),
     /// Images stored as AV1 video (v3.0 only) instead of PNG in parquet.
     pub video: bool,
+    /// The simulation scene that recorded it ([`fovea_sim::SCENE_VERSION`]), stored in
+    /// [`FOVEA_META_PATH`]; `None` for data from elsewhere.
+    pub scene_version: Option<String>,
 }
+
+/// fovea's own metadata beside LeRobot's (LeRobot warns about unknown info.json fields, so
+/// they live in their own file): `{"scene_version": ...}`.
+pub const FOVEA_META_PATH: &str = "meta/fovea.json";
 
 /// Where one episode's frames of a video feature are: file (chunk, index) and time span.
 #[derive(Clone, Debug, PartialEq)]
@@ -539,6 +546,11 @@ impl DatasetWriter {
             "video_path": if self.spec.video { json!(VIDEO_PATH) } else { Value::Null },
             "features": Self::info_features(&self.spec),
         });
+        if let Some(version) = &self.spec.scene_version {
+            let path = root.join(FOVEA_META_PATH);
+            write_atomic(&path, json!({ "scene_version": version }).to_string().as_bytes())
+                .map_err(|e| file_err(&path, e))?;
+        }
         if self.spec.format == DatasetFormat::V2_1 {
             info["data_path"] = json!(DATA_PATH_V2_1);
             info["total_videos"] = json!(0);

@@ -25,6 +25,18 @@ pub struct Dataset {
     pub episodes: Vec<EpisodeRecord>,
     /// Task strings by task index.
     pub tasks: Vec<String>,
+    /// fovea's own metadata (`meta/fovea.json`; null when absent).
+    pub fovea_meta: Value,
+}
+
+/// `meta/fovea.json`, or null when the dataset was not written by fovea.
+fn read_fovea_meta(root: &Path) -> Result<Value, DatasetError> {
+    let path = root.join(crate::lerobot::FOVEA_META_PATH);
+    match std::fs::read_to_string(&path) {
+        Ok(text) => serde_json::from_str(&text).map_err(|e| err(&path, format!("not valid JSON ({e})"))),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Value::Null),
+        Err(e) => Err(err(&path, e.to_string())),
+    }
 }
 
 fn err(path: &Path, message: impl Into<String>) -> DatasetError {
@@ -109,6 +121,7 @@ impl Dataset {
             info,
             episodes,
             tasks: tasks.into_iter().map(|(_, t)| t).collect(),
+            fovea_meta: read_fovea_meta(root)?,
         })
     }
 
@@ -188,6 +201,7 @@ impl Dataset {
             info,
             episodes,
             tasks: tasks.into_iter().map(|(_, t)| t).collect(),
+            fovea_meta: read_fovea_meta(root)?,
         })
     }
 
@@ -219,7 +233,13 @@ impl Dataset {
             cameras,
             image_size: (w, h),
             video,
+            scene_version: self.scene_version().map(String::from),
         }
+    }
+
+    /// The simulation scene version that recorded the dataset, if it says.
+    pub fn scene_version(&self) -> Option<&str> {
+        self.fovea_meta["scene_version"].as_str()
     }
 
     /// True when `info.json` declares the feature (`left_eye`, `observation.state`, …).

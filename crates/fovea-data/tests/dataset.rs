@@ -25,6 +25,7 @@ fn spec() -> DatasetSpec {
         cameras: vec![Camera::ZedLeft],
         image_size: (8, 6),
         video: false,
+        scene_version: Some("test-scene".into()),
     }
 }
 
@@ -104,6 +105,11 @@ fn bad_frames_and_mismatched_appends_are_refused() {
         Err(e) => panic!("unexpected error {e}"),
         Ok(_) => panic!("a dataset with other cameras was appended to"),
     }
+    // The scene version is recorded, read back, and part of what an append must match: one
+    // dataset never mixes episodes of two simulations.
+    assert_eq!(Dataset::open(&root).unwrap().scene_version(), Some("test-scene"));
+    let newer = DatasetSpec { scene_version: Some("other-scene".into()), ..spec() };
+    assert!(matches!(DatasetWriter::open_or_create(&root, newer), Err(DatasetError::Mismatch { .. })));
 }
 
 #[test]

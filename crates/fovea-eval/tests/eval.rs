@@ -76,6 +76,7 @@ fn tiny_checkpoint(dir: &Path) -> PathBuf {
             episodes: 1,
             frames: 30,
             has_gaze: true,
+            scene_version: Some(fovea_sim::SCENE_VERSION.into()),
             image_size: (64, 48),
         },
         stats,

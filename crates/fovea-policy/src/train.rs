@@ -69,6 +69,9 @@ pub struct DatasetInfo {
     pub frames: usize,
     /// Whether it has gaze labels (`left_eye`).
     pub has_gaze: bool,
+    /// The simulation scene that recorded it (`None`: not recorded).
+    #[serde(default)]
+    pub scene_version: Option<String>,
     /// Recorded image size (width, height): evaluation renders at it and resizes as training
     /// did.
     #[serde(default = "recorded_image_size")]

@@ -63,6 +63,7 @@ fn info(cache: &FrameCache, has_gaze: bool) -> DatasetInfo {
         episodes: cache.episodes.len(),
         frames: cache.len(),
         has_gaze,
+        scene_version: None,
         image_size: cache.image_size,
     }
 }

@@ -275,7 +275,9 @@ impl Env {
         for name in self.config.task.optional_objects() {
             let body = id_of(&model, MjtObjBase::mjOBJ_BODY, name)?;
             let joint = id_of(&model, MjtObjBase::mjOBJ_JOINT, &format!("{name}_joint"))?;
-            let geoms = (0..model.ffi().ngeom as usize).filter(|g| model.geom_bodyid()[*g] as usize == body).collect();
+            let geoms = (0..model.ffi().ngeom as usize)
+                .filter(|g| model.geom_bodyid()[*g] as usize == body)
+                .collect();
             optional.push(OptionalObject { name, geoms, dof: model.jnt_dofadr()[joint] as usize });
         }
         let ids = TaskIds {

@@ -352,7 +352,8 @@ impl ScriptedExpert {
         let mut action = [0.0f32; ACTION_DIM];
         let dt = (target_time_s - self.joints_time_s).max(1e-6);
         self.joints_time_s = target_time_s;
-        let velocity = |new: &[f64], old: &[f64]| new.iter().zip(old).map(|(a, b)| (a - b) / dt).collect::<Vec<_>>();
+        let velocity =
+            |new: &[f64], old: &[f64]| new.iter().zip(old).map(|(a, b)| (a - b) / dt).collect::<Vec<_>>();
         for (arm, from, to) in
             [(Arm::Left, self.from.left, self.to.left), (Arm::Right, self.from.right, self.to.right)]
         {

@@ -171,8 +171,9 @@ impl IkSolver {
         (0..c.dofs.len())
             .map(|k| {
                 let (q, v) = (joints[k], velocities[k]);
-                let torque =
-                    bias[c.dofs[k]] + c.damping[k] * v + c.frictionloss[k] * (v / FRICTION_SMOOTHING_RAD_S).tanh();
+                let torque = bias[c.dofs[k]]
+                    + c.damping[k] * v
+                    + c.frictionloss[k] * (v / FRICTION_SMOOTHING_RAD_S).tanh();
                 q + torque / c.kp[k]
             })
             .collect()

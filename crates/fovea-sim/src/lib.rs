@@ -39,5 +39,5 @@ pub use camera::Camera;
 pub use env::{ControlRate, Env, EnvConfig, Observation, Step};
 pub use error::SimError;
 pub use image::Image;
-pub use mjcf::{Integrator, SceneConfig, VisualProfile, SCENE_VERSION};
+pub use mjcf::{scene_version_mismatch, Integrator, SceneConfig, VisualProfile, SCENE_VERSION};
 pub use task::{Layout, Task, Variant};

@@ -25,6 +25,22 @@ use std::path::{Path, PathBuf};
 /// the original AV-ALOHA number for number (docs/sim.md).
 pub const SCENE_VERSION: &str = "av-aloha-1";
 
+/// The scene version assumed for fovea datasets and runs that record none (written before
+/// versions were recorded).
+pub const UNVERSIONED_SCENE: &str = "fovea-1";
+
+/// A warning for data or a policy made in scene `recorded` (`None`: not recorded) when the
+/// running simulation is [`SCENE_VERSION`]; `None` when they match.
+pub fn scene_version_mismatch(what: &str, recorded: Option<&str>) -> Option<String> {
+    let recorded = recorded.unwrap_or(UNVERSIONED_SCENE);
+    (recorded != SCENE_VERSION).then(|| {
+        format!(
+            "{what} was made in simulation scene '{recorded}', but this fovea simulates '{SCENE_VERSION}': \
+             the task differs (docs/sim.md), so its results are not comparable with this scene's"
+        )
+    })
+}
+
 /// The largest image the scene's offscreen buffer can render (`<global offwidth offheight>`,
 /// 1280 × 1280 as in the original).
 pub const MAX_RENDER_SIZE: (u32, u32) = (1280, 1280);

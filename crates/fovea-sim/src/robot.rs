@@ -98,15 +98,8 @@ impl Arm {
 pub const GRIPPER_ARM_JOINTS: [&str; 6] =
     ["waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate"];
 /// Camera-arm joints: four as on the ViperX, then wrist_1 (x), wrist_2 (−y), wrist_3 (−z).
-pub const CAMERA_ARM_JOINTS: [&str; 7] = [
-    "waist",
-    "shoulder",
-    "elbow",
-    "forearm_roll",
-    "wrist_1_joint",
-    "wrist_2_joint",
-    "wrist_3_joint",
-];
+pub const CAMERA_ARM_JOINTS: [&str; 7] =
+    ["waist", "shoulder", "elbow", "forearm_roll", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"];
 
 /// Names of the 21 actuators in the original's order (also the names of `state` and
 /// `action`).
@@ -194,6 +187,8 @@ pub fn base_pose(arm: Arm) -> ([f64; 3], [f64; 4]) {
         Arm::Left => ([-0.469, 0.032, 0.02], [1.0, 0.0, 0.0, 0.0]),
         Arm::Right => ([0.469, 0.032, 0.02], [0.0, 0.0, 0.0, 1.0]),
         Arm::Camera => {
+            // The original's literal, not π/2 (0.1 mrad short of it).
+            #[allow(clippy::approx_constant)]
             let half_yaw = 1.5707f64 / 2.0;
             ([0.0, -0.513, 0.02], [half_yaw.cos(), 0.0, 0.0, half_yaw.sin()])
         }

@@ -184,6 +184,7 @@ impl Session {
             cameras: cameras.clone(),
             image_size: config.image_size,
             video: false,
+            scene_version: Some(fovea_sim::SCENE_VERSION.to_string()),
         };
         let writer = DatasetWriter::open_or_create(&config.out, spec)?;
         let mut env_config = EnvConfig { task: config.task, ..EnvConfig::recording() }

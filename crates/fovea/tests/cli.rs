@@ -88,7 +88,11 @@ fn exported_mjcf_is_self_contained() {
     assert!(out.status.success(), "{}", stderr(&out));
     let xml = std::fs::read_to_string(&file).unwrap();
     assert!(xml.contains("<mujoco model=\"fovea_av_aloha\">"));
-    assert!(xml.contains("distractor/adverse") && !xml.contains("{{"));
+    // Every variant shares the model, with the original's names.
+    for name in ["<body name=\"adverse\"", "<geom name=\"pin-wall\"", "joint=\"middle_wrist_3_joint\""] {
+        assert!(xml.contains(name), "{name} missing");
+    }
+    assert!(!xml.contains("{{"));
 }
 
 fn read(p: &Path) -> Vec<u8> {

@@ -103,7 +103,6 @@ impl Variant {
             Variant::Lighting => "lighting",
         }
     }
-
 }
 
 impl FromStr for Variant {

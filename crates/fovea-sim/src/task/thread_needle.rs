@@ -111,7 +111,11 @@ pub fn sample_layout(variant: Variant, seed: u64) -> Layout {
             let mut placed: Vec<[f64; 3]> = Vec::new();
             while placed.len() < DISTRACTORS.len() {
                 let found = (0..DISTRACTOR_TRIES).find_map(|_| {
-                    let p = [uniform(&mut rng, DISTRACTOR_X_RANGE_M), uniform(&mut rng, DISTRACTOR_Y_RANGE_M), 0.0];
+                    let p = [
+                        uniform(&mut rng, DISTRACTOR_X_RANGE_M),
+                        uniform(&mut rng, DISTRACTOR_Y_RANGE_M),
+                        0.0,
+                    ];
                     let free = dist(p, needle) > DISTRACTOR_MIN_DIST_M
                         && placed.iter().all(|q| dist(p, *q) > DISTRACTOR_MIN_DIST_M);
                     free.then_some(p)
@@ -299,13 +303,17 @@ mod tests {
                 assert!(within(needle[0], NEEDLE_X_RANGE_M) && within(needle[1], NEEDLE_Y_RANGE_M));
                 assert!(within(wall[0], WALL_X_RANGE_M) && within(wall[1], WALL_Y_RANGE_M));
                 assert_eq!((needle[2], wall[2]), (0.0, 0.0));
-                let extra: Vec<_> = l.objects.iter().filter(|o| OPTIONAL_OBJECTS.contains(&o.name.as_str())).collect();
+                let extra: Vec<_> =
+                    l.objects.iter().filter(|o| OPTIONAL_OBJECTS.contains(&o.name.as_str())).collect();
                 match variant {
                     Variant::Distractors => {
                         assert_eq!(extra.len(), 3);
                         for (i, o) in extra.iter().enumerate() {
                             assert_eq!(o.name, DISTRACTORS[i]);
-                            assert!(within(o.pos[0], DISTRACTOR_X_RANGE_M) && within(o.pos[1], DISTRACTOR_Y_RANGE_M));
+                            assert!(
+                                within(o.pos[0], DISTRACTOR_X_RANGE_M)
+                                    && within(o.pos[1], DISTRACTOR_Y_RANGE_M)
+                            );
                             assert!(dist(o.pos, needle) > DISTRACTOR_MIN_DIST_M);
                             for other in &extra[i + 1..] {
                                 assert!(dist(o.pos, other.pos) > DISTRACTOR_MIN_DIST_M);

@@ -96,6 +96,7 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
         cameras: cameras.clone(),
         image_size: a.images.size(),
         video: a.video,
+        scene_version: Some(fovea_sim::SCENE_VERSION.to_string()),
     };
     let mut writer = DatasetWriter::open_or_create(&a.out, spec)
         .with_context(|| format!("opening the dataset at {}", a.out.display()))?;

@@ -100,6 +100,11 @@ pub fn run(cmd: DatasetCommand) -> Result<()> {
             println!("{}", a.path.display());
             println!("  format     LeRobot {}", d.info["codebase_version"].as_str().unwrap_or("?"));
             println!("  robot      {}", spec.robot_type);
+            println!(
+                "  scene      {} (this fovea simulates {})",
+                d.scene_version().unwrap_or("not recorded"),
+                fovea_sim::SCENE_VERSION
+            );
             println!("  episodes   {}", d.episodes.len());
             println!(
                 "  frames     {} at {} fps ({:.1} s)",

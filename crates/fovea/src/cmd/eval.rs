@@ -141,7 +141,13 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
     let path = a.checkpoint.clone().expect("clap requires --checkpoint without --expert");
     let run = run_dir_of(&path);
     if let Some(run) = &run {
-        options.rollout.image_size = read_run_info(run)?.dataset.image_size;
+        let info = read_run_info(run)?;
+        options.rollout.image_size = info.dataset.image_size;
+        let what = format!("the training data of {}", run.display());
+        if let Some(warning) = fovea_sim::scene_version_mismatch(&what, info.dataset.scene_version.as_deref())
+        {
+            eprintln!("warning: {warning}");
+        }
     }
     let targets: Vec<PathBuf> = if a.all_checkpoints {
         let run =

@@ -139,6 +139,9 @@ pub fn run(a: TrainArgs) -> Result<()> {
 
     let dataset = Dataset::open(&a.dataset)
         .with_context(|| format!("opening the training dataset {}", a.dataset.display()))?;
+    if let Some(warning) = fovea_sim::scene_version_mismatch("the dataset", dataset.scene_version()) {
+        eprintln!("warning: {warning}");
+    }
     let camera: Camera = policy.camera.parse()?;
     let (h, w) = policy.image_size;
     let t = std::time::Instant::now();
@@ -165,6 +168,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
             episodes: cache.episodes.len(),
             frames,
             has_gaze: dataset.has_feature("left_eye"),
+            scene_version: dataset.scene_version().map(String::from),
             image_size: dataset.spec().image_size,
         },
         stats,

@@ -18,5 +18,5 @@ assert ds.num_episodes == episodes, ds.num_episodes
 frame = ds[ds.num_frames - 1]
 assert tuple(frame["observation.images.zed_cam_left"].shape) == (3, 48, 64)
 assert tuple(frame["left_eye"].shape) == (2,)
-assert frame["task"].startswith("Pick up the needle"), frame["task"]
+assert frame["task"] == "thread needle through wall", frame["task"]
 print("lerobot converted and loaded the fovea v2.1 dataset:", ds.num_frames, "frames")

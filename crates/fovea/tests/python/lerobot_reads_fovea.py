@@ -17,7 +17,7 @@ assert tuple(frame["observation.images.zed_cam_left"].shape) == (3, 48, 64), fra
 assert 0.0 <= float(frame["observation.images.zed_cam_left"].min()) <= float(frame["observation.images.zed_cam_left"].max()) <= 1.0
 for key, dim in [("observation.state", 21), ("action", 21), ("observation.environment_state", 14), ("left_eye", 2), ("right_eye", 2), ("left_arm_pose", 16)]:
     assert tuple(frame[key].shape) == (dim,), (key, frame[key].shape)
-assert frame["task"].startswith("Pick up the needle"), frame["task"]
+assert frame["task"] == "thread needle through wall", frame["task"]
 assert all(-1.0 <= float(v) <= 1.0 for v in frame["left_eye"]), frame["left_eye"]
 
 # Policy-style windows: 8 observations at a stride of 3 frames, 16 actions at a stride of 3.
