@@ -30,9 +30,11 @@ def python_env_steps_per_s(model, replay, width, height):
     mujoco.mj_forward(model, data)
     renderer = mujoco.Renderer(model, height, width)
     cam = model.camera(replay["camera"]).id
-    needle = model.body("needle").id
-    block = model.body("block").id
-    table = model.geom("table").id
+    needle_joint = model.jnt_qposadr[model.joint("needle_joint").id]
+    wall_joint = model.jnt_qposadr[model.joint("wall_joint").id]
+    pin_needle, pin_wall = model.geom("pin-needle").id, model.geom("pin-wall").id
+    needle_geom = model.geom("needle").id
+    names = [model.geom(g).name for g in range(model.ngeom)]
     qpos_idx = [model.jnt_qposadr[model.actuator_trnid[i, 0]] for i in range(model.nu)]
 
     def env_step(prev, target):
@@ -41,17 +43,20 @@ def python_env_steps_per_s(model, replay, width, height):
             for _ in range(PHYSICS_STEPS_PER_TICK):
                 mujoco.mj_step(model, data)
         mujoco.mj_forward(model, data)
+        # The reward's inputs as the original reads them: geom-name pairs of every contact,
+        # plus the two sensor overlaps (fovea tests them with mj_geomDistance, docs/sim.md).
         touches = set()
         for c in data.contact[: data.ncon]:
-            b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
-            if needle in (b1, b2):
-                other = c.geom2 if b1 == needle else c.geom1
-                touches.add("table" if other == table else int(model.geom_bodyid[other]))
+            a, b = names[c.geom1], names[c.geom2]
+            if "needle" in (a, b):
+                touches.add(b if a == "needle" else a)
+        pins = mujoco.mj_geomDistance(model, data, pin_needle, pin_wall, 0.01, None) <= 0
+        in_pin = mujoco.mj_geomDistance(model, data, needle_geom, pin_wall, 0.01, None) <= 0
         state = data.qpos[qpos_idx].astype(np.float32)
-        env_state = np.concatenate([data.xpos[needle], data.xquat[needle], data.xpos[block], data.xquat[block]])
+        env_state = np.concatenate([data.qpos[needle_joint : needle_joint + 7], data.qpos[wall_joint : wall_joint + 7]])
         renderer.update_scene(data, camera=cam)
         image = renderer.render()
-        return state, env_state.astype(np.float32), image, touches
+        return state, env_state.astype(np.float32), image, (touches, pins, in_pin)
 
     ctrl = [np.asarray(c) for c in replay["ctrl"]]
     prev = np.asarray(replay["ctrl0"])

@@ -224,3 +224,25 @@ pub fn assemble(
 fn join(values: &[f64]) -> String {
     values.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(" ")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scene_versions_are_compared_and_unrecorded_ones_are_the_first_scene() {
+        assert_eq!(scene_version_mismatch("the dataset", Some(SCENE_VERSION)), None);
+        let old = scene_version_mismatch("the dataset", None).unwrap();
+        assert!(old.contains("'fovea-1'") && old.contains(SCENE_VERSION), "{old}");
+        let other = scene_version_mismatch("the run", Some("av-aloha-0")).unwrap();
+        assert!(other.starts_with("the run was made in simulation scene 'av-aloha-0'"), "{other}");
+    }
+
+    #[test]
+    fn integrators_parse_and_unknown_ones_name_the_valid_ones() {
+        assert_eq!(Integrator::parse("euler").unwrap(), Integrator::Euler);
+        assert_eq!(SceneConfig::default().integrator, Integrator::Euler, "the original's default");
+        let err = Integrator::parse("rk4").unwrap_err().to_string();
+        assert!(err.contains("'euler'") && err.contains("'implicitfast'"), "{err}");
+    }
+}

@@ -15,6 +15,11 @@ pub const CONTROL_DT_S: f64 = 0.04;
 /// Control ticks per policy step: the policy runs at 25 / 3 = 8.333 Hz (SPEC §2).
 pub const POLICY_TICKS_PER_STEP: u32 = 3;
 
+/// The recording rate in frames per second: one frame per control tick (25).
+pub fn recording_fps() -> u32 {
+    (1.0 / CONTROL_DT_S).round() as u32
+}
+
 /// Physics steps per control tick, derived from the two periods (20).
 pub fn physics_steps_per_tick() -> u32 {
     (CONTROL_DT_S / PHYSICS_DT_S).round() as u32

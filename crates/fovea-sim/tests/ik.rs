@@ -66,3 +66,30 @@ fn camera_arm_looks_at_task_points() {
         assert!(axis_dot > 0.9999, "optical axis off target by {} rad", axis_dot.acos());
     }
 }
+
+/// Without gravity compensation a position target sags; the actuator targets of
+/// `IkSolver::actuator_targets` hold the arm where it was put.
+#[test]
+fn actuator_targets_hold_an_arm_against_gravity() {
+    let mut env = Env::new(EnvConfig::policy().with_cameras(vec![])).unwrap();
+    let mut drift = |compensated: bool| -> f64 {
+        env.reset(0, Variant::InDistribution).unwrap();
+        let mut ik = env.ik_solver(IkConfig::default()).unwrap();
+        // The right arm near its start pose, turned and rolled, its gripper in free space.
+        let q = [0.2, -0.2, 1.2, 0.3, -0.8, 0.5];
+        env.set_arm_joints(Arm::Right, &q).unwrap();
+        let targets = if compensated { ik.actuator_targets(Arm::Right, &q, &[0.0; 6]) } else { q.to_vec() };
+        let mut action = robot::start_action();
+        let o = Arm::Right.action_offset();
+        for (i, t) in targets.iter().enumerate() {
+            action[o + i] = *t as f32;
+        }
+        // Hold the left and camera arms where reset put them (their sag does not matter here).
+        env.hold(&action, 25).unwrap();
+        let state = env.observe().unwrap().state;
+        (0..6).map(|i| (state[o + i] as f64 - q[i]).abs()).fold(0.0, f64::max)
+    };
+    let (plain, held) = (drift(false), drift(true));
+    assert!(plain > 0.01, "a bare position target sags: {plain} rad");
+    assert!(held < 0.002, "the compensated target holds: {held} rad (bare: {plain})");
+}

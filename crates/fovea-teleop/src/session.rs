@@ -179,7 +179,7 @@ impl Session {
         let cameras = vec![Camera::ZedLeft, Camera::ZedRight];
         let spec = DatasetSpec {
             format: config.format,
-            fps: 25,
+            fps: fovea_sim::robot::recording_fps(),
             robot_type: "av_aloha".into(),
             cameras: cameras.clone(),
             image_size: config.image_size,

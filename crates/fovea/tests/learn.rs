@@ -187,3 +187,85 @@ fn bad_requests_say_what_to_do() {
     assert_eq!(info.lines().count(), 7, "{info}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_dataset_in_the_published_av_aloha_schema_trains_and_evaluates_directly() {
+    let dir = tempdir("avaloha");
+    let data = dir.join("data");
+    let run = dir.join("run");
+    let (d, r) = (data.to_str().unwrap(), run.to_str().unwrap());
+    std::env::set_var("FOVEA_CACHE", dir.join("cache"));
+    let out = ok(&fovea(&["collect", "scripted", "--profile", "av-aloha", "--episodes", "1", "--out", d]));
+    assert!(out.contains("expert success 1/1"), "{out}");
+    // The schema of the published eye-tracked datasets (AV-ALOHA.md §8.1).
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data.join("meta/info.json")).unwrap()).unwrap();
+    assert_eq!(info["fps"], 25);
+    let features = info["features"].as_object().unwrap();
+    for cam in [
+        "zed_cam_left",
+        "zed_cam_right",
+        "wrist_cam_left",
+        "wrist_cam_right",
+        "overhead_cam",
+        "worms_eye_cam",
+    ] {
+        let f = &features[&format!("observation.images.{cam}")];
+        assert_eq!(f["dtype"], "video", "{cam}");
+        assert_eq!(f["shape"], serde_json::json!([480, 640, 3]), "{cam}");
+    }
+    for (key, dim) in [
+        ("observation.state", 21),
+        ("observation.environment_state", 14),
+        ("action", 21),
+        ("left_eye", 2),
+        ("right_eye", 2),
+        ("left_arm_pose", 16),
+        ("right_arm_pose", 16),
+        ("middle_arm_pose", 16),
+    ] {
+        assert_eq!(features[key]["shape"], serde_json::json!([dim]), "{key}");
+    }
+    let shown = ok(&fovea(&["dataset", "info", d]));
+    assert!(shown.contains("thread needle through wall") && shown.contains("av-aloha-1"), "{shown}");
+    // Training decodes the 480×640 video and resizes it to the policy's size, with no side
+    // conversion; evaluation renders at the dataset's size and resizes the same way.
+    let out = ok(&fovea(&[
+        "train",
+        "--dataset",
+        d,
+        "--variant",
+        "crop+1obs",
+        "--preset",
+        "tiny",
+        "--out",
+        r,
+        "--steps",
+        "3",
+        "--device",
+        "cpu",
+        "--threads",
+        "1",
+        "--quiet",
+    ]));
+    assert!(out.contains("trained 3 steps") && !out.contains("warning"), "{out}");
+    let out = ok(&fovea(&[
+        "eval",
+        "--checkpoint",
+        r,
+        "--variants",
+        "in-distribution",
+        "--episodes",
+        "1",
+        "--envs",
+        "1",
+        "--max-steps",
+        "3",
+        "--media",
+        "0",
+        "--device",
+        "cpu",
+    ]));
+    assert!(out.contains("0/1") && !out.contains("warning"), "{out}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -7,7 +7,7 @@ use clap::{Args, Subcommand};
 use fovea_data::lerobot::{DatasetFormat, DatasetSpec, DatasetWriter, Frame};
 use fovea_sim::expert::{run_scripted_episode, DemoFrame};
 use fovea_sim::gaze::GazeConfig;
-use fovea_sim::{Env, EnvConfig, Task, Variant};
+use fovea_sim::{Camera, Env, EnvConfig, Task, Variant};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -49,6 +49,28 @@ pub struct ScriptedArgs {
     /// Store images as AV1 video through ffmpeg (v3.0) instead of PNG in parquet.
     #[arg(long)]
     video: bool,
+    /// `av-aloha`: the published AV-ALOHA datasets' schema (all six cameras rendered 480×640,
+    /// AV1 video, 25 fps, gaze and arm poses, the prompt as the task); replaces --cameras,
+    /// --width, --height and --video.
+    #[arg(long, conflicts_with_all = ["cameras", "width", "height", "video"])]
+    profile: Option<String>,
+}
+
+/// The dataset layout of `--profile`.
+struct Profile {
+    cameras: Vec<Camera>,
+    size: (u32, u32),
+    video: bool,
+}
+
+impl Profile {
+    fn parse(name: &str) -> Result<Self> {
+        match name {
+            // AV-ALOHA.md §8.1: what G's recorder writes.
+            "av-aloha" => Ok(Profile { cameras: Camera::ALL.to_vec(), size: (640, 480), video: true }),
+            _ => bail!("unknown profile '{name}'; use av-aloha (or give --cameras/--width/--height/--video)"),
+        }
+    }
 }
 
 impl ScriptedArgs {
@@ -64,6 +86,7 @@ impl ScriptedArgs {
             keep_failed: false,
             format: "v3.0".into(),
             video: false,
+            profile: None,
         }
     }
 }
@@ -83,7 +106,11 @@ fn to_frame(f: DemoFrame) -> Frame {
 pub fn scripted(a: &ScriptedArgs) -> Result<()> {
     let task: Task = a.task.parse()?;
     let variant: Variant = a.variant.parse()?;
-    let cameras = a.images.camera_list()?;
+    let profile = match &a.profile {
+        Some(name) => Profile::parse(name)?,
+        None => Profile { cameras: a.images.camera_list()?, size: a.images.size(), video: a.video },
+    };
+    let (cameras, size) = (profile.cameras.clone(), profile.size);
     if a.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
@@ -91,19 +118,18 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
         .with_context(|| format!("unknown dataset format '{}'; use v3.0 or v2.1", a.format))?;
     let spec = DatasetSpec {
         format,
-        fps: 25,
+        fps: fovea_sim::robot::recording_fps(),
         robot_type: "av_aloha".into(),
         cameras: cameras.clone(),
-        image_size: a.images.size(),
-        video: a.video,
+        image_size: size,
+        video: profile.video,
         scene_version: Some(fovea_sim::SCENE_VERSION.to_string()),
     };
     let mut writer = DatasetWriter::open_or_create(&a.out, spec)
         .with_context(|| format!("opening the dataset at {}", a.out.display()))?;
     let already = writer.episodes().len() as u64;
-    let config = EnvConfig { task, ..EnvConfig::recording() }
-        .with_cameras(cameras)
-        .with_image_size(a.images.width, a.images.height);
+    let config =
+        EnvConfig { task, ..EnvConfig::recording() }.with_cameras(cameras).with_image_size(size.0, size.1);
     let mut env = Env::new(config)?;
     // Continue after the highest recorded seed, so that appending never repeats an episode.
     let next_seed = writer.episodes().iter().filter_map(|e| e.seed).max().map_or(already, |s| s + 1);
@@ -121,11 +147,10 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
     let max_attempts = a.episodes * 3 + 10;
     while kept < a.episodes && tried < max_attempts {
         let mut frames = Vec::new();
-        let summary =
-            run_scripted_episode(&mut env, seed, variant, GazeConfig::default(), a.images.size(), |f| {
-                frames.push(to_frame(f));
-                Ok(())
-            })?;
+        let summary = run_scripted_episode(&mut env, seed, variant, GazeConfig::default(), size, |f| {
+            frames.push(to_frame(f));
+            Ok(())
+        })?;
         tried += 1;
         succeeded += summary.success as u64;
         if summary.success || a.keep_failed {

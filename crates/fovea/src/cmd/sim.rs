@@ -77,6 +77,9 @@ pub struct BenchArgs {
     /// Variant to benchmark.
     #[arg(long, default_value = "in-distribution")]
     variant: String,
+    /// Visual profile: cpu (no shadows, no multisampling) or quality (the original's).
+    #[arg(long, default_value = "cpu")]
+    visual: String,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
@@ -95,6 +98,7 @@ impl BenchArgs {
             width: 320,
             height: 240,
             variant: "in-distribution".into(),
+            visual: "cpu".into(),
             json: false,
             actions_out: None,
         }
@@ -202,7 +206,9 @@ pub struct BenchReport {
 /// Measures the simulation's speed.
 pub fn measure(a: &BenchArgs) -> Result<BenchReport> {
     let variant: Variant = a.variant.parse()?;
-    let config = EnvConfig::policy().with_cameras(vec![]).with_image_size(a.width, a.height);
+    let visual = VisualProfile::parse(&a.visual)?;
+    let config =
+        EnvConfig { visual, ..EnvConfig::policy() }.with_cameras(vec![]).with_image_size(a.width, a.height);
     let mut env = Env::new(config)?;
     env.reset(0, variant)?;
     let ticks = 250;
@@ -220,7 +226,9 @@ pub fn measure(a: &BenchArgs) -> Result<BenchReport> {
         render_fps.push((cam.name().to_string(), a.frames as f64 / t.elapsed().as_secs_f64()));
     }
 
-    let config = EnvConfig::policy().with_cameras(vec![Camera::ZedLeft]).with_image_size(a.width, a.height);
+    let config = EnvConfig { visual, ..EnvConfig::policy() }
+        .with_cameras(vec![Camera::ZedLeft])
+        .with_image_size(a.width, a.height);
     let mut env = Env::new(config.with_max_steps(u32::MAX))?;
     env.reset(0, variant)?;
     if let Some(path) = &a.actions_out {
