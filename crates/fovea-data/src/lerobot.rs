@@ -133,6 +133,9 @@ pub struct DatasetSpec {
     /// The simulation scene that recorded it ([`fovea_sim::SCENE_VERSION`]), stored in
     /// [`FOVEA_META_PATH`]; `None` for data from elsewhere.
     pub scene_version: Option<String>,
+    /// Names of the `observation.environment_state` components: the task's
+    /// ([`fovea_sim::Task::env_state_names`]); their count is the feature's dimension.
+    pub env_state_names: Vec<String>,
 }
 
 /// fovea's own metadata beside LeRobot's (LeRobot warns about unknown info.json fields, so
@@ -153,32 +156,27 @@ pub fn video_file(key: &str, (chunk, file): (u64, u64)) -> String {
     format!("videos/{key}/chunk-{chunk:03}/file-{file:03}.mp4")
 }
 
-/// The vector features of a frame, with their dimensions and component names.
-fn vector_features() -> Vec<(&'static str, usize, Vec<String>)> {
+/// The keys of the vector features of a frame, in column order.
+pub const VECTOR_KEYS: [&str; 8] = [
+    "observation.state",
+    "observation.environment_state",
+    "action",
+    "left_eye",
+    "right_eye",
+    "left_arm_pose",
+    "right_arm_pose",
+    "middle_arm_pose",
+];
+
+/// The vector features of a frame of `spec`, with their dimensions and component names (the
+/// environment state's come from the task, through the spec).
+fn vector_features(spec: &DatasetSpec) -> Vec<(&'static str, usize, Vec<String>)> {
     let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
     let pose: Vec<String> = (0..16).map(|i| format!("m{}{}", i / 4, i % 4)).collect();
+    let env_state = spec.env_state_names.clone();
     vec![
         ("observation.state", 21, names(&ACTUATOR_NAMES)),
-        (
-            "observation.environment_state",
-            14,
-            names(&[
-                "needle_x",
-                "needle_y",
-                "needle_z",
-                "needle_qw",
-                "needle_qx",
-                "needle_qy",
-                "needle_qz",
-                "wall_x",
-                "wall_y",
-                "wall_z",
-                "wall_qw",
-                "wall_qx",
-                "wall_qy",
-                "wall_qz",
-            ]),
-        ),
+        ("observation.environment_state", env_state.len(), env_state),
         ("action", 21, names(&ACTUATOR_NAMES)),
         ("left_eye", 2, names(&["x", "y"])),
         ("right_eye", 2, names(&["x", "y"])),
@@ -190,7 +188,7 @@ fn vector_features() -> Vec<(&'static str, usize, Vec<String>)> {
 
 /// The static key of a vector feature, if `name` is one.
 pub fn vector_feature_key(name: &str) -> Option<&'static str> {
-    vector_features().into_iter().map(|(k, _, _)| k).find(|k| *k == name)
+    VECTOR_KEYS.into_iter().find(|k| *k == name)
 }
 
 /// One recorded frame.
@@ -323,7 +321,7 @@ impl DatasetWriter {
                 )));
             }
         }
-        for (key, dim, _) in vector_features() {
+        for (key, dim, _) in vector_features(&self.spec) {
             let v = frame.vectors.get(key).ok_or_else(|| DatasetError::BadFrame(format!("no '{key}'")))?;
             if v.len() != dim {
                 return Err(DatasetError::BadFrame(format!(
@@ -417,7 +415,7 @@ impl DatasetWriter {
             fields.push(Field::new(key, DataType::Struct(img_fields), true));
             columns.push(Arc::new(arr));
         }
-        for (key, dim, _) in vector_features() {
+        for (key, dim, _) in vector_features(&self.spec) {
             let mut acc = StatsAccumulator::new(dim);
             let mut values = Vec::with_capacity(n * dim);
             for f in &self.frames {
@@ -467,7 +465,7 @@ impl DatasetWriter {
         for cam in self.spec.cameras.iter().filter(|_| !self.spec.video) {
             features.insert(format!("observation.images.{cam}"), json!({"_type": "Image"}));
         }
-        for (key, dim, _) in vector_features() {
+        for (key, dim, _) in vector_features(&self.spec) {
             features.insert(
                 key.into(),
                 json!({"feature": {"dtype": "float32", "_type": "Value"}, "length": dim, "_type": "Sequence"}),
@@ -497,7 +495,7 @@ impl DatasetWriter {
             }
             f.insert(format!("observation.images.{cam}"), feature);
         }
-        for (key, dim, names) in vector_features() {
+        for (key, dim, names) in vector_features(spec) {
             f.insert(key.into(), json!({"dtype": "float32", "shape": [dim], "names": names}));
         }
         f.insert("timestamp".into(), json!({"dtype": "float32", "shape": [1], "names": null}));

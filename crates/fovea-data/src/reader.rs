@@ -234,7 +234,19 @@ impl Dataset {
             image_size: (w, h),
             video,
             scene_version: self.scene_version().map(String::from),
+            env_state_names: self.env_state_names(),
         }
+    }
+
+    /// Names of the `observation.environment_state` components as info.json declares them
+    /// (`s0`, `s1`, … where it gives only a shape, as the original's datasets do).
+    pub fn env_state_names(&self) -> Vec<String> {
+        let f = &self.info["features"]["observation.environment_state"];
+        if let Some(names) = f["names"].as_array() {
+            return names.iter().map(|n| n.as_str().unwrap_or_default().to_string()).collect();
+        }
+        let dim = f["shape"][0].as_u64().unwrap_or(0);
+        (0..dim).map(|i| format!("s{i}")).collect()
     }
 
     /// The simulation scene version that recorded the dataset, if it says.

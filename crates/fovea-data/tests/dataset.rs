@@ -26,6 +26,7 @@ fn spec() -> DatasetSpec {
         image_size: (8, 6),
         video: false,
         scene_version: Some("test-scene".into()),
+        env_state_names: fovea_sim::Task::THREAD_NEEDLE.env_state_names(),
     }
 }
 

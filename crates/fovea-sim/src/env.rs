@@ -12,9 +12,8 @@ use crate::camera::Camera;
 use crate::geometry::{Mat3, Quat, Vec3};
 use crate::image::Image;
 use crate::mjcf::{self, AssetPaths, SceneConfig, VisualProfile, MAX_RENDER_SIZE};
-use crate::robot::{self, Arm, ACTION_DIM, ACTUATOR_NAMES, ENV_STATE_DIM};
-use crate::task::thread_needle::{self, GeomRole, Touches};
-use crate::task::{Layout, LightSetting, Task, Variant, LIGHT_NAME};
+use crate::robot::{self, Arm, ACTION_DIM, ACTUATOR_NAMES};
+use crate::task::{Contacts, Layout, LightSetting, Task, Variant, LIGHT_NAME};
 use crate::SimError;
 use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::MjRenderer;
@@ -73,7 +72,7 @@ pub struct EnvConfig {
 impl Default for EnvConfig {
     fn default() -> Self {
         EnvConfig {
-            task: Task::ThreadNeedle,
+            task: Task::THREAD_NEEDLE,
             cameras: vec![Camera::ZedLeft],
             image_width: 320,
             image_height: 240,
@@ -152,8 +151,10 @@ pub struct Observation {
     /// Joint positions in the action layout; grippers normalised (0 closed, 1 open, not
     /// clipped: a squeezing gripper reads a little below 0).
     pub state: [f32; ACTION_DIM],
-    /// The needle's free-joint qpos (position, quaternion w-x-y-z), then the wall's (world).
-    pub environment_state: [f32; ENV_STATE_DIM],
+    /// The free-joint qpos (position, quaternion w-x-y-z, world) of each of the task's state
+    /// bodies in turn ([`Task::env_state_names`]): the needle's, then the wall's, for
+    /// thread-needle.
+    pub environment_state: Vec<f32>,
     /// One image per configured camera.
     pub images: BTreeMap<Camera, Image>,
     /// Env steps since reset.
@@ -177,14 +178,13 @@ pub struct Step {
 
 /// MuJoCo ids the task needs, resolved once per compiled scene.
 struct TaskIds {
-    /// qpos address of the needle's and the wall's free joints (the environment state).
-    needle_qpos: usize,
-    wall_qpos: usize,
-    /// The reward's view of every geom, by geom id.
-    roles: Vec<GeomRole>,
-    needle_geom: usize,
-    pin_needle: usize,
-    pin_wall: usize,
+    /// qpos addresses of the state bodies' free joints (the environment state).
+    state_qpos: Vec<usize>,
+    /// The task's geom groups of every geom (a bit mask each), by geom id.
+    groups: Vec<u64>,
+    /// The task's sensor pairs, as geom ids.
+    sensor_pairs: Vec<(usize, usize)>,
+    table_geom: usize,
     /// The optional objects (distractors, adverse): name, geom ids, free-joint dof address.
     optional: Vec<OptionalObject>,
     light: usize,
@@ -216,7 +216,8 @@ struct Scene {
 
 struct Episode {
     layout: Layout,
-    threaded: bool,
+    /// The task's latched reward conditions (see [`crate::task::TaskDef::reward`]).
+    latches: u64,
     steps: u32,
     /// Joint targets of the last step (the interpolation's start), actuator units.
     target: [f64; ACTION_DIM],
@@ -268,11 +269,22 @@ impl Env {
             let j = id_of(&model, MjtObjBase::mjOBJ_JOINT, joint)?;
             Ok(model.jnt_qposadr()[j] as usize)
         };
-        let roles = (0..model.ffi().ngeom as usize)
-            .map(|g| thread_needle::geom_role(model.id_to_name(MjtObjBase::mjOBJ_GEOM, g).unwrap_or("")))
+        let task = self.config.task.def();
+        let groups = (0..model.ffi().ngeom as usize)
+            .map(|g| task.geom_groups(model.id_to_name(MjtObjBase::mjOBJ_GEOM, g).unwrap_or("")))
             .collect();
+        let sensor_pairs = task
+            .sensor_pairs()
+            .iter()
+            .map(|(a, b)| Ok((geom(a)?, geom(b)?)))
+            .collect::<Result<_, SimError>>()?;
+        let state_qpos = task
+            .state_bodies()
+            .iter()
+            .map(|b| qpos_of(&format!("{b}_joint")))
+            .collect::<Result<_, SimError>>()?;
         let mut optional = Vec::new();
-        for name in self.config.task.optional_objects() {
+        for name in task.optional_bodies() {
             let body = id_of(&model, MjtObjBase::mjOBJ_BODY, name)?;
             let joint = id_of(&model, MjtObjBase::mjOBJ_JOINT, &format!("{name}_joint"))?;
             let geoms = (0..model.ffi().ngeom as usize)
@@ -281,12 +293,10 @@ impl Env {
             optional.push(OptionalObject { name, geoms, dof: model.jnt_dofadr()[joint] as usize });
         }
         let ids = TaskIds {
-            needle_qpos: qpos_of("needle_joint")?,
-            wall_qpos: qpos_of("wall_joint")?,
-            roles,
-            needle_geom: geom("needle")?,
-            pin_needle: geom(thread_needle::PIN_NEEDLE)?,
-            pin_wall: geom(thread_needle::PIN_WALL)?,
+            state_qpos,
+            groups,
+            sensor_pairs,
+            table_geom: geom("table")?,
             optional,
             light: id_of(&model, MjtObjBase::mjOBJ_LIGHT, LIGHT_NAME)?,
         };
@@ -349,7 +359,7 @@ impl Env {
             set_free_pose(scene, &object.name, object.pos, object.quat)?;
         }
         scene.data.forward();
-        self.episode = Some(Episode { layout, threaded: false, steps: 0, target });
+        self.episode = Some(Episode { layout, latches: 0, steps: 0, target });
         self.observe()
     }
 
@@ -381,7 +391,7 @@ impl Env {
         scene.data.forward();
         episode.target = new_target;
         episode.steps += 1;
-        let reward = evaluate_reward(scene, &mut episode.threaded);
+        let reward = evaluate_reward(self.config.task, scene, &mut episode.latches);
         let success = reward == self.config.task.max_reward();
         let done = success || episode.steps >= max_steps;
         Ok(Step { observation: self.observe()?, reward, success, done })
@@ -441,9 +451,10 @@ impl Env {
         self.episode.as_ref().map(|e| &e.layout)
     }
 
-    /// Whether the needle has been threaded in this episode (stage 4 is latched).
-    pub fn threaded(&self) -> bool {
-        self.episode.as_ref().is_some_and(|e| e.threaded)
+    /// The task's latched reward conditions in this episode (bits the task defines; 0 until
+    /// one is set — for thread-needle, bit 0 = threaded).
+    pub fn latches(&self) -> u64 {
+        self.episode.as_ref().map_or(0, |e| e.latches)
     }
 
     /// The reward of the current state, after recomputing contacts (updates the latch, as the
@@ -452,7 +463,7 @@ impl Env {
         let scene = self.scene.as_mut().ok_or(SimError::NotReset)?;
         let episode = self.episode.as_mut().ok_or(SimError::NotReset)?;
         scene.data.forward();
-        Ok(evaluate_reward(scene, &mut episode.threaded))
+        Ok(evaluate_reward(self.config.task, scene, &mut episode.latches))
     }
 
     // --- Direct access to the scene state: for tests, inverse kinematics and teleoperation. ---
@@ -513,7 +524,7 @@ impl Env {
             scene.data.step();
         }
         scene.data.forward();
-        evaluate_reward(scene, &mut episode.threaded);
+        evaluate_reward(self.config.task, scene, &mut episode.latches);
         episode.target = target;
         Ok(())
     }
@@ -576,7 +587,7 @@ impl Env {
                 format!("{}#{g}", model.id_to_name(MjtObjBase::mjOBJ_BODY, body).unwrap_or("?"))
             }
         };
-        let on_table = |g: i32| scene.ids.roles[g as usize] == GeomRole::Table;
+        let on_table = |g: i32| g as usize == scene.ids.table_geom;
         Ok(scene
             .data
             .contact()
@@ -667,15 +678,9 @@ fn read_state(scene: &Scene) -> [f32; ACTION_DIM] {
     state
 }
 
-fn read_environment_state(scene: &Scene) -> [f32; ENV_STATE_DIM] {
+fn read_environment_state(scene: &Scene) -> Vec<f32> {
     let qpos = scene.data.qpos();
-    let mut s = [0.0f32; ENV_STATE_DIM];
-    for (k, adr) in [scene.ids.needle_qpos, scene.ids.wall_qpos].into_iter().enumerate() {
-        for i in 0..7 {
-            s[7 * k + i] = qpos[adr + i] as f32;
-        }
-    }
-    s
+    scene.ids.state_qpos.iter().flat_map(|adr| qpos[*adr..*adr + 7].iter().map(|v| *v as f32)).collect()
 }
 
 /// Whether two geoms overlap, by MuJoCo's own distance (the original's pin "contacts"). For
@@ -687,19 +692,19 @@ fn overlap(scene: &mut Scene, a: usize, b: usize) -> bool {
 /// Distances beyond this are not resolved: only the sign matters.
 const PIN_QUERY_DIST_M: f64 = 0.01;
 
-/// The reward of the current state (positions and contacts computed); updates the latch.
-fn evaluate_reward(scene: &mut Scene, threaded: &mut bool) -> u8 {
-    let mut t = Touches::default();
-    let roles = &scene.ids.roles;
+/// The reward of the current state (positions and contacts computed); updates the latches.
+fn evaluate_reward(task: Task, scene: &mut Scene, latches: &mut u64) -> u8 {
+    let mut contacts = Contacts::default();
+    let groups = &scene.ids.groups;
     for c in scene.data.contact() {
         // Only contacts the solver acts on: those the original's contact list holds.
         if c.exclude == 0 {
-            t.add_contact(roles[c.geom[0] as usize], roles[c.geom[1] as usize]);
+            contacts.add(groups[c.geom[0] as usize], groups[c.geom[1] as usize]);
         }
     }
-    let (needle, pin_needle, pin_wall) = (scene.ids.needle_geom, scene.ids.pin_needle, scene.ids.pin_wall);
-    t.pins = overlap(scene, pin_needle, pin_wall);
-    t.needle_in_pin = overlap(scene, needle, pin_wall);
-    *threaded |= t.pins;
-    thread_needle::reward(&t, *threaded)
+    for k in 0..scene.ids.sensor_pairs.len() {
+        let (a, b) = scene.ids.sensor_pairs[k];
+        contacts.set_overlap(k, overlap(scene, a, b));
+    }
+    task.def().reward(&contacts, latches)
 }

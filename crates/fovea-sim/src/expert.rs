@@ -1,100 +1,87 @@
-//! The scripted thread-needle expert: a closed-loop sequence of Cartesian stages, turned into
-//! joint targets by inverse kinematics at every env step.
-//!
-//! The right gripper grasps the needle top-down near its right end, lifts it to the height of
-//! the wall's hole, and pushes it through along −x; the left gripper takes the protruding end
-//! top-down on the far side, the right one lets go and withdraws, and the left pulls the needle
-//! out of the hole along −x, then lifts it (reward 5).
+//! The scripted experts: a closed-loop sequence of Cartesian stages of a task's
+//! [`ExpertPlan`], turned into joint targets by inverse kinematics at every env step, paired
+//! with the synthetic gaze ([`GazingExpert`]). Each task owns its plan
+//! ([`crate::task::TaskDef::expert_plan`]); this module is the machinery every plan shares.
 //!
 //! The arms have no gravity compensation (as in the original), so a position target alone sags
 //! and lags: each commanded joint target is the IK solution plus what its actuator needs to hold
 //! the arm there against gravity and to move it against damping and friction
-//! ([`IkSolver::actuator_targets`]). Targets that depend on where things really are (the grasp offset, the needle
-//! after insertion) are measured from the simulation when their stage starts, so small slips
-//! do not accumulate. Each stage also names what the operator would look at
-//! ([`Attention`]), which the synthetic gaze model uses.
+//! ([`IkSolver::actuator_targets`]). A stage's end targets are computed from the simulation when
+//! the stage starts, so small slips do not accumulate.
 
 use crate::env::Observation;
 use crate::gaze::{GazeConfig, GazeSample, SyntheticGaze};
 use crate::geometry::{self, Mat3, Quat, Vec3};
 use crate::ik::{IkConfig, IkSolver};
 use crate::robot::{self, Arm, ACTION_DIM};
-use crate::task::thread_needle::{HOLE, NEEDLE_CENTRE_Z_M, NEEDLE_HALF_SIZE_M};
 use crate::{Camera, Env, SimError, Variant};
 
-/// What the expert's next action concerns: the place an operator's eyes would go.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Attention {
-    /// Where the right gripper will grasp the needle.
-    NeedleGrasp,
-    /// The hole in the wall.
-    Slot,
-    /// The needle's end protruding on the far side, where the left gripper will take it.
-    NeedleTip,
-    /// The needle in the left gripper as it is pulled clear.
-    NeedleHeld,
-}
-
-/// Height of the `<arm>_gripper` site above the needle's centre when grasping top-down: the
-/// fingertip spheres then sit at the needle's mid-height and the finger tips ~5 mm above the
-/// table.
-const GRASP_TCP_ABOVE_CENTRE_M: f64 = 0.013;
-/// Grasp point of each gripper along the needle, from its centre (right: +x end, left: −x).
-const GRASP_FROM_CENTRE_M: f64 = 0.035;
-/// Height of the hole's centre above the wall origin (assets/tasks/thread_needle.xml).
-const SLOT_CENTRE_Z_M: f64 = (HOLE.z_range_m.0 + HOLE.z_range_m.1) / 2.0;
-/// Needle centre x relative to the wall when the needle waits in front of the hole, and when
-/// it is fully inserted (its left end then protrudes 5.5 cm beyond the far face).
-const PRE_INSERT_X_M: f64 = 0.085;
-const INSERTED_X_M: f64 = -0.015;
-/// How far the left gripper pulls the needle along −x after the hand-over: its right end then
-/// clears the wall's far face (and the hole's sensor) by 1.5 cm.
-const PULL_OUT_X_M: f64 = 0.065;
-/// Hover height above a grasp point before descending.
-const HOVER_M: f64 = 0.08;
-/// Height of the right gripper's site after lifting the needle.
-const LIFT_Z_M: f64 = 0.10;
-/// Where the left gripper's site waits during the insertion, in x from the wall: its
-/// fingertips then stay ~10 cm short of the needle's protruding end. (Both grippers top-down
-/// would put their wrist cameras into each other: the left takes the needle level, from −x.)
-const LEFT_WAIT_X_M: f64 = -0.16;
-
+/// Where a gripper arm's tool site goes, and its gripper opening (0 closed, 1 open).
 #[derive(Clone, Copy, Debug)]
-struct ArmTarget {
-    pos: Vec3,
-    quat: Quat,
-    gripper: f64,
+pub struct ArmTarget {
+    /// Tool-site position, world frame, metres.
+    pub pos: Vec3,
+    /// Tool-site orientation, world frame.
+    pub quat: Quat,
+    /// Gripper command, 0..=1.
+    pub gripper: f64,
 }
 
 /// Computes a stage's end targets (left, right) from the simulation at stage start.
-type PlanFn = fn(&Env, &Targets) -> Result<(ArmTarget, ArmTarget), SimError>;
+pub type PlanFn = fn(&Env, &Targets) -> Result<(ArmTarget, ArmTarget), SimError>;
 
-/// One stage: a duration, where each gripper arm's TCP goes, and what to look at.
-struct Stage {
-    duration_s: f64,
-    attention: Attention,
-    plan: PlanFn,
+/// Where an attention label of a plan points in the current scene, world frame.
+pub type AttentionFn = fn(&Env, &str) -> Result<Vec3, SimError>;
+
+/// A point of the scene a plan measures (e.g. the held object's centre), world frame.
+pub type PointFn = fn(&Env) -> Result<Vec3, SimError>;
+
+/// One stage: a duration, where each gripper arm's tool site goes, and what to look at.
+pub struct Stage {
+    /// Duration, seconds (the motion follows a minimum-jerk profile over it).
+    pub duration_s: f64,
+    /// What the operator would look at: a label of the plan's [`ExpertPlan::attention_point`].
+    pub attention: &'static str,
+    /// The stage's end targets.
+    pub plan: PlanFn,
 }
 
 /// The commanded targets at the end of the previous stage.
 #[derive(Clone, Copy, Debug)]
-struct Targets {
-    left: ArmTarget,
-    right: ArmTarget,
-    /// TCP minus needle centre when the right gripper closed (world frame).
-    grasp_offset: Vec3,
+pub struct Targets {
+    /// Left gripper arm.
+    pub left: ArmTarget,
+    /// Right gripper arm.
+    pub right: ArmTarget,
+    /// Tool site minus the held point, measured when the plan's grasp closed (world frame).
+    pub held_offset: Vec3,
+}
+
+/// A task's scripted expert: its stages and what its gaze looks at ([`crate::task::TaskDef::expert_plan`]).
+pub struct ExpertPlan {
+    /// The stages, in order.
+    pub stages: Vec<Stage>,
+    /// Where each attention label points.
+    pub attention_point: AttentionFn,
+    /// After which stage to measure [`Targets::held_offset`]: the stage index, the arm whose
+    /// tool site holds, and the held point.
+    pub measure_hold: Option<(usize, Arm, PointFn)>,
+    /// The task's main object: the synthetic gaze's glances go to the other objects.
+    pub primary_body: &'static str,
 }
 
 /// The gripper level, pointing along +x (left arm) or −x (right arm), fingers closing along
 /// world y: the start orientation.
-fn level(arm: Arm) -> Quat {
+pub fn level(arm: Arm) -> Quat {
     match arm {
         Arm::Right => [0.0, 0.0, 0.0, 1.0],
         _ => [1.0, 0.0, 0.0, 0.0],
     }
 }
 
-fn top_down(arm: Arm) -> Quat {
+/// The gripper pointing straight down, fingers closing along world y, its wrist toward the
+/// table's centre.
+pub fn top_down(arm: Arm) -> Quat {
     // Columns: gripper x straight down, gripper y along ∓world y, z completing the frame.
     let m: Mat3 = match arm {
         Arm::Right => [0.0, 0.0, -1.0, 0.0, -1.0, 0.0, -1.0, 0.0, 0.0],
@@ -103,145 +90,10 @@ fn top_down(arm: Arm) -> Quat {
     geometry::mat_to_quat(&m)
 }
 
-/// The needle's centre (its body origin is its bottom centre), world frame.
-fn needle(env: &Env) -> Result<Vec3, SimError> {
-    let (pos, quat) = env.body_pose("needle")?;
-    let up = geometry::mat_mul_vec(&geometry::quat_to_mat(quat), [0.0, 0.0, NEEDLE_CENTRE_Z_M]);
-    Ok(add(pos, up))
-}
-
-/// The wall's origin: on the table at its centre.
-fn wall(env: &Env) -> Result<Vec3, SimError> {
-    Ok(env.body_pose("wall")?.0)
-}
-
-fn add(a: Vec3, b: Vec3) -> Vec3 {
-    geometry::add_scaled(a, 1.0, b)
-}
-
-fn stages() -> Vec<Stage> {
-    vec![
-        Stage {
-            duration_s: 1.2,
-            attention: Attention::NeedleGrasp,
-            plan: |env, t| {
-                let n = needle(env)?;
-                let right = ArmTarget {
-                    pos: [n[0] + GRASP_FROM_CENTRE_M, n[1], n[2] + GRASP_TCP_ABOVE_CENTRE_M + HOVER_M],
-                    quat: top_down(Arm::Right),
-                    gripper: 1.0,
-                };
-                Ok((t.left, right))
-            },
-        },
-        Stage {
-            duration_s: 0.8,
-            attention: Attention::NeedleGrasp,
-            plan: |env, t| {
-                let n = needle(env)?;
-                let right = ArmTarget {
-                    pos: [n[0] + GRASP_FROM_CENTRE_M, n[1], n[2] + GRASP_TCP_ABOVE_CENTRE_M],
-                    ..t.right
-                };
-                Ok((t.left, right))
-            },
-        },
-        Stage {
-            duration_s: 0.5,
-            attention: Attention::NeedleGrasp,
-            plan: |_, t| Ok((t.left, ArmTarget { gripper: 0.0, ..t.right })),
-        },
-        Stage {
-            duration_s: 1.0,
-            attention: Attention::Slot,
-            plan: |_, t| {
-                let mut right = t.right;
-                right.pos[2] = LIFT_Z_M;
-                Ok((t.left, right))
-            },
-        },
-        Stage {
-            duration_s: 1.2,
-            attention: Attention::Slot,
-            plan: |env, t| {
-                let b = wall(env)?;
-                let right = ArmTarget {
-                    pos: add([b[0] + PRE_INSERT_X_M, b[1], b[2] + SLOT_CENTRE_Z_M], t.grasp_offset),
-                    ..t.right
-                };
-                // The left gripper waits level, fingers along +x, well clear of the wall.
-                let left = ArmTarget {
-                    pos: [b[0] + LEFT_WAIT_X_M, b[1], b[2] + SLOT_CENTRE_Z_M],
-                    quat: level(Arm::Left),
-                    gripper: 1.0,
-                };
-                Ok((left, right))
-            },
-        },
-        Stage {
-            duration_s: 1.4,
-            attention: Attention::Slot,
-            plan: |env, t| {
-                let b = wall(env)?;
-                let right = ArmTarget {
-                    pos: add([b[0] + INSERTED_X_M, b[1], b[2] + SLOT_CENTRE_Z_M], t.grasp_offset),
-                    ..t.right
-                };
-                Ok((t.left, right))
-            },
-        },
-        Stage {
-            duration_s: 1.0,
-            attention: Attention::NeedleTip,
-            plan: |env, t| {
-                // Slide the open fingers along the needle's axis over its protruding end.
-                let n = needle(env)?;
-                let left = ArmTarget { pos: [n[0] - GRASP_FROM_CENTRE_M, n[1], n[2]], ..t.left };
-                Ok((left, t.right))
-            },
-        },
-        Stage {
-            duration_s: 0.5,
-            attention: Attention::NeedleTip,
-            plan: |_, t| Ok((ArmTarget { gripper: 0.0, ..t.left }, t.right)),
-        },
-        Stage {
-            duration_s: 0.4,
-            attention: Attention::NeedleTip,
-            plan: |_, t| Ok((t.left, ArmTarget { gripper: 1.0, ..t.right })),
-        },
-        Stage {
-            duration_s: 1.0,
-            attention: Attention::NeedleHeld,
-            plan: |_, t| {
-                let mut right = t.right;
-                right.pos = add(right.pos, [0.06, 0.0, 0.08]);
-                // Straight out of the hole first: lifting inside it would jam on the hole's edge.
-                let mut left = t.left;
-                left.pos = add(left.pos, [-PULL_OUT_X_M, 0.0, 0.0]);
-                Ok((left, right))
-            },
-        },
-        Stage {
-            duration_s: 0.8,
-            attention: Attention::NeedleHeld,
-            plan: |_, t| {
-                let mut left = t.left;
-                left.pos = add(left.pos, [-0.03, 0.0, 0.08]);
-                Ok((left, t.right))
-            },
-        },
-    ]
-}
-
-/// Index of the stage after which the right gripper holds the needle (its grasp offset is
-/// measured then).
-const GRASP_CLOSED_STAGE: usize = 2;
-
 /// The scripted expert. Create one per episode, after `Env::reset`.
 pub struct ScriptedExpert {
     ik: IkSolver,
-    stages: Vec<Stage>,
+    plan: ExpertPlan,
     stage: usize,
     stage_start_s: f64,
     from: Targets,
@@ -264,18 +116,20 @@ impl ScriptedExpert {
         let targets = Targets {
             left: pose(&mut ik, Arm::Left),
             right: pose(&mut ik, Arm::Right),
-            grasp_offset: [0.0; 3],
+            held_offset: [0.0; 3],
         };
+        let plan = env.config().task.def().expert_plan(env)?;
+        let primary = env.body_pose(plan.primary_body)?.0;
         let mut expert = ScriptedExpert {
             ik,
-            stages: stages(),
+            plan,
             stage: 0,
             stage_start_s: 0.0,
             from: targets,
             to: targets,
             joints: [start.clone(), start, robot::CAMERA_ARM_START.to_vec()],
             joints_time_s: env.time_s(),
-            camera_target: needle(env)?,
+            camera_target: primary,
         };
         expert.begin_stage(env, 0, 0.0)?;
         Ok(expert)
@@ -283,51 +137,41 @@ impl ScriptedExpert {
 
     fn begin_stage(&mut self, env: &Env, index: usize, now_s: f64) -> Result<(), SimError> {
         self.from = self.to;
-        if index == GRASP_CLOSED_STAGE + 1 {
-            // The needle now sits wherever the fingers put it: remember where, relative to the TCP.
-            let (tcp, _) = env.site_pose(Arm::Right.tool_site())?;
-            self.from.grasp_offset = geometry::sub(tcp, needle(env)?);
+        if let Some((after, arm, held)) = self.plan.measure_hold {
+            if index == after + 1 {
+                // The object sits wherever the fingers put it: remember where, from the tool site.
+                let (tool, _) = env.site_pose(arm.tool_site())?;
+                self.from.held_offset = geometry::sub(tool, held(env)?);
+            }
         }
         self.stage = index;
         self.stage_start_s = now_s;
-        if let Some(stage) = self.stages.get(index) {
+        if let Some(stage) = self.plan.stages.get(index) {
             let (left, right) = (stage.plan)(env, &self.from)?;
-            self.to = Targets { left, right, grasp_offset: self.from.grasp_offset };
+            self.to = Targets { left, right, held_offset: self.from.held_offset };
         }
         Ok(())
     }
 
-    /// What the current stage concerns.
-    pub fn attention(&self) -> Attention {
-        self.stages.get(self.stage).map_or(Attention::NeedleHeld, |s| s.attention)
+    /// What the current stage concerns (the last stage's after the plan ends).
+    pub fn attention(&self) -> &'static str {
+        let last = self.plan.stages.len().saturating_sub(1);
+        self.plan.stages.get(self.stage.min(last)).map_or("", |s| s.attention)
     }
 
     /// The attention after the current stage (where the eyes go a few hundred ms early).
-    pub fn next_attention(&self) -> Attention {
-        self.stages.get(self.stage + 1).map_or(self.attention(), |s| s.attention)
+    pub fn next_attention(&self) -> &'static str {
+        self.plan.stages.get(self.stage + 1).map_or(self.attention(), |s| s.attention)
     }
 
     /// Seconds until the current stage ends (infinite after the last one).
     pub fn time_to_next_stage_s(&self, now_s: f64) -> f64 {
-        self.stages.get(self.stage).map_or(f64::INFINITY, |s| self.stage_start_s + s.duration_s - now_s)
+        self.plan.stages.get(self.stage).map_or(f64::INFINITY, |s| self.stage_start_s + s.duration_s - now_s)
     }
 
     /// The world point that `attention` refers to in the current scene.
-    pub fn attention_point(&self, env: &Env, attention: Attention) -> Result<Vec3, SimError> {
-        let n = needle(env)?;
-        let b = wall(env)?;
-        Ok(match attention {
-            Attention::NeedleGrasp => [n[0] + GRASP_FROM_CENTRE_M, n[1], n[2]],
-            Attention::Slot => [b[0], b[1], SLOT_CENTRE_Z_M],
-            Attention::NeedleTip => {
-                let (_, q) = env.body_pose("needle")?;
-                let axis = geometry::mat_mul_vec(&geometry::quat_to_mat(q), [1.0, 0.0, 0.0]);
-                // The end farther toward −x world.
-                let s = if axis[0] > 0.0 { -1.0 } else { 1.0 };
-                geometry::add_scaled(n, s * (NEEDLE_HALF_SIZE_M[0] - 0.015), axis)
-            }
-            Attention::NeedleHeld => n,
-        })
+    pub fn attention_point(&self, env: &Env, attention: &str) -> Result<Vec3, SimError> {
+        (self.plan.attention_point)(env, attention)
     }
 
     /// The joint targets for the env step that ends at `target_time_s` (the env's time plus
@@ -338,7 +182,7 @@ impl ScriptedExpert {
         target_time_s: f64,
         look_at: Vec3,
     ) -> Result<[f32; ACTION_DIM], SimError> {
-        while let Some(stage) = self.stages.get(self.stage) {
+        while let Some(stage) = self.plan.stages.get(self.stage) {
             if target_time_s < self.stage_start_s + stage.duration_s {
                 break;
             }
@@ -346,6 +190,7 @@ impl ScriptedExpert {
             self.begin_stage(env, self.stage + 1, next_start)?;
         }
         let alpha = self
+            .plan
             .stages
             .get(self.stage)
             .map_or(1.0, |s| geometry::min_jerk((target_time_s - self.stage_start_s) / s.duration_s));
@@ -380,9 +225,14 @@ impl ScriptedExpert {
         Ok(action)
     }
 
+    /// The task's main object (see [`ExpertPlan::primary_body`]).
+    pub fn primary_body(&self) -> &'static str {
+        self.plan.primary_body
+    }
+
     /// True once every stage has run.
     pub fn finished(&self) -> bool {
-        self.stage >= self.stages.len()
+        self.stage >= self.plan.stages.len()
     }
 }
 
@@ -465,7 +315,9 @@ impl GazingExpert {
         let gaze = SyntheticGaze::new(seed, gaze_config, initial_look_point(env)?);
         let elsewhere = env
             .layout()
-            .map(|l| l.objects.iter().map(|o| o.name.clone()).filter(|n| n != "needle").collect())
+            .map(|l| {
+                l.objects.iter().map(|o| o.name.clone()).filter(|n| n != expert.primary_body()).collect()
+            })
             .unwrap_or_default();
         Ok(GazingExpert { expert, gaze, elsewhere })
     }

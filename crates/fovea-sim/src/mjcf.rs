@@ -193,10 +193,7 @@ pub fn assemble(
         .read("robot/camera_arm.xml")?
         .replace("{{POS}}", &join(&camera_pos))
         .replace("{{QUAT}}", &join(&camera_quat));
-    let mut task_xml = String::new();
-    for file in task.mjcf_files() {
-        task_xml.push_str(&paths.read(file)?);
-    }
+    let task_xml = paths.read(task.def().mjcf_file())?;
     let (max_w, max_h) = MAX_RENDER_SIZE;
     let xml = paths
         .read("scene.xml")?

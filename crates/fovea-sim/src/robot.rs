@@ -5,8 +5,6 @@
 
 /// Length of an action and of the `state` observation.
 pub const ACTION_DIM: usize = 21;
-/// Length of the `environment_state` observation (needle pose, then block pose).
-pub const ENV_STATE_DIM: usize = 14;
 
 /// Physics step (SPEC §2).
 pub const PHYSICS_DT_S: f64 = 0.002;

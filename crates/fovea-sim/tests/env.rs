@@ -73,13 +73,13 @@ const NEEDLE_CENTRE_Z_M: f64 = 0.01;
 fn threading_latches_and_the_left_hand_over_succeeds() {
     let mut env = env_without_images();
     env.reset(3, Variant::InDistribution).unwrap();
-    assert!(!env.threaded());
+    assert_eq!(env.latches(), 0);
     // Stage 4: the needle floats centred in the hole, touching nothing; its centre slice
     // overlaps the hole's sensor.
     let (wall, _) = env.body_pose("wall").unwrap();
     env.set_object_pose("needle", [wall[0], wall[1], wall[2] + 0.04], [1.0, 0.0, 0.0, 0.0]).unwrap();
     assert_eq!(env.reward_now().unwrap(), 4);
-    assert!(env.threaded());
+    assert_eq!(env.latches(), 1, "the threaded latch");
 
     // Stage 4 is latched: the needle back on the table keeps it.
     env.set_object_pose("needle", [0.17, 0.05, 0.0], [1.0, 0.0, 0.0, 0.0]).unwrap();

@@ -183,7 +183,7 @@ async fn bot(
     };
     ws.send(text(&hello)).await.map_err(|e| TeleopError::Network(e.to_string()))?;
     let mut summary = BotSummary::default();
-    let mut task = Task::ThreadNeedle;
+    let mut task = Task::THREAD_NEEDLE;
     let mut image_size = (0, 0);
     let mut replay: Option<Replay> = None;
     let mut decided = false;

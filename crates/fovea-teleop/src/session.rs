@@ -65,7 +65,7 @@ impl SessionConfig {
     /// Thread-needle in distribution into `out`, 320×240 stereo, JPEG quality 85.
     pub fn new(out: PathBuf) -> Self {
         SessionConfig {
-            task: Task::ThreadNeedle,
+            task: Task::THREAD_NEEDLE,
             variant: Variant::InDistribution,
             out,
             image_size: (320, 240),
@@ -185,6 +185,7 @@ impl Session {
             image_size: config.image_size,
             video: false,
             scene_version: Some(fovea_sim::SCENE_VERSION.to_string()),
+            env_state_names: config.task.env_state_names(),
         };
         let writer = DatasetWriter::open_or_create(&config.out, spec)?;
         let mut env_config = EnvConfig { task: config.task, ..EnvConfig::recording() }

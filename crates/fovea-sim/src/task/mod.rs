@@ -1,68 +1,201 @@
-//! Tasks and their variants: what is on the table, how reset randomises it, and how progress is
-//! rewarded. Only the thread-needle task exists so far; the reference suite's other tasks would
-//! be siblings of [`thread_needle`].
+//! Tasks and their variants: what is on the table, how reset randomises it, how progress is
+//! rewarded, and how the scripted expert does it.
+//!
+//! The seam is [`TaskDef`]: one module per task implements it and owns its objects — nothing
+//! outside the module names them. The environment, the datasets and the expert machinery only
+//! see what the trait describes (an MJCF file, named geom groups, sensor pairs, the bodies of the
+//! environment state, a reward function over contacts, a plan for the expert). Adding a task is
+//! one module, its MJCF under `assets/tasks/`, and one line in [`REGISTRY`] (docs/sim.md).
 
 pub mod thread_needle;
 
-use crate::SimError;
-use serde::{Deserialize, Serialize};
+use crate::expert::ExpertPlan;
+use crate::{Env, SimError};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::str::FromStr;
 
-/// A task of the suite.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Task {
-    /// Thread a needle through the hole of a wall and hand it over (AV-ALOHA.md §5.2).
-    #[default]
-    ThreadNeedle,
+/// Every task fovea simulates, by name. Adding a task: one line here.
+pub const REGISTRY: &[&dyn TaskDef] = &[&thread_needle::ThreadNeedle];
+
+/// What a task is to the rest of fovea. Implemented once per task module.
+pub trait TaskDef: Sync + 'static {
+    /// CLI and dataset name (`thread-needle`).
+    fn name(&self) -> &'static str;
+    /// The task's MJCF under `assets/` (objects, sensors, optional objects).
+    fn mjcf_file(&self) -> &'static str;
+    /// The prompt stored as each dataset episode's task (the original's).
+    fn prompt(&self) -> &'static str;
+    /// The reward that means success (`reward == max`).
+    fn max_reward(&self) -> u8;
+    /// Episode duration, seconds.
+    fn episode_duration_s(&self) -> f64;
+    /// Bodies whose free-joint qpos (position, quaternion w-x-y-z; joint `<body>_joint`), in
+    /// this order, make the `environment_state` observation.
+    fn state_bodies(&self) -> &'static [&'static str];
+    /// Bodies the variants switch on (distractors, adverse object); every reset parks them
+    /// first (AV-ALOHA.md §6.1).
+    fn optional_bodies(&self) -> &'static [&'static str];
+    /// The layout of a reset: a pure function of `(variant, seed)`.
+    fn sample_layout(&self, variant: Variant, seed: u64) -> Layout;
+    /// The groups (bits of the returned mask, at most 64) a geom called `name` belongs to, for
+    /// [`Contacts::touch`].
+    fn geom_groups(&self, name: &str) -> u64;
+    /// Pairs of sensor geoms (by name) whose overlap [`Contacts::overlap`] reports, by index.
+    fn sensor_pairs(&self) -> &'static [(&'static str, &'static str)];
+    /// The reward of one state. `latches` holds the task's latched conditions (cleared at
+    /// reset); the reward may set them.
+    fn reward(&self, contacts: &Contacts, latches: &mut u64) -> u8;
+    /// The scripted expert's plan, made from the scene right after reset.
+    fn expert_plan(&self, env: &Env) -> Result<ExpertPlan, SimError>;
 }
 
+/// Which geom groups touch, and which sensor pairs overlap, in one state of the scene.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Contacts {
+    /// Bit `b` of entry `a`: a geom of group `a` touches a geom of group `b` (symmetric).
+    touching: [u64; 64],
+    /// Bit `k`: sensor pair `k` overlaps.
+    overlaps: u64,
+}
+
+impl Default for Contacts {
+    fn default() -> Self {
+        Contacts { touching: [0; 64], overlaps: 0 }
+    }
+}
+
+impl Contacts {
+    /// Records a contact between a geom of groups `a` and one of groups `b` (bit masks).
+    pub fn add(&mut self, a: u64, b: u64) {
+        for (x, y) in [(a, b), (b, a)] {
+            let mut bits = x;
+            while bits != 0 {
+                let g = bits.trailing_zeros() as usize;
+                self.touching[g] |= y;
+                bits &= bits - 1;
+            }
+        }
+    }
+
+    /// Records whether sensor pair `k` overlaps.
+    pub fn set_overlap(&mut self, k: usize, overlapping: bool) {
+        if overlapping {
+            self.overlaps |= 1 << k;
+        }
+    }
+
+    /// A geom of group `a` touches a geom of group `b`.
+    pub fn touch(&self, a: u32, b: u32) -> bool {
+        self.touching[a as usize] & (1 << b) != 0
+    }
+
+    /// Sensor pair `k` overlaps.
+    pub fn overlap(&self, k: usize) -> bool {
+        self.overlaps & (1 << k) != 0
+    }
+}
+
+/// A task of the suite: a handle on its [`TaskDef`] in the [`REGISTRY`]. Compares, prints and
+/// (de)serialises as its name.
+#[derive(Clone, Copy)]
+pub struct Task(&'static dyn TaskDef);
+
 impl Task {
-    /// All tasks.
-    pub const ALL: [Task; 1] = [Task::ThreadNeedle];
+    /// Thread a needle through the hole of a wall and hand it over (AV-ALOHA.md §5.2).
+    pub const THREAD_NEEDLE: Task = Task(&thread_needle::ThreadNeedle);
+
+    /// All tasks, in registry order.
+    pub fn all() -> impl Iterator<Item = Task> {
+        REGISTRY.iter().map(|d| Task(*d))
+    }
+
+    /// The task's definition.
+    pub fn def(self) -> &'static dyn TaskDef {
+        self.0
+    }
 
     /// CLI and dataset name.
     pub fn name(self) -> &'static str {
-        match self {
-            Task::ThreadNeedle => "thread-needle",
-        }
+        self.0.name()
     }
 
     /// The prompt stored as each dataset episode's task (the original's, AV-ALOHA.md §5.1).
     pub fn instruction(self) -> &'static str {
-        match self {
-            Task::ThreadNeedle => thread_needle::PROMPT,
-        }
+        self.0.prompt()
     }
 
     /// The reward that means success (`reward == max`, AV-ALOHA.md §5).
     pub fn max_reward(self) -> u8 {
-        match self {
-            Task::ThreadNeedle => thread_needle::MAX_REWARD,
-        }
+        self.0.max_reward()
     }
 
-    /// Episode duration: 11 s, i.e. 91 policy steps at 8.333 Hz (the paper's evaluation).
+    /// Episode duration, seconds (11 s, 91 policy steps at 8.333 Hz, for thread-needle).
     pub fn episode_duration_s(self) -> f64 {
-        match self {
-            Task::ThreadNeedle => 11.0,
-        }
+        self.0.episode_duration_s()
     }
 
-    /// MJCF files of the task under `assets/`.
-    pub(crate) fn mjcf_files(self) -> &'static [&'static str] {
-        match self {
-            Task::ThreadNeedle => &["tasks/thread_needle.xml"],
-        }
+    /// Length of the `environment_state` observation: 7 per state body.
+    pub fn env_state_dim(self) -> usize {
+        7 * self.0.state_bodies().len()
+    }
+
+    /// Names of the `environment_state` components (`needle_x`, …, `wall_qz`).
+    pub fn env_state_names(self) -> Vec<String> {
+        let parts = ["x", "y", "z", "qw", "qx", "qy", "qz"];
+        self.0.state_bodies().iter().flat_map(|b| parts.iter().map(move |p| format!("{b}_{p}"))).collect()
+    }
+
+    /// Bodies that variants switch on.
+    pub fn optional_objects(self) -> &'static [&'static str] {
+        self.0.optional_bodies()
+    }
+}
+
+impl Default for Task {
+    fn default() -> Self {
+        Task::THREAD_NEEDLE
+    }
+}
+
+impl PartialEq for Task {
+    fn eq(&self, other: &Self) -> bool {
+        self.name() == other.name()
+    }
+}
+
+impl Eq for Task {}
+
+impl std::hash::Hash for Task {
+    fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
+        self.name().hash(state);
+    }
+}
+
+impl std::fmt::Debug for Task {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Task({})", self.name())
+    }
+}
+
+impl Serialize for Task {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for Task {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        name.parse().map_err(serde::de::Error::custom)
     }
 }
 
 impl FromStr for Task {
     type Err = SimError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Task::ALL.into_iter().find(|t| t.name() == s).ok_or_else(|| SimError::UnknownTask {
+        Task::all().find(|t| t.name() == s).ok_or_else(|| SimError::UnknownTask {
             given: s.to_string(),
-            known: Task::ALL.map(Task::name).join(", "),
+            known: Task::all().map(Task::name).collect::<Vec<_>>().join(", "),
         })
     }
 }
@@ -182,23 +315,11 @@ pub struct Layout {
 impl Layout {
     /// Samples the layout of `task` in `variant` for `seed`.
     pub fn sample(task: Task, variant: Variant, seed: u64) -> Layout {
-        match task {
-            Task::ThreadNeedle => thread_needle::sample_layout(variant, seed),
-        }
+        task.def().sample_layout(variant, seed)
     }
 
     /// The pose of the object called `name`.
     pub fn object(&self, name: &str) -> Option<&ObjectPose> {
         self.objects.iter().find(|o| o.name == name)
-    }
-}
-
-impl Task {
-    /// Bodies of the task's file that variants switch on (distractors, adverse object); every
-    /// reset parks them first (AV-ALOHA.md §6.1).
-    pub fn optional_objects(self) -> &'static [&'static str] {
-        match self {
-            Task::ThreadNeedle => &thread_needle::OPTIONAL_OBJECTS,
-        }
     }
 }

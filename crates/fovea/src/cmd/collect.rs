@@ -124,6 +124,7 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
         image_size: size,
         video: profile.video,
         scene_version: Some(fovea_sim::SCENE_VERSION.to_string()),
+        env_state_names: task.env_state_names(),
     };
     let mut writer = DatasetWriter::open_or_create(&a.out, spec)
         .with_context(|| format!("opening the dataset at {}", a.out.display()))?;

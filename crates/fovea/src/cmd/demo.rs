@@ -53,7 +53,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         bar.set_message(variant.name());
         let dir = a.out.join(variant.name());
         let images = sim::render_scene(
-            Task::ThreadNeedle,
+            Task::THREAD_NEEDLE,
             variant,
             VisualProfile::Cpu,
             a.seed,

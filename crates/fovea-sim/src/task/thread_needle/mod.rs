@@ -5,8 +5,11 @@
 //! Frames: world frame for placement. The *wall frame* has its origin on the table at the wall's
 //! centre, x across the 2 cm slab (the direction the needle travels through the hole), z up.
 
-use super::{Layout, LightSetting, ObjectPose, Task, Variant};
-use crate::geometry;
+pub mod expert;
+
+use super::{Contacts, Layout, LightSetting, ObjectPose, Task, TaskDef, Variant};
+use crate::expert::ExpertPlan;
+use crate::{geometry, Env, SimError};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -93,6 +96,56 @@ fn random_yaw(rng: &mut ChaCha8Rng) -> [f64; 4] {
     geometry::yaw_quat(uniform(rng, (0.0, std::f64::consts::TAU)))
 }
 
+/// The task, as the registry holds it.
+pub struct ThreadNeedle;
+
+impl TaskDef for ThreadNeedle {
+    fn name(&self) -> &'static str {
+        "thread-needle"
+    }
+    fn mjcf_file(&self) -> &'static str {
+        "tasks/thread_needle.xml"
+    }
+    fn prompt(&self) -> &'static str {
+        PROMPT
+    }
+    fn max_reward(&self) -> u8 {
+        MAX_REWARD
+    }
+    fn episode_duration_s(&self) -> f64 {
+        // The paper's evaluation: 11 s, 91 policy steps at 8.333 Hz.
+        11.0
+    }
+    fn state_bodies(&self) -> &'static [&'static str] {
+        &["needle", "wall"]
+    }
+    fn optional_bodies(&self) -> &'static [&'static str] {
+        &OPTIONAL_OBJECTS
+    }
+    fn sample_layout(&self, variant: Variant, seed: u64) -> Layout {
+        sample_layout(variant, seed)
+    }
+    fn geom_groups(&self, name: &str) -> u64 {
+        geom_groups(name)
+    }
+    fn sensor_pairs(&self) -> &'static [(&'static str, &'static str)] {
+        &SENSOR_PAIRS
+    }
+    fn reward(&self, contacts: &Contacts, latches: &mut u64) -> u8 {
+        let t = Touches::from_contacts(contacts);
+        if t.pins {
+            *latches |= THREADED;
+        }
+        reward(&t, *latches & THREADED != 0)
+    }
+    fn expert_plan(&self, _env: &Env) -> Result<ExpertPlan, SimError> {
+        Ok(expert::plan())
+    }
+}
+
+/// Latch bit: the needle has been threaded (stage 4, until reset).
+const THREADED: u64 = 1;
+
 /// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`.
 pub fn sample_layout(variant: Variant, seed: u64) -> Layout {
     let mut rng = rng_for(seed, STREAM_OBJECTS);
@@ -139,7 +192,7 @@ pub fn sample_layout(variant: Variant, seed: u64) -> Layout {
         Variant::InDistribution | Variant::Lighting => {}
     }
     let light = if variant == Variant::Lighting { sample_light(seed) } else { LightSetting::DEFAULT };
-    Layout { task: Task::ThreadNeedle, variant, seed, objects, light }
+    Layout { task: Task::THREAD_NEEDLE, variant, seed, objects, light }
 }
 
 /// The paper's randomised light (`randomize_light` in H's sim_env).
@@ -152,40 +205,35 @@ fn sample_light(seed: u64) -> LightSetting {
     LightSetting { directional: false, pos, dir: LightSetting::DEFAULT.dir, ambient, diffuse }
 }
 
-/// What a geom is to the reward, decided once per compiled scene from its name (the
-/// original's name rules: any geom whose name starts with "right"/"left" is that gripper).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum GeomRole {
-    /// The needle box, `needle`.
-    Needle,
-    /// The table box, `table`.
-    Table,
-    /// A part of the wall, `wall-*`.
-    Wall,
-    /// A geom of the right gripper (`right*`: its finger meshes and fingertip spheres).
-    RightGripper,
-    /// A geom of the left gripper.
-    LeftGripper,
-    /// Anything else (unnamed robot links, the frame, distractors, sensors).
-    Other,
-}
+/// Geom groups of the reward (bits of [`geom_groups`]), decided once per compiled scene from
+/// the geom names by the original's rules: any geom whose name starts with "right"/"left" is
+/// that gripper's (its finger meshes and fingertip spheres; other robot geoms are unnamed).
+const NEEDLE: u32 = 0;
+const TABLE: u32 = 1;
+const WALL: u32 = 2;
+const RIGHT_GRIPPER: u32 = 3;
+const LEFT_GRIPPER: u32 = 4;
 
-/// The role of a geom called `name`.
-pub fn geom_role(name: &str) -> GeomRole {
-    match name {
-        "needle" => GeomRole::Needle,
-        "table" => GeomRole::Table,
-        n if n.starts_with("wall-") => GeomRole::Wall,
-        n if n.starts_with("right") => GeomRole::RightGripper,
-        n if n.starts_with("left") => GeomRole::LeftGripper,
-        _ => GeomRole::Other,
-    }
+/// The groups of a geom called `name` (a bit mask).
+pub fn geom_groups(name: &str) -> u64 {
+    let group = match name {
+        "needle" => NEEDLE,
+        "table" => TABLE,
+        n if n.starts_with("wall-") => WALL,
+        n if n.starts_with("right") => RIGHT_GRIPPER,
+        n if n.starts_with("left") => LEFT_GRIPPER,
+        _ => return 0,
+    };
+    1 << group
 }
 
 /// The sensor geoms: the needle's centre slice and the cube in the wall's hole.
 pub const PIN_NEEDLE: &str = "pin-needle";
 /// See [`PIN_NEEDLE`].
 pub const PIN_WALL: &str = "pin-wall";
+
+/// The sensor pairs: the latch (centre slice in the hole's cube), and the needle box in it.
+const SENSOR_PAIRS: [(&str, &str); 2] = [(PIN_NEEDLE, PIN_WALL), ("needle", PIN_WALL)];
 
 /// What the reward reads from one state of the scene.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -205,18 +253,16 @@ pub struct Touches {
 }
 
 impl Touches {
-    /// Records a contact between geoms of roles `a` and `b` (either order).
-    pub fn add_contact(&mut self, a: GeomRole, b: GeomRole) {
-        let other = match (a, b) {
-            (GeomRole::Needle, o) | (o, GeomRole::Needle) => o,
-            _ => return,
-        };
-        match other {
-            GeomRole::RightGripper => self.right = true,
-            GeomRole::LeftGripper => self.left = true,
-            GeomRole::Table => self.table = true,
-            GeomRole::Wall => self.wall = true,
-            GeomRole::Needle | GeomRole::Other => {}
+    /// What the reward reads from the scene's contacts (groups of [`geom_groups`], sensor
+    /// pairs in [`SENSOR_PAIRS`] order).
+    pub fn from_contacts(c: &Contacts) -> Touches {
+        Touches {
+            right: c.touch(NEEDLE, RIGHT_GRIPPER),
+            left: c.touch(NEEDLE, LEFT_GRIPPER),
+            table: c.touch(NEEDLE, TABLE),
+            wall: c.touch(NEEDLE, WALL),
+            pins: c.overlap(0),
+            needle_in_pin: c.overlap(1),
         }
     }
 }
@@ -277,19 +323,38 @@ mod tests {
     }
 
     #[test]
-    fn roles_follow_the_name_rules() {
-        assert_eq!(geom_role("needle"), GeomRole::Needle);
-        assert_eq!(geom_role("right_left_g0"), GeomRole::RightGripper);
-        assert_eq!(geom_role("left_right_finger"), GeomRole::LeftGripper);
-        assert_eq!(geom_role("wall-4"), GeomRole::Wall);
-        assert_eq!(geom_role("pin-wall"), GeomRole::Other);
-        assert_eq!(geom_role(""), GeomRole::Other);
-        let mut t = Touches::default();
-        t.add_contact(GeomRole::Wall, GeomRole::RightGripper);
-        assert_eq!(t, Touches::default(), "contacts without the needle do not count");
-        t.add_contact(GeomRole::RightGripper, GeomRole::Needle);
-        t.add_contact(GeomRole::Needle, GeomRole::Table);
-        assert!(t.right && t.table && !t.left);
+    fn groups_follow_the_name_rules() {
+        assert_eq!(geom_groups("needle"), 1 << NEEDLE);
+        assert_eq!(geom_groups("right_left_g0"), 1 << RIGHT_GRIPPER);
+        assert_eq!(geom_groups("left_right_finger"), 1 << LEFT_GRIPPER);
+        assert_eq!(geom_groups("wall-4"), 1 << WALL);
+        assert_eq!(geom_groups("pin-wall"), 0);
+        assert_eq!(geom_groups(""), 0);
+        let mut c = Contacts::default();
+        c.add(geom_groups("wall-2"), geom_groups("right_right_finger"));
+        assert_eq!(
+            Touches::from_contacts(&c),
+            Touches::default(),
+            "contacts without the needle do not count"
+        );
+        c.add(geom_groups("right_left_g1"), geom_groups("needle"));
+        c.add(geom_groups("needle"), geom_groups("table"));
+        c.set_overlap(1, true);
+        let t = Touches::from_contacts(&c);
+        assert!(t.right && t.table && !t.left && !t.wall && t.needle_in_pin && !t.pins, "{t:?}");
+    }
+
+    #[test]
+    fn the_latch_is_set_by_the_pins_and_kept() {
+        let mut latches = 0;
+        let mut c = Contacts::default();
+        c.set_overlap(0, true);
+        assert_eq!(ThreadNeedle.reward(&c, &mut latches), 4);
+        assert_eq!(ThreadNeedle.reward(&Contacts::default(), &mut latches), 4, "latched");
+        let mut handed = Contacts::default();
+        handed.add(geom_groups("needle"), geom_groups("left_left_finger"));
+        assert_eq!(ThreadNeedle.reward(&handed, &mut latches), 5);
+        assert_eq!(ThreadNeedle.reward(&handed, &mut 0), 0, "no latch, no hand-over");
     }
 
     #[test]
