@@ -136,10 +136,13 @@ pub struct DatasetSpec {
     /// Names of the `observation.environment_state` components: the task's
     /// ([`fovea_sim::Task::env_state_names`]); their count is the feature's dimension.
     pub env_state_names: Vec<String>,
+    /// The simulated task that recorded it (`thread-needle`, …), stored in
+    /// [`FOVEA_META_PATH`]; `None` for data from elsewhere.
+    pub task: Option<String>,
 }
 
 /// fovea's own metadata beside LeRobot's (LeRobot warns about unknown info.json fields, so
-/// they live in their own file): `{"scene_version": ...}`.
+/// they live in their own file): `{"scene_version": ..., "task": ...}`.
 pub const FOVEA_META_PATH: &str = "meta/fovea.json";
 
 /// Where one episode's frames of a video feature are: file (chunk, index) and time span.
@@ -544,10 +547,10 @@ impl DatasetWriter {
             "video_path": if self.spec.video { json!(VIDEO_PATH) } else { Value::Null },
             "features": Self::info_features(&self.spec),
         });
-        if let Some(version) = &self.spec.scene_version {
+        if self.spec.scene_version.is_some() || self.spec.task.is_some() {
             let path = root.join(FOVEA_META_PATH);
-            write_atomic(&path, json!({ "scene_version": version }).to_string().as_bytes())
-                .map_err(|e| file_err(&path, e))?;
+            let meta = json!({ "scene_version": self.spec.scene_version, "task": self.spec.task });
+            write_atomic(&path, meta.to_string().as_bytes()).map_err(|e| file_err(&path, e))?;
         }
         if self.spec.format == DatasetFormat::V2_1 {
             info["data_path"] = json!(DATA_PATH_V2_1);

@@ -235,7 +235,13 @@ impl Dataset {
             video,
             scene_version: self.scene_version().map(String::from),
             env_state_names: self.env_state_names(),
+            task: self.task().map(String::from),
         }
+    }
+
+    /// The simulated task that recorded the dataset, if it says.
+    pub fn task(&self) -> Option<&str> {
+        self.fovea_meta["task"].as_str()
     }
 
     /// Names of the `observation.environment_state` components as info.json declares them

@@ -14,7 +14,7 @@ use crate::metrics::{aggregate, Aggregate, EpisodeResult};
 use crate::rollout::{run_rollouts, Agent, ExpertAgent, PolicyAgent, RolloutConfig, RolloutError};
 use crate::seeds::seeds;
 use fovea_policy::train::{load_policy, TrainError, Weights};
-use fovea_sim::Variant;
+use fovea_sim::{Task, Variant};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -78,6 +78,9 @@ impl Default for EvalOptions {
 /// `eval.json`: what the folder evaluates. A resumed evaluation must match it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EvalInfo {
+    /// The task (evaluations written before tasks were recorded are thread-needle's).
+    #[serde(default)]
+    pub task: Task,
     /// Checkpoint folder, or `expert`.
     pub agent: String,
     /// Training step of the checkpoint (0 for the expert).
@@ -133,6 +136,7 @@ pub fn evaluate_checkpoint(
         ((fw as f64 * rw as f64 / w as f64) as i32, (fh as f64 * rh as f64 / h as f64) as i32)
     });
     let eval_info = EvalInfo {
+        task: options.rollout.task,
         agent: checkpoint.display().to_string(),
         step: info.step,
         policy_variant: policy.config.variant.to_string(),
@@ -154,6 +158,7 @@ pub fn evaluate_expert(
     on_episode: impl FnMut(&EpisodeResult, usize, usize),
 ) -> Result<EvalSummary, EvalError> {
     let info = EvalInfo {
+        task: options.rollout.task,
         agent: "expert".into(),
         step: 0,
         policy_variant: "expert".into(),

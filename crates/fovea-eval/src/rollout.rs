@@ -10,7 +10,7 @@ use fovea_policy::Policy;
 use fovea_sim::expert::GazingExpert;
 use fovea_sim::gaze::GazeConfig;
 use fovea_sim::robot::ACTION_DIM;
-use fovea_sim::{Camera, Env, EnvConfig, Image, Observation, SimError, Variant};
+use fovea_sim::{Camera, Env, EnvConfig, Image, Observation, SimError, Task, Variant};
 use std::collections::VecDeque;
 use tch::{Kind, Tensor};
 
@@ -28,6 +28,8 @@ pub enum RolloutError {
 /// How rollouts run.
 #[derive(Clone, Debug)]
 pub struct RolloutConfig {
+    /// The task. Default: thread-needle.
+    pub task: Task,
     /// Environments side by side.
     pub envs: usize,
     /// Rendered image size (width, height): the training dataset's (SPEC: 320×240); the
@@ -41,7 +43,13 @@ pub struct RolloutConfig {
 
 impl Default for RolloutConfig {
     fn default() -> Self {
-        RolloutConfig { envs: 10, image_size: (320, 240), media_episodes: 2, max_steps: None }
+        RolloutConfig {
+            task: Task::default(),
+            envs: 10,
+            image_size: (320, 240),
+            media_episodes: 2,
+            max_steps: None,
+        }
     }
 }
 
@@ -107,7 +115,9 @@ pub fn run_rollouts(
 ) -> Result<(), RolloutError> {
     let n_envs = config.envs.clamp(1, seeds.len().max(1));
     let (w, h) = config.image_size;
-    let mut env_cfg = EnvConfig::policy().with_cameras(vec![Camera::ZedLeft]).with_image_size(w, h);
+    let mut env_cfg = EnvConfig { task: config.task, ..EnvConfig::policy() }
+        .with_cameras(vec![Camera::ZedLeft])
+        .with_image_size(w, h);
     if let Some(m) = config.max_steps {
         env_cfg = env_cfg.with_max_steps(m);
     }

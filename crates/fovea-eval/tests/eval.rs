@@ -25,7 +25,13 @@ fn the_expert_through_the_rollout_path_succeeds_as_it_does_in_collection() {
     let options = EvalOptions {
         variants: vec![Variant::InDistribution, Variant::Distractors],
         episodes: 2,
-        rollout: RolloutConfig { envs: 2, image_size: (64, 48), media_episodes: 0, max_steps: None },
+        rollout: RolloutConfig {
+            envs: 2,
+            image_size: (64, 48),
+            media_episodes: 0,
+            max_steps: None,
+            ..Default::default()
+        },
         ..Default::default()
     };
     let s = evaluate_expert(&out, &options, |_, _, _| {}).unwrap();
@@ -77,6 +83,7 @@ fn tiny_checkpoint(dir: &Path) -> PathBuf {
             frames: 30,
             has_gaze: true,
             scene_version: Some(fovea_sim::SCENE_VERSION.into()),
+            task: None,
             image_size: (64, 48),
         },
         stats,
@@ -97,7 +104,13 @@ fn policy_rollouts_are_reproducible_resumable_and_illustrated() {
     let opts = |envs, episodes| EvalOptions {
         variants: vec![Variant::Distractors],
         episodes,
-        rollout: RolloutConfig { envs, image_size: (64, 48), media_episodes: 1, max_steps: Some(12) },
+        rollout: RolloutConfig {
+            envs,
+            image_size: (64, 48),
+            media_episodes: 1,
+            max_steps: Some(12),
+            ..Default::default()
+        },
         device: tch::Device::Cpu,
         ..Default::default()
     };

@@ -72,6 +72,10 @@ pub struct DatasetInfo {
     /// The simulation scene that recorded it (`None`: not recorded).
     #[serde(default)]
     pub scene_version: Option<String>,
+    /// The simulated task that recorded it (`None`: not recorded, i.e. thread-needle for
+    /// fovea's own older datasets).
+    #[serde(default)]
+    pub task: Option<String>,
     /// Recorded image size (width, height): evaluation renders at it and resizes as training
     /// did.
     #[serde(default = "recorded_image_size")]

@@ -64,6 +64,7 @@ fn info(cache: &FrameCache, has_gaze: bool) -> DatasetInfo {
         frames: cache.len(),
         has_gaze,
         scene_version: None,
+        task: None,
         image_size: cache.image_size,
     }
 }

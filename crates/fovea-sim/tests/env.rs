@@ -205,7 +205,7 @@ fn bad_actions_are_errors_not_clamps() {
 #[test]
 fn bad_names_and_sizes_are_clear_errors() {
     let err = "threadneedle".parse::<fovea_sim::Task>().unwrap_err().to_string();
-    assert_eq!(err, "unknown task 'threadneedle'; known tasks: thread-needle");
+    assert_eq!(err, "unknown task 'threadneedle'; known tasks: thread-needle, cube-transfer");
     let err = "distractor".parse::<Variant>().unwrap_err().to_string();
     assert!(err.contains("known variants: in-distribution, distractors, adverse, lighting"), "{err}");
     let err = Camera::parse_list("zed_cam_middle").unwrap_err().to_string();

@@ -46,3 +46,14 @@ fn synthetic_gaze_is_deterministic_in_range_and_moves() {
     let mean_disparity: f32 = a.iter().map(|g| g[0] - g[2]).sum::<f32>() / a.len() as f32;
     assert!(mean_disparity > 0.0, "{mean_disparity}");
 }
+
+#[test]
+fn every_task_has_an_expert_that_succeeds_at_the_recording_rate() {
+    for task in fovea_sim::Task::all() {
+        let mut env = Env::new(EnvConfig { task, ..EnvConfig::recording() }.with_cameras(vec![])).unwrap();
+        for variant in [Variant::InDistribution, Variant::Distractors] {
+            let (s, _) = run(&mut env, 3, variant);
+            assert!(s.success && s.max_reward == task.max_reward(), "{task} {variant}: {s:?}");
+        }
+    }
+}

@@ -186,6 +186,7 @@ impl Session {
             video: false,
             scene_version: Some(fovea_sim::SCENE_VERSION.to_string()),
             env_state_names: config.task.env_state_names(),
+            task: Some(config.task.name().to_string()),
         };
         let writer = DatasetWriter::open_or_create(&config.out, spec)?;
         let mut env_config = EnvConfig { task: config.task, ..EnvConfig::recording() }

@@ -269,3 +269,85 @@ fn a_dataset_in_the_published_av_aloha_schema_trains_and_evaluates_directly() {
     assert!(out.contains("0/1") && !out.contains("warning"), "{out}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A second task through the same commands: its dataset records the task and its own
+/// environment-state layout, training works on it, and evaluation runs in that task (and
+/// refuses another). Thread-needle goes through the same path in the test above.
+#[test]
+fn another_task_collects_trains_and_evaluates_in_its_own_task() {
+    let dir = tempdir("cube");
+    let data = dir.join("data");
+    let run = dir.join("run");
+    let (d, r) = (data.to_str().unwrap(), run.to_str().unwrap());
+    std::env::set_var("FOVEA_CACHE", dir.join("cache"));
+    let out = ok(&fovea(&[
+        "collect",
+        "scripted",
+        "--task",
+        "cube-transfer",
+        "--episodes",
+        "1",
+        "--out",
+        d,
+        "--cameras",
+        "zed_cam_left",
+        "--width",
+        "64",
+        "--height",
+        "48",
+    ]));
+    assert!(out.contains("expert success 1/1"), "{out}");
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data.join("meta/info.json")).unwrap()).unwrap();
+    let env_state = &info["features"]["observation.environment_state"];
+    assert_eq!(env_state["shape"], serde_json::json!([7]), "the cube's pose only");
+    assert_eq!(env_state["names"][0], "cube_x");
+    assert!(ok(&fovea(&["dataset", "info", d])).contains("pick red cube"));
+    ok(&fovea(&[
+        "train",
+        "--dataset",
+        d,
+        "--variant",
+        "crop+1obs",
+        "--preset",
+        "tiny",
+        "--out",
+        r,
+        "--steps",
+        "3",
+        "--device",
+        "cpu",
+        "--threads",
+        "1",
+        "--quiet",
+    ]));
+    let eval = |extra: &[&str]| {
+        let mut args = vec![
+            "eval",
+            "--checkpoint",
+            r,
+            "--variants",
+            "distractors",
+            "--episodes",
+            "1",
+            "--envs",
+            "1",
+            "--max-steps",
+            "3",
+            "--media",
+            "0",
+            "--device",
+            "cpu",
+        ];
+        args.extend_from_slice(extra);
+        fovea(&args)
+    };
+    let out = ok(&eval(&[]));
+    assert!(out.contains("distractors") && out.contains("0/1"), "{out}");
+    let summary = std::fs::read_to_string(run.join("eval/000003/eval.json")).unwrap();
+    assert!(summary.contains("\"task\": \"cube-transfer\""), "{summary}");
+    let refused = fails(&eval(&["--task", "thread-needle", "--out", dir.join("wrong").to_str().unwrap()]));
+    assert!(refused.contains("was trained on cube-transfer data"), "{refused}");
+    assert!(fails(&eval(&["--task", "cubes"])).contains("known tasks: thread-needle, cube-transfer"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -7,6 +7,8 @@
 //! environment state, a reward function over contacts, a plan for the expert). Adding a task is
 //! one module, its MJCF under `assets/tasks/`, and one line in [`REGISTRY`] (docs/sim.md).
 
+pub mod cube_transfer;
+pub mod placement;
 pub mod thread_needle;
 
 use crate::expert::ExpertPlan;
@@ -15,7 +17,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::str::FromStr;
 
 /// Every task fovea simulates, by name. Adding a task: one line here.
-pub const REGISTRY: &[&dyn TaskDef] = &[&thread_needle::ThreadNeedle];
+pub const REGISTRY: &[&dyn TaskDef] = &[&thread_needle::ThreadNeedle, &cube_transfer::CubeTransfer];
 
 /// What a task is to the rest of fovea. Implemented once per task module.
 pub trait TaskDef: Sync + 'static {
@@ -103,6 +105,8 @@ pub struct Task(&'static dyn TaskDef);
 impl Task {
     /// Thread a needle through the hole of a wall and hand it over (AV-ALOHA.md §5.2).
     pub const THREAD_NEEDLE: Task = Task(&thread_needle::ThreadNeedle);
+    /// Pick a red cube up with the right gripper and hand it to the left (AV-ALOHA.md §5.7).
+    pub const CUBE_TRANSFER: Task = Task(&cube_transfer::CubeTransfer);
 
     /// All tasks, in registry order.
     pub fn all() -> impl Iterator<Item = Task> {

@@ -29,6 +29,9 @@ pub struct AblationConfig {
     /// Scripted demonstrations to collect when the dataset is missing (0: never collect).
     #[serde(default)]
     pub collect_episodes: u64,
+    /// Task of the collected demonstrations (evaluation uses the dataset's task).
+    #[serde(default)]
+    pub task: fovea_sim::Task,
     /// Output folder: one run folder per variant, and `report/`.
     pub out: PathBuf,
     /// Size preset of every run.
@@ -112,7 +115,7 @@ pub fn run_config(c: &AblationConfig) -> Result<PathBuf> {
             );
         }
         println!("collecting {} scripted demonstrations into {}", c.collect_episodes, c.dataset.display());
-        collect::scripted(&ScriptedArgs::stereo(c.collect_episodes, c.dataset.clone()))?;
+        collect::scripted(&ScriptedArgs::stereo(c.task, c.collect_episodes, c.dataset.clone()))?;
     }
     let mut runs = Vec::new();
     for v in &c.variants {

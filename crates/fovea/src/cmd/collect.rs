@@ -74,10 +74,10 @@ impl Profile {
 }
 
 impl ScriptedArgs {
-    /// Thread-needle in distribution, both stereo cameras at 320x240 (the demo's settings).
-    pub fn stereo(episodes: u64, out: PathBuf) -> Self {
+    /// `task` in distribution, both stereo cameras at 320x240 (the demo's settings).
+    pub fn stereo(task: Task, episodes: u64, out: PathBuf) -> Self {
         ScriptedArgs {
-            task: "thread-needle".into(),
+            task: task.name().into(),
             variant: "in-distribution".into(),
             episodes,
             out,
@@ -125,6 +125,7 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
         video: profile.video,
         scene_version: Some(fovea_sim::SCENE_VERSION.to_string()),
         env_state_names: task.env_state_names(),
+        task: Some(task.name().to_string()),
     };
     let mut writer = DatasetWriter::open_or_create(&a.out, spec)
         .with_context(|| format!("opening the dataset at {}", a.out.display()))?;

@@ -24,6 +24,9 @@ pub struct DemoArgs {
     /// Output folder.
     #[arg(long, default_value = "out/demo")]
     out: PathBuf,
+    /// Task (thread-needle, cube-transfer).
+    #[arg(long, default_value = "thread-needle")]
+    task: String,
     /// Reset seed of the rendered scenes.
     #[arg(long, default_value_t = 7)]
     seed: u64,
@@ -43,6 +46,7 @@ pub struct DemoArgs {
 
 /// Runs the demo.
 pub fn run(a: DemoArgs) -> Result<()> {
+    let task: Task = a.task.parse()?;
     let bar = ProgressBar::new(Variant::ALL.len() as u64).with_style(
         ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} {msg} ({elapsed}, eta {eta})")?
             .progress_chars("=> "),
@@ -53,7 +57,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         bar.set_message(variant.name());
         let dir = a.out.join(variant.name());
         let images = sim::render_scene(
-            Task::THREAD_NEEDLE,
+            task,
             variant,
             VisualProfile::Cpu,
             a.seed,
@@ -81,14 +85,14 @@ pub fn run(a: DemoArgs) -> Result<()> {
             std::fs::remove_dir_all(&old)?;
         }
     }
-    collect::scripted(&ScriptedArgs::stereo(a.episodes, data.clone()))?;
+    collect::scripted(&ScriptedArgs::stereo(task, a.episodes, data.clone()))?;
     dataset::run(DatasetCommand::Validate(dataset::ValidateArgs::new(data.clone())))?;
     let strip = a.out.join("demonstration_with_gaze.png");
     dataset::run(DatasetCommand::Show(dataset::ShowArgs::new(data.clone(), 0, strip)))?;
 
     sim::run(sim::SimCommand::Bench(BenchArgs::quick()))?;
     println!("dataset (LeRobot v3.0, loads in Python LeRobot): {}", data.display());
-    teleop::bot_through_server(&a.out.join("teleop"), 1)?;
+    teleop::bot_through_server(task, &a.out.join("teleop"), 1)?;
 
     let run = a.out.join("runs").join(&a.variant);
     let mut t = TrainArgs::new(data.clone(), &a.variant, "cpu", run.clone());

@@ -9,7 +9,7 @@ use fovea_eval::evaluate::{
 };
 use fovea_eval::rollout::RolloutConfig;
 use fovea_policy::train::{list_checkpoints, read_run_info, run_dir_of, Weights};
-use fovea_sim::Variant;
+use fovea_sim::{Task, Variant};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
@@ -22,6 +22,10 @@ pub struct EvalArgs {
     /// Evaluate the scripted expert through the same rollout path instead of a policy.
     #[arg(long, conflicts_with = "checkpoint")]
     pub expert: bool,
+    /// Task (thread-needle, cube-transfer). Default: the task of the checkpoint's training
+    /// data (thread-needle for the expert); another task than that is refused.
+    #[arg(long)]
+    pub task: Option<String>,
     /// Task variants, comma-separated (in-distribution, distractors, adverse, lighting).
     #[arg(long, default_value = "in-distribution,distractors,adverse")]
     pub variants: String,
@@ -63,6 +67,7 @@ impl EvalArgs {
         EvalArgs {
             checkpoint: Some(checkpoint),
             expert: false,
+            task: None,
             variants: variants.into(),
             episodes,
             envs: 10,
@@ -122,6 +127,10 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
         variants: parse_variants(&a.variants)?,
         episodes: a.episodes,
         rollout: RolloutConfig {
+            task: match &a.task {
+                Some(t) => t.parse()?,
+                None => Task::default(),
+            },
             envs: a.envs,
             media_episodes: a.media,
             max_steps: a.max_steps,
@@ -143,6 +152,16 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
     if let Some(run) = &run {
         let info = read_run_info(run)?;
         options.rollout.image_size = info.dataset.image_size;
+        // Datasets that record no task are fovea's own older thread-needle ones.
+        let trained: Task = info.dataset.task.as_deref().unwrap_or(Task::THREAD_NEEDLE.name()).parse()?;
+        if a.task.is_some() && options.rollout.task != trained {
+            bail!(
+                "{} was trained on {trained} data; it cannot be evaluated on {} (leave out --task to use {trained})",
+                run.display(),
+                options.rollout.task
+            );
+        }
+        options.rollout.task = trained;
         let what = format!("the training data of {}", run.display());
         if let Some(warning) = fovea_sim::scene_version_mismatch(&what, info.dataset.scene_version.as_deref())
         {

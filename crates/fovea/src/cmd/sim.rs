@@ -80,6 +80,9 @@ pub struct BenchArgs {
     /// Visual profile: cpu (no shadows, no multisampling) or quality (the original's).
     #[arg(long, default_value = "cpu")]
     visual: String,
+    /// Task name.
+    #[arg(long, default_value = "thread-needle")]
+    task: String,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
@@ -99,6 +102,7 @@ impl BenchArgs {
             height: 240,
             variant: "in-distribution".into(),
             visual: "cpu".into(),
+            task: "thread-needle".into(),
             json: false,
             actions_out: None,
         }
@@ -207,8 +211,10 @@ pub struct BenchReport {
 pub fn measure(a: &BenchArgs) -> Result<BenchReport> {
     let variant: Variant = a.variant.parse()?;
     let visual = VisualProfile::parse(&a.visual)?;
-    let config =
-        EnvConfig { visual, ..EnvConfig::policy() }.with_cameras(vec![]).with_image_size(a.width, a.height);
+    let task: Task = a.task.parse()?;
+    let config = EnvConfig { task, visual, ..EnvConfig::policy() }
+        .with_cameras(vec![])
+        .with_image_size(a.width, a.height);
     let mut env = Env::new(config)?;
     env.reset(0, variant)?;
     let ticks = 250;
@@ -226,7 +232,7 @@ pub fn measure(a: &BenchArgs) -> Result<BenchReport> {
         render_fps.push((cam.name().to_string(), a.frames as f64 / t.elapsed().as_secs_f64()));
     }
 
-    let config = EnvConfig { visual, ..EnvConfig::policy() }
+    let config = EnvConfig { task, visual, ..EnvConfig::policy() }
         .with_cameras(vec![Camera::ZedLeft])
         .with_image_size(a.width, a.height);
     let mut env = Env::new(config.with_max_steps(u32::MAX))?;

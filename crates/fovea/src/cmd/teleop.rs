@@ -176,8 +176,9 @@ fn bot(a: &BotArgs) -> Result<()> {
 
 /// The scripted bot records `episodes` episodes through a lockstep server on a free loopback
 /// port into `out` (the demo's look at the teleoperation path; no browser needed).
-pub fn bot_through_server(out: &std::path::Path, episodes: u64) -> Result<()> {
+pub fn bot_through_server(task: fovea_sim::Task, out: &std::path::Path, episodes: u64) -> Result<()> {
     let mut session = SessionConfig::new(out.to_path_buf());
+    session.task = task;
     session.max_steps = Some(1500);
     let server = Server::start(ServeConfig {
         session,

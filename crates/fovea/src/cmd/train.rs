@@ -169,6 +169,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
             frames,
             has_gaze: dataset.has_feature("left_eye"),
             scene_version: dataset.scene_version().map(String::from),
+            task: dataset.task().map(String::from),
             image_size: dataset.spec().image_size,
         },
         stats,

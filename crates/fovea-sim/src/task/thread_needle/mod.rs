@@ -7,11 +7,13 @@
 
 pub mod expert;
 
+use super::placement::{
+    paper_light, place_adverse, place_distractors, rng_for, uniform, PlacementBox, STREAM_DISTRACTORS,
+    STREAM_OBJECTS,
+};
 use super::{Contacts, Layout, LightSetting, ObjectPose, Task, TaskDef, Variant};
 use crate::expert::ExpertPlan;
-use crate::{geometry, Env, SimError};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use crate::{Env, SimError};
 
 /// The prompt stored as each episode's task (G's PROMPTS).
 pub const PROMPT: &str = "thread needle through wall";
@@ -49,52 +51,12 @@ pub const HOLE: Hole = Hole { half_width_m: 0.015, z_range_m: (0.035, 0.065), ha
 /// Bodies the variants switch on, in the task file's order.
 pub const OPTIONAL_OBJECTS: [&str; 4] = ["distractor1", "distractor2", "distractor3", "adverse"];
 
-const DISTRACTORS: [&str; 3] = ["distractor1", "distractor2", "distractor3"];
-const DISTRACTOR_X_RANGE_M: (f64, f64) = (0.15, 0.30);
-const DISTRACTOR_Y_RANGE_M: (f64, f64) = (-0.075, 0.15);
-/// Distance a distractor keeps from the needle and from each other (strictly more).
-pub const DISTRACTOR_MIN_DIST_M: f64 = 0.10;
-/// Tries per distractor before the whole set is drawn again.
-const DISTRACTOR_TRIES: usize = 50;
-
-const ADVERSE: &str = "adverse";
-const ADVERSE_X_RANGE_M: (f64, f64) = (0.15, 0.25);
-const ADVERSE_Y_RANGE_M: (f64, f64) = (-0.075, 0.15);
-/// Distance the adverse object keeps from the needle (strictly more).
-pub const ADVERSE_MIN_DIST_M: f64 = 0.08;
-
-/// The paper's light randomisation (H): a spot light at x, y ∈ U[−0.3, 0.3], z 1.5, shining
-/// down; ambient U[0, 1] and diffuse U[0.1, 1] per channel.
-const LIGHT_XY_RANGE_M: (f64, f64) = (-0.3, 0.3);
-const LIGHT_Z_M: f64 = 1.5;
-const LIGHT_AMBIENT_RANGE: (f64, f64) = (0.0, 1.0);
-const LIGHT_DIFFUSE_RANGE: (f64, f64) = (0.1, 1.0);
-
-/// Random-number streams: one per concern, so that the needle and wall of a seed are the same
-/// in every variant, and the variants only add their own draws. (The original draws from
-/// NumPy's unseeded global generator, so its resets cannot be reproduced; ours can.)
-const STREAM_OBJECTS: u64 = 0;
-const STREAM_DISTRACTORS: u64 = 1;
-const STREAM_LIGHTS: u64 = 2;
-
-fn rng_for(seed: u64, stream: u64) -> ChaCha8Rng {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(stream);
-    rng
-}
-
-fn uniform(rng: &mut ChaCha8Rng, (lo, hi): (f64, f64)) -> f64 {
-    rng.gen_range(lo..hi)
-}
-
-/// Distance between two placements; both lie at z = 0, so this is the original's 3-D norm.
-fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-}
-
-fn random_yaw(rng: &mut ChaCha8Rng) -> [f64; 4] {
-    geometry::yaw_quat(uniform(rng, (0.0, std::f64::consts::TAU)))
-}
+/// Where the distractors go: right of the wall, at least 10 cm from the needle and each other.
+pub const DISTRACTOR_BOX: PlacementBox =
+    PlacementBox { x_m: (0.15, 0.30), y_m: (-0.075, 0.15), min_dist_m: 0.10 };
+/// Where the adverse object goes: at least 8 cm from the needle.
+pub const ADVERSE_BOX: PlacementBox =
+    PlacementBox { x_m: (0.15, 0.25), y_m: (-0.075, 0.15), min_dist_m: 0.08 };
 
 /// The task, as the registry holds it.
 pub struct ThreadNeedle;
@@ -158,51 +120,12 @@ pub fn sample_layout(variant: Variant, seed: u64) -> Layout {
     ];
     let mut rng = rng_for(seed, STREAM_DISTRACTORS);
     match variant {
-        Variant::Distractors => {
-            // As the original: up to 50 tries per object, and the whole list restarts when one
-            // finds no place; all positions first, then the three yaws.
-            let mut placed: Vec<[f64; 3]> = Vec::new();
-            while placed.len() < DISTRACTORS.len() {
-                let found = (0..DISTRACTOR_TRIES).find_map(|_| {
-                    let p = [
-                        uniform(&mut rng, DISTRACTOR_X_RANGE_M),
-                        uniform(&mut rng, DISTRACTOR_Y_RANGE_M),
-                        0.0,
-                    ];
-                    let free = dist(p, needle) > DISTRACTOR_MIN_DIST_M
-                        && placed.iter().all(|q| dist(p, *q) > DISTRACTOR_MIN_DIST_M);
-                    free.then_some(p)
-                });
-                match found {
-                    Some(p) => placed.push(p),
-                    None => placed.clear(),
-                }
-            }
-            for (name, pos) in DISTRACTORS.iter().zip(placed) {
-                objects.push(ObjectPose { name: (*name).into(), pos, quat: random_yaw(&mut rng) });
-            }
-        }
-        Variant::Adverse => loop {
-            let p = [uniform(&mut rng, ADVERSE_X_RANGE_M), uniform(&mut rng, ADVERSE_Y_RANGE_M), 0.0];
-            if dist(p, needle) > ADVERSE_MIN_DIST_M {
-                objects.push(ObjectPose { name: ADVERSE.into(), pos: p, quat: random_yaw(&mut rng) });
-                break;
-            }
-        },
+        Variant::Distractors => objects.extend(place_distractors(&mut rng, &DISTRACTOR_BOX, &[needle])),
+        Variant::Adverse => objects.push(place_adverse(&mut rng, &ADVERSE_BOX, &[needle])),
         Variant::InDistribution | Variant::Lighting => {}
     }
-    let light = if variant == Variant::Lighting { sample_light(seed) } else { LightSetting::DEFAULT };
+    let light = if variant == Variant::Lighting { paper_light(seed) } else { LightSetting::DEFAULT };
     Layout { task: Task::THREAD_NEEDLE, variant, seed, objects, light }
-}
-
-/// The paper's randomised light (`randomize_light` in H's sim_env).
-fn sample_light(seed: u64) -> LightSetting {
-    let mut rng = rng_for(seed, STREAM_LIGHTS);
-    let pos = [uniform(&mut rng, LIGHT_XY_RANGE_M), uniform(&mut rng, LIGHT_XY_RANGE_M), LIGHT_Z_M];
-    let mut channels = |range| [0; 3].map(|_| uniform(&mut rng, range) as f32);
-    let ambient = channels(LIGHT_AMBIENT_RANGE);
-    let diffuse = channels(LIGHT_DIFFUSE_RANGE);
-    LightSetting { directional: false, pos, dir: LightSetting::DEFAULT.dir, ambient, diffuse }
 }
 
 /// Geom groups of the reward (bits of [`geom_groups`]), decided once per compiled scene from
@@ -296,6 +219,7 @@ pub fn reward(t: &Touches, threaded: bool) -> u8 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::task::placement::{dist, DISTRACTORS};
 
     #[test]
     fn reward_on_hand_made_touch_sets() {
@@ -376,27 +300,26 @@ mod tests {
                         for (i, o) in extra.iter().enumerate() {
                             assert_eq!(o.name, DISTRACTORS[i]);
                             assert!(
-                                within(o.pos[0], DISTRACTOR_X_RANGE_M)
-                                    && within(o.pos[1], DISTRACTOR_Y_RANGE_M)
+                                within(o.pos[0], DISTRACTOR_BOX.x_m) && within(o.pos[1], DISTRACTOR_BOX.y_m)
                             );
-                            assert!(dist(o.pos, needle) > DISTRACTOR_MIN_DIST_M);
+                            assert!(dist(o.pos, needle) > DISTRACTOR_BOX.min_dist_m);
                             for other in &extra[i + 1..] {
-                                assert!(dist(o.pos, other.pos) > DISTRACTOR_MIN_DIST_M);
+                                assert!(dist(o.pos, other.pos) > DISTRACTOR_BOX.min_dist_m);
                             }
                         }
                     }
                     Variant::Adverse => {
                         assert_eq!(extra.len(), 1);
                         let o = extra[0];
-                        assert!(within(o.pos[0], ADVERSE_X_RANGE_M) && within(o.pos[1], ADVERSE_Y_RANGE_M));
-                        assert!(dist(o.pos, needle) > ADVERSE_MIN_DIST_M);
+                        assert!(within(o.pos[0], ADVERSE_BOX.x_m) && within(o.pos[1], ADVERSE_BOX.y_m));
+                        assert!(dist(o.pos, needle) > ADVERSE_BOX.min_dist_m);
                     }
                     _ => assert!(extra.is_empty()),
                 }
                 if variant == Variant::Lighting {
                     let light = l.light;
                     assert!(!light.directional);
-                    assert!(within(light.pos[0], LIGHT_XY_RANGE_M) && within(light.pos[1], LIGHT_XY_RANGE_M));
+                    assert!(within(light.pos[0], (-0.3, 0.3)) && within(light.pos[1], (-0.3, 0.3)));
                     assert!(light.ambient.iter().all(|c| (0.0..1.0).contains(c)));
                     assert!(light.diffuse.iter().all(|c| (0.1..1.0).contains(c)));
                 } else {

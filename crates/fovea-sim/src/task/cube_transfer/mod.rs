@@ -1,0 +1,201 @@
+//! The cube-transfer task of AV-ALOHA (../shared/AV-ALOHA.md §5.7, §6): the right gripper picks
+//! a red 3 cm cube up and hands it to the left gripper in the air. Placement of the cube, the
+//! distractors and the adverse object; the paper's light randomisation; the four reward stages
+//! on named contacts with the original's grasp latch.
+
+pub mod expert;
+
+use super::placement::{
+    paper_light, place_adverse, place_distractors, rng_for, uniform, PlacementBox, STREAM_DISTRACTORS,
+    STREAM_OBJECTS,
+};
+use super::{Contacts, Layout, LightSetting, ObjectPose, Task, TaskDef, Variant};
+use crate::expert::ExpertPlan;
+use crate::{Env, SimError};
+
+/// The prompt stored as each episode's task (G's PROMPTS; "pick cube" before 2025-05-29).
+pub const PROMPT: &str = "pick red cube";
+/// Reward stage of success.
+pub const MAX_REWARD: u8 = 4;
+
+/// Half edge of the cube, metres.
+pub const CUBE_HALF_M: f64 = 0.015;
+/// Height of the cube's centre above its body origin, metres (the original's geom offset).
+pub const CUBE_CENTRE_Z_M: f64 = 0.02;
+/// Cube placement range, world x and y, metres (z 0, yaw 0).
+pub const CUBE_X_RANGE_M: (f64, f64) = (-0.05, 0.05);
+/// See [`CUBE_X_RANGE_M`].
+pub const CUBE_Y_RANGE_M: (f64, f64) = (0.05, 0.15);
+
+/// Bodies the variants switch on, in the task file's order.
+pub const OPTIONAL_OBJECTS: [&str; 4] = ["distractor1", "distractor2", "distractor3", "adverse"];
+/// Where distractors and the adverse object go: the cube's box scaled ×2, 8 cm from the cube
+/// and from each other.
+pub const DISTRACTOR_BOX: PlacementBox = PlacementBox { x_m: (-0.1, 0.1), y_m: (0.0, 0.2), min_dist_m: 0.08 };
+
+/// The task, as the registry holds it.
+pub struct CubeTransfer;
+
+impl TaskDef for CubeTransfer {
+    fn name(&self) -> &'static str {
+        "cube-transfer"
+    }
+    fn mjcf_file(&self) -> &'static str {
+        "tasks/cube_transfer.xml"
+    }
+    fn prompt(&self) -> &'static str {
+        PROMPT
+    }
+    fn max_reward(&self) -> u8 {
+        MAX_REWARD
+    }
+    fn episode_duration_s(&self) -> f64 {
+        // The follow-up's evaluation: 50 steps at 8.333 Hz.
+        6.0
+    }
+    fn state_bodies(&self) -> &'static [&'static str] {
+        &["cube"]
+    }
+    fn optional_bodies(&self) -> &'static [&'static str] {
+        &OPTIONAL_OBJECTS
+    }
+    fn sample_layout(&self, variant: Variant, seed: u64) -> Layout {
+        sample_layout(variant, seed)
+    }
+    fn geom_groups(&self, name: &str) -> u64 {
+        geom_groups(name)
+    }
+    fn sensor_pairs(&self) -> &'static [(&'static str, &'static str)] {
+        &[]
+    }
+    fn reward(&self, contacts: &Contacts, latches: &mut u64) -> u8 {
+        let t = Touches {
+            right: contacts.touch(CUBE, RIGHT_GRIPPER),
+            left: contacts.touch(CUBE, LEFT_GRIPPER),
+            table: contacts.touch(CUBE, TABLE),
+        };
+        let mut grasped = *latches & GRASPED_RIGHT != 0;
+        let r = reward(&t, &mut grasped);
+        if grasped {
+            *latches |= GRASPED_RIGHT;
+        }
+        r
+    }
+    fn expert_plan(&self, _env: &Env) -> Result<ExpertPlan, SimError> {
+        Ok(expert::plan())
+    }
+}
+
+/// Latch bit: the right gripper has held the cube up alone (`_grasp_right`, until reset).
+const GRASPED_RIGHT: u64 = 1;
+
+/// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`.
+pub fn sample_layout(variant: Variant, seed: u64) -> Layout {
+    let mut rng = rng_for(seed, STREAM_OBJECTS);
+    let cube = [uniform(&mut rng, CUBE_X_RANGE_M), uniform(&mut rng, CUBE_Y_RANGE_M), 0.0];
+    let mut objects = vec![ObjectPose { name: "cube".into(), pos: cube, quat: [1.0, 0.0, 0.0, 0.0] }];
+    let mut rng = rng_for(seed, STREAM_DISTRACTORS);
+    match variant {
+        Variant::Distractors => objects.extend(place_distractors(&mut rng, &DISTRACTOR_BOX, &[cube])),
+        Variant::Adverse => objects.push(place_adverse(&mut rng, &DISTRACTOR_BOX, &[cube])),
+        Variant::InDistribution | Variant::Lighting => {}
+    }
+    let light = if variant == Variant::Lighting { paper_light(seed) } else { LightSetting::DEFAULT };
+    Layout { task: Task::CUBE_TRANSFER, variant, seed, objects, light }
+}
+
+/// Geom groups of the reward (bits of [`geom_groups`]), by the original's name rules.
+const CUBE: u32 = 0;
+const TABLE: u32 = 1;
+const RIGHT_GRIPPER: u32 = 2;
+const LEFT_GRIPPER: u32 = 3;
+
+/// The groups of a geom called `name` (a bit mask).
+pub fn geom_groups(name: &str) -> u64 {
+    let group = match name {
+        "cube" => CUBE,
+        "table" => TABLE,
+        n if n.starts_with("right") => RIGHT_GRIPPER,
+        n if n.starts_with("left") => LEFT_GRIPPER,
+        _ => return 0,
+    };
+    1 << group
+}
+
+/// What the reward reads from one state of the scene.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Touches {
+    /// The cube touches a right-gripper geom.
+    pub right: bool,
+    /// The cube touches a left-gripper geom.
+    pub left: bool,
+    /// The cube touches the table.
+    pub table: bool,
+}
+
+/// The reward, 0..=4, as the original computes it (later true conditions overwrite earlier
+/// ones): 1 the right gripper touches the cube; 2 the right alone holds it off the table (sets
+/// the latch `grasped`); 3 both hold it off the table, after the latch; 4 the left alone holds
+/// it off the table, after the latch.
+pub fn reward(t: &Touches, grasped: &mut bool) -> u8 {
+    let mut reward = 0;
+    if t.right {
+        reward = 1;
+    }
+    if t.right && !t.table && !t.left {
+        reward = 2;
+        *grasped = true;
+    }
+    if t.right && t.left && !t.table && *grasped {
+        reward = 3;
+    }
+    if t.left && !t.table && !t.right && *grasped {
+        reward = 4;
+    }
+    reward
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::placement::dist;
+
+    #[test]
+    fn reward_on_hand_made_touch_sets() {
+        let mut g = false;
+        let none = Touches::default();
+        assert_eq!(reward(&none, &mut g), 0);
+        assert_eq!(reward(&Touches { right: true, table: true, ..none }, &mut g), 1);
+        assert!(!g, "a touch on the table does not latch");
+        // The left alone before the right ever held it: nothing.
+        assert_eq!(reward(&Touches { left: true, ..none }, &mut g), 0);
+        assert_eq!(reward(&Touches { right: true, ..none }, &mut g), 2);
+        assert!(g, "the right's lift latches");
+        assert_eq!(reward(&Touches { right: true, left: true, ..none }, &mut g), 3);
+        assert_eq!(reward(&Touches { left: true, ..none }, &mut g), 4);
+        assert_eq!(reward(&Touches { left: true, table: true, ..none }, &mut g), 0, "dropped");
+    }
+
+    #[test]
+    fn layouts_respect_ranges_and_distances() {
+        for seed in 0..300 {
+            for variant in Variant::ALL {
+                let l = sample_layout(variant, seed);
+                let cube = l.object("cube").unwrap().pos;
+                assert!((CUBE_X_RANGE_M.0..CUBE_X_RANGE_M.1).contains(&cube[0]));
+                assert!((CUBE_Y_RANGE_M.0..CUBE_Y_RANGE_M.1).contains(&cube[1]));
+                let extra = l.objects.len() - 1;
+                assert_eq!(
+                    extra,
+                    match variant {
+                        Variant::Distractors => 3,
+                        Variant::Adverse => 1,
+                        _ => 0,
+                    }
+                );
+                assert!(l.objects[1..].iter().all(|o| dist(o.pos, cube) > 0.08));
+            }
+        }
+        assert_eq!(sample_layout(Variant::Distractors, 4), sample_layout(Variant::Distractors, 4));
+    }
+}
