@@ -2,7 +2,7 @@
 //! placement rules and the paper's light randomisation (../shared/AV-ALOHA.md §6), as pure
 //! functions of the seed.
 
-use super::{LightSetting, ObjectPose};
+use super::{Layout, LightSetting, ObjectPose, Task, Variant};
 use crate::geometry;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -94,6 +94,29 @@ pub fn place_adverse(rng: &mut ChaCha8Rng, rule: &PlacementBox, avoid: &[[f64; 3
             return ObjectPose { name: ADVERSE.into(), pos: p, quat: random_yaw(rng) };
         }
     }
+}
+
+/// The layout of a reset of `task` in `variant`: the task's `objects` (placed from the objects
+/// stream), then what the variant adds — the distractors or the adverse object, kept away from
+/// the positions in `avoid` — and the light (the paper's randomisation, or the default).
+#[allow(clippy::too_many_arguments)]
+pub fn layout_with_variant(
+    task: Task,
+    variant: Variant,
+    seed: u64,
+    mut objects: Vec<ObjectPose>,
+    avoid: &[[f64; 3]],
+    distractors: &PlacementBox,
+    adverse: &PlacementBox,
+) -> Layout {
+    let mut rng = rng_for(seed, STREAM_DISTRACTORS);
+    match variant {
+        Variant::Distractors => objects.extend(place_distractors(&mut rng, distractors, avoid)),
+        Variant::Adverse => objects.push(place_adverse(&mut rng, adverse, avoid)),
+        Variant::InDistribution | Variant::Lighting => {}
+    }
+    let light = if variant == Variant::Lighting { paper_light(seed) } else { LightSetting::DEFAULT };
+    Layout { task, variant, seed, objects, light }
 }
 
 /// The paper's light randomisation (`randomize_light` in H's sim_env): a spot light at x, y ∈

@@ -5,11 +5,8 @@
 
 pub mod expert;
 
-use super::placement::{
-    paper_light, place_adverse, place_distractors, rng_for, uniform, PlacementBox, STREAM_DISTRACTORS,
-    STREAM_OBJECTS,
-};
-use super::{Contacts, Layout, LightSetting, ObjectPose, Task, TaskDef, Variant};
+use super::placement::{layout_with_variant, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
+use super::{Contacts, Layout, ObjectPose, Task, TaskDef, Variant};
 use crate::expert::ExpertPlan;
 use crate::{Env, SimError};
 
@@ -93,15 +90,17 @@ const GRASPED_RIGHT: u64 = 1;
 pub fn sample_layout(variant: Variant, seed: u64) -> Layout {
     let mut rng = rng_for(seed, STREAM_OBJECTS);
     let cube = [uniform(&mut rng, CUBE_X_RANGE_M), uniform(&mut rng, CUBE_Y_RANGE_M), 0.0];
-    let mut objects = vec![ObjectPose { name: "cube".into(), pos: cube, quat: [1.0, 0.0, 0.0, 0.0] }];
-    let mut rng = rng_for(seed, STREAM_DISTRACTORS);
-    match variant {
-        Variant::Distractors => objects.extend(place_distractors(&mut rng, &DISTRACTOR_BOX, &[cube])),
-        Variant::Adverse => objects.push(place_adverse(&mut rng, &DISTRACTOR_BOX, &[cube])),
-        Variant::InDistribution | Variant::Lighting => {}
-    }
-    let light = if variant == Variant::Lighting { paper_light(seed) } else { LightSetting::DEFAULT };
-    Layout { task: Task::CUBE_TRANSFER, variant, seed, objects, light }
+    let objects = vec![ObjectPose { name: "cube".into(), pos: cube, quat: [1.0, 0.0, 0.0, 0.0] }];
+    // The original places the adverse object in the distractors' box.
+    layout_with_variant(
+        Task::CUBE_TRANSFER,
+        variant,
+        seed,
+        objects,
+        &[cube],
+        &DISTRACTOR_BOX,
+        &DISTRACTOR_BOX,
+    )
 }
 
 /// Geom groups of the reward (bits of [`geom_groups`]), by the original's name rules.

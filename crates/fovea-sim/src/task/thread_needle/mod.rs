@@ -7,11 +7,8 @@
 
 pub mod expert;
 
-use super::placement::{
-    paper_light, place_adverse, place_distractors, rng_for, uniform, PlacementBox, STREAM_DISTRACTORS,
-    STREAM_OBJECTS,
-};
-use super::{Contacts, Layout, LightSetting, ObjectPose, Task, TaskDef, Variant};
+use super::placement::{layout_with_variant, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
+use super::{Contacts, Layout, ObjectPose, Task, TaskDef, Variant};
 use crate::expert::ExpertPlan;
 use crate::{Env, SimError};
 
@@ -114,18 +111,11 @@ pub fn sample_layout(variant: Variant, seed: u64) -> Layout {
     let needle = [uniform(&mut rng, NEEDLE_X_RANGE_M), uniform(&mut rng, NEEDLE_Y_RANGE_M), 0.0];
     let wall = [uniform(&mut rng, WALL_X_RANGE_M), uniform(&mut rng, WALL_Y_RANGE_M), 0.0];
     let identity = [1.0, 0.0, 0.0, 0.0];
-    let mut objects = vec![
+    let objects = vec![
         ObjectPose { name: "wall".into(), pos: wall, quat: identity },
         ObjectPose { name: "needle".into(), pos: needle, quat: identity },
     ];
-    let mut rng = rng_for(seed, STREAM_DISTRACTORS);
-    match variant {
-        Variant::Distractors => objects.extend(place_distractors(&mut rng, &DISTRACTOR_BOX, &[needle])),
-        Variant::Adverse => objects.push(place_adverse(&mut rng, &ADVERSE_BOX, &[needle])),
-        Variant::InDistribution | Variant::Lighting => {}
-    }
-    let light = if variant == Variant::Lighting { paper_light(seed) } else { LightSetting::DEFAULT };
-    Layout { task: Task::THREAD_NEEDLE, variant, seed, objects, light }
+    layout_with_variant(Task::THREAD_NEEDLE, variant, seed, objects, &[needle], &DISTRACTOR_BOX, &ADVERSE_BOX)
 }
 
 /// Geom groups of the reward (bits of [`geom_groups`]), decided once per compiled scene from
@@ -220,6 +210,7 @@ pub fn reward(t: &Touches, threaded: bool) -> u8 {
 mod tests {
     use super::*;
     use crate::task::placement::{dist, DISTRACTORS};
+    use crate::task::LightSetting;
 
     #[test]
     fn reward_on_hand_made_touch_sets() {
