@@ -1,4 +1,4 @@
-//! The six cameras of the robot (SPEC §2) and their dataset names.
+//! The six observation cameras of AV-ALOHA (AV-ALOHA.md §4) and their dataset names.
 
 use crate::SimError;
 use serde::{Deserialize, Serialize};
@@ -17,7 +17,7 @@ pub enum Camera {
     WristLeft,
     /// Wrist camera of the right gripper arm (fovy 58°).
     WristRight,
-    /// Overhead camera looking straight down (fovy 58°).
+    /// Overhead camera above the front edge, tilted 25° to look down across the table (fovy 58°).
     Overhead,
     /// Low camera in front of the table (fovy 58°).
     WormsEye,

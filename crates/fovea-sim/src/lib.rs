@@ -1,8 +1,8 @@
 //! # fovea-sim
 //!
-//! A deterministic, headless MuJoCo simulation of the AV-ALOHA-style robot of SPEC §2 (two
-//! ViperX-300S-class gripper arms and a 7-DoF arm carrying a stereo camera) with the
-//! thread-needle task and its variants.
+//! A deterministic, headless MuJoCo simulation of AV-ALOHA (two ViperX-300S gripper arms and a
+//! 7-DoF arm carrying a stereo camera) that follows the original number for number
+//! (docs/sim.md), with its tasks behind one seam ([`task::TaskDef`]) and their variants.
 //!
 //! ```no_run
 //! use fovea_sim::{Env, EnvConfig, Variant, Camera};

@@ -6,11 +6,11 @@
 /// Length of an action and of the `state` observation.
 pub const ACTION_DIM: usize = 21;
 
-/// Physics step (SPEC §2).
+/// Physics step (AV-ALOHA.md §7).
 pub const PHYSICS_DT_S: f64 = 0.002;
-/// Control tick: the recording rate, 25 Hz (SPEC §2).
+/// Control tick: the recording rate, 25 Hz (AV-ALOHA.md §7).
 pub const CONTROL_DT_S: f64 = 0.04;
-/// Control ticks per policy step: the policy runs at 25 / 3 = 8.333 Hz (SPEC §2).
+/// Control ticks per policy step: the policy runs at 25 / 3 = 8.333 Hz (AV-ALOHA.md §7).
 pub const POLICY_TICKS_PER_STEP: u32 = 3;
 
 /// The recording rate in frames per second: one frame per control tick (25).
