@@ -6,6 +6,8 @@
 //!   collection and teleoperation;
 //! - [`lerobot`]: the crash-safe writer (create or append, whole episodes only);
 //! - [`reader`]: opening, describing and validating datasets;
+//! - [`recorder`]: the one recorder scripted collection and teleoperation write through (spec
+//!   from the robot and the task, seed continuation);
 //! - [`stats`]: per-feature statistics with exact aggregation across episodes;
 //! - [`video`]: AV1 video features through ffmpeg;
 //! - [`windows`]: training windows (history, action chunk, padding) and the uint8 frame cache.
@@ -14,6 +16,7 @@
 pub mod gaze;
 pub mod lerobot;
 pub mod reader;
+pub mod recorder;
 pub mod stats;
 pub mod video;
 pub mod windows;

@@ -94,6 +94,12 @@ pub fn pixel_to_normalized([x, y]: [f64; 2], (width, height): (u32, u32)) -> [f6
     [x / width as f64 * 2.0 - 1.0, y / height as f64 * 2.0 - 1.0]
 }
 
+/// The inverse of [`pixel_to_normalized`]: normalised gaze to pixel coordinates in an image of
+/// `width`×`height`.
+pub fn normalized_to_pixel([x, y]: [f64; 2], (width, height): (u32, u32)) -> [f64; 2] {
+    [(x + 1.0) * 0.5 * width as f64, (y + 1.0) * 0.5 * height as f64]
+}
+
 fn known_names() -> String {
     Camera::ALL.iter().map(|c| c.name()).collect::<Vec<_>>().join(", ")
 }
@@ -138,6 +144,8 @@ mod tests {
         assert!(project_to_pixel([0.0; 3], &identity, 90.0, (320, 240), [0.0, 0.0, 1.0]).is_none());
         assert_eq!(pixel_to_normalized([220.0, 90.0], (320, 240)), [0.375, -0.25]);
         assert_eq!(pixel_to_normalized([0.0, 240.0], (320, 240)), [-1.0, 1.0]);
+        assert_eq!(normalized_to_pixel([0.375, -0.25], (320, 240)), [220.0, 90.0]);
+        assert_eq!(normalized_to_pixel([0.0, 0.0], (640, 480)), [320.0, 240.0], "the centre");
     }
 
     #[test]

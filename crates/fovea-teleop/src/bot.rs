@@ -11,6 +11,7 @@ use crate::protocol::{
     GazeSource, LatencyStats, Pose, ServerMessage, PROTOCOL_VERSION,
 };
 use crate::TeleopError;
+use fovea_sim::camera::normalized_to_pixel;
 use fovea_sim::expert::GazingExpert;
 use fovea_sim::gaze::GazeConfig;
 use fovea_sim::ik::{IkConfig, IkSolver};
@@ -139,9 +140,7 @@ impl Replay {
             self.finished_locally = self.env.step(&action)?.done;
             (control, Some((sample.left_eye, sample.right_eye)))
         };
-        let to_px = |n: [f32; 2]| {
-            [(n[0] as f64 + 1.0) * 0.5 * image_size.0 as f64, (n[1] as f64 + 1.0) * 0.5 * image_size.1 as f64]
-        };
+        let to_px = |n: [f32; 2]| normalized_to_pixel([n[0] as f64, n[1] as f64], image_size);
         // Before the first expert step the gaze is where the scene starts: the image centre.
         let (l, r) = gaze.unwrap_or(([0.0, 0.0], [0.0, 0.0]));
         control.gaze = Gaze { left: Some(to_px(l)), right: Some(to_px(r)) };

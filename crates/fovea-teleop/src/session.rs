@@ -18,7 +18,8 @@ use crate::protocol::{
 };
 use crate::TeleopError;
 use fovea_data::gaze::{synchronize, GazeSample};
-use fovea_data::lerobot::{DatasetFormat, DatasetSpec, DatasetWriter, Frame};
+use fovea_data::lerobot::{DatasetFormat, Frame};
+use fovea_data::recorder::{Recorder, RecordingConfig};
 use fovea_sim::camera::pixel_to_normalized;
 use fovea_sim::expert::site_transform;
 use fovea_sim::image::write_atomic;
@@ -135,7 +136,7 @@ pub type Outbox = Vec<ServerMessage>;
 pub struct Session {
     config: SessionConfig,
     env: Env,
-    writer: DatasetWriter,
+    writer: Recorder,
     mapping: TeleopMapping,
     seed: u64,
     state: EpisodeState,
@@ -177,26 +178,20 @@ impl Session {
             )));
         }
         let cameras = vec![Camera::ZedLeft, Camera::ZedRight];
-        let spec = DatasetSpec {
-            format: config.format,
-            fps: fovea_sim::robot::recording_fps(),
-            robot_type: "av_aloha".into(),
+        let recording = RecordingConfig {
+            task: config.task,
             cameras: cameras.clone(),
             image_size: config.image_size,
+            format: config.format,
             video: false,
-            scene_version: Some(fovea_sim::SCENE_VERSION.to_string()),
-            env_state_names: config.task.env_state_names(),
-            task: Some(config.task.name().to_string()),
         };
-        let writer = DatasetWriter::open_or_create(&config.out, spec)?;
+        let writer = Recorder::open(&config.out, &recording, config.seed_start)?;
         let mut env_config = EnvConfig { task: config.task, ..EnvConfig::recording() }
             .with_cameras(cameras)
             .with_image_size(config.image_size.0, config.image_size.1);
         env_config.max_steps = config.max_steps;
         let mut env = Env::new(env_config)?;
-        let already = writer.episodes().len() as u64;
-        let next_seed = writer.episodes().iter().filter_map(|e| e.seed).max().map_or(already, |s| s + 1);
-        let seed = config.seed_start.unwrap_or(next_seed);
+        let seed = writer.next_seed();
         let observation = env.reset(seed, config.variant)?;
         let mapping = TeleopMapping::new(&env, &observation.state, config.mapping)?;
         Ok(Session {
@@ -252,7 +247,7 @@ impl Session {
     /// Announces the episode being prepared.
     pub fn episode_message(&self) -> ServerMessage {
         ServerMessage::Episode {
-            index: self.writer.episodes().len() as u64,
+            index: self.writer.writer().episodes().len() as u64,
             seed: self.seed,
             variant: self.config.variant.name().into(),
             max_steps: self.env.config().episode_steps(),
@@ -431,7 +426,7 @@ impl Session {
         Ok(Feedback {
             state: self.state,
             status: self.status.clone(),
-            episode_index: self.writer.episodes().len() as u64,
+            episode_index: self.writer.writer().episodes().len() as u64,
             seed: self.seed,
             step: self.recorded.len() as u32,
             max_steps: self.env.config().episode_steps(),
@@ -508,8 +503,7 @@ impl Session {
                 ));
             }
         }
-        let episode_index = match self.writer.finish_episode(self.config.task.instruction(), Some(self.seed))
-        {
+        let episode_index = match self.writer.finish_episode(self.seed) {
             Ok(i) => i,
             Err(e) => {
                 // The writer rolls a half-written episode back; the recording is still here.

@@ -4,7 +4,8 @@
 use super::common::CameraArgs;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
-use fovea_data::lerobot::{DatasetFormat, DatasetSpec, DatasetWriter, Frame};
+use fovea_data::lerobot::{DatasetFormat, Frame};
+use fovea_data::recorder::{Recorder, RecordingConfig};
 use fovea_sim::expert::{run_scripted_episode, DemoFrame};
 use fovea_sim::gaze::GazeConfig;
 use fovea_sim::{Camera, Env, EnvConfig, Task, Variant};
@@ -116,26 +117,13 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
     }
     let format = DatasetFormat::parse(&a.format)
         .with_context(|| format!("unknown dataset format '{}'; use v3.0 or v2.1", a.format))?;
-    let spec = DatasetSpec {
-        format,
-        fps: fovea_sim::robot::recording_fps(),
-        robot_type: "av_aloha".into(),
-        cameras: cameras.clone(),
-        image_size: size,
-        video: profile.video,
-        scene_version: Some(fovea_sim::SCENE_VERSION.to_string()),
-        env_state_names: task.env_state_names(),
-        task: Some(task.name().to_string()),
-    };
-    let mut writer = DatasetWriter::open_or_create(&a.out, spec)
+    let recording =
+        RecordingConfig { task, cameras: cameras.clone(), image_size: size, format, video: profile.video };
+    let mut recorder = Recorder::open(&a.out, &recording, a.seed_start)
         .with_context(|| format!("opening the dataset at {}", a.out.display()))?;
-    let already = writer.episodes().len() as u64;
     let config =
         EnvConfig { task, ..EnvConfig::recording() }.with_cameras(cameras).with_image_size(size.0, size.1);
     let mut env = Env::new(config)?;
-    // Continue after the highest recorded seed, so that appending never repeats an episode.
-    let next_seed = writer.episodes().iter().filter_map(|e| e.seed).max().map_or(already, |s| s + 1);
-    let mut seed = a.seed_start.unwrap_or(next_seed);
     let bar = ProgressBar::new(a.episodes).with_style(
         ProgressStyle::with_template(
             "{prefix:>8} [{bar:30}] {pos}/{len} episodes  {per_sec}  eta {eta}  {msg}",
@@ -148,6 +136,8 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
     // A bounded number of attempts: an expert that keeps failing must not loop forever.
     let max_attempts = a.episodes * 3 + 10;
     while kept < a.episodes && tried < max_attempts {
+        // Continues after the highest recorded seed: appending never repeats an episode.
+        let seed = recorder.next_seed();
         let mut frames = Vec::new();
         let summary = run_scripted_episode(&mut env, seed, variant, GazeConfig::default(), size, |f| {
             frames.push(to_frame(f));
@@ -157,15 +147,17 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
         succeeded += summary.success as u64;
         if summary.success || a.keep_failed {
             for f in frames {
-                writer.add_frame(f)?;
+                recorder.add_frame(f)?;
             }
-            writer.finish_episode(task.instruction(), Some(seed))?;
+            recorder.finish_episode(seed)?;
             kept += 1;
             bar.inc(1);
+        } else {
+            recorder.skip(seed);
         }
         bar.set_message(format!("seed {seed}, expert success {succeeded}/{tried}"));
-        seed += 1;
     }
+    let writer = recorder.writer();
     bar.finish();
     let secs = started.elapsed().as_secs_f64();
     println!(
