@@ -79,8 +79,8 @@ pub fn level(arm: Arm) -> Quat {
     }
 }
 
-/// The gripper pointing straight down, fingers closing along world y, its wrist toward the
-/// table's centre.
+/// The gripper pointing straight down, fingers closing along world y, its wrist camera toward
+/// the table's centre.
 pub fn top_down(arm: Arm) -> Quat {
     // Columns: gripper x straight down, gripper y along ∓world y, z completing the frame.
     let m: Mat3 = match arm {
