@@ -53,8 +53,9 @@ pub struct Targets {
     pub left: ArmTarget,
     /// Right gripper arm.
     pub right: ArmTarget,
-    /// Tool site minus the held point, measured when the plan's grasp closed (world frame).
-    pub held_offset: Vec3,
+    /// Tool site minus the held point of the left and the right arm, measured when each grasp
+    /// closed (world frame; zero before).
+    pub held_offsets: [Vec3; 2],
 }
 
 /// A task's scripted expert: its stages and what its gaze looks at ([`crate::task::TaskDef::expert_plan`]).
@@ -63,9 +64,9 @@ pub struct ExpertPlan {
     pub stages: Vec<Stage>,
     /// Where each attention label points.
     pub attention_point: AttentionFn,
-    /// After which stage to measure [`Targets::held_offset`]: the stage index, the arm whose
+    /// After which stages to measure [`Targets::held_offsets`]: the stage index, the arm whose
     /// tool site holds, and the held point.
-    pub measure_hold: Option<(usize, Arm, PointFn)>,
+    pub measure_holds: Vec<(usize, Arm, PointFn)>,
     /// The task's main object: the synthetic gaze's glances go to the other objects.
     pub primary_body: &'static str,
 }
@@ -116,7 +117,7 @@ impl ScriptedExpert {
         let targets = Targets {
             left: pose(&mut ik, Arm::Left),
             right: pose(&mut ik, Arm::Right),
-            held_offset: [0.0; 3],
+            held_offsets: [[0.0; 3]; 2],
         };
         let plan = env.config().task.def().expert_plan(env)?;
         let primary = env.body_pose(plan.primary_body)?.0;
@@ -137,18 +138,19 @@ impl ScriptedExpert {
 
     fn begin_stage(&mut self, env: &Env, index: usize, now_s: f64) -> Result<(), SimError> {
         self.from = self.to;
-        if let Some((after, arm, held)) = self.plan.measure_hold {
+        for (after, arm, held) in &self.plan.measure_holds {
             if index == after + 1 {
                 // The object sits wherever the fingers put it: remember where, from the tool site.
                 let (tool, _) = env.site_pose(arm.tool_site())?;
-                self.from.held_offset = geometry::sub(tool, held(env)?);
+                let k = if *arm == Arm::Left { 0 } else { 1 };
+                self.from.held_offsets[k] = geometry::sub(tool, held(env)?);
             }
         }
         self.stage = index;
         self.stage_start_s = now_s;
         if let Some(stage) = self.plan.stages.get(index) {
             let (left, right) = (stage.plan)(env, &self.from)?;
-            self.to = Targets { left, right, held_offset: self.from.held_offset };
+            self.to = Targets { left, right, held_offsets: self.from.held_offsets };
         }
         Ok(())
     }

@@ -34,7 +34,7 @@ pub fn plan() -> ExpertPlan {
     ExpertPlan {
         stages: stages(),
         attention_point: |env, _| cube(env),
-        measure_hold: Some((GRASP_CLOSED_STAGE, Arm::Right, cube)),
+        measure_holds: vec![(GRASP_CLOSED_STAGE, Arm::Right, cube)],
         primary_body: "cube",
     }
 }
@@ -91,7 +91,7 @@ fn stages() -> Vec<Stage> {
             attention: CUBE,
             plan: |_, t| {
                 let right =
-                    ArmTarget { pos: geometry::add_scaled(HANDOVER_M, 1.0, t.held_offset), ..t.right };
+                    ArmTarget { pos: geometry::add_scaled(HANDOVER_M, 1.0, t.held_offsets[1]), ..t.right };
                 let left = ArmTarget {
                     pos: [HANDOVER_M[0] + LEFT_WAIT_X_M, HANDOVER_M[1], HANDOVER_M[2]],
                     quat: left_sideways(),

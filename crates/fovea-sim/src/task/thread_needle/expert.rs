@@ -70,7 +70,7 @@ pub fn plan() -> ExpertPlan {
         attention_point,
         // The needle sits wherever the right fingers put it: its offset is measured once they
         // have closed (after stage 2).
-        measure_hold: Some((GRASP_CLOSED_STAGE, Arm::Right, needle)),
+        measure_holds: vec![(GRASP_CLOSED_STAGE, Arm::Right, needle)],
         primary_body: "needle",
     }
 }
@@ -143,7 +143,7 @@ fn stages() -> Vec<Stage> {
             plan: |env, t| {
                 let b = wall(env)?;
                 let right = ArmTarget {
-                    pos: add([b[0] + PRE_INSERT_X_M, b[1], b[2] + SLOT_CENTRE_Z_M], t.held_offset),
+                    pos: add([b[0] + PRE_INSERT_X_M, b[1], b[2] + SLOT_CENTRE_Z_M], t.held_offsets[1]),
                     ..t.right
                 };
                 // The left gripper waits level, fingers along +x, well clear of the wall.
@@ -161,7 +161,7 @@ fn stages() -> Vec<Stage> {
             plan: |env, t| {
                 let b = wall(env)?;
                 let right = ArmTarget {
-                    pos: add([b[0] + INSERTED_X_M, b[1], b[2] + SLOT_CENTRE_Z_M], t.held_offset),
+                    pos: add([b[0] + INSERTED_X_M, b[1], b[2] + SLOT_CENTRE_Z_M], t.held_offsets[1]),
                     ..t.right
                 };
                 Ok((t.left, right))
