@@ -1,5 +1,5 @@
 <!--
-  fovea: the AV-ALOHA simulation (../shared/AV-ALOHA.md §1-§4; docs/sim.md has every number
+  fovea: the AV-ALOHA simulation (docs/av-aloha.md §1-§4; docs/sim.md has every number
   beside the original's). Assembled by fovea-sim (crates/fovea-sim/src/mjcf.rs): the double-brace
   placeholders are substituted at load time, the robot parts (assets/robot/) and the task file
   (assets/tasks/) are spliced in. `fovea sim export-mjcf` writes the assembled file, which plain
@@ -57,7 +57,7 @@
         <joint axis="1 0 0" range="-3.14158 3.14158" damping="1.2"/>
         <position ctrlrange="-3.14158 3.14158" kp="10.4"/>
       </default>
-      <!-- The camera arm's wrist (AV-ALOHA.md §1.2). -->
+      <!-- The camera arm's wrist (docs/av-aloha.md §1.2). -->
       <default class="wrist_1_joint">
         <joint axis="1 0 0" range="-1.8675 2.23402" armature="0.008" damping="6.28"/>
         <position ctrlrange="-1.8675 2.23402" kp="37"/>
@@ -120,7 +120,7 @@
   </asset>
 
   <worldbody>
-    <!-- One light (AV-ALOHA.md §1.4); the `lighting` variant turns it into a random spot light. -->
+    <!-- One light (docs/av-aloha.md §1.4); the `lighting` variant turns it into a random spot light. -->
     <light name="light" pos="0 1 1.5" dir="0 0 -1" type="directional"/>
     <site name="origin" pos="0 0 0" group="5"/>
     <site name="worldref" pos="0 0 -0.75" group="5"/>
@@ -188,7 +188,7 @@
   </equality>
 
   <!-- 21 position actuators: [left 6 joints, left gripper, right 6 joints, right gripper,
-       camera arm 7] (AV-ALOHA.md §2.5). -->
+       camera arm 7] (docs/av-aloha.md §2.5). -->
   <actuator>
     <position name="left_waist" class="waist" joint="left_waist"/>
     <position name="left_shoulder" class="shoulder" joint="left_shoulder"/>

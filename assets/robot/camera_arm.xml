@@ -1,5 +1,5 @@
 <!--
-  The 7-DoF camera arm of AV-ALOHA ("middle", ../shared/AV-ALOHA.md §3): the ViperX base, shoulder,
+  The 7-DoF camera arm of AV-ALOHA ("middle", docs/av-aloha.md §3): the ViperX base, shoulder,
   upper arm and forearms, then wrist_1 (axis x), wrist_2 (axis (0, -1, 0)) and wrist_3 (axis
   (0, 0, -1)) carrying a ZED Mini. Names as the original's (`middle_waist`, ...,
   `middle_wrist_3_joint`, body `vx300s_7dof_wrist_3_link`, site `middle_zed_camera_center`).

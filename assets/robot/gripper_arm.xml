@@ -1,13 +1,13 @@
 <!--
   One ViperX-300S gripper arm of AV-ALOHA; {{SIDE}} is "left" or "right" (names as the original's:
   `left_waist`, `left_gripper_base`, `left_left_finger`, ...). Kinematics, inertials, joint classes
-  and collision layout follow ../shared/AV-ALOHA.md §2 (docs/sim.md has the table).
+  and collision layout follow docs/av-aloha.md §2 (docs/sim.md has the table).
   Link frames: x forward (toward the table centre), z up at the start pose.
 
   Meshes: the ViperX-300S links are the gym-aloha wheel's (Apache-2.0, Trossen Robotics). The
   original's gripper is the ALOHA-2 one, whose meshes the wheel does not carry; the wheel's ALOHA-1
   gripper body, bar and fingers stand in for them, placed so that each finger's inner pad lies on
-  the original's three fingertip spheres (AV-ALOHA.md §2.3), which are modelled exactly. The
+  the original's three fingertip spheres (docs/av-aloha.md §2.3), which are modelled exactly. The
   wrist camera's D405 body is a box of its size.
 -->
 <body name="{{SIDE}}_base_link" pos="{{POS}}" quat="{{QUAT}}" childclass="vx300s">

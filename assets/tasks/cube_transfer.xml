@@ -1,5 +1,5 @@
 <!--
-  cube_transfer (../shared/AV-ALOHA.md §5.7, §6.1): a red 3 cm cube that the right gripper picks
+  cube_transfer (docs/av-aloha.md §5.7, §6.1): a red 3 cm cube that the right gripper picks
   up and hands to the left, and the parked distractors and adverse object. Names as the
   original's. Reset (fovea-sim, task/cube_transfer/) places every body; the poses below are only
   the defaults. The cube's geom sits 2 cm above its body origin, as in the original.
@@ -10,7 +10,7 @@
 </body>
 
 <!-- Parked under the table with collisions off at every reset; the distractors and adverse
-     variants switch them on and place them (AV-ALOHA.md §6.1). -->
+     variants switch them on and place them (docs/av-aloha.md §6.1). -->
 <body name="distractor1" pos="0 0 -1">
   <freejoint name="distractor1_joint"/>
   <geom name="distractor1" type="box" size="0.015 0.015 0.01" pos="0 0 0.01" rgba="1 1 0 1"/>

@@ -1,5 +1,5 @@
 <!--
-  thread_needle (../shared/AV-ALOHA.md §5.2, §6.1): the slotted wall, the needle, the three
+  thread_needle (docs/av-aloha.md §5.2, §6.1): the slotted wall, the needle, the three
   distractors and the adverse object. Names as the original's. Reset (fovea-sim,
   task/thread_needle.rs) places every body; the poses below are only the defaults.
 
@@ -27,7 +27,7 @@
 </body>
 
 <!-- Parked under the table with collisions off at every reset; the distractors and adverse
-     variants switch them on and place them (AV-ALOHA.md §6.1). -->
+     variants switch them on and place them (docs/av-aloha.md §6.1). -->
 <body name="distractor1" pos="0 0 -1">
   <freejoint name="distractor1_joint"/>
   <geom name="distractor1" type="box" size="0.015 0.015 0.01" pos="0 0 0.01" rgba="1 1 0 1"/>

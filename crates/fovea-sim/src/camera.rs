@@ -1,4 +1,4 @@
-//! The six observation cameras of AV-ALOHA (AV-ALOHA.md §4) and their dataset names.
+//! The six observation cameras of AV-ALOHA (docs/av-aloha.md §4) and their dataset names.
 
 use crate::SimError;
 use serde::{Deserialize, Serialize};

@@ -1,7 +1,7 @@
 //! The environment: reset to a seeded layout, step with 21-D joint targets, observe state,
 //! environment state and camera images.
 //!
-//! Timing (AV-ALOHA.md §7): one physics step is [`robot::PHYSICS_DT_S`]; a control tick is
+//! Timing (docs/av-aloha.md §7): one physics step is [`robot::PHYSICS_DT_S`]; a control tick is
 //! [`robot::CONTROL_DT_S`] (20 physics steps, 25 Hz). At [`ControlRate::Policy`] one env step is
 //! 3 ticks (8.333 Hz) and the joint target moves linearly from the previous target to the new
 //! one over those ticks; at [`ControlRate::Recording`] one env step is one tick (25 Hz). The
@@ -168,7 +168,7 @@ pub struct Observation {
 pub struct Step {
     /// The observation after the step.
     pub observation: Observation,
-    /// Reward stage 0..=5 after the step (AV-ALOHA.md §5.2).
+    /// Reward stage 0..=5 after the step (docs/av-aloha.md §5.2).
     pub reward: u8,
     /// The reward is the task's maximum.
     pub success: bool,
@@ -196,7 +196,7 @@ struct OptionalObject {
     dof: usize,
 }
 
-/// Free-joint damping of a parked object (AV-ALOHA.md §6.1): it does not move.
+/// Free-joint damping of a parked object (docs/av-aloha.md §6.1): it does not move.
 const PARKED_DAMPING: f64 = 1e8;
 /// Where parked objects wait: under the table.
 const PARKED_POS: Vec3 = [0.0, 0.0, -1.0];
@@ -234,7 +234,7 @@ pub struct Env {
 
 fn id_of(model: &MjModel, kind: MjtObjBase, name: &str) -> Result<usize, SimError> {
     model.name_to_id(kind, name).ok_or_else(|| SimError::ModelLoad {
-        variant: "assembled".into(),
+        scene: "assembled".into(),
         message: format!("the MJCF has no {kind:?} named '{name}' (assets/ out of date?)"),
     })
 }
@@ -262,8 +262,10 @@ impl Env {
             return Ok(());
         }
         let xml = self.mjcf()?;
-        let model = MjModel::from_xml_string(&xml)
-            .map_err(|e| SimError::ModelLoad { variant: "all".into(), message: e.to_string() })?;
+        let model = MjModel::from_xml_string(&xml).map_err(|e| SimError::ModelLoad {
+            scene: self.config.task.name().into(),
+            message: e.to_string(),
+        })?;
         let geom = |n: &str| id_of(&model, MjtObjBase::mjOBJ_GEOM, n);
         let qpos_of = |joint: &str| -> Result<usize, SimError> {
             let j = id_of(&model, MjtObjBase::mjOBJ_JOINT, joint)?;
@@ -313,7 +315,7 @@ impl Env {
         for (i, name) in ACTUATOR_NAMES.iter().enumerate() {
             if model.name_to_id(MjtObjBase::mjOBJ_ACTUATOR, name) != Some(i) {
                 return Err(SimError::ModelLoad {
-                    variant: "all".into(),
+                    scene: self.config.task.name().into(),
                     message: format!("actuator {i} is not '{name}' (assets/scene.xml out of order)"),
                 });
             }
@@ -628,7 +630,7 @@ fn set_robot_positions(scene: &mut Scene, target: &[f64; ACTION_DIM]) {
 }
 
 /// Switches an optional object's collisions and lets it move (enabled) or parks it: no
-/// collisions and a free joint damped still (AV-ALOHA.md §6.1).
+/// collisions and a free joint damped still (docs/av-aloha.md §6.1).
 fn set_optional_enabled(scene: &mut Scene, index: usize, enabled: bool) {
     let (contact, damping) = if enabled { (1, 0.0) } else { (0, PARKED_DAMPING) };
     let object = &scene.ids.optional[index];

@@ -56,10 +56,10 @@ pub enum SimError {
         path: PathBuf,
     },
     /// MuJoCo rejected the assembled model.
-    #[error("MuJoCo could not load the {variant} scene: {message}")]
+    #[error("MuJoCo could not load the {scene} scene: {message}")]
     ModelLoad {
-        /// The scene that failed.
-        variant: String,
+        /// The scene that failed (the task's, or the IK's copy).
+        scene: String,
         /// MuJoCo's message.
         message: String,
     },

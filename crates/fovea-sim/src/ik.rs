@@ -96,7 +96,7 @@ impl IkSolver {
         let model = model.clone();
         let chain = |arm: Arm, site: &str| -> Result<ArmChain, SimError> {
             let missing = |what: String| SimError::ModelLoad {
-                variant: "ik".into(),
+                scene: "ik".into(),
                 message: format!("the MJCF has no {what} (assets/ out of date?)"),
             };
             let mut c = ArmChain {

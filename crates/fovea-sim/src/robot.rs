@@ -1,16 +1,16 @@
 //! The robot's constants: one source of truth for the actuator order, joint, site and actuator
 //! names, start pose, gripper range and timing, as in the original AV-ALOHA
-//! (../shared/AV-ALOHA.md §2, §3, §7). Everything else (MJCF assembly, env, datasets) reads
+//! (docs/av-aloha.md §2, §3, §7). Everything else (MJCF assembly, env, datasets) reads
 //! these.
 
 /// Length of an action and of the `state` observation.
 pub const ACTION_DIM: usize = 21;
 
-/// Physics step (AV-ALOHA.md §7).
+/// Physics step (docs/av-aloha.md §7).
 pub const PHYSICS_DT_S: f64 = 0.002;
-/// Control tick: the recording rate, 25 Hz (AV-ALOHA.md §7).
+/// Control tick: the recording rate, 25 Hz (docs/av-aloha.md §7).
 pub const CONTROL_DT_S: f64 = 0.04;
-/// Control ticks per policy step: the policy runs at 25 / 3 = 8.333 Hz (AV-ALOHA.md §7).
+/// Control ticks per policy step: the policy runs at 25 / 3 = 8.333 Hz (docs/av-aloha.md §7).
 pub const POLICY_TICKS_PER_STEP: u32 = 3;
 
 /// The recording rate in frames per second: one frame per control tick (25).
@@ -142,7 +142,7 @@ pub fn actuated_joint_name(index: usize) -> String {
 
 /// The finger joint whose position a gripper arm reports as its gripper state. The original
 /// reads the actuated finger on the left arm but the follower on the right arm
-/// (AV-ALOHA.md §2.6); kept, since datasets made for the original carry that value.
+/// (docs/av-aloha.md §2.6); kept, since datasets made for the original carry that value.
 pub fn reported_finger_joint(arm: Arm) -> Option<&'static str> {
     match arm {
         Arm::Left => Some("left_left_finger"),
@@ -160,12 +160,12 @@ pub fn follower_finger_joint(arm: Arm) -> Option<&'static str> {
     }
 }
 
-/// Start pose of each gripper arm (AV-ALOHA.md §7).
+/// Start pose of each gripper arm (docs/av-aloha.md §7).
 pub const GRIPPER_ARM_START: [f64; 6] = [0.0, -0.082, 1.06, 0.0, -0.953, 0.0];
-/// Start pose of the camera arm (AV-ALOHA.md §3: G, every task).
+/// Start pose of the camera arm (docs/av-aloha.md §3: G, every task).
 pub const CAMERA_ARM_START: [f64; 7] = [0.0, -0.6, 0.5, 0.0, 0.5, 0.0, 0.0];
 
-/// Commanded finger travel, metres (AV-ALOHA.md §2.6, the actuator's ctrlrange): closed ..
+/// Commanded finger travel, metres (docs/av-aloha.md §2.6, the actuator's ctrlrange): closed ..
 /// open. The joint itself ranges over 0 .. 0.041 m.
 pub const FINGER_RANGE_M: (f64, f64) = (0.002, 0.037);
 
@@ -183,7 +183,7 @@ pub fn finger_m_to_gripper(finger_m: f64) -> f64 {
     (finger_m - lo) / (hi - lo)
 }
 
-/// Base poses (position, quaternion w-x-y-z) of the arms in the world frame (AV-ALOHA.md
+/// Base poses (position, quaternion w-x-y-z) of the arms in the world frame (docs/av-aloha.md
 /// §2.1, §3: the camera arm's base is turned by euler z = 1.5707, as written there).
 pub fn base_pose(arm: Arm) -> ([f64; 3], [f64; 4]) {
     match arm {
@@ -199,7 +199,7 @@ pub fn base_pose(arm: Arm) -> ([f64; 3], [f64; 4]) {
 }
 
 /// Yaw of each gripper arm's `<arm>_gripper_control` site about its gripper link's z
-/// (AV-ALOHA.md §2.2): +1.57 on the left arm, −1.57 on the right.
+/// (docs/av-aloha.md §2.2): +1.57 on the left arm, −1.57 on the right.
 pub fn control_site_yaw(arm: Arm) -> f64 {
     match arm {
         Arm::Right => -1.57,

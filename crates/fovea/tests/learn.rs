@@ -197,7 +197,7 @@ fn a_dataset_in_the_published_av_aloha_schema_trains_and_evaluates_directly() {
     std::env::set_var("FOVEA_CACHE", dir.join("cache"));
     let out = ok(&fovea(&["collect", "scripted", "--profile", "av-aloha", "--episodes", "1", "--out", d]));
     assert!(out.contains("expert success 1/1"), "{out}");
-    // The schema of the published eye-tracked datasets (AV-ALOHA.md §8.1).
+    // The schema of the published eye-tracked datasets (docs/av-aloha.md §8.1).
     let info: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(data.join("meta/info.json")).unwrap()).unwrap();
     assert_eq!(info["fps"], 25);

@@ -35,7 +35,7 @@ pub trait TaskDef: Sync + 'static {
     /// this order, make the `environment_state` observation.
     fn state_bodies(&self) -> &'static [&'static str];
     /// Bodies the variants switch on (distractors, adverse object); every reset parks them
-    /// first (AV-ALOHA.md §6.1).
+    /// first (docs/av-aloha.md §6.1).
     fn optional_bodies(&self) -> &'static [&'static str];
     /// The layout of a reset: a pure function of `(variant, seed)`.
     fn sample_layout(&self, variant: Variant, seed: u64) -> Layout;
@@ -103,9 +103,9 @@ impl Contacts {
 pub struct Task(&'static dyn TaskDef);
 
 impl Task {
-    /// Thread a needle through the hole of a wall and hand it over (AV-ALOHA.md §5.2).
+    /// Thread a needle through the hole of a wall and hand it over (docs/av-aloha.md §5.2).
     pub const THREAD_NEEDLE: Task = Task(&thread_needle::ThreadNeedle);
-    /// Pick a red cube up with the right gripper and hand it to the left (AV-ALOHA.md §5.7).
+    /// Pick a red cube up with the right gripper and hand it to the left (docs/av-aloha.md §5.7).
     pub const CUBE_TRANSFER: Task = Task(&cube_transfer::CubeTransfer);
 
     /// All tasks, in registry order.
@@ -123,12 +123,12 @@ impl Task {
         self.0.name()
     }
 
-    /// The prompt stored as each dataset episode's task (the original's, AV-ALOHA.md §5.1).
+    /// The prompt stored as each dataset episode's task (the original's, docs/av-aloha.md §5.1).
     pub fn instruction(self) -> &'static str {
         self.0.prompt()
     }
 
-    /// The reward that means success (`reward == max`, AV-ALOHA.md §5).
+    /// The reward that means success (`reward == max`, docs/av-aloha.md §5).
     pub fn max_reward(self) -> u8 {
         self.0.max_reward()
     }
@@ -138,20 +138,10 @@ impl Task {
         self.0.episode_duration_s()
     }
 
-    /// Length of the `environment_state` observation: 7 per state body.
-    pub fn env_state_dim(self) -> usize {
-        7 * self.0.state_bodies().len()
-    }
-
     /// Names of the `environment_state` components (`needle_x`, …, `wall_qz`).
     pub fn env_state_names(self) -> Vec<String> {
         let parts = ["x", "y", "z", "qw", "qx", "qy", "qz"];
         self.0.state_bodies().iter().flat_map(|b| parts.iter().map(move |p| format!("{b}_{p}"))).collect()
-    }
-
-    /// Bodies that variants switch on.
-    pub fn optional_objects(self) -> &'static [&'static str] {
-        self.0.optional_bodies()
     }
 }
 
@@ -210,7 +200,7 @@ impl std::fmt::Display for Task {
     }
 }
 
-/// A variant of the scene, chosen at reset (AV-ALOHA.md §6; the paper's four evaluation modes).
+/// A variant of the scene, chosen at reset (docs/av-aloha.md §6; the paper's four evaluation modes).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Variant {
@@ -285,7 +275,7 @@ pub struct LightSetting {
 }
 
 impl LightSetting {
-    /// The state every reset without light randomisation restores (AV-ALOHA.md §1.4):
+    /// The state every reset without light randomisation restores (docs/av-aloha.md §1.4):
     /// directional from (0, 1, 1.5) straight down, ambient 0, diffuse 0.7.
     pub const DEFAULT: LightSetting = LightSetting {
         directional: true,

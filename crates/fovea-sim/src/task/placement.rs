@@ -1,5 +1,5 @@
 //! What every task's reset shares: seeded random streams, the distractor and adverse
-//! placement rules and the paper's light randomisation (../shared/AV-ALOHA.md §6), as pure
+//! placement rules and the paper's light randomisation (docs/av-aloha.md §6), as pure
 //! functions of the seed.
 
 use super::{Layout, LightSetting, ObjectPose, Task, Variant};

@@ -67,7 +67,7 @@ struct Profile {
 impl Profile {
     fn parse(name: &str) -> Result<Self> {
         match name {
-            // AV-ALOHA.md §8.1: what G's recorder writes.
+            // docs/av-aloha.md §8.1: what G's recorder writes.
             "av-aloha" => Ok(Profile { cameras: Camera::ALL.to_vec(), size: (640, 480), video: true }),
             _ => bail!("unknown profile '{name}'; use av-aloha (or give --cameras/--width/--height/--video)"),
         }

@@ -1,4 +1,4 @@
-//! The cube-transfer task of AV-ALOHA (../shared/AV-ALOHA.md §5.7, §6): the right gripper picks
+//! The cube-transfer task of AV-ALOHA (docs/av-aloha.md §5.7, §6): the right gripper picks
 //! a red 3 cm cube up and hands it to the left gripper in the air. Placement of the cube, the
 //! distractors and the adverse object; the paper's light randomisation; the four reward stages
 //! on named contacts with the original's grasp latch.

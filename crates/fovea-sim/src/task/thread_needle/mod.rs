@@ -1,4 +1,4 @@
-//! The thread-needle task of AV-ALOHA (../shared/AV-ALOHA.md §5.2, §6): placement of the needle,
+//! The thread-needle task of AV-ALOHA (docs/av-aloha.md §5.2, §6): placement of the needle,
 //! the wall, the distractors and the adverse object; the paper's light randomisation; the five
 //! reward stages on named contacts and sensor ("pin") overlaps.
 //!
