@@ -3,7 +3,8 @@
 //!
 //! A window is anchored at a frame `t` of an episode: observations at
 //! `t − (H−1)·s, …, t − s, t` (history `H`, stride `s` frames) and actions at
-//! `t, t + a, …, t + (C−1)·a` (chunk `C`, stride `a`). Indices outside the episode are clamped
+//! `t + o, t + o + a, …, t + o + (C−1)·a` (chunk `C`, stride `a`, offset `o`, 0 in the
+//! reference). Indices outside the episode are clamped
 //! to its first or last frame and flagged in the padding masks, as LeRobot's
 //! `delta_timestamps` do; at rollout start the history is likewise filled with copies of the
 //! first observation.
@@ -23,12 +24,17 @@ pub struct WindowSpec {
     pub chunk: usize,
     /// Frames between actions (3).
     pub action_stride: usize,
+    /// Frames from the anchor to the first action (0, the reference's). At the policy rate
+    /// the environment ramps each target over 3 ticks, so a chunk action reaches the joints
+    /// `ticks − 1` frames after the recorded one did; an offset of 2 labels each chunk slot
+    /// with the action recorded when the ramp ends.
+    pub action_offset: usize,
 }
 
 impl WindowSpec {
     /// The paper's windows: `history` observations 3 frames apart, 16 actions 3 frames apart.
     pub fn paper(history: usize) -> Self {
-        WindowSpec { history, history_stride: 3, chunk: 16, action_stride: 3 }
+        WindowSpec { history, history_stride: 3, chunk: 16, action_stride: 3, action_offset: 0 }
     }
 }
 
@@ -55,7 +61,7 @@ pub fn window(spec: &WindowSpec, len: usize, anchor: usize) -> Window {
         w.observation_pad.push(back > anchor);
     }
     for k in 0..spec.chunk {
-        let i = anchor + k * spec.action_stride;
+        let i = anchor + spec.action_offset + k * spec.action_stride;
         w.actions.push(i.min(len - 1));
         w.action_pad.push(i >= len);
     }
@@ -287,13 +293,19 @@ impl FrameCache {
 }
 
 /// A batch of training windows, in flat row-major buffers (shape letters: `B` batch, `T`
-/// history, `C` chunk, `H`/`W` image).
+/// history, `C` chunk, `U` distinct frames, `H`/`W` image). Each distinct frame is stored once:
+/// windows of one episode a stride apart share all but one observation, and the policy
+/// encodes each stored frame once (`frame_index` maps window slots to frames).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Batch {
     /// Windows in the batch.
     pub size: usize,
-    /// `(B, T, H, W, 3)` uint8 images.
+    /// Distinct frames stored in `images`.
+    pub frames: usize,
+    /// `(U, H, W, 3)` uint8 images, in order of first use.
     pub images: Vec<u8>,
+    /// `(B, T)` index into `images` of each window slot's observation.
+    pub frame_index: Vec<i64>,
     /// `(B, T, 21)` joint states.
     pub states: Vec<f32>,
     /// `(B, T, 2)` left-eye gaze.
@@ -313,17 +325,25 @@ impl FrameCache {
         let img_len = (self.image_size.0 * self.image_size.1 * 3) as usize;
         let (b, t, c) = (picks.len(), spec.history, spec.chunk);
         out.size = b;
-        out.images.resize(b * t * img_len, 0);
+        out.frames = 0;
+        out.images.clear();
+        out.frame_index.resize(b * t, 0);
         out.states.resize(b * t * 21, 0.0);
         out.gaze.resize(b * t * 2, 0.0);
         out.observation_pad.resize(b * t, false);
         out.actions.resize(b * c * 21, 0.0);
         out.action_pad.resize(b * c, false);
+        // Global frame → its row in `images`.
+        let mut stored: std::collections::HashMap<usize, i64> = std::collections::HashMap::new();
         for (k, &(episode, anchor)) in picks.iter().enumerate() {
             let w = self.window(spec, episode, anchor);
             for (j, (&i, &pad)) in w.observations.iter().zip(&w.observation_pad).enumerate() {
                 let slot = k * t + j;
-                out.images[slot * img_len..(slot + 1) * img_len].copy_from_slice(self.image(i));
+                out.frame_index[slot] = *stored.entry(i).or_insert_with(|| {
+                    out.images.extend_from_slice(self.image(i));
+                    out.frames += 1;
+                    out.frames as i64 - 1
+                });
                 out.states[slot * 21..(slot + 1) * 21].copy_from_slice(&self.states[i * 21..(i + 1) * 21]);
                 out.gaze[slot * 2..(slot + 1) * 2].copy_from_slice(&self.gaze[i * 2..(i + 1) * 2]);
                 out.observation_pad[slot] = pad;
@@ -334,7 +354,30 @@ impl FrameCache {
                 out.action_pad[slot] = pad;
             }
         }
+        debug_assert_eq!(out.images.len(), out.frames * img_len);
     }
+
+    /// The anchors of a strip of `length` windows of `episode`, `stride` frames apart, that
+    /// starts at `anchor` (moved back so that the strip fits the episode; clamped to its last
+    /// frame when the episode is shorter than the strip).
+    pub fn strip(&self, episode: usize, anchor: usize, length: usize, stride: usize) -> Vec<(usize, usize)> {
+        let len = self.episodes[episode].1;
+        let span = length.saturating_sub(1) * stride;
+        let start = anchor.min(len.saturating_sub(1 + span));
+        (0..length).map(|j| (episode, (start + j * stride).min(len - 1))).collect()
+    }
+}
+
+/// Splits `episodes` cache episodes into (training, validation): the last
+/// `round(fraction · episodes)` are held out, at least one when `fraction > 0` and at least one
+/// stays for training.
+pub fn split_episodes(episodes: usize, fraction: f64) -> (Vec<usize>, Vec<usize>) {
+    let mut held = (fraction.clamp(0.0, 1.0) * episodes as f64).round() as usize;
+    if fraction > 0.0 {
+        held = held.max(1);
+    }
+    let held = held.min(episodes.saturating_sub(1));
+    ((0..episodes - held).collect(), (episodes - held..episodes).collect())
 }
 
 /// Shuffled passes over every anchor of a cache, deterministic for a seed.
@@ -347,9 +390,14 @@ pub struct Sampler {
 impl Sampler {
     /// A sampler over `cache`'s anchors.
     pub fn new(cache: &FrameCache, seed: u64) -> Self {
+        Self::over(cache, &(0..cache.episodes.len()).collect::<Vec<_>>(), seed)
+    }
+
+    /// A sampler over the anchors of the cache episodes `episodes` only.
+    pub fn over(cache: &FrameCache, episodes: &[usize], seed: u64) -> Self {
         use rand::SeedableRng;
         Sampler {
-            anchors: cache.anchors(),
+            anchors: cache.anchors().into_iter().filter(|(e, _)| episodes.contains(e)).collect(),
             position: usize::MAX,
             rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
         }
@@ -377,7 +425,7 @@ mod tests {
 
     #[test]
     fn windows_by_hand() {
-        let spec = WindowSpec { history: 3, history_stride: 3, chunk: 4, action_stride: 3 };
+        let spec = WindowSpec { history: 3, history_stride: 3, chunk: 4, action_stride: 3, action_offset: 0 };
         // Episode of 10 frames, anchored at 4: observations 4-6 < 0 → 0 (pad), 1, 4;
         // actions 4, 7, 10 → 9 (pad), 13 → 9 (pad).
         let w = window(&spec, 10, 4);
@@ -385,10 +433,24 @@ mod tests {
         assert_eq!(w.observation_pad, vec![true, false, false]);
         assert_eq!(w.actions, vec![4, 7, 9, 9]);
         assert_eq!(w.action_pad, vec![false, false, true, true]);
+        // Offset 2: actions 6, 9, 12 → 9 (pad), 15 → 9 (pad).
+        let w = window(&WindowSpec { action_offset: 2, ..spec }, 10, 4);
+        assert_eq!(w.observations, vec![0, 1, 4]);
+        assert_eq!(w.actions, vec![6, 9, 9, 9]);
+        assert_eq!(w.action_pad, vec![false, false, true, true]);
         let first = window(&WindowSpec::paper(8), 185, 0);
         assert_eq!(first.observations, vec![0; 8]);
         assert_eq!(first.observation_pad, [vec![true; 7], vec![false]].concat());
         assert_eq!(first.actions, (0..16).map(|k| 3 * k).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn validation_split_by_hand() {
+        assert_eq!(split_episodes(10, 0.1), ((0..9).collect(), vec![9]));
+        assert_eq!(split_episodes(100, 0.1).1, (90..100).collect::<Vec<_>>());
+        assert_eq!(split_episodes(5, 0.01).1, vec![4], "at least one held out");
+        assert_eq!(split_episodes(1, 0.5), (vec![0], vec![]), "at least one kept");
+        assert_eq!(split_episodes(4, 0.0), ((0..4).collect(), vec![]));
     }
 
     #[test]

@@ -164,7 +164,11 @@ fn frame_cache_holds_every_frame_and_windows_index_it() {
     // Global frame 6 is episode 1, frame 1.
     assert_eq!(cache.image(6), &frame(1, 1).images[&Camera::ZedLeft].rgb[..]);
     assert!((cache.states[6 * 21] - 1.01).abs() < 1e-6);
-    let w = cache.window(&WindowSpec { history: 2, history_stride: 3, chunk: 3, action_stride: 3 }, 1, 2);
+    let w = cache.window(
+        &WindowSpec { history: 2, history_stride: 3, chunk: 3, action_stride: 3, action_offset: 0 },
+        1,
+        2,
+    );
     assert_eq!((w.observations, w.observation_pad), (vec![5, 7], vec![true, false]));
     assert_eq!((w.actions, w.action_pad), (vec![7, 10, 11], vec![false, false, true]));
     let small = FrameCache::build(&d, Camera::ZedLeft, (4, 3)).unwrap();
@@ -173,15 +177,23 @@ fn frame_cache_holds_every_frame_and_windows_index_it() {
 
     // A batch holds exactly the windows' frames, and a sampler visits every anchor per pass.
     use fovea_data::windows::{Batch, Sampler};
-    let spec = WindowSpec { history: 2, history_stride: 3, chunk: 3, action_stride: 3 };
+    let spec = WindowSpec { history: 2, history_stride: 3, chunk: 3, action_stride: 3, action_offset: 0 };
     let mut batch = Batch::default();
     cache.fill_batch(&spec, &[(1, 2), (0, 0)], &mut batch);
     assert_eq!(batch.size, 2);
+    // Window (1, 2) sees frames 5 (padding) and 7, window (0, 0) frame 0 twice: 3 distinct.
+    assert_eq!((batch.frames, batch.frame_index.clone()), (3, vec![0, 1, 2, 2]));
     assert_eq!(&batch.images[8 * 6 * 3..2 * 8 * 6 * 3], cache.image(7));
     assert_eq!(batch.observation_pad, vec![true, false, true, false]);
     // Episode 0 has 5 frames: actions at 0, 3 and 6 → the last is padding.
     assert_eq!(batch.action_pad, vec![false, false, true, false, false, true]);
     assert!((batch.actions[2 * 21] - cache.actions[11 * 21]).abs() < 1e-12);
+    // A strip of windows 3 frames apart shares all but one observation per window.
+    let strip = cache.strip(1, 6, 3, 3);
+    assert_eq!(strip, vec![(1, 0), (1, 3), (1, 6)], "moved back to fit the 7-frame episode");
+    cache.fill_batch(&spec, &strip, &mut batch);
+    assert_eq!((batch.frames, batch.frame_index.clone()), (3, vec![0, 0, 0, 1, 1, 2]));
+    assert_eq!(cache.strip(0, 1, 4, 3), vec![(0, 0), (0, 3), (0, 4), (0, 4)], "longer than the episode");
     let mut sampler = Sampler::new(&cache, 3);
     let mut seen: Vec<(usize, usize)> = (0..3).flat_map(|_| sampler.next_batch(4)).collect();
     seen.sort();

@@ -52,6 +52,9 @@ pub struct EvalOptions {
     pub variants: Vec<Variant>,
     /// Rollouts per variant (the first ones of its published seed list).
     pub episodes: usize,
+    /// Evaluate these seeds (inclusive) in every variant instead of the published lists:
+    /// tuning seeds, kept apart from the published test seeds.
+    pub seed_range: Option<(u64, u64)>,
     /// Environments, image size, media, episode length.
     pub rollout: RolloutConfig,
     /// Actions executed per predicted chunk (8).
@@ -62,11 +65,27 @@ pub struct EvalOptions {
     pub device: tch::Device,
 }
 
+impl EvalOptions {
+    /// The seeds evaluated in `variant`: the range, or the first `episodes` published ones.
+    pub fn seed_list(&self, variant: Variant) -> Vec<u64> {
+        match self.seed_range {
+            Some((start, end)) => (start..=end).collect(),
+            None => seeds(variant, self.episodes),
+        }
+    }
+
+    /// Rollouts per variant.
+    pub fn episodes_per_variant(&self) -> usize {
+        self.seed_range.map_or(self.episodes, |(start, end)| (end.saturating_sub(start) + 1) as usize)
+    }
+}
+
 impl Default for EvalOptions {
     fn default() -> Self {
         EvalOptions {
             variants: vec![Variant::InDistribution, Variant::Distractors, Variant::Adverse],
             episodes: 50,
+            seed_range: None,
             rollout: RolloutConfig::default(),
             execute: 8,
             weights: Weights::Ema,
@@ -93,6 +112,9 @@ pub struct EvalInfo {
     pub weights: String,
     /// Actions executed per chunk.
     pub execute: usize,
+    /// `START..END` when a seed range was evaluated instead of the published lists.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seeds: Option<String>,
 }
 
 /// `summary.json`.
@@ -146,6 +168,7 @@ pub fn evaluate_checkpoint(
             Weights::Live => "live".into(),
         },
         execute: options.execute,
+        seeds: options.seed_range.map(|(a, b)| format!("{a}..{b}")),
     };
     let mut agent = PolicyAgent::new(policy, options.rollout.envs, options.execute)?;
     run_eval(&mut agent, eval_info, out, options, fovea_px, on_episode)
@@ -165,6 +188,7 @@ pub fn evaluate_expert(
         preset: "-".into(),
         weights: "-".into(),
         execute: 1,
+        seeds: options.seed_range.map(|(a, b)| format!("{a}..{b}")),
     };
     let mut agent = ExpertAgent::new(options.rollout.envs);
     run_eval(&mut agent, info, out, options, None, on_episode)
@@ -183,7 +207,7 @@ fn run_eval(
     fovea_px: Option<(i32, i32)>,
     mut on_episode: impl FnMut(&EpisodeResult, usize, usize),
 ) -> Result<EvalSummary, EvalError> {
-    if options.episodes == 0 || options.variants.is_empty() {
+    if options.episodes_per_variant() == 0 || options.variants.is_empty() {
         return Err(EvalError::Config("evaluate at least one episode of one task variant".into()));
     }
     std::fs::create_dir_all(out.join("media")).map_err(|e| file_err(out, e))?;
@@ -208,7 +232,7 @@ fn run_eval(
     let wanted: Vec<(String, u64)> = options
         .variants
         .iter()
-        .flat_map(|&v| seeds(v, options.episodes).into_iter().map(move |s| (v.name().to_string(), s)))
+        .flat_map(|&v| options.seed_list(v).into_iter().map(move |s| (v.name().to_string(), s)))
         .collect();
     results.retain(|r| wanted.contains(&(r.variant.clone(), r.seed)));
     let text: String =
@@ -222,7 +246,8 @@ fn run_eval(
     let total = wanted.len();
     let mut done = results.len();
     for &variant in &options.variants {
-        let todo: Vec<u64> = seeds(variant, options.episodes)
+        let todo: Vec<u64> = options
+            .seed_list(variant)
             .into_iter()
             .filter(|s| !results.iter().any(|r| r.variant == variant.name() && r.seed == *s))
             .collect();

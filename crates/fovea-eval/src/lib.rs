@@ -3,12 +3,14 @@
 //! Evaluation of policies on the simulated task (SPEC §6): rollouts in several environments
 //! side by side with batched policy inference ([`rollout`]), fixed published seed lists
 //! ([`seeds`]), success rates with Wilson intervals ([`metrics`]), resumable evaluation folders
-//! ([`evaluate`]) and rollout pictures ([`media`]).
+//! ([`evaluate`]), rollout pictures ([`media`]) and open-loop replay of demonstrations
+//! ([`replay`]).
 #![warn(missing_docs)]
 
 pub mod evaluate;
 pub mod media;
 pub mod metrics;
+pub mod replay;
 pub mod report;
 pub mod rollout;
 pub mod seeds;

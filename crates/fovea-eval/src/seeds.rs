@@ -20,9 +20,42 @@ pub fn seeds(variant: Variant, n: usize) -> Vec<u64> {
     (0..n as u64).map(|i| base(variant) + i).collect()
 }
 
+/// Parses an inclusive seed range `START..END` (`START..=END` too; a single seed `N`).
+pub fn parse_range(text: &str) -> Result<(u64, u64), String> {
+    let bad =
+        || format!("--seeds '{text}': write an inclusive range START..END of seeds, e.g. 500000..500099");
+    let (a, b) = match text.split_once("..") {
+        Some((a, b)) => (a.trim(), b.trim().trim_start_matches('=')),
+        None => (text.trim(), text.trim()),
+    };
+    let (start, end): (u64, u64) = (a.parse().map_err(|_| bad())?, b.parse().map_err(|_| bad())?);
+    if end < start {
+        return Err(format!("--seeds {start}..{end}: the end comes before the start"));
+    }
+    Ok((start, end))
+}
+
+/// The first task variant whose published list (its first 100 000 seeds) overlaps
+/// `start..=end`: tuning on those seeds would leak the test set.
+pub fn overlaps_published((start, end): (u64, u64)) -> Option<Variant> {
+    Variant::ALL.into_iter().find(|&v| start < base(v) + 100_000 && end >= base(v))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn seed_ranges_parse_inclusively_and_published_overlaps_are_found() {
+        assert_eq!(parse_range("500000..500099"), Ok((500_000, 500_099)));
+        assert_eq!(parse_range("7..=9"), Ok((7, 9)));
+        assert_eq!(parse_range("12"), Ok((12, 12)));
+        assert!(parse_range("9..7").unwrap_err().contains("before"));
+        assert!(parse_range("a..b").unwrap_err().contains("START..END"));
+        assert_eq!(overlaps_published((500_000, 500_199)), None);
+        assert_eq!(overlaps_published((999_990, 1_000_000)), Some(Variant::InDistribution));
+        assert_eq!(overlaps_published((2_050_000, 2_050_001)), Some(Variant::Distractors));
+    }
 
     #[test]
     fn lists_are_fixed_and_disjoint() {

@@ -108,6 +108,9 @@ pub struct PolicyConfig {
     pub chunk: i64,
     /// Frames between observations of the history and between actions (3).
     pub frame_stride: usize,
+    /// Frames from the newest observation to the chunk's first action label (0, the
+    /// reference's; see `fovea_data::windows::WindowSpec::action_offset`).
+    pub action_offset: usize,
     /// Transformer width (512), also the condition width.
     pub dit_width: i64,
     /// Transformer layers (6).
@@ -125,6 +128,10 @@ pub struct PolicyConfig {
     /// Let the action loss's gradient reach the crop position (the reference's ROI-align
     /// cannot); off by default.
     pub crop_gradient: bool,
+    /// When training batches share frames: run the gaze UNet once per distinct frame, so that
+    /// its BatchNorm statistics count each frame once, instead of once per window slot as
+    /// per-window encoding does (off: exactly per-window; on: the UNet's cost shared too).
+    pub unet_batch_over_frames: bool,
 }
 
 impl Default for PolicyConfig {
@@ -158,6 +165,7 @@ impl PolicyConfig {
             action_dim: 21,
             chunk: 16,
             frame_stride: 3,
+            action_offset: 0,
             dit_width: 512,
             dit_layers: 6,
             dit_heads: 8,
@@ -166,6 +174,7 @@ impl PolicyConfig {
             flow_steps: 6,
             gaze_loss_weight: 1.0,
             crop_gradient: false,
+            unet_batch_over_frames: false,
         }
     }
 
@@ -304,6 +313,15 @@ pub struct TrainConfig {
     pub log_every: u64,
     /// Seed of everything random in training (sampling, crops, noise, dropout, init).
     pub seed: u64,
+    /// Windows per strip: a batch is `batch_size / strip_length` strips of consecutive
+    /// windows of one episode, `frame_stride` frames apart, so that history windows share
+    /// frames and each distinct frame is encoded once (1: independent windows, the
+    /// reference's sampling).
+    pub strip_length: usize,
+    /// Fraction of the episodes (the last ones) held out for the validation loss (0: none).
+    pub validation_fraction: f64,
+    /// Compute the validation loss every this many steps (at logged steps).
+    pub validate_every: u64,
 }
 
 impl Default for TrainConfig {
@@ -323,6 +341,9 @@ impl Default for TrainConfig {
             checkpoint_every: 10_000,
             log_every: 50,
             seed: 0,
+            strip_length: 1,
+            validation_fraction: 0.0,
+            validate_every: 1_000,
         }
     }
 }

@@ -47,10 +47,13 @@ pub struct NormStats {
 /// Where the training crop of a batch starts: `(top, left)` pixels; `None` is the centre crop.
 pub type CropOffset = Option<(i64, i64)>;
 
-/// A batch as tensors, on the policy's device.
+/// A batch as tensors, on the policy's device. Each distinct frame is stored (and encoded)
+/// once; `frame_index` says which frame each window slot observes.
 pub struct BatchTensors {
-    /// (B, T, H, W, 3) uint8.
-    pub images: Tensor,
+    /// (U, H, W, 3) uint8 distinct frames.
+    pub frames: Tensor,
+    /// (B, T) int64 index into `frames`.
+    pub frame_index: Tensor,
     /// (B, T, S) raw joint states.
     pub states: Tensor,
     /// (B, T, 2) gaze labels in [−1, 1] of the whole image.
@@ -59,6 +62,15 @@ pub struct BatchTensors {
     pub actions: Tensor,
     /// (B, K) true where the action is padding.
     pub action_pad: Tensor,
+}
+
+impl BatchTensors {
+    /// The windows' images, each slot's frame copied out: (B, T, H, W, 3) uint8.
+    pub fn window_images(&self) -> Tensor {
+        let (b, t) = (self.frame_index.size()[0], self.frame_index.size()[1]);
+        let (_, h, w, _) = self.frames.size4().expect("frames are (U, H, W, 3)");
+        self.frames.index_select(0, &self.frame_index.view([-1])).view([b, t, h, w, 3])
+    }
 }
 
 /// The loss terms of one batch.
@@ -83,16 +95,29 @@ pub struct Action {
     pub crops: Option<Tensor>,
 }
 
-/// The observation encoder's output.
-struct Encoded {
-    /// (B, D) condition.
-    condition: Tensor,
-    /// (B·T, 2) predicted gaze in the training-crop frame.
+/// The image branch's output for each window slot.
+struct SlotEncoding {
+    /// (S, F) image features (before dropout).
+    features: Tensor,
+    /// (S, 2) predicted gaze in the training-crop frame.
     gaze: Option<Tensor>,
-    /// (B·T, 1, h, w) heatmap logits.
+    /// (S, 1, h, w) heatmap logits.
     heatmap: Option<Tensor>,
-    /// (B·T, 3, fh, fw) crops.
+    /// (S, 3, fh, fw) crops.
     crops: Option<Tensor>,
+}
+
+/// For each distinct frame `0..U` of `frame_index` (S values, every frame used), the first slot
+/// that observes it: (U) int64.
+fn first_slots(frame_index: &Tensor) -> Tensor {
+    let index: Vec<i64> = Vec::try_from(frame_index.to_device(Device::Cpu).view([-1])).expect("int64 index");
+    let frames = index.iter().max().map_or(0, |m| m + 1) as usize;
+    let mut first = vec![-1i64; frames];
+    for (slot, &f) in index.iter().enumerate().rev() {
+        first[f as usize] = slot as i64;
+    }
+    debug_assert!(first.iter().all(|&s| s >= 0), "every frame is observed by a slot");
+    Tensor::from_slice(&first).to_device(frame_index.device())
 }
 
 /// The policy: its configuration, its parameters and the layers built on them.
@@ -214,33 +239,60 @@ impl Policy {
         }
     }
 
-    /// Crops, normalises and encodes the observation history.
+    /// Crops, normalises and encodes frames through the image branch (gaze UNet, crop,
+    /// encoder) for each window slot.
     ///
-    /// `images`: (B, T, H, W, 3) u8; `states`: (B, T, S) raw.
-    fn encode(&self, images: &Tensor, states: &Tensor, offset: CropOffset, train: bool) -> Encoded {
+    /// `images`: (U, H, W, 3) u8 distinct frames; `frame_index`: (S) int64, the frame of each
+    /// slot (`None`: one slot per frame). The encoder (GroupNorm: each frame's output depends on
+    /// that frame alone) runs once per distinct frame. The gaze UNet's BatchNorm takes batch
+    /// statistics, so by default it runs on the slots, as per-window encoding would: the result
+    /// equals encoding every slot's frame on its own, at the cost of the encoder for `U`
+    /// frames. With `unet_batch_over_frames` it runs on the `U` frames too (statistics over
+    /// distinct frames, each counted once: faster, not identical).
+    fn encode_slots(
+        &self,
+        images: &Tensor,
+        frame_index: Option<&Tensor>,
+        offset: CropOffset,
+        train: bool,
+    ) -> SlotEncoding {
         let c = &self.config;
-        let (b, t, h, w, _) = images.size5().expect("images must be (B, T, H, W, 3)");
+        let (_, h, w, _) = images.size4().expect("images must be (U, H, W, 3)");
         let dev = self.device();
+        let to_slots = |t: &Tensor| frame_index.map_or_else(|| t.shallow_clone(), |i| t.index_select(0, i));
         let (ch, cw) = c.train_crop;
         let (top, left) = offset.unwrap_or(((h - ch) / 2, (w - cw) / 2));
         let mean = Tensor::from_slice(&IMAGENET_MEAN).to_device(dev).view([1, 3, 1, 1]);
         let std = Tensor::from_slice(&IMAGENET_STD).to_device(dev).view([1, 3, 1, 1]);
-        let whole = images.reshape([b * t, h, w, 3]).permute([0, 3, 1, 2]).to_kind(Kind::Float) / 255.0;
-        let whole = (whole - mean) / std; // (B·T, 3, H, W)
-        let x = whole.narrow(2, top, ch).narrow(3, left, cw); // (B·T, 3, ch, cw)
+        let whole = images.permute([0, 3, 1, 2]).to_kind(Kind::Float) / 255.0;
+        let whole = (whole - mean) / std; // (U, 3, H, W)
+        let x = whole.narrow(2, top, ch).narrow(3, left, cw); // (U, 3, ch, cw)
 
         let (mut gaze, mut heatmap, mut crops) = (None, None, None);
         let encoder_input = match c.variant.image {
             ImageInput::Full => x,
             ImageInput::Fovea => {
                 let net = self.gaze_net.as_ref().expect("fovea variants have a gaze UNet");
-                let logits = net.forward_t(&resize(&x, c.gaze_input), train); // (B·T, 1, h, w)
-                let g = spatial_softmax(&logits); // (B·T, 2)
-                let centre = if c.crop_gradient { g.shallow_clone() } else { g.detach() };
-                let patch = crop_at(&x, &centre, c.fovea); // (B·T, 3, fh, fw)
+                let small = resize(&x, c.gaze_input); // (U, 3, h, w)
+                                                      // logits (S, 1, h, w), gaze per slot (S, 2) and per frame (U, 2).
+                let (logits, g, g_frames) = if c.unet_batch_over_frames {
+                    let logits = net.forward_t(&small, train);
+                    let g = spatial_softmax(&logits);
+                    (to_slots(&logits), to_slots(&g), g)
+                } else {
+                    let logits = net.forward_t(&to_slots(&small), train);
+                    let g = spatial_softmax(&logits);
+                    // Slots of one frame predict the same gaze: crop each frame at its first
+                    // slot's.
+                    let g_frames =
+                        frame_index.map_or_else(|| g.shallow_clone(), |i| g.index_select(0, &first_slots(i)));
+                    (logits, g, g_frames)
+                };
+                let centre = if c.crop_gradient { g_frames } else { g_frames.detach() };
+                let patch = crop_at(&x, &centre, c.fovea); // (U, 3, fh, fw)
                 gaze = Some(g);
                 heatmap = Some(logits);
-                crops = Some(patch.shallow_clone());
+                crops = Some(to_slots(&patch));
                 patch
             }
             ImageInput::Downscaled => {
@@ -257,19 +309,30 @@ impl Policy {
                 };
                 let (st, sl) = (scaled(top, h - ch, dh - fh), scaled(left, w - cw, dw - fw));
                 resize(&whole, c.downscaled_resize).narrow(2, st, fh).narrow(3, sl, fw)
-                // (B·T, 3, fh, fw)
+                // (U, 3, fh, fw)
             }
         };
-        let pooled = self.encoder.pooled(&encoder_input, train); // (B·T, 8w)
-        let mut feat = self.feature.forward(&pooled).gelu("none").dropout(c.feature_dropout, train); // (B·T, F)
-        if let Some(g) = &gaze {
+        let pooled = self.encoder.pooled(&encoder_input, train); // (U, 8w)
+        let features = to_slots(&self.feature.forward(&pooled).gelu("none")); // (S, F)
+        SlotEncoding { features, gaze, heatmap, crops }
+    }
+
+    /// The condition of a batch of observation histories from their frames' encodings.
+    ///
+    /// `frames`: the encodings of the B·T window slots, in (B, T) order; `states`: (B, T, S)
+    /// raw → (B, D).
+    fn condition(&self, frames: &SlotEncoding, states: &Tensor, train: bool) -> Tensor {
+        let c = &self.config;
+        let (b, t) = (states.size()[0], states.size()[1]);
+        // Dropout per window slot, as if every window had encoded its own frames.
+        let mut feat = frames.features.dropout(c.feature_dropout, train); // (B·T, F)
+        if let Some(g) = &frames.gaze {
             feat = Tensor::cat(&[feat, g.shallow_clone()], 1); // (B·T, F + 2)
         }
         let s = normalize_min_max(states, &self.state_min, &self.state_max).reshape([b * t, c.state_dim]);
         let s = self.state_proj.forward(&s).gelu("none").dropout(c.state_dropout, train); // (B·T, S)
         let per_step = Tensor::cat(&[feat, s], 1); // (B·T, F' + S)
-        let condition = self.cond_proj.forward(&per_step.reshape([b, -1])); // (B, D)
-        Encoded { condition, gaze, heatmap, crops }
+        self.cond_proj.forward(&per_step.reshape([b, -1])) // (B, D)
     }
 
     /// The denoiser's velocity.
@@ -292,14 +355,31 @@ impl Policy {
     /// The training loss of a batch. Noise, flow times and dropout come from torch's global
     /// generator; `offset` is the batch's training crop (`None`: centre).
     pub fn loss(&self, batch: &BatchTensors, offset: CropOffset, mask_padded_actions: bool) -> Losses {
+        self.loss_in_mode(batch, offset, mask_padded_actions, true)
+    }
+
+    /// The loss of a batch in evaluation mode (no dropout, centre crop, no gradient): the
+    /// held-out validation loss. Noise and flow times come from torch's global generator.
+    pub fn validation_loss(&self, batch: &BatchTensors, mask_padded_actions: bool) -> Losses {
+        tch::no_grad(|| self.loss_in_mode(batch, None, mask_padded_actions, false))
+    }
+
+    fn loss_in_mode(
+        &self,
+        batch: &BatchTensors,
+        offset: CropOffset,
+        mask_padded_actions: bool,
+        train: bool,
+    ) -> Losses {
         let c = &self.config;
-        let (h, w) = (batch.images.size()[2], batch.images.size()[3]);
-        let enc = self.encode(&batch.images, &batch.states, offset, true);
+        let (h, w) = (batch.frames.size()[1], batch.frames.size()[2]);
+        let slots = self.encode_slots(&batch.frames, Some(&batch.frame_index.view([-1])), offset, train);
+        let condition = self.condition(&slots, &batch.states, train);
         let x1 = normalize_min_max(&batch.actions, &self.action_min, &self.action_max); // (B, K, A)
         let b = x1.size()[0];
         let noise = x1.randn_like();
         let t = Tensor::rand([b], (Kind::Float, x1.device()));
-        let v = self.velocity(&flow_point(&x1, &noise, &t), &t, &enc.condition);
+        let v = self.velocity(&flow_point(&x1, &noise, &t), &t, &condition);
         let err = (v - flow_target(&x1, &noise)).square(); // (B, K, A)
         let flow = if mask_padded_actions {
             let keep = batch.action_pad.logical_not().to_kind(Kind::Float).unsqueeze(-1); // (B, K, 1)
@@ -307,7 +387,7 @@ impl Policy {
         } else {
             err.mean(Kind::Float)
         };
-        let gaze = match &enc.gaze {
+        let gaze = match &slots.gaze {
             Some(pred) => {
                 let (top, left) = offset.unwrap_or(((h - c.train_crop.0) / 2, (w - c.train_crop.1) / 2));
                 let label =
@@ -337,9 +417,10 @@ impl Policy {
         let c = &self.config;
         let (b, t, h, w, _) = images.size5().expect("images must be (B, T, H, W, 3)");
         tch::no_grad(|| {
-            let enc = self.encode(images, states, None, false);
+            let enc = self.encode_slots(&images.reshape([b * t, h, w, 3]), None, None, false);
+            let condition = self.condition(&enc, states, false);
             let x = euler_sample(&noise.to_device(self.device()), c.flow_steps, |x, tt| {
-                self.velocity(x, tt, &enc.condition)
+                self.velocity(x, tt, &condition)
             });
             let actions = unnormalize_min_max(&x.clamp(-1.0, 1.0), &self.action_min, &self.action_max);
             let centre = ((h - c.train_crop.0) / 2, (w - c.train_crop.1) / 2);

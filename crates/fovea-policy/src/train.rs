@@ -152,6 +152,12 @@ pub struct StepMetrics {
     pub steps_per_s: f64,
     /// Training time so far, seconds.
     pub elapsed_s: f64,
+    /// Total loss on the held-out episodes (evaluation mode, fixed noise), at validation steps.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub val_loss: Option<f64>,
+    /// Its flow-matching term.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub val_flow_loss: Option<f64>,
 }
 
 /// `summary.json`.
@@ -320,7 +326,8 @@ impl BatchTensors {
     pub fn from_batch(batch: &Batch, history: i64, chunk: i64, (h, w): (i64, i64), device: Device) -> Self {
         let b = batch.size as i64;
         BatchTensors {
-            images: Tensor::from_slice(&batch.images).view([b, history, h, w, 3]).to_device(device),
+            frames: Tensor::from_slice(&batch.images).view([batch.frames as i64, h, w, 3]).to_device(device),
+            frame_index: Tensor::from_slice(&batch.frame_index).view([b, history]).to_device(device),
             states: Tensor::from_slice(&batch.states).view([b, history, -1]).to_device(device),
             gaze: Tensor::from_slice(&batch.gaze).view([b, history, 2]).to_device(device),
             actions: Tensor::from_slice(&batch.actions).view([b, chunk, -1]).to_device(device),
@@ -341,6 +348,7 @@ pub fn window_spec(config: &PolicyConfig) -> WindowSpec {
         history_stride: config.frame_stride,
         chunk: config.chunk as usize,
         action_stride: config.frame_stride,
+        action_offset: config.action_offset,
     }
 }
 
@@ -384,6 +392,13 @@ pub fn train(
     }
     if train_cfg.batch_size == 0 || train_cfg.steps == 0 {
         return Err(TrainError::Config("batch size and steps must be at least 1".into()));
+    }
+    let strip = train_cfg.strip_length.max(1);
+    if !train_cfg.batch_size.is_multiple_of(strip) {
+        return Err(TrainError::Config(format!(
+            "batch size {} is not a whole number of strips of {strip} windows: choose a batch size divisible by --strip-length",
+            train_cfg.batch_size
+        )));
     }
 
     // The run folder: new, or resumed with the same model.
@@ -471,9 +486,12 @@ pub fn train(
     }
 
     let spec = window_spec(&policy_cfg);
-    let mut sampler = Sampler::new(cache, train_cfg.seed);
+    let (train_episodes, validation_episodes) =
+        fovea_data::windows::split_episodes(cache.episodes.len(), train_cfg.validation_fraction);
+    let validation = validation_batches(cache, &spec, &validation_episodes, &train_cfg, (h, w), device);
+    let mut sampler = Sampler::over(cache, &train_episodes, train_cfg.seed);
     for _ in 0..step {
-        sampler.next_batch(train_cfg.batch_size);
+        step_picks(&mut sampler, cache, &train_cfg, spec.history_stride);
     }
     let mut batch = Batch::default();
     let mut metrics_file = std::fs::OpenOptions::new()
@@ -494,7 +512,7 @@ pub fn train(
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let offset = (rng.gen_range(0..=h - ch), rng.gen_range(0..=w - cw));
         let t_data = Instant::now();
-        let picks = sampler.next_batch(train_cfg.batch_size);
+        let picks = step_picks(&mut sampler, cache, &train_cfg, spec.history_stride);
         cache.fill_batch(&spec, &picks, &mut batch);
         let tensors =
             BatchTensors::from_batch(&batch, spec.history as i64, spec.chunk as i64, (h, w), device);
@@ -529,8 +547,19 @@ pub fn train(
             lr,
             steps_per_s: (step - window_start.1) as f64 / window_s.max(1e-9),
             elapsed_s,
+            val_loss: None,
+            val_flow_loss: None,
         };
-        if step.is_multiple_of(train_cfg.log_every.max(1)) || step == stop_at {
+        let mut m = m;
+        let logged = step.is_multiple_of(train_cfg.log_every.max(1)) || step == stop_at;
+        if logged
+            && !validation.is_empty()
+            && (step.is_multiple_of(train_cfg.validate_every.max(1)) || step == stop_at)
+        {
+            let (total, flow) = mean_validation_loss(&policy, &validation, train_cfg.mask_padded_actions);
+            (m.val_loss, m.val_flow_loss) = (Some(total), Some(flow));
+        }
+        if logged {
             use std::io::Write;
             let line = serde_json::to_string(&m).expect("serialisable") + "\n";
             metrics_file
@@ -549,6 +578,64 @@ pub fn train(
     }
     let elapsed = elapsed_before + start.elapsed().as_secs_f64();
     summary_of(run_dir, &policy, step, elapsed, peak, baseline_rss)
+}
+
+/// The anchors of one step's batch: `batch_size / strip_length` sampled anchors, each
+/// extended to a strip of windows `stride` frames apart.
+fn step_picks(
+    sampler: &mut Sampler,
+    cache: &FrameCache,
+    cfg: &TrainConfig,
+    stride: usize,
+) -> Vec<(usize, usize)> {
+    let length = cfg.strip_length.max(1);
+    sampler
+        .next_batch(cfg.batch_size / length)
+        .into_iter()
+        .flat_map(|(episode, anchor)| cache.strip(episode, anchor, length, stride))
+        .collect()
+}
+
+/// Windows of the validation episodes evaluated at each validation: at most 128 anchors evenly
+/// spaced over them, in batches of the training batch size.
+fn validation_batches(
+    cache: &FrameCache,
+    spec: &WindowSpec,
+    episodes: &[usize],
+    cfg: &TrainConfig,
+    size: (i64, i64),
+    device: Device,
+) -> Vec<BatchTensors> {
+    let anchors: Vec<(usize, usize)> =
+        cache.anchors().into_iter().filter(|(e, _)| episodes.contains(e)).collect();
+    if anchors.is_empty() {
+        return vec![];
+    }
+    let every = anchors.len().div_ceil(128);
+    let picked: Vec<(usize, usize)> = anchors.into_iter().step_by(every).collect();
+    let mut batch = Batch::default();
+    picked
+        .chunks(cfg.batch_size.max(1))
+        .map(|picks| {
+            cache.fill_batch(spec, picks, &mut batch);
+            BatchTensors::from_batch(&batch, spec.history as i64, spec.chunk as i64, size, device)
+        })
+        .collect()
+}
+
+/// (total, flow) loss over the validation batches, weighted by windows; the noise and flow
+/// times are the same at every validation (seeded per batch), so the curve shows the model.
+fn mean_validation_loss(policy: &Policy, batches: &[BatchTensors], mask_padded_actions: bool) -> (f64, f64) {
+    let (mut total, mut flow, mut n) = (0.0, 0.0, 0.0);
+    for (i, b) in batches.iter().enumerate() {
+        tch::manual_seed(0x5EED_0000 + i as i64);
+        let l = policy.validation_loss(b, mask_padded_actions);
+        let k = b.states.size()[0] as f64;
+        total += l.total.double_value(&[]) * k;
+        flow += l.flow.double_value(&[]) * k;
+        n += k;
+    }
+    (total / n, flow / n)
 }
 
 /// What one optimisation step measured.

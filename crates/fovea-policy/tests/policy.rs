@@ -132,7 +132,7 @@ fn a_fresh_policy_predicts_zero_velocity_and_every_variant_runs() {
         let losses = p.loss(&batch, Some((1, 2)), false);
         assert!(losses.flow.double_value(&[]) > 0.5, "{name}");
         assert_eq!(losses.gaze.double_value(&[]) > 0.0, cfg.variant.uses_gaze(), "{name}");
-        let out = p.act(&batch.images, &batch.states);
+        let out = p.act(&batch.window_images(), &batch.states);
         assert_eq!(out.actions.size(), vec![2, 16, 21]);
         // Zero velocity: the chunk is the (clamped, unnormalised) initial noise — within range.
         assert!(out.actions.abs().max().double_value(&[]) <= 1.0 + 1e-6);
@@ -309,7 +309,7 @@ fn resume_continues_the_same_loss_curve_and_checkpoints_reload() {
     let batch = one_batch(&cache, &cfg, &[(0, 10), (2, 29)]);
     let act = |p: &Policy| {
         tch::manual_seed(5);
-        p.act(&batch.images, &batch.states).actions
+        p.act(&batch.window_images(), &batch.states).actions
     };
     let (live_a, _) = train::load_policy(&whole, Weights::Live, Device::Cpu).unwrap();
     let (live_b, info_b) =
@@ -366,5 +366,88 @@ fn bad_input_is_refused_with_a_reason() {
         .unwrap_err()
         .to_string()
         .contains("neither"));
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+/// Loss and every parameter's gradient of `batch` at a fixed seed.
+fn loss_and_gradients(p: &Policy, batch: &BatchTensors) -> (f64, Vec<(String, Tensor)>) {
+    tch::manual_seed(11);
+    for v in p.vs.trainable_variables() {
+        let mut g = v.grad();
+        if g.defined() {
+            let _ = g.zero_();
+        }
+    }
+    let l = p.loss(batch, Some((1, 2)), false);
+    l.total.backward();
+    let mut grads: Vec<(String, Tensor)> =
+        p.vs.variables()
+            .into_iter()
+            .filter(|(_, v)| v.requires_grad())
+            .map(|(n, v)| (n, v.grad().copy()))
+            .collect();
+    grads.sort_by(|a, b| a.0.cmp(&b.0));
+    (l.total.double_value(&[]), grads)
+}
+
+#[test]
+fn shared_frames_give_the_per_window_loss_and_gradients() {
+    let _serial = serial();
+    tch::set_num_threads(1);
+    let cache = synthetic_cache(2, 40, (48, 64));
+    for name in ["crop+8obs", "8obs", "downscaled+8obs"] {
+        let tolerance = 1e-4;
+        let cfg = tiny(name);
+        tch::manual_seed(3);
+        let p = Policy::new(cfg.clone(), &stats(), Device::Cpu).unwrap();
+        // Two strips of 4 windows 3 frames apart: 2 · (4 + 7) = 22 distinct frames for 32 slots.
+        let picks: Vec<(usize, usize)> = [cache.strip(0, 20, 4, 3), cache.strip(1, 30, 4, 3)].concat();
+        let shared = one_batch(&cache, &cfg, &picks);
+        assert_eq!(shared.frames.size()[0], 22, "{name}");
+        let (b, t) = (picks.len() as i64, cfg.variant.history as i64);
+        let (h, w) = cfg.image_size;
+        let per_window = BatchTensors {
+            frames: shared.window_images().view([b * t, h, w, 3]),
+            frame_index: Tensor::arange(b * t, (Kind::Int64, Device::Cpu)).view([b, t]),
+            states: shared.states.shallow_clone(),
+            gaze: shared.gaze.shallow_clone(),
+            actions: shared.actions.shallow_clone(),
+            action_pad: shared.action_pad.shallow_clone(),
+        };
+        let (la, ga) = loss_and_gradients(&p, &shared);
+        let (lb, gb) = loss_and_gradients(&p, &per_window);
+        assert!((la - lb).abs() < tolerance / 10.0 * la.abs().max(1.0), "{name}: loss {la} vs {lb}");
+        assert_eq!(ga.len(), gb.len());
+        for ((n, x), (_, y)) in ga.iter().zip(&gb) {
+            let scale = y.abs().max().double_value(&[]).max(1e-6);
+            let diff = (x - y).abs().max().double_value(&[]);
+            assert!(diff <= tolerance * scale, "{name}: gradient of {n} differs by {diff} (scale {scale})");
+        }
+    }
+}
+
+#[test]
+fn strips_and_a_validation_split_train_and_log_the_held_out_loss() {
+    let _serial = serial();
+    tch::set_num_threads(1);
+    let cache = synthetic_cache(4, 30, (48, 64));
+    let tmp = std::env::temp_dir().join(format!("fovea-policy-strips-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let cpu = TrainOptions { device: Some(Device::Cpu), ..Default::default() };
+    let cfg = TrainConfig { strip_length: 2, validation_fraction: 0.25, validate_every: 3, ..train_cfg(6) };
+    let policy = PolicyConfig { unet_batch_over_frames: true, ..tiny("crop+8obs") };
+    train::train(&tmp, &data(&cache, true), policy, cfg.clone(), &cpu, |_| {}).unwrap();
+    let metrics: Vec<train::StepMetrics> = std::fs::read_to_string(tmp.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let validated: Vec<u64> = metrics.iter().filter(|m| m.val_loss.is_some()).map(|m| m.step).collect();
+    assert_eq!(validated, vec![3, 6]);
+    assert!(metrics.iter().all(|m| m.val_loss.is_none_or(|v| v.is_finite() && v > 0.0)));
+    // A batch that is not a whole number of strips is refused with the fix.
+    let odd = TrainConfig { strip_length: 3, ..cfg };
+    let err = train::train(&tmp.join("odd"), &data(&cache, true), tiny("crop+8obs"), odd, &cpu, |_| {});
+    assert!(err.unwrap_err().to_string().contains("--strip-length"));
     let _ = std::fs::remove_dir_all(&tmp);
 }

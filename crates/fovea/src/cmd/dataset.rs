@@ -17,6 +17,10 @@ pub enum DatasetCommand {
     /// the left stereo image with the left eye's gaze (green) and, when stored, the right
     /// image with the right eye's (magenta).
     Show(ShowArgs),
+    /// Replays each episode's recorded actions open loop (no feedback) from its reset seed and
+    /// reports success: at the recording rate (every action, 25 Hz) and at the policy rate
+    /// (every 3rd action from each offset, ramped over 3 ticks as evaluation executes chunks).
+    Replay(ReplayArgs),
     /// Times the training-sample loader: decode once into the uint8 cache, then assemble
     /// shuffled batches of windows (history at a stride of 3 frames, 16 actions at stride 3).
     BenchLoader(BenchLoaderArgs),
@@ -42,6 +46,25 @@ pub struct BenchLoaderArgs {
     /// Decode the dataset again instead of using the saved frame cache.
     #[arg(long)]
     no_cache_file: bool,
+}
+
+/// Arguments of `fovea dataset replay`.
+#[derive(Args)]
+pub struct ReplayArgs {
+    /// Dataset root folder (episodes recorded with their seeds).
+    path: PathBuf,
+    /// Task variant the episodes were recorded in.
+    #[arg(long, default_value = "in-distribution")]
+    variant: String,
+    /// Episodes to replay (the first N).
+    #[arg(long, default_value_t = 50)]
+    episodes: usize,
+    /// Policy-rate offsets to try: the first action executed is recorded action OFFSET.
+    #[arg(long, default_value = "0,1,2", value_delimiter = ',')]
+    offsets: Vec<usize>,
+    /// Print one JSON object per setting.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `fovea dataset show`.
@@ -132,6 +155,7 @@ pub fn run(cmd: DatasetCommand) -> Result<()> {
         }
         DatasetCommand::Show(a) => show(&a),
         DatasetCommand::BenchLoader(a) => bench_loader(&a),
+        DatasetCommand::Replay(a) => replay(&a),
         DatasetCommand::Validate(a) => {
             let d = Dataset::open(&a.path)?;
             let d = if a.repair {
@@ -236,5 +260,62 @@ fn show(a: &ShowArgs) -> Result<()> {
     let tiles: Vec<Image> = rows.into_iter().flatten().collect();
     Image::tile(&tiles, n, 3).save_png(&a.out)?;
     println!("{} frames of episode {} with gaze: {}", n, a.episode, a.out.display());
+    Ok(())
+}
+
+fn replay(a: &ReplayArgs) -> Result<()> {
+    use fovea_data::windows::{default_cache_dir, FrameCache};
+    use fovea_eval::replay::replay_open_loop;
+    use fovea_sim::robot::ACTION_DIM;
+    use fovea_sim::{ControlRate, Task, Variant};
+    let d = Dataset::open(&a.path)?;
+    let task: Task = d.task().unwrap_or(Task::THREAD_NEEDLE.name()).parse()?;
+    let variant: Variant = a.variant.parse()?;
+    // The actions come from the training frame cache (shared with `fovea train --preset cpu`).
+    let (w, h) = (160, 120);
+    let (cache, _) = FrameCache::load_or_build(&d, Camera::ZedLeft, (w, h), &default_cache_dir())?;
+    let n = a.episodes.min(cache.episodes.len());
+    let mut episodes = Vec::with_capacity(n);
+    for (record, &(start, len)) in d.episodes.iter().zip(&cache.episodes).take(n) {
+        let Some(seed) = record.seed else {
+            bail!(
+                "episode {} records no seed: only datasets recorded by fovea can be replayed",
+                record.episode_index
+            )
+        };
+        let actions: Vec<[f32; ACTION_DIM]> = (start..start + len)
+            .map(|i| cache.actions[i * ACTION_DIM..(i + 1) * ACTION_DIM].try_into().expect("21 values"))
+            .collect();
+        episodes.push((seed, actions));
+    }
+    let settings: Vec<(ControlRate, usize)> = std::iter::once((ControlRate::Recording, 0))
+        .chain(a.offsets.iter().map(|&o| (ControlRate::Policy, o)))
+        .collect();
+    for (rate, offset) in settings {
+        let mut successes = 0;
+        let mut stages = 0u64;
+        for (seed, actions) in &episodes {
+            let r = replay_open_loop(task, variant, *seed, actions, rate, offset)?;
+            successes += r.success as usize;
+            stages += r.max_reward as u64;
+        }
+        let rate_name = match rate {
+            ControlRate::Recording => "recording (25 Hz)",
+            ControlRate::Policy => "policy (8.33 Hz)",
+        };
+        if a.json {
+            println!(
+                "{}",
+                serde_json::json!({"task": task.name(), "variant": variant.name(), "rate": rate_name,
+                    "offset": offset, "episodes": n, "successes": successes,
+                    "mean_max_reward": stages as f64 / n.max(1) as f64})
+            );
+        } else {
+            println!(
+                "{rate_name:>18}  offset {offset}: {successes}/{n} successes, mean highest stage {:.2}",
+                stages as f64 / n.max(1) as f64
+            );
+        }
+    }
     Ok(())
 }

@@ -32,6 +32,11 @@ pub struct EvalArgs {
     /// Rollouts per variant: the first N seeds of its published list (docs/eval.md).
     #[arg(long, default_value_t = 50)]
     pub episodes: usize,
+    /// Evaluate the seeds START..END (inclusive) in every task variant instead of the
+    /// published lists (tuning seeds: keep them apart from the published test seeds, e.g.
+    /// 500000..500199). Default output folder RUN/eval/STEP-seeds-START-END.
+    #[arg(long)]
+    pub seeds: Option<String>,
     /// Environments side by side (policy inference is batched across them).
     #[arg(long, default_value_t = 10)]
     pub envs: usize,
@@ -70,6 +75,7 @@ impl EvalArgs {
             task: None,
             variants: variants.into(),
             episodes,
+            seeds: None,
             envs: 10,
             out: None,
             all_checkpoints: false,
@@ -126,6 +132,12 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
     let mut options = EvalOptions {
         variants: parse_variants(&a.variants)?,
         episodes: a.episodes,
+        seed_range: a
+            .seeds
+            .as_deref()
+            .map(fovea_eval::seeds::parse_range)
+            .transpose()
+            .map_err(anyhow::Error::msg)?,
         rollout: RolloutConfig {
             task: match &a.task {
                 Some(t) => t.parse()?,
@@ -140,6 +152,11 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
         weights,
         device: parse_device(&a.device)?,
     };
+    if let Some(v) = options.seed_range.and_then(fovea_eval::seeds::overlaps_published) {
+        eprintln!(
+            "warning: --seeds overlaps the published {v} test seeds (docs/eval.md): do not tune on them"
+        );
+    }
     if a.expert {
         let out = a.out.clone().ok_or_else(|| anyhow::anyhow!("--expert needs --out"))?;
         let s = with_bar(&options, "expert", |cb| evaluate_expert(&out, &options, cb))?;
@@ -192,7 +209,16 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
         let out = match (&a.out, a.all_checkpoints) {
             (Some(o), false) => o.clone(),
             (Some(o), true) => o.join(ckpt.file_name().unwrap_or_default()),
-            (None, _) => default_eval_dir(ckpt),
+            (None, _) => {
+                let dir = default_eval_dir(ckpt);
+                match options.seed_range {
+                    Some((start, end)) => {
+                        let name = dir.file_name().unwrap_or_default().to_string_lossy().to_string();
+                        dir.with_file_name(format!("{name}-seeds-{start}-{end}"))
+                    }
+                    None => dir,
+                }
+            }
         };
         let label = ckpt.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
         let s = with_bar(&options, &label, |cb| evaluate_checkpoint(ckpt, &out, &options, cb))?;
@@ -210,7 +236,7 @@ fn with_bar<T>(
         &mut dyn FnMut(&fovea_eval::metrics::EpisodeResult, usize, usize),
     ) -> Result<T, fovea_eval::evaluate::EvalError>,
 ) -> Result<T> {
-    let total = (options.episodes * options.variants.len()) as u64;
+    let total = (options.episodes_per_variant() * options.variants.len()) as u64;
     let bar = ProgressBar::new(total).with_style(
         ProgressStyle::with_template(
             "{prefix:>8} [{bar:30}] {pos}/{len} rollouts  {per_sec}  eta {eta}  {msg}",

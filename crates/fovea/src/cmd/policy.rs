@@ -2,7 +2,7 @@
 //! Rust half of bench/run_policy_bench.sh; bench/policy_torch.py is the PyTorch half).
 
 use super::train::parse_device;
-use anyhow::Result;
+use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 use fovea_policy::model::{BatchTensors, NormStats, Policy};
 use fovea_policy::optim::{AdamW, AdamWConfig};
@@ -48,6 +48,23 @@ pub struct BenchArgs {
     /// CPU threads for torch.
     #[arg(long)]
     threads: Option<i32>,
+    /// Build the batch from strips of N consecutive windows that share frames (as
+    /// `fovea train --strip-length N`): each distinct frame is encoded once.
+    #[arg(long, default_value_t = 1)]
+    share_frames: usize,
+    /// With --share-frames: the gaze UNet once per distinct frame too.
+    #[arg(long)]
+    unet_batch_over_frames: bool,
+}
+
+/// The (B, T) frame index of a batch of `strips` strips of `length` windows with `history`
+/// observations, windows one observation apart: strip `s`, window `j`, slot `k` sees distinct
+/// frame `s·(length + history − 1) + j + k`.
+fn strip_frame_index(strips: i64, length: i64, history: i64) -> Vec<i64> {
+    let per_strip = length + history - 1;
+    (0..strips)
+        .flat_map(|s| (0..length).flat_map(move |j| (0..history).map(move |k| s * per_strip + j + k)))
+        .collect()
 }
 
 fn unit_stats() -> NormStats {
@@ -93,15 +110,23 @@ fn bench(a: &BenchArgs) -> Result<()> {
     }
     let device = parse_device(&a.device)?;
     let variant = Variant::parse(&a.variant).map_err(anyhow::Error::msg)?;
-    let cfg = PolicyConfig::preset(&a.preset, variant).map_err(anyhow::Error::msg)?;
+    let mut cfg = PolicyConfig::preset(&a.preset, variant).map_err(anyhow::Error::msg)?;
+    cfg.unet_batch_over_frames = a.unet_batch_over_frames;
     let train = TrainConfig::preset(&a.preset).map_err(anyhow::Error::msg)?;
     let b = a.batch_size.unwrap_or(train.batch_size) as i64;
     tch::manual_seed(0);
     let policy = Policy::new(cfg.clone(), &unit_stats(), device).map_err(anyhow::Error::msg)?;
     let (h, w) = cfg.image_size;
     let t = cfg.variant.history as i64;
+    let length = a.share_frames.max(1) as i64;
+    if b % length != 0 {
+        bail!("--batch-size {b} is not a whole number of strips of --share-frames {length}");
+    }
+    let index = strip_frame_index(b / length, length, t);
+    let frames = index.iter().max().map_or(0, |m| m + 1);
     let batch = BatchTensors {
-        images: Tensor::randint(256, [b, t, h, w, 3], (Kind::Uint8, device)),
+        frames: Tensor::randint(256, [frames, h, w, 3], (Kind::Uint8, device)),
+        frame_index: Tensor::from_slice(&index).view([b, t]).to_device(device),
         states: Tensor::rand([b, t, 21], (Kind::Float, device)) * 2.0 - 1.0,
         gaze: Tensor::rand([b, t, 2], (Kind::Float, device)) * 2.0 - 1.0,
         actions: Tensor::rand([b, cfg.chunk, 21], (Kind::Float, device)) * 2.0 - 1.0,
@@ -119,6 +144,7 @@ fn bench(a: &BenchArgs) -> Result<()> {
             times.push(t0.elapsed().as_secs_f64());
         }
     }
+    let step_ms = median_ms(times);
     let mut out = serde_json::json!({
         "impl": "fovea",
         "preset": a.preset,
@@ -127,15 +153,22 @@ fn bench(a: &BenchArgs) -> Result<()> {
         "parameters": policy.parameter_count(),
         "device": format!("{device:?}").to_lowercase(),
         "threads": tch::get_num_threads(),
-        "step_ms": median_ms(times),
+        "share_frames": length,
+        "frames_encoded": frames,
+        "step_ms": step_ms,
+        "ms_per_step": step_ms,
+        "ms_per_sample": step_ms / b as f64,
+        "samples_per_s": 1000.0 * b as f64 / step_ms,
         "peak_rss_bytes": fovea_policy::memory::peak_rss_bytes(),
+        "peak_rss_mib": fovea_policy::memory::peak_rss_bytes() as f64 / (1u64 << 20) as f64,
     });
     if device.is_cuda() {
         out["cuda_process_bytes"] = fovea_policy::memory::cuda_process_bytes().into();
     }
     if a.inference {
         for nb in [1i64, 10] {
-            let images = batch.images.narrow(0, 0, 1).expand([nb, -1, -1, -1, -1], false).contiguous();
+            let images =
+                batch.window_images().narrow(0, 0, 1).expand([nb, -1, -1, -1, -1], false).contiguous();
             let states = batch.states.narrow(0, 0, 1).expand([nb, -1, -1], false).contiguous();
             let mut lat = Vec::new();
             for i in 0..6 {
@@ -152,4 +185,14 @@ fn bench(a: &BenchArgs) -> Result<()> {
     }
     println!("{out}");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn strip_frame_index_by_hand() {
+        // 2 strips of 2 windows of 3 observations: 4 distinct frames per strip.
+        assert_eq!(super::strip_frame_index(2, 2, 3), vec![0, 1, 2, 1, 2, 3, 4, 5, 6, 5, 6, 7]);
+        assert_eq!(super::strip_frame_index(1, 3, 1), vec![0, 1, 2], "one frame per window");
+    }
 }

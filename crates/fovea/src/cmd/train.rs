@@ -57,6 +57,27 @@ pub struct TrainArgs {
     /// Let the action loss's gradient reach the crop position (the reference cannot).
     #[arg(long)]
     pub crop_gradient: bool,
+    /// With --strip-length: run the gaze UNet once per distinct frame (BatchNorm statistics
+    /// over frames, not window slots; faster, not identical to per-window training).
+    #[arg(long)]
+    pub unet_batch_over_frames: bool,
+    /// Frames from the newest observation to the first action label (0: the reference's;
+    /// 2 compensates the environment's 3-tick target ramp at the policy rate).
+    #[arg(long, default_value_t = 0)]
+    pub action_offset: usize,
+    /// Windows per strip: batches of consecutive windows of one episode that share frames,
+    /// each distinct frame encoded once (1: independent windows, the reference's sampling).
+    #[arg(long, default_value_t = 1)]
+    pub strip_length: usize,
+    /// Fraction of the episodes (the last ones) held out for a validation loss (0: none).
+    #[arg(long, default_value_t = 0.0)]
+    pub validation_fraction: f64,
+    /// Validation loss every N steps.
+    #[arg(long, default_value_t = 1000)]
+    pub validate_every: u64,
+    /// Linear warm-up steps of the learning rate (default: the preset's, 500).
+    #[arg(long)]
+    pub warmup_steps: Option<u64>,
     /// `auto` (CUDA when present), `cpu` or `cuda`.
     #[arg(long, default_value = "auto")]
     pub device: String,
@@ -96,6 +117,12 @@ impl TrainArgs {
             stop_after: None,
             resnet18_weights: None,
             crop_gradient: false,
+            unet_batch_over_frames: false,
+            action_offset: 0,
+            strip_length: 1,
+            validation_fraction: 0.0,
+            validate_every: 1000,
+            warmup_steps: None,
             device: "auto".into(),
             threads: None,
             quiet: false,
@@ -122,6 +149,8 @@ pub fn run(a: TrainArgs) -> Result<()> {
     let variant = Variant::parse(&a.variant).map_err(anyhow::Error::msg)?;
     let mut policy = PolicyConfig::preset(&a.preset, variant).map_err(anyhow::Error::msg)?;
     policy.crop_gradient = a.crop_gradient;
+    policy.action_offset = a.action_offset;
+    policy.unet_batch_over_frames = a.unet_batch_over_frames;
     let preset_train = TrainConfig::preset(&a.preset).map_err(anyhow::Error::msg)?;
     let mut cfg = TrainConfig {
         steps: a.steps.unwrap_or(preset_train.steps),
@@ -129,6 +158,10 @@ pub fn run(a: TrainArgs) -> Result<()> {
         lr: a.lr.unwrap_or(preset_train.lr),
         checkpoint_every: a.checkpoint_every.unwrap_or(preset_train.checkpoint_every),
         seed: a.seed,
+        strip_length: a.strip_length,
+        validation_fraction: a.validation_fraction,
+        validate_every: a.validate_every,
+        warmup_steps: a.warmup_steps.unwrap_or(preset_train.warmup_steps),
         ..preset_train
     };
     cfg.log_every = cfg.log_every.min(cfg.checkpoint_every).max(1);
@@ -181,7 +214,11 @@ pub fn run(a: TrainArgs) -> Result<()> {
         device: Some(device),
     };
 
-    let bar = if a.quiet { ProgressBar::hidden() } else { ProgressBar::new(cfg.steps) };
+    // Without a terminal (a log file, a batch job) the bar is replaced by a line every
+    // `log_lines_every` steps with rate and ETA.
+    let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let log_lines_every = (cfg.steps / 100).clamp(10, 500);
+    let bar = if a.quiet || !tty { ProgressBar::hidden() } else { ProgressBar::new(cfg.steps) };
     bar.set_style(
         ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len} steps  {msg}  eta {eta}")?
             .progress_chars("=> "),
@@ -203,13 +240,30 @@ pub fn run(a: TrainArgs) -> Result<()> {
                 parameters as f64 / 1e6,
                 a.out.display()
             );
-            if a.quiet {
+            if a.quiet || !tty {
                 eprintln!("{line}");
             } else {
                 bar.println(line);
             }
         }
         Event::Step(m) => {
+            if !tty && !a.quiet && (m.step.is_multiple_of(log_lines_every) || m.val_loss.is_some()) {
+                let left = bar.length().unwrap_or(m.step).saturating_sub(m.step);
+                eprintln!(
+                    "step {}/{}  loss {:.4} (flow {:.4} gaze {:.4}){}  lr {:.1e}  {:.2} steps/s  eta {}",
+                    m.step,
+                    bar.length().unwrap_or(0),
+                    m.loss,
+                    m.flow_loss,
+                    m.gaze_loss,
+                    m.val_loss.map_or(String::new(), |v| format!("  val {v:.4}")),
+                    m.lr,
+                    m.steps_per_s,
+                    indicatif::HumanDuration(std::time::Duration::from_secs_f64(
+                        left as f64 / m.steps_per_s.max(1e-9)
+                    ))
+                );
+            }
             bar.set_position(m.step);
             bar.set_message(format!(
                 "loss {:.4} (flow {:.4} gaze {:.4})  lr {:.1e}  {:.2} steps/s",
@@ -217,7 +271,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
             ));
         }
         Event::Checkpoint(path) => {
-            if a.quiet {
+            if a.quiet || !tty {
                 eprintln!("checkpoint {}", path.display());
             }
             let step: u64 = path.file_name().and_then(|n| n.to_str()?.parse().ok()).unwrap_or(0);
