@@ -112,6 +112,10 @@ pub struct FrameCache {
     pub actions: Vec<f32>,
     /// `(N, 2)` left-eye gaze, [−1, 1].
     pub gaze: Vec<f32>,
+    /// Length of the task's `observation.environment_state`.
+    pub env_state_dim: usize,
+    /// `(N, E)` environment states (object poses).
+    pub env_states: Vec<f32>,
     /// First frame and length of each episode, in cache order.
     pub episodes: Vec<(usize, usize)>,
 }
@@ -123,6 +127,7 @@ impl FrameCache {
             return Err(DatasetError::BadFrame(format!("the dataset stores no {camera} images")));
         }
         let total = dataset.total_frames() as usize;
+        let env_state_dim = dataset.env_state_names().len();
         let (w, h) = image_size;
         let mut c = FrameCache {
             camera,
@@ -131,6 +136,8 @@ impl FrameCache {
             states: Vec::with_capacity(total * 21),
             actions: Vec::with_capacity(total * 21),
             gaze: Vec::with_capacity(total * 2),
+            env_state_dim,
+            env_states: Vec::with_capacity(total * env_state_dim),
             episodes: Vec::with_capacity(dataset.episodes.len()),
         };
         dataset.for_each_episode(|_, frames| {
@@ -141,6 +148,7 @@ impl FrameCache {
                 c.states.extend(get("observation.state", 21));
                 c.actions.extend(get("action", 21));
                 c.gaze.extend(get("left_eye", 2));
+                c.env_states.extend(get("observation.environment_state", env_state_dim));
             }
             Ok(())
         })?;
@@ -191,7 +199,7 @@ pub fn default_cache_dir() -> std::path::PathBuf {
 }
 
 /// First line of a cache file; the version changes whenever the layout does.
-const CACHE_MAGIC: &[u8] = b"FOVEA-FRAME-CACHE 1\n";
+const CACHE_MAGIC: &[u8] = b"FOVEA-FRAME-CACHE 2\n";
 
 /// FNV-1a, 64 bit: a stable fingerprint (std's hasher is not stable across releases).
 fn fnv1a(bytes: &[u8], mut h: u64) -> u64 {
@@ -239,18 +247,20 @@ impl FrameCache {
 
     fn encode(&self) -> Vec<u8> {
         let header = format!(
-            "{} {} {} {}\n",
+            "{} {} {} {} {}\n",
             self.image_size.0,
             self.image_size.1,
             self.len(),
+            self.env_state_dim,
             self.episodes.iter().map(|(s, l)| format!("{s}:{l}")).collect::<Vec<_>>().join(",")
         );
-        let mut out =
-            Vec::with_capacity(CACHE_MAGIC.len() + header.len() + self.images.len() + 4 * 44 * self.len());
+        let mut out = Vec::with_capacity(
+            CACHE_MAGIC.len() + header.len() + self.images.len() + 4 * (44 + self.env_state_dim) * self.len(),
+        );
         out.extend_from_slice(CACHE_MAGIC);
         out.extend_from_slice(header.as_bytes());
         out.extend_from_slice(&self.images);
-        for v in [&self.states, &self.actions, &self.gaze] {
+        for v in [&self.states, &self.actions, &self.gaze, &self.env_states] {
             v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes()));
         }
         out
@@ -265,6 +275,7 @@ impl FrameCache {
         let w: u32 = parts.next()?.parse().ok()?;
         let h: u32 = parts.next()?.parse().ok()?;
         let n: usize = parts.next()?.parse().ok()?;
+        let e: usize = parts.next()?.parse().ok()?;
         let episodes: Vec<(usize, usize)> = parts
             .next()?
             .split(',')
@@ -277,7 +288,7 @@ impl FrameCache {
             let b = body.get(from..from + 4 * count)?;
             Some(b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
         };
-        if body.len() != img_len + 4 * 44 * n {
+        if body.len() != img_len + 4 * (44 + e) * n {
             return None;
         }
         Some(FrameCache {
@@ -287,6 +298,8 @@ impl FrameCache {
             states: floats(img_len, 21 * n)?,
             actions: floats(img_len + 4 * 21 * n, 21 * n)?,
             gaze: floats(img_len + 8 * 21 * n, 2 * n)?,
+            env_state_dim: e,
+            env_states: floats(img_len + 4 * 44 * n, e * n)?,
             episodes,
         })
     }
@@ -310,6 +323,8 @@ pub struct Batch {
     pub states: Vec<f32>,
     /// `(B, T, 2)` left-eye gaze.
     pub gaze: Vec<f32>,
+    /// `(B, T, E)` environment states.
+    pub env_states: Vec<f32>,
     /// `(B, T)` true where the observation is padding.
     pub observation_pad: Vec<bool>,
     /// `(B, C, 21)` actions.
@@ -330,6 +345,8 @@ impl FrameCache {
         out.frame_index.resize(b * t, 0);
         out.states.resize(b * t * 21, 0.0);
         out.gaze.resize(b * t * 2, 0.0);
+        let e = self.env_state_dim;
+        out.env_states.resize(b * t * e, 0.0);
         out.observation_pad.resize(b * t, false);
         out.actions.resize(b * c * 21, 0.0);
         out.action_pad.resize(b * c, false);
@@ -346,6 +363,8 @@ impl FrameCache {
                 });
                 out.states[slot * 21..(slot + 1) * 21].copy_from_slice(&self.states[i * 21..(i + 1) * 21]);
                 out.gaze[slot * 2..(slot + 1) * 2].copy_from_slice(&self.gaze[i * 2..(i + 1) * 2]);
+                out.env_states[slot * e..(slot + 1) * e]
+                    .copy_from_slice(&self.env_states[i * e..(i + 1) * e]);
                 out.observation_pad[slot] = pad;
             }
             for (j, (&i, &pad)) in w.actions.iter().zip(&w.action_pad).enumerate() {

@@ -215,6 +215,8 @@ struct PolicySlot {
     images: VecDeque<Vec<u8>>,
     /// (T) joint states.
     states: VecDeque<[f32; ACTION_DIM]>,
+    /// (T) environment states (kept for `state+Nobs` policies).
+    env_states: VecDeque<Vec<f32>>,
     /// Actions still to execute from the last chunk.
     plan: VecDeque<[f32; ACTION_DIM]>,
     annotation: Annotation,
@@ -289,6 +291,7 @@ impl Agent for PolicyAgent {
         self.slots[slot] = Some(PolicySlot {
             images: std::iter::repeat_n(frame, t).collect(),
             states: std::iter::repeat_n(first.state, t).collect(),
+            env_states: std::iter::repeat_n(first.environment_state.clone(), t).collect(),
             plan: VecDeque::new(),
             annotation: Annotation::default(),
             rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
@@ -316,17 +319,29 @@ impl Agent for PolicyAgent {
             let mut states = Vec::with_capacity((b * t) as usize * ACTION_DIM);
             let per_chunk = (cfg.chunk * cfg.action_dim) as usize;
             let mut noise = Vec::with_capacity(need.len() * per_chunk);
+            let e = cfg.env_state_dim;
+            let mut env_states = Vec::with_capacity((b * t * e) as usize);
             for &s in &need {
                 let slot = self.slots[s].as_mut().expect("slot");
                 slot.images.iter().for_each(|i| images.extend_from_slice(i));
                 slot.states.iter().for_each(|x| states.extend_from_slice(x));
+                if e > 0 {
+                    slot.env_states.iter().for_each(|x| env_states.extend_from_slice(x));
+                }
                 noise.extend(gaussian(&mut slot.rng, per_chunk));
             }
             let dev = self.policy.device();
             let images = Tensor::from_slice(&images).view([b, t, h, w, 3]).to_device(dev);
             let states = Tensor::from_slice(&states).view([b, t, ACTION_DIM as i64]).to_device(dev);
             let noise = Tensor::from_slice(&noise).view([b, cfg.chunk, cfg.action_dim]);
-            let out = self.policy.act_from_noise(&images, &states, &noise);
+            if env_states.len() != (b * t * e) as usize {
+                return Err(RolloutError::Other(format!(
+                    "the policy sees {e} environment-state values but the task's environment state has {}",
+                    env_states.len() / (b * t).max(1) as usize
+                )));
+            }
+            let env_states = Tensor::from_slice(&env_states).view([b, t, e]).to_device(dev);
+            let out = self.policy.act_from_noise(&images, &states, (e > 0).then_some(&env_states), &noise);
             let actions = out.actions.to_device(tch::Device::Cpu).to_kind(Kind::Float);
             for (k, &s) in need.iter().enumerate() {
                 let chunk: Vec<f32> = actions.get(k as i64).view([-1]).try_into().expect("f32 actions");
@@ -364,6 +379,8 @@ impl Agent for PolicyAgent {
         s.images.push_back(frame);
         s.states.pop_front();
         s.states.push_back(obs.state);
+        s.env_states.pop_front();
+        s.env_states.push_back(obs.environment_state.clone());
     }
 
     fn annotation(&self, slot: usize) -> Annotation {

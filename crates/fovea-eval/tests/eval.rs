@@ -54,6 +54,8 @@ fn tiny_checkpoint(dir: &Path) -> PathBuf {
         states: vec![],
         actions: vec![],
         gaze: vec![],
+        env_state_dim: 0,
+        env_states: vec![],
         episodes: vec![(0, 30)],
     };
     for f in 0..30 {
@@ -74,6 +76,7 @@ fn tiny_checkpoint(dir: &Path) -> PathBuf {
         state_max: vec![3.0; 21],
         action_min: vec![-3.0; 21],
         action_max: vec![3.0; 21],
+        ..Default::default()
     };
     let data = TrainData {
         cache: &cache,

@@ -15,6 +15,9 @@ pub enum ImageInput {
     Fovea,
     /// The whole image resized down to the fovea's pixel count.
     Downscaled,
+    /// No image: the simulator's `observation.environment_state` (object poses) in its place.
+    /// Not a paper variant: the upper bound of the action path (`state+8obs`).
+    State,
 }
 
 /// An ablation variant: the image input and the observation history.
@@ -35,13 +38,14 @@ impl Variant {
     pub fn parse(name: &str) -> Result<Self, String> {
         let bad = || {
             format!(
-                "unknown variant '{name}': use one of {} (any history N as `Nobs`)",
+                "unknown variant '{name}': use one of {} (any history N as `Nobs`; `state+Nobs` for the state-only bound)",
                 Self::PAPER.join(", ")
             )
         };
         let (image, rest) = match name.split_once('+') {
             Some(("crop", rest)) => (ImageInput::Fovea, rest),
             Some(("downscaled", rest)) => (ImageInput::Downscaled, rest),
+            Some(("state", rest)) => (ImageInput::State, rest),
             Some(_) => return Err(bad()),
             None => (ImageInput::Full, name),
         };
@@ -56,6 +60,11 @@ impl Variant {
     pub fn uses_gaze(&self) -> bool {
         self.image == ImageInput::Fovea
     }
+
+    /// True when the variant sees camera images (all but `state+Nobs`).
+    pub fn uses_images(&self) -> bool {
+        self.image != ImageInput::State
+    }
 }
 
 impl fmt::Display for Variant {
@@ -64,6 +73,7 @@ impl fmt::Display for Variant {
             ImageInput::Full => write!(f, "{}obs", self.history),
             ImageInput::Fovea => write!(f, "crop+{}obs", self.history),
             ImageInput::Downscaled => write!(f, "downscaled+{}obs", self.history),
+            ImageInput::State => write!(f, "state+{}obs", self.history),
         }
     }
 }
@@ -102,6 +112,9 @@ pub struct PolicyConfig {
     pub state_dropout: f64,
     /// Joint state and action dimension (21).
     pub state_dim: i64,
+    /// Length of `observation.environment_state` that `state+Nobs` variants see (set from the
+    /// dataset; 0 for image variants).
+    pub env_state_dim: i64,
     /// Action dimension (21).
     pub action_dim: i64,
     /// Actions per chunk (16).
@@ -162,6 +175,7 @@ impl PolicyConfig {
             feature_dropout: 0.1,
             state_dropout: 0.3,
             state_dim: 21,
+            env_state_dim: 0,
             action_dim: 21,
             chunk: 16,
             frame_stride: 3,
@@ -265,6 +279,12 @@ impl PolicyConfig {
                 self.encoder_width, self.unet_width
             ));
         }
+        if (self.variant.image == ImageInput::State) != (self.env_state_dim > 0) {
+            return Err(format!(
+                "variant {} with env_state_dim {}: state+Nobs variants need the dataset's environment_state length, image variants 0",
+                self.variant, self.env_state_dim
+            ));
+        }
         if self.flow_steps == 0 {
             return Err("flow_steps must be at least 1".into());
         }
@@ -276,6 +296,7 @@ impl PolicyConfig {
         match self.variant.image {
             ImageInput::Full => self.train_crop,
             ImageInput::Fovea | ImageInput::Downscaled => self.fovea,
+            ImageInput::State => (0, 0),
         }
     }
 }
@@ -380,6 +401,11 @@ mod tests {
             assert_eq!(Variant::parse(name).unwrap().to_string(), name);
         }
         assert_eq!(Variant::parse("crop+8obs").unwrap(), Variant { image: ImageInput::Fovea, history: 8 });
+        assert_eq!(Variant::parse("state+8obs").unwrap().to_string(), "state+8obs");
+        assert!(!Variant::parse("state+1obs").unwrap().uses_images());
+        let no_dim = PolicyConfig::cpu(Variant::parse("state+8obs").unwrap());
+        assert!(no_dim.validate().unwrap_err().contains("environment_state"));
+        PolicyConfig { env_state_dim: 10, ..no_dim }.validate().unwrap();
         for bad in ["crop8obs", "crop+obs", "zoom+1obs", "0obs", "crop+8"] {
             assert!(Variant::parse(bad).is_err(), "{bad}");
         }

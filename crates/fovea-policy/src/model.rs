@@ -32,7 +32,7 @@ pub const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
 pub const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
 
 /// Per-component minimum and maximum of state and action (dataset statistics).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct NormStats {
     /// `observation.state` minimum, 21 values.
     pub state_min: Vec<f32>,
@@ -42,6 +42,10 @@ pub struct NormStats {
     pub action_min: Vec<f32>,
     /// `action` maximum.
     pub action_max: Vec<f32>,
+    /// `observation.environment_state` minimum (`state+Nobs` variants; empty otherwise).
+    pub env_state_min: Vec<f32>,
+    /// `observation.environment_state` maximum.
+    pub env_state_max: Vec<f32>,
 }
 
 /// Where the training crop of a batch starts: `(top, left)` pixels; `None` is the centre crop.
@@ -56,6 +60,8 @@ pub struct BatchTensors {
     pub frame_index: Tensor,
     /// (B, T, S) raw joint states.
     pub states: Tensor,
+    /// (B, T, E) raw environment states (E = 0 unless the variant sees them).
+    pub env_states: Tensor,
     /// (B, T, 2) gaze labels in [−1, 1] of the whole image.
     pub gaze: Tensor,
     /// (B, K, A) raw actions.
@@ -127,8 +133,10 @@ pub struct Policy {
     /// All parameters and buffers (normalisation statistics included).
     pub vs: nn::VarStore,
     gaze_net: Option<GazeUnet>,
-    encoder: ResNet18,
-    feature: nn::Linear,
+    /// The image encoder and its feature layer (none for `state+Nobs`).
+    encoder: Option<(ResNet18, nn::Linear)>,
+    /// `state+Nobs`: the environment state's projection, in the image feature's place.
+    env_state_proj: Option<nn::Linear>,
     state_proj: nn::Linear,
     cond_proj: nn::Linear,
     time_fc1: nn::Linear,
@@ -141,6 +149,8 @@ pub struct Policy {
     state_max: Tensor,
     action_min: Tensor,
     action_max: Tensor,
+    /// (min, max) of the environment state (`state+Nobs`).
+    env_state_range: Option<(Tensor, Tensor)>,
 }
 
 impl std::fmt::Debug for Policy {
@@ -166,11 +176,14 @@ impl Policy {
         config.validate()?;
         let s = config.state_dim as usize;
         let a = config.action_dim as usize;
+        let e = config.env_state_dim as usize;
         for (name, v, n) in [
             ("state_min", &stats.state_min, s),
             ("state_max", &stats.state_max, s),
             ("action_min", &stats.action_min, a),
             ("action_max", &stats.action_max, a),
+            ("env_state_min", &stats.env_state_min, e),
+            ("env_state_max", &stats.env_state_max, e),
         ] {
             if v.len() != n {
                 return Err(format!("normalisation {name} has {} values, the policy needs {n}", v.len()));
@@ -184,17 +197,26 @@ impl Policy {
         let c = &config;
         let gaze_net =
             c.variant.uses_gaze().then(|| GazeUnet::new(&root / "gaze_unet", c.unet_width, &c.unet_decoder));
-        let encoder = ResNet18::new(&root / "encoder", Norm::Group, c.encoder_width);
+        let encoder = c.variant.uses_images().then(|| {
+            let net = ResNet18::new(&root / "encoder", Norm::Group, c.encoder_width);
+            let feature =
+                nn::linear(&root / "feature", net.out_channels(), c.feature_dim, Default::default());
+            (net, feature)
+        });
+        let env_state_proj = (!c.variant.uses_images()).then(|| {
+            nn::linear(&root / "env_state_proj", c.env_state_dim, c.env_state_dim, Default::default())
+        });
         let gaze_feats = if c.variant.uses_gaze() { 2 } else { 0 };
-        let per_step = c.feature_dim + gaze_feats + c.state_dim;
+        let per_step =
+            if c.variant.uses_images() { c.feature_dim } else { c.env_state_dim } + gaze_feats + c.state_dim;
         let d = c.dit_width;
         let block_cfg = DitBlockConfig { width: d, heads: c.dit_heads, mlp_width: c.dit_mlp };
         let norm = &root / "normalizer";
         let buffer = |name: &str, v: &[f32]| norm.add(name, Tensor::from_slice(v).to_device(device), false);
         let p = Policy {
             gaze_net,
-            feature: nn::linear(&root / "feature", encoder.out_channels(), c.feature_dim, Default::default()),
             encoder,
+            env_state_proj,
             state_proj: nn::linear(&root / "state_proj", c.state_dim, c.state_dim, Default::default()),
             cond_proj: nn::linear(
                 &root / "cond_proj",
@@ -212,6 +234,9 @@ impl Policy {
             state_max: buffer("state_max", &stats.state_max),
             action_min: buffer("action_min", &stats.action_min),
             action_max: buffer("action_max", &stats.action_max),
+            env_state_range: (e > 0).then(|| {
+                (buffer("env_state_min", &stats.env_state_min), buffer("env_state_max", &stats.env_state_max))
+            }),
             config,
             vs,
         };
@@ -236,6 +261,8 @@ impl Policy {
             state_max: v(&self.state_max),
             action_min: v(&self.action_min),
             action_max: v(&self.action_max),
+            env_state_min: self.env_state_range.as_ref().map_or(vec![], |r| v(&r.0)),
+            env_state_max: self.env_state_range.as_ref().map_or(vec![], |r| v(&r.1)),
         }
     }
 
@@ -271,6 +298,7 @@ impl Policy {
         let (mut gaze, mut heatmap, mut crops) = (None, None, None);
         let encoder_input = match c.variant.image {
             ImageInput::Full => x,
+            ImageInput::State => unreachable!("state+Nobs variants encode no images"),
             ImageInput::Fovea => {
                 let net = self.gaze_net.as_ref().expect("fovea variants have a gaze UNet");
                 let small = resize(&x, c.gaze_input); // (U, 3, h, w)
@@ -312,21 +340,35 @@ impl Policy {
                 // (U, 3, fh, fw)
             }
         };
-        let pooled = self.encoder.pooled(&encoder_input, train); // (U, 8w)
-        let features = to_slots(&self.feature.forward(&pooled).gelu("none")); // (S, F)
+        let (encoder, feature) = self.encoder.as_ref().expect("image variants have an encoder");
+        let pooled = encoder.pooled(&encoder_input, train); // (U, 8w)
+        let features = to_slots(&feature.forward(&pooled).gelu("none")); // (S, F)
         SlotEncoding { features, gaze, heatmap, crops }
     }
 
     /// The condition of a batch of observation histories from their frames' encodings.
     ///
-    /// `frames`: the encodings of the B·T window slots, in (B, T) order; `states`: (B, T, S)
-    /// raw → (B, D).
-    fn condition(&self, frames: &SlotEncoding, states: &Tensor, train: bool) -> Tensor {
+    /// `frames`: the encodings of the B·T window slots, in (B, T) order (`None` for
+    /// `state+Nobs`); `states`: (B, T, S) raw; `env_states`: (B, T, E) raw → (B, D).
+    fn condition(
+        &self,
+        frames: Option<&SlotEncoding>,
+        states: &Tensor,
+        env_states: &Tensor,
+        train: bool,
+    ) -> Tensor {
         let c = &self.config;
         let (b, t) = (states.size()[0], states.size()[1]);
-        // Dropout per window slot, as if every window had encoded its own frames.
-        let mut feat = frames.features.dropout(c.feature_dropout, train); // (B·T, F)
-        if let Some(g) = &frames.gaze {
+        let mut feat = match (frames, &self.env_state_proj, &self.env_state_range) {
+            // Dropout per window slot, as if every window had encoded its own frames.
+            (Some(f), _, _) => f.features.dropout(c.feature_dropout, train), // (B·T, F)
+            (None, Some(proj), Some((lo, hi))) => {
+                let e = normalize_min_max(env_states, lo, hi).reshape([b * t, c.env_state_dim]);
+                proj.forward(&e).gelu("none").dropout(c.feature_dropout, train) // (B·T, E)
+            }
+            _ => unreachable!("a policy sees images or the environment state"),
+        };
+        if let Some(g) = frames.and_then(|f| f.gaze.as_ref()) {
             feat = Tensor::cat(&[feat, g.shallow_clone()], 1); // (B·T, F + 2)
         }
         let s = normalize_min_max(states, &self.state_min, &self.state_max).reshape([b * t, c.state_dim]);
@@ -373,8 +415,11 @@ impl Policy {
     ) -> Losses {
         let c = &self.config;
         let (h, w) = (batch.frames.size()[1], batch.frames.size()[2]);
-        let slots = self.encode_slots(&batch.frames, Some(&batch.frame_index.view([-1])), offset, train);
-        let condition = self.condition(&slots, &batch.states, train);
+        let slots = c
+            .variant
+            .uses_images()
+            .then(|| self.encode_slots(&batch.frames, Some(&batch.frame_index.view([-1])), offset, train));
+        let condition = self.condition(slots.as_ref(), &batch.states, &batch.env_states, train);
         let x1 = normalize_min_max(&batch.actions, &self.action_min, &self.action_max); // (B, K, A)
         let b = x1.size()[0];
         let noise = x1.randn_like();
@@ -387,7 +432,7 @@ impl Policy {
         } else {
             err.mean(Kind::Float)
         };
-        let gaze = match &slots.gaze {
+        let gaze = match slots.as_ref().and_then(|s| s.gaze.as_ref()) {
             Some(pred) => {
                 let (top, left) = offset.unwrap_or(((h - c.train_crop.0) / 2, (w - c.train_crop.1) / 2));
                 let label =
@@ -403,34 +448,46 @@ impl Policy {
     /// An action chunk for each of a batch of observation histories (evaluation mode, centre
     /// crop, `flow_steps` Euler steps from noise drawn from torch's global generator).
     ///
-    /// `images`: (B, T, H, W, 3) u8 at `config.image_size`; `states`: (B, T, S) raw.
-    pub fn act(&self, images: &Tensor, states: &Tensor) -> Action {
-        let b = images.size()[0];
+    /// `images`: (B, T, H, W, 3) u8 at `config.image_size`; `states`: (B, T, S) raw;
+    /// `env_states`: (B, T, E) raw, for `state+Nobs` variants only.
+    pub fn act(&self, images: &Tensor, states: &Tensor, env_states: Option<&Tensor>) -> Action {
+        let b = states.size()[0];
         let noise =
             Tensor::randn([b, self.config.chunk, self.config.action_dim], (Kind::Float, self.device()));
-        self.act_from_noise(images, states, &noise)
+        self.act_from_noise(images, states, env_states, &noise)
     }
 
     /// [`Policy::act`] from given initial noise (B, K, A): the caller owns the randomness, so
     /// that each environment's rollout is reproducible whatever it is batched with.
-    pub fn act_from_noise(&self, images: &Tensor, states: &Tensor, noise: &Tensor) -> Action {
+    pub fn act_from_noise(
+        &self,
+        images: &Tensor,
+        states: &Tensor,
+        env_states: Option<&Tensor>,
+        noise: &Tensor,
+    ) -> Action {
         let c = &self.config;
         let (b, t, h, w, _) = images.size5().expect("images must be (B, T, H, W, 3)");
         tch::no_grad(|| {
-            let enc = self.encode_slots(&images.reshape([b * t, h, w, 3]), None, None, false);
-            let condition = self.condition(&enc, states, false);
+            let enc = c
+                .variant
+                .uses_images()
+                .then(|| self.encode_slots(&images.reshape([b * t, h, w, 3]), None, None, false));
+            let none = Tensor::zeros([b, t, 0], (Kind::Float, self.device()));
+            let condition = self.condition(enc.as_ref(), states, env_states.unwrap_or(&none), false);
             let x = euler_sample(&noise.to_device(self.device()), c.flow_steps, |x, tt| {
                 self.velocity(x, tt, &condition)
             });
             let actions = unnormalize_min_max(&x.clamp(-1.0, 1.0), &self.action_min, &self.action_max);
             let centre = ((h - c.train_crop.0) / 2, (w - c.train_crop.1) / 2);
+            let (gaze, heatmap, crops) = enc.map_or((None, None, None), |e| (e.gaze, e.heatmap, e.crops));
             let gaze =
-                enc.gaze.map(|g| gaze_from_crop_frame(&g, (h, w), c.train_crop, centre).reshape([b, t, 2]));
-            let heatmap = enc.heatmap.map(|l| {
+                gaze.map(|g| gaze_from_crop_frame(&g, (h, w), c.train_crop, centre).reshape([b, t, 2]));
+            let heatmap = heatmap.map(|l| {
                 let (hh, hw) = (l.size()[2], l.size()[3]);
                 l.reshape([b * t, hh * hw]).softmax(-1, Kind::Float).reshape([b, t, hh, hw])
             });
-            let crops = enc.crops.map(|p| p.reshape([b, t, 3, c.fovea.0, c.fovea.1]));
+            let crops = crops.map(|p| p.reshape([b, t, 3, c.fovea.0, c.fovea.1]));
             Action { actions, gaze, heatmap, crops }
         })
     }

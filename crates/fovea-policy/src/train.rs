@@ -291,6 +291,8 @@ pub fn load_policy(
         state_max: zeros(info.policy.state_dim),
         action_min: zeros(info.policy.action_dim),
         action_max: zeros(info.policy.action_dim),
+        env_state_min: zeros(info.policy.env_state_dim),
+        env_state_max: zeros(info.policy.env_state_dim),
     };
     let mut policy = Policy::new(info.policy.clone(), &placeholder, device).map_err(TrainError::Config)?;
     let file = dir.join(match weights {
@@ -307,6 +309,7 @@ pub fn load_policy(
 /// Min–max statistics of state and action from a dataset's `meta/stats.json`.
 pub fn norm_stats_from(
     stats: &std::collections::BTreeMap<String, fovea_data::stats::FeatureStats>,
+    with_env_state: bool,
 ) -> Result<NormStats, TrainError> {
     let get = |key: &str| {
         stats
@@ -318,7 +321,9 @@ pub fn norm_stats_from(
     };
     let (state_min, state_max) = get("observation.state")?;
     let (action_min, action_max) = get("action")?;
-    Ok(NormStats { state_min, state_max, action_min, action_max })
+    let (env_state_min, env_state_max) =
+        if with_env_state { get("observation.environment_state")? } else { (vec![], vec![]) };
+    Ok(NormStats { state_min, state_max, action_min, action_max, env_state_min, env_state_max })
 }
 
 impl BatchTensors {
@@ -329,6 +334,9 @@ impl BatchTensors {
             frames: Tensor::from_slice(&batch.images).view([batch.frames as i64, h, w, 3]).to_device(device),
             frame_index: Tensor::from_slice(&batch.frame_index).view([b, history]).to_device(device),
             states: Tensor::from_slice(&batch.states).view([b, history, -1]).to_device(device),
+            env_states: Tensor::from_slice(&batch.env_states)
+                .view([b, history, (batch.env_states.len() as i64) / (b * history).max(1)])
+                .to_device(device),
             gaze: Tensor::from_slice(&batch.gaze).view([b, history, 2]).to_device(device),
             actions: Tensor::from_slice(&batch.actions).view([b, chunk, -1]).to_device(device),
             action_pad: Tensor::from_slice(&batch.action_pad).view([b, chunk]).to_device(device),
@@ -383,6 +391,12 @@ pub fn train(
     }
     if cache.is_empty() {
         return Err(TrainError::Config("the dataset has no frames: collect episodes first".into()));
+    }
+    if policy_cfg.env_state_dim != cache.env_state_dim as i64 && !policy_cfg.variant.uses_images() {
+        return Err(TrainError::Config(format!(
+            "variant {} sees {} environment-state values but the dataset has {}",
+            policy_cfg.variant, policy_cfg.env_state_dim, cache.env_state_dim
+        )));
     }
     if policy_cfg.variant.uses_gaze() && !dataset.has_gaze {
         return Err(TrainError::Config(format!(

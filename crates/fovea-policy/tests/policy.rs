@@ -20,6 +20,7 @@ fn stats() -> NormStats {
         state_max: vec![1.0; 21],
         action_min: vec![-1.0; 21],
         action_max: vec![1.0; 21],
+        ..Default::default()
     }
 }
 
@@ -33,6 +34,8 @@ fn synthetic_cache(episodes: usize, len: usize, (h, w): (usize, usize)) -> Frame
         states: vec![],
         actions: vec![],
         gaze: vec![],
+        env_state_dim: 0,
+        env_states: vec![],
         episodes: vec![],
     };
     for e in 0..episodes {
@@ -132,7 +135,7 @@ fn a_fresh_policy_predicts_zero_velocity_and_every_variant_runs() {
         let losses = p.loss(&batch, Some((1, 2)), false);
         assert!(losses.flow.double_value(&[]) > 0.5, "{name}");
         assert_eq!(losses.gaze.double_value(&[]) > 0.0, cfg.variant.uses_gaze(), "{name}");
-        let out = p.act(&batch.window_images(), &batch.states);
+        let out = p.act(&batch.window_images(), &batch.states, None);
         assert_eq!(out.actions.size(), vec![2, 16, 21]);
         // Zero velocity: the chunk is the (clamped, unnormalised) initial noise — within range.
         assert!(out.actions.abs().max().double_value(&[]) <= 1.0 + 1e-6);
@@ -309,7 +312,7 @@ fn resume_continues_the_same_loss_curve_and_checkpoints_reload() {
     let batch = one_batch(&cache, &cfg, &[(0, 10), (2, 29)]);
     let act = |p: &Policy| {
         tch::manual_seed(5);
-        p.act(&batch.window_images(), &batch.states).actions
+        p.act(&batch.window_images(), &batch.states, None).actions
     };
     let (live_a, _) = train::load_policy(&whole, Weights::Live, Device::Cpu).unwrap();
     let (live_b, info_b) =
@@ -410,6 +413,7 @@ fn shared_frames_give_the_per_window_loss_and_gradients() {
             frames: shared.window_images().view([b * t, h, w, 3]),
             frame_index: Tensor::arange(b * t, (Kind::Int64, Device::Cpu)).view([b, t]),
             states: shared.states.shallow_clone(),
+            env_states: shared.env_states.shallow_clone(),
             gaze: shared.gaze.shallow_clone(),
             actions: shared.actions.shallow_clone(),
             action_pad: shared.action_pad.shallow_clone(),
@@ -449,5 +453,53 @@ fn strips_and_a_validation_split_train_and_log_the_held_out_loss() {
     let odd = TrainConfig { strip_length: 3, ..cfg };
     let err = train::train(&tmp.join("odd"), &data(&cache, true), tiny("crop+8obs"), odd, &cpu, |_| {});
     assert!(err.unwrap_err().to_string().contains("--strip-length"));
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+#[test]
+fn the_state_only_bound_trains_on_environment_states_and_acts_without_images() {
+    let _serial = serial();
+    tch::set_num_threads(1);
+    let mut cache = synthetic_cache(2, 30, (48, 64));
+    cache.env_state_dim = 3;
+    cache.env_states = (0..cache.len() * 3).map(|i| (i as f32 * 0.01).sin()).collect();
+    let with_env =
+        |n: usize| NormStats { env_state_min: vec![-1.0; n], env_state_max: vec![1.0; n], ..stats() };
+    let data = train::TrainData { cache: &cache, dataset: info(&cache, false), stats: with_env(3) };
+    let tmp = std::env::temp_dir().join(format!("fovea-policy-state-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let cpu = TrainOptions { device: Some(Device::Cpu), ..Default::default() };
+    let cfg = PolicyConfig { env_state_dim: 3, ..tiny("state+8obs") };
+    train::train(&tmp, &data, cfg.clone(), train_cfg(4), &cpu, |_| {}).unwrap();
+    let (p, _) = train::load_policy(&tmp, Weights::Ema, Device::Cpu).unwrap();
+    assert_eq!(p.norm_stats().env_state_min, vec![-1.0; 3], "the range is saved with the weights");
+    let batch = one_batch(&cache, &cfg, &[(0, 10), (1, 3)]);
+    assert_eq!(batch.env_states.size(), vec![2, 8, 3]);
+    let out = p.act(&batch.window_images(), &batch.states, Some(&batch.env_states));
+    assert_eq!(out.actions.size(), vec![2, 16, 21]);
+    assert!(out.gaze.is_none() && out.crops.is_none());
+    // The environment state changes the actions: it is an input.
+    let a = p.act_from_noise(
+        &batch.window_images(),
+        &batch.states,
+        Some(&batch.env_states),
+        &out.actions.zeros_like(),
+    );
+    let b = p.act_from_noise(
+        &batch.window_images(),
+        &batch.states,
+        Some(&(&batch.env_states + 0.5)),
+        &out.actions.zeros_like(),
+    );
+    assert!(!a.actions.equal(&b.actions));
+    // A state variant whose length differs from the dataset's is refused.
+    let wrong = PolicyConfig { env_state_dim: 5, ..tiny("state+8obs") };
+    let data = train::TrainData {
+        cache: &cache,
+        dataset: info(&cache, false),
+        stats: NormStats { env_state_min: vec![-1.0; 5], env_state_max: vec![1.0; 5], ..stats() },
+    };
+    let err = train::train(&tmp.join("wrong"), &data, wrong, train_cfg(2), &cpu, |_| {});
+    assert!(err.unwrap_err().to_string().contains("environment-state"));
     let _ = std::fs::remove_dir_all(&tmp);
 }

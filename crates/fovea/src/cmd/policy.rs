@@ -67,12 +67,14 @@ fn strip_frame_index(strips: i64, length: i64, history: i64) -> Vec<i64> {
         .collect()
 }
 
-fn unit_stats() -> NormStats {
+fn unit_stats(env_state_dim: usize) -> NormStats {
     NormStats {
         state_min: vec![-1.0; 21],
         state_max: vec![1.0; 21],
         action_min: vec![-1.0; 21],
         action_max: vec![1.0; 21],
+        env_state_min: vec![-1.0; env_state_dim],
+        env_state_max: vec![1.0; env_state_dim],
     }
 }
 
@@ -84,7 +86,7 @@ pub fn run(c: PolicyCommand) -> Result<()> {
             for name in Variant::PAPER {
                 let cfg = PolicyConfig::preset(&preset, Variant::parse(name).map_err(anyhow::Error::msg)?)
                     .map_err(anyhow::Error::msg)?;
-                let p = Policy::new(cfg, &unit_stats(), Device::Cpu).map_err(anyhow::Error::msg)?;
+                let p = Policy::new(cfg, &unit_stats(0), Device::Cpu).map_err(anyhow::Error::msg)?;
                 println!("{name:<18} {:>12}", p.parameter_count());
             }
             Ok(())
@@ -112,10 +114,15 @@ fn bench(a: &BenchArgs) -> Result<()> {
     let variant = Variant::parse(&a.variant).map_err(anyhow::Error::msg)?;
     let mut cfg = PolicyConfig::preset(&a.preset, variant).map_err(anyhow::Error::msg)?;
     cfg.unet_batch_over_frames = a.unet_batch_over_frames;
+    if !variant.uses_images() {
+        // Thread-needle's environment state: needle and wall poses.
+        cfg.env_state_dim = 14;
+    }
     let train = TrainConfig::preset(&a.preset).map_err(anyhow::Error::msg)?;
     let b = a.batch_size.unwrap_or(train.batch_size) as i64;
     tch::manual_seed(0);
-    let policy = Policy::new(cfg.clone(), &unit_stats(), device).map_err(anyhow::Error::msg)?;
+    let policy = Policy::new(cfg.clone(), &unit_stats(cfg.env_state_dim as usize), device)
+        .map_err(anyhow::Error::msg)?;
     let (h, w) = cfg.image_size;
     let t = cfg.variant.history as i64;
     let length = a.share_frames.max(1) as i64;
@@ -128,6 +135,7 @@ fn bench(a: &BenchArgs) -> Result<()> {
         frames: Tensor::randint(256, [frames, h, w, 3], (Kind::Uint8, device)),
         frame_index: Tensor::from_slice(&index).view([b, t]).to_device(device),
         states: Tensor::rand([b, t, 21], (Kind::Float, device)) * 2.0 - 1.0,
+        env_states: Tensor::rand([b, t, cfg.env_state_dim], (Kind::Float, device)) * 2.0 - 1.0,
         gaze: Tensor::rand([b, t, 2], (Kind::Float, device)) * 2.0 - 1.0,
         actions: Tensor::rand([b, cfg.chunk, 21], (Kind::Float, device)) * 2.0 - 1.0,
         action_pad: Tensor::zeros([b, cfg.chunk], (Kind::Bool, device)),
@@ -170,11 +178,12 @@ fn bench(a: &BenchArgs) -> Result<()> {
             let images =
                 batch.window_images().narrow(0, 0, 1).expand([nb, -1, -1, -1, -1], false).contiguous();
             let states = batch.states.narrow(0, 0, 1).expand([nb, -1, -1], false).contiguous();
+            let env_states = batch.env_states.narrow(0, 0, 1).expand([nb, -1, -1], false).contiguous();
             let mut lat = Vec::new();
             for i in 0..6 {
                 sync(device);
                 let t0 = Instant::now();
-                let _ = policy.act(&images, &states);
+                let _ = policy.act(&images, &states, Some(&env_states));
                 sync(device);
                 if i > 0 {
                     lat.push(t0.elapsed().as_secs_f64());

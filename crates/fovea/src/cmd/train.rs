@@ -193,7 +193,10 @@ pub fn run(a: TrainArgs) -> Result<()> {
         if loaded { "cache loaded" } else { "decoded" },
         t.elapsed().as_secs_f64()
     );
-    let stats = train::norm_stats_from(&dataset.stats()?)?;
+    if !variant.uses_images() {
+        policy.env_state_dim = cache.env_state_dim as i64;
+    }
+    let stats = train::norm_stats_from(&dataset.stats()?, !variant.uses_images())?;
     let data = TrainData {
         cache: &cache,
         dataset: DatasetInfo {
