@@ -59,6 +59,10 @@ pub struct EvalOptions {
     pub rollout: RolloutConfig,
     /// Actions executed per predicted chunk (8).
     pub execute: usize,
+    /// Temporal ensembling of overlapping chunks with weights exp(−m·i) (ACT: m = 0.01).
+    pub ensemble: Option<f64>,
+    /// Euler steps of the flow at sampling, overriding the policy's (6).
+    pub flow_steps: Option<usize>,
     /// EMA (default) or live weights.
     pub weights: Weights,
     /// Device for the policy.
@@ -88,6 +92,8 @@ impl Default for EvalOptions {
             seed_range: None,
             rollout: RolloutConfig::default(),
             execute: 8,
+            ensemble: None,
+            flow_steps: None,
             weights: Weights::Ema,
             device: tch::Device::cuda_if_available(),
         }
@@ -115,6 +121,12 @@ pub struct EvalInfo {
     /// `START..END` when a seed range was evaluated instead of the published lists.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seeds: Option<String>,
+    /// Temporal-ensemble weight m, when ensembling.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ensemble: Option<f64>,
+    /// Euler steps at sampling, when not the policy's own.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flow_steps: Option<usize>,
 }
 
 /// `summary.json`.
@@ -149,7 +161,13 @@ pub fn evaluate_checkpoint(
     options: &EvalOptions,
     on_episode: impl FnMut(&EpisodeResult, usize, usize),
 ) -> Result<EvalSummary, EvalError> {
-    let (policy, info) = load_policy(checkpoint, options.weights, options.device)?;
+    let (mut policy, info) = load_policy(checkpoint, options.weights, options.device)?;
+    if let Some(n) = options.flow_steps {
+        if n == 0 {
+            return Err(EvalError::Config("--flow-steps must be at least 1".into()));
+        }
+        policy.config.flow_steps = n;
+    }
     let (h, w) = policy.config.image_size;
     let (rw, rh) = options.rollout.image_size;
     // The fovea's footprint in the rendered frame's pixels.
@@ -169,8 +187,11 @@ pub fn evaluate_checkpoint(
         },
         execute: options.execute,
         seeds: options.seed_range.map(|(a, b)| format!("{a}..{b}")),
+        ensemble: options.ensemble,
+        flow_steps: options.flow_steps,
     };
-    let mut agent = PolicyAgent::new(policy, options.rollout.envs, options.execute)?;
+    let mut agent =
+        PolicyAgent::new(policy, options.rollout.envs, options.execute)?.with_ensemble(options.ensemble)?;
     run_eval(&mut agent, eval_info, out, options, fovea_px, on_episode)
 }
 
@@ -189,6 +210,8 @@ pub fn evaluate_expert(
         weights: "-".into(),
         execute: 1,
         seeds: options.seed_range.map(|(a, b)| format!("{a}..{b}")),
+        ensemble: None,
+        flow_steps: None,
     };
     let mut agent = ExpertAgent::new(options.rollout.envs);
     run_eval(&mut agent, info, out, options, None, on_episode)

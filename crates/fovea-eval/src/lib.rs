@@ -10,6 +10,7 @@
 pub mod evaluate;
 pub mod media;
 pub mod metrics;
+pub mod paired;
 pub mod replay;
 pub mod report;
 pub mod rollout;

@@ -217,8 +217,10 @@ struct PolicySlot {
     states: VecDeque<[f32; ACTION_DIM]>,
     /// (T) environment states (kept for `state+Nobs` policies).
     env_states: VecDeque<Vec<f32>>,
-    /// Actions still to execute from the last chunk.
-    plan: VecDeque<[f32; ACTION_DIM]>,
+    /// For each coming step, the actions predicted for it, oldest prediction first.
+    pending: VecDeque<Vec<[f32; ACTION_DIM]>>,
+    /// Steps executed since the last chunk was predicted.
+    since_query: usize,
     annotation: Annotation,
     /// The episode's own noise source (seeded by its reset seed).
     rng: rand_chacha::ChaCha8Rng,
@@ -235,13 +237,33 @@ pub fn gaussian(rng: &mut impl rand::Rng, n: usize) -> Vec<f32> {
         .collect()
 }
 
+/// The action executed at a step from the predictions made for it (oldest first): the newest
+/// one, or with temporal ensembling (ACT) the average weighted by exp(−m·i), i = 0 for the
+/// oldest.
+pub fn combine_predictions(predictions: &[[f32; ACTION_DIM]], ensemble: Option<f64>) -> [f32; ACTION_DIM] {
+    let Some(m) = ensemble else {
+        return *predictions.last().expect("at least one prediction");
+    };
+    let weights: Vec<f64> = (0..predictions.len()).map(|i| (-m * i as f64).exp()).collect();
+    let total: f64 = weights.iter().sum();
+    let mut out = [0.0f32; ACTION_DIM];
+    for (p, w) in predictions.iter().zip(&weights) {
+        for (o, x) in out.iter_mut().zip(p) {
+            *o += (*x as f64 * w / total) as f32;
+        }
+    }
+    out
+}
+
 /// A trained policy: observation history per slot, action chunks predicted for all slots
-/// that need one in a single batch, `execute` actions of each chunk run before replanning
-/// (8 of 16, SPEC §5). At an episode's start the history is filled with copies of the first
-/// observation.
+/// that need one in a single batch, a new chunk every `execute` steps (8 of 16, SPEC §5).
+/// Each step executes the newest prediction made for it, or with `ensemble` the weighted
+/// average of all of them (ACT's temporal ensembling; `execute` 1 predicts every step). At an
+/// episode's start the history is filled with copies of the first observation.
 pub struct PolicyAgent {
     policy: Policy,
     execute: usize,
+    ensemble: Option<f64>,
     slots: Vec<Option<PolicySlot>>,
 }
 
@@ -254,7 +276,18 @@ impl PolicyAgent {
                 policy.config.chunk
             )));
         }
-        Ok(PolicyAgent { policy, execute, slots: (0..envs).map(|_| None).collect() })
+        Ok(PolicyAgent { policy, execute, ensemble: None, slots: (0..envs).map(|_| None).collect() })
+    }
+
+    /// Temporal ensembling with weights exp(−m·i) (ACT uses m = 0.01); `None`: off.
+    pub fn with_ensemble(mut self, m: Option<f64>) -> Result<Self, RolloutError> {
+        if m.is_some_and(|m| !m.is_finite() || m < 0.0) {
+            return Err(RolloutError::Other(
+                "the temporal-ensemble weight m must be a finite number ≥ 0".into(),
+            ));
+        }
+        self.ensemble = m;
+        Ok(self)
     }
 
     /// The policy.
@@ -292,7 +325,8 @@ impl Agent for PolicyAgent {
             images: std::iter::repeat_n(frame, t).collect(),
             states: std::iter::repeat_n(first.state, t).collect(),
             env_states: std::iter::repeat_n(first.environment_state.clone(), t).collect(),
-            plan: VecDeque::new(),
+            pending: VecDeque::new(),
+            since_query: usize::MAX,
             annotation: Annotation::default(),
             rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
         });
@@ -311,7 +345,10 @@ impl Agent for PolicyAgent {
         let need: Vec<usize> = slots
             .iter()
             .copied()
-            .filter(|&s| self.slots[s].as_ref().expect("begin before act").plan.is_empty())
+            .filter(|&s| {
+                let slot = self.slots[s].as_ref().expect("begin before act");
+                slot.since_query >= self.execute || slot.pending.is_empty()
+            })
             .collect();
         if !need.is_empty() {
             let b = need.len() as i64;
@@ -346,9 +383,13 @@ impl Agent for PolicyAgent {
             for (k, &s) in need.iter().enumerate() {
                 let chunk: Vec<f32> = actions.get(k as i64).view([-1]).try_into().expect("f32 actions");
                 let slot = self.slots[s].as_mut().expect("slot");
-                for a in chunk.chunks_exact(ACTION_DIM).take(self.execute) {
-                    slot.plan.push_back(a.try_into().expect("21 values"));
+                for (j, a) in chunk.chunks_exact(ACTION_DIM).enumerate() {
+                    if slot.pending.len() <= j {
+                        slot.pending.push_back(Vec::new());
+                    }
+                    slot.pending[j].push(a.try_into().expect("21 values"));
                 }
+                slot.since_query = 0;
                 let gaze = out.gaze.as_ref().map(|g| {
                     let v: Vec<f32> =
                         g.get(k as i64).get(t - 1).to_device(tch::Device::Cpu).try_into().expect("gaze");
@@ -366,9 +407,14 @@ impl Agent for PolicyAgent {
                 slot.annotation = Annotation { gaze, heatmap, crops };
             }
         }
+        let ensemble = self.ensemble;
         Ok(slots
             .iter()
-            .map(|&s| self.slots[s].as_mut().expect("slot").plan.pop_front().expect("a planned action"))
+            .map(|&s| {
+                let slot = self.slots[s].as_mut().expect("slot");
+                slot.since_query += 1;
+                combine_predictions(&slot.pending.pop_front().expect("a predicted action"), ensemble)
+            })
             .collect())
     }
 
@@ -385,5 +431,22 @@ impl Agent for PolicyAgent {
 
     fn annotation(&self, slot: usize) -> Annotation {
         self.slots[slot].as_ref().map(|s| s.annotation.clone()).unwrap_or_default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn temporal_ensembling_by_hand() {
+        let a = |x: f32| [x; ACTION_DIM];
+        // Without ensembling the newest prediction wins.
+        assert_eq!(combine_predictions(&[a(1.0), a(3.0)], None), a(3.0));
+        // m = 0: the plain mean.
+        assert_eq!(combine_predictions(&[a(1.0), a(3.0)], Some(0.0)), a(2.0));
+        // m = ln 2: weights 1, ½ for the oldest and the newer → (1·1 + ½·4)/1.5 = 2.
+        let v = combine_predictions(&[a(1.0), a(4.0)], Some(std::f64::consts::LN_2));
+        assert!((v[0] - 2.0).abs() < 1e-6, "{}", v[0]);
     }
 }

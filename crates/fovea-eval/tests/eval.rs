@@ -158,7 +158,16 @@ fn policy_rollouts_are_reproducible_resumable_and_illustrated() {
         |_, _, _| {},
     );
     assert!(other.unwrap_err().to_string().contains("choose another --out"));
-    for d in [run, together, apart] {
+    // A tuning-seed range with temporal ensembling, a chunk predicted every step.
+    let tuning = tmp("tuning");
+    let ranged = EvalOptions { seed_range: Some((7, 8)), ensemble: Some(0.01), execute: 1, ..opts(2, 99) };
+    let s = evaluate_checkpoint(&ckpt, &tuning, &ranged, |_, _, _| {}).unwrap();
+    assert_eq!(s.aggregates[0].episodes, 2, "the range, not --episodes");
+    let mut seeds: Vec<u64> = read_episodes(&tuning.join("episodes.jsonl")).iter().map(|r| r.seed).collect();
+    seeds.sort();
+    assert_eq!(seeds, vec![7, 8]);
+    assert_eq!((s.info.seeds.as_deref(), s.info.ensemble), (Some("7..8"), Some(0.01)));
+    for d in [run, together, apart, tuning] {
         let _ = std::fs::remove_dir_all(d);
     }
 }

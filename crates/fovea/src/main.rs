@@ -27,6 +27,9 @@ enum Command {
     Dataset(cmd::dataset::DatasetCommand),
     /// Evaluates a checkpoint (or a run's checkpoints, or the scripted expert) over task variants.
     Eval(Box<cmd::eval::EvalArgs>),
+    /// Compares two evaluations on paired seeds: exact McNemar on success, Wilcoxon
+    /// signed-rank on the highest stage reached.
+    Compare(cmd::compare::CompareArgs),
     /// Writes the paper's tables and figures (report.md + PNGs) from run folders.
     Report(cmd::report::ReportArgs),
     /// Trains and evaluates a grid of variants from one TOML file, then writes the report.
@@ -57,6 +60,7 @@ fn main() -> ExitCode {
         Command::Collect(c) => cmd::collect::run(c),
         Command::Dataset(c) => cmd::dataset::run(c),
         Command::Eval(a) => cmd::eval::run(*a).map(|_| ()),
+        Command::Compare(a) => cmd::compare::run(&a).map(|_| ()),
         Command::Report(a) => cmd::report::run(&a).map(|_| ()),
         Command::Ablate(a) => cmd::ablate::run(&a).map(|_| ()),
         Command::Policy(c) => cmd::policy::run(c),

@@ -55,6 +55,13 @@ pub struct EvalArgs {
     /// Actions executed per predicted chunk of 16.
     #[arg(long, default_value_t = 8)]
     pub execute: usize,
+    /// Temporal ensembling of overlapping chunks (ACT): weights exp(−m·i), oldest
+    /// prediction i = 0; ACT uses m = 0.01. Combine with --execute 1 to predict every step.
+    #[arg(long)]
+    pub temporal_ensemble: Option<f64>,
+    /// Euler steps of the flow at sampling (default: the policy's, 6).
+    #[arg(long)]
+    pub flow_steps: Option<usize>,
     /// Steps per episode (default: the task's 91).
     #[arg(long)]
     pub max_steps: Option<u32>,
@@ -82,6 +89,8 @@ impl EvalArgs {
             weights: "ema".into(),
             media: 2,
             execute: 8,
+            temporal_ensemble: None,
+            flow_steps: None,
             max_steps: None,
             device: "auto".into(),
             threads: None,
@@ -149,6 +158,8 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
             ..Default::default()
         },
         execute: a.execute,
+        ensemble: a.temporal_ensemble,
+        flow_steps: a.flow_steps,
         weights,
         device: parse_device(&a.device)?,
     };

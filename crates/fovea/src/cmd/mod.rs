@@ -3,6 +3,7 @@
 pub mod ablate;
 pub mod collect;
 pub mod common;
+pub mod compare;
 pub mod dataset;
 pub mod demo;
 pub mod eval;

@@ -1,0 +1,234 @@
+//! Paired comparisons of two evaluations on the same seeds (the CPU protocol's endpoints,
+//! docs/results/cpu-protocol/): the exact McNemar test on success and the Wilcoxon
+//! signed-rank test on the highest stage reached, episode by episode.
+
+use crate::metrics::EpisodeResult;
+use serde::{Deserialize, Serialize};
+
+/// ln C(n, k).
+fn ln_choose(n: u64, k: u64) -> f64 {
+    let k = k.min(n - k);
+    (0..k).map(|i| ((n - i) as f64).ln() - ((i + 1) as f64).ln()).sum()
+}
+
+/// The exact two-sided McNemar test: `b` pairs where only the first agent succeeded, `c`
+/// where only the second did. Under the null each discordant pair goes either way with
+/// probability ½: p = min(1, 2·P(X ≤ min(b, c))), X ~ Binomial(b + c, ½). 1 without
+/// discordant pairs.
+pub fn mcnemar_exact(b: u64, c: u64) -> f64 {
+    let n = b + c;
+    if n == 0 {
+        return 1.0;
+    }
+    let ln_half_n = n as f64 * 0.5f64.ln();
+    let tail: f64 = (0..=b.min(c)).map(|i| (ln_choose(n, i) + ln_half_n).exp()).sum();
+    (2.0 * tail).min(1.0)
+}
+
+/// The complementary error function (Numerical Recipes' Chebyshev fit, |error| < 1.2e-7).
+fn erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let poly = -z * z - 1.26551223
+        + t * (1.00002368
+            + t * (0.37409196
+                + t * (0.09678418
+                    + t * (-0.18628806
+                        + t * (0.27886807
+                            + t * (-1.13520398 + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277))))))));
+    let r = t * poly.exp();
+    if x >= 0.0 {
+        r
+    } else {
+        2.0 - r
+    }
+}
+
+/// The Wilcoxon signed-rank test of paired differences.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Wilcoxon {
+    /// Sum of the ranks of the positive differences.
+    pub w_plus: f64,
+    /// Sum of the ranks of the negative differences.
+    pub w_minus: f64,
+    /// Non-zero differences (zeros are dropped, Wilcoxon's convention).
+    pub n: usize,
+    /// Two-sided p value: normal approximation with the tie and continuity corrections
+    /// (1 without non-zero differences).
+    pub p: f64,
+}
+
+/// The two-sided Wilcoxon signed-rank test of `diffs` (first agent minus second).
+pub fn wilcoxon_signed_rank(diffs: &[f64]) -> Wilcoxon {
+    let mut nonzero: Vec<f64> = diffs.iter().copied().filter(|d| *d != 0.0).collect();
+    nonzero.sort_by(|a, b| a.abs().total_cmp(&b.abs()));
+    let n = nonzero.len();
+    let (mut w_plus, mut w_minus, mut ties) = (0.0, 0.0, 0.0);
+    let mut i = 0;
+    while i < n {
+        let mut j = i;
+        while j + 1 < n && nonzero[j + 1].abs() == nonzero[i].abs() {
+            j += 1;
+        }
+        let rank = (i + j) as f64 / 2.0 + 1.0; // mid-rank of positions i..=j
+        for d in &nonzero[i..=j] {
+            if *d > 0.0 {
+                w_plus += rank;
+            } else {
+                w_minus += rank;
+            }
+        }
+        let t = (j - i + 1) as f64;
+        ties += t * t * t - t;
+        i = j + 1;
+    }
+    if n == 0 {
+        return Wilcoxon { w_plus, w_minus, n, p: 1.0 };
+    }
+    let nf = n as f64;
+    let mean = nf * (nf + 1.0) / 4.0;
+    let var = nf * (nf + 1.0) * (2.0 * nf + 1.0) / 24.0 - ties / 48.0;
+    let z = ((w_plus - mean).abs() - 0.5).max(0.0) / var.sqrt();
+    Wilcoxon { w_plus, w_minus, n, p: erfc(z / std::f64::consts::SQRT_2).min(1.0) }
+}
+
+/// One task variant's paired comparison of agents A and B.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PairedComparison {
+    /// Task variant.
+    pub variant: String,
+    /// Seeds evaluated by both.
+    pub pairs: usize,
+    /// Successes of A and of B on those seeds.
+    pub successes: (u64, u64),
+    /// Seeds only A succeeded on, and only B.
+    pub discordant: (u64, u64),
+    /// Exact McNemar p of success.
+    pub mcnemar_p: f64,
+    /// Episodes reaching at least `stage` (A, B), its discordant pairs and McNemar p.
+    pub stage: u8,
+    /// See `stage`.
+    pub reached_stage: (u64, u64),
+    /// See `stage`.
+    pub reached_stage_mcnemar_p: f64,
+    /// Mean highest stage of A and of B.
+    pub mean_stage: (f64, f64),
+    /// Wilcoxon signed-rank test of the highest stage, A − B.
+    pub stage_wilcoxon: Wilcoxon,
+}
+
+/// Pairs the episodes of `a` and `b` by (variant, seed) and compares them per variant, in the
+/// order variants first appear in `a`. Seeds evaluated by only one side are left out.
+pub fn compare(a: &[EpisodeResult], b: &[EpisodeResult], stage: u8) -> Vec<PairedComparison> {
+    let mut order: Vec<&str> = Vec::new();
+    for r in a {
+        if !order.contains(&r.variant.as_str()) {
+            order.push(&r.variant);
+        }
+    }
+    order
+        .into_iter()
+        .map(|variant| {
+            let pairs: Vec<(&EpisodeResult, &EpisodeResult)> = a
+                .iter()
+                .filter(|r| r.variant == variant)
+                .filter_map(|ra| {
+                    b.iter().find(|rb| rb.variant == variant && rb.seed == ra.seed).map(|rb| (ra, rb))
+                })
+                .collect();
+            let count = |f: &dyn Fn(&EpisodeResult, &EpisodeResult) -> bool| {
+                pairs.iter().filter(|(x, y)| f(x, y)).count() as u64
+            };
+            let discordant = (count(&|x, y| x.success && !y.success), count(&|x, y| !x.success && y.success));
+            let reached = |r: &EpisodeResult| r.max_reward >= stage;
+            let stage_discordant =
+                (count(&|x, y| reached(x) && !reached(y)), count(&|x, y| !reached(x) && reached(y)));
+            let n = pairs.len().max(1) as f64;
+            let diffs: Vec<f64> =
+                pairs.iter().map(|(x, y)| x.max_reward as f64 - y.max_reward as f64).collect();
+            PairedComparison {
+                variant: variant.to_string(),
+                pairs: pairs.len(),
+                successes: (count(&|x, _| x.success), count(&|_, y| y.success)),
+                discordant,
+                mcnemar_p: mcnemar_exact(discordant.0, discordant.1),
+                stage,
+                reached_stage: (count(&|x, _| reached(x)), count(&|_, y| reached(y))),
+                reached_stage_mcnemar_p: mcnemar_exact(stage_discordant.0, stage_discordant.1),
+                mean_stage: (
+                    pairs.iter().map(|(x, _)| x.max_reward as f64).sum::<f64>() / n,
+                    pairs.iter().map(|(_, y)| y.max_reward as f64).sum::<f64>() / n,
+                ),
+                stage_wilcoxon: wilcoxon_signed_rank(&diffs),
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mcnemar_by_hand() {
+        // 0 vs 5 discordant: 2 · (1/2)^5 = 0.0625.
+        assert!((mcnemar_exact(0, 5) - 0.0625).abs() < 1e-12);
+        // 1 vs 9: 2 · (1 + 10)/1024.
+        assert!((mcnemar_exact(1, 9) - 22.0 / 1024.0).abs() < 1e-12);
+        assert!((mcnemar_exact(9, 1) - 22.0 / 1024.0).abs() < 1e-12, "symmetric");
+        // 3 vs 3: 2 · 42/64 > 1 → 1.
+        assert_eq!(mcnemar_exact(3, 3), 1.0);
+        assert_eq!(mcnemar_exact(0, 0), 1.0);
+        // Large n stays finite: 40 vs 70 of 110.
+        let p = mcnemar_exact(40, 70);
+        assert!(p > 0.0 && p < 0.01, "{p}");
+    }
+
+    #[test]
+    fn erfc_by_hand() {
+        assert!((erfc(0.0) - 1.0).abs() < 1e-7);
+        assert!((erfc(1.0) - 0.157_299_207).abs() < 1e-7);
+        assert!((erfc(-1.0) - 1.842_700_793).abs() < 1e-7);
+    }
+
+    #[test]
+    fn wilcoxon_by_hand() {
+        // |d| ranks 1..5, W+ = 1+2+3+5 = 11, mean 7.5, var 5·6·11/24 = 13.75,
+        // z = (11 − 7.5 − 0.5)/√13.75 = 0.80904, p = erfc(z/√2) = 0.41849.
+        let w = wilcoxon_signed_rank(&[1.0, 2.0, 3.0, -4.0, 5.0]);
+        assert_eq!((w.w_plus, w.w_minus, w.n), (11.0, 4.0, 5));
+        assert!((w.p - 0.41849).abs() < 1e-4, "{}", w.p);
+        // Ties and a zero: [1, 1, −1, 2, 0] → mid-rank 2 for the ones, 4 for the two;
+        // W+ = 8, var = 4·5·9/24 − (27 − 3)/48 = 7, z = (8 − 5 − 0.5)/√7, p = 0.34470.
+        let w = wilcoxon_signed_rank(&[1.0, 1.0, -1.0, 2.0, 0.0]);
+        assert_eq!((w.w_plus, w.w_minus, w.n), (8.0, 2.0, 4));
+        assert!((w.p - 0.34470).abs() < 1e-4, "{}", w.p);
+        assert_eq!(wilcoxon_signed_rank(&[0.0, 0.0]).p, 1.0);
+    }
+
+    #[test]
+    fn comparison_pairs_by_seed() {
+        let r = |variant: &str, seed, success, max_reward| EpisodeResult {
+            variant: variant.into(),
+            seed,
+            success,
+            max_reward,
+            sum_reward: 0,
+            steps: 91,
+            gaze_error: None,
+        };
+        let a = vec![
+            r("distractors", 1, true, 5),
+            r("distractors", 2, true, 5),
+            r("distractors", 3, false, 4),
+            r("distractors", 9, true, 5),
+        ];
+        let b =
+            vec![r("distractors", 3, false, 1), r("distractors", 2, false, 3), r("distractors", 1, true, 5)];
+        let c = &compare(&a, &b, 4)[0];
+        assert_eq!((c.pairs, c.successes, c.discordant), (3, (2, 1), (1, 0)), "seed 9 is unpaired");
+        assert_eq!(c.reached_stage, (3, 1));
+        assert!((c.mean_stage.0 - 14.0 / 3.0).abs() < 1e-12 && (c.mean_stage.1 - 3.0).abs() < 1e-12);
+        assert_eq!(c.stage_wilcoxon.n, 2);
+    }
+}

@@ -1,0 +1,90 @@
+//! `fovea compare`: two evaluations on paired seeds (exact McNemar on success, Wilcoxon
+//! signed-rank on the highest stage), the CPU protocol's endpoints.
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use fovea_eval::evaluate::{read_episodes, EvalInfo};
+use fovea_eval::paired::{compare, PairedComparison};
+use fovea_sim::Task;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `fovea compare`.
+#[derive(Args, Clone, Debug)]
+pub struct CompareArgs {
+    /// Evaluation folder of agent A (with eval.json and episodes.jsonl).
+    pub a: PathBuf,
+    /// Evaluation folder of agent B, on the same seeds.
+    pub b: PathBuf,
+    /// Also count episodes reaching at least this stage (default: the stage before success,
+    /// "threaded" for thread-needle).
+    #[arg(long)]
+    pub stage: Option<u8>,
+    /// Write the comparison as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+fn load(dir: &Path) -> Result<(EvalInfo, Vec<fovea_eval::metrics::EpisodeResult>)> {
+    let path = dir.join("eval.json");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("{} is not an evaluation folder (run fovea eval into it)", dir.display()))?;
+    let info: EvalInfo =
+        serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?;
+    Ok((info, read_episodes(&dir.join("episodes.jsonl"))))
+}
+
+/// Runs `fovea compare`; returns the per-variant comparisons.
+pub fn run(a: &CompareArgs) -> Result<Vec<PairedComparison>> {
+    let (info_a, eps_a) = load(&a.a)?;
+    let (info_b, eps_b) = load(&a.b)?;
+    if info_a.task != info_b.task {
+        bail!(
+            "{} evaluates {} but {} evaluates {}: compare evaluations of one task",
+            a.a.display(),
+            info_a.task,
+            a.b.display(),
+            info_b.task
+        );
+    }
+    let task: Task = info_a.task;
+    let stage = a.stage.unwrap_or(task.max_reward().saturating_sub(1));
+    let rows = compare(&eps_a, &eps_b, stage);
+    if rows.iter().all(|r| r.pairs == 0) {
+        bail!("the two evaluations share no (variant, seed) pair: evaluate both on the same seeds");
+    }
+    println!(
+        "A = {} ({}, step {}), B = {} ({}, step {})",
+        a.a.display(),
+        info_a.policy_variant,
+        info_a.step,
+        a.b.display(),
+        info_b.policy_variant,
+        info_b.step
+    );
+    println!("| task variant | pairs | success A | success B | only A / only B | McNemar p | stage ≥ {stage} A | B | McNemar p | mean stage A | B | Wilcoxon p |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in &rows {
+        println!(
+            "| {} | {} | {} | {} | {} / {} | {:.4} | {} | {} | {:.4} | {:.2} | {:.2} | {:.4} |",
+            r.variant,
+            r.pairs,
+            r.successes.0,
+            r.successes.1,
+            r.discordant.0,
+            r.discordant.1,
+            r.mcnemar_p,
+            r.reached_stage.0,
+            r.reached_stage.1,
+            r.reached_stage_mcnemar_p,
+            r.mean_stage.0,
+            r.mean_stage.1,
+            r.stage_wilcoxon.p
+        );
+    }
+    if let Some(path) = &a.json {
+        let value = serde_json::json!({"a": a.a, "b": a.b, "task": task.name(), "comparisons": rows});
+        fovea_sim::image::write_atomic(path, serde_json::to_string_pretty(&value)?.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(rows)
+}
