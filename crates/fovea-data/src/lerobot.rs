@@ -139,10 +139,13 @@ pub struct DatasetSpec {
     /// The simulated task that recorded it (`thread-needle`, …), stored in
     /// [`FOVEA_META_PATH`]; `None` for data from elsewhere.
     pub task: Option<String>,
+    /// Noise the scripted expert executed on top of its recorded (clean) actions, stored in
+    /// [`FOVEA_META_PATH`]; `None`: clean demonstrations.
+    pub action_noise: Option<fovea_sim::expert::ActionNoise>,
 }
 
 /// fovea's own metadata beside LeRobot's (LeRobot warns about unknown info.json fields, so
-/// they live in their own file): `{"scene_version": ..., "task": ...}`.
+/// they live in their own file): `{"scene_version": ..., "task": ..., "action_noise": ...}`.
 pub const FOVEA_META_PATH: &str = "meta/fovea.json";
 
 /// Where one episode's frames of a video feature are: file (chunk, index) and time span.
@@ -549,7 +552,10 @@ impl DatasetWriter {
         });
         if self.spec.scene_version.is_some() || self.spec.task.is_some() {
             let path = root.join(FOVEA_META_PATH);
-            let meta = json!({ "scene_version": self.spec.scene_version, "task": self.spec.task });
+            let mut meta = json!({ "scene_version": self.spec.scene_version, "task": self.spec.task });
+            if let Some(noise) = &self.spec.action_noise {
+                meta["action_noise"] = json!(noise);
+            }
             write_atomic(&path, meta.to_string().as_bytes()).map_err(|e| file_err(&path, e))?;
         }
         if self.spec.format == DatasetFormat::V2_1 {

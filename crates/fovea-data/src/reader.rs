@@ -236,6 +236,7 @@ impl Dataset {
             scene_version: self.scene_version().map(String::from),
             env_state_names: self.env_state_names(),
             task: self.task().map(String::from),
+            action_noise: serde_json::from_value(self.fovea_meta["action_noise"].clone()).ok(),
         }
     }
 

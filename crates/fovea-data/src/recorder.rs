@@ -21,6 +21,8 @@ pub struct RecordingConfig {
     pub format: DatasetFormat,
     /// Images as AV1 video (v3.0 only).
     pub video: bool,
+    /// Noise executed on top of the recorded actions (noise-injected demonstrations).
+    pub action_noise: Option<fovea_sim::expert::ActionNoise>,
 }
 
 impl RecordingConfig {
@@ -36,6 +38,7 @@ impl RecordingConfig {
             scene_version: Some(SCENE_VERSION.to_string()),
             env_state_names: self.task.env_state_names(),
             task: Some(self.task.name().to_string()),
+            action_noise: self.action_noise,
         }
     }
 }
@@ -123,6 +126,7 @@ mod tests {
             image_size: (64, 48),
             format: DatasetFormat::V3_0,
             video: false,
+            action_noise: None,
         };
         let spec = config.spec();
         assert_eq!(spec.fps, 25);

@@ -28,6 +28,7 @@ fn spec() -> DatasetSpec {
         scene_version: Some("test-scene".into()),
         env_state_names: fovea_sim::Task::THREAD_NEEDLE.env_state_names(),
         task: Some("thread-needle".into()),
+        action_noise: None,
     }
 }
 
@@ -112,6 +113,21 @@ fn bad_frames_and_mismatched_appends_are_refused() {
     assert_eq!(Dataset::open(&root).unwrap().scene_version(), Some("test-scene"));
     let newer = DatasetSpec { scene_version: Some("other-scene".into()), ..spec() };
     assert!(matches!(DatasetWriter::open_or_create(&root, newer), Err(DatasetError::Mismatch { .. })));
+    // So is the noise of noise-injected demonstrations: clean and noisy episodes never mix.
+    let noisy = DatasetSpec {
+        action_noise: Some(fovea_sim::expert::ActionNoise { std_rad: 0.03, time_constant_s: 0.3 }),
+        ..spec()
+    };
+    assert!(matches!(
+        DatasetWriter::open_or_create(&root, noisy.clone()),
+        Err(DatasetError::Mismatch { .. })
+    ));
+    let noisy_root = tempdir("noisy");
+    drop(DatasetWriter::open_or_create(&noisy_root, noisy.clone()).unwrap());
+    let mut w = DatasetWriter::open_or_create(&noisy_root, noisy.clone()).unwrap();
+    w.add_frame(frame(0, 0)).unwrap();
+    w.finish_episode("thread the needle", Some(0)).unwrap();
+    assert_eq!(Dataset::open(&noisy_root).unwrap().spec().action_noise, noisy.action_noise, "read back");
 }
 
 #[test]

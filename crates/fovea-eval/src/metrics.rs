@@ -36,6 +36,48 @@ pub struct EpisodeResult {
     /// Mean distance (normalised image units) between the agent's gaze and the expert's
     /// synthetic gaze, where the expert's gaze is known (it is not for policy rollouts).
     pub gaze_error: Option<f64>,
+    /// How the agent acted (policy rollouts): chunk-boundary jumps and gripper commands.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actions: Option<ActionStats>,
+}
+
+/// Per-rollout instrumentation of a policy's actions.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ActionStats {
+    /// Chunks predicted.
+    pub chunks: u32,
+    /// Mean over chunk boundaries of the largest arm-joint difference (radians) between the
+    /// new chunk's first action and what the previous chunk had planned for that step.
+    pub mean_chunk_jump_rad: f64,
+    /// The largest such jump.
+    pub max_chunk_jump_rad: f64,
+    /// Executed gripper commands per arm (left, right) in 5 bins of width 0.2 over [0, 1]
+    /// (0 = closed), counts of steps.
+    pub gripper_histogram: [[u32; 5]; 2],
+}
+
+impl ActionStats {
+    /// Counts an executed action's gripper commands (action indices 6 and 13).
+    pub fn count_grippers(&mut self, action: &[f32]) {
+        for (arm, &i) in [6usize, 13].iter().enumerate() {
+            let bin = ((action[i].clamp(0.0, 1.0) * 5.0) as usize).min(4);
+            self.gripper_histogram[arm][bin] += 1;
+        }
+    }
+
+    /// Counts a chunk boundary: `planned` is what the previous chunk had for this step.
+    pub fn count_chunk(&mut self, planned: Option<&[f32]>, new_first: &[f32]) {
+        if let Some(p) = planned {
+            let jump = (0..14)
+                .filter(|i| *i != 6 && *i != 13)
+                .map(|i| (p[i] - new_first[i]).abs() as f64)
+                .fold(0.0, f64::max);
+            let boundaries = self.chunks.saturating_sub(1) as f64; // boundaries counted before this one
+            self.mean_chunk_jump_rad = (self.mean_chunk_jump_rad * boundaries + jump) / (boundaries + 1.0);
+            self.max_chunk_jump_rad = self.max_chunk_jump_rad.max(jump);
+        }
+        self.chunks += 1;
+    }
 }
 
 /// Aggregates of one task variant.
@@ -115,6 +157,25 @@ mod tests {
     }
 
     #[test]
+    fn action_stats_by_hand() {
+        let mut s = ActionStats::default();
+        let a = |x: f32, g: f32| {
+            let mut v = [x; 21];
+            v[6] = g;
+            v[13] = 1.0;
+            v
+        };
+        s.count_chunk(None, &a(0.0, 0.0));
+        s.count_chunk(Some(&a(0.0, 0.0)), &a(0.1, 0.0));
+        s.count_chunk(Some(&a(0.0, 0.0)), &a(-0.3, 0.0));
+        assert_eq!(s.chunks, 3);
+        assert!((s.mean_chunk_jump_rad - 0.2).abs() < 1e-6 && (s.max_chunk_jump_rad - 0.3).abs() < 1e-6);
+        s.count_grippers(&a(0.0, 0.05));
+        s.count_grippers(&a(0.0, 0.5));
+        assert_eq!(s.gripper_histogram, [[1, 0, 1, 0, 0], [0, 0, 0, 0, 2]], "1.0 falls in the top bin");
+    }
+
+    #[test]
     fn aggregation_by_variant() {
         let r = |variant: &str, seed, success, max_reward, gaze| EpisodeResult {
             variant: variant.into(),
@@ -124,6 +185,7 @@ mod tests {
             sum_reward: max_reward as u64 * 10,
             steps: 91,
             gaze_error: gaze,
+            actions: None,
         };
         let results = vec![
             r("in-distribution", 1, true, 5, Some(0.1)),

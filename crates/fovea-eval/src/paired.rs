@@ -216,6 +216,7 @@ mod tests {
             sum_reward: 0,
             steps: 91,
             gaze_error: None,
+            actions: None,
         };
         let a = vec![
             r("distractors", 1, true, 5),

@@ -43,6 +43,7 @@ pub fn replay_open_loop(
         sum_reward: 0,
         steps: 0,
         gaze_error: None,
+        actions: None,
     };
     let mut k = 0;
     loop {

@@ -93,6 +93,10 @@ pub trait Agent {
     fn annotation(&self, _slot: usize) -> Annotation {
         Annotation::default()
     }
+    /// How `slot`'s agent acted in its episode so far (policies).
+    fn action_stats(&self, _slot: usize) -> Option<crate::metrics::ActionStats> {
+        None
+    }
 }
 
 struct Running {
@@ -168,6 +172,7 @@ pub fn run_rollouts(
                     sum_reward: r.sum_reward,
                     steps: r.steps,
                     gaze_error: None,
+                    actions: agent.action_stats(slot),
                 };
                 on_episode(result, r.media)?;
             }
@@ -221,6 +226,7 @@ struct PolicySlot {
     pending: VecDeque<Vec<[f32; ACTION_DIM]>>,
     /// Steps executed since the last chunk was predicted.
     since_query: usize,
+    stats: crate::metrics::ActionStats,
     annotation: Annotation,
     /// The episode's own noise source (seeded by its reset seed).
     rng: rand_chacha::ChaCha8Rng,
@@ -327,6 +333,7 @@ impl Agent for PolicyAgent {
             env_states: std::iter::repeat_n(first.environment_state.clone(), t).collect(),
             pending: VecDeque::new(),
             since_query: usize::MAX,
+            stats: Default::default(),
             annotation: Annotation::default(),
             rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
         });
@@ -383,6 +390,8 @@ impl Agent for PolicyAgent {
             for (k, &s) in need.iter().enumerate() {
                 let chunk: Vec<f32> = actions.get(k as i64).view([-1]).try_into().expect("f32 actions");
                 let slot = self.slots[s].as_mut().expect("slot");
+                let planned = slot.pending.front().and_then(|p| p.last()).copied();
+                slot.stats.count_chunk(planned.as_ref().map(|p| &p[..]), &chunk[..ACTION_DIM]);
                 for (j, a) in chunk.chunks_exact(ACTION_DIM).enumerate() {
                     if slot.pending.len() <= j {
                         slot.pending.push_back(Vec::new());
@@ -413,7 +422,10 @@ impl Agent for PolicyAgent {
             .map(|&s| {
                 let slot = self.slots[s].as_mut().expect("slot");
                 slot.since_query += 1;
-                combine_predictions(&slot.pending.pop_front().expect("a predicted action"), ensemble)
+                let action =
+                    combine_predictions(&slot.pending.pop_front().expect("a predicted action"), ensemble);
+                slot.stats.count_grippers(&action);
+                action
             })
             .collect())
     }
@@ -431,6 +443,10 @@ impl Agent for PolicyAgent {
 
     fn annotation(&self, slot: usize) -> Annotation {
         self.slots[slot].as_ref().map(|s| s.annotation.clone()).unwrap_or_default()
+    }
+
+    fn action_stats(&self, slot: usize) -> Option<crate::metrics::ActionStats> {
+        self.slots[slot].as_ref().map(|s| s.stats.clone())
     }
 }
 

@@ -344,6 +344,34 @@ impl GazingExpert {
     }
 }
 
+/// Noise injected into the executed joint targets of the two gripper arms while the recorded
+/// action stays the expert's clean target (DART-style recovery demonstrations: the expert,
+/// closed loop, steers back, and the labels show how). Per joint an Ornstein–Uhlenbeck process
+/// with stationary standard deviation `std_rad` and time constant `time_constant_s`; grippers
+/// and the camera arm are left alone.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ActionNoise {
+    /// Stationary standard deviation per arm joint, radians.
+    pub std_rad: f64,
+    /// Correlation time, seconds (0: independent per step).
+    pub time_constant_s: f64,
+}
+
+impl ActionNoise {
+    /// Action indices that get noise: the 6 joints of each gripper arm.
+    pub const JOINTS: [usize; 12] = [0, 1, 2, 3, 4, 5, 7, 8, 9, 10, 11, 12];
+
+    /// One step of the process over `dt_s`: `x ← a·x + σ·√(1 − a²)·n`, `a = exp(−dt/τ)`, for
+    /// standard normal draws `n`.
+    pub fn advance(&self, state: &mut [f64; 12], dt_s: f64, normal: &[f64; 12]) {
+        let a = if self.time_constant_s > 0.0 { (-dt_s / self.time_constant_s).exp() } else { 0.0 };
+        let b = self.std_rad * (1.0 - a * a).sqrt();
+        for (x, n) in state.iter_mut().zip(normal) {
+            *x = a * *x + b * n;
+        }
+    }
+}
+
 /// Runs one scripted episode with synthetic gaze from `reset(seed, variant)` to success or the
 /// step budget, calling `on_frame` for every frame. Gaze is projected at `gaze_image_size`
 /// (width, height), the resolution the dataset stores.
@@ -353,20 +381,46 @@ pub fn run_scripted_episode(
     variant: Variant,
     gaze_config: GazeConfig,
     gaze_image_size: (u32, u32),
+    on_frame: impl FnMut(DemoFrame) -> Result<(), SimError>,
+) -> Result<EpisodeSummary, SimError> {
+    run_scripted_episode_with_noise(env, seed, variant, gaze_config, gaze_image_size, None, on_frame)
+}
+
+/// [`run_scripted_episode`], executing the expert's targets plus `noise` (seeded by `seed`)
+/// while each frame records the clean target as its action.
+pub fn run_scripted_episode_with_noise(
+    env: &mut Env,
+    seed: u64,
+    variant: Variant,
+    gaze_config: GazeConfig,
+    gaze_image_size: (u32, u32),
+    noise: Option<ActionNoise>,
     mut on_frame: impl FnMut(DemoFrame) -> Result<(), SimError>,
 ) -> Result<EpisodeSummary, SimError> {
+    use rand::SeedableRng;
     let mut observation = env.reset(seed, variant)?;
     let mut agent = GazingExpert::new(env, seed, gaze_config)?;
     let (mut frames, mut max_reward) = (0, 0);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x4E01_5E00_D1A7_0000);
+    let mut offsets = [0.0f64; 12];
+    let dt_s = env.config().rate.step_dt_s();
     loop {
         let (look, action) = agent.step(env)?;
+        let mut executed = action;
+        if let Some(n) = noise {
+            let normal: [f64; 12] = std::array::from_fn(|_| standard_normal(&mut rng));
+            n.advance(&mut offsets, dt_s, &normal);
+            for (&i, x) in ActionNoise::JOINTS.iter().zip(&offsets) {
+                executed[i] += *x as f32;
+            }
+        }
         let sample = agent.gaze.sample(env, look.point, look.head, look.glancing, gaze_image_size)?;
         let ee_poses = [
             site_transform(env, Arm::Left.pose_site())?,
             site_transform(env, Arm::Right.pose_site())?,
             site_transform(env, Arm::Camera.pose_site())?,
         ];
-        let step = env.step(&action)?;
+        let step = env.step(&executed)?;
         max_reward = max_reward.max(step.reward);
         frames += 1;
         on_frame(DemoFrame { observation, gaze: sample, action, ee_poses, reward: step.reward })?;
@@ -377,5 +431,30 @@ pub fn run_scripted_episode(
     }
 }
 
+/// A standard normal draw (Box–Muller).
+fn standard_normal(rng: &mut impl rand::Rng) -> f64 {
+    let u1: f64 = 1.0 - rng.gen::<f64>();
+    let u2: f64 = rng.gen();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
 /// The camera whose image the gaze refers to (the left stereo camera, SPEC §3).
 pub const GAZE_CAMERA: Camera = Camera::ZedLeft;
+
+#[cfg(test)]
+mod noise_tests {
+    use super::ActionNoise;
+
+    #[test]
+    fn ornstein_uhlenbeck_step_by_hand() {
+        // τ = dt / ln 2 → a = ½, b = 0.1·√¾: 0.2 → 0.1 + 0.0866 with a unit draw.
+        let n = ActionNoise { std_rad: 0.1, time_constant_s: 0.04 / std::f64::consts::LN_2 };
+        let mut x = [0.2; 12];
+        n.advance(&mut x, 0.04, &[1.0; 12]);
+        assert!((x[0] - (0.1 + 0.1 * 0.75f64.sqrt())).abs() < 1e-12, "{}", x[0]);
+        // τ = 0: independent draws scaled by σ.
+        let white = ActionNoise { std_rad: 0.05, time_constant_s: 0.0 };
+        white.advance(&mut x, 0.04, &[-2.0; 12]);
+        assert!((x[11] + 0.1).abs() < 1e-12);
+    }
+}

@@ -57,3 +57,45 @@ fn every_task_has_an_expert_that_succeeds_at_the_recording_rate() {
         }
     }
 }
+
+#[test]
+fn noise_injected_demonstrations_record_clean_targets_and_still_succeed() {
+    use fovea_sim::expert::{run_scripted_episode_with_noise, ActionNoise};
+    let mut env = Env::new(EnvConfig::recording().with_cameras(vec![])).unwrap();
+    let mut record = |noise| {
+        let mut frames = Vec::new();
+        let s = run_scripted_episode_with_noise(
+            &mut env,
+            5,
+            Variant::InDistribution,
+            GazeConfig::default(),
+            (320, 240),
+            noise,
+            |f| {
+                frames.push((f.observation.state, f.action));
+                Ok(())
+            },
+        )
+        .unwrap();
+        (s, frames)
+    };
+    let (clean, clean_frames) = record(None);
+    let noise = ActionNoise { std_rad: 0.01, time_constant_s: 0.3 };
+    let (noisy, noisy_frames) = record(Some(noise));
+    assert!(clean.success && noisy.success, "{clean:?} {noisy:?}");
+    // The noise moves the arms off the clean path …
+    let drift = clean_frames
+        .iter()
+        .zip(&noisy_frames)
+        .map(|(a, b)| (0..6).map(|j| (a.0[j] - b.0[j]).abs()).fold(0.0f32, f32::max))
+        .fold(0.0f32, f32::max);
+    assert!(drift > 0.005, "the executed noise shows in the states: {drift} rad");
+    // … and the recorded labels are the expert's reaction to the perturbed states (its clean
+    // targets, which steer back), not a copy of the clean episode's.
+    assert_ne!(
+        noisy_frames.iter().map(|f| f.1).collect::<Vec<_>>(),
+        clean_frames.iter().map(|f| f.1).collect::<Vec<_>>()
+    );
+    // Deterministic for the seed.
+    assert_eq!(record(Some(noise)).1, noisy_frames);
+}

@@ -184,6 +184,7 @@ impl Session {
             image_size: config.image_size,
             format: config.format,
             video: false,
+            action_noise: None,
         };
         let writer = Recorder::open(&config.out, &recording, config.seed_start)?;
         let mut env_config = EnvConfig { task: config.task, ..EnvConfig::recording() }

@@ -6,7 +6,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use fovea_data::lerobot::{DatasetFormat, Frame};
 use fovea_data::recorder::{Recorder, RecordingConfig};
-use fovea_sim::expert::{run_scripted_episode, DemoFrame};
+use fovea_sim::expert::{run_scripted_episode_with_noise, ActionNoise, DemoFrame};
 use fovea_sim::gaze::GazeConfig;
 use fovea_sim::{Camera, Env, EnvConfig, Task, Variant};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -55,6 +55,15 @@ pub struct ScriptedArgs {
     /// --width, --height and --video.
     #[arg(long, conflicts_with_all = ["cameras", "width", "height", "video"])]
     profile: Option<String>,
+    /// Noise-injected demonstrations: the expert executes its arm-joint targets plus noise of
+    /// this standard deviation (radians; an Ornstein–Uhlenbeck process per joint) while the
+    /// recorded action stays its clean target, so the data shows recoveries. Recorded in
+    /// meta/fovea.json; a dataset never mixes noise levels.
+    #[arg(long)]
+    action_noise: Option<f64>,
+    /// Correlation time of that noise, seconds.
+    #[arg(long, default_value_t = 0.3)]
+    action_noise_tau: f64,
 }
 
 /// The dataset layout of `--profile`.
@@ -88,6 +97,8 @@ impl ScriptedArgs {
             format: "v3.0".into(),
             video: false,
             profile: None,
+            action_noise: None,
+            action_noise_tau: 0.3,
         }
     }
 }
@@ -115,10 +126,23 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
     if a.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
+    let action_noise = match a.action_noise {
+        Some(std_rad) if !(std_rad.is_finite() && std_rad > 0.0 && a.action_noise_tau >= 0.0) => {
+            bail!("--action-noise must be a positive number of radians and --action-noise-tau ≥ 0 seconds")
+        }
+        Some(std_rad) => Some(ActionNoise { std_rad, time_constant_s: a.action_noise_tau }),
+        None => None,
+    };
     let format = DatasetFormat::parse(&a.format)
         .with_context(|| format!("unknown dataset format '{}'; use v3.0 or v2.1", a.format))?;
-    let recording =
-        RecordingConfig { task, cameras: cameras.clone(), image_size: size, format, video: profile.video };
+    let recording = RecordingConfig {
+        task,
+        cameras: cameras.clone(),
+        image_size: size,
+        format,
+        video: profile.video,
+        action_noise,
+    };
     let mut recorder = Recorder::open(&a.out, &recording, a.seed_start)
         .with_context(|| format!("opening the dataset at {}", a.out.display()))?;
     let config =
@@ -139,10 +163,18 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
         // Continues after the highest recorded seed: appending never repeats an episode.
         let seed = recorder.next_seed();
         let mut frames = Vec::new();
-        let summary = run_scripted_episode(&mut env, seed, variant, GazeConfig::default(), size, |f| {
-            frames.push(to_frame(f));
-            Ok(())
-        })?;
+        let summary = run_scripted_episode_with_noise(
+            &mut env,
+            seed,
+            variant,
+            GazeConfig::default(),
+            size,
+            action_noise,
+            |f| {
+                frames.push(to_frame(f));
+                Ok(())
+            },
+        )?;
         tried += 1;
         succeeded += summary.success as u64;
         if summary.success || a.keep_failed {
