@@ -63,6 +63,8 @@ pub struct EvalOptions {
     pub ensemble: Option<f64>,
     /// Euler steps of the flow at sampling, overriding the policy's (6).
     pub flow_steps: Option<usize>,
+    /// Scale of the flow's initial noise (1: trained; 0: deterministic).
+    pub noise_scale: Option<f32>,
     /// EMA (default) or live weights.
     pub weights: Weights,
     /// Device for the policy.
@@ -94,6 +96,7 @@ impl Default for EvalOptions {
             execute: 8,
             ensemble: None,
             flow_steps: None,
+            noise_scale: None,
             weights: Weights::Ema,
             device: tch::Device::cuda_if_available(),
         }
@@ -127,6 +130,9 @@ pub struct EvalInfo {
     /// Euler steps at sampling, when not the policy's own.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub flow_steps: Option<usize>,
+    /// Scale of the flow's initial noise, when not 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_scale: Option<f32>,
 }
 
 /// `summary.json`.
@@ -189,9 +195,11 @@ pub fn evaluate_checkpoint(
         seeds: options.seed_range.map(|(a, b)| format!("{a}..{b}")),
         ensemble: options.ensemble,
         flow_steps: options.flow_steps,
+        noise_scale: options.noise_scale,
     };
-    let mut agent =
-        PolicyAgent::new(policy, options.rollout.envs, options.execute)?.with_ensemble(options.ensemble)?;
+    let mut agent = PolicyAgent::new(policy, options.rollout.envs, options.execute)?
+        .with_ensemble(options.ensemble)?
+        .with_noise_scale(options.noise_scale.unwrap_or(1.0))?;
     run_eval(&mut agent, eval_info, out, options, fovea_px, on_episode)
 }
 
@@ -212,6 +220,7 @@ pub fn evaluate_expert(
         seeds: options.seed_range.map(|(a, b)| format!("{a}..{b}")),
         ensemble: None,
         flow_steps: None,
+        noise_scale: None,
     };
     let mut agent = ExpertAgent::new(options.rollout.envs);
     run_eval(&mut agent, info, out, options, None, on_episode)

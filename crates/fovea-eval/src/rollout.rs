@@ -270,6 +270,7 @@ pub struct PolicyAgent {
     policy: Policy,
     execute: usize,
     ensemble: Option<f64>,
+    noise_scale: f32,
     slots: Vec<Option<PolicySlot>>,
 }
 
@@ -282,17 +283,33 @@ impl PolicyAgent {
                 policy.config.chunk
             )));
         }
-        Ok(PolicyAgent { policy, execute, ensemble: None, slots: (0..envs).map(|_| None).collect() })
+        Ok(PolicyAgent {
+            policy,
+            execute,
+            ensemble: None,
+            noise_scale: 1.0,
+            slots: (0..envs).map(|_| None).collect(),
+        })
     }
 
-    /// Temporal ensembling with weights exp(−m·i) (ACT uses m = 0.01); `None`: off.
+    /// Temporal ensembling with weights exp(−m·i), i = 0 for the oldest prediction (ACT uses
+    /// m = 0.01, which weighs older predictions slightly more; a negative m favours the
+    /// newest); `None`: off.
     pub fn with_ensemble(mut self, m: Option<f64>) -> Result<Self, RolloutError> {
-        if m.is_some_and(|m| !m.is_finite() || m < 0.0) {
-            return Err(RolloutError::Other(
-                "the temporal-ensemble weight m must be a finite number ≥ 0".into(),
-            ));
+        if m.is_some_and(|m| !m.is_finite()) {
+            return Err(RolloutError::Other("the temporal-ensemble weight m must be a finite number".into()));
         }
         self.ensemble = m;
+        Ok(self)
+    }
+
+    /// Scales the flow's initial noise (1: the trained distribution; 0: a deterministic
+    /// sample from zero noise).
+    pub fn with_noise_scale(mut self, scale: f32) -> Result<Self, RolloutError> {
+        if !scale.is_finite() || scale < 0.0 {
+            return Err(RolloutError::Other("the noise scale must be a finite number ≥ 0".into()));
+        }
+        self.noise_scale = scale;
         Ok(self)
     }
 
@@ -372,7 +389,8 @@ impl Agent for PolicyAgent {
                 if e > 0 {
                     slot.env_states.iter().for_each(|x| env_states.extend_from_slice(x));
                 }
-                noise.extend(gaussian(&mut slot.rng, per_chunk));
+                let scale = self.noise_scale;
+                noise.extend(gaussian(&mut slot.rng, per_chunk).into_iter().map(|x| x * scale));
             }
             let dev = self.policy.device();
             let images = Tensor::from_slice(&images).view([b, t, h, w, 3]).to_device(dev);
@@ -464,5 +482,8 @@ mod tests {
         // m = ln 2: weights 1, ½ for the oldest and the newer → (1·1 + ½·4)/1.5 = 2.
         let v = combine_predictions(&[a(1.0), a(4.0)], Some(std::f64::consts::LN_2));
         assert!((v[0] - 2.0).abs() < 1e-6, "{}", v[0]);
+        // m = −ln 2 favours the newest: weights 1, 2 → (1 + 8)/3 = 3.
+        let v = combine_predictions(&[a(1.0), a(4.0)], Some(-std::f64::consts::LN_2));
+        assert!((v[0] - 3.0).abs() < 1e-6, "{}", v[0]);
     }
 }

@@ -160,13 +160,28 @@ fn policy_rollouts_are_reproducible_resumable_and_illustrated() {
     assert!(other.unwrap_err().to_string().contains("choose another --out"));
     // A tuning-seed range with temporal ensembling, a chunk predicted every step.
     let tuning = tmp("tuning");
-    let ranged = EvalOptions { seed_range: Some((7, 8)), ensemble: Some(0.01), execute: 1, ..opts(2, 99) };
+    let ranged = EvalOptions {
+        seed_range: Some((7, 8)),
+        ensemble: Some(0.01),
+        execute: 1,
+        noise_scale: Some(0.0),
+        ..opts(2, 99)
+    };
     let s = evaluate_checkpoint(&ckpt, &tuning, &ranged, |_, _, _| {}).unwrap();
     assert_eq!(s.aggregates[0].episodes, 2, "the range, not --episodes");
     let mut seeds: Vec<u64> = read_episodes(&tuning.join("episodes.jsonl")).iter().map(|r| r.seed).collect();
     seeds.sort();
     assert_eq!(seeds, vec![7, 8]);
-    assert_eq!((s.info.seeds.as_deref(), s.info.ensemble), (Some("7..8"), Some(0.01)));
+    assert_eq!(
+        (s.info.seeds.as_deref(), s.info.ensemble, s.info.noise_scale),
+        (Some("7..8"), Some(0.01), Some(0.0))
+    );
+    let stats = read_episodes(&tuning.join("episodes.jsonl"))[0]
+        .actions
+        .clone()
+        .expect("policy episodes are instrumented");
+    assert_eq!(stats.chunks, 12, "a chunk per step with --execute 1");
+    assert_eq!(stats.gripper_histogram.iter().flatten().sum::<u32>(), 2 * 12);
     for d in [run, together, apart, tuning] {
         let _ = std::fs::remove_dir_all(d);
     }

@@ -56,12 +56,17 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 8)]
     pub execute: usize,
     /// Temporal ensembling of overlapping chunks (ACT): weights exp(−m·i), oldest
-    /// prediction i = 0; ACT uses m = 0.01. Combine with --execute 1 to predict every step.
-    #[arg(long)]
+    /// prediction i = 0; ACT uses m = 0.01 (a negative m favours the newest). Combine with
+    /// --execute 1 to predict every step.
+    #[arg(long, allow_hyphen_values = true)]
     pub temporal_ensemble: Option<f64>,
     /// Euler steps of the flow at sampling (default: the policy's, 6).
     #[arg(long)]
     pub flow_steps: Option<usize>,
+    /// Scale of the flow's initial noise (1: the trained distribution; 0: a deterministic
+    /// sample).
+    #[arg(long)]
+    pub noise_scale: Option<f32>,
     /// Steps per episode (default: the task's 91).
     #[arg(long)]
     pub max_steps: Option<u32>,
@@ -91,6 +96,7 @@ impl EvalArgs {
             execute: 8,
             temporal_ensemble: None,
             flow_steps: None,
+            noise_scale: None,
             max_steps: None,
             device: "auto".into(),
             threads: None,
@@ -160,6 +166,7 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
         execute: a.execute,
         ensemble: a.temporal_ensemble,
         flow_steps: a.flow_steps,
+        noise_scale: a.noise_scale,
         weights,
         device: parse_device(&a.device)?,
     };
