@@ -7,13 +7,16 @@
 //!   Full:       the whole 228×304 image ◄───────────────────────────────────────────────────────────┤
 //!   Downscaled: the whole image resized to 53×71, cropped to 48×64 ◄────────────────────────────────┘
 //!   → ResNet18 (GroupNorm) → avg pool → Linear → GELU → Dropout (→ ‖ gaze)           (B,T,F)
+//!   State (not the paper's): environment_state (B,T,E) → min–max → Linear → GELU → Dropout
 //! state (B,T,21) → min–max → Linear → GELU → Dropout                                 (B,T,21)
 //! concat, flatten over T → Linear → condition                                          (B,D)
 //! noisy actions (B,16,21) → Linear → 6 × AdaLN-Zero DiT block (time emb + condition) → (B,16,21)
 //! ```
 //!
 //! The normalisation statistics live in the var store as non-trainable tensors, so the weights
-//! file alone is a complete policy.
+//! file alone is a complete policy. In training, a batch stores each distinct frame once and
+//! indexes it into the windows ([`BatchTensors::frame_index`]): the image branch encodes each
+//! frame once.
 
 use crate::config::{ImageInput, PolicyConfig};
 use crate::dit::{DitBlock, DitBlockConfig};
