@@ -170,6 +170,11 @@ impl FrameCache {
         self.episodes.iter().enumerate().flat_map(|(e, &(_, len))| (0..len).map(move |t| (e, t))).collect()
     }
 
+    /// The (episode, anchor) pairs of the cache episodes `episodes` only.
+    pub fn anchors_of(&self, episodes: &[usize]) -> Vec<(usize, usize)> {
+        self.anchors().into_iter().filter(|(e, _)| episodes.contains(e)).collect()
+    }
+
     /// The image of global frame `i`, `(H, W, 3)` bytes.
     pub fn image(&self, i: usize) -> &[u8] {
         let n = (self.image_size.0 * self.image_size.1 * 3) as usize;
@@ -416,7 +421,7 @@ impl Sampler {
     pub fn over(cache: &FrameCache, episodes: &[usize], seed: u64) -> Self {
         use rand::SeedableRng;
         Sampler {
-            anchors: cache.anchors().into_iter().filter(|(e, _)| episodes.contains(e)).collect(),
+            anchors: cache.anchors_of(episodes),
             position: usize::MAX,
             rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
         }

@@ -1,5 +1,6 @@
 //! Success statistics: the Wilson score interval and per-variant aggregates (SPEC §6).
 
+use fovea_sim::robot::{self, Arm};
 use serde::{Deserialize, Serialize};
 
 /// The Wilson score interval of a binomial proportion: `successes` out of `n` at normal
@@ -57,9 +58,10 @@ pub struct ActionStats {
 }
 
 impl ActionStats {
-    /// Counts an executed action's gripper commands (action indices 6 and 13).
+    /// Counts an executed action's gripper commands.
     pub fn count_grippers(&mut self, action: &[f32]) {
-        for (arm, &i) in [6usize, 13].iter().enumerate() {
+        let grippers = [Arm::Left, Arm::Right].map(|a| a.gripper_index().expect("a gripper arm"));
+        for (arm, i) in grippers.into_iter().enumerate() {
             let bin = ((action[i].clamp(0.0, 1.0) * 5.0) as usize).min(4);
             self.gripper_histogram[arm][bin] += 1;
         }
@@ -68,8 +70,8 @@ impl ActionStats {
     /// Counts a chunk boundary: `planned` is what the previous chunk had for this step.
     pub fn count_chunk(&mut self, planned: Option<&[f32]>, new_first: &[f32]) {
         if let Some(p) = planned {
-            let jump = (0..14)
-                .filter(|i| *i != 6 && *i != 13)
+            let jump = robot::gripper_arm_joint_indices()
+                .into_iter()
                 .map(|i| (p[i] - new_first[i]).abs() as f64)
                 .fold(0.0, f64::max);
             let boundaries = self.chunks.saturating_sub(1) as f64; // boundaries counted before this one
@@ -103,8 +105,8 @@ pub struct Aggregate {
     pub mean_gaze_error: Option<f64>,
 }
 
-/// Aggregates per variant, in the order variants first appear.
-pub fn aggregate(results: &[EpisodeResult]) -> Vec<Aggregate> {
+/// The task variants of `results`, in the order they first appear.
+pub fn variant_order(results: &[EpisodeResult]) -> Vec<&str> {
     let mut order: Vec<&str> = Vec::new();
     for r in results {
         if !order.contains(&r.variant.as_str()) {
@@ -112,6 +114,11 @@ pub fn aggregate(results: &[EpisodeResult]) -> Vec<Aggregate> {
         }
     }
     order
+}
+
+/// Aggregates per variant, in the order variants first appear.
+pub fn aggregate(results: &[EpisodeResult]) -> Vec<Aggregate> {
+    variant_order(results)
         .into_iter()
         .map(|v| {
             let rs: Vec<&EpisodeResult> = results.iter().filter(|r| r.variant == v).collect();

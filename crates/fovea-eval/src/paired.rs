@@ -2,7 +2,7 @@
 //! docs/results/cpu-protocol/): the exact McNemar test on success and the Wilcoxon
 //! signed-rank test on the highest stage reached, episode by episode.
 
-use crate::metrics::EpisodeResult;
+use crate::metrics::{variant_order, EpisodeResult};
 use serde::{Deserialize, Serialize};
 
 /// ln C(n, k).
@@ -120,13 +120,7 @@ pub struct PairedComparison {
 /// Pairs the episodes of `a` and `b` by (variant, seed) and compares them per variant, in the
 /// order variants first appear in `a`. Seeds evaluated by only one side are left out.
 pub fn compare(a: &[EpisodeResult], b: &[EpisodeResult], stage: u8) -> Vec<PairedComparison> {
-    let mut order: Vec<&str> = Vec::new();
-    for r in a {
-        if !order.contains(&r.variant.as_str()) {
-            order.push(&r.variant);
-        }
-    }
-    order
+    variant_order(a)
         .into_iter()
         .map(|variant| {
             let pairs: Vec<(&EpisodeResult, &EpisodeResult)> = a

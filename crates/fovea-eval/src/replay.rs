@@ -18,20 +18,24 @@ pub fn replayed_indices(len: usize, rate: ControlRate, offset: usize) -> Vec<usi
     (start..len).step_by(stride).collect()
 }
 
-/// Replays `actions` (one per recorded frame) from reset `seed` of `variant` of `task`
-/// without rendering. After the last recorded action the target is held until the episode
+/// An environment of `task` at `rate` without cameras, for [`replay_open_loop`] (one serves
+/// every episode).
+pub fn replay_env(task: Task, rate: ControlRate) -> Result<Env, RolloutError> {
+    Ok(Env::new(EnvConfig { task, rate, ..EnvConfig::policy() }.with_cameras(vec![]))?)
+}
+
+/// Replays `actions` (one per recorded frame) from reset `seed` of `variant` in `env`, at the
+/// env's control rate. After the last recorded action the target is held until the episode
 /// ends (success or the task's time limit).
 pub fn replay_open_loop(
-    task: Task,
+    env: &mut Env,
     variant: Variant,
     seed: u64,
     actions: &[[f32; ACTION_DIM]],
-    rate: ControlRate,
     offset: usize,
 ) -> Result<EpisodeResult, RolloutError> {
-    let mut env = Env::new(EnvConfig { task, rate, ..EnvConfig::policy() }.with_cameras(vec![]))?;
     env.reset(seed, variant)?;
-    let indices = replayed_indices(actions.len(), rate, offset);
+    let indices = replayed_indices(actions.len(), env.config().rate, offset);
     let last = *actions
         .last()
         .ok_or_else(|| RolloutError::Other(format!("episode of seed {seed} has no actions")))?;

@@ -552,7 +552,7 @@ pub fn train(
 
         let elapsed_s = elapsed_before + start.elapsed().as_secs_f64();
         let window_s = window_start.0.elapsed().as_secs_f64();
-        let m = StepMetrics {
+        let mut m = StepMetrics {
             step,
             loss: done.loss,
             flow_loss: done.flow_loss,
@@ -564,7 +564,6 @@ pub fn train(
             val_loss: None,
             val_flow_loss: None,
         };
-        let mut m = m;
         let logged = step.is_multiple_of(train_cfg.log_every.max(1)) || step == stop_at;
         if logged
             && !validation.is_empty()
@@ -620,8 +619,7 @@ fn validation_batches(
     size: (i64, i64),
     device: Device,
 ) -> Vec<BatchTensors> {
-    let anchors: Vec<(usize, usize)> =
-        cache.anchors().into_iter().filter(|(e, _)| episodes.contains(e)).collect();
+    let anchors = cache.anchors_of(episodes);
     if anchors.is_empty() {
         return vec![];
     }

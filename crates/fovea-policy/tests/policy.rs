@@ -262,15 +262,16 @@ fn train_cfg(steps: u64) -> TrainConfig {
     }
 }
 
-fn losses(run: &std::path::Path) -> Vec<(u64, f64)> {
+fn metrics(run: &std::path::Path) -> Vec<train::StepMetrics> {
     std::fs::read_to_string(run.join("metrics.jsonl"))
         .unwrap()
         .lines()
-        .map(|l| {
-            let m: train::StepMetrics = serde_json::from_str(l).unwrap();
-            (m.step, m.loss)
-        })
+        .map(|l| serde_json::from_str(l).unwrap())
         .collect()
+}
+
+fn losses(run: &std::path::Path) -> Vec<(u64, f64)> {
+    metrics(run).iter().map(|m| (m.step, m.loss)).collect()
 }
 
 #[test]
@@ -441,11 +442,7 @@ fn strips_and_a_validation_split_train_and_log_the_held_out_loss() {
     let cfg = TrainConfig { strip_length: 2, validation_fraction: 0.25, validate_every: 3, ..train_cfg(6) };
     let policy = PolicyConfig { unet_batch_over_frames: true, ..tiny("crop+8obs") };
     train::train(&tmp, &data(&cache, true), policy, cfg.clone(), &cpu, |_| {}).unwrap();
-    let metrics: Vec<train::StepMetrics> = std::fs::read_to_string(tmp.join("metrics.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let metrics = metrics(&tmp);
     let validated: Vec<u64> = metrics.iter().filter(|m| m.val_loss.is_some()).map(|m| m.step).collect();
     assert_eq!(validated, vec![3, 6]);
     assert!(metrics.iter().all(|m| m.val_loss.is_none_or(|v| v.is_finite() && v > 0.0)));

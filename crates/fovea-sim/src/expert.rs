@@ -358,9 +358,6 @@ pub struct ActionNoise {
 }
 
 impl ActionNoise {
-    /// Action indices that get noise: the 6 joints of each gripper arm.
-    pub const JOINTS: [usize; 12] = [0, 1, 2, 3, 4, 5, 7, 8, 9, 10, 11, 12];
-
     /// One step of the process over `dt_s`: `x ← a·x + σ·√(1 − a²)·n`, `a = exp(−dt/τ)`, for
     /// standard normal draws `n`.
     pub fn advance(&self, state: &mut [f64; 12], dt_s: f64, normal: &[f64; 12]) {
@@ -410,7 +407,7 @@ pub fn run_scripted_episode_with_noise(
         if let Some(n) = noise {
             let normal: [f64; 12] = std::array::from_fn(|_| standard_normal(&mut rng));
             n.advance(&mut offsets, dt_s, &normal);
-            for (&i, x) in ActionNoise::JOINTS.iter().zip(&offsets) {
+            for (i, x) in robot::gripper_arm_joint_indices().into_iter().zip(&offsets) {
                 executed[i] += *x as f32;
             }
         }

@@ -97,6 +97,12 @@ impl Arm {
     }
 }
 
+/// Action/state indices of the two gripper arms' joints (the grippers excluded), left arm
+/// first.
+pub fn gripper_arm_joint_indices() -> [usize; 12] {
+    std::array::from_fn(|k| if k < 6 { Arm::Left } else { Arm::Right }.action_offset() + k % 6)
+}
+
 /// Gripper-arm joints (ViperX-300S), in actuator order.
 pub const GRIPPER_ARM_JOINTS: [&str; 6] =
     ["waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate"];

@@ -265,7 +265,7 @@ fn show(a: &ShowArgs) -> Result<()> {
 
 fn replay(a: &ReplayArgs) -> Result<()> {
     use fovea_data::windows::{default_cache_dir, FrameCache};
-    use fovea_eval::replay::replay_open_loop;
+    use fovea_eval::replay::{replay_env, replay_open_loop};
     use fovea_sim::robot::ACTION_DIM;
     use fovea_sim::{ControlRate, Task, Variant};
     let d = Dataset::open(&a.path)?;
@@ -291,11 +291,17 @@ fn replay(a: &ReplayArgs) -> Result<()> {
     let settings: Vec<(ControlRate, usize)> = std::iter::once((ControlRate::Recording, 0))
         .chain(a.offsets.iter().map(|&o| (ControlRate::Policy, o)))
         .collect();
+    let (mut recording_env, mut policy_env) =
+        (replay_env(task, ControlRate::Recording)?, replay_env(task, ControlRate::Policy)?);
     for (rate, offset) in settings {
+        let env = match rate {
+            ControlRate::Recording => &mut recording_env,
+            ControlRate::Policy => &mut policy_env,
+        };
         let mut successes = 0;
         let mut stages = 0u64;
         for (seed, actions) in &episodes {
-            let r = replay_open_loop(task, variant, *seed, actions, rate, offset)?;
+            let r = replay_open_loop(env, variant, *seed, actions, offset)?;
             successes += r.success as usize;
             stages += r.max_reward as u64;
         }
