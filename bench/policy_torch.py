@@ -159,17 +159,18 @@ def spatial_softmax(hm):
     return torch.stack([(p.sum(1) * xs).sum(1), (p.sum(2) * ys).sum(1)], 1)
 
 
-def time_embedding(t, dim):
+def time_embedding(t, dim, scale):
     half = dim // 2
     f = torch.exp(torch.arange(half, device=t.device) * (-math.log(10000.0) / (half - 1)))
-    a = (t * 1000)[:, None] * f[None]
+    a = (t * scale)[:, None] * f[None]
     return torch.cat([a.sin(), a.cos()], 1)
 
 
 class Policy(nn.Module):
-    def __init__(self, p, image, history):
+    def __init__(self, p, image, history, head="linear", time_scale=1.0):
         super().__init__()
         self.p, self.image, self.history = p, image, history
+        self.head, self.time_scale = head, time_scale
         self.unet = Unet(p["unet_w"], p["unet_dec"]) if image == "fovea" else None
         self.encoder = ResNet18("gn", p["enc_w"])
         g = 2 if image == "fovea" else 0
@@ -180,11 +181,14 @@ class Policy(nn.Module):
         self.t1, self.t2 = nn.Linear(p["temb"], d), nn.Linear(d, d)
         self.action_in = nn.Linear(21, d)
         self.blocks = nn.ModuleList([DiT(d, p["heads"], p["mlp"]) for _ in range(p["layers"])])
-        self.final_mod = nn.Linear(d, 2 * d)
+        # The paper's head is one Linear (default initialisation); "final-adaln" is DiT's
+        # final layer (zero-initialised modulation and output), fovea's first head.
         self.action_out = nn.Linear(d, 21)
-        for l in (self.final_mod, self.action_out):
-            nn.init.zeros_(l.weight)
-            nn.init.zeros_(l.bias)
+        self.final_mod = nn.Linear(d, 2 * d) if head == "final-adaln" else None
+        if self.final_mod is not None:
+            for l in (self.final_mod, self.action_out):
+                nn.init.zeros_(l.weight)
+                nn.init.zeros_(l.bias)
 
     def encode(self, images, states, top, left):
         p = self.p
@@ -212,12 +216,14 @@ class Policy(nn.Module):
         return self.cond(torch.cat([feat, s], 1).reshape(b, -1)), gaze
 
     def velocity(self, x, t, cond):
-        c = self.t2(F.mish(self.t1(time_embedding(t, self.p["temb"])))) + cond
+        c = self.t2(F.mish(self.t1(time_embedding(t, self.p["temb"], self.time_scale)))) + cond
         h = self.action_in(x)
         for blk in self.blocks:
             h = blk(h, c)
-        m = self.final_mod(F.silu(c)).chunk(2, -1)
-        return self.action_out(rms(h) * (1 + m[1][:, None]) + m[0][:, None])
+        if self.final_mod is not None:
+            m = self.final_mod(F.silu(c)).chunk(2, -1)
+            h = rms(h) * (1 + m[1][:, None]) + m[0][:, None]
+        return self.action_out(h)
 
     def loss(self, images, states, gaze_label, actions, top, left):
         cond, gaze = self.encode(images, states, top, left)
@@ -251,6 +257,8 @@ def main():
     ap.add_argument("--inference", action="store_true", help="also time act() at batch 1 and 10")
     ap.add_argument("--device", default="auto")
     ap.add_argument("--threads", type=int)
+    ap.add_argument("--head", default="linear", choices=["linear", "final-adaln"])
+    ap.add_argument("--time-scale", type=float, default=1.0)
     a = ap.parse_args()
     if a.threads:
         torch.set_num_threads(a.threads)
@@ -262,7 +270,7 @@ def main():
         (("down", name[11:]) if name.startswith("downscaled+") else ("full", name))
     history = int(hist.removesuffix("obs"))
     torch.manual_seed(0)
-    model = Policy(p, image, history).to(dev)
+    model = Policy(p, image, history, a.head, a.time_scale).to(dev)
     params = sum(t.numel() for t in model.parameters())
     b = a.batch_size or p["batch"]
     h, w = p["image"]

@@ -20,6 +20,16 @@ fn ffmpeg_error(path: &Path, what: &str, e: impl std::fmt::Display) -> DatasetEr
 
 /// Encodes `frames` (all the same size) at `fps` into an MP4 at `path`, written atomically.
 pub fn encode(frames: &[&Image], fps: u32, path: &Path) -> Result<(), DatasetError> {
+    encode_at_rate(frames, (fps, 1), path)
+}
+
+/// Encodes `frames` at the frame rate `numerator / denominator` per second (a policy's
+/// 25/3 Hz, say) into an MP4 at `path`, written atomically.
+pub fn encode_at_rate(
+    frames: &[&Image],
+    (numerator, denominator): (u32, u32),
+    path: &Path,
+) -> Result<(), DatasetError> {
     let Some(first) = frames.first() else { return Ok(()) };
     let dir = path.parent().unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(|e| ffmpeg_error(path, "creating the folder", e))?;
@@ -41,7 +51,7 @@ pub fn encode(frames: &[&Image], fps: u32, path: &Path) -> Result<(), DatasetErr
             "-s",
             &size,
             "-r",
-            &fps.to_string(),
+            &format!("{numerator}/{denominator}"),
             "-i",
             "-",
         ])

@@ -5,14 +5,19 @@
 //!   eval.json        what is evaluated (checkpoint, step, weights, episodes per variant)
 //!   episodes.jsonl   one line per finished rollout (appended; an interrupted run resumes)
 //!   summary.json     aggregates per task variant with Wilson 95 % intervals
-//!   media/VARIANT-SEED-frames.png, media/VARIANT-SEED-crops.png
+//!   eval_info.json   the same outcomes in LeRobot's terms (lerobot/scripts/eval.py)
+//!   media/VARIANT-SEED-frames.png, media/VARIANT-SEED-crops.png, media/VARIANT-SEED.mp4
 //! ```
-//! The default folder of checkpoint `RUN/checkpoints/STEP` is `RUN/eval/STEP`.
+//! The default folder of checkpoint `RUN/checkpoints/STEP` is `RUN/eval/STEP`. A sharded
+//! evaluation (`--shard K/N`, one part of every seed list per job-array element) writes the
+//! same folder for its part; [`merge_evaluations`] joins the parts into the folder the
+//! unsharded run would have written.
 
-use crate::media::{crop_history_strip, frame_strip};
-use crate::metrics::{aggregate, Aggregate, EpisodeResult};
+use crate::lerobot_info::lerobot_eval_info;
+use crate::media::{crop_history_strip, episode_video, frame_strip};
+use crate::metrics::{aggregate, variant_order, Aggregate, EpisodeResult};
 use crate::rollout::{run_rollouts, Agent, ExpertAgent, PolicyAgent, RolloutConfig, RolloutError};
-use crate::seeds::seeds;
+use crate::seeds::{seeds, Shard};
 use fovea_policy::train::{load_policy, TrainError, Weights};
 use fovea_sim::{Task, Variant};
 use serde::{Deserialize, Serialize};
@@ -55,8 +60,12 @@ pub struct EvalOptions {
     /// Evaluate these seeds (inclusive) in every variant instead of the published lists:
     /// tuning seeds, kept apart from the published test seeds.
     pub seed_range: Option<(u64, u64)>,
-    /// Environments, image size, media, episode length.
+    /// Evaluate only this part of every seed list (a job-array element).
+    pub shard: Option<Shard>,
+    /// Environments, image size, media (PNG strips), episode length.
     pub rollout: RolloutConfig,
+    /// Rollouts per task variant (the first seeds of its whole list) recorded as MP4 videos.
+    pub videos: usize,
     /// Actions executed per predicted chunk (8).
     pub execute: usize,
     /// Temporal ensembling of overlapping chunks with weights exp(−m·i) (ACT: m = 0.01).
@@ -72,17 +81,22 @@ pub struct EvalOptions {
 }
 
 impl EvalOptions {
-    /// The seeds evaluated in `variant`: the range, or the first `episodes` published ones.
+    /// The seeds evaluated in `variant`: the range, or the first `episodes` published ones;
+    /// of those, the shard's part.
     pub fn seed_list(&self, variant: Variant) -> Vec<u64> {
-        match self.seed_range {
+        let all: Vec<u64> = match self.seed_range {
             Some((start, end)) => (start..=end).collect(),
             None => seeds(variant, self.episodes),
+        };
+        match self.shard {
+            Some(shard) => shard.select(&all),
+            None => all,
         }
     }
 
-    /// Rollouts per variant.
-    pub fn episodes_per_variant(&self) -> usize {
-        self.seed_range.map_or(self.episodes, |(start, end)| (end.saturating_sub(start) + 1) as usize)
+    /// Rollouts over all task variants.
+    pub fn total_rollouts(&self) -> usize {
+        self.variants.iter().map(|&v| self.seed_list(v).len()).sum()
     }
 }
 
@@ -92,7 +106,9 @@ impl Default for EvalOptions {
             variants: vec![Variant::InDistribution, Variant::Distractors, Variant::Adverse],
             episodes: 50,
             seed_range: None,
+            shard: None,
             rollout: RolloutConfig::default(),
+            videos: 0,
             execute: 8,
             ensemble: None,
             flow_steps: None,
@@ -133,6 +149,9 @@ pub struct EvalInfo {
     /// Scale of the flow's initial noise, when not 1.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub noise_scale: Option<f32>,
+    /// `K/N` when the folder holds one part of a sharded evaluation.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<String>,
 }
 
 /// `summary.json`.
@@ -196,6 +215,7 @@ pub fn evaluate_checkpoint(
         ensemble: options.ensemble,
         flow_steps: options.flow_steps,
         noise_scale: options.noise_scale,
+        shard: options.shard.map(|s| s.to_string()),
     };
     let mut agent = PolicyAgent::new(policy, options.rollout.envs, options.execute)?
         .with_ensemble(options.ensemble)?
@@ -221,6 +241,7 @@ pub fn evaluate_expert(
         ensemble: None,
         flow_steps: None,
         noise_scale: None,
+        shard: options.shard.map(|s| s.to_string()),
     };
     let mut agent = ExpertAgent::new(options.rollout.envs);
     run_eval(&mut agent, info, out, options, None, on_episode)
@@ -239,8 +260,10 @@ fn run_eval(
     fovea_px: Option<(i32, i32)>,
     mut on_episode: impl FnMut(&EpisodeResult, usize, usize),
 ) -> Result<EvalSummary, EvalError> {
-    if options.episodes_per_variant() == 0 || options.variants.is_empty() {
-        return Err(EvalError::Config("evaluate at least one episode of one task variant".into()));
+    if options.total_rollouts() == 0 {
+        return Err(EvalError::Config(
+            "no rollouts to run: evaluate at least one episode of one task variant (a shard K/N needs at least N episodes)".into(),
+        ));
     }
     std::fs::create_dir_all(out.join("media")).map_err(|e| file_err(out, e))?;
     let info_path = out.join("eval.json");
@@ -286,18 +309,31 @@ fn run_eval(
         if todo.is_empty() {
             continue;
         }
-        run_rollouts(agent, variant, &todo, &options.rollout, |result, media| {
+        // Media of the first seeds of the whole list, whichever part runs them.
+        let whole = EvalOptions { shard: None, ..options.clone() }.seed_list(variant);
+        let strips = options.rollout.media_episodes;
+        let media_seeds: Vec<u64> = whole.iter().take(strips.max(options.videos)).copied().collect();
+        let video_rate = (fovea_sim::robot::recording_fps(), fovea_sim::ControlRate::Policy.ticks_per_step());
+        run_rollouts(agent, variant, &todo, &media_seeds, &options.rollout, |result, media| {
             file.write_all((serde_json::to_string(&result).expect("serialisable") + "\n").as_bytes())
                 .and_then(|_| file.flush())
                 .map_err(|e| RolloutError::Other(format!("{}: {e}", episodes_path.display())))?;
             if let Some(m) = media {
-                let file =
-                    |kind: &str| out.join("media").join(format!("{}-{}-{kind}.png", variant.name(), m.seed));
-                if let Some(strip) = frame_strip(&m, 8, fovea_px) {
-                    strip.save_png(&file("frames"))?;
+                let position = whole.iter().position(|&s| s == m.seed).unwrap_or(usize::MAX);
+                let name = format!("{}-{}", variant.name(), m.seed);
+                let file = |kind: &str| out.join("media").join(format!("{name}-{kind}.png"));
+                if position < strips {
+                    if let Some(strip) = frame_strip(&m, 8, fovea_px) {
+                        strip.save_png(&file("frames"))?;
+                    }
+                    if let Some(strip) = crop_history_strip(&m) {
+                        strip.save_png(&file("crops"))?;
+                    }
                 }
-                if let Some(strip) = crop_history_strip(&m) {
-                    strip.save_png(&file("crops"))?;
+                if position < options.videos {
+                    let path = out.join("media").join(format!("{name}.mp4"));
+                    episode_video(&m, fovea_px, video_rate, &path)
+                        .map_err(|e| RolloutError::Other(e.to_string()))?;
                 }
             }
             done += 1;
@@ -311,7 +347,109 @@ fn run_eval(
     for v in &options.variants {
         ordered.extend(results.iter().filter(|r| r.variant == v.name()).cloned());
     }
-    let summary = EvalSummary { info, aggregates: aggregate(&ordered) };
+    write_outcomes(out, info, &ordered)
+}
+
+/// Writes `summary.json` and `eval_info.json` of `results` (in task-variant order).
+fn write_outcomes(out: &Path, info: EvalInfo, results: &[EpisodeResult]) -> Result<EvalSummary, EvalError> {
+    let summary = EvalSummary { info, aggregates: aggregate(results) };
     write_json(&out.join("summary.json"), &summary)?;
+    // The videos present, sorted: the same list whichever run or shard made them.
+    let mut videos: Vec<String> = std::fs::read_dir(out.join("media"))
+        .map(|entries| {
+            entries
+                .flatten()
+                .map(|e| e.file_name().to_string_lossy().to_string())
+                .filter(|n| n.ends_with(".mp4") && !n.starts_with('.'))
+                .map(|n| format!("media/{n}"))
+                .collect()
+        })
+        .unwrap_or_default();
+    videos.sort();
+    write_json(&out.join("eval_info.json"), &lerobot_eval_info(results, videos))?;
     Ok(summary)
+}
+
+/// Joins the parts of a sharded evaluation (`--shard K/N`, K = 1..=N, each in its own folder)
+/// into `out`: the `eval.json`, `episodes.jsonl` (task variant by task variant, seeds
+/// ascending), `summary.json`, `eval_info.json` and media the unsharded evaluation writes.
+/// Refused unless the parts evaluate the same agent the same way, are the N distinct shards
+/// of one N, and are complete (their seeds together are each task variant's whole list).
+pub fn merge_evaluations(out: &Path, parts: &[PathBuf]) -> Result<EvalSummary, EvalError> {
+    if parts.is_empty() {
+        return Err(EvalError::Config("name the folders of the shards to merge".into()));
+    }
+    let mut infos = Vec::with_capacity(parts.len());
+    for part in parts {
+        let path = part.join("eval.json");
+        let text = std::fs::read_to_string(&path).map_err(|e| file_err(&path, e))?;
+        let info: EvalInfo = serde_json::from_str(&text).map_err(|e| file_err(&path, e))?;
+        infos.push(info);
+    }
+    let mut shards = Vec::with_capacity(parts.len());
+    for (part, info) in parts.iter().zip(&infos) {
+        let text = info.shard.as_deref().ok_or_else(|| {
+            EvalError::Config(format!("{} is not a shard (its eval.json has no shard K/N)", part.display()))
+        })?;
+        shards.push(Shard::parse(text).map_err(|e| EvalError::Config(format!("{}: {e}", part.display())))?);
+    }
+    let count = shards[0].count;
+    let mut indices: Vec<usize> = shards.iter().map(|s| s.index).collect();
+    indices.sort_unstable();
+    if shards.iter().any(|s| s.count != count) || indices != (1..=count).collect::<Vec<_>>() {
+        let have: Vec<String> = shards.iter().map(|s| s.to_string()).collect();
+        return Err(EvalError::Config(format!(
+            "the parts must be the shards 1/{count} … {count}/{count}, each once; got {}",
+            have.join(", ")
+        )));
+    }
+    let strip = |i: &EvalInfo| EvalInfo { shard: None, ..i.clone() };
+    let merged_info = strip(&infos[0]);
+    if let Some((part, _)) = parts.iter().zip(&infos).find(|(_, i)| strip(i) != merged_info) {
+        return Err(EvalError::Config(format!(
+            "{} evaluates something else than {} (agent, weights or execution differ in eval.json)",
+            part.display(),
+            parts[0].display()
+        )));
+    }
+    let part_results: Vec<Vec<EpisodeResult>> =
+        parts.iter().map(|p| read_episodes(&p.join("episodes.jsonl"))).collect();
+    let all: Vec<EpisodeResult> = part_results.iter().flatten().cloned().collect();
+    let mut ordered = Vec::with_capacity(all.len());
+    for variant in variant_order(&all) {
+        let mut of_variant: Vec<EpisodeResult> =
+            all.iter().filter(|r| r.variant == variant).cloned().collect();
+        of_variant.sort_by_key(|r| r.seed);
+        let list: Vec<u64> = of_variant.iter().map(|r| r.seed).collect();
+        // Published lists and seed ranges are runs of consecutive seeds.
+        let whole = list.windows(2).all(|w| w[1] == w[0] + 1);
+        for (part, (shard, results)) in parts.iter().zip(shards.iter().zip(&part_results)) {
+            let mut mine: Vec<u64> =
+                results.iter().filter(|r| r.variant == variant).map(|r| r.seed).collect();
+            mine.sort_unstable();
+            if !whole || mine != shard.select(&list) {
+                return Err(EvalError::Config(format!(
+                    "{}: the shards' {variant} rollouts do not make one whole seed list (shard {shard} holds {}); finish every shard first (rerun its `fovea eval … --shard K/N`: it resumes)",
+                    part.display(),
+                    mine.len()
+                )));
+            }
+        }
+        ordered.extend(of_variant);
+    }
+    std::fs::create_dir_all(out.join("media")).map_err(|e| file_err(out, e))?;
+    for part in parts {
+        let Ok(entries) = std::fs::read_dir(part.join("media")) else { continue };
+        for entry in entries.flatten().filter(|e| !e.file_name().to_string_lossy().starts_with('.')) {
+            let to = out.join("media").join(entry.file_name());
+            std::fs::copy(entry.path(), &to).map_err(|e| file_err(&to, e))?;
+        }
+    }
+    write_json(&out.join("eval.json"), &merged_info)?;
+    let text: String =
+        ordered.iter().map(|r| serde_json::to_string(r).expect("serialisable") + "\n").collect();
+    let episodes_path = out.join("episodes.jsonl");
+    fovea_sim::image::write_atomic(&episodes_path, text.as_bytes())
+        .map_err(|e| file_err(&episodes_path, e))?;
+    write_outcomes(out, merged_info, &ordered)
 }

@@ -1,9 +1,10 @@
 //! Rollout pictures: a strip of frames with the predicted gaze, its heatmap and the crop's
-//! footprint (the paper's Figure 4), and the history of foveal crops the encoder saw at one
-//! replanning (Figure 5).
+//! footprint (the paper's Figure 4), the history of foveal crops the encoder saw at one
+//! replanning (Figure 5), and the whole rollout as an MP4 with the same drawings.
 
-use crate::rollout::EpisodeMedia;
+use crate::rollout::{Annotation, EpisodeMedia};
 use fovea_sim::Image;
+use std::path::Path;
 
 /// Nearest-neighbour enlargement by an integer factor (small crops become visible).
 pub fn upscale(img: &Image, factor: u32) -> Image {
@@ -33,21 +34,56 @@ pub fn frame_strip(media: &EpisodeMedia, n: usize, fovea_px: Option<(i32, i32)>)
         .iter()
         .map(|&i| {
             let (img, a) = &media.frames[i];
-            let mut img = img.clone();
-            if let Some((r, c, heat)) = &a.heatmap {
-                img.overlay_heatmap(heat, (*r, *c));
-            }
-            if let Some(g) = a.gaze {
-                let radius = (img.height as i32 / 30).max(2);
-                img.draw_ring(g, [40, 255, 60], radius);
-                if let Some(size) = fovea_px {
-                    img.draw_box(g, size, [255, 255, 255]);
-                }
-            }
-            img
+            annotated(img, a, fovea_px)
         })
         .collect();
     Some(Image::tile(&tiles, n, 3))
+}
+
+/// `frame` with the agent's heatmap blended in, its gaze as a green ring and the fovea's
+/// footprint (`fovea_px`) as a white box.
+pub fn annotated(frame: &Image, a: &Annotation, fovea_px: Option<(i32, i32)>) -> Image {
+    let mut img = frame.clone();
+    if let Some((r, c, heat)) = &a.heatmap {
+        img.overlay_heatmap(heat, (*r, *c));
+    }
+    if let Some(g) = a.gaze {
+        let radius = (img.height as i32 / 30).max(2);
+        img.draw_ring(g, [40, 255, 60], radius);
+        if let Some(size) = fovea_px {
+            img.draw_box(g, size, [255, 255, 255]);
+        }
+    }
+    img
+}
+
+/// The rollout as an MP4 at the policy rate (`rate`: frames per second as numerator and
+/// denominator), every frame annotated as in [`frame_strip`]; AV1 through ffmpeg, as the
+/// datasets' videos are.
+pub fn episode_video(
+    media: &EpisodeMedia,
+    fovea_px: Option<(i32, i32)>,
+    rate: (u32, u32),
+    path: &Path,
+) -> Result<(), fovea_data::lerobot::DatasetError> {
+    // SVT-AV1 encodes frames of at least 64×64: enlarge smaller renders (tests, tiny presets).
+    let factor = media.frames.first().map_or(1, |(img, _)| {
+        let short = img.width.min(img.height).max(1);
+        64u32.div_ceil(short)
+    });
+    let frames: Vec<Image> = media
+        .frames
+        .iter()
+        .map(|(img, a)| {
+            let img = annotated(img, a, fovea_px);
+            if factor > 1 {
+                upscale(&img, factor)
+            } else {
+                img
+            }
+        })
+        .collect();
+    fovea_data::video::encode_at_rate(&frames.iter().collect::<Vec<_>>(), rate, path)
 }
 
 /// The crops of the history at the middle of the episode, oldest first, enlarged to at least

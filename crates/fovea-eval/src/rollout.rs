@@ -35,7 +35,8 @@ pub struct RolloutConfig {
     /// Rendered image size (width, height): the training dataset's (SPEC: 320×240); the
     /// policy resizes it to its own input as the training loader did.
     pub image_size: (u32, u32),
-    /// Episodes (the first ones of the seed list) whose frames are kept for media.
+    /// Episodes (the first ones of each task variant's whole seed list, whichever shard or
+    /// resumption runs them) whose frames are kept for media.
     pub media_episodes: usize,
     /// Steps per episode; `None` = the task's (91 policy steps for thread-needle).
     pub max_steps: Option<u32>,
@@ -109,11 +110,12 @@ struct Running {
 }
 
 /// Runs `agent` on `seeds` of `variant`, `config.envs` at a time; `on_episode` gets each
-/// finished episode (in completion order) and its media if it was recorded.
+/// finished episode (in completion order) and, for the seeds in `media_seeds`, its media.
 pub fn run_rollouts(
     agent: &mut dyn Agent,
     variant: Variant,
     seeds: &[u64],
+    media_seeds: &[u64],
     config: &RolloutConfig,
     mut on_episode: impl FnMut(EpisodeResult, Option<EpisodeMedia>) -> Result<(), RolloutError>,
 ) -> Result<(), RolloutError> {
@@ -128,7 +130,6 @@ pub fn run_rollouts(
     let mut envs: Vec<Env> = (0..n_envs).map(|_| Env::new(env_cfg.clone())).collect::<Result<_, _>>()?;
     let mut running: Vec<Option<Running>> = (0..n_envs).map(|_| None).collect();
     let mut next = 0;
-    let media_seeds: Vec<u64> = seeds.iter().take(config.media_episodes).copied().collect();
     loop {
         // Fill idle slots with the next seeds.
         for slot in 0..n_envs {

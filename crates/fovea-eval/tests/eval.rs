@@ -1,10 +1,14 @@
 //! The evaluation path end to end: the scripted expert through it reaches its known success,
 //! a policy's rollouts are reproducible whatever they are batched with, an interrupted
-//! evaluation resumes, media and summaries are written.
+//! evaluation resumes, sharded evaluations merge into the unsharded one, media and summaries
+//! (LeRobot's eval_info.json too) are written.
 
 use fovea_data::windows::FrameCache;
-use fovea_eval::evaluate::{evaluate_checkpoint, evaluate_expert, read_episodes, EvalOptions};
+use fovea_eval::evaluate::{
+    evaluate_checkpoint, evaluate_expert, merge_evaluations, read_episodes, EvalOptions,
+};
 use fovea_eval::rollout::RolloutConfig;
+use fovea_eval::seeds::Shard;
 use fovea_policy::model::NormStats;
 use fovea_policy::train::{self, DatasetInfo, TrainData, TrainOptions, Weights};
 use fovea_policy::{PolicyConfig, TrainConfig, Variant as PolicyVariant};
@@ -182,7 +186,45 @@ fn policy_rollouts_are_reproducible_resumable_and_illustrated() {
         .expect("policy episodes are instrumented");
     assert_eq!(stats.chunks, 12, "a chunk per step with --execute 1");
     assert_eq!(stats.gripper_histogram.iter().flatten().sum::<u32>(), 2 * 12);
-    for d in [run, together, apart, tuning] {
+    // Two shards merged are the unsharded evaluation, episode for episode.
+    let whole = tmp("whole");
+    let w =
+        evaluate_checkpoint(&ckpt, &whole, &EvalOptions { videos: 2, ..opts(2, 3) }, |_, _, _| {}).unwrap();
+    let shard = |k| EvalOptions { shard: Some(Shard { index: k, count: 2 }), videos: 2, ..opts(1, 3) };
+    let parts = [tmp("shard1"), tmp("shard2")];
+    for (k, dir) in [1, 2].into_iter().zip(&parts) {
+        let s = evaluate_checkpoint(&ckpt, dir, &shard(k), |_, _, _| {}).unwrap();
+        assert_eq!(s.aggregates[0].episodes, [2, 1][k - 1], "shard {k}/2 of 3 seeds");
+        assert_eq!(s.info.shard.as_deref(), Some(if k == 1 { "1/2" } else { "2/2" }));
+    }
+    let merged = tmp("merged");
+    let err = merge_evaluations(&merged, &parts[..1]).unwrap_err().to_string();
+    assert!(err.contains("each once"), "{err}");
+    let err = merge_evaluations(&merged, &[parts[0].clone(), whole.clone()]).unwrap_err().to_string();
+    assert!(err.contains("is not a shard"), "{err}");
+    let m = merge_evaluations(&merged, &parts).unwrap();
+    let sorted = |p: &Path| {
+        let mut v = read_episodes(&p.join("episodes.jsonl"));
+        v.sort_by_key(|r| r.seed);
+        v
+    };
+    assert_eq!(sorted(&merged), sorted(&whole));
+    assert_eq!((m.info.clone(), m.aggregates.clone()), (w.info.clone(), w.aggregates.clone()));
+    let read = |p: &Path, f: &str| std::fs::read_to_string(p.join(f)).unwrap();
+    assert_eq!(read(&merged, "eval_info.json"), read(&whole, "eval_info.json"));
+    assert_eq!(read(&merged, "eval.json"), read(&whole, "eval.json"));
+    assert!(merged.join("media/distractors-2000000-frames.png").is_file(), "the shards' media");
+    assert!(!merged.join("media/distractors-2000001-frames.png").exists(), "strips of the first seed only");
+    for seed in [2000000, 2000001] {
+        let video = merged.join(format!("media/distractors-{seed}.mp4"));
+        assert!(std::fs::metadata(&video).map(|m| m.len() > 1000).unwrap_or(false), "{}", video.display());
+    }
+    assert!(!merged.join("media/distractors-2000002.mp4").exists(), "videos of the first two seeds only");
+    let info: serde_json::Value = serde_json::from_str(&read(&merged, "eval_info.json")).unwrap();
+    assert_eq!(info["per_episode"].as_array().unwrap().len(), 3);
+    assert_eq!(info["per_task_variant"][0]["task_variant"], "distractors");
+    assert_eq!(info["video_paths"][1], "media/distractors-2000001.mp4");
+    for d in [run, together, apart, tuning, whole, merged, parts[0].clone(), parts[1].clone()] {
         let _ = std::fs::remove_dir_all(d);
     }
 }

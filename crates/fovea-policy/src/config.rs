@@ -78,6 +78,41 @@ impl fmt::Display for Variant {
     }
 }
 
+/// What follows the denoiser's last block.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DenoiserHead {
+    /// The paper's (SPEC §5 "Output Linear 512→21"; the reference's `action_head` in
+    /// human-vision's `flare/transformer.py`): one Linear from the last block's tokens to the
+    /// actions, default initialisation, no final norm or modulation.
+    #[default]
+    Linear,
+    /// DiT's final layer, fovea's first head: adaLN shift and scale (from the condition,
+    /// zero-initialised) of the RMS-normalised tokens, then a zero-initialised Linear. The
+    /// head of every checkpoint written before `head` was recorded (525 312 more parameters
+    /// at the paper preset).
+    FinalAdaln,
+}
+
+impl DenoiserHead {
+    /// `linear` or `final-adaln`.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        match text {
+            "linear" => Ok(DenoiserHead::Linear),
+            "final-adaln" => Ok(DenoiserHead::FinalAdaln),
+            _ => Err(format!("unknown head '{text}': use linear (the paper's) or final-adaln")),
+        }
+    }
+}
+
+fn legacy_head() -> DenoiserHead {
+    DenoiserHead::FinalAdaln
+}
+
+fn legacy_time_scale() -> f64 {
+    1000.0
+}
+
 /// The model's sizes (SPEC §5). Image sizes are `(height, width)` in pixels.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -134,6 +169,15 @@ pub struct PolicyConfig {
     pub dit_mlp: i64,
     /// Sinusoidal time-embedding width (128).
     pub time_embedding: i64,
+    /// The flow time t ∈ [0, 1] is multiplied by this before the sinusoidal embedding (1, the
+    /// reference's raw t; fovea's first model used 1000, the range of a diffusion step
+    /// index). Configurations that do not record it are that first model's.
+    #[serde(default = "legacy_time_scale")]
+    pub time_scale: f64,
+    /// What follows the last block (the paper's Linear). Configurations that do not record it
+    /// are fovea's first model's (`final-adaln`).
+    #[serde(default = "legacy_head")]
+    pub head: DenoiserHead,
     /// Euler steps at sampling (6).
     pub flow_steps: usize,
     /// Weight of the gaze MSE in the loss (1.0).
@@ -185,6 +229,8 @@ impl PolicyConfig {
             dit_heads: 8,
             dit_mlp: 2048,
             time_embedding: 128,
+            time_scale: 1.0,
+            head: DenoiserHead::Linear,
             flow_steps: 6,
             gaze_loss_weight: 1.0,
             crop_gradient: false,
@@ -283,6 +329,12 @@ impl PolicyConfig {
             return Err(format!(
                 "variant {} with env_state_dim {}: state+Nobs variants need the dataset's environment_state length, image variants 0",
                 self.variant, self.env_state_dim
+            ));
+        }
+        if !(self.time_scale.is_finite() && self.time_scale > 0.0) {
+            return Err(format!(
+                "time_scale {} must be a positive number (1: the reference's raw t)",
+                self.time_scale
             ));
         }
         if self.flow_steps == 0 {
@@ -422,6 +474,14 @@ mod tests {
         let c: PolicyConfig = serde_json::from_str(r#"{"dit_layers": 2}"#).unwrap();
         assert_eq!(c.dit_layers, 2);
         assert_eq!(c.dit_width, 512);
+        // A configuration written before the head was recorded is fovea's first model.
+        assert_eq!((c.head, c.time_scale), (DenoiserHead::FinalAdaln, 1000.0));
+        let paper = PolicyConfig::default();
+        assert_eq!((paper.head, paper.time_scale), (DenoiserHead::Linear, 1.0));
+        let round: PolicyConfig = serde_json::from_str(&serde_json::to_string(&paper).unwrap()).unwrap();
+        assert_eq!(round, paper);
+        assert_eq!(DenoiserHead::parse("final-adaln"), Ok(DenoiserHead::FinalAdaln));
+        assert!(DenoiserHead::parse("adaln").unwrap_err().contains("linear"));
         let bad = PolicyConfig { train_crop: (300, 304), ..PolicyConfig::default() };
         assert!(bad.validate().unwrap_err().contains("train_crop"));
     }

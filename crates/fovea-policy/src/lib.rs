@@ -31,5 +31,5 @@ pub mod resnet;
 pub mod train;
 pub mod unet;
 
-pub use config::{ImageInput, PolicyConfig, TrainConfig, Variant};
+pub use config::{DenoiserHead, ImageInput, PolicyConfig, TrainConfig, Variant};
 pub use model::{Action, NormStats, Policy};

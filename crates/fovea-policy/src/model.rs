@@ -18,7 +18,7 @@
 //! indexes it into the windows ([`BatchTensors::frame_index`]): the image branch encodes each
 //! frame once.
 
-use crate::config::{ImageInput, PolicyConfig};
+use crate::config::{DenoiserHead, ImageInput, PolicyConfig};
 use crate::dit::{DitBlock, DitBlockConfig};
 use crate::ops::{
     crop_at, euler_sample, flow_point, flow_target, normalize_min_max, resize, rms_norm,
@@ -146,7 +146,8 @@ pub struct Policy {
     time_fc2: nn::Linear,
     action_in: nn::Linear,
     blocks: Vec<DitBlock>,
-    final_modulation: nn::Linear,
+    /// `final-adaln` head only: shift and scale of the last tokens from the condition.
+    final_modulation: Option<nn::Linear>,
     action_out: nn::Linear,
     state_min: Tensor,
     state_max: Tensor,
@@ -231,8 +232,12 @@ impl Policy {
             time_fc2: nn::linear(&root / "time_fc2", d, d, Default::default()),
             action_in: nn::linear(&root / "action_in", c.action_dim, d, Default::default()),
             blocks: (0..c.dit_layers).map(|i| DitBlock::new(&root / "blocks" / i, block_cfg)).collect(),
-            final_modulation: zero_linear(&root / "final_modulation", d, 2 * d),
-            action_out: zero_linear(&root / "action_out", d, c.action_dim),
+            final_modulation: (c.head == DenoiserHead::FinalAdaln)
+                .then(|| zero_linear(&root / "final_modulation", d, 2 * d)),
+            action_out: match c.head {
+                DenoiserHead::FinalAdaln => zero_linear(&root / "action_out", d, c.action_dim),
+                DenoiserHead::Linear => nn::linear(&root / "action_out", d, c.action_dim, Default::default()),
+            },
             state_min: buffer("state_min", &stats.state_min),
             state_max: buffer("state_max", &stats.state_max),
             action_min: buffer("action_min", &stats.action_min),
@@ -249,6 +254,37 @@ impl Policy {
     /// Trainable parameters.
     pub fn parameter_count(&self) -> i64 {
         self.vs.trainable_variables().iter().map(|t| t.numel() as i64).sum()
+    }
+
+    /// Trainable parameters per module, in data-flow order, every module listed (0 where the
+    /// variant lacks it). The counts add up to [`Policy::parameter_count`].
+    pub fn parameter_breakdown(&self) -> Vec<(&'static str, i64)> {
+        // Module → the top-level variable paths it owns.
+        const MODULES: [(&str, &[&str]); 9] = [
+            ("gaze UNet", &["gaze_unet"]),
+            ("image encoder", &["encoder", "feature"]),
+            ("environment-state projection", &["env_state_proj"]),
+            ("state MLP", &["state_proj"]),
+            ("condition projection", &["cond_proj"]),
+            ("time embedding", &["time_fc1", "time_fc2"]),
+            ("action input", &["action_in"]),
+            ("DiT blocks", &["blocks"]),
+            ("head", &["final_modulation", "action_out"]),
+        ];
+        let variables = self.vs.variables();
+        let mut counts = vec![0i64; MODULES.len()];
+        for (name, tensor) in &variables {
+            if !tensor.requires_grad() {
+                continue; // buffers: the normalisation statistics
+            }
+            let top = name.split('.').next().unwrap_or_default();
+            let module = MODULES
+                .iter()
+                .position(|(_, paths)| paths.contains(&top))
+                .unwrap_or_else(|| panic!("variable {name} belongs to no module of the breakdown"));
+            counts[module] += tensor.numel() as i64;
+        }
+        MODULES.iter().zip(counts).map(|((m, _), n)| (*m, n)).collect()
     }
 
     /// The device the policy lives on.
@@ -385,15 +421,20 @@ impl Policy {
     /// # Shapes
     /// `x`: (B, K, A) noisy normalised actions; `t`: (B) flow time; `condition`: (B, D) → (B, K, A).
     fn velocity(&self, x: &Tensor, t: &Tensor, condition: &Tensor) -> Tensor {
-        let temb = sinusoidal_embedding(t, self.config.time_embedding);
+        let temb = sinusoidal_embedding(&(t * self.config.time_scale), self.config.time_embedding);
         let temb = self.time_fc2.forward(&self.time_fc1.forward(&temb).mish()); // (B, D)
         let cond = temb + condition;
         let mut h = self.action_in.forward(x); // (B, K, D)
         for block in &self.blocks {
             h = block.forward(&h, &cond);
         }
-        let m = self.final_modulation.forward(&cond.silu()).chunk(2, -1); // shift, scale: (B, D)
-        let h = rms_norm(&h, 1e-6) * (m[1].unsqueeze(1) + 1.0) + m[0].unsqueeze(1);
+        let h = match &self.final_modulation {
+            Some(modulation) => {
+                let m = modulation.forward(&cond.silu()).chunk(2, -1); // shift, scale: (B, D)
+                rms_norm(&h, 1e-6) * (m[1].unsqueeze(1) + 1.0) + m[0].unsqueeze(1)
+            }
+            None => h,
+        };
         self.action_out.forward(&h)
     }
 

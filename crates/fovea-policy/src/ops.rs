@@ -58,9 +58,9 @@ pub fn resize(images: &Tensor, (out_h, out_w): (i64, i64)) -> Tensor {
     images.upsample_bilinear2d([out_h, out_w], false, None, None)
 }
 
-/// Sinusoidal embedding of flow times `t` in [0, 1]: `[sin(1000·t·f_k), cos(1000·t·f_k)]`
-/// with f_k = 10000^(−k/(d/2 − 1)), k = 0..d/2 — the DiT embedding, with t scaled so that
-/// [0, 1] spans the frequencies a diffusion step index in 0..1000 would.
+/// Sinusoidal embedding of (flow) times `t`: `[sin(t·f_k), cos(t·f_k)]` with
+/// f_k = 10000^(−k/(d/2 − 1)), k = 0..d/2 — the DiT embedding. The reference feeds the raw
+/// flow time t ∈ [0, 1]; `PolicyConfig::time_scale` scales it first.
 ///
 /// # Shapes
 /// `t`: (B) → (B, dim); `dim` even.
@@ -69,7 +69,7 @@ pub fn sinusoidal_embedding(t: &Tensor, dim: i64) -> Tensor {
     let half = dim / 2;
     let opts = (t.kind(), t.device());
     let freqs = (Tensor::arange(half, opts) * (-(10000f64.ln()) / (half - 1) as f64)).exp(); // (half)
-    let args = (t * 1000.0).unsqueeze(1) * freqs.unsqueeze(0); // (B, half)
+    let args = t.unsqueeze(1) * freqs.unsqueeze(0); // (B, half)
     Tensor::cat(&[args.sin(), args.cos()], 1)
 }
 
@@ -245,12 +245,14 @@ mod tests {
     #[test]
     fn time_embedding_by_hand() {
         // dim 4: freqs (1, 1e-4); t = 0 → (sin 0, sin 0, cos 0, cos 0).
-        let e = sinusoidal_embedding(&Tensor::from_slice(&[0.0f32, 0.5]), 4);
-        assert_eq!(e.size(), vec![2, 4]);
+        let e = sinusoidal_embedding(&Tensor::from_slice(&[0.0f32, 0.5, 500.0]), 4);
+        assert_eq!(e.size(), vec![3, 4]);
         let e = v(&e);
         assert!(close(&e[..4], &[0.0, 0.0, 1.0, 1.0], 1e-6));
-        // t = 0.5: args (500, 0.05).
-        assert!(close(&e[4..], &[500f32.sin(), 0.05f32.sin(), 500f32.cos(), 0.05f32.cos()], 1e-4));
+        // t = 0.5 (raw, the reference's): args (0.5, 5e-5).
+        assert!(close(&e[4..8], &[0.5f32.sin(), 5e-5f32.sin(), 0.5f32.cos(), 5e-5f32.cos()], 1e-6));
+        // t = 500 (0.5 at fovea's first time scale of 1000): args (500, 0.05).
+        assert!(close(&e[8..], &[500f32.sin(), 0.05f32.sin(), 500f32.cos(), 0.05f32.cos()], 1e-4));
     }
 
     #[test]

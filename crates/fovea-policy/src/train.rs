@@ -370,6 +370,16 @@ pub struct TrainData<'a> {
     pub stats: NormStats,
 }
 
+/// The fields in which two configurations differ, as `name: recorded → asked`.
+fn differing_fields<T: Serialize>(recorded: &T, asked: &T) -> Vec<String> {
+    let (serde_json::Value::Object(a), serde_json::Value::Object(b)) =
+        (serde_json::to_value(recorded).unwrap_or_default(), serde_json::to_value(asked).unwrap_or_default())
+    else {
+        return vec![];
+    };
+    a.iter().filter(|(k, v)| b.get(*k) != Some(v)).map(|(k, v)| format!("{k}: {v} → {}", b[k])).collect()
+}
+
 /// Trains (or resumes) the run in `run_dir`.
 pub fn train(
     run_dir: &Path,
@@ -428,12 +438,13 @@ pub fn train(
         }
         if existing.policy != policy_cfg {
             return Err(TrainError::Config(format!(
-                "{} was trained as {} with preset {}; resume it with the same variant and preset (asked: {} / {})",
+                "{} was trained as {} with preset {}; resume it with the same model (asked: {} / {}; differing: {})",
                 run_dir.display(),
                 existing.policy.variant,
                 existing.policy.preset,
                 policy_cfg.variant,
-                policy_cfg.preset
+                policy_cfg.preset,
+                differing_fields(&existing.policy, &policy_cfg).join(", ")
             )));
         }
         let requested_steps = train_cfg.steps;

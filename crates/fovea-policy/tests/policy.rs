@@ -1,7 +1,7 @@
 //! The policy end to end on synthetic data: sizes, learning, checkpoints, resumption, errors.
 
 use fovea_data::windows::{Batch, FrameCache};
-use fovea_policy::config::{PolicyConfig, TrainConfig, Variant};
+use fovea_policy::config::{DenoiserHead, PolicyConfig, TrainConfig, Variant};
 use fovea_policy::model::{gaze_from_crop_frame, gaze_to_crop_frame, BatchTensors, NormStats, Policy};
 use fovea_policy::train::{self, DatasetInfo, TrainError, TrainOptions, Weights};
 use fovea_sim::Camera;
@@ -102,6 +102,20 @@ fn paper_preset_has_the_papers_size() {
     assert!((50_000_000..60_000_000).contains(&crop8), "crop+8obs has {crop8} parameters");
     // Full-image variants have no UNet (≈ 14 M fewer).
     assert!(counts[3].1 < crop8 - 10_000_000);
+    // The paper's head is one Linear 512→21; DiT's final layer adds its modulation
+    // (Linear 512 → 2·512, 525 312 parameters).
+    let with_head = |head| {
+        let cfg = PolicyConfig { head, ..PolicyConfig::paper(Variant::parse("crop+8obs").unwrap()) };
+        Policy::new(cfg, &stats(), Device::Cpu).unwrap()
+    };
+    let (linear, adaln) = (with_head(DenoiserHead::Linear), with_head(DenoiserHead::FinalAdaln));
+    assert_eq!(linear.parameter_count(), crop8, "the paper preset has the paper's head");
+    assert_eq!(adaln.parameter_count() - crop8, 2 * 512 * 512 + 2 * 512);
+    let breakdown = linear.parameter_breakdown();
+    assert_eq!(breakdown.iter().map(|(_, n)| n).sum::<i64>(), crop8, "{breakdown:?}");
+    assert_eq!(breakdown.iter().find(|(m, _)| *m == "head").unwrap().1, 512 * 21 + 21);
+    assert_eq!(breakdown.iter().find(|(m, _)| *m == "state MLP").unwrap().1, 21 * 21 + 21);
+    assert_eq!(breakdown.iter().find(|(m, _)| *m == "action input").unwrap().1, 21 * 512 + 512);
 }
 
 #[test]
@@ -127,10 +141,19 @@ fn a_fresh_policy_predicts_zero_velocity_and_every_variant_runs() {
     tch::set_num_threads(1);
     let cache = synthetic_cache(2, 30, (48, 64));
     for name in Variant::PAPER {
+        // The paper's head: a random Linear, so any finite velocity.
         tch::manual_seed(0);
         let cfg = tiny(name);
         let p = Policy::new(cfg.clone(), &stats(), Device::Cpu).unwrap();
         let batch = one_batch(&cache, &cfg, &[(0, 5), (1, 20)]);
+        assert!(p.loss(&batch, Some((1, 2)), false).total.double_value(&[]).is_finite(), "{name}");
+        let out = p.act(&batch.window_images(), &batch.states, None);
+        assert_eq!(out.actions.size(), vec![2, 16, 21]);
+        assert!(out.actions.isfinite().all().int64_value(&[]) == 1, "{name}");
+        // DiT's final layer, zero-initialised: zero velocity.
+        tch::manual_seed(0);
+        let cfg = PolicyConfig { head: DenoiserHead::FinalAdaln, ..tiny(name) };
+        let p = Policy::new(cfg.clone(), &stats(), Device::Cpu).unwrap();
         // The zero-initialised output layer: the loss is E|x₁ − ε|², whatever the input.
         let losses = p.loss(&batch, Some((1, 2)), false);
         assert!(losses.flow.double_value(&[]) > 0.5, "{name}");
@@ -326,7 +349,7 @@ fn resume_continues_the_same_loss_curve_and_checkpoints_reload() {
 
     // Resuming as another variant is refused and changes nothing.
     let other = train::train(&part, &data(&cache, true), tiny("crop+1obs"), train_cfg(20), &resume, |_| {});
-    assert!(other.unwrap_err().to_string().contains("same variant"));
+    assert!(other.unwrap_err().to_string().contains("same model"));
     assert_eq!(losses(&part).len(), 12);
     let _ = std::fs::remove_dir_all(&tmp);
 }

@@ -105,9 +105,33 @@ fn train_evaluate_and_report_from_the_command_line() {
         "cpu",
         "--resume",
     ]);
-    assert!(fails(&other).contains("same variant"));
+    let refused = fails(&other);
+    assert!(refused.contains("same model") && refused.contains("variant"), "{refused}");
     let out = ok(&train(&["--steps", "30", "--resume"]));
     assert!(out.contains("resuming") && out.contains("trained 30 steps"), "{out}");
+
+    // A run of fovea's first head, written before run.json recorded the head, resumes with
+    // that head without being told.
+    let legacy = dir.join("legacy");
+    let l = legacy.to_str().unwrap();
+    let base = ["train", "--dataset", d, "--variant", "crop+1obs", "--preset", "tiny", "--out", l];
+    let quiet = ["--device", "cpu", "--threads", "1", "--quiet"];
+    let first =
+        [&base[..], &quiet, &["--steps", "4", "--head", "final-adaln", "--time-scale", "1000"]].concat();
+    ok(&fovea(&first));
+    let run_json = legacy.join("run.json");
+    let mut info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&run_json).unwrap()).unwrap();
+    assert_eq!(info["policy"]["head"], "final-adaln");
+    for key in ["head", "time_scale"] {
+        info["policy"].as_object_mut().unwrap().remove(key);
+    }
+    std::fs::write(&run_json, serde_json::to_string(&info).unwrap()).unwrap();
+    let out = ok(&fovea(&[&base[..], &quiet, &["--steps", "6", "--resume"]].concat()));
+    assert!(out.contains("trained 6 steps"), "{out}");
+    let refused =
+        fails(&fovea(&[&base[..], &quiet, &["--steps", "8", "--resume", "--head", "linear"]].concat()));
+    assert!(refused.contains("head"), "{refused}");
 
     // Evaluation of the run's latest checkpoint, and of every checkpoint.
     let out = ok(&fovea(&[
@@ -184,7 +208,9 @@ fn bad_requests_say_what_to_do() {
     assert!(fails(&fovea(&["eval", "--checkpoint", e, "--variants", "moon"])).contains("in-distribution"));
     assert!(fails(&fovea(&["report", e])).contains("not a run folder"));
     let info = ok(&fovea(&["policy", "info", "--preset", "tiny"]));
-    assert_eq!(info.lines().count(), 7, "{info}");
+    // Header, gaze UNet, encoder, state MLP, condition, time, action input, blocks, head, total.
+    assert_eq!(info.lines().count(), 10, "{info}");
+    assert!(info.contains("gaze UNet") && info.lines().last().unwrap().starts_with("total"), "{info}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -1,13 +1,15 @@
 //! `fovea eval`: rollouts of a checkpoint (or of every checkpoint of a run, or of the scripted
-//! expert) over task variants, with success rates and Wilson intervals (SPEC §6).
+//! expert) over task variants, with success rates and Wilson intervals (SPEC §6); `--shard K/N`
+//! runs one part of the seed lists and `fovea eval merge` joins the parts.
 
 use super::train::parse_device;
 use anyhow::{bail, Result};
-use clap::Args;
+use clap::{Args, Subcommand};
 use fovea_eval::evaluate::{
-    default_eval_dir, evaluate_checkpoint, evaluate_expert, EvalOptions, EvalSummary,
+    default_eval_dir, evaluate_checkpoint, evaluate_expert, merge_evaluations, EvalOptions, EvalSummary,
 };
 use fovea_eval::rollout::RolloutConfig;
+use fovea_eval::seeds::Shard;
 use fovea_policy::train::{list_checkpoints, read_run_info, run_dir_of, Weights};
 use fovea_sim::{Task, Variant};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -15,7 +17,11 @@ use std::path::PathBuf;
 
 /// Arguments of `fovea eval`.
 #[derive(Args, Clone, Debug)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct EvalArgs {
+    /// `merge`: join the folders of a sharded evaluation.
+    #[command(subcommand)]
+    pub command: Option<EvalCommand>,
     /// A checkpoint folder (RUN/checkpoints/STEP) or a run folder (its latest checkpoint).
     #[arg(long, required_unless_present = "expert")]
     pub checkpoint: Option<PathBuf>,
@@ -37,6 +43,11 @@ pub struct EvalArgs {
     /// 500000..500199). Default output folder RUN/eval/STEP-seeds-START-END.
     #[arg(long)]
     pub seeds: Option<String>,
+    /// Run only part K of N of every seed list (K = 1..=N; seeds at positions K−1, K−1+N, …):
+    /// what one element of a job array runs. Join the parts with `fovea eval merge`.
+    /// Default output folder RUN/eval/STEP-shard-K-of-N.
+    #[arg(long)]
+    pub shard: Option<String>,
     /// Environments side by side (policy inference is batched across them).
     #[arg(long, default_value_t = 10)]
     pub envs: usize,
@@ -49,9 +60,13 @@ pub struct EvalArgs {
     /// `ema` (default) or `live` weights.
     #[arg(long, default_value = "ema")]
     pub weights: String,
-    /// Episodes per variant saved as pictures.
+    /// Episodes per variant saved as pictures (the first seeds of each list).
     #[arg(long, default_value_t = 2)]
     pub media: usize,
+    /// Episodes per variant saved as MP4 videos (zed_cam_left with the predicted gaze, its
+    /// heatmap and the fovea's box), MEDIA/VARIANT-SEED.mp4; listed in eval_info.json.
+    #[arg(long, default_value_t = 0)]
+    pub videos: usize,
     /// Actions executed per predicted chunk of 16.
     #[arg(long, default_value_t = 8)]
     pub execute: usize,
@@ -78,21 +93,38 @@ pub struct EvalArgs {
     pub threads: Option<i32>,
 }
 
+/// Subcommands of `fovea eval`.
+#[derive(Subcommand, Clone, Debug)]
+pub enum EvalCommand {
+    /// Joins the folders of a sharded evaluation (`--shard K/N`, every K once) into OUT: the
+    /// folder the unsharded evaluation writes.
+    Merge {
+        /// Output folder.
+        out: PathBuf,
+        /// The shards' folders.
+        #[arg(required = true, num_args = 1..)]
+        parts: Vec<PathBuf>,
+    },
+}
+
 impl EvalArgs {
     /// Evaluation of `checkpoint` with the defaults.
     pub fn new(checkpoint: PathBuf, variants: &str, episodes: usize) -> Self {
         EvalArgs {
+            command: None,
             checkpoint: Some(checkpoint),
             expert: false,
             task: None,
             variants: variants.into(),
             episodes,
             seeds: None,
+            shard: None,
             envs: 10,
             out: None,
             all_checkpoints: false,
             weights: "ema".into(),
             media: 2,
+            videos: 0,
             execute: 8,
             temporal_ensemble: None,
             flow_steps: None,
@@ -136,6 +168,12 @@ pub fn print_summary(s: &EvalSummary) {
 
 /// Runs `fovea eval`; returns the summaries written.
 pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
+    if let Some(EvalCommand::Merge { out, parts }) = &a.command {
+        let s = merge_evaluations(out, parts)?;
+        print_summary(&s);
+        println!("merged {} shards: {}", parts.len(), out.display());
+        return Ok(vec![s]);
+    }
     if let Some(n) = a.threads {
         tch::set_num_threads(n);
     }
@@ -153,6 +191,7 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
             .map(fovea_eval::seeds::parse_range)
             .transpose()
             .map_err(anyhow::Error::msg)?,
+        shard: a.shard.as_deref().map(Shard::parse).transpose().map_err(anyhow::Error::msg)?,
         rollout: RolloutConfig {
             task: match &a.task {
                 Some(t) => t.parse()?,
@@ -163,6 +202,7 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
             max_steps: a.max_steps,
             ..Default::default()
         },
+        videos: a.videos,
         execute: a.execute,
         ensemble: a.temporal_ensemble,
         flow_steps: a.flow_steps,
@@ -229,13 +269,14 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
             (Some(o), true) => o.join(ckpt.file_name().unwrap_or_default()),
             (None, _) => {
                 let dir = default_eval_dir(ckpt);
-                match options.seed_range {
-                    Some((start, end)) => {
-                        let name = dir.file_name().unwrap_or_default().to_string_lossy().to_string();
-                        dir.with_file_name(format!("{name}-seeds-{start}-{end}"))
-                    }
-                    None => dir,
+                let mut name = dir.file_name().unwrap_or_default().to_string_lossy().to_string();
+                if let Some((start, end)) = options.seed_range {
+                    name += &format!("-seeds-{start}-{end}");
                 }
+                if let Some(shard) = options.shard {
+                    name += &format!("-shard-{}-of-{}", shard.index, shard.count);
+                }
+                dir.with_file_name(name)
             }
         };
         let label = ckpt.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
@@ -254,7 +295,7 @@ fn with_bar<T>(
         &mut dyn FnMut(&fovea_eval::metrics::EpisodeResult, usize, usize),
     ) -> Result<T, fovea_eval::evaluate::EvalError>,
 ) -> Result<T> {
-    let total = (options.episodes_per_variant() * options.variants.len()) as u64;
+    let total = options.total_rollouts() as u64;
     let bar = ProgressBar::new(total).with_style(
         ProgressStyle::with_template(
             "{prefix:>8} [{bar:30}] {pos}/{len} rollouts  {per_sec}  eta {eta}  {msg}",

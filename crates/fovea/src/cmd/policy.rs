@@ -14,11 +14,15 @@ use tch::{Device, Kind, Tensor};
 /// `fovea policy ...`
 #[derive(Subcommand)]
 pub enum PolicyCommand {
-    /// Parameter counts of every variant at a preset.
+    /// Parameters of every variant at a preset, per module (gaze UNet, image encoder, state
+    /// MLP, condition projection, time embedding, DiT blocks, head) and in total.
     Info {
         /// Preset: paper, cpu or tiny.
         #[arg(long, default_value = "paper")]
         preset: String,
+        /// Denoiser head: linear (the paper's) or final-adaln.
+        #[arg(long, default_value = "linear")]
+        head: String,
     },
     /// Times training steps (forward, backward, clip, AdamW) on random data; prints one JSON line.
     Bench(BenchArgs),
@@ -55,6 +59,9 @@ pub struct BenchArgs {
     /// With --share-frames: the gaze UNet once per distinct frame too.
     #[arg(long)]
     unet_batch_over_frames: bool,
+    /// Denoiser head: linear (the paper's) or final-adaln (bench/policy_torch.py --head too).
+    #[arg(long, default_value = "linear")]
+    head: String,
 }
 
 /// The (B, T) frame index of a batch of `strips` strips of `length` windows with `history`
@@ -81,14 +88,45 @@ fn unit_stats(env_state_dim: usize) -> NormStats {
 /// Runs `fovea policy ...`.
 pub fn run(c: PolicyCommand) -> Result<()> {
     match c {
-        PolicyCommand::Info { preset } => {
-            println!("{:<18} {:>12}", "variant", "parameters");
+        PolicyCommand::Info { preset, head } => {
+            let head = fovea_policy::DenoiserHead::parse(&head).map_err(anyhow::Error::msg)?;
+            let mut columns = Vec::new();
             for name in Variant::PAPER {
-                let cfg = PolicyConfig::preset(&preset, Variant::parse(name).map_err(anyhow::Error::msg)?)
-                    .map_err(anyhow::Error::msg)?;
+                let cfg = PolicyConfig {
+                    head,
+                    ..PolicyConfig::preset(&preset, Variant::parse(name).map_err(anyhow::Error::msg)?)
+                        .map_err(anyhow::Error::msg)?
+                };
                 let p = Policy::new(cfg, &unit_stats(0), Device::Cpu).map_err(anyhow::Error::msg)?;
-                println!("{name:<18} {:>12}", p.parameter_count());
+                columns.push((name, p.parameter_breakdown(), p.parameter_count()));
             }
+            // Rows: the modules in data-flow order that some variant has.
+            let modules: Vec<&str> = columns[0]
+                .1
+                .iter()
+                .map(|(m, _)| *m)
+                .filter(|m| columns.iter().any(|c| c.1.iter().any(|(n, count)| n == m && *count > 0)))
+                .collect();
+            print!("{:<22}", format!("{preset} preset"));
+            for (name, _, _) in &columns {
+                print!(" {name:>16}");
+            }
+            println!();
+            for m in &modules {
+                print!("{m:<22}");
+                for (_, breakdown, _) in &columns {
+                    match breakdown.iter().find(|(n, _)| n == m) {
+                        Some((_, count)) if *count > 0 => print!(" {count:>16}"),
+                        _ => print!(" {:>16}", "—"),
+                    }
+                }
+                println!();
+            }
+            print!("{:<22}", "total");
+            for (_, _, total) in &columns {
+                print!(" {total:>16}");
+            }
+            println!();
             Ok(())
         }
         PolicyCommand::Bench(a) => bench(&a),
@@ -114,6 +152,7 @@ fn bench(a: &BenchArgs) -> Result<()> {
     let variant = Variant::parse(&a.variant).map_err(anyhow::Error::msg)?;
     let mut cfg = PolicyConfig::preset(&a.preset, variant).map_err(anyhow::Error::msg)?;
     cfg.unet_batch_over_frames = a.unet_batch_over_frames;
+    cfg.head = fovea_policy::DenoiserHead::parse(&a.head).map_err(anyhow::Error::msg)?;
     if !variant.uses_images() {
         // Thread-needle's environment state: needle and wall poses.
         cfg.env_state_dim = 14;

@@ -61,6 +61,16 @@ pub struct TrainArgs {
     /// over frames, not window slots; faster, not identical to per-window training).
     #[arg(long)]
     pub unet_batch_over_frames: bool,
+    /// Denoiser head: `linear` (the paper's output Linear) or `final-adaln` (DiT's final
+    /// layer, fovea's first head). Default: the paper's for a new run, the recorded one with
+    /// --resume.
+    #[arg(long)]
+    pub head: Option<String>,
+    /// The flow time's factor before the sinusoidal embedding (1: the reference's raw t;
+    /// fovea's first model used 1000). Default: 1 for a new run, the recorded one with
+    /// --resume.
+    #[arg(long)]
+    pub time_scale: Option<f64>,
     /// Frames from the newest observation to the first action label (0: the reference's;
     /// 2 compensates the environment's 3-tick target ramp at the policy rate).
     #[arg(long, default_value_t = 0)]
@@ -118,6 +128,8 @@ impl TrainArgs {
             resnet18_weights: None,
             crop_gradient: false,
             unet_batch_over_frames: false,
+            head: None,
+            time_scale: None,
             action_offset: 0,
             strip_length: 1,
             validation_fraction: 0.0,
@@ -151,6 +163,20 @@ pub fn run(a: TrainArgs) -> Result<()> {
     policy.crop_gradient = a.crop_gradient;
     policy.action_offset = a.action_offset;
     policy.unet_batch_over_frames = a.unet_batch_over_frames;
+    // A resumed run keeps its recorded head unless asked otherwise (runs written before the
+    // head was recorded have fovea's first one).
+    let recorded =
+        if a.resume { fovea_policy::train::read_run_info(&a.out).ok().map(|i| i.policy) } else { None };
+    if let Some(r) = &recorded {
+        policy.head = r.head;
+        policy.time_scale = r.time_scale;
+    }
+    if let Some(h) = &a.head {
+        policy.head = fovea_policy::DenoiserHead::parse(h).map_err(anyhow::Error::msg)?;
+    }
+    if let Some(t) = a.time_scale {
+        policy.time_scale = t;
+    }
     let preset_train = TrainConfig::preset(&a.preset).map_err(anyhow::Error::msg)?;
     let mut cfg = TrainConfig {
         steps: a.steps.unwrap_or(preset_train.steps),
