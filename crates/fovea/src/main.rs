@@ -42,8 +42,10 @@ enum Command {
     Teleop(cmd::teleop::TeleopCommand),
     /// Trains a policy variant on a dataset into a run folder (CPU or GPU).
     Train(Box<cmd::train::TrainArgs>),
-    /// Shows the scene end to end on this machine: renders every variant and benchmarks the
-    /// simulation (the later stages join this command as they land).
+    /// The whole loop at small scale on this machine (11–15 min on 2 cores): every task variant
+    /// rendered, scripted demonstrations with synthetic gaze collected and validated, an
+    /// episode teleoperated by the bot, a cpu-preset crop+8obs policy trained, evaluated over
+    /// the task variants, and the report written.
     Demo(cmd::demo::DemoArgs),
 }
 
