@@ -6,6 +6,7 @@
 
 use crate::metrics::EpisodeResult;
 use fovea_data::windows::resize_bilinear;
+use fovea_policy::model::FrameEncoding;
 use fovea_policy::Policy;
 use fovea_sim::expert::GazingExpert;
 use fovea_sim::gaze::GazeConfig;
@@ -219,6 +220,9 @@ impl Agent for ExpertAgent {
 struct PolicySlot {
     /// (T) frames at the policy's image size, (H, W, 3) bytes each, oldest first.
     images: VecDeque<Vec<u8>>,
+    /// (T) each frame's image-branch encoding (one row) once computed: a new observation
+    /// is encoded once and reused by the next T − 1 chunks.
+    encoded: VecDeque<Option<FrameEncoding>>,
     /// (T) joint states.
     states: VecDeque<[f32; ACTION_DIM]>,
     /// (T) environment states (kept for `state+Nobs` policies).
@@ -266,12 +270,15 @@ pub fn combine_predictions(predictions: &[[f32; ACTION_DIM]], ensemble: Option<f
 /// that need one in a single batch, a new chunk every `execute` steps (8 of 16, SPEC §5).
 /// Each step executes the newest prediction made for it, or with `ensemble` the weighted
 /// average of all of them (ACT's temporal ensembling; `execute` 1 predicts every step). At an
-/// episode's start the history is filled with copies of the first observation.
+/// episode's start the history is filled with copies of the first observation. Each frame is
+/// encoded once and its encoding kept for the chunks whose history holds it.
 pub struct PolicyAgent {
     policy: Policy,
     execute: usize,
     ensemble: Option<f64>,
     noise_scale: f32,
+    /// Encode every history frame at every chunk (the uncached path; for comparisons).
+    reencode: bool,
     slots: Vec<Option<PolicySlot>>,
 }
 
@@ -289,6 +296,7 @@ impl PolicyAgent {
             execute,
             ensemble: None,
             noise_scale: 1.0,
+            reencode: false,
             slots: (0..envs).map(|_| None).collect(),
         })
     }
@@ -312,6 +320,13 @@ impl PolicyAgent {
         }
         self.noise_scale = scale;
         Ok(self)
+    }
+
+    /// Re-encode every frame of the history at every chunk instead of reusing the frames'
+    /// encodings: the same actions (within float tolerance), slower; for comparisons.
+    pub fn with_reencoding(mut self, reencode: bool) -> Self {
+        self.reencode = reencode;
+        self
     }
 
     /// The policy.
@@ -347,6 +362,7 @@ impl Agent for PolicyAgent {
         let frame = self.frame(first);
         self.slots[slot] = Some(PolicySlot {
             images: std::iter::repeat_n(frame, t).collect(),
+            encoded: (0..t).map(|_| None).collect(),
             states: std::iter::repeat_n(first.state, t).collect(),
             env_states: std::iter::repeat_n(first.environment_state.clone(), t).collect(),
             pending: VecDeque::new(),
@@ -377,7 +393,48 @@ impl Agent for PolicyAgent {
             .collect();
         if !need.is_empty() {
             let b = need.len() as i64;
-            let mut images = Vec::with_capacity((b * t * h * w * 3) as usize);
+            let dev = self.policy.device();
+            let frames = cfg.variant.uses_images().then(|| {
+                // Encode, in one batch over the slots, the history frames not encoded yet
+                // (normally each slot's newest).
+                let missing: Vec<(usize, usize)> = need
+                    .iter()
+                    .flat_map(|&s| {
+                        let slot = self.slots[s].as_ref().expect("slot");
+                        let reencode = self.reencode;
+                        slot.encoded
+                            .iter()
+                            .enumerate()
+                            .filter(move |(_, e)| reencode || e.is_none())
+                            .map(move |(j, _)| (s, j))
+                    })
+                    .collect();
+                if !missing.is_empty() {
+                    let mut bytes = Vec::with_capacity(missing.len() * (h * w * 3) as usize);
+                    for &(s, j) in &missing {
+                        bytes.extend_from_slice(&self.slots[s].as_ref().expect("slot").images[j]);
+                    }
+                    let batch =
+                        Tensor::from_slice(&bytes).view([missing.len() as i64, h, w, 3]).to_device(dev);
+                    let enc = self.policy.encode_frames(&batch);
+                    for (row, &(s, j)) in missing.iter().enumerate() {
+                        let one = enc.select(&Tensor::from_slice(&[row as i64]));
+                        self.slots[s].as_mut().expect("slot").encoded[j] = Some(one);
+                    }
+                }
+                let rows: Vec<&FrameEncoding> = need
+                    .iter()
+                    .flat_map(|&s| {
+                        self.slots[s]
+                            .as_ref()
+                            .expect("slot")
+                            .encoded
+                            .iter()
+                            .map(|e| e.as_ref().expect("encoded"))
+                    })
+                    .collect();
+                FrameEncoding::cat(&rows) // (B·T) rows in (B, T) order
+            });
             let mut states = Vec::with_capacity((b * t) as usize * ACTION_DIM);
             let per_chunk = (cfg.chunk * cfg.action_dim) as usize;
             let mut noise = Vec::with_capacity(need.len() * per_chunk);
@@ -385,7 +442,6 @@ impl Agent for PolicyAgent {
             let mut env_states = Vec::with_capacity((b * t * e) as usize);
             for &s in &need {
                 let slot = self.slots[s].as_mut().expect("slot");
-                slot.images.iter().for_each(|i| images.extend_from_slice(i));
                 slot.states.iter().for_each(|x| states.extend_from_slice(x));
                 if e > 0 {
                     slot.env_states.iter().for_each(|x| env_states.extend_from_slice(x));
@@ -393,8 +449,6 @@ impl Agent for PolicyAgent {
                 let scale = self.noise_scale;
                 noise.extend(gaussian(&mut slot.rng, per_chunk).into_iter().map(|x| x * scale));
             }
-            let dev = self.policy.device();
-            let images = Tensor::from_slice(&images).view([b, t, h, w, 3]).to_device(dev);
             let states = Tensor::from_slice(&states).view([b, t, ACTION_DIM as i64]).to_device(dev);
             let noise = Tensor::from_slice(&noise).view([b, cfg.chunk, cfg.action_dim]);
             if env_states.len() != (b * t * e) as usize {
@@ -404,7 +458,12 @@ impl Agent for PolicyAgent {
                 )));
             }
             let env_states = Tensor::from_slice(&env_states).view([b, t, e]).to_device(dev);
-            let out = self.policy.act_from_noise(&images, &states, (e > 0).then_some(&env_states), &noise);
+            let out = self.policy.act_from_encoding(
+                frames.as_ref(),
+                &states,
+                (e > 0).then_some(&env_states),
+                &noise,
+            );
             let actions = out.actions.to_device(tch::Device::Cpu).to_kind(Kind::Float);
             for (k, &s) in need.iter().enumerate() {
                 let chunk: Vec<f32> = actions.get(k as i64).view([-1]).try_into().expect("f32 actions");
@@ -454,6 +513,8 @@ impl Agent for PolicyAgent {
         let s = self.slots[slot].as_mut().expect("slot");
         s.images.pop_front();
         s.images.push_back(frame);
+        s.encoded.pop_front();
+        s.encoded.push_back(None);
         s.states.pop_front();
         s.states.push_back(obs.state);
         s.env_states.pop_front();

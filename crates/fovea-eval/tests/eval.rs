@@ -7,7 +7,7 @@ use fovea_data::windows::FrameCache;
 use fovea_eval::evaluate::{
     evaluate_checkpoint, evaluate_expert, merge_evaluations, read_episodes, EvalOptions,
 };
-use fovea_eval::rollout::RolloutConfig;
+use fovea_eval::rollout::{run_rollouts, PolicyAgent, RolloutConfig};
 use fovea_eval::seeds::Shard;
 use fovea_policy::model::NormStats;
 use fovea_policy::train::{self, DatasetInfo, TrainData, TrainOptions, Weights};
@@ -101,6 +101,59 @@ fn tiny_checkpoint(dir: &Path) -> PathBuf {
     let options = TrainOptions { device: Some(tch::Device::Cpu), ..Default::default() };
     train::train(dir, &data, cfg, tc, &options, |_| {}).unwrap();
     train::latest_checkpoint(dir).unwrap()
+}
+
+#[test]
+fn cached_frame_encodings_act_as_re_encoding_does() {
+    // Each frame encoded once and reused by the next chunks must give the actions of
+    // re-encoding the whole history at every chunk (within float tolerance).
+    tch::set_num_threads(1);
+    let run = tmp("cache-run");
+    let ckpt = tiny_checkpoint(&run);
+    let config = RolloutConfig {
+        envs: 2,
+        image_size: (64, 48),
+        media_episodes: 2,
+        max_steps: Some(10),
+        ..Default::default()
+    };
+    let mut outcomes = vec![];
+    for reencode in [false, true] {
+        let (policy, _) = train::load_policy(&ckpt, Weights::Ema, tch::Device::Cpu).unwrap();
+        let mut agent = PolicyAgent::new(policy, 2, 1)
+            .unwrap()
+            .with_ensemble(Some(0.01))
+            .unwrap()
+            .with_reencoding(reencode);
+        let mut episodes = vec![];
+        run_rollouts(&mut agent, Variant::Adverse, &[5, 6, 7], &[5], &config, |r, media| {
+            let gaze: Vec<[f32; 2]> =
+                media.map_or(vec![], |m| m.frames.iter().filter_map(|(_, a)| a.gaze).collect());
+            episodes.push((r, gaze));
+            Ok(())
+        })
+        .unwrap();
+        episodes.sort_by_key(|(r, _)| r.seed);
+        outcomes.push(episodes);
+    }
+    let (cached, reencoded) = (&outcomes[0], &outcomes[1]);
+    assert_eq!(cached.len(), 3);
+    for ((a, ga), (b, gb)) in cached.iter().zip(reencoded) {
+        assert_eq!(
+            (a.seed, a.max_reward, a.sum_reward, a.steps),
+            (b.seed, b.max_reward, b.sum_reward, b.steps)
+        );
+        let (sa, sb) = (a.actions.as_ref().unwrap(), b.actions.as_ref().unwrap());
+        assert_eq!((sa.chunks, sa.gripper_histogram), (sb.chunks, sb.gripper_histogram));
+        assert!((sa.mean_chunk_jump_rad - sb.mean_chunk_jump_rad).abs() < 1e-5, "{sa:?} {sb:?}");
+        assert!((sa.max_chunk_jump_rad - sb.max_chunk_jump_rad).abs() < 1e-5);
+        assert_eq!(ga.len(), gb.len());
+        for (x, y) in ga.iter().zip(gb) {
+            assert!((x[0] - y[0]).abs() < 1e-5 && (x[1] - y[1]).abs() < 1e-5, "gaze {x:?} vs {y:?}");
+        }
+    }
+    assert_eq!(cached[0].1.len(), 10, "the media seed's gaze at every step");
+    let _ = std::fs::remove_dir_all(run);
 }
 
 #[test]

@@ -104,16 +104,56 @@ pub struct Action {
     pub crops: Option<Tensor>,
 }
 
-/// The image branch's output for each window slot.
-struct SlotEncoding {
+/// The image branch's output (gaze UNet, crop, encoder) for each of a set of frames or
+/// window slots, one row each: what inference caches per frame so that a rollout encodes each
+/// new observation once ([`Policy::encode_frames`], [`Policy::act_from_encoding`]).
+#[derive(Debug)]
+pub struct FrameEncoding {
     /// (S, F) image features (before dropout).
-    features: Tensor,
+    pub features: Tensor,
     /// (S, 2) predicted gaze in the training-crop frame.
-    gaze: Option<Tensor>,
+    pub gaze: Option<Tensor>,
     /// (S, 1, h, w) heatmap logits.
-    heatmap: Option<Tensor>,
+    pub heatmap: Option<Tensor>,
     /// (S, 3, fh, fw) crops.
-    crops: Option<Tensor>,
+    pub crops: Option<Tensor>,
+}
+
+impl FrameEncoding {
+    /// The rows `index` (int64, any length, repeats allowed), in that order.
+    pub fn select(&self, index: &Tensor) -> FrameEncoding {
+        let pick = |t: &Tensor| t.index_select(0, &index.to_device(t.device()));
+        FrameEncoding {
+            features: pick(&self.features),
+            gaze: self.gaze.as_ref().map(pick),
+            heatmap: self.heatmap.as_ref().map(pick),
+            crops: self.crops.as_ref().map(pick),
+        }
+    }
+
+    /// The rows of `parts`, one after another (all of one policy).
+    pub fn cat(parts: &[&FrameEncoding]) -> FrameEncoding {
+        let join = |f: &dyn Fn(&FrameEncoding) -> Option<&Tensor>| {
+            let ts: Option<Vec<&Tensor>> = parts.iter().map(|p| f(p)).collect();
+            ts.map(|ts| Tensor::cat(&ts, 0))
+        };
+        FrameEncoding {
+            features: join(&|p| Some(&p.features)).expect("features"),
+            gaze: join(&|p| p.gaze.as_ref()),
+            heatmap: join(&|p| p.heatmap.as_ref()),
+            crops: join(&|p| p.crops.as_ref()),
+        }
+    }
+
+    /// Rows.
+    pub fn len(&self) -> i64 {
+        self.features.size()[0]
+    }
+
+    /// No rows.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
 }
 
 /// For each distinct frame `0..U` of `frame_index` (S values, every frame used), the first slot
@@ -321,7 +361,7 @@ impl Policy {
         frame_index: Option<&Tensor>,
         offset: CropOffset,
         train: bool,
-    ) -> SlotEncoding {
+    ) -> FrameEncoding {
         let c = &self.config;
         let (_, h, w, _) = images.size4().expect("images must be (U, H, W, 3)");
         let dev = self.device();
@@ -382,7 +422,7 @@ impl Policy {
         let (encoder, feature) = self.encoder.as_ref().expect("image variants have an encoder");
         let pooled = encoder.pooled(&encoder_input, train); // (U, 8w)
         let features = to_slots(&feature.forward(&pooled).gelu("none")); // (S, F)
-        SlotEncoding { features, gaze, heatmap, crops }
+        FrameEncoding { features, gaze, heatmap, crops }
     }
 
     /// The condition of a batch of observation histories from their frames' encodings.
@@ -391,7 +431,7 @@ impl Policy {
     /// `state+Nobs`); `states`: (B, T, S) raw; `env_states`: (B, T, E) raw → (B, D).
     fn condition(
         &self,
-        frames: Option<&SlotEncoding>,
+        frames: Option<&FrameEncoding>,
         states: &Tensor,
         env_states: &Tensor,
         train: bool,
@@ -510,23 +550,46 @@ impl Policy {
         env_states: Option<&Tensor>,
         noise: &Tensor,
     ) -> Action {
-        let c = &self.config;
         let (b, t, h, w, _) = images.size5().expect("images must be (B, T, H, W, 3)");
+        let enc =
+            self.config.variant.uses_images().then(|| self.encode_frames(&images.reshape([b * t, h, w, 3])));
+        self.act_from_encoding(enc.as_ref(), states, env_states, noise)
+    }
+
+    /// The image branch in evaluation mode (centre crop, no gradient) for `images`
+    /// (N, H, W, 3) u8 at `config.image_size`: one row per frame. Each row depends on its
+    /// frame alone (the UNet's BatchNorm uses its running statistics, the encoder's GroupNorm
+    /// normalises within a frame), so rows can be cached and reused across steps.
+    pub fn encode_frames(&self, images: &Tensor) -> FrameEncoding {
+        tch::no_grad(|| self.encode_slots(images, None, None, false))
+    }
+
+    /// [`Policy::act_from_noise`] from the frames' encodings: `frames` holds the B·T window
+    /// slots in (B, T) order (`None` for `state+Nobs`), `states` (B, T, S) raw, `env_states`
+    /// (B, T, E) raw for `state+Nobs`, `noise` (B, K, A).
+    pub fn act_from_encoding(
+        &self,
+        frames: Option<&FrameEncoding>,
+        states: &Tensor,
+        env_states: Option<&Tensor>,
+        noise: &Tensor,
+    ) -> Action {
+        let c = &self.config;
+        let (b, t) = (states.size()[0], states.size()[1]);
+        let (h, w) = c.image_size;
         tch::no_grad(|| {
-            let enc = c
-                .variant
-                .uses_images()
-                .then(|| self.encode_slots(&images.reshape([b * t, h, w, 3]), None, None, false));
+            let enc = frames;
             let none = Tensor::zeros([b, t, 0], (Kind::Float, self.device()));
-            let condition = self.condition(enc.as_ref(), states, env_states.unwrap_or(&none), false);
+            let condition =
+                self.condition(enc, &states.to_device(self.device()), env_states.unwrap_or(&none), false);
             let x = euler_sample(&noise.to_device(self.device()), c.flow_steps, |x, tt| {
                 self.velocity(x, tt, &condition)
             });
             let actions = unnormalize_min_max(&x.clamp(-1.0, 1.0), &self.action_min, &self.action_max);
             let centre = ((h - c.train_crop.0) / 2, (w - c.train_crop.1) / 2);
-            let (gaze, heatmap, crops) = enc.map_or((None, None, None), |e| (e.gaze, e.heatmap, e.crops));
-            let gaze =
-                gaze.map(|g| gaze_from_crop_frame(&g, (h, w), c.train_crop, centre).reshape([b, t, 2]));
+            let (gaze, heatmap, crops) =
+                enc.map_or((None, None, None), |e| (e.gaze.as_ref(), e.heatmap.as_ref(), e.crops.as_ref()));
+            let gaze = gaze.map(|g| gaze_from_crop_frame(g, (h, w), c.train_crop, centre).reshape([b, t, 2]));
             let heatmap = heatmap.map(|l| {
                 let (hh, hw) = (l.size()[2], l.size()[3]);
                 l.reshape([b * t, hh * hw]).softmax(-1, Kind::Float).reshape([b, t, hh, hw])

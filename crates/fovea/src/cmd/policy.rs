@@ -4,7 +4,7 @@
 use super::train::parse_device;
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
-use fovea_policy::model::{BatchTensors, NormStats, Policy};
+use fovea_policy::model::{BatchTensors, FrameEncoding, NormStats, Policy};
 use fovea_policy::optim::{AdamW, AdamWConfig};
 use fovea_policy::train::optimisation_step;
 use fovea_policy::{PolicyConfig, TrainConfig, Variant};
@@ -229,6 +229,42 @@ fn bench(a: &BenchArgs) -> Result<()> {
                 }
             }
             out[format!("act_b{nb}_ms")] = median_ms(lat).into();
+            if !cfg.variant.uses_images() {
+                continue;
+            }
+            // A rollout's chunk with the frames' encodings kept: the newest frame of each
+            // history encoded, the older T − 1 reused (what `fovea eval` does).
+            let flat = images.view([nb * t, h, w, 3]);
+            let cached = policy.encode_frames(&flat);
+            let newest = Tensor::arange_start_step(t - 1, nb * t, t, (Kind::Int64, device));
+            let noise = Tensor::randn([nb, cfg.chunk, cfg.action_dim], (Kind::Float, device));
+            let mut lat = Vec::new();
+            for i in 0..6 {
+                sync(device);
+                let t0 = Instant::now();
+                let fresh = policy.encode_frames(&flat.index_select(0, &newest)); // (B) new frames
+                let older: Vec<i64> = (0..nb).flat_map(|k| (0..t - 1).map(move |j| k * t + j)).collect();
+                let older = cached.select(&Tensor::from_slice(&older));
+                // Each history: its T − 1 cached rows, then the fresh one.
+                let rows: Vec<FrameEncoding> = (0..nb)
+                    .flat_map(|k| {
+                        let old = older.select(&Tensor::arange_start(
+                            k * (t - 1),
+                            (k + 1) * (t - 1),
+                            (Kind::Int64, device),
+                        ));
+                        let new = fresh.select(&Tensor::from_slice(&[k]));
+                        [old, new]
+                    })
+                    .collect();
+                let frames = FrameEncoding::cat(&rows.iter().collect::<Vec<_>>());
+                let _ = policy.act_from_encoding(Some(&frames), &states, None, &noise);
+                sync(device);
+                if i > 0 {
+                    lat.push(t0.elapsed().as_secs_f64());
+                }
+            }
+            out[format!("act_cached_b{nb}_ms")] = median_ms(lat).into();
         }
     }
     println!("{out}");
