@@ -132,6 +132,7 @@ mod tests {
             steps: 91,
             gaze_error: None,
             actions: None,
+            physics_reset: false,
         };
         // Completion order, not seed order, as parallel environments finish.
         let results = vec![

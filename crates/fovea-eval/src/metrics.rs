@@ -40,6 +40,10 @@ pub struct EpisodeResult {
     /// How the agent acted (policy rollouts): chunk-boundary jumps and gripper commands.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub actions: Option<ActionStats>,
+    /// MuJoCo reset a diverging simulation and the episode was ended there, failed
+    /// (`fovea_sim::Step::physics_reset`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub physics_reset: bool,
 }
 
 /// Per-rollout instrumentation of a policy's actions.
@@ -103,6 +107,9 @@ pub struct Aggregate {
     pub mean_sum_reward: f64,
     /// Mean gaze error over the episodes where it is known.
     pub mean_gaze_error: Option<f64>,
+    /// Rollouts ended by a physics reset (counted as failures).
+    #[serde(default)]
+    pub physics_resets: u64,
 }
 
 /// The task variants of `results`, in the order they first appear.
@@ -137,6 +144,7 @@ pub fn aggregate(results: &[EpisodeResult]) -> Vec<Aggregate> {
                 mean_max_reward: mean(&|r| r.max_reward as f64),
                 mean_sum_reward: mean(&|r| r.sum_reward as f64),
                 mean_gaze_error: (!gaze.is_empty()).then(|| gaze.iter().sum::<f64>() / gaze.len() as f64),
+                physics_resets: rs.iter().filter(|r| r.physics_reset).count() as u64,
             }
         })
         .collect()
@@ -193,6 +201,7 @@ mod tests {
             steps: 91,
             gaze_error: gaze,
             actions: None,
+            physics_reset: false,
         };
         let results = vec![
             r("in-distribution", 1, true, 5, Some(0.1)),

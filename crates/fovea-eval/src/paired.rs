@@ -211,6 +211,7 @@ mod tests {
             steps: 91,
             gaze_error: None,
             actions: None,
+            physics_reset: false,
         };
         let a = vec![
             r("distractors", 1, true, 5),

@@ -48,6 +48,7 @@ pub fn replay_open_loop(
         steps: 0,
         gaze_error: None,
         actions: None,
+        physics_reset: false,
     };
     let mut k = 0;
     loop {
@@ -58,6 +59,7 @@ pub fn replay_open_loop(
         result.sum_reward += step.reward as u64;
         result.steps += 1;
         if step.done {
+            result.physics_reset = step.physics_reset;
             result.success = step.success;
             return Ok(result);
         }

@@ -175,6 +175,7 @@ pub fn run_rollouts(
                     steps: r.steps,
                     gaze_error: None,
                     actions: agent.action_stats(slot),
+                    physics_reset: step.physics_reset,
                 };
                 on_episode(result, r.media)?;
             }

@@ -172,8 +172,22 @@ pub struct Step {
     pub reward: u8,
     /// The reward is the task's maximum.
     pub success: bool,
-    /// The episode is over: success, or the step budget is spent.
+    /// The episode is over: success, the step budget spent, or a physics reset.
     pub done: bool,
+    /// MuJoCo found the state diverging during this step (a NaN or huge position, velocity
+    /// or acceleration: its BADQPOS/BADQVEL/BADQACC warnings) and reset the simulation, as
+    /// it does in the original too. The original carries on from the reset state; fovea ends
+    /// the episode here, failed, and says so (docs/sim.md).
+    pub physics_reset: bool,
+}
+
+/// MuJoCo's count of diverging-state warnings in `data` (its reset clears and restarts it).
+fn divergence_warnings(data: &MjData<Box<MjModel>>) -> i64 {
+    let w = &data.ffi().warning;
+    [MjtWarning::mjWARN_BADQPOS, MjtWarning::mjWARN_BADQVEL, MjtWarning::mjWARN_BADQACC]
+        .iter()
+        .map(|&k| w[k as usize].number as i64)
+        .sum()
 }
 
 /// MuJoCo ids the task needs, resolved once per compiled scene.
@@ -377,6 +391,8 @@ impl Env {
         let episode = self.episode.as_mut().ok_or(SimError::NotReset)?;
         let scene = self.scene.as_mut().ok_or(SimError::NotReset)?;
         let new_target = action_to_targets(&action);
+        // A reset shows as the clock going back (mj_resetData sets time 0) or as new warnings.
+        let (time_before, warnings_before) = (scene.data.ffi().time, divergence_warnings(&scene.data));
         for tick in 1..=ticks {
             let alpha = tick as f64 / ticks as f64;
             for (c, (from, to)) in
@@ -394,9 +410,18 @@ impl Env {
         episode.target = new_target;
         episode.steps += 1;
         let reward = evaluate_reward(self.config.task, scene, &mut episode.latches);
-        let success = reward == self.config.task.max_reward();
-        let done = success || episode.steps >= max_steps;
-        Ok(Step { observation: self.observe()?, reward, success, done })
+        let advanced_s = (ticks * substeps) as f64 * robot::PHYSICS_DT_S;
+        let physics_reset = scene.data.ffi().time < time_before + 0.5 * advanced_s
+            || divergence_warnings(&scene.data) > warnings_before;
+        let success = reward == self.config.task.max_reward() && !physics_reset;
+        let done = success || physics_reset || episode.steps >= max_steps;
+        if physics_reset {
+            tracing::warn!(
+                "MuJoCo reset a diverging simulation at step {}: the episode ends, failed",
+                episode.steps
+            );
+        }
+        Ok(Step { observation: self.observe()?, reward, success, done, physics_reset })
     }
 
     /// The observation of the current state (renders the configured cameras).

@@ -239,3 +239,19 @@ fn projected_needle_centre_lands_on_green_pixels_in_both_stereo_images() {
         assert!(xs[1] < xs[0], "stereo disparity has the wrong sign: {xs:?}");
     }
 }
+
+#[test]
+fn a_diverging_simulation_ends_the_episode_failed() {
+    // A needle placed absurdly far away is a "bad" position to MuJoCo (beyond 1e10): it warns
+    // and resets the state. The step must say so and end the episode.
+    let mut env = env_without_images();
+    env.reset(3, Variant::InDistribution).unwrap();
+    let calm = env.step(&robot::start_action()).unwrap();
+    assert!(!calm.physics_reset && !calm.done);
+    env.set_object_pose("needle", [1e12, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]).unwrap();
+    let step = env.step(&robot::start_action()).unwrap();
+    assert!(step.physics_reset && step.done && !step.success, "{:?}", (step.physics_reset, step.done));
+    // A new episode starts clean.
+    env.reset(3, Variant::InDistribution).unwrap();
+    assert!(!env.step(&robot::start_action()).unwrap().physics_reset);
+}

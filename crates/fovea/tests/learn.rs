@@ -41,7 +41,7 @@ fn train_evaluate_and_report_from_the_command_line() {
     let (d, r) = (data.to_str().unwrap(), run.to_str().unwrap());
     // FOVEA_CACHE keeps the frame cache of this throw-away dataset out of the user's cache.
     std::env::set_var("FOVEA_CACHE", dir.join("cache"));
-    ok(&fovea(&[
+    let collected = ok(&fovea(&[
         "collect",
         "scripted",
         "--episodes",
@@ -55,6 +55,8 @@ fn train_evaluate_and_report_from_the_command_line() {
         "--height",
         "48",
     ]));
+    // Without a terminal, long commands print progress lines with rate and time left.
+    assert!(collected.contains("collect 2/2 episodes") && collected.contains("/min  eta"), "{collected}");
     let train = |extra: &[&str]| {
         let mut args = vec![
             "train",
@@ -150,6 +152,7 @@ fn train_evaluate_and_report_from_the_command_line() {
         "cpu",
     ]));
     assert!(out.contains("distractors") && (out.contains("0/1") || out.contains("1/1")), "{out}");
+    assert!(out.contains("1/1 rollouts") && out.contains("successes this run"), "progress line: {out}");
     assert!(run.join("eval/000030/episodes.jsonl").is_file());
     let out = ok(&fovea(&[
         "eval",
@@ -169,7 +172,7 @@ fn train_evaluate_and_report_from_the_command_line() {
         "--device",
         "cpu",
     ]));
-    assert_eq!(out.matches("adverse").count(), 3, "three checkpoints: {out}");
+    assert_eq!(out.matches("    adverse ").count(), 3, "three checkpoints: {out}");
 
     // The report.
     let report = dir.join("report");

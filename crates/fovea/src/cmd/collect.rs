@@ -9,7 +9,6 @@ use fovea_data::recorder::{Recorder, RecordingConfig};
 use fovea_sim::expert::{run_scripted_episode_with_noise, ActionNoise, DemoFrame};
 use fovea_sim::gaze::GazeConfig;
 use fovea_sim::{Camera, Env, EnvConfig, Task, Variant};
-use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -148,13 +147,7 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
     let config =
         EnvConfig { task, ..EnvConfig::recording() }.with_cameras(cameras).with_image_size(size.0, size.1);
     let mut env = Env::new(config)?;
-    let bar = ProgressBar::new(a.episodes).with_style(
-        ProgressStyle::with_template(
-            "{prefix:>8} [{bar:30}] {pos}/{len} episodes  {per_sec}  eta {eta}  {msg}",
-        )?
-        .progress_chars("=> "),
-    );
-    bar.set_prefix("collect");
+    let bar = super::common::Progress::new("collect", a.episodes, "episodes")?;
     let (mut kept, mut tried, mut succeeded) = (0u64, 0u64, 0u64);
     let started = Instant::now();
     // A bounded number of attempts: an expert that keeps failing must not loop forever.
@@ -183,11 +176,10 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
             }
             recorder.finish_episode(seed)?;
             kept += 1;
-            bar.inc(1);
         } else {
             recorder.skip(seed);
         }
-        bar.set_message(format!("seed {seed}, expert success {succeeded}/{tried}"));
+        bar.update(kept, kept, &format!("seed {seed}, expert success {succeeded}/{tried}"));
     }
     let writer = recorder.writer();
     bar.finish();

@@ -12,7 +12,6 @@ use fovea_eval::rollout::RolloutConfig;
 use fovea_eval::seeds::Shard;
 use fovea_policy::train::{list_checkpoints, read_run_info, run_dir_of, Weights};
 use fovea_sim::{Task, Variant};
-use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
 /// Arguments of `fovea eval`.
@@ -163,6 +162,12 @@ pub fn print_summary(s: &EvalSummary) {
             100.0 * a.ci_high,
             a.mean_max_reward
         );
+        if a.physics_resets > 0 {
+            println!(
+                "    {:<16} {} rollout(s) ended by a physics reset (MuJoCo found the state diverging)",
+                "", a.physics_resets
+            );
+        }
     }
 }
 
@@ -296,25 +301,20 @@ fn with_bar<T>(
     ) -> Result<T, fovea_eval::evaluate::EvalError>,
 ) -> Result<T> {
     let total = options.total_rollouts() as u64;
-    let bar = ProgressBar::new(total).with_style(
-        ProgressStyle::with_template(
-            "{prefix:>8} [{bar:30}] {pos}/{len} rollouts  {per_sec}  eta {eta}  {msg}",
-        )?
-        .progress_chars("=> "),
-    );
-    bar.set_prefix(label.to_string());
-    let mut successes = 0;
+    let bar = super::common::Progress::new(label, total, "rollouts")?;
+    let (mut successes, mut ran) = (0, 0);
     let mut cb = |r: &fovea_eval::metrics::EpisodeResult, done: usize, _total: usize| {
         successes += r.success as usize;
-        bar.set_position(done as u64);
-        bar.set_message(format!(
+        ran += 1;
+        let message = format!(
             "{} seed {} → {}; {successes} successes this run",
             r.variant,
             r.seed,
             if r.success { "success" } else { "fail" }
-        ));
+        );
+        bar.update(done as u64, ran, &message);
     };
     let out = f(&mut cb);
-    bar.finish_and_clear();
+    bar.finish();
     Ok(out?)
 }
