@@ -388,6 +388,98 @@ impl DatasetWriter {
         Ok(episode_index)
     }
 
+    /// Appends a committed episode of another dataset with the same spec (`source`), copying
+    /// its data and video files under the next episode index and renumbering its
+    /// `episode_index`, `index` and `task_index` columns; its per-feature statistics are kept
+    /// (those of the renumbered columns recomputed), so the aggregated statistics stay exact.
+    /// Returns the new episode index.
+    pub fn append_episode_from(
+        &mut self,
+        source: &crate::reader::Dataset,
+        record: &EpisodeRecord,
+    ) -> Result<u64, DatasetError> {
+        if source.spec() != self.spec {
+            return Err(DatasetError::Mismatch {
+                root: source.root.clone(),
+                message: format!("it holds {:?}, the dataset it joins {:?}", source.spec(), self.spec),
+            });
+        }
+        if !self.frames.is_empty() {
+            return Err(DatasetError::BadFrame(
+                "finish the episode being recorded before appending another".into(),
+            ));
+        }
+        let task = record.tasks.first().cloned().unwrap_or_default();
+        let episode_index = self.episodes.len() as u64;
+        let known_task = self.tasks.iter().position(|t| *t == task);
+        let task_index = known_task.unwrap_or(self.tasks.len()) as i64;
+        let from = self.total_frames();
+        let n = record.length as usize;
+        let data_file = (episode_index / CHUNKS_SIZE, episode_index % CHUNKS_SIZE);
+        let source_path =
+            source.root.join(self.spec.format.data_file(record.episode_index, record.data_file));
+        let batches = read_parquet(&source_path)?;
+        let rows: usize = batches.iter().map(|b| b.num_rows()).sum();
+        if rows != n {
+            return Err(DatasetError::File {
+                path: source_path,
+                message: format!("holds {rows} frames, the episode table says {n}"),
+            });
+        }
+        let renumbered: [(&str, Vec<i64>); 3] = [
+            ("episode_index", vec![episode_index as i64; n]),
+            ("index", (from as i64..from as i64 + n as i64).collect()),
+            ("task_index", vec![task_index; n]),
+        ];
+        let mut stats = record.stats.clone();
+        for (key, values) in &renumbered {
+            stats.insert(key.to_string(), scalar_stats(values.iter().map(|v| *v as f64)));
+        }
+        // The reader may hand the file back in several batches: renumber each at its offset.
+        let mut out = Vec::with_capacity(batches.len());
+        let mut offset = 0;
+        for batch in &batches {
+            let schema = batch.schema();
+            let mut columns = batch.columns().to_vec();
+            for (key, values) in &renumbered {
+                let i = schema.index_of(key).map_err(|e| file_err(&source_path, e))?;
+                columns[i] = Arc::new(Int64Array::from(values[offset..offset + batch.num_rows()].to_vec()));
+            }
+            offset += batch.num_rows();
+            out.push(
+                RecordBatch::try_new(schema, columns).map_err(|e| DatasetError::BadFrame(e.to_string()))?,
+            );
+        }
+        let mut videos = BTreeMap::new();
+        for (key, video) in &record.videos {
+            let (from_path, to_path) =
+                (source.root.join(video_file(key, video.file)), self.root.join(video_file(key, data_file)));
+            let bytes = std::fs::read(&from_path).map_err(|e| file_err(&from_path, e))?;
+            if let Some(dir) = to_path.parent() {
+                std::fs::create_dir_all(dir).map_err(|e| file_err(dir, e))?;
+            }
+            write_atomic(&to_path, &bytes).map_err(|e| file_err(&to_path, e))?;
+            videos.insert(key.clone(), VideoRef { file: data_file, span_s: video.span_s });
+        }
+        let path = self.root.join(self.spec.format.data_file(episode_index, data_file));
+        write_parquet_batches(&path, &out)?;
+        if known_task.is_none() {
+            self.tasks.push(task.clone());
+        }
+        self.episodes.push(EpisodeRecord {
+            episode_index,
+            tasks: vec![task],
+            length: record.length,
+            data_file,
+            dataset_range: (from, from + record.length),
+            stats,
+            videos,
+            seed: record.seed,
+        });
+        self.write_meta()?;
+        Ok(episode_index)
+    }
+
     fn episode_batch(
         &self,
         episode_index: u64,
@@ -763,11 +855,19 @@ fn tasks_batch(tasks: &[String]) -> Result<RecordBatch, DatasetError> {
 
 /// Writes one record batch as a parquet file, atomically.
 fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<(), DatasetError> {
+    write_parquet_batches(path, std::slice::from_ref(batch))
+}
+
+/// Writes record batches of one schema as one parquet file, atomically.
+fn write_parquet_batches(path: &Path, batches: &[RecordBatch]) -> Result<(), DatasetError> {
+    let first = batches.first().ok_or_else(|| file_err(path, "nothing to write"))?;
     let props = WriterProperties::builder().set_compression(Compression::SNAPPY).build();
     let mut buf = Vec::new();
     let mut writer =
-        ArrowWriter::try_new(&mut buf, batch.schema(), Some(props)).map_err(|e| file_err(path, e))?;
-    writer.write(batch).map_err(|e| file_err(path, e))?;
+        ArrowWriter::try_new(&mut buf, first.schema(), Some(props)).map_err(|e| file_err(path, e))?;
+    for batch in batches {
+        writer.write(batch).map_err(|e| file_err(path, e))?;
+    }
     writer.close().map_err(|e| file_err(path, e))?;
     write_atomic(path, &buf).map_err(|e| file_err(path, e))
 }

@@ -5,9 +5,11 @@
 //! - [`gaze`]: the one synchronisation of gaze samples to recorded frames, shared by scripted
 //!   collection and teleoperation;
 //! - [`lerobot`]: the crash-safe writer (create or append, whole episodes only);
+//! - [`merge`]: joining the datasets of a sharded collection into one;
 //! - [`reader`]: opening, describing and validating datasets;
 //! - [`recorder`]: the one recorder scripted collection and teleoperation write through (spec
 //!   from the robot and the task, seed continuation);
+//! - [`shard`]: part K of N of a seed list (job arrays);
 //! - [`stats`]: per-feature statistics with exact aggregation across episodes;
 //! - [`video`]: AV1 video features through ffmpeg;
 //! - [`windows`]: training windows (history, action chunk, padding) and the uint8 frame cache.
@@ -15,8 +17,10 @@
 
 pub mod gaze;
 pub mod lerobot;
+pub mod merge;
 pub mod reader;
 pub mod recorder;
+pub mod shard;
 pub mod stats;
 pub mod video;
 pub mod windows;

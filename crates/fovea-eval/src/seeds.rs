@@ -41,60 +41,13 @@ pub fn overlaps_published((start, end): (u64, u64)) -> Option<Variant> {
     Variant::ALL.into_iter().find(|&v| start < base(v) + 100_000 && end >= base(v))
 }
 
-/// One of `count` disjoint parts of every seed list, `index` in 1..=count (`--shard K/N`: what
-/// one element of a SLURM or Kubernetes job array runs). Part K takes the seeds at positions
-/// K−1, K−1+N, K−1+2N, … of each list: interleaved, so that every part meets the same mix of
-/// layouts and the parts finish together.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Shard {
-    /// 1-based part.
-    pub index: usize,
-    /// Parts in all.
-    pub count: usize,
-}
-
-impl Shard {
-    /// Parses `K/N` with 1 ≤ K ≤ N.
-    pub fn parse(text: &str) -> Result<Shard, String> {
-        let bad =
-            || format!("--shard '{text}': write K/N with 1 ≤ K ≤ N, e.g. 1/4 (the first of four parts)");
-        let (k, n) = text.split_once('/').ok_or_else(bad)?;
-        let (index, count): (usize, usize) =
-            (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
-        if count == 0 || index == 0 || index > count {
-            return Err(bad());
-        }
-        Ok(Shard { index, count })
-    }
-
-    /// This part's seeds of `list`, in list order.
-    pub fn select(&self, list: &[u64]) -> Vec<u64> {
-        list.iter().skip(self.index - 1).step_by(self.count).copied().collect()
-    }
-}
-
-impl std::fmt::Display for Shard {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}/{}", self.index, self.count)
-    }
-}
+/// Part K of N of every seed list (`--shard K/N`); the type lives with the data crate,
+/// which shards collection too.
+pub use fovea_data::shard::Shard;
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn shards_partition_a_list_by_position() {
-        assert_eq!(Shard::parse("2/3"), Ok(Shard { index: 2, count: 3 }));
-        for bad in ["0/3", "4/3", "1/0", "a/b", "3"] {
-            assert!(Shard::parse(bad).unwrap_err().contains("K/N"), "{bad}");
-        }
-        let list: Vec<u64> = (10..17).collect();
-        let parts: Vec<Vec<u64>> = (1..=3).map(|k| Shard { index: k, count: 3 }.select(&list)).collect();
-        assert_eq!(parts, vec![vec![10, 13, 16], vec![11, 14], vec![12, 15]]);
-        assert_eq!(Shard { index: 1, count: 1 }.select(&list), list);
-        assert_eq!(Shard { index: 2, count: 3 }.to_string(), "2/3");
-    }
 
     #[test]
     fn seed_ranges_parse_inclusively_and_published_overlaps_are_found() {

@@ -131,6 +131,27 @@ fn video_datasets_load_in_lerobot() {
         .output()
         .expect("python");
     ok(&out);
+    // A second part (seed 1) merged in: the videos are copied under the new episode's files.
+    let second = dir.join("second");
+    let mut part = args.to_vec();
+    part[3] = "2";
+    part[5] = second.to_str().unwrap();
+    part.extend(["--shard", "2/2"]);
+    ok(&fovea(&part));
+    let merged = dir.join("merged");
+    ok(&fovea(&[
+        "dataset",
+        "merge",
+        merged.to_str().unwrap(),
+        root.to_str().unwrap(),
+        second.to_str().unwrap(),
+    ]));
+    ok(&Command::new(python())
+        .arg(script("lerobot_reads_video.py"))
+        .arg(&merged)
+        .args(["2", "64", "96"])
+        .output()
+        .expect("python"));
 }
 
 #[test]
@@ -200,4 +221,52 @@ fn a_killed_collection_leaves_whole_episodes_only() {
     // The dataset can be appended to after the crash.
     ok(&fovea(&collect_args(root.to_str().unwrap(), "1")));
     assert!(ok(&fovea(&["dataset", "validate", root.to_str().unwrap()])).contains("valid ("));
+}
+
+#[test]
+fn sharded_collections_merge_into_the_unsharded_dataset() {
+    let dir = tempdir("shards");
+    let path = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    let (whole, one, two, merged) = (path("whole"), path("one"), path("two"), path("merged"));
+    ok(&fovea(&collect_args(&whole, "3")));
+    for (part, out) in [("1/2", &one), ("2/2", &two)] {
+        let mut args = collect_args(out, "3");
+        args.extend(["--shard", part]);
+        ok(&fovea(&args));
+    }
+    let seeds = |root: &str| -> Vec<Option<u64>> {
+        fovea_data::reader::Dataset::open(Path::new(root)).unwrap().episodes.iter().map(|e| e.seed).collect()
+    };
+    assert_eq!((seeds(&one), seeds(&two)), (vec![Some(0), Some(2)], vec![Some(1)]));
+    let text = ok(&fovea(&["dataset", "merge", &merged, &two, &one]));
+    assert!(text.contains("3 episodes"), "{text}");
+    assert_eq!(seeds(&merged), seeds(&whole), "episodes ordered by seed");
+    // The same frames and, aggregated exactly, the same statistics as one collection.
+    let (m, w) = (
+        fovea_data::reader::Dataset::open(Path::new(&merged)).unwrap(),
+        fovea_data::reader::Dataset::open(Path::new(&whole)).unwrap(),
+    );
+    for e in 0..3 {
+        let (fm, fw) = (m.read_frames(e).unwrap(), w.read_frames(e).unwrap());
+        assert_eq!(fm.len(), fw.len());
+        for (a, b) in fm.iter().zip(&fw) {
+            assert_eq!(a.vectors, b.vectors, "episode {e}");
+            assert_eq!(a.images, b.images, "episode {e}");
+        }
+    }
+    let read = |root: &str, f: &str| std::fs::read_to_string(Path::new(root).join(f)).unwrap();
+    assert_eq!(read(&merged, "meta/stats.json"), read(&whole, "meta/stats.json"));
+    assert!(ok(&fovea(&["dataset", "validate", &merged])).contains("valid (3 episodes"));
+    ok(&Command::new(python())
+        .arg(script("lerobot_reads_fovea.py"))
+        .arg(&merged)
+        .arg("3")
+        .output()
+        .expect("python"));
+    // Refused: an existing output, seeds recorded twice.
+    let again = fovea(&["dataset", "merge", &merged, &one]);
+    assert!(!again.status.success() && String::from_utf8_lossy(&again.stderr).contains("new folder"));
+    let twice = fovea(&["dataset", "merge", &path("twice"), &one, &whole]);
+    assert!(!twice.status.success() && String::from_utf8_lossy(&twice.stderr).contains("disjoint seeds"));
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -63,6 +63,11 @@ pub struct ScriptedArgs {
     /// Correlation time of that noise, seconds.
     #[arg(long, default_value_t = 0.3)]
     action_noise_tau: f64,
+    /// Collect part K of N (K = 1..=N, one job-array element): the episodes at positions
+    /// K−1, K−1+N, … of --episodes, from the seeds seed-start + K−1 + i·N (a failed seed is
+    /// replaced by the part's next one). Join the parts with `fovea dataset merge`.
+    #[arg(long)]
+    shard: Option<String>,
 }
 
 /// The dataset layout of `--profile`.
@@ -98,6 +103,7 @@ impl ScriptedArgs {
             profile: None,
             action_noise: None,
             action_noise_tau: 0.3,
+            shard: None,
         }
     }
 }
@@ -125,6 +131,18 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
     if a.episodes == 0 {
         bail!("--episodes must be at least 1");
     }
+    let shard =
+        a.shard.as_deref().map(fovea_data::shard::Shard::parse).transpose().map_err(anyhow::Error::msg)?;
+    // This invocation's episodes: all of them, or the shard's share.
+    let wanted = shard.map_or(a.episodes, |s| s.share(a.episodes));
+    if wanted == 0 {
+        bail!(
+            "--shard {}: none of the {} episodes falls to this part (use fewer parts)",
+            shard.expect("a shard"),
+            a.episodes
+        );
+    }
+    let seed_base = a.seed_start.unwrap_or(0);
     let action_noise = match a.action_noise {
         Some(std_rad) if !(std_rad.is_finite() && std_rad > 0.0 && a.action_noise_tau >= 0.0) => {
             bail!("--action-noise must be a positive number of radians and --action-noise-tau ≥ 0 seconds")
@@ -147,14 +165,14 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
     let config =
         EnvConfig { task, ..EnvConfig::recording() }.with_cameras(cameras).with_image_size(size.0, size.1);
     let mut env = Env::new(config)?;
-    let bar = super::common::Progress::new("collect", a.episodes, "episodes")?;
+    let bar = super::common::Progress::new("collect", wanted, "episodes")?;
     let (mut kept, mut tried, mut succeeded) = (0u64, 0u64, 0u64);
     let started = Instant::now();
     // A bounded number of attempts: an expert that keeps failing must not loop forever.
-    let max_attempts = a.episodes * 3 + 10;
-    while kept < a.episodes && tried < max_attempts {
+    let max_attempts = wanted * 3 + 10;
+    while kept < wanted && tried < max_attempts {
         // Continues after the highest recorded seed: appending never repeats an episode.
-        let seed = recorder.next_seed();
+        let seed = shard.map_or(recorder.next_seed(), |s| s.next_seed(recorder.next_seed(), seed_base));
         let mut frames = Vec::new();
         let summary = run_scripted_episode_with_noise(
             &mut env,
@@ -192,8 +210,8 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
         a.out.display()
     );
     println!("{:.2} episodes/minute", 60.0 * tried as f64 / secs);
-    if kept < a.episodes {
-        bail!("only {kept} of {} episodes succeeded within {tried} attempts", a.episodes);
+    if kept < wanted {
+        bail!("only {kept} of {wanted} episodes succeeded within {tried} attempts");
     }
     Ok(())
 }

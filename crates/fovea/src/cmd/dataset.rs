@@ -11,6 +11,16 @@ use std::path::PathBuf;
 pub enum DatasetCommand {
     /// Prints the format, size, features and tasks of a dataset.
     Info(PathArgs),
+    /// Joins datasets of one recording setup (the parts of `fovea collect scripted --shard
+    /// K/N`) into a new dataset OUT: episodes ordered by seed, indices renumbered, statistics
+    /// aggregated exactly; seeds must be disjoint.
+    Merge {
+        /// The new dataset.
+        out: std::path::PathBuf,
+        /// The datasets to join.
+        #[arg(required = true, num_args = 1..)]
+        parts: Vec<std::path::PathBuf>,
+    },
     /// Checks a dataset and reports what is wrong; exits with status 1 if anything is.
     Validate(ValidateArgs),
     /// Draws a strip of an episode's frames with both gaze points (the paper's Figure 6):
@@ -117,6 +127,21 @@ impl ShowArgs {
 /// Runs a `fovea dataset` subcommand.
 pub fn run(cmd: DatasetCommand) -> Result<()> {
     match cmd {
+        DatasetCommand::Merge { out, parts } => {
+            let m = fovea_data::merge::merge_datasets(&out, &parts)?;
+            println!(
+                "merged {} datasets: {} episodes, {} frames at {}",
+                parts.len(),
+                m.episodes,
+                m.frames,
+                out.display()
+            );
+            let problems = Dataset::open(&out)?.validate();
+            if !problems.is_empty() {
+                bail!("the merged dataset does not validate: {}", problems.join("; "));
+            }
+            Ok(())
+        }
         DatasetCommand::Info(a) => {
             let d = Dataset::open(&a.path)?;
             let spec = d.spec();
