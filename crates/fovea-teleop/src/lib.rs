@@ -10,10 +10,12 @@
 //! - [`latency`]: the frame-id round trip;
 //! - [`session`]: the episode state machine and the recording (no networking);
 //! - [`server`]: axum + tokio, one operator at a time, the web pages of `web/`;
-//! - [`bot`]: a scripted client that replays the scripted expert's poses and gaze.
+//! - [`bot`]: a scripted client that replays the scripted expert's poses and gaze;
+//! - [`fuzz`]: a hostile client that floods the server (robustness checks).
 #![warn(missing_docs)]
 
 pub mod bot;
+pub mod fuzz;
 pub mod jpeg;
 pub mod latency;
 pub mod mapping;

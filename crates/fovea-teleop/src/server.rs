@@ -6,11 +6,15 @@
 //! - One operator at a time: a second connection gets a `busy` error and is closed.
 //! - Bad client messages are answered with an `error` message and counted; they never stop
 //!   the server. A frame the client cannot take in time is dropped, never queued without end.
+//! - Work per connection is bounded: controls coalesce into a short inbox (a client that sends
+//!   faster than the simulation steps costs a few controls per tick, not one per message),
+//!   queued commands and error replies are capped, and what a connection left queued is
+//!   dropped when it ends, so a departed or flooding client costs the next operator nothing.
 //! - Timing: the simulation thread ticks at `fps` (25 Hz): a step while the operator is engaged,
 //!   then a new frame. In *lockstep* mode it instead steps once per control message that
 //!   acknowledges the newest frame (deterministic; for tests and benchmarks).
 
-use crate::protocol::{parse_client_message, ClientMessage, ServerMessage, PROTOCOL_VERSION};
+use crate::protocol::{parse_client_message, ClientMessage, Control, ServerMessage, PROTOCOL_VERSION};
 use crate::session::{ClientInfo, Session, SessionConfig};
 use crate::TeleopError;
 use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
@@ -22,9 +26,10 @@ use axum::serve::ListenerExt;
 use axum::Router;
 use futures_util::{SinkExt, StreamExt};
 use std::collections::HashMap;
+use std::collections::VecDeque;
 use std::net::SocketAddr;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{mpsc, Arc};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::mpsc as tmpsc;
 
@@ -48,6 +53,15 @@ const STALE_CONTROL: Duration = Duration::from_millis(500);
 const LOCKSTEP_RESEND: Duration = Duration::from_secs(1);
 /// A connection that sends nothing for this long is closed (it holds the operator slot).
 const SILENT_CLIENT: Duration = Duration::from_secs(30);
+/// Controls waiting for the simulation thread, per connection; beyond it the oldest waiting
+/// one is dropped (normal clients never come close: the thread takes each at once).
+const CONTROL_INBOX: usize = 8;
+/// Commands waiting for the simulation thread, per connection; beyond it they are refused.
+const COMMAND_QUEUE: usize = 16;
+/// Error replies waiting to be sent, per connection (about 100 KiB); beyond it they are counted
+/// and summed up in one later reply, so a client that floods without reading cannot grow the
+/// server's memory, while a burst of bad messages is still answered one by one.
+const ERROR_QUEUE: usize = 1024;
 
 /// Settings of a server.
 #[derive(Clone, Debug)]
@@ -96,6 +110,8 @@ pub struct ServeSummary {
     pub late_ticks: u64,
     /// Client messages rejected (malformed, too large, binary, out of order).
     pub rejected_messages: u64,
+    /// Controls dropped from a full inbox (a client sending faster than the simulation steps).
+    pub controls_coalesced: u64,
     /// Connections accepted, and refused because one was active.
     pub connections: u64,
     /// Connections refused (busy, bad hello).
@@ -105,10 +121,19 @@ pub struct ServeSummary {
 /// Counters shared by the network tasks and the simulation thread.
 #[derive(Default)]
 struct Counters {
+    coalesced: AtomicU64,
     rejected: AtomicU64,
     rejected_this_connection: AtomicU64,
     connections: AtomicU64,
     refused: AtomicU64,
+}
+
+/// What a connection hands the simulation thread besides messages: its waiting controls and
+/// the count of its queued commands.
+#[derive(Default)]
+struct Inbox {
+    controls: Mutex<VecDeque<(Box<Control>, Instant)>>,
+    queued_commands: AtomicUsize,
 }
 
 enum ToSim {
@@ -117,11 +142,16 @@ enum ToSim {
         client: ClientInfo,
         text: tmpsc::UnboundedSender<String>,
         frames: tmpsc::Sender<Vec<u8>>,
+        inbox: Arc<Inbox>,
     },
+    /// The connection's control inbox went from empty to not empty.
+    Controls {
+        conn: u64,
+    },
+    /// A command (save, redo).
     Message {
         conn: u64,
         message: ClientMessage,
-        at: Instant,
     },
     Disconnect {
         conn: u64,
@@ -269,6 +299,7 @@ impl Server {
             None => ServeSummary::default(),
         };
         summary.rejected_messages = self.counters.rejected.load(Ordering::Relaxed);
+        summary.controls_coalesced = self.counters.coalesced.load(Ordering::Relaxed);
         summary.connections = self.counters.connections.load(Ordering::Relaxed);
         summary.refused_connections = self.counters.refused.load(Ordering::Relaxed);
         Ok(summary)
@@ -376,20 +407,46 @@ async fn connection(mut socket: WebSocket, state: AppState) {
     state.counters.rejected_this_connection.store(0, Ordering::Relaxed);
     let (text_tx, mut text_rx) = tmpsc::unbounded_channel::<String>();
     let (frame_tx, mut frame_rx) = tmpsc::channel::<Vec<u8>>(FRAME_QUEUE);
-    if state.to_sim.send(ToSim::Connect { conn, client, text: text_tx.clone(), frames: frame_tx }).is_err() {
+    let (error_tx, mut error_rx) = tmpsc::channel::<String>(ERROR_QUEUE);
+    let (close_tx, mut close_rx) = tokio::sync::oneshot::channel::<(u16, String)>();
+    let unsent_errors = Arc::new(AtomicU64::new(0));
+    let inbox = Arc::new(Inbox::default());
+    let connect =
+        ToSim::Connect { conn, client, text: text_tx.clone(), frames: frame_tx, inbox: inbox.clone() };
+    if state.to_sim.send(connect).is_err() {
         close_with(&mut socket, "internal", "the simulation has stopped", 1011).await;
         return;
     }
     let (mut sink, mut stream) = socket.split();
-    let writer = tokio::spawn(async move {
+    let unsent = unsent_errors.clone();
+    let mut writer = tokio::spawn(async move {
         loop {
             let message = tokio::select! {
                 biased;
+                c = &mut close_rx => {
+                    if let Ok((code, reason)) = c {
+                        let _ = sink.send(Message::Close(Some(CloseFrame { code, reason: reason.into() }))).await;
+                    }
+                    break;
+                }
                 t = text_rx.recv() => match t { Some(t) => Message::Text(t.into()), None => break },
+                e = error_rx.recv() => match e {
+                    Some(e) => Message::Text(e.into()),
+                    None => break,
+                },
                 f = frame_rx.recv() => match f { Some(f) => Message::Binary(f.into()), None => break },
             };
             if sink.send(message).await.is_err() {
                 break;
+            }
+            // Rejections whose replies did not fit the queue, summed up once there is room.
+            let n = unsent.swap(0, Ordering::Relaxed);
+            if n > 0 {
+                let m =
+                    format!("{n} more messages were rejected while this client was not reading the replies");
+                if sink.send(Message::Text(error_json("malformed", m).into())).await.is_err() {
+                    break;
+                }
             }
         }
         let _ = sink.close().await;
@@ -397,8 +454,11 @@ async fn connection(mut socket: WebSocket, state: AppState) {
     let reject = |code: &str, message: String| {
         state.counters.rejected.fetch_add(1, Ordering::Relaxed);
         state.counters.rejected_this_connection.fetch_add(1, Ordering::Relaxed);
-        let _ = text_tx.send(error_json(code, message));
+        if error_tx.try_send(error_json(code, message)).is_err() {
+            unsent_errors.fetch_add(1, Ordering::Relaxed);
+        }
     };
+    let mut close_tx = Some(close_tx);
     loop {
         let Ok(Some(received)) = tokio::time::timeout(SILENT_CLIENT, stream.next()).await else {
             let _ = text_tx.send(error_json("hello", "nothing received for 30 s: closing the connection"));
@@ -407,8 +467,30 @@ async fn connection(mut socket: WebSocket, state: AppState) {
         match received {
             Ok(Message::Text(text)) => match parse_client_message(text.as_str()) {
                 Ok(ClientMessage::Hello { .. }) => reject("malformed", "hello was already received".into()),
+                Ok(ClientMessage::Control(control)) => {
+                    let was_empty = {
+                        let mut controls = inbox.controls.lock().expect("inbox lock");
+                        if controls.len() >= CONTROL_INBOX {
+                            controls.pop_front();
+                            state.counters.coalesced.fetch_add(1, Ordering::Relaxed);
+                        }
+                        controls.push_back((control, Instant::now()));
+                        controls.len() == 1
+                    };
+                    if was_empty && state.to_sim.send(ToSim::Controls { conn }).is_err() {
+                        break;
+                    }
+                }
                 Ok(message) => {
-                    if state.to_sim.send(ToSim::Message { conn, message, at: Instant::now() }).is_err() {
+                    if inbox.queued_commands.load(Ordering::Relaxed) >= COMMAND_QUEUE {
+                        reject(
+                            "busy",
+                            format!("more than {COMMAND_QUEUE} commands are waiting: wait for their replies"),
+                        );
+                        continue;
+                    }
+                    inbox.queued_commands.fetch_add(1, Ordering::Relaxed);
+                    if state.to_sim.send(ToSim::Message { conn, message }).is_err() {
                         break;
                     }
                 }
@@ -423,17 +505,29 @@ async fn connection(mut socket: WebSocket, state: AppState) {
             // A transport error or a protocol violation (e.g. over the hard size limit) ends
             // the connection (not counted as a rejected message: a vanished client looks alike).
             Err(e) => {
+                // RFC 6455 §8.1: a text message that is not UTF-8 fails the connection with 1007.
+                if e.to_string().to_lowercase().contains("utf-8") {
+                    reject("malformed", "a text message was not valid UTF-8: closing (1007)".into());
+                    if let Some(tx) = close_tx.take() {
+                        let _ = tx.send((1007, "invalid UTF-8".into()));
+                    }
+                }
                 tracing::info!("teleop connection {conn} ended: {e}");
                 break;
             }
         }
     }
     let _ = state.to_sim.send(ToSim::Disconnect { conn });
+    // What this connection left waiting is dropped, not worked off for a departed client.
+    inbox.controls.lock().expect("inbox lock").clear();
     // Free the slot now (the Disconnect is queued before any later Connect): a client that
     // reconnects at once is not refused as busy while this writer drains.
     drop(_slot);
     drop(text_tx);
-    let _ = tokio::time::timeout(Duration::from_secs(1), writer).await;
+    drop(error_tx);
+    if tokio::time::timeout(Duration::from_secs(1), &mut writer).await.is_err() {
+        writer.abort(); // a client that stopped reading: its unsent replies go
+    }
 }
 
 /// An error the session cannot go on from: the client is told before the server stops.
@@ -452,6 +546,7 @@ struct Client {
     conn: u64,
     text: tmpsc::UnboundedSender<String>,
     frames: tmpsc::Sender<Vec<u8>>,
+    inbox: Arc<Inbox>,
 }
 
 impl Client {
@@ -507,18 +602,20 @@ fn simulation_thread(
         let now = Instant::now();
         let wait = next_tick.min(next_feedback).saturating_duration_since(now);
         match from_net.recv_timeout(wait) {
-            Ok(ToSim::Connect { conn, client: info, text, frames }) => {
+            Ok(ToSim::Connect { conn, client: info, text, frames, inbox }) => {
                 session.connect(info);
-                let c = Client { conn, text, frames };
+                let c = Client { conn, text, frames, inbox };
                 c.send(&session.welcome(config.fps, config.lockstep));
                 c.send(&session.episode_message());
                 fatal_to_client(&c, send_frame(&mut session, &c, &mut summary, &mut last_frame_at))?;
                 client = Some(c);
             }
-            Ok(ToSim::Message { conn, message, at }) => {
+            Ok(ToSim::Controls { conn }) => {
                 let Some(c) = client.as_ref().filter(|c| c.conn == conn) else { continue };
-                match message {
-                    ClientMessage::Control(control) => match session.control(*control, at) {
+                let controls: Vec<(Box<Control>, Instant)> =
+                    c.inbox.controls.lock().expect("inbox lock").drain(..).collect();
+                for (control, at) in controls {
+                    match session.control(*control, at) {
                         Ok(true) if config.lockstep => {
                             fatal_to_client(c, session.step())?;
                             fatal_to_client(
@@ -528,7 +625,14 @@ fn simulation_thread(
                         }
                         Ok(_) => {}
                         Err(e) => c.send(&internal(&e)),
-                    },
+                    }
+                }
+            }
+            Ok(ToSim::Message { conn, message }) => {
+                let Some(c) = client.as_ref().filter(|c| c.conn == conn) else { continue };
+                c.inbox.queued_commands.fetch_sub(1, Ordering::Relaxed);
+                match message {
+                    ClientMessage::Control(_) => {} // controls come through the inbox
                     ClientMessage::Command { action } => {
                         match session.command(action) {
                             Ok(messages) => messages.iter().for_each(|m| c.send(m)),

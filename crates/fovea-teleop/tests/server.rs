@@ -308,3 +308,66 @@ fn a_running_episode_pauses_when_the_controls_stop() {
     });
     server.stop().unwrap();
 }
+
+#[test]
+fn a_flood_is_answered_bounded_and_forgotten_when_its_client_leaves() {
+    let server = Server::start(config(tempdir("flood"), (64, 48), false)).unwrap();
+    let addr = server.addr();
+    let flood = fovea_teleop::fuzz::FuzzConfig {
+        url: format!("ws://{addr}/ws"),
+        messages: 9_000,
+        max_duration: Duration::from_secs(60),
+        seed: 11,
+    };
+    let s = fovea_teleop::fuzz::run_fuzz(&flood).unwrap();
+    assert_eq!(s.sent, 9_000, "{s:?}");
+    assert!(!s.closed_by_server, "the flood's connection stays open: {s:?}");
+    assert!(s.errors_received > 100, "error replies: {s:?}");
+    // One message in nine is a valid control (a mutated one now and then too).
+    assert!((1_000..1_200).contains(&s.valid_controls), "{s:?}");
+    // The next operator is served at once: welcome, then frames.
+    runtime().block_on(async {
+        let mut ws = open(addr).await;
+        ws.send(hello()).await.unwrap();
+        assert!(matches!(next_text(&mut ws).await, Some(ServerMessage::Welcome { .. })));
+        let a = next_frame_id(&mut ws).await;
+        let mut b = a;
+        while b == a {
+            b = next_frame_id(&mut ws).await;
+        }
+        ws.close(None).await.unwrap();
+    });
+    let summary = server.stop().unwrap();
+    // Every message that was not a valid control was rejected (a mutated one may be valid).
+    assert!(summary.rejected_messages >= 7_000 && summary.rejected_messages <= 8_000, "{summary:?}");
+    assert_eq!(summary.connections, 2);
+}
+
+#[test]
+fn a_text_message_that_is_not_utf8_closes_with_1007_and_the_next_client_is_served() {
+    use tokio_tungstenite::tungstenite::protocol::frame::coding::{Data, OpCode};
+    use tokio_tungstenite::tungstenite::protocol::frame::Frame;
+    let server = Server::start(config(tempdir("utf8"), (64, 48), false)).unwrap();
+    let addr = server.addr();
+    runtime().block_on(async {
+        let mut ws = open(addr).await;
+        ws.send(hello()).await.unwrap();
+        assert!(matches!(next_text(&mut ws).await, Some(ServerMessage::Welcome { .. })));
+        let bad = Frame::message(vec![b'{', 0xff, 0xfe, b'}'], OpCode::Data(Data::Text), true);
+        ws.send(Message::Frame(bad)).await.unwrap();
+        let code = loop {
+            match tokio::time::timeout(Duration::from_secs(10), ws.next()).await.expect("a reply in time") {
+                Some(Ok(Message::Close(frame))) => break frame.map(|f| u16::from(f.code)),
+                Some(Ok(_)) => {}
+                Some(Err(e)) => panic!("no close frame: {e}"),
+                None => panic!("the connection ended without a close frame"),
+            }
+        };
+        assert_eq!(code, Some(1007));
+        tokio::time::sleep(Duration::from_millis(200)).await;
+        let mut ws = open(addr).await;
+        ws.send(hello()).await.unwrap();
+        assert!(matches!(next_text(&mut ws).await, Some(ServerMessage::Welcome { .. })));
+    });
+    server.stop().unwrap();
+}

@@ -1,4 +1,5 @@
-//! `fovea teleop serve | bot`: human teleoperation with gaze, and its scripted client.
+//! `fovea teleop serve | bot | fuzz`: human teleoperation with gaze, its scripted client, and
+//! a hostile client for robustness checks.
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
@@ -17,6 +18,33 @@ pub enum TeleopCommand {
     Serve(Box<ServeArgs>),
     /// A scripted client: replays the scripted expert's poses and gaze through the protocol.
     Bot(BotArgs),
+    /// A hostile client: floods a server with mutated, malformed, oversize and binary
+    /// messages (and some valid controls) from one connection; prints what it sent and the
+    /// error replies it got.
+    Fuzz(FuzzArgs),
+}
+
+/// Arguments of `fovea teleop fuzz`.
+#[derive(Args)]
+pub struct FuzzArgs {
+    /// Server host.
+    #[arg(long, default_value = "127.0.0.1")]
+    host: String,
+    /// Server port.
+    #[arg(long, default_value_t = 8765)]
+    port: u16,
+    /// The server's token, if it has one.
+    #[arg(long)]
+    token: Option<String>,
+    /// Messages to send at most.
+    #[arg(long, default_value_t = 100_000)]
+    messages: u64,
+    /// Stop sending after this many seconds.
+    #[arg(long, default_value_t = 15.0)]
+    seconds: f64,
+    /// Seed of the mutations.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
 }
 
 /// Arguments of `fovea teleop serve`.
@@ -97,6 +125,7 @@ pub fn run(cmd: TeleopCommand) -> Result<()> {
     match cmd {
         TeleopCommand::Serve(a) => serve(&a),
         TeleopCommand::Bot(a) => bot(&a),
+        TeleopCommand::Fuzz(a) => fuzz(&a),
     }
 }
 
@@ -171,6 +200,33 @@ fn bot(a: &BotArgs) -> Result<()> {
     if summary.saved < a.episodes {
         anyhow::bail!("only {} of {} episodes were saved", summary.saved, a.episodes);
     }
+    Ok(())
+}
+
+fn fuzz(a: &FuzzArgs) -> Result<()> {
+    if !(a.seconds.is_finite() && a.seconds > 0.0) {
+        anyhow::bail!("--seconds must be a positive number");
+    }
+    let mut url = format!("ws://{}:{}/ws", a.host, a.port);
+    if let Some(t) = &a.token {
+        url.push_str(&format!("?token={t}"));
+    }
+    let config = fovea_teleop::fuzz::FuzzConfig {
+        url,
+        messages: a.messages,
+        max_duration: std::time::Duration::from_secs_f64(a.seconds),
+        seed: a.seed,
+    };
+    let s = fovea_teleop::fuzz::run_fuzz(&config)?;
+    println!(
+        "fuzz: sent {} messages ({} valid controls) in {:.1} s = {:.0}/s; {} error replies; connection {}",
+        s.sent,
+        s.valid_controls,
+        s.elapsed_s,
+        s.sent as f64 / s.elapsed_s.max(1e-9),
+        s.errors_received,
+        if s.closed_by_server { "closed by the server" } else { "stayed open" }
+    );
     Ok(())
 }
 
