@@ -73,7 +73,7 @@ pub enum SimError {
     #[error("the environment has not been reset: call reset(seed, variant) first")]
     NotReset,
     /// A file could not be written or read.
-    #[error("{action} {path}: {source}")]
+    #[error("{action} {path}: {source}{}", free_space_note(*.free_bytes))]
     Io {
         /// What was being done ("writing", "reading").
         action: &'static str,
@@ -82,12 +82,35 @@ pub enum SimError {
         /// The cause.
         #[source]
         source: std::io::Error,
+        /// Bytes left on the file system of `path` when a write failed for want of space.
+        free_bytes: Option<u64>,
     },
 }
 
+fn free_space_note(free: Option<u64>) -> String {
+    free.map_or(String::new(), |b| {
+        format!(" ({:.1} MiB free on that file system: free space or write elsewhere)", b as f64 / 1048576.0)
+    })
+}
+
 impl SimError {
-    /// Wraps an I/O error with the file it concerns.
+    /// Wraps an I/O error with the file it concerns (and, when the disk is full, the space left).
     pub(crate) fn io(action: &'static str, path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        SimError::Io { action, path: path.into(), source }
+        let path = path.into();
+        let full =
+            source.kind() == std::io::ErrorKind::StorageFull || source.raw_os_error() == Some(libc::ENOSPC);
+        let free_bytes = if full { free_bytes(&path) } else { None };
+        SimError::Io { action, path, source, free_bytes }
     }
+}
+
+/// Bytes available to unprivileged writers on the file system holding `path` (or its nearest
+/// existing ancestor), when the system says.
+pub fn free_bytes(path: &std::path::Path) -> Option<u64> {
+    use std::os::unix::ffi::OsStrExt;
+    let existing = path.ancestors().find(|p| p.exists())?;
+    let c = std::ffi::CString::new(existing.as_os_str().as_bytes()).ok()?;
+    let mut s: libc::statvfs = unsafe { std::mem::zeroed() };
+    // SAFETY: `c` is a valid NUL-terminated path and `s` a writable statvfs.
+    (unsafe { libc::statvfs(c.as_ptr(), &mut s) } == 0).then(|| s.f_bavail as u64 * s.f_frsize as u64)
 }

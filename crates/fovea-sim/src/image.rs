@@ -145,8 +145,14 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
     std::fs::create_dir_all(dir).map_err(|e| SimError::io("creating", dir, e))?;
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    std::fs::write(&tmp, bytes).map_err(|e| SimError::io("writing", &tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| SimError::io("renaming into", path, e))
+    // A failed write (a full disk, a lost permission) takes its temporary file with it.
+    let written = std::fs::write(&tmp, bytes)
+        .map_err(|e| SimError::io("writing", path, e))
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| SimError::io("renaming into", path, e)));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
 }
 
 #[cfg(test)]

@@ -270,3 +270,44 @@ fn sharded_collections_merge_into_the_unsharded_dataset() {
     assert!(!twice.status.success() && String::from_utf8_lossy(&twice.stderr).contains("disjoint seeds"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_full_disk_mid_collection_keeps_the_completed_episodes_and_no_temporary_files() {
+    // A 2 MiB tmpfs holds two 64×48 episodes (~0.75 MiB each) and not a third.
+    let dir = tempdir("full");
+    let small = dir.join("small");
+    std::fs::create_dir_all(&small).unwrap();
+    let mounted = Command::new("mount").args(["-t", "tmpfs", "-o", "size=2m", "tmpfs"]).arg(&small).output();
+    match &mounted {
+        Ok(o) if o.status.success() => {}
+        other => {
+            eprintln!("skipped: mounting a small tmpfs is not allowed here ({other:?})");
+            return;
+        }
+    }
+    struct Unmount(PathBuf);
+    impl Drop for Unmount {
+        fn drop(&mut self) {
+            let _ = Command::new("umount").arg(&self.0).status();
+        }
+    }
+    let _unmount = Unmount(small.clone());
+    let root = small.join("ds");
+    let out = fovea(&collect_args(root.to_str().unwrap(), "10"));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "a full disk must fail the command");
+    assert!(stderr.contains("No space left") && stderr.contains("MiB free"), "{stderr}");
+    let d = fovea_data::reader::Dataset::open(&root).unwrap();
+    assert!((1..10).contains(&d.episodes.len()), "{} episodes kept", d.episodes.len());
+    assert!(d.validate().is_empty(), "{:?}", d.validate());
+    let mut stack = vec![root.clone()];
+    while let Some(p) = stack.pop() {
+        for e in std::fs::read_dir(&p).unwrap().flatten() {
+            let name = e.file_name().to_string_lossy().to_string();
+            assert!(!name.contains(".tmp"), "temporary file left: {}", e.path().display());
+            if e.path().is_dir() {
+                stack.push(e.path());
+            }
+        }
+    }
+}

@@ -56,7 +56,11 @@ fn train_evaluate_and_report_from_the_command_line() {
         "48",
     ]));
     // Without a terminal, long commands print progress lines with rate and time left.
-    assert!(collected.contains("collect 2/2 episodes") && collected.contains("/min  eta"), "{collected}");
+    assert!(
+        collected.contains("collect 1/2 episodes") && collected.contains("collect 2/2 episodes"),
+        "{collected}"
+    );
+    assert!(collected.contains("/min  eta"), "{collected}");
     let train = |extra: &[&str]| {
         let mut args = vec![
             "train",

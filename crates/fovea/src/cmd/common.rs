@@ -38,6 +38,7 @@ pub struct Progress {
     tty: bool,
     label: String,
     unit: &'static str,
+    total: u64,
     every: u64,
     started: std::time::Instant,
 }
@@ -60,6 +61,7 @@ impl Progress {
             tty,
             label: label.to_string(),
             unit,
+            total,
             every: (total / 50).clamp(1, 50),
             started: std::time::Instant::now(),
         })
@@ -70,7 +72,7 @@ impl Progress {
     pub fn update(&self, done: u64, ran: u64, message: &str) {
         self.bar.set_position(done);
         self.bar.set_message(message.to_string());
-        let total = self.bar.length().unwrap_or(done);
+        let total = self.total;
         if !self.tty && (done.is_multiple_of(self.every) || done == total) {
             let secs = self.started.elapsed().as_secs_f64();
             let per_min = 60.0 * ran as f64 / secs.max(1e-9);
