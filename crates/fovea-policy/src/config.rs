@@ -2,6 +2,7 @@
 //! presets (`paper`: exactly SPEC §5; `cpu`: reduced so that a run learns on 2 cores; `tiny`:
 //! for tests), and the six ablation variants of SPEC §5 as settings of their knobs.
 
+use crate::error::PolicyError;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -35,7 +36,11 @@ impl Variant {
         ["1obs", "8obs", "crop+1obs", "crop+8obs", "downscaled+1obs", "downscaled+8obs"];
 
     /// Parses a paper name: `[crop+|downscaled+]Nobs`.
-    pub fn parse(name: &str) -> Result<Self, String> {
+    pub fn parse(name: &str) -> Result<Self, PolicyError> {
+        Self::parse_message(name).map_err(PolicyError::Config)
+    }
+
+    fn parse_message(name: &str) -> Result<Self, String> {
         let bad = || {
             format!(
                 "unknown variant '{name}': use one of {} (any history N as `Nobs`; `state+Nobs` for the state-only bound)",
@@ -96,7 +101,11 @@ pub enum DenoiserHead {
 
 impl DenoiserHead {
     /// `linear` or `final-adaln`.
-    pub fn parse(text: &str) -> Result<Self, String> {
+    pub fn parse(text: &str) -> Result<Self, PolicyError> {
+        Self::parse_message(text).map_err(PolicyError::Config)
+    }
+
+    fn parse_message(text: &str) -> Result<Self, String> {
         match text {
             "linear" => Ok(DenoiserHead::Linear),
             "final-adaln" => Ok(DenoiserHead::FinalAdaln),
@@ -286,7 +295,11 @@ impl PolicyConfig {
     }
 
     /// The named preset for `variant`.
-    pub fn preset(name: &str, variant: Variant) -> Result<Self, String> {
+    pub fn preset(name: &str, variant: Variant) -> Result<Self, PolicyError> {
+        Self::preset_message(name, variant).map_err(PolicyError::Config)
+    }
+
+    fn preset_message(name: &str, variant: Variant) -> Result<Self, String> {
         match name {
             "paper" => Ok(Self::paper(variant)),
             "cpu" => Ok(Self::cpu(variant)),
@@ -296,7 +309,11 @@ impl PolicyConfig {
     }
 
     /// Checks the sizes fit together; the message says what to change.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), PolicyError> {
+        self.validate_message().map_err(PolicyError::Config)
+    }
+
+    fn validate_message(&self) -> Result<(), String> {
         let (h, w) = self.image_size;
         let (ch, cw) = self.train_crop;
         if ch > h || cw > w || ch <= 0 || cw <= 0 {
@@ -424,7 +441,11 @@ impl Default for TrainConfig {
 impl TrainConfig {
     /// The trainer of a preset: `paper` as SPEC §5; `cpu` batch 16, 20 k steps; `tiny` batch
     /// 8, 200 steps.
-    pub fn preset(name: &str) -> Result<Self, String> {
+    pub fn preset(name: &str) -> Result<Self, PolicyError> {
+        Self::preset_message(name).map_err(PolicyError::Config)
+    }
+
+    fn preset_message(name: &str) -> Result<Self, String> {
         match name {
             "paper" => Ok(Self::default()),
             "cpu" => {
@@ -456,7 +477,7 @@ mod tests {
         assert_eq!(Variant::parse("state+8obs").unwrap().to_string(), "state+8obs");
         assert!(!Variant::parse("state+1obs").unwrap().uses_images());
         let no_dim = PolicyConfig::cpu(Variant::parse("state+8obs").unwrap());
-        assert!(no_dim.validate().unwrap_err().contains("environment_state"));
+        assert!(no_dim.validate().unwrap_err().to_string().contains("environment_state"));
         PolicyConfig { env_state_dim: 10, ..no_dim }.validate().unwrap();
         for bad in ["crop8obs", "crop+obs", "zoom+1obs", "0obs", "crop+8"] {
             assert!(Variant::parse(bad).is_err(), "{bad}");
@@ -480,9 +501,9 @@ mod tests {
         assert_eq!((paper.head, paper.time_scale), (DenoiserHead::Linear, 1.0));
         let round: PolicyConfig = serde_json::from_str(&serde_json::to_string(&paper).unwrap()).unwrap();
         assert_eq!(round, paper);
-        assert_eq!(DenoiserHead::parse("final-adaln"), Ok(DenoiserHead::FinalAdaln));
-        assert!(DenoiserHead::parse("adaln").unwrap_err().contains("linear"));
+        assert_eq!(DenoiserHead::parse("final-adaln").unwrap(), DenoiserHead::FinalAdaln);
+        assert!(DenoiserHead::parse("adaln").unwrap_err().to_string().contains("linear"));
         let bad = PolicyConfig { train_crop: (300, 304), ..PolicyConfig::default() };
-        assert!(bad.validate().unwrap_err().contains("train_crop"));
+        assert!(bad.validate().unwrap_err().to_string().contains("train_crop"));
     }
 }

@@ -10,6 +10,7 @@
 //!   tested against a hand-worked case.
 //! - [`resnet`], [`unet`], [`dit`]: the networks — ResNet18 (BatchNorm or GroupNorm), the gaze
 //!   heatmap UNet, the AdaLN-Zero transformer block.
+//! - [`error`]: the crate's error type, [`PolicyError`].
 //! - [`model`]: the policy — observation encoder, denoiser, training loss, `act`.
 //! - [`optim`]: AdamW, gradient clipping, cosine schedule, EMA, with saveable state.
 //! - [`train`]: the training loop, run folders, checkpoints and exact resumption.
@@ -23,6 +24,7 @@
 
 pub mod config;
 pub mod dit;
+pub mod error;
 pub mod memory;
 pub mod model;
 pub mod ops;
@@ -32,4 +34,19 @@ pub mod train;
 pub mod unet;
 
 pub use config::{DenoiserHead, ImageInput, PolicyConfig, TrainConfig, Variant};
+pub use error::PolicyError;
+
+/// The device a user names (`--device`): `auto` (CUDA when libtorch sees a GPU, else the
+/// CPU), `cpu` or `cuda` (refused when no GPU is visible).
+pub fn parse_device(name: &str) -> Result<tch::Device, PolicyError> {
+    match name {
+        "auto" => Ok(tch::Device::cuda_if_available()),
+        "cpu" => Ok(tch::Device::Cpu),
+        "cuda" if tch::Cuda::is_available() => Ok(tch::Device::Cuda(0)),
+        "cuda" => Err(PolicyError::config(
+            "--device cuda: no CUDA device is visible to libtorch (use --device cpu or auto)",
+        )),
+        other => Err(PolicyError::config(format!("unknown --device '{other}': use auto, cpu or cuda"))),
+    }
+}
 pub use model::{Action, NormStats, Policy};

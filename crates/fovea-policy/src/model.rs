@@ -20,6 +20,7 @@
 
 use crate::config::{DenoiserHead, ImageInput, PolicyConfig};
 use crate::dit::{DitBlock, DitBlockConfig};
+use crate::error::PolicyError;
 use crate::ops::{
     crop_at, euler_sample, flow_point, flow_target, normalize_min_max, resize, rms_norm,
     sinusoidal_embedding, spatial_softmax, unnormalize_min_max,
@@ -216,7 +217,7 @@ fn zero_linear(vs: nn::Path, cin: i64, cout: i64) -> nn::Linear {
 
 impl Policy {
     /// A freshly initialised policy on `device` (initialisation from the global torch seed).
-    pub fn new(config: PolicyConfig, stats: &NormStats, device: Device) -> Result<Self, String> {
+    pub fn new(config: PolicyConfig, stats: &NormStats, device: Device) -> Result<Self, PolicyError> {
         config.validate()?;
         let s = config.state_dim as usize;
         let a = config.action_dim as usize;
@@ -230,10 +231,15 @@ impl Policy {
             ("env_state_max", &stats.env_state_max, e),
         ] {
             if v.len() != n {
-                return Err(format!("normalisation {name} has {} values, the policy needs {n}", v.len()));
+                return Err(PolicyError::config(format!(
+                    "normalisation {name} has {} values, the policy needs {n}",
+                    v.len()
+                )));
             }
             if v.iter().any(|x| !x.is_finite()) {
-                return Err(format!("normalisation {name} is not finite: recompute the dataset's stats"));
+                return Err(PolicyError::config(format!(
+                    "normalisation {name} is not finite: recompute the dataset's stats"
+                )));
             }
         }
         let vs = nn::VarStore::new(device);

@@ -4,6 +4,7 @@
 //! linear warm-up, and the EMA of the weights. Variables are always visited in name order so
 //! that reductions (the gradient norm) are bitwise reproducible.
 
+use crate::error::PolicyError;
 use std::collections::BTreeMap;
 use std::path::Path;
 use tch::{nn, Tensor};
@@ -131,20 +132,28 @@ impl AdamW {
     }
 
     /// Writes the moments and step count (safetensors; `exp_avg.NAME`, `exp_avg_sq.NAME`).
-    pub fn save(&self, path: &Path) -> Result<(), String> {
+    pub fn save(&self, path: &Path) -> Result<(), PolicyError> {
         let mut named: Vec<(String, Tensor)> = Vec::with_capacity(2 * self.params.len() + 1);
         named.push(("step".into(), Tensor::from_slice(&[self.step as i64])));
         for ((name, _), (m, v)) in self.params.iter().zip(self.exp_avg.iter().zip(&self.exp_avg_sq)) {
             named.push((format!("exp_avg.{name}"), m.shallow_clone()));
             named.push((format!("exp_avg_sq.{name}"), v.shallow_clone()));
         }
-        Tensor::write_safetensors(&named, path).map_err(|e| format!("cannot write {}: {e}", path.display()))
+        Tensor::write_safetensors(&named, path).map_err(|source| PolicyError::Tensors {
+            action: "writing",
+            path: path.to_path_buf(),
+            source,
+        })
     }
 
     /// Restores what [`AdamW::save`] wrote; every variable must be there with its shape.
-    pub fn load(&mut self, path: &Path) -> Result<(), String> {
+    pub fn load(&mut self, path: &Path) -> Result<(), PolicyError> {
         let saved: BTreeMap<String, Tensor> = Tensor::read_safetensors(path)
-            .map_err(|e| format!("cannot read optimizer state {}: {e}", path.display()))?
+            .map_err(|source| PolicyError::Tensors {
+                action: "reading optimiser state",
+                path: path.to_path_buf(),
+                source,
+            })?
             .into_iter()
             .collect();
         let get = |key: &str, like: &Tensor| -> Result<Tensor, String> {
@@ -169,8 +178,11 @@ impl AdamW {
                 self.exp_avg_sq[i].copy_(&v);
             }
             Ok::<(), String>(())
-        })?;
-        let step = saved.get("step").ok_or_else(|| format!("{} lacks the step count", path.display()))?;
+        })
+        .map_err(PolicyError::Config)?;
+        let step = saved
+            .get("step")
+            .ok_or_else(|| PolicyError::config(format!("{} lacks the step count", path.display())))?;
         self.step = step.int64_value(&[0]) as u64;
         Ok(())
     }
@@ -212,21 +224,31 @@ impl Ema {
 
     /// Writes the averaged weights under the model's variable names (safetensors): the file
     /// loads into a fresh policy like the live weights do.
-    pub fn save(&self, path: &Path) -> Result<(), String> {
+    pub fn save(&self, path: &Path) -> Result<(), PolicyError> {
         let named: Vec<(String, Tensor)> =
             self.tracked.iter().map(|(n, a, _)| (n.clone(), a.shallow_clone())).collect();
-        Tensor::write_safetensors(&named, path).map_err(|e| format!("cannot write {}: {e}", path.display()))
+        Tensor::write_safetensors(&named, path).map_err(|source| PolicyError::Tensors {
+            action: "writing",
+            path: path.to_path_buf(),
+            source,
+        })
     }
 
     /// Restores the average from a file written by [`Ema::save`].
-    pub fn load(&mut self, path: &Path) -> Result<(), String> {
+    pub fn load(&mut self, path: &Path) -> Result<(), PolicyError> {
         let saved: BTreeMap<String, Tensor> = Tensor::read_safetensors(path)
-            .map_err(|e| format!("cannot read EMA weights {}: {e}", path.display()))?
+            .map_err(|source| PolicyError::Tensors {
+                action: "reading EMA weights",
+                path: path.to_path_buf(),
+                source,
+            })?
             .into_iter()
             .collect();
         tch::no_grad(|| {
             for (name, avg, _) in &mut self.tracked {
-                let t = saved.get(name).ok_or_else(|| format!("{} lacks {name}", path.display()))?;
+                let t = saved
+                    .get(name)
+                    .ok_or_else(|| PolicyError::config(format!("{} lacks {name}", path.display())))?;
                 avg.copy_(&t.to_device(avg.device()));
             }
             Ok(())

@@ -36,13 +36,17 @@ pub enum TrainError {
     /// The configuration or the data cannot work together.
     #[error("{0}")]
     Config(String),
+    /// The policy could not be built, saved or loaded.
+    #[error(transparent)]
+    Policy(#[from] crate::error::PolicyError),
     /// A file could not be read or written.
-    #[error("{path}: {message}")]
+    #[error("{path}: {cause}")]
     File {
         /// The file.
         path: PathBuf,
-        /// What went wrong.
-        message: String,
+        /// What went wrong, kept as the error it was (I/O, JSON, libtorch); shown in the
+        /// message rather than as a separate cause.
+        cause: Box<dyn std::error::Error + Send + Sync>,
     },
     /// The loss or the gradient became NaN or infinite; nothing was saved from this step.
     #[error("the loss became {value} at step {step}; the last checkpoint is intact (lower --lr, or check the dataset for NaN)")]
@@ -54,8 +58,8 @@ pub enum TrainError {
     },
 }
 
-fn file_err(path: &Path, e: impl std::fmt::Display) -> TrainError {
-    TrainError::File { path: path.to_path_buf(), message: e.to_string() }
+fn file_err(path: &Path, e: impl Into<Box<dyn std::error::Error + Send + Sync>>) -> TrainError {
+    TrainError::File { path: path.to_path_buf(), cause: e.into() }
 }
 
 /// What the run was trained on.
@@ -294,7 +298,7 @@ pub fn load_policy(
         env_state_min: zeros(info.policy.env_state_dim),
         env_state_max: zeros(info.policy.env_state_dim),
     };
-    let mut policy = Policy::new(info.policy.clone(), &placeholder, device).map_err(TrainError::Config)?;
+    let mut policy = Policy::new(info.policy.clone(), &placeholder, device)?;
     let file = dir.join(match weights {
         Weights::Ema => "ema.safetensors",
         Weights::Live => "model.safetensors",
@@ -391,7 +395,7 @@ pub fn train(
 ) -> Result<Summary, TrainError> {
     let TrainData { cache, dataset, stats } = data;
     let device = options.device.unwrap_or_else(Device::cuda_if_available);
-    policy_cfg.validate().map_err(TrainError::Config)?;
+    policy_cfg.validate()?;
     let (h, w) = policy_cfg.image_size;
     if cache.image_size != (w as u32, h as u32) {
         return Err(TrainError::Config(format!(
@@ -465,7 +469,7 @@ pub fn train(
 
     let baseline_rss = memory::current_rss_bytes();
     tch::manual_seed(train_cfg.seed as i64);
-    let mut policy = Policy::new(policy_cfg.clone(), stats, device).map_err(TrainError::Config)?;
+    let mut policy = Policy::new(policy_cfg.clone(), stats, device)?;
     if resume_from.is_none() {
         if let Some(file) = &options.resnet18_weights {
             for prefix in ["encoder", "gaze_unet.encoder"] {
@@ -485,8 +489,8 @@ pub fn train(
         let info: CheckpointInfo = read_json(&dir.join("checkpoint.json"))?;
         let model = dir.join("model.safetensors");
         policy.vs.load(&model).map_err(|e| file_err(&model, e))?;
-        opt.load(&dir.join("optimizer.safetensors")).map_err(TrainError::Config)?;
-        ema.load(&dir.join("ema.safetensors")).map_err(TrainError::Config)?;
+        opt.load(&dir.join("optimizer.safetensors"))?;
+        ema.load(&dir.join("ema.safetensors"))?;
         step = info.step;
         elapsed_before = info.elapsed_s;
         peak_before = info.peak_memory_bytes;
@@ -759,8 +763,8 @@ fn save_checkpoint(
     std::fs::create_dir_all(&tmp).map_err(|e| file_err(&tmp, e))?;
     let model = tmp.join("model.safetensors");
     policy.vs.save(&model).map_err(|e| file_err(&model, e))?;
-    ema.save(&tmp.join("ema.safetensors")).map_err(TrainError::Config)?;
-    opt.save(&tmp.join("optimizer.safetensors")).map_err(TrainError::Config)?;
+    ema.save(&tmp.join("ema.safetensors"))?;
+    opt.save(&tmp.join("optimizer.safetensors"))?;
     let info = CheckpointInfo {
         version: RUN_VERSION,
         step,

@@ -94,7 +94,7 @@ pub fn load(path: &std::path::Path) -> Result<AblationConfig> {
         bail!("{}: `variants` is empty: list at least one of 1obs, 8obs, crop+1obs, crop+8obs, downscaled+1obs, downscaled+8obs", path.display());
     }
     for v in &c.variants {
-        fovea_policy::Variant::parse(v).map_err(anyhow::Error::msg)?;
+        fovea_policy::Variant::parse(v)?;
     }
     Ok(c)
 }

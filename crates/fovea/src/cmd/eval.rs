@@ -2,7 +2,6 @@
 //! expert) over task variants, with success rates and Wilson intervals (SPEC §6); `--shard K/N`
 //! runs one part of the seed lists and `fovea eval merge` joins the parts.
 
-use super::train::parse_device;
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 use fovea_eval::evaluate::{
@@ -213,7 +212,7 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
         flow_steps: a.flow_steps,
         noise_scale: a.noise_scale,
         weights,
-        device: parse_device(&a.device)?,
+        device: fovea_policy::parse_device(&a.device)?,
     };
     if let Some(v) = options.seed_range.and_then(fovea_eval::seeds::overlaps_published) {
         eprintln!(

@@ -1,7 +1,6 @@
 //! `fovea policy`: sizes of the variants and the training-step / inference benchmark (the
 //! Rust half of bench/run_policy_bench.sh; bench/policy_torch.py is the PyTorch half).
 
-use super::train::parse_device;
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 use fovea_policy::model::{BatchTensors, FrameEncoding, NormStats, Policy};
@@ -89,15 +88,11 @@ fn unit_stats(env_state_dim: usize) -> NormStats {
 pub fn run(c: PolicyCommand) -> Result<()> {
     match c {
         PolicyCommand::Info { preset, head } => {
-            let head = fovea_policy::DenoiserHead::parse(&head).map_err(anyhow::Error::msg)?;
+            let head = fovea_policy::DenoiserHead::parse(&head)?;
             let mut columns = Vec::new();
             for name in Variant::PAPER {
-                let cfg = PolicyConfig {
-                    head,
-                    ..PolicyConfig::preset(&preset, Variant::parse(name).map_err(anyhow::Error::msg)?)
-                        .map_err(anyhow::Error::msg)?
-                };
-                let p = Policy::new(cfg, &unit_stats(0), Device::Cpu).map_err(anyhow::Error::msg)?;
+                let cfg = PolicyConfig { head, ..PolicyConfig::preset(&preset, Variant::parse(name)?)? };
+                let p = Policy::new(cfg, &unit_stats(0), Device::Cpu)?;
                 columns.push((name, p.parameter_breakdown(), p.parameter_count()));
             }
             // Rows: the modules in data-flow order that some variant has.
@@ -148,20 +143,19 @@ fn bench(a: &BenchArgs) -> Result<()> {
     if let Some(n) = a.threads {
         tch::set_num_threads(n);
     }
-    let device = parse_device(&a.device)?;
-    let variant = Variant::parse(&a.variant).map_err(anyhow::Error::msg)?;
-    let mut cfg = PolicyConfig::preset(&a.preset, variant).map_err(anyhow::Error::msg)?;
+    let device = fovea_policy::parse_device(&a.device)?;
+    let variant = Variant::parse(&a.variant)?;
+    let mut cfg = PolicyConfig::preset(&a.preset, variant)?;
     cfg.unet_batch_over_frames = a.unet_batch_over_frames;
-    cfg.head = fovea_policy::DenoiserHead::parse(&a.head).map_err(anyhow::Error::msg)?;
+    cfg.head = fovea_policy::DenoiserHead::parse(&a.head)?;
     if !variant.uses_images() {
         // Thread-needle's environment state: needle and wall poses.
         cfg.env_state_dim = 14;
     }
-    let train = TrainConfig::preset(&a.preset).map_err(anyhow::Error::msg)?;
+    let train = TrainConfig::preset(&a.preset)?;
     let b = a.batch_size.unwrap_or(train.batch_size) as i64;
     tch::manual_seed(0);
-    let policy = Policy::new(cfg.clone(), &unit_stats(cfg.env_state_dim as usize), device)
-        .map_err(anyhow::Error::msg)?;
+    let policy = Policy::new(cfg.clone(), &unit_stats(cfg.env_state_dim as usize), device)?;
     let (h, w) = cfg.image_size;
     let t = cfg.variant.history as i64;
     let length = a.share_frames.max(1) as i64;

@@ -145,21 +145,10 @@ impl TrainArgs {
     }
 }
 
-/// The device named on the command line.
-pub fn parse_device(name: &str) -> Result<tch::Device> {
-    match name {
-        "auto" => Ok(tch::Device::cuda_if_available()),
-        "cpu" => Ok(tch::Device::Cpu),
-        "cuda" if tch::Cuda::is_available() => Ok(tch::Device::Cuda(0)),
-        "cuda" => bail!("--device cuda: no CUDA device is visible to libtorch (use --device cpu or auto)"),
-        other => bail!("unknown --device '{other}': use auto, cpu or cuda"),
-    }
-}
-
 /// Runs `fovea train`.
 pub fn run(a: TrainArgs) -> Result<()> {
-    let variant = Variant::parse(&a.variant).map_err(anyhow::Error::msg)?;
-    let mut policy = PolicyConfig::preset(&a.preset, variant).map_err(anyhow::Error::msg)?;
+    let variant = Variant::parse(&a.variant)?;
+    let mut policy = PolicyConfig::preset(&a.preset, variant)?;
     policy.crop_gradient = a.crop_gradient;
     policy.action_offset = a.action_offset;
     policy.unet_batch_over_frames = a.unet_batch_over_frames;
@@ -172,12 +161,12 @@ pub fn run(a: TrainArgs) -> Result<()> {
         policy.time_scale = r.time_scale;
     }
     if let Some(h) = &a.head {
-        policy.head = fovea_policy::DenoiserHead::parse(h).map_err(anyhow::Error::msg)?;
+        policy.head = fovea_policy::DenoiserHead::parse(h)?;
     }
     if let Some(t) = a.time_scale {
         policy.time_scale = t;
     }
-    let preset_train = TrainConfig::preset(&a.preset).map_err(anyhow::Error::msg)?;
+    let preset_train = TrainConfig::preset(&a.preset)?;
     let mut cfg = TrainConfig {
         steps: a.steps.unwrap_or(preset_train.steps),
         batch_size: a.batch_size.unwrap_or(preset_train.batch_size),
@@ -191,7 +180,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
         ..preset_train
     };
     cfg.log_every = cfg.log_every.min(cfg.checkpoint_every).max(1);
-    let device = parse_device(&a.device)?;
+    let device = fovea_policy::parse_device(&a.device)?;
     if let Some(n) = a.threads {
         tch::set_num_threads(n);
     }
