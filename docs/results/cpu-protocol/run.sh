@@ -1,0 +1,84 @@
+#!/usr/bin/env bash
+# The CPU protocol of README.md §4, end to end. Every step is resumable and skips what is
+# done: rerun the same command after an interruption (a session's end, a reboot).
+#   docs/results/cpu-protocol/run.sh [WORK]        WORK defaults to work/ (git-ignored)
+# Steps: the 200-demonstration dataset; crop+8obs trained 30 000 steps; the execution choice
+# on tuning seeds 500000..500099 ((a) 8 per chunk vs (b) 1 per chunk + ensembling m = 0.01,
+# a tie goes to (a)); the learning curve (10k/20k/30k on 500000..500049); crop+1obs and 1obs
+# trained the same way; each run's last checkpoint on the first 200 published seeds of every
+# task variant; the paired comparisons; the report; the run folders (no checkpoints) copied
+# next to this script.
+set -euo pipefail
+repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/../../.." && pwd)
+cd "$repo"
+W=${1:-work}
+fovea=$(scripts/build-release.sh)
+here=docs/results/cpu-protocol
+data=$W/tn200
+
+[ -f "$data/meta/info.json" ] ||
+  "$fovea" collect scripted --episodes 200 --cameras zed_cam_left --out "$data"
+
+# train NAME VARIANT [extra flags]: the protocol's training, resumed when begun.
+train() {
+  local name=$1 variant=$2 out=$W/final/$1
+  shift 2
+  local args=(train --dataset "$data" --variant "$variant" --preset cpu --batch-size 32 --steps 30000
+    --checkpoint-every 1000 --strip-length 8 --unet-batch-over-frames --validation-fraction 0.1
+    --validate-every 1000 --seed 0 --threads 2 --out "$out" "$@")
+  if [ -f "$out/run.json" ]; then
+    [ -d "$out/checkpoints/030000" ] && return 0
+    args+=(--resume)
+  fi
+  "$fovea" "${args[@]}" 2>&1 | tee -a "$W/final/$name.log"
+}
+
+success() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['aggregates'][0]['successes'])" "$1/summary.json"; }
+
+mkdir -p "$W/final"
+# crop+8obs started before --head existed, with fovea's first head as the default: a resumed
+# run keeps its recorded head, so it needs no flag.
+train crop8obs crop+8obs
+
+# The execution choice, on the crop+8obs run's last checkpoint.
+ckpt=$W/final/crop8obs/checkpoints/030000
+"$fovea" eval --checkpoint "$ckpt" --seeds 500000..500099 --variants in-distribution --threads 2 \
+  --out "$W/final/crop8obs/eval/tuning-a"
+"$fovea" eval --checkpoint "$ckpt" --seeds 500000..500099 --variants in-distribution --threads 2 \
+  --execute 1 --temporal-ensemble 0.01 --out "$W/final/crop8obs/eval/tuning-b"
+a=$(success "$W/final/crop8obs/eval/tuning-a")
+b=$(success "$W/final/crop8obs/eval/tuning-b")
+if [ "$b" -gt "$a" ]; then execution=(--execute 1 --temporal-ensemble 0.01); else execution=(); fi
+echo "execution: (a) $a vs (b) $b successes of 100 → ${execution[*]:-8 per chunk}" | tee "$W/final/execution.txt"
+
+# The learning curve.
+for step in 010000 020000 030000; do
+  "$fovea" eval --checkpoint "$W/final/crop8obs/checkpoints/$step" --seeds 500000..500049 \
+    --variants in-distribution --threads 2 "${execution[@]}" --out "$W/final/crop8obs/eval/curve-$step"
+done
+
+train crop1obs crop+1obs --head final-adaln --time-scale 1000
+train 1obs 1obs --head final-adaln --time-scale 1000
+
+# The published seeds, the same for every variant and execution.
+for name in crop8obs crop1obs 1obs; do
+  "$fovea" eval --checkpoint "$W/final/$name/checkpoints/030000" --episodes 200 \
+    --variants in-distribution,distractors,adverse,lighting --threads 2 --videos 1 \
+    "${execution[@]}" --out "$W/final/$name/eval/published"
+done
+
+# The endpoints (primary: distractors, crop+8obs vs 1obs).
+mkdir -p "$here/comparisons"
+for pair in "crop8obs 1obs" "crop8obs crop1obs" "crop1obs 1obs"; do
+  set -- $pair
+  "$fovea" compare "$W/final/$1/eval/published" "$W/final/$2/eval/published" \
+    --json "$here/comparisons/$1-vs-$2.json" | tee "$here/comparisons/$1-vs-$2.txt"
+done
+
+"$fovea" report "$W/final/crop8obs" "$W/final/crop1obs" "$W/final/1obs" --out "$here/report"
+for name in crop8obs crop1obs 1obs; do
+  mkdir -p "$here/runs/$name"
+  tar -C "$W/final/$name" --exclude=./checkpoints -cf - . | tar -C "$here/runs/$name" -xf -
+done
+cp "$W/final/execution.txt" "$here/runs/"
+echo "done: $here (report/, comparisons/, runs/)"
