@@ -495,6 +495,53 @@ impl Env {
 
     // --- Direct access to the scene state: for tests, inverse kinematics and teleoperation. ---
 
+    /// The joint state now (the action layout, grippers 0..1), without rendering.
+    pub fn joint_state(&self) -> Result<[f32; ACTION_DIM], SimError> {
+        Ok(read_state(self.scene.as_ref().ok_or(SimError::NotReset)?))
+    }
+
+    /// The task's environment state now (its state bodies' free-joint poses), without rendering.
+    pub fn environment_state(&self) -> Result<Vec<f32>, SimError> {
+        Ok(read_environment_state(self.scene.as_ref().ok_or(SimError::NotReset)?))
+    }
+
+    /// Puts the scene into a reported state — `joints` in the action layout (grippers 0..1)
+    /// and the task's `environment_state` — at rest (velocities zeroed): how a client that
+    /// mirrors a remote scene re-plans from where the robot really is.
+    pub fn set_state(&mut self, joints: &[f32], environment_state: &[f32]) -> Result<(), SimError> {
+        if joints.len() != ACTION_DIM {
+            return Err(SimError::InvalidConfig(format!(
+                "a joint state has {ACTION_DIM} values, got {}",
+                joints.len()
+            )));
+        }
+        let expected = self.scene.as_ref().ok_or(SimError::NotReset)?.ids.state_qpos.len() * 7;
+        if environment_state.len() != expected {
+            return Err(SimError::InvalidConfig(format!(
+                "this task's environment state has {expected} values, got {}",
+                environment_state.len()
+            )));
+        }
+        for arm in [Arm::Left, Arm::Right, Arm::Camera] {
+            let o = arm.action_offset();
+            let n = arm.joint_names().len();
+            let q: Vec<f64> = joints[o..o + n].iter().map(|v| *v as f64).collect();
+            self.set_arm_joints(arm, &q)?;
+            if let Some(g) = arm.gripper_index() {
+                self.set_gripper_opening(arm, joints[g] as f64)?;
+            }
+        }
+        let scene = self.scene_mut()?;
+        for (k, adr) in scene.ids.state_qpos.clone().into_iter().enumerate() {
+            for (j, v) in environment_state[7 * k..7 * k + 7].iter().enumerate() {
+                scene.data.qpos_mut()[adr + j] = *v as f64;
+            }
+        }
+        scene.data.qvel_mut().fill(0.0);
+        scene.data.forward();
+        Ok(())
+    }
+
     /// Sets the joint positions of an arm (and zeroes its velocities); grippers keep theirs.
     pub fn set_arm_joints(&mut self, arm: Arm, joints: &[f64]) -> Result<(), SimError> {
         let n = arm.joint_names().len();

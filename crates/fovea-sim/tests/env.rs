@@ -255,3 +255,27 @@ fn a_diverging_simulation_ends_the_episode_failed() {
     env.reset(3, Variant::InDistribution).unwrap();
     assert!(!env.step(&robot::start_action()).unwrap().physics_reset);
 }
+
+#[test]
+fn a_reported_state_is_mirrored_exactly() {
+    // What the teleop bot does with the server's feedback: put its own scene where the
+    // server's robot and objects are.
+    let mut server = env_without_images();
+    server.reset(4, Variant::InDistribution).unwrap();
+    let mut action = robot::start_action();
+    action[0] += 0.2;
+    action[Arm::Right.gripper_index().unwrap()] = 0.3;
+    for _ in 0..5 {
+        server.step(&action).unwrap();
+    }
+    server.set_object_pose("needle", [0.18, 0.05, 0.2], [0.9238795, 0.0, 0.3826834, 0.0]).unwrap();
+    let mut client = env_without_images();
+    client.reset(4, Variant::InDistribution).unwrap();
+    let (joints, objects) = (server.joint_state().unwrap(), server.environment_state().unwrap());
+    client.set_state(&joints, &objects).unwrap();
+    let (j, o) = (client.joint_state().unwrap(), client.environment_state().unwrap());
+    assert!(joints.iter().zip(&j).all(|(a, b)| (a - b).abs() < 1e-5), "{joints:?} vs {j:?}");
+    assert_eq!(objects, o);
+    assert!(client.set_state(&joints[..20], &objects).is_err());
+    assert!(client.set_state(&joints, &objects[..7]).unwrap_err().to_string().contains("environment state"));
+}

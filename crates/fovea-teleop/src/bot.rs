@@ -215,6 +215,14 @@ async fn bot(
                         decided = false;
                     }
                     ServerMessage::Feedback(f) => {
+                        // Closed loop: the bot's scene follows the server's, so a tick the
+                        // server held (a late reply) or a dropped frame cannot make the two
+                        // diverge; the expert re-plans from the robot's actual state.
+                        if let Some(r) = replay.as_mut().filter(|_| f.state == EpisodeState::Running) {
+                            if !f.joint_state.is_empty() && !r.finished_locally {
+                                r.env.set_state(&f.joint_state, &f.environment_state)?;
+                            }
+                        }
                         if f.state == EpisodeState::Done && !decided {
                             decided = true;
                             let action = if f.max_reward == 5 { Command::Save } else { Command::Redo };

@@ -274,6 +274,13 @@ pub struct Feedback {
     pub end_effectors: EndEffectors,
     /// Messages of this connection that were rejected.
     pub rejected_messages: u64,
+    /// The robot's joint state now (the datasets' `observation.state` layout), so that a
+    /// scripted client can re-plan from where the robot really is (absent from older servers).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub joint_state: Vec<f32>,
+    /// The task's environment state now (`observation.environment_state`: object poses).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub environment_state: Vec<f32>,
 }
 
 /// Server → client text messages.

@@ -444,6 +444,8 @@ impl Session {
                 camera: world_pose(&self.env, CAMERA_SITE)?,
             },
             rejected_messages: 0,
+            joint_state: self.env.joint_state()?.to_vec(),
+            environment_state: self.env.environment_state()?,
         })
     }
 
