@@ -15,7 +15,7 @@
 
 use crate::lerobot_info::lerobot_eval_info;
 use crate::media::{crop_history_strip, episode_video, frame_strip};
-use crate::metrics::{aggregate, variant_order, Aggregate, EpisodeResult};
+use crate::metrics::{aggregate, Aggregate, EpisodeResult};
 use crate::rollout::{run_rollouts, Agent, ExpertAgent, PolicyAgent, RolloutConfig, RolloutError};
 use crate::seeds::{seeds, Shard};
 use fovea_policy::train::{load_policy, TrainError, Weights};
@@ -152,6 +152,32 @@ pub struct EvalInfo {
     /// `K/N` when the folder holds one part of a sharded evaluation.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shard: Option<String>,
+    /// For a shard: the whole evaluation it is part of, so that a merge can check that the
+    /// parts cover it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard_of: Option<ShardPlan>,
+}
+
+/// What a sharded evaluation evaluates as a whole.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ShardPlan {
+    /// Task variants, in order.
+    pub variants: Vec<String>,
+    /// Rollouts per variant: the first `episodes` published seeds (unless `seeds`).
+    pub episodes: usize,
+    /// `START..END` when a seed range is evaluated.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seeds: Option<String>,
+}
+
+impl EvalOptions {
+    fn shard_plan(&self) -> Option<ShardPlan> {
+        self.shard.map(|_| ShardPlan {
+            variants: self.variants.iter().map(|v| v.name().to_string()).collect(),
+            episodes: self.episodes,
+            seeds: self.seed_range.map(|(a, b)| format!("{a}..{b}")),
+        })
+    }
 }
 
 /// `summary.json`.
@@ -216,6 +242,7 @@ pub fn evaluate_checkpoint(
         flow_steps: options.flow_steps,
         noise_scale: options.noise_scale,
         shard: options.shard.map(|s| s.to_string()),
+        shard_of: options.shard_plan(),
     };
     let mut agent = PolicyAgent::new(policy, options.rollout.envs, options.execute)?
         .with_ensemble(options.ensemble)?
@@ -242,6 +269,7 @@ pub fn evaluate_expert(
         flow_steps: None,
         noise_scale: None,
         shard: options.shard.map(|s| s.to_string()),
+        shard_of: options.shard_plan(),
     };
     let mut agent = ExpertAgent::new(options.rollout.envs);
     run_eval(&mut agent, info, out, options, None, on_episode)
@@ -315,9 +343,7 @@ fn run_eval(
         let media_seeds: Vec<u64> = whole.iter().take(strips.max(options.videos)).copied().collect();
         let video_rate = (fovea_sim::robot::recording_fps(), fovea_sim::ControlRate::Policy.ticks_per_step());
         run_rollouts(agent, variant, &todo, &media_seeds, &options.rollout, |result, media| {
-            file.write_all((serde_json::to_string(&result).expect("serialisable") + "\n").as_bytes())
-                .and_then(|_| file.flush())
-                .map_err(|e| RolloutError::Other(format!("{}: {e}", episodes_path.display())))?;
+            // Media first: an episode counts as done (and is not rerun) once its line is written.
             if let Some(m) = media {
                 let position = whole.iter().position(|&s| s == m.seed).unwrap_or(usize::MAX);
                 let name = format!("{}-{}", variant.name(), m.seed);
@@ -336,6 +362,9 @@ fn run_eval(
                         .map_err(|e| RolloutError::Other(e.to_string()))?;
                 }
             }
+            file.write_all((serde_json::to_string(&result).expect("serialisable") + "\n").as_bytes())
+                .and_then(|_| file.flush())
+                .map_err(|e| RolloutError::Other(format!("{}: {e}", episodes_path.display())))?;
             done += 1;
             on_episode(&result, done, total);
             results.push(result);
@@ -379,6 +408,19 @@ pub fn merge_evaluations(out: &Path, parts: &[PathBuf]) -> Result<EvalSummary, E
     if parts.is_empty() {
         return Err(EvalError::Config("name the folders of the shards to merge".into()));
     }
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if parts.iter().any(|p| same(p, out)) {
+        return Err(EvalError::Config(format!(
+            "{} is one of the parts: merge into a new folder",
+            out.display()
+        )));
+    }
+    if out.exists() && std::fs::read_dir(out).map_or(true, |mut d| d.next().is_some()) {
+        return Err(EvalError::Config(format!("{} exists: merge into a new folder", out.display())));
+    }
     let mut infos = Vec::with_capacity(parts.len());
     for part in parts {
         let path = part.join("eval.json");
@@ -403,7 +445,7 @@ pub fn merge_evaluations(out: &Path, parts: &[PathBuf]) -> Result<EvalSummary, E
             have.join(", ")
         )));
     }
-    let strip = |i: &EvalInfo| EvalInfo { shard: None, ..i.clone() };
+    let strip = |i: &EvalInfo| EvalInfo { shard: None, shard_of: None, ..i.clone() };
     let merged_info = strip(&infos[0]);
     if let Some((part, _)) = parts.iter().zip(&infos).find(|(_, i)| strip(i) != merged_info) {
         return Err(EvalError::Config(format!(
@@ -412,26 +454,46 @@ pub fn merge_evaluations(out: &Path, parts: &[PathBuf]) -> Result<EvalSummary, E
             parts[0].display()
         )));
     }
+    let plan = infos[0].shard_of.clone().ok_or_else(|| {
+        EvalError::Config(format!(
+            "{} records no plan of the whole evaluation (shard it again with this fovea)",
+            parts[0].display()
+        ))
+    })?;
+    if let Some((part, _)) = parts.iter().zip(&infos).find(|(_, i)| i.shard_of.as_ref() != Some(&plan)) {
+        return Err(EvalError::Config(format!(
+            "{} is a shard of another evaluation than {} (task variants, episodes or seeds differ)",
+            part.display(),
+            parts[0].display()
+        )));
+    }
     let part_results: Vec<Vec<EpisodeResult>> =
         parts.iter().map(|p| read_episodes(&p.join("episodes.jsonl"))).collect();
     let all: Vec<EpisodeResult> = part_results.iter().flatten().cloned().collect();
+    let range =
+        plan.seeds.as_deref().map(crate::seeds::parse_range).transpose().map_err(EvalError::Config)?;
     let mut ordered = Vec::with_capacity(all.len());
-    for variant in variant_order(&all) {
+    for name in &plan.variants {
+        let variant: Variant =
+            name.parse().map_err(|e: fovea_sim::SimError| EvalError::Config(e.to_string()))?;
+        // The whole list the shards split, as the unsharded evaluation runs it.
+        let list: Vec<u64> = match range {
+            Some((a, b)) => (a..=b).collect(),
+            None => seeds(variant, plan.episodes),
+        };
         let mut of_variant: Vec<EpisodeResult> =
-            all.iter().filter(|r| r.variant == variant).cloned().collect();
+            all.iter().filter(|r| r.variant == variant.name()).cloned().collect();
         of_variant.sort_by_key(|r| r.seed);
-        let list: Vec<u64> = of_variant.iter().map(|r| r.seed).collect();
-        // Published lists and seed ranges are runs of consecutive seeds.
-        let whole = list.windows(2).all(|w| w[1] == w[0] + 1);
         for (part, (shard, results)) in parts.iter().zip(shards.iter().zip(&part_results)) {
             let mut mine: Vec<u64> =
-                results.iter().filter(|r| r.variant == variant).map(|r| r.seed).collect();
+                results.iter().filter(|r| r.variant == variant.name()).map(|r| r.seed).collect();
             mine.sort_unstable();
-            if !whole || mine != shard.select(&list) {
+            if mine != shard.select(&list) {
                 return Err(EvalError::Config(format!(
-                    "{}: the shards' {variant} rollouts do not make one whole seed list (shard {shard} holds {}); finish every shard first (rerun its `fovea eval … --shard K/N`: it resumes)",
+                    "{}: shard {shard} holds {} of its {} {variant} rollouts; finish every shard first (rerun its `fovea eval … --shard K/N`: it resumes)",
                     part.display(),
-                    mine.len()
+                    mine.len(),
+                    shard.select(&list).len()
                 )));
             }
         }

@@ -106,7 +106,9 @@ fn tiny_checkpoint(dir: &Path) -> PathBuf {
 #[test]
 fn cached_frame_encodings_act_as_re_encoding_does() {
     // Each frame encoded once and reused by the next chunks must give the actions of
-    // re-encoding the whole history at every chunk (within float tolerance).
+    // re-encoding the whole history at every chunk, within float tolerance: the two paths
+    // encode batches of different sizes, for which libtorch picks different convolution
+    // kernels (differences of ~1e-5 measured; a misaligned history would differ by ~1e-2).
     tch::set_num_threads(1);
     let run = tmp("cache-run");
     let ckpt = tiny_checkpoint(&run);
@@ -145,11 +147,11 @@ fn cached_frame_encodings_act_as_re_encoding_does() {
         );
         let (sa, sb) = (a.actions.as_ref().unwrap(), b.actions.as_ref().unwrap());
         assert_eq!((sa.chunks, sa.gripper_histogram), (sb.chunks, sb.gripper_histogram));
-        assert!((sa.mean_chunk_jump_rad - sb.mean_chunk_jump_rad).abs() < 1e-5, "{sa:?} {sb:?}");
-        assert!((sa.max_chunk_jump_rad - sb.max_chunk_jump_rad).abs() < 1e-5);
+        assert!((sa.mean_chunk_jump_rad - sb.mean_chunk_jump_rad).abs() < 1e-4, "{sa:?} {sb:?}");
+        assert!((sa.max_chunk_jump_rad - sb.max_chunk_jump_rad).abs() < 1e-4);
         assert_eq!(ga.len(), gb.len());
         for (x, y) in ga.iter().zip(gb) {
-            assert!((x[0] - y[0]).abs() < 1e-5 && (x[1] - y[1]).abs() < 1e-5, "gaze {x:?} vs {y:?}");
+            assert!((x[0] - y[0]).abs() < 1e-4 && (x[1] - y[1]).abs() < 1e-4, "gaze {x:?} vs {y:?}");
         }
     }
     assert_eq!(cached[0].1.len(), 10, "the media seed's gaze at every step");
@@ -273,11 +275,24 @@ fn policy_rollouts_are_reproducible_resumable_and_illustrated() {
         assert!(std::fs::metadata(&video).map(|m| m.len() > 1000).unwrap_or(false), "{}", video.display());
     }
     assert!(!merged.join("media/distractors-2000002.mp4").exists(), "videos of the first two seeds only");
+    // Refused: merging into a part, into a folder that holds something, and an unfinished shard.
+    let err = merge_evaluations(&parts[0], &parts).unwrap_err().to_string();
+    assert!(err.contains("one of the parts"), "{err}");
+    assert!(merge_evaluations(&merged, &parts).unwrap_err().to_string().contains("exists"));
+    let cut = tmp("cut");
+    std::fs::create_dir_all(&cut).unwrap();
+    for f in ["eval.json", "episodes.jsonl"] {
+        std::fs::copy(parts[1].join(f), cut.join(f)).unwrap();
+    }
+    std::fs::write(cut.join("episodes.jsonl"), "").unwrap();
+    let err =
+        merge_evaluations(&tmp("cut-merged"), &[parts[0].clone(), cut.clone()]).unwrap_err().to_string();
+    assert!(err.contains("holds 0 of its 1"), "{err}");
     let info: serde_json::Value = serde_json::from_str(&read(&merged, "eval_info.json")).unwrap();
     assert_eq!(info["per_episode"].as_array().unwrap().len(), 3);
     assert_eq!(info["per_task_variant"][0]["task_variant"], "distractors");
     assert_eq!(info["video_paths"][1], "media/distractors-2000001.mp4");
-    for d in [run, together, apart, tuning, whole, merged, parts[0].clone(), parts[1].clone()] {
+    for d in [run, together, apart, tuning, whole, merged, cut, parts[0].clone(), parts[1].clone()] {
         let _ = std::fs::remove_dir_all(d);
     }
 }

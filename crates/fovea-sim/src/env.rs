@@ -531,14 +531,20 @@ impl Env {
                 self.set_gripper_opening(arm, joints[g] as f64)?;
             }
         }
-        let scene = self.scene_mut()?;
+        let target = action_to_targets(&validate_action(joints)?);
+        let scene = self.scene.as_mut().ok_or(SimError::NotReset)?;
         for (k, adr) in scene.ids.state_qpos.clone().into_iter().enumerate() {
             for (j, v) in environment_state[7 * k..7 * k + 7].iter().enumerate() {
                 scene.data.qpos_mut()[adr + j] = *v as f64;
             }
         }
         scene.data.qvel_mut().fill(0.0);
+        // The next step ramps from the mirrored joints, not from this scene's old target.
+        scene.data.ctrl_mut().copy_from_slice(&target);
         scene.data.forward();
+        if let Some(episode) = self.episode.as_mut() {
+            episode.target = target;
+        }
         Ok(())
     }
 

@@ -160,6 +160,26 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_failed_atomic_write_leaves_no_temporary_file() {
+        // Renaming onto a non-empty directory fails after the temporary file was written.
+        let dir = std::env::temp_dir().join(format!("fovea-atomic-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("target")).unwrap();
+        std::fs::write(dir.join("target/inside"), b"x").unwrap();
+        let err = write_atomic(&dir.join("target"), b"new bytes").unwrap_err().to_string();
+        assert!(err.contains("target"), "{err}");
+        let names: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into())
+            .collect();
+        assert_eq!(names, vec!["target".to_string()], "no temporary file left");
+        write_atomic(&dir.join("file"), b"ok").unwrap();
+        assert_eq!(std::fs::read(dir.join("file")).unwrap(), b"ok");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
     fn tile_places_images_in_a_grid() {
         let mut a = Image::black(2, 1);
         a.rgb[0] = 255;

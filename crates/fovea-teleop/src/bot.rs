@@ -220,7 +220,10 @@ async fn bot(
                         // diverge; the expert re-plans from the robot's actual state.
                         if let Some(r) = replay.as_mut().filter(|_| f.state == EpisodeState::Running) {
                             if !f.joint_state.is_empty() && !r.finished_locally {
-                                r.env.set_state(&f.joint_state, &f.environment_state)?;
+                                // A state that does not fit this scene is reported, not fatal.
+                                if let Err(e) = r.env.set_state(&f.joint_state, &f.environment_state) {
+                                    summary.errors.push(format!("the server's state: {e}"));
+                                }
                             }
                         }
                         if f.state == EpisodeState::Done && !decided {

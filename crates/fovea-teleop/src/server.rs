@@ -148,10 +148,11 @@ enum ToSim {
     Controls {
         conn: u64,
     },
-    /// A command (save, redo).
+    /// A command (save, redo), with the controls that arrived before it (in order).
     Message {
         conn: u64,
         message: ClientMessage,
+        controls_before: Vec<(Box<Control>, Instant)>,
     },
     Disconnect {
         conn: u64,
@@ -408,7 +409,8 @@ async fn connection(mut socket: WebSocket, state: AppState) {
     let (text_tx, mut text_rx) = tmpsc::unbounded_channel::<String>();
     let (frame_tx, mut frame_rx) = tmpsc::channel::<Vec<u8>>(FRAME_QUEUE);
     let (error_tx, mut error_rx) = tmpsc::channel::<String>(ERROR_QUEUE);
-    let (close_tx, mut close_rx) = tokio::sync::oneshot::channel::<(u16, String)>();
+    // A close frame to send, after its error reply: (code, reason, error JSON).
+    let (close_tx, mut close_rx) = tokio::sync::oneshot::channel::<(u16, String, String)>();
     let unsent_errors = Arc::new(AtomicU64::new(0));
     let inbox = Arc::new(Inbox::default());
     let connect =
@@ -424,7 +426,8 @@ async fn connection(mut socket: WebSocket, state: AppState) {
             let message = tokio::select! {
                 biased;
                 c = &mut close_rx => {
-                    if let Ok((code, reason)) = c {
+                    if let Ok((code, reason, error)) = c {
+                        let _ = sink.send(Message::Text(error.into())).await;
                         let _ = sink.send(Message::Close(Some(CloseFrame { code, reason: reason.into() }))).await;
                     }
                     break;
@@ -484,13 +487,16 @@ async fn connection(mut socket: WebSocket, state: AppState) {
                 Ok(message) => {
                     if inbox.queued_commands.load(Ordering::Relaxed) >= COMMAND_QUEUE {
                         reject(
-                            "busy",
+                            "queue_full",
                             format!("more than {COMMAND_QUEUE} commands are waiting: wait for their replies"),
                         );
                         continue;
                     }
                     inbox.queued_commands.fetch_add(1, Ordering::Relaxed);
-                    if state.to_sim.send(ToSim::Message { conn, message }).is_err() {
+                    // The controls sent before the command go with it, so they apply first.
+                    let controls_before: Vec<(Box<Control>, Instant)> =
+                        inbox.controls.lock().expect("inbox lock").drain(..).collect();
+                    if state.to_sim.send(ToSim::Message { conn, message, controls_before }).is_err() {
                         break;
                     }
                 }
@@ -507,9 +513,11 @@ async fn connection(mut socket: WebSocket, state: AppState) {
             Err(e) => {
                 // RFC 6455 §8.1: a text message that is not UTF-8 fails the connection with 1007.
                 if e.to_string().to_lowercase().contains("utf-8") {
-                    reject("malformed", "a text message was not valid UTF-8: closing (1007)".into());
+                    state.counters.rejected.fetch_add(1, Ordering::Relaxed);
+                    state.counters.rejected_this_connection.fetch_add(1, Ordering::Relaxed);
+                    let error = error_json("malformed", "a text message was not valid UTF-8: closing (1007)");
                     if let Some(tx) = close_tx.take() {
-                        let _ = tx.send((1007, "invalid UTF-8".into()));
+                        let _ = tx.send((1007, "invalid UTF-8".into(), error));
                     }
                 }
                 tracing::info!("teleop connection {conn} ended: {e}");
@@ -598,6 +606,28 @@ fn simulation_thread(
         }
         Ok(())
     }
+    /// A connection's controls in arrival order; a lockstep server steps on each one that
+    /// acknowledges its newest frame.
+    fn apply_controls(
+        session: &mut Session,
+        c: &Client,
+        controls: Vec<(Box<Control>, Instant)>,
+        lockstep: bool,
+        summary: &mut ServeSummary,
+        last_frame_at: &mut Instant,
+    ) -> Result<(), TeleopError> {
+        for (control, at) in controls {
+            match session.control(*control, at) {
+                Ok(true) if lockstep => {
+                    fatal_to_client(c, session.step())?;
+                    fatal_to_client(c, send_frame(session, c, summary, last_frame_at))?;
+                }
+                Ok(_) => {}
+                Err(e) => c.send(&internal(&e)),
+            }
+        }
+        Ok(())
+    }
     loop {
         let now = Instant::now();
         let wait = next_tick.min(next_feedback).saturating_duration_since(now);
@@ -614,23 +644,14 @@ fn simulation_thread(
                 let Some(c) = client.as_ref().filter(|c| c.conn == conn) else { continue };
                 let controls: Vec<(Box<Control>, Instant)> =
                     c.inbox.controls.lock().expect("inbox lock").drain(..).collect();
-                for (control, at) in controls {
-                    match session.control(*control, at) {
-                        Ok(true) if config.lockstep => {
-                            fatal_to_client(c, session.step())?;
-                            fatal_to_client(
-                                c,
-                                send_frame(&mut session, c, &mut summary, &mut last_frame_at),
-                            )?;
-                        }
-                        Ok(_) => {}
-                        Err(e) => c.send(&internal(&e)),
-                    }
-                }
+                let lockstep = config.lockstep;
+                apply_controls(&mut session, c, controls, lockstep, &mut summary, &mut last_frame_at)?;
             }
-            Ok(ToSim::Message { conn, message }) => {
+            Ok(ToSim::Message { conn, message, controls_before }) => {
                 let Some(c) = client.as_ref().filter(|c| c.conn == conn) else { continue };
                 c.inbox.queued_commands.fetch_sub(1, Ordering::Relaxed);
+                let lockstep = config.lockstep;
+                apply_controls(&mut session, c, controls_before, lockstep, &mut summary, &mut last_frame_at)?;
                 match message {
                     ClientMessage::Control(_) => {} // controls come through the inbox
                     ClientMessage::Command { action } => {

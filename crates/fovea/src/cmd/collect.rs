@@ -194,10 +194,10 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
             }
             recorder.finish_episode(seed)?;
             kept += 1;
+            bar.update(kept, kept, &format!("seed {seed}, expert success {succeeded}/{tried}"));
         } else {
             recorder.skip(seed);
         }
-        bar.update(kept, kept, &format!("seed {seed}, expert success {succeeded}/{tried}"));
     }
     let writer = recorder.writer();
     bar.finish();
