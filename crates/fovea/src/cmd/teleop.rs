@@ -24,9 +24,9 @@ pub enum TeleopCommand {
     Fuzz(FuzzArgs),
 }
 
-/// Arguments of `fovea teleop fuzz`.
+/// Where a client finds the server (`fovea teleop bot`, `fovea teleop fuzz`).
 #[derive(Args)]
-pub struct FuzzArgs {
+pub struct ServerAddressArgs {
     /// Server host.
     #[arg(long, default_value = "127.0.0.1")]
     host: String,
@@ -36,6 +36,21 @@ pub struct FuzzArgs {
     /// The server's token, if it has one.
     #[arg(long)]
     token: Option<String>,
+}
+
+impl ServerAddressArgs {
+    /// `ws://HOST:PORT/ws`, with `?token=…` when there is one.
+    fn url(&self) -> String {
+        let query = self.token.as_ref().map(|t| format!("?token={t}")).unwrap_or_default();
+        format!("ws://{}:{}/ws{query}", self.host, self.port)
+    }
+}
+
+/// Arguments of `fovea teleop fuzz`.
+#[derive(Args)]
+pub struct FuzzArgs {
+    #[command(flatten)]
+    server: ServerAddressArgs,
     /// Messages to send at most.
     #[arg(long, default_value_t = 100_000)]
     messages: u64,
@@ -106,15 +121,8 @@ pub struct ServeArgs {
 /// Arguments of `fovea teleop bot`.
 #[derive(Args)]
 pub struct BotArgs {
-    /// Server host.
-    #[arg(long, default_value = "127.0.0.1")]
-    host: String,
-    /// Server port.
-    #[arg(long, default_value_t = 8765)]
-    port: u16,
-    /// The server's token, if it has one.
-    #[arg(long)]
-    token: Option<String>,
+    #[command(flatten)]
+    server: ServerAddressArgs,
     /// Episodes to get saved.
     #[arg(long, default_value_t = 1)]
     episodes: u64,
@@ -175,10 +183,8 @@ fn serve(a: &ServeArgs) -> Result<()> {
 }
 
 fn bot(a: &BotArgs) -> Result<()> {
-    let mut config = BotConfig::new(&a.host, a.port, a.episodes);
-    if let Some(t) = &a.token {
-        config.url.push_str(&format!("?token={t}"));
-    }
+    let config =
+        BotConfig { url: a.server.url(), ..BotConfig::new(&a.server.host, a.server.port, a.episodes) };
     let summary = run_bot(&config, |index, latency| {
         println!(
             "saved episode {index}: round trip mean {:.1} ms, p95 {:.1} ms, max {:.1} ms over {} frames",
@@ -207,12 +213,8 @@ fn fuzz(a: &FuzzArgs) -> Result<()> {
     if !(a.seconds.is_finite() && a.seconds > 0.0) {
         anyhow::bail!("--seconds must be a positive number");
     }
-    let mut url = format!("ws://{}:{}/ws", a.host, a.port);
-    if let Some(t) = &a.token {
-        url.push_str(&format!("?token={t}"));
-    }
     let config = fovea_teleop::fuzz::FuzzConfig {
-        url,
+        url: a.server.url(),
         messages: a.messages,
         max_duration: std::time::Duration::from_secs_f64(a.seconds),
         seed: a.seed,
