@@ -189,8 +189,12 @@ pub struct EvalSummary {
     pub aggregates: Vec<Aggregate>,
 }
 
-/// Where `fovea eval` writes by default for a checkpoint folder `RUN/checkpoints/STEP`.
+/// Where `fovea eval` writes by default: `RUN/eval/STEP` for a checkpoint folder
+/// `RUN/checkpoints/STEP`, `eval/NAME` (in the working folder) for a weights file `NAME.safetensors`.
 pub fn default_eval_dir(checkpoint: &Path) -> PathBuf {
+    if fovea_policy::weights_file::is_weights_file(checkpoint) {
+        return PathBuf::from("eval").join(checkpoint.file_stem().unwrap_or_default());
+    }
     let step = checkpoint.file_name().map(|s| s.to_os_string()).unwrap_or_default();
     match checkpoint.parent().and_then(Path::parent) {
         Some(run) => run.join("eval").join(step),

@@ -15,6 +15,8 @@
 //! - [`optim`]: AdamW, gradient clipping, cosine schedule, EMA, with saveable state.
 //! - [`train`]: the training loop, run folders, checkpoints and exact resumption.
 //! - [`memory`]: peak memory figures.
+//! - [`weights_file`]: a trained policy in one safetensors file (float16 or float32), for
+//!   publishing; `fovea eval --checkpoint FILE` runs it.
 //!
 //! ## Shapes
 //! `B` batch, `T` history, `C` channels, `H`/`W` image height and width, `A` action dim (21),
@@ -32,6 +34,7 @@ pub mod optim;
 pub mod resnet;
 pub mod train;
 pub mod unet;
+pub mod weights_file;
 
 pub use config::{DenoiserHead, ImageInput, PolicyConfig, TrainConfig, Variant};
 pub use error::PolicyError;

@@ -263,12 +263,31 @@ pub enum Weights {
     Live,
 }
 
-/// Loads the policy of a checkpoint folder, or of a run folder's latest checkpoint.
+/// Zero statistics of the right sizes: a model's buffers before its weights are loaded.
+pub(crate) fn placeholder_stats(config: &PolicyConfig) -> NormStats {
+    let zeros = |n: i64| vec![0.0; n as usize];
+    NormStats {
+        state_min: zeros(config.state_dim),
+        state_max: zeros(config.state_dim),
+        action_min: zeros(config.action_dim),
+        action_max: zeros(config.action_dim),
+        env_state_min: zeros(config.env_state_dim),
+        env_state_max: zeros(config.env_state_dim),
+    }
+}
+
+/// Loads the policy of a checkpoint folder, of a run folder's latest checkpoint, or of a
+/// weights file ([`crate::weights_file`]; it holds one kind of weights, so `weights` is not
+/// asked of it).
 pub fn load_policy(
     path: &Path,
     weights: Weights,
     device: Device,
 ) -> Result<(Policy, CheckpointInfo), TrainError> {
+    if crate::weights_file::is_weights_file(path) {
+        let (policy, info) = crate::weights_file::load(path, device)?;
+        return Ok((policy, info.checkpoint));
+    }
     let dir = if path.join("checkpoint.json").is_file() {
         path.to_path_buf()
     } else if path.join("run.json").is_file() {
@@ -277,7 +296,7 @@ pub fn load_policy(
         })?
     } else {
         return Err(TrainError::Config(format!(
-            "{} is neither a checkpoint (checkpoint.json) nor a run folder (run.json)",
+            "{} is neither a checkpoint (checkpoint.json), a run folder (run.json) nor a weights file (.safetensors)",
             path.display()
         )));
     };
@@ -289,16 +308,7 @@ pub fn load_policy(
             info.version
         )));
     }
-    let zeros = |n: i64| vec![0.0; n as usize];
-    let placeholder = NormStats {
-        state_min: zeros(info.policy.state_dim),
-        state_max: zeros(info.policy.state_dim),
-        action_min: zeros(info.policy.action_dim),
-        action_max: zeros(info.policy.action_dim),
-        env_state_min: zeros(info.policy.env_state_dim),
-        env_state_max: zeros(info.policy.env_state_dim),
-    };
-    let mut policy = Policy::new(info.policy.clone(), &placeholder, device)?;
+    let mut policy = Policy::new(info.policy.clone(), &placeholder_stats(&info.policy), device)?;
     let file = dir.join(match weights {
         Weights::Ema => "ema.safetensors",
         Weights::Live => "model.safetensors",

@@ -523,3 +523,57 @@ fn the_state_only_bound_trains_on_environment_states_and_acts_without_images() {
     assert!(err.unwrap_err().to_string().contains("environment-state"));
     let _ = std::fs::remove_dir_all(&tmp);
 }
+
+#[test]
+fn a_weights_file_runs_the_checkpoint_it_was_exported_from() {
+    use fovea_policy::weights_file::{self, StorageDtype};
+    let _serial = serial();
+    tch::set_num_threads(1);
+    let cache = synthetic_cache(2, 30, (48, 64));
+    let tmp = std::env::temp_dir().join(format!("fovea-policy-export-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let cpu = TrainOptions { device: Some(Device::Cpu), ..Default::default() };
+    let cfg = tiny("crop+8obs");
+    train::train(&tmp.join("run"), &data(&cache, true), cfg.clone(), train_cfg(5), &cpu, |_| {}).unwrap();
+    let ckpt = tmp.join("run/checkpoints/000005");
+    let batch = one_batch(&cache, &cfg, &[(0, 10), (1, 29)]);
+    let act = |p: &Policy| {
+        tch::manual_seed(5);
+        p.act(&batch.window_images(), &batch.states, None).actions
+    };
+    let (ema, _) = train::load_policy(&ckpt, Weights::Ema, Device::Cpu).unwrap();
+
+    let f32_file = tmp.join("f32.safetensors");
+    weights_file::export(&ckpt, Weights::Ema, StorageDtype::F32, &f32_file).unwrap();
+    let (exact, info) = train::load_policy(&f32_file, Weights::Ema, Device::Cpu).unwrap();
+    assert_eq!(info.step, 5);
+    assert!(act(&exact).equal(&act(&ema)), "float32 is a lossless copy");
+
+    let f16_file = tmp.join("f16.safetensors");
+    let written = weights_file::export(&ckpt, Weights::Ema, StorageDtype::F16, &f16_file).unwrap();
+    assert_eq!((written.weights.as_str(), written.dtype), ("ema", StorageDtype::F16));
+    let read = weights_file::read_info(&f16_file).unwrap();
+    assert_eq!(read.dataset, info_of_run(&tmp.join("run")), "the dataset record travels with the weights");
+    let (half, _) = weights_file::load(&f16_file, Device::Cpu).unwrap();
+    assert_eq!(half.norm_stats(), stats(), "buffers stay float32");
+    let gap = (act(&half) - act(&ema)).abs().max().double_value(&[]);
+    assert!(gap > 0.0 && gap < 0.05, "float16 weights move the actions a little, not much: {gap}");
+    let (size16, size32) =
+        (std::fs::metadata(&f16_file).unwrap().len(), std::fs::metadata(&f32_file).unwrap().len());
+    assert!(size16 * 10 < size32 * 6, "float16 halves the file: {size16} vs {size32} bytes");
+    // The same checkpoint gives the same bytes.
+    let again = tmp.join("again.safetensors");
+    weights_file::export(&ckpt, Weights::Ema, StorageDtype::F16, &again).unwrap();
+    assert_eq!(std::fs::read(&again).unwrap(), std::fs::read(&f16_file).unwrap());
+
+    // A safetensors file without fovea's metadata is refused with what to do.
+    let bare = tmp.join("bare.safetensors");
+    ema.vs.save(&bare).unwrap();
+    let err = train::load_policy(&bare, Weights::Ema, Device::Cpu).unwrap_err().to_string();
+    assert!(err.contains("fovea policy export"), "{err}");
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+fn info_of_run(run: &std::path::Path) -> DatasetInfo {
+    train::read_run_info(run).unwrap().dataset
+}

@@ -178,6 +178,26 @@ fn train_evaluate_and_report_from_the_command_line() {
     ]));
     assert_eq!(out.matches("    adverse ").count(), 3, "three checkpoints: {out}");
 
+    // The run's last EMA weights as one file, evaluated from the file alone: the same rollout
+    // as from the checkpoint at float32, and a file holding EMA weights refuses --weights live.
+    let file = dir.join("published/crop8.safetensors");
+    let f = file.to_str().unwrap();
+    let out = ok(&fovea(&["policy", "export", r, "--out", f, "--dtype", "f32"]));
+    assert!(out.contains("step 30") && out.contains("fovea eval --checkpoint"), "{out}");
+    let one = |checkpoint: &str, out: &str, extra: &[&str]| {
+        let args = ["eval", "--checkpoint", checkpoint, "--variants", "distractors", "--episodes", "1"];
+        let rest = ["--envs", "1", "--max-steps", "6", "--media", "0", "--device", "cpu", "--out", out];
+        fovea(&[&args[..], &rest, extra].concat())
+    };
+    let from_file = dir.join("eval-file");
+    ok(&one(f, from_file.to_str().unwrap(), &[]));
+    let episodes = |d: &std::path::Path| std::fs::read_to_string(d.join("episodes.jsonl")).unwrap();
+    assert_eq!(episodes(&from_file), episodes(&run.join("eval/000030")), "the file is the checkpoint");
+    let live = one(f, dir.join("eval-live").to_str().unwrap(), &["--weights", "live"]);
+    assert!(fails(&live).contains("holds ema weights only"));
+    assert!(fails(&fovea(&["policy", "export", r, "--out", dir.join("x.bin").to_str().unwrap()]))
+        .contains("NAME.safetensors"));
+
     // The report.
     let report = dir.join("report");
     ok(&fovea(&["report", r, "--out", report.to_str().unwrap(), "--dataset", d]));

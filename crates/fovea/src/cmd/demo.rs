@@ -3,7 +3,8 @@
 //! demonstrations with synthetic gaze collected into a LeRobot dataset and validated; one
 //! episode teleoperated through the teleop server by the scripted bot; a
 //! `cpu`-preset crop+8obs policy trained on them; its rollouts evaluated over the task
-//! variants; and the report with the paper's figures.
+//! variants; the report with the paper's figures; and a few rollouts, with videos, of the
+//! published crop+8obs weights of the CPU protocol, a policy trained at full CPU scale.
 
 use super::collect::{self, ScriptedArgs};
 use super::dataset::{self, DatasetCommand};
@@ -42,7 +43,18 @@ pub struct DemoArgs {
     /// Evaluation rollouts per task variant.
     #[arg(long, default_value_t = 10)]
     eval_episodes: usize,
+    /// The published crop+8obs weights of the CPU protocol (docs/results/cpu-protocol/), also
+    /// evaluated so that the demo shows a policy that does the task (thread-needle only).
+    #[arg(long, default_value = PUBLISHED_WEIGHTS)]
+    published_weights: PathBuf,
+    /// Rollouts per task variant of the published weights (each with a video).
+    #[arg(long, default_value_t = 3)]
+    published_episodes: usize,
 }
+
+/// Where the repository keeps the published crop+8obs weights (relative to its root, where
+/// the README runs the demo).
+const PUBLISHED_WEIGHTS: &str = "docs/results/cpu-protocol/weights/crop+8obs.safetensors";
 
 /// Runs the demo.
 pub fn run(a: DemoArgs) -> Result<()> {
@@ -104,13 +116,41 @@ pub fn run(a: DemoArgs) -> Result<()> {
     }
     let path = report::run(&ReportArgs { runs: vec![run], out: a.out.join("report"), dataset: Some(data) })?;
     println!(
+        "At this scale ({} demonstrations, {} steps) expect little or no success: the point is the loop.",
+        a.episodes, a.steps
+    );
+    let published = evaluate_published(&a, task)?;
+    println!(
         "demo finished. The report (training cost, success with intervals, where the policy looks): {}",
         path.display()
     );
-    println!(
-        "At this scale ({} demonstrations, {} steps) expect little or no success: the point is the loop; \
-         docs/results/ has a CPU-scale ablation.",
-        a.episodes, a.steps
-    );
+    if let Some(dir) = published {
+        println!("the published crop+8obs policy's rollouts (videos in media/): {}", dir.display());
+    }
     Ok(())
+}
+
+/// A few rollouts of the published crop+8obs weights per task variant, with a video each; the
+/// folder, or `None` where there is nothing to evaluate (said why).
+fn evaluate_published(a: &DemoArgs, task: Task) -> Result<Option<PathBuf>> {
+    let file = &a.published_weights;
+    if !file.is_file() {
+        println!(
+            "no published weights at {} (run the demo from the repository's root, or name the file with --published-weights)",
+            file.display()
+        );
+        return Ok(None);
+    }
+    let trained = fovea_policy::weights_file::read_info(file)?.dataset.task;
+    if trained.as_deref().unwrap_or(Task::THREAD_NEEDLE.name()) != task.name() {
+        println!("the published weights are for thread-needle, not {task}: not evaluated");
+        return Ok(None);
+    }
+    let out = a.out.join("published-crop+8obs");
+    let mut e =
+        EvalArgs::new(file.clone(), "in-distribution,distractors,adverse,lighting", a.published_episodes);
+    e.out = Some(out.clone());
+    e.videos = a.published_episodes;
+    eval::run(e)?;
+    Ok(Some(out))
 }

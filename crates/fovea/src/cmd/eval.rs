@@ -10,6 +10,7 @@ use fovea_eval::evaluate::{
 use fovea_eval::rollout::RolloutConfig;
 use fovea_eval::seeds::Shard;
 use fovea_policy::train::{list_checkpoints, read_run_info, run_dir_of, Weights};
+use fovea_policy::weights_file;
 use fovea_sim::{Task, Variant};
 use std::path::PathBuf;
 
@@ -20,7 +21,8 @@ pub struct EvalArgs {
     /// `merge`: join the folders of a sharded evaluation.
     #[command(subcommand)]
     pub command: Option<EvalCommand>,
-    /// A checkpoint folder (RUN/checkpoints/STEP) or a run folder (its latest checkpoint).
+    /// A checkpoint folder (RUN/checkpoints/STEP), a run folder (its latest checkpoint) or a
+    /// weights file (`fovea policy export`, e.g. docs/results/cpu-protocol/weights/*.safetensors).
     #[arg(long, required_unless_present = "expert")]
     pub checkpoint: Option<PathBuf>,
     /// Evaluate the scripted expert through the same rollout path instead of a policy.
@@ -55,9 +57,9 @@ pub struct EvalArgs {
     /// Every checkpoint of the run, each into its default folder.
     #[arg(long)]
     pub all_checkpoints: bool,
-    /// `ema` (default) or `live` weights.
-    #[arg(long, default_value = "ema")]
-    pub weights: String,
+    /// `ema` or `live` weights (default: ema; a weights file holds one of them, its own).
+    #[arg(long)]
+    pub weights: Option<String>,
     /// Episodes per variant saved as pictures (the first seeds of each list).
     #[arg(long, default_value_t = 2)]
     pub media: usize,
@@ -120,7 +122,7 @@ impl EvalArgs {
             envs: 10,
             out: None,
             all_checkpoints: false,
-            weights: "ema".into(),
+            weights: None,
             media: 2,
             videos: 0,
             execute: 8,
@@ -181,7 +183,22 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
     if let Some(n) = a.threads {
         tch::set_num_threads(n);
     }
-    let weights = match a.weights.as_str() {
+    let path = a.checkpoint.clone();
+    let file = path
+        .as_deref()
+        .filter(|p| weights_file::is_weights_file(p))
+        .map(weights_file::read_info)
+        .transpose()?;
+    let weights = match (a.weights.as_deref(), &file) {
+        (Some(asked), Some(f)) if asked != f.weights => bail!(
+            "{} holds {} weights only (leave out --weights)",
+            path.as_ref().expect("a file was read").display(),
+            f.weights
+        ),
+        (None, Some(f)) => f.weights.clone(),
+        (asked, _) => asked.unwrap_or("ema").to_string(),
+    };
+    let weights = match weights.as_str() {
         "ema" => Weights::Ema,
         "live" => Weights::Live,
         other => bail!("unknown --weights '{other}': use ema or live"),
@@ -226,24 +243,27 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
         println!("episodes and summary: {}", out.display());
         return Ok(vec![s]);
     }
-    let path = a.checkpoint.clone().expect("clap requires --checkpoint without --expert");
-    let run = run_dir_of(&path);
-    if let Some(run) = &run {
-        let info = read_run_info(run)?;
-        options.rollout.image_size = info.dataset.image_size;
+    let path = path.expect("clap requires --checkpoint without --expert");
+    let run = if file.is_some() { None } else { run_dir_of(&path) };
+    let trained_on = match (&file, &run) {
+        (Some(f), _) => Some((f.dataset.clone(), path.clone())),
+        (None, Some(run)) => Some((read_run_info(run)?.dataset, run.clone())),
+        (None, None) => None,
+    };
+    if let Some((dataset, source)) = trained_on {
+        options.rollout.image_size = dataset.image_size;
         // Datasets that record no task are fovea's own older thread-needle ones.
-        let trained: Task = info.dataset.task.as_deref().unwrap_or(Task::THREAD_NEEDLE.name()).parse()?;
+        let trained: Task = dataset.task.as_deref().unwrap_or(Task::THREAD_NEEDLE.name()).parse()?;
         if a.task.is_some() && options.rollout.task != trained {
             bail!(
                 "{} was trained on {trained} data; it cannot be evaluated on {} (leave out --task to use {trained})",
-                run.display(),
+                source.display(),
                 options.rollout.task
             );
         }
         options.rollout.task = trained;
-        let what = format!("the training data of {}", run.display());
-        if let Some(warning) = fovea_sim::scene_version_mismatch(&what, info.dataset.scene_version.as_deref())
-        {
+        let what = format!("the training data of {}", source.display());
+        if let Some(warning) = fovea_sim::scene_version_mismatch(&what, dataset.scene_version.as_deref()) {
             eprintln!("warning: {warning}");
         }
     }
@@ -255,7 +275,7 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
             bail!("{} has no checkpoints yet: train it first (fovea train)", run.display());
         }
         all
-    } else if path.join("checkpoint.json").is_file() {
+    } else if file.is_some() || path.join("checkpoint.json").is_file() {
         vec![path.clone()]
     } else {
         match run.as_ref().and_then(|r| fovea_policy::train::latest_checkpoint(r)) {

@@ -1,12 +1,15 @@
-//! `fovea policy`: sizes of the variants and the training-step / inference benchmark (the
-//! Rust half of bench/run_policy_bench.sh; bench/policy_torch.py is the PyTorch half).
+//! `fovea policy`: sizes of the variants, the training-step / inference benchmark (the Rust
+//! half of bench/run_policy_bench.sh; bench/policy_torch.py is the PyTorch half), and the
+//! export of a checkpoint as one publishable weights file.
 
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 use fovea_policy::model::{BatchTensors, FrameEncoding, NormStats, Policy};
 use fovea_policy::optim::{AdamW, AdamWConfig};
-use fovea_policy::train::optimisation_step;
+use fovea_policy::train::{optimisation_step, Weights};
+use fovea_policy::weights_file;
 use fovea_policy::{PolicyConfig, TrainConfig, Variant};
+use std::path::PathBuf;
 use std::time::Instant;
 use tch::{Device, Kind, Tensor};
 
@@ -25,6 +28,26 @@ pub enum PolicyCommand {
     },
     /// Times training steps (forward, backward, clip, AdamW) on random data; prints one JSON line.
     Bench(BenchArgs),
+    /// One checkpoint's weights as a single safetensors file with its configuration in the
+    /// metadata, for publishing: `fovea eval --checkpoint FILE` runs it.
+    Export(ExportArgs),
+}
+
+/// Arguments of `fovea policy export`.
+#[derive(Args)]
+pub struct ExportArgs {
+    /// A checkpoint folder (RUN/checkpoints/STEP) or a run folder (its latest checkpoint).
+    checkpoint: PathBuf,
+    /// The file to write (NAME.safetensors).
+    #[arg(long)]
+    out: PathBuf,
+    /// Storage of the trainable parameters: f16 (half the size) or f32 (lossless); the
+    /// normalisation buffers stay f32.
+    #[arg(long, default_value = "f16")]
+    dtype: String,
+    /// `ema` or `live` weights.
+    #[arg(long, default_value = "ema")]
+    weights: String,
 }
 
 /// Arguments of `fovea policy bench`.
@@ -125,7 +148,40 @@ pub fn run(c: PolicyCommand) -> Result<()> {
             Ok(())
         }
         PolicyCommand::Bench(a) => bench(&a),
+        PolicyCommand::Export(a) => export(&a),
     }
+}
+
+fn export(a: &ExportArgs) -> Result<()> {
+    if a.out.extension().is_none_or(|e| e != "safetensors") {
+        bail!("--out {}: name the file NAME.safetensors", a.out.display());
+    }
+    let weights = match a.weights.as_str() {
+        "ema" => Weights::Ema,
+        "live" => Weights::Live,
+        other => bail!("unknown --weights '{other}': use ema or live"),
+    };
+    let checkpoint = match fovea_policy::train::run_dir_of(&a.checkpoint) {
+        Some(run) if run == a.checkpoint => fovea_policy::train::latest_checkpoint(&run)
+            .ok_or_else(|| anyhow::anyhow!("{} has no checkpoints yet: train it first", run.display()))?,
+        _ => a.checkpoint.clone(),
+    };
+    let dtype = weights_file::StorageDtype::parse(&a.dtype)?;
+    let info = weights_file::export(&checkpoint, weights, dtype, &a.out)?;
+    let bytes = std::fs::metadata(&a.out)?.len();
+    println!(
+        "{}: {} {} weights of {} (step {}, {} preset), {}, {:.1} MB",
+        a.out.display(),
+        info.checkpoint.policy.variant,
+        info.weights,
+        checkpoint.display(),
+        info.checkpoint.step,
+        info.checkpoint.policy.preset,
+        info.dtype.name(),
+        bytes as f64 / 1e6
+    );
+    println!("evaluate it: fovea eval --checkpoint {}", a.out.display());
+    Ok(())
 }
 
 fn sync(device: Device) {
