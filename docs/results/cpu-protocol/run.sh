@@ -4,10 +4,11 @@
 #   docs/results/cpu-protocol/run.sh [WORK]        WORK defaults to work/ (git-ignored)
 # Steps: the 200-demonstration dataset; crop+8obs trained 30 000 steps; the execution choice
 # on tuning seeds 500000..500099 ((a) 8 per chunk vs (b) 1 per chunk + ensembling m = 0.01,
-# a tie goes to (a)); the learning curve (10k/20k/30k on 500000..500049); crop+1obs and 1obs
-# trained the same way; each run's last checkpoint on the first 200 published seeds of every
-# task variant; the paired comparisons; the report; the run folders (no checkpoints) copied
-# next to this script.
+# a tie goes to (a)); the learning curve (10k/20k/30k on 500000..500049); each run's last
+# checkpoint on the first 200 published seeds of every task variant; 1obs, then crop+1obs,
+# trained the same way; the final EMA weights of crop+8obs and 1obs as float16 files under
+# weights/; the paired comparisons; the report; the run folders (no checkpoints) copied next
+# to this script.
 set -euo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/../../.." && pwd)
 cd "$repo"
@@ -40,12 +41,34 @@ mkdir -p "$W/final"
 # run keeps its recorded head, so it needs no flag.
 train crop8obs crop+8obs
 
+# tuning NAME: the two execution candidates on tuning seeds 500000..500099.
+tuning() {
+  local ckpt=$W/final/$1/checkpoints/030000
+  "$fovea" eval --checkpoint "$ckpt" --seeds 500000..500099 --variants in-distribution --threads 2 \
+    --out "$W/final/$1/eval/tuning-a"
+  "$fovea" eval --checkpoint "$ckpt" --seeds 500000..500099 --variants in-distribution --threads 2 \
+    --execute 1 --temporal-ensemble 0.01 --out "$W/final/$1/eval/tuning-b"
+}
+
+# published NAME: the last checkpoint on the first 200 published seeds of every task variant,
+# the same seeds and execution for every variant.
+published() {
+  "$fovea" eval --checkpoint "$W/final/$1/checkpoints/030000" --episodes 200 \
+    --variants in-distribution,distractors,adverse,lighting --threads 2 --videos 1 \
+    "${execution[@]}" --out "$W/final/$1/eval/published"
+}
+
+# publish NAME VARIANT: the last EMA weights as one float16 file, and the file's rollouts on
+# the curve's seeds next to the checkpoint's (what float16 costs).
+publish() {
+  mkdir -p "$here/weights"
+  "$fovea" policy export "$W/final/$1/checkpoints/030000" --out "$here/weights/$2.safetensors"
+  "$fovea" eval --checkpoint "$here/weights/$2.safetensors" --seeds 500000..500049 \
+    --variants in-distribution --threads 2 "${execution[@]}" --out "$W/final/$1/eval/float16-check"
+}
+
 # The execution choice, on the crop+8obs run's last checkpoint.
-ckpt=$W/final/crop8obs/checkpoints/030000
-"$fovea" eval --checkpoint "$ckpt" --seeds 500000..500099 --variants in-distribution --threads 2 \
-  --out "$W/final/crop8obs/eval/tuning-a"
-"$fovea" eval --checkpoint "$ckpt" --seeds 500000..500099 --variants in-distribution --threads 2 \
-  --execute 1 --temporal-ensemble 0.01 --out "$W/final/crop8obs/eval/tuning-b"
+tuning crop8obs
 a=$(success "$W/final/crop8obs/eval/tuning-a")
 b=$(success "$W/final/crop8obs/eval/tuning-b")
 if [ "$b" -gt "$a" ]; then execution=(--execute 1 --temporal-ensemble 0.01); else execution=(); fi
@@ -56,16 +79,16 @@ for step in 010000 020000 030000; do
   "$fovea" eval --checkpoint "$W/final/crop8obs/checkpoints/$step" --seeds 500000..500049 \
     --variants in-distribution --threads 2 "${execution[@]}" --out "$W/final/crop8obs/eval/curve-$step"
 done
+published crop8obs
+publish crop8obs crop+8obs
 
-train crop1obs crop+1obs --head final-adaln --time-scale 1000
+# 1obs before crop+1obs: the primary endpoint needs it (README §4, amendment 1).
 train 1obs 1obs --head final-adaln --time-scale 1000
-
-# The published seeds, the same for every variant and execution.
-for name in crop8obs crop1obs 1obs; do
-  "$fovea" eval --checkpoint "$W/final/$name/checkpoints/030000" --episodes 200 \
-    --variants in-distribution,distractors,adverse,lighting --threads 2 --videos 1 \
-    "${execution[@]}" --out "$W/final/$name/eval/published"
-done
+tuning 1obs
+published 1obs
+publish 1obs 1obs
+train crop1obs crop+1obs --head final-adaln --time-scale 1000
+published crop1obs
 
 # The endpoints (primary: distractors, crop+8obs vs 1obs).
 mkdir -p "$here/comparisons"
@@ -81,4 +104,4 @@ for name in crop8obs crop1obs 1obs; do
   tar -C "$W/final/$name" --exclude=./checkpoints -cf - . | tar -C "$here/runs/$name" -xf -
 done
 cp "$W/final/execution.txt" "$here/runs/"
-echo "done: $here (report/, comparisons/, runs/)"
+echo "done: $here (report/, comparisons/, runs/, weights/)"
