@@ -34,9 +34,12 @@ enum Command {
     Report(cmd::report::ReportArgs),
     /// Trains and evaluates a grid of variants from one TOML file, then writes the report.
     Ablate(cmd::ablate::AblateArgs),
-    /// Policy sizes and the training-step benchmark.
+    /// Policy sizes, the training-step benchmark, and weights files to publish.
     #[command(subcommand)]
     Policy(cmd::policy::PolicyCommand),
+    /// Serves a dataset or an evaluation folder to the browser (loopback): frames with the
+    /// gaze of each eye, state and action curves, reward stages; success tables and videos.
+    View(cmd::view::ViewArgs),
     /// Human teleoperation with gaze: the server for browsers and headsets, and a scripted bot.
     #[command(subcommand)]
     Teleop(cmd::teleop::TeleopCommand),
@@ -45,7 +48,7 @@ enum Command {
     /// The whole loop at small scale on this machine (11–15 min on 2 cores): every task variant
     /// rendered, scripted demonstrations with synthetic gaze collected and validated, an
     /// episode teleoperated by the bot, a cpu-preset crop+8obs policy trained, evaluated over
-    /// the task variants, and the report written.
+    /// the task variants, the report written, and the published crop+8obs weights evaluated.
     Demo(cmd::demo::DemoArgs),
 }
 
@@ -69,6 +72,7 @@ fn main() -> ExitCode {
         Command::Train(a) => cmd::train::run(*a),
         Command::Teleop(c) => cmd::teleop::run(c),
         Command::Demo(a) => cmd::demo::run(a),
+        Command::View(a) => cmd::view::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -12,3 +12,4 @@ pub mod report;
 pub mod sim;
 pub mod teleop;
 pub mod train;
+pub mod view;
