@@ -259,7 +259,35 @@ pub struct DatasetWriter {
     spec: DatasetSpec,
     episodes: Vec<EpisodeRecord>,
     tasks: Vec<String>,
-    frames: Vec<Frame>,
+    pending: Option<Pending>,
+    row_group_image_bytes: u64,
+}
+
+/// Image bytes per parquet row group when an episode is written (what is in memory at once,
+/// two or three times over in Arrow's and the writer's buffers), by default.
+pub const ROW_GROUP_IMAGE_BYTES: u64 = 4 << 20;
+
+/// Rows per row group for rows of `row_bytes` image bytes: about `target` bytes a group,
+/// between 1 and 1024 rows (1024 without images).
+pub fn rows_per_group(row_bytes: u64, target: u64) -> usize {
+    (target / row_bytes.max(1)).clamp(1, 1024) as usize
+}
+
+/// The episode being recorded: its vector features in memory (about 0.5 KB a frame), its
+/// images streamed out of memory as they arrive ([`crate::spool`]).
+struct Pending {
+    vectors: Vec<BTreeMap<&'static str, Vec<f32>>>,
+    images: PendingImages,
+}
+
+enum PendingImages {
+    /// A spec without cameras.
+    None,
+    /// Frames still arriving.
+    Streaming(crate::spool::ImageStream),
+    /// Streamed out and committed to their spool or videos; kept when writing the parquet
+    /// failed, so that the commit can be tried again.
+    Streamed(crate::spool::Streamed),
 }
 
 impl DatasetWriter {
@@ -281,8 +309,14 @@ impl DatasetWriter {
                 spec.image_size.0, spec.image_size.1
             ));
         }
-        let mut w =
-            DatasetWriter { root: root.to_path_buf(), spec, episodes: vec![], tasks: vec![], frames: vec![] };
+        let mut w = DatasetWriter {
+            root: root.to_path_buf(),
+            spec,
+            episodes: vec![],
+            tasks: vec![],
+            pending: None,
+            row_group_image_bytes: ROW_GROUP_IMAGE_BYTES,
+        };
         if root.join("meta/info.json").is_file() {
             let existing = crate::reader::Dataset::open(root)?;
             let on_disk = existing.spec();
@@ -305,6 +339,13 @@ impl DatasetWriter {
         Ok(w)
     }
 
+    /// Image bytes per parquet row group (default [`ROW_GROUP_IMAGE_BYTES`]): smaller bounds
+    /// the memory a commit of large frames takes, larger makes fewer groups.
+    pub fn with_row_group_image_bytes(mut self, bytes: u64) -> Self {
+        self.row_group_image_bytes = bytes;
+        self
+    }
+
     /// Episodes committed so far.
     pub fn episodes(&self) -> &[EpisodeRecord] {
         &self.episodes
@@ -315,8 +356,9 @@ impl DatasetWriter {
         self.episodes.last().map_or(0, |e| e.dataset_range.1)
     }
 
-    /// Adds a frame to the episode being recorded.
-    pub fn add_frame(&mut self, frame: Frame) -> Result<(), DatasetError> {
+    /// Adds a frame to the episode being recorded. Its images leave memory at once (see
+    /// [`crate::spool`]); a failure there (a full disk) is returned here or at the commit.
+    pub fn add_frame(&mut self, mut frame: Frame) -> Result<(), DatasetError> {
         for cam in &self.spec.cameras {
             let img =
                 frame.images.get(cam).ok_or_else(|| DatasetError::BadFrame(format!("no image for {cam}")))?;
@@ -327,49 +369,143 @@ impl DatasetWriter {
                 )));
             }
         }
+        let mut vectors = BTreeMap::new();
         for (key, dim, _) in vector_features(&self.spec) {
-            let v = frame.vectors.get(key).ok_or_else(|| DatasetError::BadFrame(format!("no '{key}'")))?;
+            let v = frame.vectors.remove(key).ok_or_else(|| DatasetError::BadFrame(format!("no '{key}'")))?;
             if v.len() != dim {
                 return Err(DatasetError::BadFrame(format!(
                     "'{key}' has {} values, expected {dim}",
                     v.len()
                 )));
             }
+            vectors.insert(key, v);
         }
-        self.frames.push(frame);
+        if self.pending.is_none() {
+            self.pending = Some(self.start_episode()?);
+        }
+        let pending = self.pending.as_mut().expect("started above");
+        match &mut pending.images {
+            PendingImages::Streaming(stream) => {
+                let images =
+                    self.spec.cameras.iter().map(|c| frame.images.remove(c).expect("checked")).collect();
+                if let Err(e) = stream.push(images) {
+                    self.pending = None; // the images are lost with the stream
+                    return Err(e);
+                }
+            }
+            PendingImages::None => {}
+            PendingImages::Streamed(_) => {
+                return Err(DatasetError::BadFrame(
+                    "the episode's commit failed and waits for a retry (finish_episode) or a discard".into(),
+                ))
+            }
+        }
+        pending.vectors.push(vectors);
         Ok(())
     }
 
-    /// Drops the frames of the episode being recorded (a failed or redone episode).
-    pub fn discard_episode(&mut self) {
-        self.frames.clear();
+    /// The streams of the next episode's images.
+    fn start_episode(&self) -> Result<Pending, DatasetError> {
+        let episode_index = self.episodes.len() as u64;
+        let data_file = (episode_index / CHUNKS_SIZE, episode_index % CHUNKS_SIZE);
+        let images = if self.spec.cameras.is_empty() {
+            PendingImages::None
+        } else {
+            let sink = if self.spec.video {
+                let paths = self
+                    .spec
+                    .cameras
+                    .iter()
+                    .map(|c| self.root.join(video_file(&format!("observation.images.{c}"), data_file)))
+                    .collect();
+                crate::spool::Sink::Videos(paths, self.spec.fps)
+            } else {
+                let name = format!(".spool-{episode_index:06}.tmp{}", std::process::id());
+                crate::spool::Sink::Spool(self.root.join("data").join(name))
+            };
+            PendingImages::Streaming(crate::spool::ImageStream::start(
+                self.spec.cameras.len(),
+                self.spec.image_size,
+                sink,
+            )?)
+        };
+        Ok(Pending { vectors: vec![], images })
     }
 
-    /// Commits the episode being recorded under `task`; returns its index.
-    pub fn finish_episode(&mut self, task: &str, seed: Option<u64>) -> Result<u64, DatasetError> {
-        if self.frames.is_empty() {
-            return Err(DatasetError::BadFrame("an episode needs at least one frame".into()));
+    /// Frames of the episode being recorded.
+    pub fn pending_frames(&self) -> usize {
+        self.pending.as_ref().map_or(0, |p| p.vectors.len())
+    }
+
+    /// Replaces one vector feature of a recorded, uncommitted frame: what is known only at
+    /// the end of an episode (teleoperation's gaze, synchronised at save).
+    pub fn set_pending_vector(
+        &mut self,
+        frame: usize,
+        key: &str,
+        values: &[f32],
+    ) -> Result<(), DatasetError> {
+        let row =
+            self.pending.as_mut().and_then(|p| p.vectors.get_mut(frame)).ok_or_else(|| {
+                DatasetError::BadFrame(format!("no recorded frame {frame} to set '{key}' of"))
+            })?;
+        let slot =
+            row.get_mut(key).ok_or_else(|| DatasetError::BadFrame(format!("no vector feature '{key}'")))?;
+        if slot.len() != values.len() {
+            return Err(DatasetError::BadFrame(format!(
+                "'{key}' has {} values, got {}",
+                slot.len(),
+                values.len()
+            )));
         }
+        slot.copy_from_slice(values);
+        Ok(())
+    }
+
+    /// Drops the episode being recorded (a failed or redone episode), its streamed images too.
+    pub fn discard_episode(&mut self) {
+        self.pending = None;
+    }
+
+    /// Commits the episode being recorded under `task`; returns its index. When writing fails
+    /// after the images were streamed out (a full disk), the episode stays pending: free the
+    /// space and call this again, or discard it.
+    pub fn finish_episode(&mut self, task: &str, seed: Option<u64>) -> Result<u64, DatasetError> {
+        let Some(pending) = self.pending.as_mut().filter(|p| !p.vectors.is_empty()) else {
+            return Err(DatasetError::BadFrame("an episode needs at least one frame".into()));
+        };
+        if let PendingImages::Streaming(_) = pending.images {
+            let PendingImages::Streaming(stream) =
+                std::mem::replace(&mut pending.images, PendingImages::None)
+            else {
+                unreachable!()
+            };
+            match stream.commit() {
+                Ok(streamed) => pending.images = PendingImages::Streamed(streamed),
+                Err(e) => {
+                    self.pending = None; // what was streamed is gone
+                    return Err(e);
+                }
+            }
+        }
+        let pending = self.pending.as_ref().expect("checked above");
         let episode_index = self.episodes.len() as u64;
         // A new task is only recorded once the episode's files are written (no phantom tasks).
         let known_task = self.tasks.iter().position(|t| t == task);
         let task_index = known_task.unwrap_or(self.tasks.len()) as i64;
         let from = self.total_frames();
-        let length = self.frames.len() as u64;
+        let length = pending.vectors.len() as u64;
         let data_file = (episode_index / CHUNKS_SIZE, episode_index % CHUNKS_SIZE);
-        let (batch, stats) = self.episode_batch(episode_index, task_index, from)?;
+        let path = self.root.join(self.spec.format.data_file(episode_index, data_file));
+        let stats = self.write_episode_parquet(&path, pending, episode_index, task_index, from)?;
         let mut videos = BTreeMap::new();
         if self.spec.video {
             let span = (0.0, length as f64 / self.spec.fps as f64);
             for cam in &self.spec.cameras {
-                let key = format!("observation.images.{cam}");
-                let frames: Vec<&Image> = self.frames.iter().map(|f| &f.images[cam]).collect();
-                crate::video::encode(&frames, self.spec.fps, &self.root.join(video_file(&key, data_file)))?;
-                videos.insert(key, VideoRef { file: data_file, span_s: span });
+                videos
+                    .insert(format!("observation.images.{cam}"), VideoRef { file: data_file, span_s: span });
             }
         }
-        let path = self.root.join(self.spec.format.data_file(episode_index, data_file));
-        write_parquet(&path, &batch)?;
         if known_task.is_none() {
             self.tasks.push(task.to_string());
         }
@@ -383,7 +519,7 @@ impl DatasetWriter {
             videos,
             seed,
         });
-        self.frames.clear();
+        self.pending = None; // removes the spool
         self.write_meta()?;
         Ok(episode_index)
     }
@@ -404,7 +540,7 @@ impl DatasetWriter {
                 message: format!("it holds {:?}, the dataset it joins {:?}", source.spec(), self.spec),
             });
         }
-        if !self.frames.is_empty() {
+        if self.pending_frames() > 0 {
             return Err(DatasetError::BadFrame(
                 "finish the episode being recorded before appending another".into(),
             ));
@@ -480,81 +616,107 @@ impl DatasetWriter {
         Ok(episode_index)
     }
 
-    fn episode_batch(
+    /// Writes the pending episode's parquet file in row groups of [`rows_per_group`] (images
+    /// read back from the spool group by group); returns the episode's per-feature statistics.
+    fn write_episode_parquet(
         &self,
+        path: &Path,
+        pending: &Pending,
         episode_index: u64,
         task_index: i64,
         from: u64,
-    ) -> Result<(RecordBatch, BTreeMap<String, FeatureStats>), DatasetError> {
-        let n = self.frames.len();
+    ) -> Result<BTreeMap<String, FeatureStats>, DatasetError> {
+        let n = pending.vectors.len();
+        let streamed = match &pending.images {
+            PendingImages::Streamed(s) => Some(s),
+            _ => None,
+        };
         let mut fields = Vec::new();
-        let mut columns: Vec<ArrayRef> = Vec::new();
         let mut stats = BTreeMap::new();
-        for cam in &self.spec.cameras {
-            let mut acc = StatsAccumulator::new(3);
-            let mut pngs = Vec::with_capacity(n);
-            for f in &self.frames {
-                let img = &f.images[cam];
-                image_stats(img, &mut acc);
-                if !self.spec.video {
-                    pngs.push(img.encode_png());
-                }
-            }
-            let key = format!("observation.images.{cam}");
-            stats.insert(key.clone(), acc.finish());
-            if self.spec.video {
-                continue; // the frames go into the episode's MP4, not the parquet
-            }
-            let bytes = BinaryArray::from_iter_values(pngs.iter().map(|p| p.as_slice()));
-            let paths = StringArray::from(vec![None::<&str>; n]);
-            let img_fields = image_struct_fields();
-            let arr = StructArray::try_new(img_fields.clone(), vec![Arc::new(bytes), Arc::new(paths)], None)
-                .map_err(|e| DatasetError::BadFrame(e.to_string()))?;
-            fields.push(Field::new(key, DataType::Struct(img_fields), true));
-            columns.push(Arc::new(arr));
+        if let Some(s) = streamed.filter(|s| s.frames != n) {
+            return Err(DatasetError::BadFrame(format!(
+                "{} frames of images for {n} frames of vectors",
+                s.frames
+            )));
         }
+        for (c, cam) in self.spec.cameras.iter().enumerate() {
+            let key = format!("observation.images.{cam}");
+            let streamed = streamed.expect("a spec with cameras streams its images");
+            stats.insert(key.clone(), streamed.stats[c].clone());
+            if !self.spec.video {
+                fields.push(Field::new(key, DataType::Struct(image_struct_fields()), true));
+            }
+        }
+        let item = Arc::new(Field::new("item", DataType::Float32, true));
         for (key, dim, _) in vector_features(&self.spec) {
             let mut acc = StatsAccumulator::new(dim);
-            let mut values = Vec::with_capacity(n * dim);
-            for f in &self.frames {
-                let v = &f.vectors[key];
-                acc.push(&v.iter().map(|x| *x as f64).collect::<Vec<_>>());
-                values.extend_from_slice(v);
+            for row in &pending.vectors {
+                acc.push(&row[key].iter().map(|x| *x as f64).collect::<Vec<_>>());
             }
             stats.insert(key.to_string(), acc.finish());
-            let item = Arc::new(Field::new("item", DataType::Float32, true));
-            let arr = FixedSizeListArray::try_new(
-                item.clone(),
-                dim as i32,
-                Arc::new(Float32Array::from(values)),
-                None,
-            )
-            .map_err(|e| DatasetError::BadFrame(e.to_string()))?;
-            fields.push(Field::new(key, DataType::FixedSizeList(item, dim as i32), true));
-            columns.push(Arc::new(arr));
+            fields.push(Field::new(key, DataType::FixedSizeList(item.clone(), dim as i32), true));
         }
         let fps = self.spec.fps as f64;
-        let timestamps: Vec<f32> = (0..n).map(|i| (i as f64 / fps) as f32).collect();
-        let scalar_i64: [(&str, Vec<i64>); 4] = [
-            ("frame_index", (0..n as i64).collect()),
-            ("episode_index", vec![episode_index as i64; n]),
-            ("index", (from as i64..from as i64 + n as i64).collect()),
-            ("task_index", vec![task_index; n]),
+        let timestamp = |i: usize| (i as f64 / fps) as f32;
+        let scalars: [(&str, fn(usize, u64, u64, i64) -> i64); 4] = [
+            ("frame_index", |i, _, _, _| i as i64),
+            ("episode_index", |_, e, _, _| e as i64),
+            ("index", |i, _, from, _| (from + i as u64) as i64),
+            ("task_index", |_, _, _, t| t),
         ];
-        stats.insert("timestamp".into(), scalar_stats(timestamps.iter().map(|t| *t as f64)));
+        stats.insert("timestamp".into(), scalar_stats((0..n).map(|i| timestamp(i) as f64)));
         fields.push(Field::new("timestamp", DataType::Float32, true));
-        columns.push(Arc::new(Float32Array::from(timestamps)));
-        for (key, values) in scalar_i64 {
-            stats.insert(key.into(), scalar_stats(values.iter().map(|v| *v as f64)));
+        for (key, value) in scalars {
+            stats.insert(
+                key.into(),
+                scalar_stats((0..n).map(|i| value(i, episode_index, from, task_index) as f64)),
+            );
             fields.push(Field::new(key, DataType::Int64, true));
-            columns.push(Arc::new(Int64Array::from(values)));
         }
         let mut metadata = HashMap::new();
         metadata.insert("huggingface".to_string(), self.huggingface_metadata().to_string());
         let schema = Arc::new(Schema::new(fields).with_metadata(metadata));
-        let batch =
-            RecordBatch::try_new(schema, columns).map_err(|e| DatasetError::BadFrame(e.to_string()))?;
-        Ok((batch, stats))
+        let bad = |e: arrow_schema::ArrowError| DatasetError::BadFrame(e.to_string());
+        let spool = streamed.and_then(|s| s.spool.as_ref());
+        let rows = rows_per_group(spool.map_or(0, |s| s.bytes() / n as u64), self.row_group_image_bytes);
+        let batch = |a: usize| -> Result<RecordBatch, DatasetError> {
+            let b = (a + rows).min(n);
+            let mut columns: Vec<ArrayRef> = Vec::new();
+            if let Some(spool) = spool {
+                for pngs in spool.read(a, b)? {
+                    let bytes = BinaryArray::from_iter_values(pngs.iter().map(|p| p.as_slice()));
+                    let paths = StringArray::from(vec![None::<&str>; b - a]);
+                    let arr = StructArray::try_new(
+                        image_struct_fields(),
+                        vec![Arc::new(bytes), Arc::new(paths)],
+                        None,
+                    )
+                    .map_err(bad)?;
+                    columns.push(Arc::new(arr));
+                }
+            }
+            for (key, dim, _) in vector_features(&self.spec) {
+                let values: Vec<f32> =
+                    pending.vectors[a..b].iter().flat_map(|row| row[key].iter().copied()).collect();
+                let arr = FixedSizeListArray::try_new(
+                    item.clone(),
+                    dim as i32,
+                    Arc::new(Float32Array::from(values)),
+                    None,
+                )
+                .map_err(bad)?;
+                columns.push(Arc::new(arr));
+            }
+            columns.push(Arc::new(Float32Array::from((a..b).map(timestamp).collect::<Vec<_>>())));
+            for (_, value) in scalars {
+                columns.push(Arc::new(Int64Array::from(
+                    (a..b).map(|i| value(i, episode_index, from, task_index)).collect::<Vec<_>>(),
+                )));
+            }
+            RecordBatch::try_new(schema.clone(), columns).map_err(bad)
+        };
+        write_parquet_streamed(path, schema.clone(), (0..n).step_by(rows).map(batch))?;
+        Ok(stats)
     }
 
     /// Datasets' `features` schema for the parquet files (lets v2.1 readers type the columns).
@@ -701,7 +863,7 @@ impl DatasetWriter {
 }
 
 /// Image statistics over every 4th pixel in each direction, channels in [0, 1].
-fn image_stats(img: &Image, acc: &mut StatsAccumulator) {
+pub(crate) fn image_stats(img: &Image, acc: &mut StatsAccumulator) {
     for y in (0..img.height).step_by(4) {
         for x in (0..img.width).step_by(4) {
             let p = img.pixel(x, y);
@@ -858,6 +1020,49 @@ fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<(), DatasetError> {
     write_parquet_batches(path, std::slice::from_ref(batch))
 }
 
+/// Writes record batches as they come (one row group each, so that only one is in memory) into
+/// one parquet file, through a temporary file that a failure removes at once.
+fn write_parquet_streamed(
+    path: &Path,
+    schema: Arc<Schema>,
+    batches: impl Iterator<Item = Result<RecordBatch, DatasetError>>,
+) -> Result<(), DatasetError> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let io = |action, p: &Path, e| file_err(p, fovea_sim::SimError::io(action, p, e));
+    std::fs::create_dir_all(dir).map_err(|e| io("creating", dir, e))?;
+    let name = path.file_name().unwrap_or_default().to_string_lossy().to_string();
+    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    let written = (|| {
+        let file = std::fs::File::create(&tmp).map_err(|e| io("writing", path, e))?;
+        let props = WriterProperties::builder().set_compression(Compression::SNAPPY).build();
+        let mut writer = ArrowWriter::try_new(std::io::BufWriter::new(file), schema, Some(props))
+            .map_err(|e| file_err(path, e))?;
+        for batch in batches {
+            writer.write(&batch?).map_err(|e| parquet_err(path, e))?;
+            writer.flush().map_err(|e| parquet_err(path, e))?;
+        }
+        let file = writer.into_inner().map_err(|e| parquet_err(path, e))?;
+        let file = file.into_inner().map_err(|e| io("writing", path, e.into_error()))?;
+        file.sync_data().map_err(|e| io("writing", path, e))?;
+        std::fs::rename(&tmp, path).map_err(|e| io("renaming into", path, e))
+    })();
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
+}
+
+/// A parquet error, with the free space when it is an I/O error of a full disk.
+fn parquet_err(path: &Path, e: parquet::errors::ParquetError) -> DatasetError {
+    match e {
+        parquet::errors::ParquetError::External(inner) => match inner.downcast::<std::io::Error>() {
+            Ok(io) => file_err(path, fovea_sim::SimError::io("writing", path, *io)),
+            Err(other) => file_err(path, other),
+        },
+        other => file_err(path, other),
+    }
+}
+
 /// Writes record batches of one schema as one parquet file, atomically.
 fn write_parquet_batches(path: &Path, batches: &[RecordBatch]) -> Result<(), DatasetError> {
     let first = batches.first().ok_or_else(|| file_err(path, "nothing to write"))?;
@@ -973,4 +1178,17 @@ pub(crate) fn episode_stats(batch: &RecordBatch, row: usize) -> BTreeMap<String,
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::rows_per_group;
+
+    #[test]
+    fn row_groups_hold_about_the_target_bytes() {
+        // 4 MiB of 100 kB rows: 41 rows.
+        assert_eq!(rows_per_group(100_000, 4 << 20), 41);
+        assert_eq!(rows_per_group(10 << 20, 4 << 20), 1, "a huge row is a group of its own");
+        assert_eq!(rows_per_group(0, 4 << 20), 1024, "no images: the cap");
+    }
 }

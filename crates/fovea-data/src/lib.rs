@@ -21,6 +21,7 @@ pub mod merge;
 pub mod reader;
 pub mod recorder;
 pub mod shard;
+pub mod spool;
 pub mod stats;
 pub mod video;
 pub mod windows;

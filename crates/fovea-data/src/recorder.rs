@@ -95,6 +95,21 @@ impl Recorder {
         self.writer.discard_episode();
     }
 
+    /// Frames of the current episode.
+    pub fn pending_frames(&self) -> usize {
+        self.writer.pending_frames()
+    }
+
+    /// Replaces a vector feature of a frame of the current episode (gaze known at save).
+    pub fn set_pending_vector(
+        &mut self,
+        frame: usize,
+        key: &str,
+        values: &[f32],
+    ) -> Result<(), DatasetError> {
+        self.writer.set_pending_vector(frame, key, values)
+    }
+
     /// The writer (episodes, totals).
     pub fn writer(&self) -> &DatasetWriter {
         &self.writer

@@ -5,8 +5,8 @@
 use crate::lerobot::DatasetError;
 use fovea_sim::Image;
 use std::io::{Read, Write};
-use std::path::Path;
-use std::process::{Command, Stdio};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
 
 /// Codec name recorded in info.json.
 pub const CODEC: &str = "av1";
@@ -25,55 +25,111 @@ pub fn encode(frames: &[&Image], fps: u32, path: &Path) -> Result<(), DatasetErr
 
 /// Encodes `frames` at the frame rate `numerator / denominator` per second (a policy's
 /// 25/3 Hz, say) into an MP4 at `path`, written atomically.
-pub fn encode_at_rate(
-    frames: &[&Image],
-    (numerator, denominator): (u32, u32),
-    path: &Path,
-) -> Result<(), DatasetError> {
+pub fn encode_at_rate(frames: &[&Image], rate: (u32, u32), path: &Path) -> Result<(), DatasetError> {
     let Some(first) = frames.first() else { return Ok(()) };
-    let dir = path.parent().unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(|e| ffmpeg_error(path, "creating the folder", e))?;
-    let tmp = dir.join(format!(
-        ".{}.tmp{}.mp4",
-        path.file_name().unwrap_or_default().to_string_lossy(),
-        std::process::id()
-    ));
-    let size = format!("{}x{}", first.width, first.height);
-    let mut child = Command::new("ffmpeg")
-        .args([
-            "-v",
-            "error",
-            "-y",
-            "-f",
-            "rawvideo",
-            "-pix_fmt",
-            "rgb24",
-            "-s",
-            &size,
-            "-r",
-            &format!("{numerator}/{denominator}"),
-            "-i",
-            "-",
-        ])
-        .args(["-c:v", "libsvtav1", "-crf", "30", "-g", "2", "-pix_fmt", "yuv420p"])
-        .arg(&tmp)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .map_err(|e| ffmpeg_error(path, "starting ffmpeg", e))?;
-    let mut piped = Ok(());
-    if let Some(stdin) = child.stdin.as_mut() {
-        piped = frames.iter().try_for_each(|f| stdin.write_all(&f.rgb));
+    let mut encoder = VideoEncoder::start(path, (first.width, first.height), rate)?;
+    for f in frames {
+        encoder.push(f)?;
     }
-    drop(child.stdin.take());
-    // Wait even when piping failed: ffmpeg's own message says why it stopped reading.
-    let out = child.wait_with_output().map_err(|e| ffmpeg_error(path, "waiting for ffmpeg", e))?;
-    if !out.status.success() || piped.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(ffmpeg_error(path, "ffmpeg failed", String::from_utf8_lossy(&out.stderr).trim()));
+    encoder.finish()
+}
+
+/// An MP4 encoded frame by frame as the frames arrive (`push`), into a temporary file that
+/// `finish` moves to its path; dropped unfinished, it stops ffmpeg and removes the file.
+pub struct VideoEncoder {
+    child: Option<Child>,
+    tmp: PathBuf,
+    path: PathBuf,
+    size: (u32, u32),
+}
+
+impl VideoEncoder {
+    /// Starts ffmpeg for frames of `(width, height)` at `numerator / denominator` per second.
+    pub fn start(
+        path: &Path,
+        (width, height): (u32, u32),
+        (numerator, denominator): (u32, u32),
+    ) -> Result<Self, DatasetError> {
+        let dir = path.parent().unwrap_or(Path::new("."));
+        std::fs::create_dir_all(dir).map_err(|e| ffmpeg_error(path, "creating the folder", e))?;
+        let tmp = dir.join(format!(
+            ".{}.tmp{}.mp4",
+            path.file_name().unwrap_or_default().to_string_lossy(),
+            std::process::id()
+        ));
+        let child = Command::new("ffmpeg")
+            .args(["-v", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s"])
+            .arg(format!("{width}x{height}"))
+            .arg("-r")
+            .arg(format!("{numerator}/{denominator}"))
+            .args(["-i", "-"])
+            .args(["-c:v", "libsvtav1", "-crf", "30", "-g", "2", "-pix_fmt", "yuv420p"])
+            .arg(&tmp)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|e| ffmpeg_error(path, "starting ffmpeg", e))?;
+        Ok(VideoEncoder { child: Some(child), tmp, path: path.to_path_buf(), size: (width, height) })
     }
-    std::fs::rename(&tmp, path).map_err(|e| ffmpeg_error(path, "renaming the video into place", e))
+
+    /// Sends one frame to the encoder.
+    pub fn push(&mut self, frame: &Image) -> Result<(), DatasetError> {
+        if (frame.width, frame.height) != self.size {
+            return Err(ffmpeg_error(
+                &self.path,
+                "a frame of another size",
+                format!("{}x{} in a {}x{} video", frame.width, frame.height, self.size.0, self.size.1),
+            ));
+        }
+        let written = match self.child.as_mut().and_then(|c| c.stdin.as_mut()) {
+            Some(stdin) => stdin.write_all(&frame.rgb),
+            None => Err(std::io::Error::other("the encoder was stopped")),
+        };
+        // ffmpeg stopped reading: its own message says why.
+        written.map_err(|_| self.stop())
+    }
+
+    /// Waits for ffmpeg and moves the video into place.
+    pub fn finish(mut self) -> Result<(), DatasetError> {
+        let mut child = self.child.take().expect("finish runs once");
+        drop(child.stdin.take());
+        let out = child.wait_with_output().map_err(|e| ffmpeg_error(&self.path, "waiting for ffmpeg", e))?;
+        if !out.status.success() {
+            let _ = std::fs::remove_file(&self.tmp);
+            return Err(ffmpeg_error(
+                &self.path,
+                "ffmpeg failed",
+                String::from_utf8_lossy(&out.stderr).trim(),
+            ));
+        }
+        std::fs::rename(&self.tmp, &self.path).map_err(|e| {
+            let _ = std::fs::remove_file(&self.tmp);
+            ffmpeg_error(&self.path, "renaming the video into place", e)
+        })
+    }
+
+    /// Stops ffmpeg after a failed write, removes the temporary file, and says what ffmpeg said.
+    fn stop(&mut self) -> DatasetError {
+        let said = self.child.take().map(|mut c| {
+            drop(c.stdin.take());
+            c.wait_with_output()
+                .map(|o| String::from_utf8_lossy(&o.stderr).trim().to_string())
+                .unwrap_or_default()
+        });
+        let _ = std::fs::remove_file(&self.tmp);
+        ffmpeg_error(&self.path, "ffmpeg failed", said.unwrap_or_default())
+    }
+}
+
+impl Drop for VideoEncoder {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
 }
 
 /// Decodes `frames` frames of `width`×`height` starting at `from_s` seconds.

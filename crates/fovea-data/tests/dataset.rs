@@ -369,3 +369,65 @@ fn camera_order_does_not_matter_and_seeds_are_kept() {
     assert_eq!(d.spec().cameras, vec![Camera::ZedLeft, Camera::Overhead]);
     assert_eq!(d.episodes.iter().map(|e| e.seed).collect::<Vec<_>>(), vec![Some(40), Some(41)]);
 }
+
+/// The `.spool-*` files of the dataset's data folder.
+fn spools(root: &std::path::Path) -> Vec<String> {
+    std::fs::read_dir(root.join("data"))
+        .map(|entries| {
+            entries
+                .flatten()
+                .map(|e| e.file_name().to_string_lossy().to_string())
+                .filter(|n| n.starts_with(".spool-"))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+#[test]
+fn frames_stream_out_of_memory_and_a_long_episode_spans_row_groups() {
+    let root = tempdir("stream");
+    // Row groups of about 1 kB of images (a few 8×6 PNGs): the commit writes many.
+    let mut w = DatasetWriter::open_or_create(&root, spec()).unwrap().with_row_group_image_bytes(1000);
+    // Images go to a spool file as they arrive; a discarded episode takes it away.
+    for i in 0..10 {
+        w.add_frame(frame(0, i)).unwrap();
+    }
+    assert_eq!(w.pending_frames(), 10);
+    let spooled = spools(&root);
+    assert_eq!(spooled.len(), 1, "{spooled:?}");
+    w.discard_episode();
+    assert!(spools(&root).is_empty(), "a discarded episode leaves no spool");
+    assert_eq!(w.pending_frames(), 0);
+
+    // 150 frames, gaze set after the fact.
+    for i in 0..150 {
+        w.add_frame(frame(0, i)).unwrap();
+    }
+    w.set_pending_vector(149, "left_eye", &[0.25, -0.5]).unwrap();
+    assert!(w.set_pending_vector(150, "left_eye", &[0.0, 0.0]).is_err(), "no frame 150");
+    assert!(w.set_pending_vector(3, "left_eye", &[0.0]).is_err(), "two values");
+    assert!(w.set_pending_vector(3, "gaze", &[0.0, 0.0]).is_err(), "no such feature");
+    w.finish_episode("thread the needle", Some(4)).unwrap();
+    assert!(spools(&root).is_empty(), "a committed episode's spool is removed");
+    let d = Dataset::open(&root).unwrap();
+    assert!(d.validate().is_empty(), "{:?}", d.validate());
+    let frames = d.read_frames(0).unwrap();
+    assert_eq!(frames.len(), 150);
+    for i in [0, 63, 64, 127, 128, 148] {
+        assert_eq!(frames[i], frame(0, i), "frame {i} across the row groups");
+    }
+    assert_eq!(frames[149].vectors["left_eye"], vec![0.25, -0.5]);
+    assert_eq!(frames[149].images, frame(0, 149).images);
+    let groups = parquet::file::reader::FileReader::metadata(
+        &parquet::file::serialized_reader::SerializedFileReader::new(
+            std::fs::File::open(root.join("data/chunk-000/file-000.parquet")).unwrap(),
+        )
+        .unwrap(),
+    )
+    .num_row_groups();
+    assert!(groups > 10, "written a few rows at a time: {groups} row groups");
+    // Image statistics accumulated while streaming equal the ones of the whole episode.
+    let s = &d.episodes[0].stats["observation.images.zed_cam_left"];
+    assert_eq!(s.count, 150 * 2 * 2, "every 4th pixel of an 8×6 image: 2×2 samples a frame");
+    let _ = std::fs::remove_dir_all(&root);
+}

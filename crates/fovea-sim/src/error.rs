@@ -95,7 +95,7 @@ fn free_space_note(free: Option<u64>) -> String {
 
 impl SimError {
     /// Wraps an I/O error with the file it concerns (and, when the disk is full, the space left).
-    pub(crate) fn io(action: &'static str, path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+    pub fn io(action: &'static str, path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         let path = path.into();
         let full =
             source.kind() == std::io::ErrorKind::StorageFull || source.raw_os_error() == Some(libc::ENOSPC);

@@ -122,13 +122,6 @@ pub struct TeleopEpisode {
     pub wall_s: f64,
 }
 
-struct RecordedFrame {
-    frame_id: u32,
-    observation: Observation,
-    action: [f32; fovea_sim::robot::ACTION_DIM],
-    ee_poses: [[f32; 16]; 3],
-}
-
 /// What a tick or a message asks the server to send.
 pub type Outbox = Vec<ServerMessage>;
 
@@ -148,7 +141,9 @@ pub struct Session {
     /// Id under which `observation` was last sent.
     frame_id: Option<u32>,
     control: Option<Control>,
-    recorded: Vec<RecordedFrame>,
+    /// Frame ids of the recorded frames; the frames themselves are in the recorder, their
+    /// images already out of memory (fovea_data::spool), their gaze set at save.
+    recorded: Vec<u32>,
     gaze: [Vec<GazeSample>; 2],
     round_trips: RoundTrips,
     out_of_sync: [bool; 2],
@@ -282,6 +277,7 @@ impl Session {
         self.jpeg = None;
         self.state = EpisodeState::Waiting;
         self.recorded.clear();
+        self.writer.discard_episode();
         self.gaze = [Vec::new(), Vec::new()];
         self.round_trips.take_episode();
         self.out_of_sync_frames = 0;
@@ -327,7 +323,7 @@ impl Session {
             (EpisodeState::Waiting | EpisodeState::Paused, true) => {
                 // Samples for frames shown before engaging label nothing that will be recorded.
                 if let Some(now) = self.frame_id {
-                    let first = self.recorded.first().map_or(now, |f| f.frame_id) as u64;
+                    let first = self.recorded.first().map_or(now, |f| *f) as u64;
                     for g in &mut self.gaze {
                         g.retain(|s| s.frame_id >= first);
                     }
@@ -379,7 +375,14 @@ impl Session {
         ];
         let step = self.env.step(&action)?;
         let observation = std::mem::replace(&mut self.observation, step.observation);
-        self.recorded.push(RecordedFrame { frame_id, observation, action, ee_poses });
+        // Gaze is synchronised at save and set then.
+        let frame = Frame::recorded(observation, &action, [0.0; 2], [0.0; 2], &ee_poses);
+        if let Err(e) = self.writer.add_frame(frame) {
+            self.restart(self.seed + 1)?;
+            self.status = format!("recording failed ({e}): the episode is dropped; engage for a new one");
+            return Ok(());
+        }
+        self.recorded.push(frame_id);
         self.out_of_sync_frames += self.out_of_sync.iter().any(|b| *b) as usize;
         self.jpeg = None;
         self.reward = step.reward;
@@ -481,7 +484,7 @@ impl Session {
                 ),
             ));
         }
-        let ids: Vec<u64> = self.recorded.iter().map(|f| f.frame_id as u64).collect();
+        let ids: Vec<u64> = self.recorded.iter().map(|&f| f as u64).collect();
         let left = match synchronize(&self.gaze[0], &ids) {
             Ok(g) => g,
             Err(e) => return Ok(Self::refuse("no_gaze", format!("{e}; redo the episode"))),
@@ -496,26 +499,31 @@ impl Session {
             ids.iter().filter(|id| known.contains(id)).count()
         };
         let frames = self.recorded.len();
-        for (f, (l, r)) in self.recorded.iter().zip(left.into_iter().zip(right)) {
-            let frame = Frame::recorded(f.observation.clone(), &f.action, l, r, &f.ee_poses);
-            if let Err(e) = self.writer.add_frame(frame) {
-                self.writer.discard_episode();
-                return Ok(Self::refuse(
-                    "internal",
-                    format!("the episode could not be stored ({e}); save again or redo"),
-                ));
+        for (k, (l, r)) in left.into_iter().zip(right).enumerate() {
+            let set = self
+                .writer
+                .set_pending_vector(k, "left_eye", &l)
+                .and_then(|()| self.writer.set_pending_vector(k, "right_eye", &r));
+            if let Err(e) = set {
+                return Ok(Self::refuse("internal", format!("the gaze could not be stored ({e}); redo")));
             }
         }
         let episode_index = match self.writer.finish_episode(self.seed) {
             Ok(i) => i,
-            Err(e) => {
-                // The writer rolls a half-written episode back; the recording is still here.
-                self.writer.discard_episode();
+            // The writer rolls a half-written episode back and keeps it pending when its
+            // images are safe (a full disk while writing the parquet): then it can be saved again.
+            Err(e) if self.writer.pending_frames() == frames => {
                 return Ok(Self::refuse(
                     "internal",
                     format!(
                         "writing the episode failed ({e}); free the disk or fix the folder, then save again"
                     ),
+                ));
+            }
+            Err(e) => {
+                return Ok(Self::refuse(
+                    "internal",
+                    format!("the episode is lost ({e}); free the disk, then redo"),
                 ));
             }
         };

@@ -34,6 +34,33 @@ pub enum DatasetCommand {
     /// Times the training-sample loader: decode once into the uint8 cache, then assemble
     /// shuffled batches of windows (history at a stride of 3 frames, 16 actions at stride 3).
     BenchLoader(BenchLoaderArgs),
+    /// Measures the recorder's resident memory over one long episode (frames streamed out of
+    /// memory as they arrive): RSS before, at its peak while recording, and after the commit,
+    /// next to what keeping the episode's raw frames in memory would hold.
+    BenchRecording(BenchRecordingArgs),
+}
+
+/// Arguments of `fovea dataset bench-recording`.
+#[derive(Args)]
+pub struct BenchRecordingArgs {
+    /// Frames of the episode (1500 = a 60 s teleoperated episode at 25 Hz).
+    #[arg(long, default_value_t = 1500)]
+    frames: usize,
+    /// Image width, pixels.
+    #[arg(long, default_value_t = 320)]
+    width: u32,
+    /// Image height, pixels.
+    #[arg(long, default_value_t = 240)]
+    height: u32,
+    /// Store AV1 video instead of PNG.
+    #[arg(long)]
+    video: bool,
+    /// Scratch dataset folder (removed afterwards).
+    #[arg(long, default_value = "out/bench-recording")]
+    out: PathBuf,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `fovea dataset bench-loader`.
@@ -180,6 +207,7 @@ pub fn run(cmd: DatasetCommand) -> Result<()> {
         }
         DatasetCommand::Show(a) => show(&a),
         DatasetCommand::BenchLoader(a) => bench_loader(&a),
+        DatasetCommand::BenchRecording(a) => bench_recording(&a),
         DatasetCommand::Replay(a) => replay(&a),
         DatasetCommand::Validate(a) => {
             let d = Dataset::open(&a.path)?;
@@ -209,6 +237,96 @@ pub fn run(cmd: DatasetCommand) -> Result<()> {
             bail!("{} problem(s) in {}", problems.len(), a.path.display())
         }
     }
+}
+
+fn bench_recording(a: &BenchRecordingArgs) -> Result<()> {
+    use fovea_data::recorder::{Recorder, RecordingConfig};
+    use fovea_policy::memory::{current_rss_bytes, peak_rss_bytes};
+    use fovea_sim::{Env, EnvConfig, Task, Variant};
+    if a.out.exists() {
+        std::fs::remove_dir_all(&a.out)?;
+    }
+    let cameras = vec![Camera::ZedLeft, Camera::ZedRight];
+    let mut env = Env::new(EnvConfig {
+        cameras: cameras.clone(),
+        image_width: a.width,
+        image_height: a.height,
+        ..Default::default()
+    })?;
+    let first = env.reset(0, Variant::InDistribution)?;
+    let config = RecordingConfig {
+        task: Task::THREAD_NEEDLE,
+        cameras: cameras.clone(),
+        image_size: (a.width, a.height),
+        format: fovea_data::lerobot::DatasetFormat::V3_0,
+        video: a.video,
+        action_noise: None,
+    };
+    let mut recorder = Recorder::open(&a.out, &config, Some(0))?;
+    let mb = |b: u64| b as f64 / 1048576.0;
+    let before = current_rss_bytes();
+    let mut peak = before;
+    let t = std::time::Instant::now();
+    for i in 0..a.frames {
+        // The rendered scene, shifted a column a frame: realistic content, never twice the same.
+        let mut observation = first.clone();
+        for img in observation.images.values_mut() {
+            let row = (img.width * 3) as usize;
+            for line in img.rgb.chunks_mut(row) {
+                line.rotate_left((i * 3) % row);
+            }
+        }
+        let frame = fovea_data::lerobot::Frame::recorded(
+            observation,
+            &first.state,
+            [0.0; 2],
+            [0.0; 2],
+            &[[0.0; 16]; 3],
+        );
+        recorder.add_frame(frame)?;
+        if i % 50 == 0 {
+            peak = peak.max(current_rss_bytes());
+        }
+    }
+    let recorded_s = t.elapsed().as_secs_f64();
+    peak = peak.max(current_rss_bytes());
+    recorder.finish_episode(0)?;
+    let after = current_rss_bytes();
+    // The kernel's high-water mark covers the commit too (it can only overstate the growth).
+    let peak = peak.max(peak_rss_bytes());
+    let total_s = t.elapsed().as_secs_f64();
+    let raw = (a.frames * cameras.len()) as u64 * (a.width * a.height * 3) as u64;
+    let problems = Dataset::open(&a.out)?.validate();
+    std::fs::remove_dir_all(&a.out)?;
+    if !problems.is_empty() {
+        bail!("the benchmark's dataset is invalid: {}", problems.join("; "));
+    }
+    if a.json {
+        println!(
+            "{}",
+            serde_json::json!({"frames": a.frames, "width": a.width, "height": a.height, "cameras": cameras.len(),
+                "video": a.video, "rss_before_mb": mb(before), "rss_peak_mb": mb(peak), "rss_after_mb": mb(after),
+                "growth_mb": mb(peak.saturating_sub(before)), "raw_frames_mb": mb(raw),
+                "record_s": recorded_s, "total_s": total_s})
+        );
+    } else {
+        println!(
+            "{} stereo frames at {}x{} ({}): RSS {:.0} MB before, {:.0} MB at the peak through the commit (+{:.1} MB), {:.0} MB after it",
+            a.frames,
+            a.width,
+            a.height,
+            if a.video { "AV1 video" } else { "PNG" },
+            mb(before),
+            mb(peak),
+            mb(peak.saturating_sub(before)),
+            mb(after)
+        );
+        println!(
+            "the episode's raw frames: {:.0} MB (what holding them until the commit would cost); recorded in {recorded_s:.1} s, committed after {total_s:.1} s",
+            mb(raw)
+        );
+    }
+    Ok(())
 }
 
 fn bench_loader(a: &BenchLoaderArgs) -> Result<()> {
