@@ -18,19 +18,11 @@ done
 fovea=$(scripts/build-release.sh)
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
+source bench/teleop-server.sh
 echo "machine: $(getconf _NPROCESSORS_ONLN) cores; $episodes bot episode(s) per size; server real-time at 25 Hz"
 for size in $sizes; do
   w=${size%x*}; h=${size#*x}
-  "$fovea" teleop serve --out "$work/d-$size" --port 0 --width "$w" --height "$h" --episodes "$episodes" \
-    > "$work/serve-$size.log" 2>&1 &
-  server=$!
-  port=""
-  for _ in $(seq 100); do
-    port=$(sed -n 's/^listening on .*:\([0-9]*\)$/\1/p' "$work/serve-$size.log")
-    [ -n "$port" ] && break
-    sleep 0.1
-  done
-  [ -n "$port" ] || { cat "$work/serve-$size.log"; exit 1; }
+  start_server "$work/serve-$size.log" --out "$work/d-$size" --width "$w" --height "$h" --episodes "$episodes"
   echo "== ${w}x${h} (both eyes per frame)"
   "$fovea" teleop bot --port "$port" --episodes "$episodes"
   wait "$server"

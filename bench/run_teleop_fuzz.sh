@@ -19,17 +19,9 @@ while [ $# -gt 0 ]; do
 done
 fovea=$(scripts/build-release.sh)
 work=$(mktemp -d)
-"$fovea" teleop serve --out "$work/d" --port 0 > "$work/serve.log" 2>&1 &
-server=$!
+source bench/teleop-server.sh
 trap 'kill "$server" 2>/dev/null || true; rm -rf "$work"' EXIT
-port=""
-for _ in $(seq 100); do
-  port=$(sed -n 's/^listening on .*:\([0-9]*\)$/\1/p' "$work/serve.log")
-  [ -n "$port" ] && break
-  sleep 0.1
-done
-[ -n "$port" ] || { cat "$work/serve.log"; exit 1; }
-rss() { echo "$(( $(ps -o rss= -p "$server") / 1024 )) MiB"; }
+start_server "$work/serve.log" --out "$work/d"
 echo "machine: $(getconf _NPROCESSORS_ONLN) cores; server real-time at 25 Hz, 320x240, loopback"
 echo "server RSS at start: $(rss)"
 echo "== bot episode before the flood"
