@@ -303,6 +303,7 @@ def main():
            "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}
     if dev.type == "cuda":
         out["cuda_peak_allocated_bytes"] = torch.cuda.max_memory_allocated()
+        out["cuda_process_bytes"] = cuda_process_bytes()
     if a.inference:
         model.eval()
         for nb in (1, 10):
@@ -318,6 +319,21 @@ def main():
                     lat.append(time.perf_counter() - t0)
             out[f"act_b{nb}_ms"] = 1000 * statistics.median(lat)
     print(json.dumps(out))
+
+
+def cuda_process_bytes():
+    """Device memory this process holds now, as nvidia-smi reports it (the CUDA context
+    included): the figure fovea's bench prints and the paper's Table 1 gives."""
+    import os
+    import subprocess
+    try:
+        text = subprocess.run(["nvidia-smi", "--query-compute-apps=pid,used_memory",
+                               "--format=csv,noheader,nounits"], capture_output=True, text=True).stdout
+    except OSError:
+        return 0
+    me = str(os.getpid())
+    return sum(int(used) for pid, used in (l.split(",") for l in text.strip().splitlines() if "," in l)
+               if pid.strip() == me) * 2**20
 
 
 if __name__ == "__main__":
