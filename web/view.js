@@ -20,6 +20,17 @@ function stageColour(s, max) {
 }
 
 window.fovea = { ready: false, errors: [], dots: {}, frame: 0, episode: null };
+window.addEventListener('unhandledrejection', (e) => window.fovea.errors.push(String(e.reason)));
+
+// Playback of the episode on display (one at a time, across episode switches), and which
+// episode load is the newest: a slower, older one draws nothing.
+let player = null;
+let episodeGeneration = 0;
+function stopPlaying() {
+  if (player) { clearTimeout(player); player = null; }
+  const b = document.getElementById('play');
+  if (b) b.textContent = 'play';
+}
 window.addEventListener('error', (e) => window.fovea.errors.push(String(e.message)));
 
 const el = (tag, attrs = {}, ...children) => {
@@ -104,7 +115,7 @@ async function showDataset(target) {
   for (const e of target.episodes) {
     const li = el('li', { 'data-episode': e.index }, `episode ${e.index} · ${e.length} frames` +
       (e.seed !== null && e.seed !== undefined ? ` · seed ${e.seed}` : ''));
-    li.onclick = () => loadEpisode(target, e.index);
+    li.onclick = () => loadEpisode(target, e.index).catch(showError);
     list.append(li);
   }
   side.replaceChildren(list);
@@ -115,10 +126,18 @@ async function showDataset(target) {
   window.fovea.ready = true;
 }
 
+function showError(e) {
+  window.fovea.errors.push(String(e));
+  document.getElementById('main').replaceChildren(el('p', { class: 'no' }, String(e)));
+}
+
 async function loadEpisode(target, index) {
+  stopPlaying();
+  const gen = ++episodeGeneration;
   window.fovea.ready = false;
   for (const li of document.querySelectorAll('#side li')) li.classList.toggle('on', li.dataset.episode == index);
   const ep = await getJson(`/api/episode/${index}`);
+  if (gen !== episodeGeneration) return;
   const main = document.getElementById('main');
   const frames = el('div', { class: 'frames' });
   const canvases = {};
@@ -162,14 +181,18 @@ async function loadEpisode(target, index) {
     img.src = `/api/episode/${index}/frame/${f}/${cam}.png`;
   });
   let shown = -1;
+  let asked = 0; // the newest setFrame: an older one that finishes later draws nothing
   async function setFrame(f) {
     f = Math.max(0, Math.min(ep.length - 1, f | 0));
+    const mine = ++asked;
     slider.value = f;
+    const loaded = await Promise.all(target.cameras.map((cam) => loadImage(cam, f)));
+    if (mine !== asked || gen !== episodeGeneration) return;
     label.textContent = `frame ${f} / ${ep.length - 1} · t = ${(f / ep.fps).toFixed(2)} s` +
       (ep.stages ? ` · stage ${ep.stages[f]}` : '');
     const drawn = {};
-    for (const cam of target.cameras) {
-      const img = await loadImage(cam, f);
+    for (const [k, cam] of target.cameras.entries()) {
+      const img = loaded[k];
       const c = canvases[cam], g = c.getContext('2d');
       g.drawImage(img, 0, 0);
       const eye = EYE_OF_CAMERA[cam];
@@ -189,12 +212,18 @@ async function loadEpisode(target, index) {
     shown = f;
     Object.assign(window.fovea, { episode: index, frame: f, dots: drawn, length: ep.length, stages: ep.stages });
   }
-  slider.oninput = () => setFrame(Number(slider.value));
-  let timer = null;
+  slider.oninput = () => setFrame(Number(slider.value)).catch(showError);
+  // Each frame is drawn before the next is asked for, at most at the recording's rate.
   play.onclick = () => {
-    if (timer) { clearInterval(timer); timer = null; play.textContent = 'play'; return; }
+    if (player) { stopPlaying(); return; }
     play.textContent = 'pause';
-    timer = setInterval(() => setFrame(shown + 1 >= ep.length ? 0 : shown + 1), 1000 / ep.fps);
+    const tick = async () => {
+      const t0 = performance.now();
+      await setFrame(shown + 1 >= ep.length ? 0 : shown + 1);
+      if (!player || gen !== episodeGeneration) return;
+      player = setTimeout(tick, Math.max(0, 1000 / ep.fps - (performance.now() - t0)));
+    };
+    player = setTimeout(tick, 0);
   };
   window.fovea.setFrame = setFrame;
   await setFrame(0);
@@ -221,20 +250,28 @@ function showEvaluation(target) {
       el('td', {}, String(a.physics_resets ?? 0))));
   }
   // Highest stage per episode: a histogram per task variant.
-  const max = target.max_stage ?? Math.max(0, ...target.episodes.map((e) => e.max_reward));
+  const max = target.max_stage ?? target.episodes.reduce((m, e) => Math.max(m, e.max_reward), 0);
   const stages = [...Array(max + 1).keys()];
   const hist = el('table', { id: 'stages' },
     el('tr', {}, el('th', {}, 'highest stage'), ...stages.map((s) => el('th', {}, s === max ? `${s} (success)` : String(s)))));
   const byVariant = new Map();
   for (const e of target.episodes) {
     if (!byVariant.has(e.variant)) byVariant.set(e.variant, stages.map(() => 0));
-    byVariant.get(e.variant)[e.max_reward] += 1;
+    byVariant.get(e.variant)[Math.min(Math.max(e.max_reward, 0), max)] += 1;
   }
   for (const [v, counts] of byVariant) hist.append(el('tr', {}, el('td', {}, v), ...counts.map((c) => el('td', {}, String(c)))));
 
   const media = new Set(target.media);
   // fovea eval names an episode's media VARIANT-SEED.mp4 and VARIANT-SEED-KIND.png.
-  const mediaOf = (e) => target.media.filter((m) => m === `${e.variant}-${e.seed}.mp4` || m.startsWith(`${e.variant}-${e.seed}-`));
+  const byEpisode = new Map();
+  for (const m of target.media) {
+    const hit = /^(.*-\d+)(\.mp4|-[a-z]+\.png)$/.exec(m);
+    if (!hit) continue;
+    if (!byEpisode.has(hit[1])) byEpisode.set(hit[1], []);
+    byEpisode.get(hit[1]).push(m);
+  }
+  const mediaOf = (e) => byEpisode.get(`${e.variant}-${e.seed}`) || [];
+  const url = (m) => `/media/${encodeURIComponent(m)}`;
   const mediaBox = el('div', { id: 'media' });
   const episodes = el('table', { id: 'episodes' },
     el('tr', {}, ...['task variant', 'seed', 'success', 'highest stage', 'steps', 'media'].map((h) => el('th', {}, h))));
@@ -250,8 +287,8 @@ function showEvaluation(target) {
         for (const r of episodes.querySelectorAll('tr.on')) r.classList.remove('on');
         row.classList.add('on');
         mediaBox.replaceChildren(el('h3', {}, `${e.variant}, seed ${e.seed}`), ...files.map((f) =>
-          f.endsWith('.mp4') ? el('video', { src: `/media/${f}`, controls: '', autoplay: '', muted: '', loop: '' })
-                             : el('img', { src: `/media/${f}`, alt: f })));
+          f.endsWith('.mp4') ? el('video', { src: url(f), controls: '', autoplay: '', muted: '', loop: '' })
+                             : el('img', { src: url(f), alt: f })));
       };
     }
     episodes.append(row);
@@ -259,7 +296,7 @@ function showEvaluation(target) {
   const matched = new Set(sorted.flatMap(mediaOf));
   const unmatched = target.media.filter((m) => !matched.has(m));
   const other = unmatched.length
-    ? [el('h3', {}, 'other media'), el('p', {}, ...unmatched.map((m) => el('a', { href: `/media/${m}`, style: 'margin-right: 10px' }, m)))]
+    ? [el('h3', {}, 'other media'), el('p', {}, ...unmatched.map((m) => el('a', { href: url(m), style: 'margin-right: 10px' }, m)))]
     : [];
   main.replaceChildren(el('h3', {}, 'success per task variant'), agg, el('h3', {}, 'episodes per highest stage'), hist,
     mediaBox, el('h3', {}, 'episodes (click one with media)'), episodes, ...other);

@@ -357,7 +357,9 @@ impl DatasetWriter {
     }
 
     /// Adds a frame to the episode being recorded. Its images leave memory at once (see
-    /// [`crate::spool`]); a failure there (a full disk) is returned here or at the commit.
+    /// [`crate::spool`]); a failure there (a full disk) is returned here or at the commit, and
+    /// drops the whole episode: the next frame starts a new one. A frame that does not fit the
+    /// spec is refused and changes nothing.
     pub fn add_frame(&mut self, mut frame: Frame) -> Result<(), DatasetError> {
         for cam in &self.spec.cameras {
             let img =
@@ -467,9 +469,10 @@ impl DatasetWriter {
         self.pending = None;
     }
 
-    /// Commits the episode being recorded under `task`; returns its index. When writing fails
-    /// after the images were streamed out (a full disk), the episode stays pending: free the
-    /// space and call this again, or discard it.
+    /// Commits the episode being recorded under `task`; returns its index. When writing its
+    /// parquet file or the metadata fails (a full disk), the episode stays pending: free the
+    /// space and call this again, or discard it. When streaming its images out failed, the
+    /// episode is gone ([`Self::pending_frames`] is 0).
     pub fn finish_episode(&mut self, task: &str, seed: Option<u64>) -> Result<u64, DatasetError> {
         let Some(pending) = self.pending.as_mut().filter(|p| !p.vectors.is_empty()) else {
             return Err(DatasetError::BadFrame("an episode needs at least one frame".into()));
@@ -519,8 +522,16 @@ impl DatasetWriter {
             videos,
             seed,
         });
+        if let Err(e) = self.write_meta() {
+            // Not committed (info.json, the commit point, still counts the episodes before):
+            // forget it here too and keep it pending, so that a retry writes it again.
+            self.episodes.pop();
+            if known_task.is_none() {
+                self.tasks.pop();
+            }
+            return Err(e);
+        }
         self.pending = None; // removes the spool
-        self.write_meta()?;
         Ok(episode_index)
     }
 
@@ -658,7 +669,9 @@ impl DatasetWriter {
         }
         let fps = self.spec.fps as f64;
         let timestamp = |i: usize| (i as f64 / fps) as f32;
-        let scalars: [(&str, fn(usize, u64, u64, i64) -> i64); 4] = [
+        // Each int64 column's value at row i, of (i, episode_index, from, task_index).
+        type RowValue = fn(usize, u64, u64, i64) -> i64;
+        let scalars: [(&str, RowValue); 4] = [
             ("frame_index", |i, _, _, _| i as i64),
             ("episode_index", |_, e, _, _| e as i64),
             ("index", |i, _, from, _| (from + i as u64) as i64),
@@ -1106,6 +1119,41 @@ pub(crate) fn read_parquet_columns(
     }
     let reader = builder.build().map_err(|e| file_err(path, e))?;
     reader.map(|b| b.map_err(|e| file_err(path, e))).collect()
+}
+
+/// Rows `from..from + count` of the top-level columns `names`, decoding only the pages that
+/// hold them.
+pub(crate) fn read_parquet_rows(
+    path: &Path,
+    names: &[&str],
+    from: usize,
+    count: usize,
+) -> Result<Vec<RecordBatch>, DatasetError> {
+    use parquet::arrow::arrow_reader::{RowSelection, RowSelector};
+    let file = std::fs::File::open(path).map_err(|e| file_err(path, e))?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file)
+        .map_err(|e| file_err(path, format!("not a readable parquet file ({e})")))?;
+    let roots: Vec<usize> = builder
+        .schema()
+        .fields()
+        .iter()
+        .enumerate()
+        .filter(|(_, f)| names.contains(&f.name().as_str()))
+        .map(|(i, _)| i)
+        .collect();
+    let mask = parquet::arrow::ProjectionMask::roots(builder.parquet_schema(), roots);
+    let selection = RowSelection::from(vec![RowSelector::skip(from), RowSelector::select(count)]);
+    let reader =
+        builder.with_projection(mask).with_row_selection(selection).build().map_err(|e| file_err(path, e))?;
+    reader.map(|b| b.map_err(|e| file_err(path, e))).collect()
+}
+
+/// The top-level column names of a parquet file (its metadata only).
+pub(crate) fn parquet_column_names(path: &Path) -> Result<Vec<String>, DatasetError> {
+    let file = std::fs::File::open(path).map_err(|e| file_err(path, e))?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file)
+        .map_err(|e| file_err(path, format!("not a readable parquet file ({e})")))?;
+    Ok(builder.schema().fields().iter().map(|f| f.name().to_string()).collect())
 }
 
 /// Column `name` of `batch` as a concrete array type.

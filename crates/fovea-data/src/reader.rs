@@ -2,8 +2,8 @@
 
 use crate::lerobot::Frame;
 use crate::lerobot::{
-    column, episode_stats, episode_videos, read_parquet, read_parquet_columns, video_file, DatasetError,
-    DatasetFormat, DatasetSpec, EpisodeRecord, EPISODES_PATH,
+    column, episode_stats, episode_videos, parquet_column_names, read_parquet, read_parquet_columns,
+    video_file, DatasetError, DatasetFormat, DatasetSpec, EpisodeRecord, EPISODES_PATH,
 };
 use crate::stats::FeatureStats;
 use arrow_array::{
@@ -299,13 +299,92 @@ impl Dataset {
         self.root.join(self.format().data_file(e.episode_index, e.data_file))
     }
 
+    fn episode(&self, episode_index: u64) -> Result<&EpisodeRecord, DatasetError> {
+        self.episodes.iter().find(|e| e.episode_index == episode_index).ok_or_else(|| {
+            err(&self.root, format!("no episode {episode_index} (the dataset has {})", self.episodes.len()))
+        })
+    }
+
     /// The frames of one episode, images decoded, in frame order.
     pub fn read_frames(&self, episode_index: u64) -> Result<Vec<Frame>, DatasetError> {
-        let e = self.episodes.iter().find(|e| e.episode_index == episode_index).ok_or_else(|| {
-            err(&self.root, format!("no episode {episode_index} (the dataset has {})", self.episodes.len()))
-        })?;
-        let mut by_episode = self.read_file_frames(&[e])?;
+        let mut by_episode = self.read_file_frames(&[self.episode(episode_index)?], true)?;
         Ok(by_episode.remove(&episode_index).unwrap_or_default())
+    }
+
+    /// The frames of one episode without their images (vectors only): nothing is decoded.
+    pub fn read_vectors(&self, episode_index: u64) -> Result<Vec<Frame>, DatasetError> {
+        let mut by_episode = self.read_file_frames(&[self.episode(episode_index)?], false)?;
+        Ok(by_episode.remove(&episode_index).unwrap_or_default())
+    }
+
+    /// The images of one frame of an episode, decoding that frame only: its row of the
+    /// parquet file (PNG), or one frame of each video.
+    pub fn read_frame_images(
+        &self,
+        episode_index: u64,
+        frame: usize,
+    ) -> Result<std::collections::BTreeMap<Camera, Image>, DatasetError> {
+        let e = self.episode(episode_index)?;
+        if frame >= e.length as usize {
+            return Err(err(
+                &self.root,
+                format!("episode {episode_index} has {} frames, not {}", e.length, frame + 1),
+            ));
+        }
+        let spec = self.spec();
+        let mut out = std::collections::BTreeMap::new();
+        if spec.video {
+            for cam in &spec.cameras {
+                let key = format!("observation.images.{cam}");
+                let r = e.videos.get(&key).ok_or_else(|| {
+                    err(&self.root, format!("episode {episode_index} has no video for {key}"))
+                })?;
+                let at_s = r.span_s.0 + frame as f64 / spec.fps as f64;
+                let file = self.root.join(video_file(&key, r.file));
+                let mut one = crate::video::decode(&file, at_s, 1, spec.image_size)?;
+                out.insert(*cam, one.pop().ok_or_else(|| err(&file, format!("no frame at {at_s:.3} s")))?);
+            }
+            return Ok(out);
+        }
+        // The row: files may pack several episodes (LeRobot's writer), so find it by index.
+        let path = self.data_path(e);
+        let mut row = None;
+        let mut seen = 0usize;
+        for b in read_parquet_columns(&path, Some(&["episode_index"]))? {
+            let episodes = column::<Int64Array>(&b, "episode_index", &path)?;
+            let mut k = 0;
+            for i in 0..b.num_rows() {
+                if episodes.value(i) as u64 == episode_index {
+                    if k == frame {
+                        row = Some(seen + i);
+                        break;
+                    }
+                    k += 1;
+                }
+            }
+            if row.is_some() {
+                break;
+            }
+            seen += b.num_rows();
+        }
+        let row =
+            row.ok_or_else(|| err(&path, format!("no row for frame {frame} of episode {episode_index}")))?;
+        let names: Vec<String> = spec.cameras.iter().map(|c| format!("observation.images.{c}")).collect();
+        let names: Vec<&str> = names.iter().map(String::as_str).collect();
+        let batches = crate::lerobot::read_parquet_rows(&path, &names, row, 1)?;
+        let b = batches.first().ok_or_else(|| err(&path, format!("row {row} is missing")))?;
+        for cam in &spec.cameras {
+            let col = column::<StructArray>(b, &format!("observation.images.{cam}"), &path)?;
+            let bytes = col
+                .column_by_name("bytes")
+                .and_then(|c| c.as_any().downcast_ref::<BinaryArray>())
+                .ok_or_else(|| err(&path, format!("observation.images.{cam} has no PNG bytes")))?;
+            out.insert(
+                *cam,
+                decode_png(bytes.value(0)).map_err(|m| err(&path, format!("{cam} frame {frame}: {m}")))?,
+            );
+        }
+        Ok(out)
     }
 
     /// The frames of every episode, in episode order; each data file is read once even when
@@ -322,7 +401,7 @@ impl Dataset {
                 end += 1;
             }
             let group: Vec<&EpisodeRecord> = self.episodes[k..end].iter().collect();
-            let mut frames = self.read_file_frames(&group)?;
+            let mut frames = self.read_file_frames(&group, true)?;
             for e in group {
                 f(e, frames.remove(&e.episode_index).unwrap_or_default())?;
             }
@@ -335,6 +414,7 @@ impl Dataset {
     fn read_file_frames(
         &self,
         episodes: &[&EpisodeRecord],
+        with_images: bool,
     ) -> Result<std::collections::HashMap<u64, Vec<Frame>>, DatasetError> {
         let Some(first) = episodes.first() else { return Ok(Default::default()) };
         let path = self.data_path(first);
@@ -343,6 +423,7 @@ impl Dataset {
             episodes.iter().map(|e| (e.episode_index, Vec::with_capacity(e.length as usize))).collect();
         // Video features: each episode's span of its MP4, decoded up front.
         let mut decoded: std::collections::HashMap<(u64, Camera), Vec<Image>> = Default::default();
+        let spec = DatasetSpec { cameras: if with_images { spec.cameras } else { vec![] }, ..spec };
         if spec.video {
             for e in episodes {
                 for cam in &spec.cameras {
@@ -356,7 +437,17 @@ impl Dataset {
                 }
             }
         }
-        for b in read_parquet(&path)? {
+        let batches = if with_images {
+            read_parquet(&path)?
+        } else {
+            let image_columns: Vec<String> =
+                self.spec().cameras.iter().map(|c| format!("observation.images.{c}")).collect();
+            let names = parquet_column_names(&path)?;
+            let keep: Vec<&str> =
+                names.iter().map(String::as_str).filter(|n| !image_columns.iter().any(|c| c == n)).collect();
+            read_parquet_columns(&path, Some(&keep))?
+        };
+        for b in batches {
             let episode = column::<Int64Array>(&b, "episode_index", &path)?;
             let mut images = Vec::new();
             for cam in spec.cameras.iter().filter(|_| !spec.video) {
@@ -441,6 +532,18 @@ impl Dataset {
 
     /// Temporary files of interrupted atomic writes, anywhere under `data/` and `meta/`.
     pub fn temporaries(&self) -> Vec<PathBuf> {
+        /// `.NAME.tmpPID…` of a process that still runs (an episode's spool lives as long
+        /// as the episode: a second writer or `validate --repair` must not take it away).
+        fn written_by_a_live_process(name: &str) -> bool {
+            let pid: String = name
+                .rsplit(".tmp")
+                .next()
+                .unwrap_or_default()
+                .chars()
+                .take_while(char::is_ascii_digit)
+                .collect();
+            !pid.is_empty() && pid != std::process::id().to_string() && Path::new("/proc").join(&pid).exists()
+        }
         fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
             let Ok(entries) = std::fs::read_dir(dir) else { return };
             for e in entries.flatten() {
@@ -449,6 +552,7 @@ impl Dataset {
                     walk(&p, out);
                 } else if e.file_name().to_string_lossy().starts_with('.')
                     && e.file_name().to_string_lossy().contains(".tmp")
+                    && !written_by_a_live_process(&e.file_name().to_string_lossy())
                 {
                     out.push(p);
                 }

@@ -2,26 +2,28 @@
 //! recorder's resident memory stays flat over an episode of any length (a 60 s teleoperated
 //! episode at 640×480 stereo is 2.8 GB of raw frames).
 //!
-//! A worker thread takes each frame's images from a bounded queue ([`QUEUE_FRAMES`] frames at
-//! most wait in memory; a full queue makes `push` wait, which bounds a slow disk's cost to
-//! back-pressure), accumulates their statistics, and either PNG-encodes them into a spool
-//! file beside the dataset (`data/.spool-E.tmpPID`; the parquet is written from it at commit)
-//! or pipes them into one ffmpeg per camera (video datasets; the MP4 is moved into place at
-//! commit). An episode dropped before its commit leaves nothing: the worker removes its spool
-//! and its half-encoded videos, and a crash leaves only `.tmp` names, which opening the
-//! dataset again removes.
+//! A worker thread takes each frame's images from a bounded queue (at most [`QUEUE_FRAMES`]
+//! frames wait, plus the one the worker holds; a full queue makes `push` wait, which turns a
+//! slow disk into back-pressure), accumulates their statistics, and either PNG-encodes them
+//! into a spool file beside the dataset (`data/.spool-E.tmpPID`; the parquet is written from
+//! it at commit) or pipes them into one ffmpeg per camera (video datasets; the MP4s are moved
+//! to their final names when the stream is committed, just before the parquet). An episode
+//! dropped while streaming leaves nothing: the worker removes its spool and its half-encoded
+//! videos. A crash leaves only `.tmp` names, and MP4s of an episode that was never committed,
+//! which opening the dataset again removes (temporaries of a process still running are left
+//! alone).
 
 use crate::lerobot::DatasetError;
 use crate::stats::{FeatureStats, StatsAccumulator};
 use crate::video::VideoEncoder;
 use fovea_sim::Image;
 use std::fs::File;
-use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{sync_channel, SyncSender};
 use std::thread::JoinHandle;
 
-/// Frames that may wait for the worker.
+/// Frames that may wait for the worker (beyond the one it holds).
 pub const QUEUE_FRAMES: usize = 8;
 
 /// Where a streamed episode's images go.
@@ -37,9 +39,12 @@ enum Message {
     Commit,
 }
 
-/// The PNG bytes of an episode's frames, in a file: frame-major, camera-minor.
+/// The PNG bytes of an episode's frames, in a file: frame-major, camera-minor. Read through
+/// the handle that wrote it, so that another process's clean-up of `.tmp` names cannot take
+/// the bytes away mid-episode.
 pub(crate) struct Spool {
     path: PathBuf,
+    file: File,
     /// (offset, length) of each image, `frame * cameras + camera`.
     index: Vec<(u64, u64)>,
     cameras: usize,
@@ -53,15 +58,15 @@ impl Spool {
 
     /// The PNG bytes of frames `from..to`, per camera: `[camera][frame - from]`.
     pub(crate) fn read(&self, from: usize, to: usize) -> Result<Vec<Vec<Vec<u8>>>, DatasetError> {
-        let err = |e: std::io::Error| spool_err(&self.path, "reading", e);
-        let mut file = File::open(&self.path).map_err(err)?;
+        use std::os::unix::fs::FileExt;
         let mut out = vec![Vec::with_capacity(to - from); self.cameras];
         for f in from..to {
             for (c, images) in out.iter_mut().enumerate() {
                 let (offset, len) = self.index[f * self.cameras + c];
-                file.seek(SeekFrom::Start(offset)).map_err(err)?;
                 let mut bytes = vec![0; len as usize];
-                file.read_exact(&mut bytes).map_err(err)?;
+                self.file
+                    .read_exact_at(&mut bytes, offset)
+                    .map_err(|e| spool_err(&self.path, "reading", e))?;
                 images.push(bytes);
             }
         }
@@ -71,6 +76,53 @@ impl Spool {
 
 impl Drop for Spool {
     fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// A spool being written: PNGs appended through a buffer, the reading handle kept.
+struct SpoolWriter {
+    path: PathBuf,
+    file: File,
+    writer: BufWriter<File>,
+    index: Vec<(u64, u64)>,
+    offset: u64,
+}
+
+impl SpoolWriter {
+    fn create(path: &Path) -> Result<Self, DatasetError> {
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(|e| spool_err(dir, "creating", e))?;
+        }
+        let file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(path)
+            .map_err(|e| spool_err(path, "creating", e))?;
+        let writer = BufWriter::new(file.try_clone().map_err(|e| spool_err(path, "creating", e))?);
+        Ok(SpoolWriter { path: path.to_path_buf(), file, writer, index: vec![], offset: 0 })
+    }
+
+    fn append(&mut self, png: &[u8]) -> Result<(), DatasetError> {
+        self.writer.write_all(png).map_err(|e| spool_err(&self.path, "writing", e))?;
+        self.index.push((self.offset, png.len() as u64));
+        self.offset += png.len() as u64;
+        Ok(())
+    }
+
+    /// Flushed, not synced: the spool is read back and removed at once.
+    fn finish(self, cameras: usize) -> Result<Spool, DatasetError> {
+        let SpoolWriter { path, file, writer, index, .. } = self;
+        if let Err(e) = writer.into_inner().map_err(|e| e.into_error()) {
+            let _ = std::fs::remove_file(&path);
+            return Err(spool_err(&path, "writing", e));
+        }
+        Ok(Spool { path, file, index, cameras })
+    }
+
+    fn remove(self) {
         let _ = std::fs::remove_file(&self.path);
     }
 }
@@ -109,15 +161,10 @@ impl ImageStream {
             Sink::Spool(_) => vec![],
         };
         let mut spool = match &sink {
-            Sink::Spool(path) => {
-                if let Some(dir) = path.parent() {
-                    std::fs::create_dir_all(dir).map_err(|e| spool_err(dir, "creating", e))?;
-                }
-                let file = File::create(path).map_err(|e| spool_err(path, "creating", e))?;
-                Some((path.clone(), BufWriter::new(file), Vec::new(), 0u64))
-            }
+            Sink::Spool(path) => Some(SpoolWriter::create(path)?),
             Sink::Videos(..) => None,
         };
+        let spool_path = spool.as_ref().map(|s| s.path.clone());
         let worker = std::thread::Builder::new()
             .name("fovea-episode-images".into())
             .spawn(move || -> Result<Option<Streamed>, DatasetError> {
@@ -132,57 +179,45 @@ impl ImageStream {
                         };
                         for (c, img) in images.iter().enumerate() {
                             crate::lerobot::image_stats(img, &mut stats[c]);
-                            if let Some((path, file, index, offset)) = spool.as_mut() {
-                                let png = img.encode_png();
-                                file.write_all(&png).map_err(|e| spool_err(path, "writing", e))?;
-                                index.push((*offset, png.len() as u64));
-                                *offset += png.len() as u64;
-                            } else {
-                                encoders[c].push(img)?;
+                            match spool.as_mut() {
+                                Some(s) => s.append(&img.encode_png())?,
+                                None => encoders[c].push(img)?,
                             }
                         }
                         frames += 1;
                     }
                     Ok(false) // the sender went away: the episode is dropped
                 })();
-                let remove_spool = |spool: &Option<(PathBuf, BufWriter<File>, Vec<(u64, u64)>, u64)>| {
-                    if let Some((path, ..)) = spool {
-                        let _ = std::fs::remove_file(path);
-                    }
-                };
                 match result {
                     Ok(true) => {
                         for e in encoders {
                             e.finish()?;
                         }
-                        let spool = match spool {
-                            Some((path, file, index, _)) => {
-                                let flushed = file.into_inner().map_err(|e| e.into_error());
-                                if let Err(e) = flushed.and_then(|f| f.sync_data()) {
-                                    let _ = std::fs::remove_file(&path);
-                                    return Err(spool_err(&path, "writing", e));
-                                }
-                                Some(Spool { path, index, cameras })
-                            }
-                            None => None,
-                        };
-                        Ok(Some(Streamed {
-                            frames,
-                            stats: stats.into_iter().map(|a| a.finish()).collect(),
-                            spool,
-                        }))
+                        let spool = spool.map(|s| s.finish(cameras)).transpose()?;
+                        let stats = stats.into_iter().map(|a| a.finish()).collect();
+                        Ok(Some(Streamed { frames, stats, spool }))
                     }
+                    // Encoders dropped unfinished remove their files.
                     Ok(false) => {
-                        remove_spool(&spool);
-                        Ok(None) // encoders dropped unfinished remove their files
+                        if let Some(s) = spool {
+                            s.remove();
+                        }
+                        Ok(None)
                     }
                     Err(e) => {
-                        remove_spool(&spool);
+                        if let Some(s) = spool {
+                            s.remove();
+                        }
                         Err(e)
                     }
                 }
             })
-            .map_err(|e| DatasetError::File { path: PathBuf::from("."), message: e.to_string() })?;
+            .map_err(|e| {
+                if let Some(p) = &spool_path {
+                    let _ = std::fs::remove_file(p);
+                }
+                DatasetError::File { path: PathBuf::from("."), message: e.to_string() }
+            })?;
         Ok(ImageStream { sender: Some(sender), worker: Some(worker) })
     }
 

@@ -38,9 +38,26 @@ pub fn encode_at_rate(frames: &[&Image], rate: (u32, u32), path: &Path) -> Resul
 /// `finish` moves to its path; dropped unfinished, it stops ffmpeg and removes the file.
 pub struct VideoEncoder {
     child: Option<Child>,
+    /// ffmpeg's stderr, drained as it comes (an encoder that logs more than a pipe holds must
+    /// not stop reading its frames), its first 16 KiB kept for the error message.
+    stderr: Option<std::thread::JoinHandle<String>>,
     tmp: PathBuf,
     path: PathBuf,
     size: (u32, u32),
+}
+
+fn drain(mut from: impl Read + Send + 'static) -> std::thread::JoinHandle<String> {
+    std::thread::spawn(move || {
+        let (mut kept, mut buf) = (Vec::new(), [0u8; 4096]);
+        while let Ok(n) = from.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            let room = (16usize << 10).saturating_sub(kept.len());
+            kept.extend_from_slice(&buf[..n.min(room)]);
+        }
+        String::from_utf8_lossy(&kept).trim().to_string()
+    })
 }
 
 impl VideoEncoder {
@@ -57,7 +74,7 @@ impl VideoEncoder {
             path.file_name().unwrap_or_default().to_string_lossy(),
             std::process::id()
         ));
-        let child = Command::new("ffmpeg")
+        let mut child = Command::new("ffmpeg")
             .args(["-v", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s"])
             .arg(format!("{width}x{height}"))
             .arg("-r")
@@ -70,7 +87,8 @@ impl VideoEncoder {
             .stderr(Stdio::piped())
             .spawn()
             .map_err(|e| ffmpeg_error(path, "starting ffmpeg", e))?;
-        Ok(VideoEncoder { child: Some(child), tmp, path: path.to_path_buf(), size: (width, height) })
+        let stderr = child.stderr.take().map(drain);
+        Ok(VideoEncoder { child: Some(child), stderr, tmp, path: path.to_path_buf(), size: (width, height) })
     }
 
     /// Sends one frame to the encoder.
@@ -94,14 +112,18 @@ impl VideoEncoder {
     pub fn finish(mut self) -> Result<(), DatasetError> {
         let mut child = self.child.take().expect("finish runs once");
         drop(child.stdin.take());
-        let out = child.wait_with_output().map_err(|e| ffmpeg_error(&self.path, "waiting for ffmpeg", e))?;
-        if !out.status.success() {
-            let _ = std::fs::remove_file(&self.tmp);
-            return Err(ffmpeg_error(
-                &self.path,
-                "ffmpeg failed",
-                String::from_utf8_lossy(&out.stderr).trim(),
-            ));
+        let status = child.wait();
+        let said = self.stderr.take().and_then(|h| h.join().ok()).unwrap_or_default();
+        match status {
+            Ok(s) if s.success() => {}
+            Ok(_) => {
+                let _ = std::fs::remove_file(&self.tmp);
+                return Err(ffmpeg_error(&self.path, "ffmpeg failed", said));
+            }
+            Err(e) => {
+                let _ = std::fs::remove_file(&self.tmp);
+                return Err(ffmpeg_error(&self.path, "waiting for ffmpeg", e));
+            }
         }
         std::fs::rename(&self.tmp, &self.path).map_err(|e| {
             let _ = std::fs::remove_file(&self.tmp);
@@ -111,14 +133,13 @@ impl VideoEncoder {
 
     /// Stops ffmpeg after a failed write, removes the temporary file, and says what ffmpeg said.
     fn stop(&mut self) -> DatasetError {
-        let said = self.child.take().map(|mut c| {
+        if let Some(mut c) = self.child.take() {
             drop(c.stdin.take());
-            c.wait_with_output()
-                .map(|o| String::from_utf8_lossy(&o.stderr).trim().to_string())
-                .unwrap_or_default()
-        });
+            let _ = c.wait();
+        }
+        let said = self.stderr.take().and_then(|h| h.join().ok()).unwrap_or_default();
         let _ = std::fs::remove_file(&self.tmp);
-        ffmpeg_error(&self.path, "ffmpeg failed", said.unwrap_or_default())
+        ffmpeg_error(&self.path, "ffmpeg failed", said)
     }
 }
 

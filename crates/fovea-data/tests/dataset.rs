@@ -284,6 +284,12 @@ fn video_features_round_trip_through_ffmpeg() {
         let want = (20 * i + 100) as i32;
         assert!((got - want).abs() <= 4, "frame {i}: grey {got}, wrote {want} (lossy AV1, but close)");
     }
+    // One frame alone, decoded from its video: the same as the whole episode's.
+    for i in [0, 5] {
+        let one = d.read_frame_images(1, i).unwrap();
+        assert_eq!(one[&Camera::ZedLeft], frames[i].images[&Camera::ZedLeft], "frame {i} alone");
+    }
+    assert!(d.read_frame_images(1, 6).is_err(), "episode 1 has 6 frames");
     // PNG bytes are not in the parquet, the video carries them.
     let size: u64 = std::fs::metadata(root.join("data/chunk-000/file-001.parquet")).unwrap().len();
     assert!(size < 40_000, "{size}");
@@ -418,6 +424,14 @@ fn frames_stream_out_of_memory_and_a_long_episode_spans_row_groups() {
     }
     assert_eq!(frames[149].vectors["left_eye"], vec![0.25, -0.5]);
     assert_eq!(frames[149].images, frame(0, 149).images);
+    // The vectors alone, and one frame's images alone, as a viewer reads them.
+    let vectors = d.read_vectors(0).unwrap();
+    assert_eq!(vectors.len(), 150);
+    assert!(vectors.iter().all(|f| f.images.is_empty()), "no image decoded");
+    assert_eq!(vectors[77].vectors, frames[77].vectors);
+    for i in [0, 77, 149] {
+        assert_eq!(d.read_frame_images(0, i).unwrap(), frames[i].images, "frame {i} alone");
+    }
     let groups = parquet::file::reader::FileReader::metadata(
         &parquet::file::serialized_reader::SerializedFileReader::new(
             std::fs::File::open(root.join("data/chunk-000/file-000.parquet")).unwrap(),

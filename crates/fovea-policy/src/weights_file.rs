@@ -109,14 +109,21 @@ pub fn export(
         .vs
         .variables()
         .into_iter()
-        .map(|(name, t)| {
+        .map(|(name, t)| -> Result<_, TrainError> {
             let kind = if t.requires_grad() { dtype.kind() } else { Kind::Float };
             let t = t.detach().to_kind(kind).contiguous();
+            // float16 ends at 65 504: a larger weight would become infinite.
+            if !bool::try_from(t.isfinite().all()).unwrap_or(false) {
+                return Err(TrainError::Config(format!(
+                    "'{name}' does not fit {} (a value beyond its range, or not finite): export with --dtype f32",
+                    dtype.name()
+                )));
+            }
             let mut bytes = vec![0u8; t.numel() * kind.elt_size_in_bytes()];
             t.copy_data_u8(&mut bytes, t.numel());
-            (name, (t, bytes))
+            Ok((name, (t, bytes)))
         })
-        .collect();
+        .collect::<Result<_, _>>()?;
     let views = stored
         .iter()
         .map(|(name, (t, bytes))| {

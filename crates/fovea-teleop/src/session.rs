@@ -378,6 +378,7 @@ impl Session {
         // Gaze is synchronised at save and set then.
         let frame = Frame::recorded(observation, &action, [0.0; 2], [0.0; 2], &ee_poses);
         if let Err(e) = self.writer.add_frame(frame) {
+            // The client learns of the new episode from the next feedback's status and step.
             self.restart(self.seed + 1)?;
             self.status = format!("recording failed ({e}): the episode is dropped; engage for a new one");
             return Ok(());
@@ -512,7 +513,12 @@ impl Session {
             Ok(i) => i,
             // The writer rolls a half-written episode back and keeps it pending when its
             // images are safe (a full disk while writing the parquet): then it can be saved again.
+            // The episode is over either way: it records nothing more (a frame added to an
+            // episode that waits for its retry would be refused and drop it).
             Err(e) if self.writer.pending_frames() == frames => {
+                self.state = EpisodeState::Done;
+                self.mapping.disengage();
+                self.status = "saving failed: free the disk, then save again (or redo)".into();
                 return Ok(Self::refuse(
                     "internal",
                     format!(
@@ -521,10 +527,12 @@ impl Session {
                 ));
             }
             Err(e) => {
-                return Ok(Self::refuse(
-                    "internal",
-                    format!("the episode is lost ({e}); free the disk, then redo"),
-                ));
+                self.restart(self.seed + 1)?;
+                self.status = "the last episode was lost: engage for a new one".into();
+                let mut out =
+                    Self::refuse("internal", format!("the episode is lost ({e}); free the disk, then redo"));
+                out.push(self.episode_message());
+                return Ok(out);
             }
         };
         let latency = self.round_trips.take_episode();

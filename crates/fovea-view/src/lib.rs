@@ -128,9 +128,15 @@ pub fn describe(target: &Target) -> Result<Value, ViewError> {
                 .map_err(|source| ViewError::File { path: episodes_path, source })?;
             // A torn last line (an evaluation still running, or interrupted) is left out.
             let episodes: Vec<Value> = text.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
+            // Regular files only, and not the hidden temporaries of an evaluation still running.
             let mut media: Vec<String> = std::fs::read_dir(dir.join("media"))
                 .map(|entries| {
-                    entries.filter_map(|e| e.ok()).filter_map(|e| e.file_name().into_string().ok()).collect()
+                    entries
+                        .filter_map(|e| e.ok())
+                        .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
+                        .filter_map(|e| e.file_name().into_string().ok())
+                        .filter(|n| !n.starts_with('.'))
+                        .collect()
                 })
                 .unwrap_or_default();
             media.sort();
@@ -213,26 +219,58 @@ pub fn episode_json(dataset: &Dataset, episode_index: u64, frames: &[Frame]) -> 
     })
 }
 
+/// Frames whose decoded images are kept (each camera of a frame is asked for separately).
+const DECODED_FRAMES_KEPT: usize = 8;
+
 struct ViewState {
     target: Target,
-    /// The episode decoded last: a page steps through one episode's frames at a time.
-    decoded: Mutex<Option<(u64, Arc<Vec<Frame>>)>>,
+    /// The last episode's frames without images (vectors only: ~0.5 KB a frame).
+    vectors: Mutex<Option<(u64, Arc<Vec<Frame>>)>>,
+    /// The last frames decoded, newest last: one frame is decoded at a time, never an episode.
+    images: Mutex<std::collections::VecDeque<DecodedFrame>>,
 }
 
+type ImagesOfFrame = std::collections::BTreeMap<Camera, fovea_sim::Image>;
+/// (episode, frame) and its images.
+type DecodedFrame = ((u64, usize), Arc<ImagesOfFrame>);
+
 impl ViewState {
-    fn frames(&self, episode: u64) -> Result<Arc<Vec<Frame>>, ViewError> {
-        let Target::Dataset(d) = &self.target else {
-            return Err(ViewError::Target { path: PathBuf::new(), message: "not a dataset".into() });
-        };
-        let mut cache = self.decoded.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some((e, frames)) = cache.as_ref() {
-            if *e == episode {
-                return Ok(frames.clone());
+    fn dataset(&self) -> Result<&Dataset, ViewError> {
+        match &self.target {
+            Target::Dataset(d) => Ok(d),
+            Target::Evaluation(_) => {
+                Err(ViewError::Target { path: PathBuf::new(), message: "not a dataset".into() })
             }
         }
-        let frames = Arc::new(d.read_frames(episode)?);
+    }
+
+    fn vectors(&self, episode: u64) -> Result<Arc<Vec<Frame>>, ViewError> {
+        let d = self.dataset()?;
+        let mut cache = self.vectors.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((e, frames)) = cache.as_ref().filter(|(e, _)| *e == episode) {
+            debug_assert_eq!(*e, episode);
+            return Ok(frames.clone());
+        }
+        let frames = Arc::new(d.read_vectors(episode)?);
         *cache = Some((episode, frames.clone()));
         Ok(frames)
+    }
+
+    fn images(&self, episode: u64, frame: usize) -> Result<Arc<ImagesOfFrame>, ViewError> {
+        let d = self.dataset()?;
+        if let Some((_, hit)) =
+            self.images.lock().unwrap_or_else(|e| e.into_inner()).iter().find(|(k, _)| *k == (episode, frame))
+        {
+            return Ok(hit.clone());
+        }
+        // Decoded outside the lock: other frames' requests do not wait for this one.
+        let images = Arc::new(d.read_frame_images(episode, frame)?);
+        let mut cache = self.images.lock().unwrap_or_else(|e| e.into_inner());
+        cache.push_back(((episode, frame), images.clone()));
+        while cache.len() > DECODED_FRAMES_KEPT {
+            cache.pop_front();
+        }
+        Ok(images)
     }
 }
 
@@ -242,6 +280,14 @@ fn json_response(v: &Value) -> Response {
 
 fn not_found(message: String) -> Response {
     (StatusCode::NOT_FOUND, message).into_response()
+}
+
+/// What the page asked for does not exist (404), or reading it failed (500).
+fn error_response(e: ViewError) -> Response {
+    match e {
+        ViewError::Target { .. } => not_found(e.to_string()),
+        other => failed(other),
+    }
 }
 
 fn failed(e: impl std::fmt::Display) -> Response {
@@ -258,13 +304,12 @@ async fn target_handler(State(s): State<Arc<ViewState>>) -> Response {
 
 async fn episode_handler(State(s): State<Arc<ViewState>>, UrlPath(episode): UrlPath<u64>) -> Response {
     let work = move || -> Result<Value, ViewError> {
-        let frames = s.frames(episode)?;
-        let Target::Dataset(d) = &s.target else { unreachable!("frames() checked") };
-        Ok(episode_json(d, episode, &frames))
+        let frames = s.vectors(episode)?;
+        Ok(episode_json(s.dataset()?, episode, &frames))
     };
     match tokio::task::spawn_blocking(work).await {
         Ok(Ok(v)) => json_response(&v),
-        Ok(Err(e)) => not_found(e.to_string()),
+        Ok(Err(e)) => error_response(e),
         Err(e) => failed(e),
     }
 }
@@ -277,13 +322,12 @@ async fn frame_handler(
         return not_found(format!("{file}: ask for CAMERA.png, e.g. zed_cam_left.png"));
     };
     let work = move || -> Result<Option<Vec<u8>>, ViewError> {
-        let frames = s.frames(episode)?;
-        Ok(frames.get(frame).and_then(|f| f.images.get(&camera)).map(|i| i.encode_png()))
+        Ok(s.images(episode, frame)?.get(&camera).map(|i| i.encode_png()))
     };
     match tokio::task::spawn_blocking(work).await {
         Ok(Ok(Some(png))) => ([(header::CONTENT_TYPE, "image/png")], png).into_response(),
         Ok(Ok(None)) => not_found(format!("episode {episode} has no frame {frame} of {camera}")),
-        Ok(Err(e)) => not_found(e.to_string()),
+        Ok(Err(e)) => error_response(e),
         Err(e) => failed(e),
     }
 }
@@ -325,7 +369,11 @@ pub struct Viewer {
 impl Viewer {
     /// Opens `path` and serves it on `addr` (port 0: any free one).
     pub fn start(path: &Path, addr: SocketAddr) -> Result<Viewer, ViewError> {
-        let state = Arc::new(ViewState { target: open(path)?, decoded: Mutex::new(None) });
+        let state = Arc::new(ViewState {
+            target: open(path)?,
+            vectors: Mutex::new(None),
+            images: Mutex::new(Default::default()),
+        });
         let listener = std::net::TcpListener::bind(addr)
             .map_err(|e| ViewError::Network(format!("cannot listen on {addr}: {e} (is the port in use?)")))?;
         listener.set_nonblocking(true).map_err(|e| ViewError::Network(e.to_string()))?;

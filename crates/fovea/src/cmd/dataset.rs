@@ -55,9 +55,10 @@ pub struct BenchRecordingArgs {
     /// Store AV1 video instead of PNG.
     #[arg(long)]
     video: bool,
-    /// Scratch dataset folder (removed afterwards).
-    #[arg(long, default_value = "out/bench-recording")]
-    out: PathBuf,
+    /// Scratch dataset folder, which must not exist yet (removed afterwards). Default: one
+    /// in the system's temporary folder.
+    #[arg(long)]
+    out: Option<PathBuf>,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
@@ -243,9 +244,13 @@ fn bench_recording(a: &BenchRecordingArgs) -> Result<()> {
     use fovea_data::recorder::{Recorder, RecordingConfig};
     use fovea_policy::memory::{current_rss_bytes, peak_rss_bytes};
     use fovea_sim::{Env, EnvConfig, Task, Variant};
-    if a.out.exists() {
-        std::fs::remove_dir_all(&a.out)?;
-    }
+    let out = match &a.out {
+        Some(o) if o.exists() => {
+            bail!("--out {} exists: name a folder that does not (it is removed afterwards)", o.display())
+        }
+        Some(o) => o.clone(),
+        None => std::env::temp_dir().join(format!("fovea-bench-recording-{}", std::process::id())),
+    };
     let cameras = vec![Camera::ZedLeft, Camera::ZedRight];
     let mut env = Env::new(EnvConfig {
         cameras: cameras.clone(),
@@ -262,7 +267,7 @@ fn bench_recording(a: &BenchRecordingArgs) -> Result<()> {
         video: a.video,
         action_noise: None,
     };
-    let mut recorder = Recorder::open(&a.out, &config, Some(0))?;
+    let mut recorder = Recorder::open(&out, &config, Some(0))?;
     let mb = |b: u64| b as f64 / 1048576.0;
     let before = current_rss_bytes();
     let mut peak = before;
@@ -296,8 +301,8 @@ fn bench_recording(a: &BenchRecordingArgs) -> Result<()> {
     let peak = peak.max(peak_rss_bytes());
     let total_s = t.elapsed().as_secs_f64();
     let raw = (a.frames * cameras.len()) as u64 * (a.width * a.height * 3) as u64;
-    let problems = Dataset::open(&a.out)?.validate();
-    std::fs::remove_dir_all(&a.out)?;
+    let problems = Dataset::open(&out)?.validate();
+    std::fs::remove_dir_all(&out)?;
     if !problems.is_empty() {
         bail!("the benchmark's dataset is invalid: {}", problems.join("; "));
     }

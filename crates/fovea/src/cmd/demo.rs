@@ -142,8 +142,9 @@ fn evaluate_published(a: &DemoArgs, task: Task) -> Result<Option<PathBuf>> {
         return Ok(None);
     }
     let trained = fovea_policy::weights_file::read_info(file)?.dataset.task;
-    if trained.as_deref().unwrap_or(Task::THREAD_NEEDLE.name()) != task.name() {
-        println!("the published weights are for thread-needle, not {task}: not evaluated");
+    let trained = trained.as_deref().unwrap_or(Task::THREAD_NEEDLE.name()).to_string();
+    if trained != task.name() {
+        println!("the published weights are for {trained}, not {task}: not evaluated");
         return Ok(None);
     }
     let out = a.out.join("published-crop+8obs");
