@@ -74,13 +74,13 @@ b=$(success "$W/final/crop8obs/eval/tuning-b")
 if [ "$b" -gt "$a" ]; then execution=(--execute 1 --temporal-ensemble 0.01); else execution=(); fi
 echo "execution: (a) $a vs (b) $b successes of 100 → ${execution[*]:-8 per chunk}" | tee "$W/final/execution.txt"
 
+publish crop8obs crop+8obs
+published crop8obs
 # The learning curve.
 for step in 010000 020000 030000; do
   "$fovea" eval --checkpoint "$W/final/crop8obs/checkpoints/$step" --seeds 500000..500049 \
     --variants in-distribution --threads 2 "${execution[@]}" --out "$W/final/crop8obs/eval/curve-$step"
 done
-published crop8obs
-publish crop8obs crop+8obs
 
 # 1obs before crop+1obs: the primary endpoint needs it (README §4, amendment 1).
 train 1obs 1obs --head final-adaln --time-scale 1000
