@@ -4,19 +4,14 @@
 // crates/fovea/tests/teleop.rs checks the recorded gaze against that point.
 //
 //   node web/tests/desktop.mjs http://127.0.0.1:PORT/ [fx fy]
-import { chromium } from 'playwright-core';
+import { launch } from './browser.mjs';
 
 const [url, fx = '0.25', fy = '0.75'] = process.argv.slice(2);
 if (!url) {
   console.error('usage: node web/tests/desktop.mjs URL [fx fy]');
   process.exit(2);
 }
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
-  headless: true,
-  args: ['--no-sandbox', '--disable-gpu', '--disable-background-networking', '--disable-component-update',
-         '--disable-sync', '--no-first-run'],
-});
+const browser = await launch();
 try {
   const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
   page.on('pageerror', (e) => console.error('page error:', e.message));

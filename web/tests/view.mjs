@@ -3,19 +3,14 @@
 //
 //   node web/tests/view.mjs http://127.0.0.1:PORT/ dataset EPISODE FRAME
 //   node web/tests/view.mjs http://127.0.0.1:PORT/ evaluation
-import { chromium } from 'playwright-core';
+import { launch } from './browser.mjs';
 
 const [url, kind, episode = '0', frame = '0'] = process.argv.slice(2);
 if (!url || !['dataset', 'evaluation'].includes(kind)) {
   console.error('usage: node web/tests/view.mjs URL dataset EPISODE FRAME | URL evaluation');
   process.exit(2);
 }
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM || '/usr/bin/chromium',
-  headless: true,
-  args: ['--no-sandbox', '--disable-gpu', '--disable-background-networking', '--disable-component-update',
-         '--disable-sync', '--no-first-run'],
-});
+const browser = await launch();
 try {
   const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
   page.on('pageerror', (e) => console.error('page error:', e.message));

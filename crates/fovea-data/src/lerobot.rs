@@ -1101,6 +1101,27 @@ pub(crate) fn read_parquet_columns(
     path: &Path,
     names: Option<&[&str]>,
 ) -> Result<Vec<RecordBatch>, DatasetError> {
+    read_parquet_selected(path, names, None)
+}
+
+/// Rows `from..from + count` of the top-level columns `names`, decoding only the pages that
+/// hold them.
+pub(crate) fn read_parquet_rows(
+    path: &Path,
+    names: &[&str],
+    from: usize,
+    count: usize,
+) -> Result<Vec<RecordBatch>, DatasetError> {
+    read_parquet_selected(path, Some(names), Some((from, count)))
+}
+
+/// The top-level columns `names` (all for `None`) of the rows `(from, count)` (all for `None`).
+fn read_parquet_selected(
+    path: &Path,
+    names: Option<&[&str]>,
+    rows: Option<(usize, usize)>,
+) -> Result<Vec<RecordBatch>, DatasetError> {
+    use parquet::arrow::arrow_reader::{RowSelection, RowSelector};
     let file = std::fs::File::open(path).map_err(|e| file_err(path, e))?;
     let mut builder = ParquetRecordBatchReaderBuilder::try_new(file)
         .map_err(|e| file_err(path, format!("not a readable parquet file ({e})")))?;
@@ -1117,34 +1138,13 @@ pub(crate) fn read_parquet_columns(
         let mask = parquet::arrow::ProjectionMask::roots(builder.parquet_schema(), roots);
         builder = builder.with_projection(mask);
     }
+    if let Some((from, count)) = rows {
+        builder = builder.with_row_selection(RowSelection::from(vec![
+            RowSelector::skip(from),
+            RowSelector::select(count),
+        ]));
+    }
     let reader = builder.build().map_err(|e| file_err(path, e))?;
-    reader.map(|b| b.map_err(|e| file_err(path, e))).collect()
-}
-
-/// Rows `from..from + count` of the top-level columns `names`, decoding only the pages that
-/// hold them.
-pub(crate) fn read_parquet_rows(
-    path: &Path,
-    names: &[&str],
-    from: usize,
-    count: usize,
-) -> Result<Vec<RecordBatch>, DatasetError> {
-    use parquet::arrow::arrow_reader::{RowSelection, RowSelector};
-    let file = std::fs::File::open(path).map_err(|e| file_err(path, e))?;
-    let builder = ParquetRecordBatchReaderBuilder::try_new(file)
-        .map_err(|e| file_err(path, format!("not a readable parquet file ({e})")))?;
-    let roots: Vec<usize> = builder
-        .schema()
-        .fields()
-        .iter()
-        .enumerate()
-        .filter(|(_, f)| names.contains(&f.name().as_str()))
-        .map(|(i, _)| i)
-        .collect();
-    let mask = parquet::arrow::ProjectionMask::roots(builder.parquet_schema(), roots);
-    let selection = RowSelection::from(vec![RowSelector::skip(from), RowSelector::select(count)]);
-    let reader =
-        builder.with_projection(mask).with_row_selection(selection).build().map_err(|e| file_err(path, e))?;
     reader.map(|b| b.map_err(|e| file_err(path, e))).collect()
 }
 

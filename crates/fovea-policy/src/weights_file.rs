@@ -146,18 +146,31 @@ fn read_file(path: &Path) -> Result<Vec<u8>, TrainError> {
     std::fs::read(path).map_err(|e| TrainError::File { path: path.to_path_buf(), cause: e.into() })
 }
 
-fn info_of(path: &Path, bytes: &[u8]) -> Result<WeightsFileInfo, TrainError> {
-    let not_ours = |why: String| TrainError::File {
+/// The header of a safetensors file: 8 bytes of little-endian length, then that much JSON.
+fn header_len(path: &Path, first8: &[u8]) -> Result<usize, TrainError> {
+    let n = first8.try_into().map(u64::from_le_bytes).unwrap_or(u64::MAX);
+    // safetensors caps its header at 100 MB.
+    if n > 100 << 20 {
+        return Err(not_ours(path, "no safetensors header".into()));
+    }
+    Ok(n as usize)
+}
+
+fn not_ours(path: &Path, why: String) -> TrainError {
+    TrainError::File {
         path: path.to_path_buf(),
         cause: format!("not a fovea weights file ({why}); make one with `fovea policy export`").into(),
-    };
-    let (_, metadata) = SafeTensors::read_metadata(bytes).map_err(|e| not_ours(format!("{e:?}")))?;
-    let text = metadata
-        .metadata()
-        .as_ref()
-        .and_then(|m| m.get(METADATA_KEY))
-        .ok_or_else(|| not_ours(format!("no '{METADATA_KEY}' entry in its __metadata__")))?;
-    let info: WeightsFileInfo = serde_json::from_str(text).map_err(|e| not_ours(e.to_string()))?;
+    }
+}
+
+/// [`WeightsFileInfo`] from the header's JSON.
+fn info_from_header(path: &Path, header: &[u8]) -> Result<WeightsFileInfo, TrainError> {
+    let header: serde_json::Value =
+        serde_json::from_slice(header).map_err(|e| not_ours(path, format!("its header is not JSON: {e}")))?;
+    let text = header["__metadata__"][METADATA_KEY]
+        .as_str()
+        .ok_or_else(|| not_ours(path, format!("no '{METADATA_KEY}' entry in its __metadata__")))?;
+    let info: WeightsFileInfo = serde_json::from_str(text).map_err(|e| not_ours(path, e.to_string()))?;
     if info.version != WEIGHTS_FILE_VERSION {
         return Err(TrainError::Config(format!(
             "{} has weights-file layout {} but this fovea reads {WEIGHTS_FILE_VERSION}",
@@ -168,17 +181,27 @@ fn info_of(path: &Path, bytes: &[u8]) -> Result<WeightsFileInfo, TrainError> {
     Ok(info)
 }
 
-/// The metadata of a weights file.
+/// The metadata of a weights file (its header only is read).
 pub fn read_info(path: &Path) -> Result<WeightsFileInfo, TrainError> {
-    info_of(path, &read_file(path)?)
+    use std::io::Read;
+    let io = |e: std::io::Error| TrainError::File { path: path.to_path_buf(), cause: e.into() };
+    let mut file = std::fs::File::open(path).map_err(io)?;
+    let mut first8 = [0u8; 8];
+    file.read_exact(&mut first8).map_err(|_| not_ours(path, "shorter than a header".into()))?;
+    let mut header = vec![0u8; header_len(path, &first8)?];
+    file.read_exact(&mut header).map_err(|_| not_ours(path, "its header is cut short".into()))?;
+    info_from_header(path, &header)
 }
 
 /// The policy of a weights file, in float32 on `device`.
 pub fn load(path: &Path, device: Device) -> Result<(Policy, WeightsFileInfo), TrainError> {
     let bytes = read_file(path)?;
-    let info = info_of(path, &bytes)?;
-    let tensors = SafeTensors::deserialize(&bytes)
-        .map_err(|e| TrainError::File { path: path.to_path_buf(), cause: format!("{e:?}").into() })?;
+    let n = header_len(path, bytes.get(..8).unwrap_or_default())?;
+    let info = info_from_header(
+        path,
+        bytes.get(8..8 + n).ok_or_else(|| not_ours(path, "its header is cut short".into()))?,
+    )?;
+    let tensors = SafeTensors::deserialize(&bytes).map_err(|e| not_ours(path, format!("{e:?}")))?;
     let config = info.checkpoint.policy.clone();
     let policy = Policy::new(config.clone(), &crate::train::placeholder_stats(&config), device)?;
     let mismatch = |why: String| TrainError::File {

@@ -247,8 +247,7 @@ impl ViewState {
     fn vectors(&self, episode: u64) -> Result<Arc<Vec<Frame>>, ViewError> {
         let d = self.dataset()?;
         let mut cache = self.vectors.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some((e, frames)) = cache.as_ref().filter(|(e, _)| *e == episode) {
-            debug_assert_eq!(*e, episode);
+        if let Some((_, frames)) = cache.as_ref().filter(|(e, _)| *e == episode) {
             return Ok(frames.clone());
         }
         let frames = Arc::new(d.read_vectors(episode)?);

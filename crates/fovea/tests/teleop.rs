@@ -3,10 +3,12 @@
 //! and saves; the dataset's gaze must be that point. Needs the system Chromium and the npm
 //! package playwright-core, both installed by scripts/setup.sh.
 
+mod common;
+
+use common::{drive_page, spawn_listening};
 use fovea_data::reader::Dataset;
-use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::path::PathBuf;
+use std::process::Child;
 
 fn tempdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("fovea-cli-teleop-{name}-{}", std::process::id()));
@@ -25,54 +27,15 @@ impl Drop for Server {
     }
 }
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
-}
-
 #[test]
 fn the_desktop_page_in_headless_chromium_records_the_mouse_as_gaze() {
-    let repo = repo();
-    let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
-    assert!(
-        Path::new(&chromium).exists(),
-        "{chromium} is missing: run scripts/setup.sh (it installs Debian's chromium)"
-    );
-    assert!(
-        repo.join("web/node_modules/playwright-core").is_dir(),
-        "web/node_modules/playwright-core is missing: run scripts/setup.sh (npm ci in web/)"
-    );
     let out = tempdir("desktop");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_fovea"))
-        .args(["teleop", "serve", "--port", "0", "--keep-failed", "--episodes", "1", "--out"])
-        .arg(&out)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("run fovea");
-    let stdout = child.stdout.take().unwrap();
+    let args = ["teleop", "serve", "--port", "0", "--keep-failed", "--episodes", "1", "--out"];
+    let args: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).chain([out.as_os_str()]).collect();
+    let (child, addr, _stdout) = spawn_listening(&args);
     let mut server = Server(child);
-    let mut lines = BufReader::new(stdout).lines();
-    let addr = loop {
-        let line = lines.next().expect("the server printed its address").unwrap();
-        if let Some(a) = line.strip_prefix("listening on ") {
-            break a.to_string();
-        }
-    };
     let (fx, fy) = (0.25, 0.75);
-    let page = Command::new("node")
-        .arg(repo.join("web/tests/desktop.mjs"))
-        .arg(format!("http://{addr}/"))
-        .args([fx.to_string(), fy.to_string()])
-        .env("CHROMIUM", &chromium)
-        .output()
-        .expect("run node");
-    let report = String::from_utf8_lossy(&page.stdout).to_string();
-    assert!(
-        page.status.success(),
-        "browser driver failed:\n{report}\n{}",
-        String::from_utf8_lossy(&page.stderr)
-    );
-    let seen: serde_json::Value = serde_json::from_str(report.trim().lines().last().unwrap()).unwrap();
+    let seen = drive_page("desktop.mjs", &[format!("http://{addr}/"), fx.to_string(), fy.to_string()]);
     assert_eq!(seen["xr_offered"], false, "headless Chromium has no immersive-vr");
     assert!(seen["errors"].as_array().unwrap().is_empty(), "{seen}");
     let status = server.0.wait().unwrap();

@@ -2,20 +2,18 @@
 //! data says, the replayed reward stages; an evaluation folder's tables and media. Needs the
 //! system Chromium and the npm package playwright-core, both installed by scripts/setup.sh.
 
+mod common;
+
+use common::{drive_page, spawn_listening};
 use fovea_data::reader::Dataset;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, ChildStdout, Command, Output};
 
 fn tempdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("fovea-cli-view-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
 }
 
 fn fovea(args: &[&str]) -> Output {
@@ -33,7 +31,7 @@ fn ok(o: Output) {
 
 /// The viewer, killed when the test ends; its stdout stays open (a closed pipe would end it at
 /// its next line).
-struct Viewer(Child, String, #[allow(dead_code)] std::io::Lines<BufReader<std::process::ChildStdout>>);
+struct Viewer(Child, String, #[allow(dead_code)] std::io::Lines<std::io::BufReader<ChildStdout>>);
 
 impl Drop for Viewer {
     fn drop(&mut self) {
@@ -43,46 +41,15 @@ impl Drop for Viewer {
 }
 
 fn view(path: &Path) -> Viewer {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_fovea"))
-        .args(["view", "--port", "0"])
-        .arg(path)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("run fovea");
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    let addr = loop {
-        let line = lines.next().expect("the viewer printed its address").unwrap();
-        if let Some(a) = line.strip_prefix("listening on ") {
-            break a.to_string();
-        }
-    };
+    let (child, addr, lines) =
+        spawn_listening(&["view".as_ref(), "--port".as_ref(), "0".as_ref(), path.as_os_str()]);
     Viewer(child, format!("http://{addr}/"), lines)
 }
 
 /// What web/tests/view.mjs saw.
 fn browse(url: &str, args: &[&str]) -> serde_json::Value {
-    let repo = repo();
-    let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
-    assert!(Path::new(&chromium).exists(), "{chromium} is missing: run scripts/setup.sh");
-    assert!(
-        repo.join("web/node_modules/playwright-core").is_dir(),
-        "web/node_modules/playwright-core is missing: run scripts/setup.sh (npm ci in web/)"
-    );
-    let page = Command::new("node")
-        .arg(repo.join("web/tests/view.mjs"))
-        .arg(url)
-        .args(args)
-        .env("CHROMIUM", &chromium)
-        .output()
-        .expect("run node");
-    let report = String::from_utf8_lossy(&page.stdout).to_string();
-    assert!(
-        page.status.success(),
-        "browser driver failed:\n{report}\n{}",
-        String::from_utf8_lossy(&page.stderr)
-    );
-    let seen: serde_json::Value = serde_json::from_str(report.trim().lines().last().unwrap()).unwrap();
+    let args: Vec<String> = std::iter::once(url).chain(args.iter().copied()).map(String::from).collect();
+    let seen = drive_page("view.mjs", &args);
     assert!(seen["errors"].as_array().unwrap().is_empty(), "page errors: {seen}");
     seen
 }
