@@ -4,7 +4,7 @@
 # on the same card — seconds per step, samples per second, peak GPU memory — with the paper's
 # Table 1 beside it, and 10 rollouts of the published crop+8obs weights with CUDA inference.
 #
-#   bench/gpu.sh [--steps N] [--variants "crop+8obs 1obs"] [--no-eval]
+#   bench/gpu.sh [--steps N] [--policy-variants "crop+8obs 1obs"] [--no-eval]
 #
 # Made for a GPU machine without Rust: build here (scripts/build-release.sh), carry the binary
 # and MuJoCo, and point FOVEA at the binary. libtorch is the one of the machine's python3
@@ -19,9 +19,9 @@ evaluate=1
 while [ $# -gt 0 ]; do
   case $1 in
     --steps) steps=$2; shift 2 ;;
-    --variants) variants=$2; shift 2 ;;
+    --policy-variants) variants=$2; shift 2 ;;
     --no-eval) evaluate=0; shift ;;
-    *) echo "usage: $0 [--steps N] [--variants LIST] [--no-eval]" >&2; exit 2 ;;
+    *) echo "usage: $0 [--steps N] [--policy-variants LIST] [--no-eval]" >&2; exit 2 ;;
   esac
 done
 fovea=${FOVEA:-$(scripts/build-release.sh)}
@@ -35,8 +35,8 @@ lines=$out/steps.jsonl
 "$python" -c 'import torch; assert torch.cuda.is_available(), "no CUDA device visible to PyTorch"; print("device:", torch.cuda.get_device_name(0))' | tee "$out/device.txt"
 for v in $variants; do
   echo "== $v: $steps steps at batch 64 (paper preset), fovea then PyTorch"
-  "$fovea" policy bench --preset paper --variant "$v" --batch-size 64 --steps "$steps" --device cuda | tee -a "$lines"
-  "$python" bench/policy_torch.py --preset paper --variant "$v" --batch-size 64 --steps "$steps" --device cuda \
+  "$fovea" policy bench --preset paper --policy-variant "$v" --batch-size 64 --steps "$steps" --device cuda | tee -a "$lines"
+  "$python" bench/policy_torch.py --preset paper --policy-variant "$v" --batch-size 64 --steps "$steps" --device cuda \
     --head linear | tee -a "$lines"
 done
 "$python" - "$lines" <<'EOF' | tee "$out/table1.md"
@@ -62,7 +62,7 @@ if [ "$evaluate" = 1 ]; then
   echo "== 10 rollouts of the published crop+8obs weights, CUDA inference"
   start=$(date +%s)
   "$fovea" eval --checkpoint docs/results/cpu-protocol/weights/crop+8obs.safetensors --episodes 10 \
-    --variants in-distribution --device cuda --media 0 --out "$out/eval-cuda" | tee "$out/eval.txt"
+    --task-variants in-distribution --device cuda --media 0 --out "$out/eval-cuda" | tee "$out/eval.txt"
   echo "wall time: $(( $(date +%s) - start )) s" | tee -a "$out/eval.txt"
 fi
 echo "written: $out/ (steps.jsonl, table1.md, eval.txt)"

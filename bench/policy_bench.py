@@ -3,7 +3,7 @@
 its own, and prints a Markdown table with the ratios (fovea / PyTorch; < 1 is better).
 
     python bench/policy_bench.py --fovea target/release/fovea --preset cpu \
-        --variants 1obs,8obs,crop+1obs,crop+8obs --steps 5 --inference --json out.jsonl
+        --policy-variants 1obs,8obs,crop+1obs,crop+8obs --steps 5 --inference --json out.jsonl
 """
 
 import argparse
@@ -27,7 +27,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--fovea", required=True)
     ap.add_argument("--preset", default="cpu")
-    ap.add_argument("--variants", default="1obs,8obs,crop+1obs,crop+8obs,downscaled+1obs,downscaled+8obs")
+    ap.add_argument("--policy-variants", "--variants", dest="variants", default="1obs,8obs,crop+1obs,crop+8obs,downscaled+1obs,downscaled+8obs")
     ap.add_argument("--batch-size", type=int)
     ap.add_argument("--steps", type=int, default=5)
     ap.add_argument("--repeats", type=int, default=1, help="alternating runs per implementation")
@@ -48,8 +48,8 @@ def main():
     for v in a.variants.split(","):
         res = {"fovea": [], "pytorch": []}
         for _ in range(a.repeats):
-            res["fovea"].append(run([a.fovea, "policy", "bench", "--variant", v] + common, env))
-            res["pytorch"].append(run([sys.executable, os.path.join(HERE, "policy_torch.py"), "--variant", v] + common, env))
+            res["fovea"].append(run([a.fovea, "policy", "bench", "--policy-variant", v] + common, env))
+            res["pytorch"].append(run([sys.executable, os.path.join(HERE, "policy_torch.py"), "--policy-variant", v] + common, env))
         for impl in res:
             for r in res[impl]:
                 print(json.dumps(r), file=sys.stderr)

@@ -5,7 +5,7 @@ must match): a gaze UNet with a ResNet18 (BatchNorm) encoder, a GroupNorm ResNet
 encoder, the state projection and condition, and the AdaLN-Zero DiT denoiser trained by flow
 matching. One training step = forward + backward + gradient clip 1.0 + AdamW, as fovea's.
 
-    python bench/policy_torch.py --preset cpu --variant crop+8obs --batch-size 16 --steps 5
+    python bench/policy_torch.py --preset cpu --policy-variant crop+8obs --batch-size 16 --steps 5
 
 prints one JSON line: parameters, median step time, peak RSS (or CUDA peak), inference latency.
 """
@@ -251,7 +251,7 @@ class Policy(nn.Module):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--preset", default="cpu", choices=PRESETS)
-    ap.add_argument("--variant", default="crop+8obs")
+    ap.add_argument("--policy-variant", "--variant", dest="variant", default="crop+8obs")
     ap.add_argument("--batch-size", type=int)
     ap.add_argument("--steps", type=int, default=5, help="measured steps (after 1 warm-up)")
     ap.add_argument("--inference", action="store_true", help="also time act() at batch 1 and 10")

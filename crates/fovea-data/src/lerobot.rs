@@ -49,12 +49,14 @@ pub const EPISODES_PATH: &str = "meta/episodes/chunk-000/file-000.parquet";
 #[derive(Debug, thiserror::Error)]
 pub enum DatasetError {
     /// A file could not be read or written.
-    #[error("{path}: {message}")]
+    #[error("{path}: {source}")]
     File {
         /// The file.
         path: PathBuf,
-        /// What went wrong.
-        message: String,
+        /// What went wrong, kept as the error it was (I/O, parquet, JSON) so that the cause
+        /// chain is complete; shown in the message too.
+        #[source]
+        source: BoxedError,
     },
     /// The dataset on disk does not match what is being appended.
     #[error("cannot append to {root}: {message}")]
@@ -69,8 +71,11 @@ pub enum DatasetError {
     BadFrame(String),
 }
 
-fn file_err(path: &Path, e: impl std::fmt::Display) -> DatasetError {
-    DatasetError::File { path: path.to_path_buf(), message: e.to_string() }
+/// An error of any kind, kept as its cause.
+pub type BoxedError = Box<dyn std::error::Error + Send + Sync>;
+
+fn file_err(path: &Path, e: impl Into<BoxedError>) -> DatasetError {
+    DatasetError::File { path: path.to_path_buf(), source: e.into() }
 }
 
 /// The on-disk layout version.
@@ -570,7 +575,7 @@ impl DatasetWriter {
         if rows != n {
             return Err(DatasetError::File {
                 path: source_path,
-                message: format!("holds {rows} frames, the episode table says {n}"),
+                source: format!("holds {rows} frames, the episode table says {n}").into(),
             });
         }
         let renumbered: [(&str, Vec<i64>); 3] = [

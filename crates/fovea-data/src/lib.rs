@@ -2,6 +2,7 @@
 //!
 //! Datasets of demonstrations with gaze, in the LeRobot format (codebase v3.0) that Python
 //! LeRobot loads unchanged:
+//! - [`collect`]: scripted collection (the expert with synthetic gaze, retries, shards);
 //! - [`gaze`]: the one synchronisation of gaze samples to recorded frames, shared by scripted
 //!   collection and teleoperation;
 //! - [`lerobot`]: the crash-safe writer (create or append, whole episodes only);
@@ -15,6 +16,7 @@
 //! - [`windows`]: training windows (history, action chunk, padding) and the uint8 frame cache.
 #![warn(missing_docs)]
 
+pub mod collect;
 pub mod gaze;
 pub mod lerobot;
 pub mod merge;

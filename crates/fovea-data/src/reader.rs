@@ -39,8 +39,8 @@ fn read_fovea_meta(root: &Path) -> Result<Value, DatasetError> {
     }
 }
 
-fn err(path: &Path, message: impl Into<String>) -> DatasetError {
-    DatasetError::File { path: path.to_path_buf(), message: message.into() }
+fn err(path: &Path, cause: impl Into<crate::lerobot::BoxedError>) -> DatasetError {
+    DatasetError::File { path: path.to_path_buf(), source: cause.into() }
 }
 
 impl Dataset {

@@ -140,7 +140,7 @@ pub(crate) struct Streamed {
 fn spool_err(path: &Path, action: &'static str, e: std::io::Error) -> DatasetError {
     // Through the simulation's I/O error: a full disk's message says how much space is left.
     let sim = fovea_sim::SimError::io(action, path, e);
-    DatasetError::File { path: path.to_path_buf(), message: sim.to_string() }
+    DatasetError::File { path: path.to_path_buf(), source: sim.into() }
 }
 
 /// The images of one episode on their way out of memory.
@@ -216,7 +216,7 @@ impl ImageStream {
                 if let Some(p) = &spool_path {
                     let _ = std::fs::remove_file(p);
                 }
-                DatasetError::File { path: PathBuf::from("."), message: e.to_string() }
+                DatasetError::File { path: PathBuf::from("."), source: e.into() }
             })?;
         Ok(ImageStream { sender: Some(sender), worker: Some(worker) })
     }
@@ -230,7 +230,7 @@ impl ImageStream {
             // The worker stopped: its error says why.
             _ => Err(self.join().err().unwrap_or_else(|| DatasetError::File {
                 path: PathBuf::from("."),
-                message: "the episode's image writer stopped".into(),
+                source: "the episode's image writer stopped".into(),
             })),
         }
     }
@@ -243,7 +243,7 @@ impl ImageStream {
         }
         self.join()?.ok_or_else(|| DatasetError::File {
             path: PathBuf::from("."),
-            message: "the episode's image writer stopped before the commit".into(),
+            source: "the episode's image writer stopped before the commit".into(),
         })
     }
 
@@ -253,7 +253,7 @@ impl ImageStream {
             Some(Ok(r)) => r,
             Some(Err(_)) => Err(DatasetError::File {
                 path: PathBuf::from("."),
-                message: "the episode's image writer panicked".into(),
+                source: "the episode's image writer panicked".into(),
             }),
             None => Ok(None),
         }

@@ -14,7 +14,7 @@ pub const CODEC: &str = "av1";
 fn ffmpeg_error(path: &Path, what: &str, e: impl std::fmt::Display) -> DatasetError {
     DatasetError::File {
         path: path.to_path_buf(),
-        message: format!("{what}: {e} (video needs ffmpeg with libsvtav1: run scripts/setup.sh)"),
+        source: format!("{what}: {e} (video needs ffmpeg with libsvtav1: run scripts/setup.sh)").into(),
     }
 }
 

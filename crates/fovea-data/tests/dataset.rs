@@ -150,6 +150,14 @@ fn damaged_datasets_give_clear_errors() {
     // Not a dataset at all.
     let err = Dataset::open(&root.join("nowhere")).unwrap_err().to_string();
     assert!(err.contains("is this a LeRobot dataset folder?"), "{err}");
+    // An I/O failure keeps the I/O error as its cause (the CLI prints the whole chain).
+    let blocker = root.join("a-file");
+    std::fs::write(&blocker, b"not a folder").unwrap();
+    let err =
+        DatasetWriter::open_or_create(&blocker.join("dataset"), spec()).err().expect("a file is in the way");
+    let cause = std::error::Error::source(&err).expect("a cause");
+    assert!(cause.downcast_ref::<std::io::Error>().is_some(), "{cause:?}");
+    assert!(err.to_string().contains("a-file"), "{err}");
 }
 
 #[test]

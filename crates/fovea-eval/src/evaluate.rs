@@ -19,7 +19,7 @@ use crate::metrics::{aggregate, Aggregate, EpisodeResult};
 use crate::rollout::{run_rollouts, Agent, ExpertAgent, PolicyAgent, RolloutConfig, RolloutError};
 use crate::seeds::{seeds, Shard};
 use fovea_policy::train::{load_policy, TrainError, Weights};
-use fovea_sim::{Task, Variant};
+use fovea_sim::{Task, TaskVariant};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -34,27 +34,28 @@ pub enum EvalError {
     #[error(transparent)]
     Rollout(#[from] RolloutError),
     /// A file could not be read or written.
-    #[error("{path}: {message}")]
+    #[error("{path}: {source}")]
     File {
         /// The file.
         path: PathBuf,
-        /// What went wrong.
-        message: String,
+        /// What went wrong, kept as its cause (shown in the message too).
+        #[source]
+        source: fovea_data::lerobot::BoxedError,
     },
     /// The request does not fit what is on disk.
     #[error("{0}")]
     Config(String),
 }
 
-fn file_err(path: &Path, e: impl std::fmt::Display) -> EvalError {
-    EvalError::File { path: path.to_path_buf(), message: e.to_string() }
+pub(crate) fn file_err(path: &Path, e: impl Into<fovea_data::lerobot::BoxedError>) -> EvalError {
+    EvalError::File { path: path.to_path_buf(), source: e.into() }
 }
 
 /// What to evaluate and how.
 #[derive(Clone, Debug)]
 pub struct EvalOptions {
     /// Task variants, in order.
-    pub variants: Vec<Variant>,
+    pub task_variants: Vec<TaskVariant>,
     /// Rollouts per variant (the first ones of its published seed list).
     pub episodes: usize,
     /// Evaluate these seeds (inclusive) in every variant instead of the published lists:
@@ -83,7 +84,7 @@ pub struct EvalOptions {
 impl EvalOptions {
     /// The seeds evaluated in `variant`: the range, or the first `episodes` published ones;
     /// of those, the shard's part.
-    pub fn seed_list(&self, variant: Variant) -> Vec<u64> {
+    pub fn seed_list(&self, variant: TaskVariant) -> Vec<u64> {
         let all: Vec<u64> = match self.seed_range {
             Some((start, end)) => (start..=end).collect(),
             None => seeds(variant, self.episodes),
@@ -96,14 +97,14 @@ impl EvalOptions {
 
     /// Rollouts over all task variants.
     pub fn total_rollouts(&self) -> usize {
-        self.variants.iter().map(|&v| self.seed_list(v).len()).sum()
+        self.task_variants.iter().map(|&v| self.seed_list(v).len()).sum()
     }
 }
 
 impl Default for EvalOptions {
     fn default() -> Self {
         EvalOptions {
-            variants: vec![Variant::InDistribution, Variant::Distractors, Variant::Adverse],
+            task_variants: vec![TaskVariant::InDistribution, TaskVariant::Distractors, TaskVariant::Adverse],
             episodes: 50,
             seed_range: None,
             shard: None,
@@ -173,7 +174,7 @@ pub struct ShardPlan {
 impl EvalOptions {
     fn shard_plan(&self) -> Option<ShardPlan> {
         self.shard.map(|_| ShardPlan {
-            variants: self.variants.iter().map(|v| v.name().to_string()).collect(),
+            variants: self.task_variants.iter().map(|v| v.name().to_string()).collect(),
             episodes: self.episodes,
             seeds: self.seed_range.map(|(a, b)| format!("{a}..{b}")),
         })
@@ -236,10 +237,7 @@ pub fn evaluate_checkpoint(
         step: info.step,
         policy_variant: policy.config.variant.to_string(),
         preset: policy.config.preset.clone(),
-        weights: match options.weights {
-            Weights::Ema => "ema".into(),
-            Weights::Live => "live".into(),
-        },
+        weights: crate::request::weights_name(options.weights).into(),
         execute: options.execute,
         seeds: options.seed_range.map(|(a, b)| format!("{a}..{b}")),
         ensemble: options.ensemble,
@@ -317,7 +315,7 @@ fn run_eval(
     let mut results = read_episodes(&episodes_path);
     // Rewrite without a torn line, keeping only episodes of the requested lists.
     let wanted: Vec<(String, u64)> = options
-        .variants
+        .task_variants
         .iter()
         .flat_map(|&v| options.seed_list(v).into_iter().map(move |s| (v.name().to_string(), s)))
         .collect();
@@ -332,7 +330,7 @@ fn run_eval(
         .map_err(|e| file_err(&episodes_path, e))?;
     let total = wanted.len();
     let mut done = results.len();
-    for &variant in &options.variants {
+    for &variant in &options.task_variants {
         let todo: Vec<u64> = options
             .seed_list(variant)
             .into_iter()
@@ -377,7 +375,7 @@ fn run_eval(
     }
     // Aggregate in the requested variant order.
     let mut ordered = Vec::with_capacity(results.len());
-    for v in &options.variants {
+    for v in &options.task_variants {
         ordered.extend(results.iter().filter(|r| r.variant == v.name()).cloned());
     }
     write_outcomes(out, info, &ordered)
@@ -478,7 +476,7 @@ pub fn merge_evaluations(out: &Path, parts: &[PathBuf]) -> Result<EvalSummary, E
         plan.seeds.as_deref().map(crate::seeds::parse_range).transpose().map_err(EvalError::Config)?;
     let mut ordered = Vec::with_capacity(all.len());
     for name in &plan.variants {
-        let variant: Variant =
+        let variant: TaskVariant =
             name.parse().map_err(|e: fovea_sim::SimError| EvalError::Config(e.to_string()))?;
         // The whole list the shards split, as the unsharded evaluation runs it.
         let list: Vec<u64> = match range {

@@ -3,10 +3,13 @@
 //! Evaluation of policies on the simulated task (SPEC §6): rollouts in several environments
 //! side by side with batched policy inference ([`rollout`]), fixed published seed lists
 //! ([`seeds`]), success rates with Wilson intervals ([`metrics`]), resumable and shardable evaluation folders
-//! ([`evaluate`]) with LeRobot's `eval_info.json` ([`lerobot_info`]), rollout pictures ([`media`]) and open-loop replay of demonstrations
-//! ([`replay`]).
+//! ([`evaluate`]) with LeRobot's `eval_info.json` ([`lerobot_info`]), a user's request resolved
+//! into evaluation jobs ([`request`]), rollout pictures ([`media`]), open-loop replay of
+//! demonstrations ([`replay`]), the paper's report ([`report`]) and the ablation grid from
+//! collection to report ([`ablation`]).
 #![warn(missing_docs)]
 
+pub mod ablation;
 pub mod evaluate;
 pub mod lerobot_info;
 pub mod media;
@@ -14,5 +17,6 @@ pub mod metrics;
 pub mod paired;
 pub mod replay;
 pub mod report;
+pub mod request;
 pub mod rollout;
 pub mod seeds;

@@ -1,10 +1,47 @@
 //! Rollout pictures: a strip of frames with the predicted gaze, its heatmap and the crop's
 //! footprint (the paper's Figure 4), the history of foveal crops the encoder saw at one
-//! replanning (Figure 5), and the whole rollout as an MP4 with the same drawings.
+//! replanning (Figure 5), the whole rollout as an MP4 with the same drawings, and a recorded
+//! demonstration with its gaze (Figure 6).
 
 use crate::rollout::{Annotation, EpisodeMedia};
-use fovea_sim::Image;
+use fovea_data::lerobot::DatasetError;
+use fovea_data::reader::Dataset;
+use fovea_sim::{Camera, Image};
 use std::path::Path;
+
+/// `n` frames spread over episode `episode` of a dataset: the left camera with the left eye's
+/// gaze as a green ring above, the right camera with the right eye's as a magenta ring below
+/// (a row is left out when its camera or gaze is not recorded).
+pub fn demonstration_strip(dataset: &Dataset, episode: u64, n: usize) -> Result<Image, DatasetError> {
+    if !dataset.spec().cameras.contains(&Camera::ZedLeft) {
+        return Err(DatasetError::BadFrame(
+            "the dataset stores no zed_cam_left images, which the gaze refers to".into(),
+        ));
+    }
+    let frames = dataset.read_frames(episode)?;
+    if frames.is_empty() {
+        return Err(DatasetError::BadFrame(format!("episode {episode} has no frames")));
+    }
+    let n = n.clamp(1, frames.len());
+    let picks: Vec<usize> = (0..n).map(|k| k * (frames.len() - 1) / (n - 1).max(1)).collect();
+    let mut rows: Vec<Vec<Image>> = vec![Vec::new(), Vec::new()];
+    for &i in &picks {
+        let f = &frames[i];
+        let radius = (f.images[&Camera::ZedLeft].height as i32 / 24).max(3);
+        for (row, cam, eye, color) in [
+            (0, Camera::ZedLeft, "left_eye", [40, 255, 60]),
+            (1, Camera::ZedRight, "right_eye", [255, 40, 220]),
+        ] {
+            if let (Some(img), Some(g)) = (f.images.get(&cam), f.vectors.get(eye)) {
+                let mut img = img.clone();
+                img.draw_ring([g[0], g[1]], color, radius);
+                rows[row].push(img);
+            }
+        }
+    }
+    let tiles: Vec<Image> = rows.into_iter().flatten().collect();
+    Ok(Image::tile(&tiles, n, 3))
+}
 
 /// Nearest-neighbour enlargement by an integer factor (small crops become visible).
 pub fn upscale(img: &Image, factor: u32) -> Image {

@@ -8,7 +8,7 @@
 use crate::metrics::EpisodeResult;
 use crate::rollout::RolloutError;
 use fovea_sim::robot::ACTION_DIM;
-use fovea_sim::{ControlRate, Env, EnvConfig, Task, Variant};
+use fovea_sim::{ControlRate, Env, EnvConfig, Task, TaskVariant};
 
 /// The recorded action indices executed at `rate`, one per env step: every one at the
 /// recording rate; at the policy rate `offset, offset + ticks, …` below `len`.
@@ -29,7 +29,7 @@ pub fn replay_env(task: Task, rate: ControlRate) -> Result<Env, RolloutError> {
 /// ends (success or the task's time limit).
 pub fn replay_open_loop(
     env: &mut Env,
-    variant: Variant,
+    variant: TaskVariant,
     seed: u64,
     actions: &[[f32; ACTION_DIM]],
     offset: usize,

@@ -26,17 +26,18 @@ pub enum ReportError {
     #[error("{0}")]
     Run(String),
     /// Drawing or writing failed.
-    #[error("{path}: {message}")]
+    #[error("{path}: {source}")]
     File {
         /// The file.
         path: PathBuf,
-        /// What went wrong.
-        message: String,
+        /// What went wrong, kept as its cause (shown in the message too).
+        #[source]
+        source: fovea_data::lerobot::BoxedError,
     },
 }
 
-fn file_err(path: &Path, e: impl std::fmt::Display) -> ReportError {
-    ReportError::File { path: path.to_path_buf(), message: e.to_string() }
+pub(crate) fn file_err(path: &Path, e: impl Into<fovea_data::lerobot::BoxedError>) -> ReportError {
+    ReportError::File { path: path.to_path_buf(), source: e.into() }
 }
 
 /// Everything the report uses from one run folder.
@@ -129,7 +130,7 @@ fn success_chart(
     register_font();
     let panels = variants.len().max(1);
     let root = BitMapBackend::new(path, (420 * panels as u32, 380)).into_drawing_area();
-    let draw = |e: &dyn std::fmt::Display| file_err(path, e);
+    let draw = |e: &dyn std::fmt::Display| file_err(path, e.to_string());
     root.fill(&WHITE).map_err(|e| draw(&e))?;
     let root = root.titled(title, ("sans-serif", 20)).map_err(|e| draw(&e))?;
     let max_step = runs.iter().flat_map(|r| r.evals.iter().map(|e| e.0)).max().unwrap_or(1).max(1) as f64;
@@ -191,7 +192,7 @@ fn success_chart(
 fn loss_chart(path: &Path, runs: &[&RunReport]) -> Result<(), ReportError> {
     register_font();
     let root = BitMapBackend::new(path, (700, 400)).into_drawing_area();
-    let draw = |e: &dyn std::fmt::Display| file_err(path, e);
+    let draw = |e: &dyn std::fmt::Display| file_err(path, e.to_string());
     root.fill(&WHITE).map_err(|e| draw(&e))?;
     let max_step =
         runs.iter().flat_map(|r| r.metrics.iter().map(|m| m.step)).max().unwrap_or(1).max(1) as f64;

@@ -11,7 +11,7 @@ use fovea_policy::Policy;
 use fovea_sim::expert::GazingExpert;
 use fovea_sim::gaze::GazeConfig;
 use fovea_sim::robot::ACTION_DIM;
-use fovea_sim::{Camera, Env, EnvConfig, Image, Observation, SimError, Task, Variant};
+use fovea_sim::{Camera, Env, EnvConfig, Image, Observation, SimError, Task, TaskVariant};
 use std::collections::VecDeque;
 use tch::{Kind, Tensor};
 
@@ -71,7 +71,7 @@ pub struct Annotation {
 #[derive(Clone, Debug)]
 pub struct EpisodeMedia {
     /// Task variant.
-    pub variant: Variant,
+    pub variant: TaskVariant,
     /// Reset seed.
     pub seed: u64,
     /// The rendered image before each step, with the agent's annotation at that step.
@@ -114,7 +114,7 @@ struct Running {
 /// finished episode (in completion order) and, for the seeds in `media_seeds`, its media.
 pub fn run_rollouts(
     agent: &mut dyn Agent,
-    variant: Variant,
+    variant: TaskVariant,
     seeds: &[u64],
     media_seeds: &[u64],
     config: &RolloutConfig,

@@ -3,20 +3,20 @@
 //! from the collection seeds (`fovea collect` starts at 0), so no evaluation layout is a
 //! training layout. docs/eval.md prints the first ones.
 
-use fovea_sim::Variant;
+use fovea_sim::TaskVariant;
 
 /// First seed of each task variant's list.
-pub fn base(variant: Variant) -> u64 {
+pub fn base(variant: TaskVariant) -> u64 {
     match variant {
-        Variant::InDistribution => 1_000_000,
-        Variant::Distractors => 2_000_000,
-        Variant::Adverse => 3_000_000,
-        Variant::Lighting => 4_000_000,
+        TaskVariant::InDistribution => 1_000_000,
+        TaskVariant::Distractors => 2_000_000,
+        TaskVariant::Adverse => 3_000_000,
+        TaskVariant::Lighting => 4_000_000,
     }
 }
 
 /// The first `n` evaluation seeds of `variant`.
-pub fn seeds(variant: Variant, n: usize) -> Vec<u64> {
+pub fn seeds(variant: TaskVariant, n: usize) -> Vec<u64> {
     (0..n as u64).map(|i| base(variant) + i).collect()
 }
 
@@ -37,8 +37,8 @@ pub fn parse_range(text: &str) -> Result<(u64, u64), String> {
 
 /// The first task variant whose published list (its first 100 000 seeds) overlaps
 /// `start..=end`: tuning on those seeds would leak the test set.
-pub fn overlaps_published((start, end): (u64, u64)) -> Option<Variant> {
-    Variant::ALL.into_iter().find(|&v| start < base(v) + 100_000 && end >= base(v))
+pub fn overlaps_published((start, end): (u64, u64)) -> Option<TaskVariant> {
+    TaskVariant::ALL.into_iter().find(|&v| start < base(v) + 100_000 && end >= base(v))
 }
 
 /// Part K of N of every seed list (`--shard K/N`); the type lives with the data crate,
@@ -57,16 +57,16 @@ mod tests {
         assert!(parse_range("9..7").unwrap_err().contains("before"));
         assert!(parse_range("a..b").unwrap_err().contains("START..END"));
         assert_eq!(overlaps_published((500_000, 500_199)), None);
-        assert_eq!(overlaps_published((999_990, 1_000_000)), Some(Variant::InDistribution));
-        assert_eq!(overlaps_published((2_050_000, 2_050_001)), Some(Variant::Distractors));
+        assert_eq!(overlaps_published((999_990, 1_000_000)), Some(TaskVariant::InDistribution));
+        assert_eq!(overlaps_published((2_050_000, 2_050_001)), Some(TaskVariant::Distractors));
     }
 
     #[test]
     fn lists_are_fixed_and_disjoint() {
-        assert_eq!(seeds(Variant::InDistribution, 3), vec![1_000_000, 1_000_001, 1_000_002]);
-        assert_eq!(seeds(Variant::Adverse, 1), vec![3_000_000]);
+        assert_eq!(seeds(TaskVariant::InDistribution, 3), vec![1_000_000, 1_000_001, 1_000_002]);
+        assert_eq!(seeds(TaskVariant::Adverse, 1), vec![3_000_000]);
         let all: std::collections::BTreeSet<u64> =
-            Variant::ALL.iter().flat_map(|&v| seeds(v, 100_000)).collect();
+            TaskVariant::ALL.iter().flat_map(|&v| seeds(v, 100_000)).collect();
         assert_eq!(all.len(), 4 * 100_000);
     }
 }

@@ -11,8 +11,8 @@ use fovea_eval::rollout::{run_rollouts, PolicyAgent, RolloutConfig};
 use fovea_eval::seeds::Shard;
 use fovea_policy::model::NormStats;
 use fovea_policy::train::{self, DatasetInfo, TrainData, TrainOptions, Weights};
-use fovea_policy::{PolicyConfig, TrainConfig, Variant as PolicyVariant};
-use fovea_sim::{Camera, Variant};
+use fovea_policy::{PolicyConfig, PolicyVariant, TrainConfig};
+use fovea_sim::{Camera, TaskVariant};
 use std::path::{Path, PathBuf};
 
 fn tmp(name: &str) -> PathBuf {
@@ -27,7 +27,7 @@ fn the_expert_through_the_rollout_path_succeeds_as_it_does_in_collection() {
     // rollout loop, at the policy's 8.3 Hz, must not lose that.
     let out = tmp("expert");
     let options = EvalOptions {
-        variants: vec![Variant::InDistribution, Variant::Distractors],
+        task_variants: vec![TaskVariant::InDistribution, TaskVariant::Distractors],
         episodes: 2,
         rollout: RolloutConfig {
             envs: 2,
@@ -128,7 +128,7 @@ fn cached_frame_encodings_act_as_re_encoding_does() {
             .unwrap()
             .with_reencoding(reencode);
         let mut episodes = vec![];
-        run_rollouts(&mut agent, Variant::Adverse, &[5, 6, 7], &[5], &config, |r, media| {
+        run_rollouts(&mut agent, TaskVariant::Adverse, &[5, 6, 7], &[5], &config, |r, media| {
             let gaze: Vec<[f32; 2]> =
                 media.map_or(vec![], |m| m.frames.iter().filter_map(|(_, a)| a.gaze).collect());
             episodes.push((r, gaze));
@@ -164,7 +164,7 @@ fn policy_rollouts_are_reproducible_resumable_and_illustrated() {
     let run = tmp("run");
     let ckpt = tiny_checkpoint(&run);
     let opts = |envs, episodes| EvalOptions {
-        variants: vec![Variant::Distractors],
+        task_variants: vec![TaskVariant::Distractors],
         episodes,
         rollout: RolloutConfig {
             envs,

@@ -23,14 +23,14 @@ pub enum ImageInput {
 
 /// An ablation variant: the image input and the observation history.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Variant {
+pub struct PolicyVariant {
     /// What the image encoder sees; [`ImageInput::Fovea`] is the paper's "crop".
     pub image: ImageInput,
     /// Observations in the history (1 or 8 in the paper).
     pub history: usize,
 }
 
-impl Variant {
+impl PolicyVariant {
     /// The six variants of the paper, in its order.
     pub const PAPER: [&'static str; 6] =
         ["1obs", "8obs", "crop+1obs", "crop+8obs", "downscaled+1obs", "downscaled+8obs"];
@@ -58,7 +58,7 @@ impl Variant {
         if history == 0 || history > 64 {
             return Err(format!("variant '{name}': the history must be 1..=64 observations"));
         }
-        Ok(Variant { image, history })
+        Ok(PolicyVariant { image, history })
     }
 
     /// True when the variant predicts gaze (and so needs gaze labels).
@@ -72,7 +72,7 @@ impl Variant {
     }
 }
 
-impl fmt::Display for Variant {
+impl fmt::Display for PolicyVariant {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self.image {
             ImageInput::Full => write!(f, "{}obs", self.history),
@@ -129,7 +129,7 @@ pub struct PolicyConfig {
     /// The preset this configuration started from (recorded; checked when resuming).
     pub preset: String,
     /// Ablation variant.
-    pub variant: Variant,
+    pub variant: PolicyVariant,
     /// Dataset camera the policy sees.
     pub camera: String,
     /// Frames as stored for training (240×320 in the paper).
@@ -202,7 +202,7 @@ pub struct PolicyConfig {
 
 impl Default for PolicyConfig {
     fn default() -> Self {
-        Self::paper(Variant { image: ImageInput::Fovea, history: 8 })
+        Self::paper(PolicyVariant { image: ImageInput::Fovea, history: 8 })
     }
 }
 
@@ -211,7 +211,7 @@ pub const PRESETS: [&str; 3] = ["paper", "cpu", "tiny"];
 
 impl PolicyConfig {
     /// Exactly the dimensions of SPEC §5 (≈55 M parameters for crop variants).
-    pub fn paper(variant: Variant) -> Self {
+    pub fn paper(variant: PolicyVariant) -> Self {
         PolicyConfig {
             preset: "paper".into(),
             variant,
@@ -252,7 +252,7 @@ impl PolicyConfig {
     /// its height), the UNet's ResNet18 at base width 16 (decoder 64/32/16/8/8), the encoder's
     /// at 32 with a 256 feature, the transformer 256 wide × 4 layers × 4 heads (MLP 1024).
     /// Everything else (history, chunk, dropouts, flow, losses) as in the paper.
-    pub fn cpu(variant: Variant) -> Self {
+    pub fn cpu(variant: PolicyVariant) -> Self {
         PolicyConfig {
             preset: "cpu".into(),
             image_size: (120, 160),
@@ -273,7 +273,7 @@ impl PolicyConfig {
     }
 
     /// A minute model for tests and smoke runs (seconds per hundred steps).
-    pub fn tiny(variant: Variant) -> Self {
+    pub fn tiny(variant: PolicyVariant) -> Self {
         PolicyConfig {
             preset: "tiny".into(),
             image_size: (48, 64),
@@ -295,11 +295,11 @@ impl PolicyConfig {
     }
 
     /// The named preset for `variant`.
-    pub fn preset(name: &str, variant: Variant) -> Result<Self, PolicyError> {
+    pub fn preset(name: &str, variant: PolicyVariant) -> Result<Self, PolicyError> {
         Self::preset_message(name, variant).map_err(PolicyError::Config)
     }
 
-    fn preset_message(name: &str, variant: Variant) -> Result<Self, String> {
+    fn preset_message(name: &str, variant: PolicyVariant) -> Result<Self, String> {
         match name {
             "paper" => Ok(Self::paper(variant)),
             "cpu" => Ok(Self::cpu(variant)),
@@ -470,25 +470,28 @@ mod tests {
 
     #[test]
     fn paper_variant_names_round_trip() {
-        for name in Variant::PAPER {
-            assert_eq!(Variant::parse(name).unwrap().to_string(), name);
+        for name in PolicyVariant::PAPER {
+            assert_eq!(PolicyVariant::parse(name).unwrap().to_string(), name);
         }
-        assert_eq!(Variant::parse("crop+8obs").unwrap(), Variant { image: ImageInput::Fovea, history: 8 });
-        assert_eq!(Variant::parse("state+8obs").unwrap().to_string(), "state+8obs");
-        assert!(!Variant::parse("state+1obs").unwrap().uses_images());
-        let no_dim = PolicyConfig::cpu(Variant::parse("state+8obs").unwrap());
+        assert_eq!(
+            PolicyVariant::parse("crop+8obs").unwrap(),
+            PolicyVariant { image: ImageInput::Fovea, history: 8 }
+        );
+        assert_eq!(PolicyVariant::parse("state+8obs").unwrap().to_string(), "state+8obs");
+        assert!(!PolicyVariant::parse("state+1obs").unwrap().uses_images());
+        let no_dim = PolicyConfig::cpu(PolicyVariant::parse("state+8obs").unwrap());
         assert!(no_dim.validate().unwrap_err().to_string().contains("environment_state"));
         PolicyConfig { env_state_dim: 10, ..no_dim }.validate().unwrap();
         for bad in ["crop8obs", "crop+obs", "zoom+1obs", "0obs", "crop+8"] {
-            assert!(Variant::parse(bad).is_err(), "{bad}");
+            assert!(PolicyVariant::parse(bad).is_err(), "{bad}");
         }
     }
 
     #[test]
     fn presets_are_valid_and_serde_fills_defaults() {
         for p in PRESETS {
-            for v in Variant::PAPER {
-                PolicyConfig::preset(p, Variant::parse(v).unwrap()).unwrap().validate().unwrap();
+            for v in PolicyVariant::PAPER {
+                PolicyConfig::preset(p, PolicyVariant::parse(v).unwrap()).unwrap().validate().unwrap();
             }
             TrainConfig::preset(p).unwrap();
         }

@@ -11,7 +11,7 @@ pub enum PolicyError {
     /// A tensor file (weights, optimiser or EMA state) could not be read or written.
     #[error("{action} {path}")]
     Tensors {
-        /// "reading", "writing".
+        /// What was being done ("reading", "writing", "reading ResNet18 weights").
         action: &'static str,
         /// The file.
         path: PathBuf,

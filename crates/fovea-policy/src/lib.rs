@@ -14,6 +14,8 @@
 //! - [`model`]: the policy — observation encoder, denoiser, training loss, `act`.
 //! - [`optim`]: AdamW, gradient clipping, cosine schedule, EMA, with saveable state.
 //! - [`train`]: the training loop, run folders, checkpoints and exact resumption.
+//! - [`request`]: one training request (variant, preset, overrides) resolved and run: what
+//!   `fovea train` and the ablation grid share.
 //! - [`memory`]: peak memory figures.
 //! - [`weights_file`]: a trained policy in one safetensors file (float16 or float32), for
 //!   publishing; `fovea eval --checkpoint FILE` runs it.
@@ -31,12 +33,13 @@ pub mod memory;
 pub mod model;
 pub mod ops;
 pub mod optim;
+pub mod request;
 pub mod resnet;
 pub mod train;
 pub mod unet;
 pub mod weights_file;
 
-pub use config::{DenoiserHead, ImageInput, PolicyConfig, TrainConfig, Variant};
+pub use config::{DenoiserHead, ImageInput, PolicyConfig, PolicyVariant, TrainConfig};
 pub use error::PolicyError;
 
 /// The device a user names (`--device`): `auto` (CUDA when libtorch sees a GPU, else the

@@ -6,6 +6,7 @@
 //! `layer2.0.downsample.0.weight`, …) so ImageNet weights load by name
 //! ([`load_torchvision_weights`]).
 
+use crate::error::PolicyError;
 use tch::nn::{self, ModuleT};
 use tch::Tensor;
 
@@ -162,9 +163,13 @@ pub fn load_torchvision_weights(
     vs: &nn::VarStore,
     prefix: &str,
     file: &std::path::Path,
-) -> Result<usize, String> {
+) -> Result<usize, PolicyError> {
     let source: std::collections::HashMap<String, Tensor> = Tensor::read_safetensors(file)
-        .map_err(|e| format!("cannot read ResNet18 weights {}: {e}", file.display()))?
+        .map_err(|source| PolicyError::Tensors {
+            action: "reading ResNet18 weights",
+            path: file.into(),
+            source,
+        })?
         .into_iter()
         .collect();
     let mut copied = 0;
@@ -173,11 +178,11 @@ pub fn load_torchvision_weights(
             let Some(key) = name.strip_prefix(prefix).and_then(|k| k.strip_prefix('.')) else { continue };
             let Some(src) = source.get(key) else { continue };
             if src.size() != var.size() {
-                return Err(format!(
+                return Err(PolicyError::config(format!(
                     "ResNet18 weight {key} has shape {:?} but {name} is {:?}: ImageNet weights fit base width 64 only (the paper preset)",
                     src.size(),
                     var.size()
-                ));
+                )));
             }
             var.copy_(&src.to_kind(var.kind()));
             copied += 1;
@@ -185,10 +190,10 @@ pub fn load_torchvision_weights(
         Ok(())
     })?;
     if copied == 0 {
-        return Err(format!(
+        return Err(PolicyError::config(format!(
             "{} holds no ResNet18 tensor names (conv1.weight, layer1.0.conv1.weight, …)",
             file.display()
-        ));
+        )));
     }
     Ok(copied)
 }
@@ -247,7 +252,7 @@ mod tests {
         // Another width does not fit, and says so.
         let vs = nn::VarStore::new(Device::Cpu);
         let _ = ResNet18::new(vs.root() / "encoder", Norm::Group, 32);
-        let e = load_torchvision_weights(&vs, "encoder", &file).unwrap_err();
+        let e = load_torchvision_weights(&vs, "encoder", &file).unwrap_err().to_string();
         assert!(e.contains("base width 64"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
     }

@@ -40,13 +40,23 @@ pub enum TrainError {
     #[error(transparent)]
     Policy(#[from] crate::error::PolicyError),
     /// A file could not be read or written.
-    #[error("{path}: {cause}")]
+    #[error("{path}: {source}")]
     File {
         /// The file.
         path: PathBuf,
-        /// What went wrong, kept as the error it was (I/O, JSON, libtorch); shown in the
-        /// message rather than as a separate cause.
-        cause: Box<dyn std::error::Error + Send + Sync>,
+        /// What went wrong, kept as the error it was (I/O, JSON, libtorch) so that the cause
+        /// chain is complete; shown in the message too.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// The training dataset could not be opened or read.
+    #[error("the training dataset {root}")]
+    Dataset {
+        /// Dataset root.
+        root: PathBuf,
+        /// The reader's reason.
+        #[source]
+        source: fovea_data::lerobot::DatasetError,
     },
     /// The loss or the gradient became NaN or infinite; nothing was saved from this step.
     #[error("the loss became {value} at step {step}; the last checkpoint is intact (lower --lr, or check the dataset for NaN)")]
@@ -59,7 +69,7 @@ pub enum TrainError {
 }
 
 fn file_err(path: &Path, e: impl Into<Box<dyn std::error::Error + Send + Sync>>) -> TrainError {
-    TrainError::File { path: path.to_path_buf(), cause: e.into() }
+    TrainError::File { path: path.to_path_buf(), source: e.into() }
 }
 
 /// What the run was trained on.
@@ -484,8 +494,7 @@ pub fn train(
         if let Some(file) = &options.resnet18_weights {
             for prefix in ["encoder", "gaze_unet.encoder"] {
                 if prefix == "encoder" || policy_cfg.variant.uses_gaze() {
-                    crate::resnet::load_torchvision_weights(&policy.vs, prefix, file)
-                        .map_err(TrainError::Config)?;
+                    crate::resnet::load_torchvision_weights(&policy.vs, prefix, file)?;
                 }
             }
         }

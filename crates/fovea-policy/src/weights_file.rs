@@ -136,14 +136,14 @@ pub fn export(
     let metadata =
         HashMap::from([(METADATA_KEY.to_string(), serde_json::to_string(&info).expect("serialisable"))]);
     let bytes = safetensors::tensor::serialize(views, &Some(metadata))
-        .map_err(|e| TrainError::File { path: out.to_path_buf(), cause: format!("{e:?}").into() })?;
+        .map_err(|e| TrainError::File { path: out.to_path_buf(), source: format!("{e:?}").into() })?;
     fovea_sim::image::write_atomic(out, &bytes)
-        .map_err(|e| TrainError::File { path: out.to_path_buf(), cause: e.into() })?;
+        .map_err(|e| TrainError::File { path: out.to_path_buf(), source: e.into() })?;
     Ok(info)
 }
 
 fn read_file(path: &Path) -> Result<Vec<u8>, TrainError> {
-    std::fs::read(path).map_err(|e| TrainError::File { path: path.to_path_buf(), cause: e.into() })
+    std::fs::read(path).map_err(|e| TrainError::File { path: path.to_path_buf(), source: e.into() })
 }
 
 /// The header of a safetensors file: 8 bytes of little-endian length, then that much JSON.
@@ -159,7 +159,7 @@ fn header_len(path: &Path, first8: &[u8]) -> Result<usize, TrainError> {
 fn not_ours(path: &Path, why: String) -> TrainError {
     TrainError::File {
         path: path.to_path_buf(),
-        cause: format!("not a fovea weights file ({why}); make one with `fovea policy export`").into(),
+        source: format!("not a fovea weights file ({why}); make one with `fovea policy export`").into(),
     }
 }
 
@@ -184,7 +184,7 @@ fn info_from_header(path: &Path, header: &[u8]) -> Result<WeightsFileInfo, Train
 /// The metadata of a weights file (its header only is read).
 pub fn read_info(path: &Path) -> Result<WeightsFileInfo, TrainError> {
     use std::io::Read;
-    let io = |e: std::io::Error| TrainError::File { path: path.to_path_buf(), cause: e.into() };
+    let io = |e: std::io::Error| TrainError::File { path: path.to_path_buf(), source: e.into() };
     let mut file = std::fs::File::open(path).map_err(io)?;
     let mut first8 = [0u8; 8];
     file.read_exact(&mut first8).map_err(|_| not_ours(path, "shorter than a header".into()))?;
@@ -206,7 +206,7 @@ pub fn load(path: &Path, device: Device) -> Result<(Policy, WeightsFileInfo), Tr
     let policy = Policy::new(config.clone(), &crate::train::placeholder_stats(&config), device)?;
     let mismatch = |why: String| TrainError::File {
         path: path.to_path_buf(),
-        cause: format!("{why}: the file does not match the model its metadata describes").into(),
+        source: format!("{why}: the file does not match the model its metadata describes").into(),
     };
     let variables = policy.vs.variables();
     if tensors.len() != variables.len() {

@@ -1,7 +1,7 @@
 //! The policy end to end on synthetic data: sizes, learning, checkpoints, resumption, errors.
 
 use fovea_data::windows::{Batch, FrameCache};
-use fovea_policy::config::{DenoiserHead, PolicyConfig, TrainConfig, Variant};
+use fovea_policy::config::{DenoiserHead, PolicyConfig, PolicyVariant, TrainConfig};
 use fovea_policy::model::{gaze_from_crop_frame, gaze_to_crop_frame, BatchTensors, NormStats, Policy};
 use fovea_policy::train::{self, DatasetInfo, TrainError, TrainOptions, Weights};
 use fovea_sim::Camera;
@@ -77,7 +77,7 @@ fn data(cache: &FrameCache, has_gaze: bool) -> train::TrainData<'_> {
 }
 
 fn tiny(variant: &str) -> PolicyConfig {
-    PolicyConfig::tiny(Variant::parse(variant).unwrap())
+    PolicyConfig::tiny(PolicyVariant::parse(variant).unwrap())
 }
 
 fn one_batch(cache: &FrameCache, config: &PolicyConfig, picks: &[(usize, usize)]) -> BatchTensors {
@@ -92,8 +92,8 @@ fn paper_preset_has_the_papers_size() {
     tch::set_num_threads(1);
     let mut counts = vec![];
     for name in ["crop+8obs", "crop+1obs", "8obs", "1obs", "downscaled+1obs"] {
-        let p =
-            Policy::new(PolicyConfig::paper(Variant::parse(name).unwrap()), &stats(), Device::Cpu).unwrap();
+        let p = Policy::new(PolicyConfig::paper(PolicyVariant::parse(name).unwrap()), &stats(), Device::Cpu)
+            .unwrap();
         counts.push((name, p.parameter_count()));
     }
     eprintln!("paper parameter counts: {counts:?}");
@@ -105,7 +105,7 @@ fn paper_preset_has_the_papers_size() {
     // The paper's head is one Linear 512→21; DiT's final layer adds its modulation
     // (Linear 512 → 2·512, 525 312 parameters).
     let with_head = |head| {
-        let cfg = PolicyConfig { head, ..PolicyConfig::paper(Variant::parse("crop+8obs").unwrap()) };
+        let cfg = PolicyConfig { head, ..PolicyConfig::paper(PolicyVariant::parse("crop+8obs").unwrap()) };
         Policy::new(cfg, &stats(), Device::Cpu).unwrap()
     };
     let (linear, adaln) = (with_head(DenoiserHead::Linear), with_head(DenoiserHead::FinalAdaln));
@@ -140,7 +140,7 @@ fn a_fresh_policy_predicts_zero_velocity_and_every_variant_runs() {
     let _serial = serial();
     tch::set_num_threads(1);
     let cache = synthetic_cache(2, 30, (48, 64));
-    for name in Variant::PAPER {
+    for name in PolicyVariant::PAPER {
         // The paper's head: a random Linear, so any finite velocity.
         tch::manual_seed(0);
         let cfg = tiny(name);

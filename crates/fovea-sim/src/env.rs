@@ -13,7 +13,7 @@ use crate::geometry::{Mat3, Quat, Vec3};
 use crate::image::Image;
 use crate::mjcf::{self, AssetPaths, SceneConfig, VisualProfile, MAX_RENDER_SIZE};
 use crate::robot::{self, Arm, ACTION_DIM, ACTUATOR_NAMES};
-use crate::task::{Contacts, Layout, LightSetting, Task, Variant, LIGHT_NAME};
+use crate::task::{Contacts, Layout, LightSetting, Task, TaskVariant, LIGHT_NAME};
 use crate::SimError;
 use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::MjRenderer;
@@ -353,7 +353,7 @@ impl Env {
     ///
     /// Order as the original's: physics reset, light, robot pose and targets, then the task
     /// parks every optional object (no collisions, damped still) and places the objects in play.
-    pub fn reset(&mut self, seed: u64, variant: Variant) -> Result<Observation, SimError> {
+    pub fn reset(&mut self, seed: u64, variant: TaskVariant) -> Result<Observation, SimError> {
         self.load_scene()?;
         let layout = Layout::sample(self.config.task, variant, seed);
         let scene = self.scene_mut()?;

@@ -14,7 +14,7 @@ pub enum SimError {
         known: String,
     },
     /// A variant name that is not known.
-    #[error("unknown variant '{given}'; known variants: {known}")]
+    #[error("unknown task variant '{given}'; known task variants: {known}")]
     UnknownVariant {
         /// What the user asked for.
         given: String,

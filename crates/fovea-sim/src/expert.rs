@@ -14,7 +14,7 @@ use crate::gaze::{GazeConfig, GazeSample, SyntheticGaze};
 use crate::geometry::{self, Mat3, Quat, Vec3};
 use crate::ik::{IkConfig, IkSolver};
 use crate::robot::{self, Arm, ACTION_DIM};
-use crate::{Camera, Env, SimError, Variant};
+use crate::{Camera, Env, SimError, TaskVariant};
 
 /// Where a gripper arm's tool site goes, and its gripper opening (0 closed, 1 open).
 #[derive(Clone, Copy, Debug)]
@@ -375,7 +375,7 @@ impl ActionNoise {
 pub fn run_scripted_episode(
     env: &mut Env,
     seed: u64,
-    variant: Variant,
+    variant: TaskVariant,
     gaze_config: GazeConfig,
     gaze_image_size: (u32, u32),
     on_frame: impl FnMut(DemoFrame) -> Result<(), SimError>,
@@ -388,7 +388,7 @@ pub fn run_scripted_episode(
 pub fn run_scripted_episode_with_noise(
     env: &mut Env,
     seed: u64,
-    variant: Variant,
+    variant: TaskVariant,
     gaze_config: GazeConfig,
     gaze_image_size: (u32, u32),
     noise: Option<ActionNoise>,

@@ -5,9 +5,9 @@
 //! (docs/sim.md), with its tasks behind one seam ([`task::TaskDef`]) and their variants.
 //!
 //! ```no_run
-//! use fovea_sim::{Env, EnvConfig, Variant, Camera};
+//! use fovea_sim::{Env, EnvConfig, TaskVariant, Camera};
 //! let mut env = Env::new(EnvConfig::policy().with_cameras(vec![Camera::ZedLeft]))?;
-//! let first = env.reset(7, Variant::Distractors)?;
+//! let first = env.reset(7, TaskVariant::Distractors)?;
 //! let step = env.step(&first.state)?; // hold the current pose
 //! assert!(step.reward <= 5);
 //! # Ok::<(), fovea_sim::SimError>(())
@@ -40,4 +40,4 @@ pub use env::{ControlRate, Env, EnvConfig, Observation, Step};
 pub use error::SimError;
 pub use image::Image;
 pub use mjcf::{scene_version_mismatch, Integrator, SceneConfig, VisualProfile, SCENE_VERSION};
-pub use task::{Layout, Task, Variant};
+pub use task::{Layout, Task, TaskVariant};

@@ -3,7 +3,7 @@
 
 use fovea_sim::geometry::{mat_to_quat, Mat3, Quat, Vec3};
 use fovea_sim::robot::{self, Arm};
-use fovea_sim::{Camera, Env, EnvConfig, SimError, Variant};
+use fovea_sim::{Camera, Env, EnvConfig, SimError, TaskVariant};
 
 fn env_without_images() -> Env {
     Env::new(EnvConfig::policy().with_cameras(vec![])).expect("assets present (run scripts/setup.sh)")
@@ -41,7 +41,7 @@ fn grasp_needle(env: &mut Env, arm: Arm) {
 #[test]
 fn reward_stages_from_scene_state() {
     let mut env = env_without_images();
-    env.reset(0, Variant::InDistribution).unwrap();
+    env.reset(0, TaskVariant::InDistribution).unwrap();
     assert_eq!(env.reward_now().unwrap(), 0, "the needle rests on the table at reset");
 
     // Stage 2: held by the right gripper, off the table, after 0.6 s of simulated time.
@@ -72,7 +72,7 @@ const NEEDLE_CENTRE_Z_M: f64 = 0.01;
 #[test]
 fn threading_latches_and_the_left_hand_over_succeeds() {
     let mut env = env_without_images();
-    env.reset(3, Variant::InDistribution).unwrap();
+    env.reset(3, TaskVariant::InDistribution).unwrap();
     assert_eq!(env.latches(), 0);
     // Stage 4: the needle floats centred in the hole, touching nothing; its centre slice
     // overlaps the hole's sensor.
@@ -98,7 +98,7 @@ fn threading_latches_and_the_left_hand_over_succeeds() {
 #[test]
 fn episode_ends_after_the_step_budget() {
     let mut env = Env::new(EnvConfig::policy().with_cameras(vec![]).with_max_steps(3)).unwrap();
-    let obs = env.reset(1, Variant::InDistribution).unwrap();
+    let obs = env.reset(1, TaskVariant::InDistribution).unwrap();
     let dones: Vec<bool> = (0..3).map(|_| env.step(&obs.state).unwrap().done).collect();
     assert_eq!(dones, [false, false, true]);
     assert_eq!(EnvConfig::policy().episode_steps(), 91);
@@ -108,7 +108,7 @@ fn episode_ends_after_the_step_budget() {
 #[test]
 fn holding_the_start_pose_settles_where_the_actuators_balance_gravity() {
     let mut env = env_without_images();
-    let obs = env.reset(2, Variant::InDistribution).unwrap();
+    let obs = env.reset(2, TaskVariant::InDistribution).unwrap();
     let mut states = Vec::new();
     for _ in 0..10 {
         states.push(env.step(&obs.state).unwrap().observation);
@@ -130,7 +130,7 @@ fn holding_the_start_pose_settles_where_the_actuators_balance_gravity() {
 #[test]
 fn no_interpenetration_at_reset_in_any_variant() {
     let mut env = env_without_images();
-    for variant in Variant::ALL {
+    for variant in TaskVariant::ALL {
         for seed in 0..25 {
             env.reset(seed, variant).unwrap();
             let deep = env.penetrations(1e-3).unwrap();
@@ -149,7 +149,7 @@ fn equal_seeds_give_byte_identical_images_and_different_seeds_do_not() {
     let config = EnvConfig::policy().with_cameras(vec![Camera::ZedLeft, Camera::Overhead]);
     let mut a = Env::new(config.clone()).unwrap();
     let mut b = Env::new(config).unwrap();
-    for variant in [Variant::Distractors, Variant::Lighting] {
+    for variant in [TaskVariant::Distractors, TaskVariant::Lighting] {
         let oa = a.reset(7, variant).unwrap();
         let ob = b.reset(7, variant).unwrap();
         assert_eq!(oa, ob, "{variant}");
@@ -163,12 +163,12 @@ fn equal_seeds_give_byte_identical_images_and_different_seeds_do_not() {
         }
     }
     // The lighting variant changes the look of the same layout.
-    let plain = a.reset(7, Variant::InDistribution).unwrap();
-    let lit = a.reset(7, Variant::Lighting).unwrap();
+    let plain = a.reset(7, TaskVariant::InDistribution).unwrap();
+    let lit = a.reset(7, TaskVariant::Lighting).unwrap();
     assert_eq!(plain.environment_state, lit.environment_state);
     assert_ne!(plain.images[&Camera::ZedLeft], lit.images[&Camera::ZedLeft]);
     // Switching back restores the scene's own lights.
-    assert_eq!(a.reset(7, Variant::InDistribution).unwrap().images, plain.images);
+    assert_eq!(a.reset(7, TaskVariant::InDistribution).unwrap().images, plain.images);
 }
 
 #[test]
@@ -176,7 +176,7 @@ fn images_have_the_requested_size_and_cameras() {
     let config =
         EnvConfig::policy().with_cameras(vec![Camera::WristRight, Camera::WormsEye]).with_image_size(64, 48);
     let mut env = Env::new(config).unwrap();
-    let obs = env.reset(0, Variant::Adverse).unwrap();
+    let obs = env.reset(0, TaskVariant::Adverse).unwrap();
     assert_eq!(obs.images.keys().copied().collect::<Vec<_>>(), vec![Camera::WristRight, Camera::WormsEye]);
     for img in obs.images.values() {
         assert_eq!((img.width, img.height, img.rgb.len()), (64, 48, 64 * 48 * 3));
@@ -188,7 +188,7 @@ fn bad_actions_are_errors_not_clamps() {
     let mut env = env_without_images();
     let before_reset = env.step(&robot::start_action()).unwrap_err();
     assert!(matches!(before_reset, SimError::NotReset), "{before_reset}");
-    let obs = env.reset(0, Variant::InDistribution).unwrap();
+    let obs = env.reset(0, TaskVariant::InDistribution).unwrap();
     let err = env.step(&obs.state[..20]).unwrap_err();
     assert!(err.to_string().contains("action has 20 values but the robot has 21"), "{err}");
     for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
@@ -206,8 +206,8 @@ fn bad_actions_are_errors_not_clamps() {
 fn bad_names_and_sizes_are_clear_errors() {
     let err = "threadneedle".parse::<fovea_sim::Task>().unwrap_err().to_string();
     assert_eq!(err, "unknown task 'threadneedle'; known tasks: thread-needle, cube-transfer");
-    let err = "distractor".parse::<Variant>().unwrap_err().to_string();
-    assert!(err.contains("known variants: in-distribution, distractors, adverse, lighting"), "{err}");
+    let err = "distractor".parse::<TaskVariant>().unwrap_err().to_string();
+    assert!(err.contains("known task variants: in-distribution, distractors, adverse, lighting"), "{err}");
     let err = Camera::parse_list("zed_cam_middle").unwrap_err().to_string();
     assert!(err.contains("unknown camera 'zed_cam_middle'"), "{err}");
     let err = Env::new(EnvConfig::policy().with_image_size(4000, 240)).err().unwrap().to_string();
@@ -220,7 +220,7 @@ fn projected_needle_centre_lands_on_green_pixels_in_both_stereo_images() {
     let mut env =
         Env::new(EnvConfig::policy().with_cameras(vec![Camera::ZedLeft, Camera::ZedRight])).unwrap();
     for seed in 0..5 {
-        let obs = env.reset(seed, Variant::InDistribution).unwrap();
+        let obs = env.reset(seed, TaskVariant::InDistribution).unwrap();
         let (origin, _) = env.body_pose("needle").unwrap();
         let needle = [origin[0], origin[1], origin[2] + NEEDLE_CENTRE_Z_M];
         let mut xs = Vec::new();
@@ -245,14 +245,14 @@ fn a_diverging_simulation_ends_the_episode_failed() {
     // A needle placed absurdly far away is a "bad" position to MuJoCo (beyond 1e10): it warns
     // and resets the state. The step must say so and end the episode.
     let mut env = env_without_images();
-    env.reset(3, Variant::InDistribution).unwrap();
+    env.reset(3, TaskVariant::InDistribution).unwrap();
     let calm = env.step(&robot::start_action()).unwrap();
     assert!(!calm.physics_reset && !calm.done);
     env.set_object_pose("needle", [1e12, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]).unwrap();
     let step = env.step(&robot::start_action()).unwrap();
     assert!(step.physics_reset && step.done && !step.success, "{:?}", (step.physics_reset, step.done));
     // A new episode starts clean.
-    env.reset(3, Variant::InDistribution).unwrap();
+    env.reset(3, TaskVariant::InDistribution).unwrap();
     assert!(!env.step(&robot::start_action()).unwrap().physics_reset);
 }
 
@@ -261,7 +261,7 @@ fn a_reported_state_is_mirrored_exactly() {
     // What the teleop bot does with the server's feedback: put its own scene where the
     // server's robot and objects are.
     let mut server = env_without_images();
-    server.reset(4, Variant::InDistribution).unwrap();
+    server.reset(4, TaskVariant::InDistribution).unwrap();
     let mut action = robot::start_action();
     action[0] += 0.2;
     action[Arm::Right.gripper_index().unwrap()] = 0.3;
@@ -270,7 +270,7 @@ fn a_reported_state_is_mirrored_exactly() {
     }
     server.set_object_pose("needle", [0.18, 0.05, 0.2], [0.9238795, 0.0, 0.3826834, 0.0]).unwrap();
     let mut client = env_without_images();
-    client.reset(4, Variant::InDistribution).unwrap();
+    client.reset(4, TaskVariant::InDistribution).unwrap();
     let (joints, objects) = (server.joint_state().unwrap(), server.environment_state().unwrap());
     client.set_state(&joints, &objects).unwrap();
     let (j, o) = (client.joint_state().unwrap(), client.environment_state().unwrap());

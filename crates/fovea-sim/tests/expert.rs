@@ -3,9 +3,9 @@
 
 use fovea_sim::expert::{run_scripted_episode, EpisodeSummary};
 use fovea_sim::gaze::GazeConfig;
-use fovea_sim::{Env, EnvConfig, Variant};
+use fovea_sim::{Env, EnvConfig, TaskVariant};
 
-fn run(env: &mut Env, seed: u64, variant: Variant) -> (EpisodeSummary, Vec<[f32; 4]>) {
+fn run(env: &mut Env, seed: u64, variant: TaskVariant) -> (EpisodeSummary, Vec<[f32; 4]>) {
     let mut gaze = Vec::new();
     let summary = run_scripted_episode(env, seed, variant, GazeConfig::default(), (320, 240), |f| {
         let [lx, ly] = f.gaze.left_eye;
@@ -20,7 +20,7 @@ fn run(env: &mut Env, seed: u64, variant: Variant) -> (EpisodeSummary, Vec<[f32;
 #[test]
 fn scripted_expert_succeeds_on_a_handful_of_seeds_in_every_variant() {
     let mut env = Env::new(EnvConfig::recording().with_cameras(vec![])).unwrap();
-    for variant in [Variant::InDistribution, Variant::Distractors, Variant::Adverse] {
+    for variant in [TaskVariant::InDistribution, TaskVariant::Distractors, TaskVariant::Adverse] {
         for seed in [0, 17] {
             let (s, gaze) = run(&mut env, seed, variant);
             assert!(s.success, "{variant} seed {seed}: {s:?}");
@@ -34,8 +34,8 @@ fn scripted_expert_succeeds_on_a_handful_of_seeds_in_every_variant() {
 #[test]
 fn synthetic_gaze_is_deterministic_in_range_and_moves() {
     let mut env = Env::new(EnvConfig::recording().with_cameras(vec![])).unwrap();
-    let (_, a) = run(&mut env, 4, Variant::Distractors);
-    let (_, b) = run(&mut env, 4, Variant::Distractors);
+    let (_, a) = run(&mut env, 4, TaskVariant::Distractors);
+    let (_, b) = run(&mut env, 4, TaskVariant::Distractors);
     assert_eq!(a, b, "same seed, same gaze");
     assert!(a.iter().flatten().all(|v| (-1.0..=1.0).contains(v)));
     // The eyes visit several places: the spread of the left-eye x is well above jitter.
@@ -51,7 +51,7 @@ fn synthetic_gaze_is_deterministic_in_range_and_moves() {
 fn every_task_has_an_expert_that_succeeds_at_the_recording_rate() {
     for task in fovea_sim::Task::all() {
         let mut env = Env::new(EnvConfig { task, ..EnvConfig::recording() }.with_cameras(vec![])).unwrap();
-        for variant in [Variant::InDistribution, Variant::Distractors] {
+        for variant in [TaskVariant::InDistribution, TaskVariant::Distractors] {
             let (s, _) = run(&mut env, 3, variant);
             assert!(s.success && s.max_reward == task.max_reward(), "{task} {variant}: {s:?}");
         }
@@ -67,7 +67,7 @@ fn noise_injected_demonstrations_record_clean_targets_and_still_succeed() {
         let s = run_scripted_episode_with_noise(
             &mut env,
             5,
-            Variant::InDistribution,
+            TaskVariant::InDistribution,
             GazeConfig::default(),
             (320, 240),
             noise,

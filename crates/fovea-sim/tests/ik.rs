@@ -2,12 +2,12 @@
 
 use fovea_sim::ik::{look_at_rotation, IkConfig};
 use fovea_sim::robot::{self, Arm};
-use fovea_sim::{Env, EnvConfig, Variant};
+use fovea_sim::{Env, EnvConfig, TaskVariant};
 use rand::{Rng, SeedableRng};
 
 fn solver() -> fovea_sim::ik::IkSolver {
     let mut env = Env::new(EnvConfig::policy().with_cameras(vec![])).unwrap();
-    env.reset(0, Variant::InDistribution).unwrap();
+    env.reset(0, TaskVariant::InDistribution).unwrap();
     env.ik_solver(IkConfig::default()).unwrap()
 }
 
@@ -73,7 +73,7 @@ fn camera_arm_looks_at_task_points() {
 fn actuator_targets_hold_an_arm_against_gravity() {
     let mut env = Env::new(EnvConfig::policy().with_cameras(vec![])).unwrap();
     let mut drift = |compensated: bool| -> f64 {
-        env.reset(0, Variant::InDistribution).unwrap();
+        env.reset(0, TaskVariant::InDistribution).unwrap();
         let mut ik = env.ik_solver(IkConfig::default()).unwrap();
         // The right arm near its start pose, turned and rolled, its gripper in free space.
         let q = [0.2, -0.2, 1.2, 0.3, -0.8, 0.5];

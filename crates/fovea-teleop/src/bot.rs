@@ -16,7 +16,7 @@ use fovea_sim::expert::GazingExpert;
 use fovea_sim::gaze::GazeConfig;
 use fovea_sim::ik::{IkConfig, IkSolver};
 use fovea_sim::robot::{Arm, ACTION_DIM};
-use fovea_sim::{Env, EnvConfig, Task, Variant};
+use fovea_sim::{Env, EnvConfig, Task, TaskVariant};
 use futures_util::{SinkExt, StreamExt};
 use std::time::{Duration, Instant};
 use tokio_tungstenite::tungstenite::Message;
@@ -114,7 +114,7 @@ fn control_for(ik: &mut IkSolver, action: &[f32; ACTION_DIM], engaged: bool) -> 
 }
 
 impl Replay {
-    fn new(task: Task, seed: u64, variant: Variant, max_steps: u32) -> Result<Self, TeleopError> {
+    fn new(task: Task, seed: u64, variant: TaskVariant, max_steps: u32) -> Result<Self, TeleopError> {
         // No cameras: the bot only needs the scene's state and the camera poses for its gaze.
         let config =
             EnvConfig { task, ..EnvConfig::recording() }.with_cameras(Vec::new()).with_max_steps(max_steps);

@@ -24,7 +24,7 @@ use fovea_sim::camera::pixel_to_normalized;
 use fovea_sim::expert::site_transform;
 use fovea_sim::image::write_atomic;
 use fovea_sim::robot::Arm;
-use fovea_sim::{geometry, Camera, Env, EnvConfig, Observation, Task, Variant};
+use fovea_sim::{geometry, Camera, Env, EnvConfig, Observation, Task, TaskVariant};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -43,7 +43,7 @@ pub struct SessionConfig {
     /// The task.
     pub task: Task,
     /// Task variant of every episode.
-    pub variant: Variant,
+    pub variant: TaskVariant,
     /// Dataset folder (created, or appended to).
     pub out: PathBuf,
     /// Stereo image size (width, height), pixels: streamed and stored.
@@ -67,7 +67,7 @@ impl SessionConfig {
     pub fn new(out: PathBuf) -> Self {
         SessionConfig {
             task: Task::THREAD_NEEDLE,
-            variant: Variant::InDistribution,
+            variant: TaskVariant::InDistribution,
             out,
             image_size: (320, 240),
             jpeg_quality: 85,

@@ -163,7 +163,7 @@ pub fn describe(target: &Target) -> Result<Value, ViewError> {
 /// seed as the recording when the dataset knows it.
 pub fn replay_stages(task: Task, seed: Option<u64>, frames: &[Frame]) -> Result<Vec<u8>, ViewError> {
     let mut env = Env::new(EnvConfig { task, cameras: vec![], ..Default::default() })?;
-    env.reset(seed.unwrap_or(0), fovea_sim::Variant::InDistribution)?;
+    env.reset(seed.unwrap_or(0), fovea_sim::TaskVariant::InDistribution)?;
     let mut stages = Vec::with_capacity(frames.len());
     for f in frames {
         let (Some(state), Some(env_state)) =
@@ -444,7 +444,7 @@ mod tests {
         let summary = fovea_sim::expert::run_scripted_episode(
             &mut env,
             3,
-            fovea_sim::Variant::InDistribution,
+            fovea_sim::TaskVariant::InDistribution,
             Default::default(),
             (64, 48),
             |f| {

@@ -77,11 +77,44 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("error: {err}");
-            for cause in err.chain().skip(1) {
-                eprintln!("  caused by: {cause}");
+            for line in error_lines(&err) {
+                eprintln!("{line}");
             }
             ExitCode::FAILURE
         }
+    }
+}
+
+/// The error and its causes, a line each. Library errors show their cause in their message and
+/// keep it as their source too: a cause the previous line already ends with is not repeated.
+fn error_lines(err: &anyhow::Error) -> Vec<String> {
+    let mut shown = err.to_string();
+    let mut lines = vec![format!("error: {shown}")];
+    for cause in err.chain().skip(1) {
+        let text = cause.to_string();
+        if !shown.ends_with(&text) {
+            lines.push(format!("  caused by: {text}"));
+        }
+        shown = text;
+    }
+    lines
+}
+
+#[cfg(test)]
+mod tests {
+    use super::error_lines;
+
+    #[test]
+    fn a_cause_is_printed_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::StorageFull, "No space left on device");
+        let err = anyhow::Error::new(fovea_data::lerobot::DatasetError::File {
+            path: "d/meta/info.json".into(),
+            source: io.into(),
+        })
+        .context("collecting the dataset");
+        assert_eq!(
+            error_lines(&err),
+            ["error: collecting the dataset", "  caused by: d/meta/info.json: No space left on device"]
+        );
     }
 }

@@ -18,7 +18,7 @@ fn render(dir: &Path, seed: &str) -> Output {
         "render",
         "--task",
         "thread-needle",
-        "--variant",
+        "--task-variant",
         "distractors",
         "--seed",
         seed,
@@ -56,7 +56,11 @@ fn bad_names_fail_with_the_valid_choices() {
     let tmp = tempdir("bad");
     let out_dir = tmp.to_str().unwrap();
     for (flag, value, expected) in [
-        ("--variant", "distractor", "unknown variant 'distractor'; known variants: in-distribution"),
+        (
+            "--task-variant",
+            "distractor",
+            "unknown task variant 'distractor'; known task variants: in-distribution",
+        ),
         ("--task", "peg", "unknown task 'peg'; known tasks: thread-needle"),
         ("--cameras", "zed_cam_left,nose_cam", "unknown camera 'nose_cam'"),
         ("--visual", "ultra", "unknown visual profile 'ultra'"),
@@ -84,7 +88,7 @@ fn missing_meshes_tell_the_user_to_run_the_setup() {
 fn exported_mjcf_is_self_contained() {
     let tmp = tempdir("export");
     let file = tmp.join("scene.xml");
-    let out = fovea(&["sim", "export-mjcf", "--variant", "adverse", "--out", file.to_str().unwrap()]);
+    let out = fovea(&["sim", "export-mjcf", "--task-variant", "adverse", "--out", file.to_str().unwrap()]);
     assert!(out.status.success(), "{}", stderr(&out));
     let xml = std::fs::read_to_string(&file).unwrap();
     assert!(xml.contains("<mujoco model=\"fovea_av_aloha\">"));

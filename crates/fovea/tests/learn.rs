@@ -66,7 +66,7 @@ fn train_evaluate_and_report_from_the_command_line() {
             "train",
             "--dataset",
             d,
-            "--variant",
+            "--policy-variant",
             "crop+8obs",
             "--preset",
             "tiny",
@@ -90,7 +90,7 @@ fn train_evaluate_and_report_from_the_command_line() {
         "20",
         "--eval-episodes",
         "1",
-        "--eval-variants",
+        "--eval-task-variants",
         "in-distribution",
     ]));
     assert!(out.contains("trained 20 steps"), "{out}");
@@ -101,7 +101,7 @@ fn train_evaluate_and_report_from_the_command_line() {
         "train",
         "--dataset",
         d,
-        "--variant",
+        "--policy-variant",
         "1obs",
         "--preset",
         "tiny",
@@ -120,7 +120,7 @@ fn train_evaluate_and_report_from_the_command_line() {
     // that head without being told.
     let legacy = dir.join("legacy");
     let l = legacy.to_str().unwrap();
-    let base = ["train", "--dataset", d, "--variant", "crop+1obs", "--preset", "tiny", "--out", l];
+    let base = ["train", "--dataset", d, "--policy-variant", "crop+1obs", "--preset", "tiny", "--out", l];
     let quiet = ["--device", "cpu", "--threads", "1", "--quiet"];
     let first =
         [&base[..], &quiet, &["--steps", "4", "--head", "final-adaln", "--time-scale", "1000"]].concat();
@@ -144,7 +144,7 @@ fn train_evaluate_and_report_from_the_command_line() {
         "eval",
         "--checkpoint",
         r,
-        "--variants",
+        "--task-variants",
         "distractors",
         "--episodes",
         "1",
@@ -163,7 +163,7 @@ fn train_evaluate_and_report_from_the_command_line() {
         "--checkpoint",
         r,
         "--all-checkpoints",
-        "--variants",
+        "--task-variants",
         "adverse",
         "--episodes",
         "1",
@@ -185,7 +185,7 @@ fn train_evaluate_and_report_from_the_command_line() {
     let out = ok(&fovea(&["policy", "export", r, "--out", f, "--dtype", "f32"]));
     assert!(out.contains("step 30") && out.contains("fovea eval --checkpoint"), "{out}");
     let one = |checkpoint: &str, out: &str, extra: &[&str]| {
-        let args = ["eval", "--checkpoint", checkpoint, "--variants", "distractors", "--episodes", "1"];
+        let args = ["eval", "--checkpoint", checkpoint, "--task-variants", "distractors", "--episodes", "1"];
         let rest = ["--envs", "1", "--max-steps", "6", "--media", "0", "--device", "cpu", "--out", out];
         fovea(&[&args[..], &rest, extra].concat())
     };
@@ -223,16 +223,17 @@ fn bad_requests_say_what_to_do() {
     let empty = dir.join("empty");
     std::fs::create_dir_all(&empty).unwrap();
     let e = empty.to_str().unwrap();
-    assert!(
-        fails(&fovea(&["train", "--dataset", e, "--out", e, "--variant", "zoom+1obs"])).contains("crop+8obs")
-    );
+    assert!(fails(&fovea(&["train", "--dataset", e, "--out", e, "--policy-variant", "zoom+1obs"]))
+        .contains("crop+8obs"));
     assert!(fails(&fovea(&["train", "--dataset", e, "--out", e, "--preset", "huge"]))
         .contains("paper, cpu, tiny"));
     assert!(fails(&fovea(&["train", "--dataset", e, "--out", e, "--device", "tpu"]))
         .contains("auto, cpu or cuda"));
     assert!(fails(&fovea(&["train", "--dataset", e, "--out", e])).contains("training dataset"));
     assert!(fails(&fovea(&["eval", "--checkpoint", e])).contains("neither a checkpoint"));
-    assert!(fails(&fovea(&["eval", "--checkpoint", e, "--variants", "moon"])).contains("in-distribution"));
+    assert!(
+        fails(&fovea(&["eval", "--checkpoint", e, "--task-variants", "moon"])).contains("in-distribution")
+    );
     assert!(fails(&fovea(&["report", e])).contains("not a run folder"));
     let info = ok(&fovea(&["policy", "info", "--preset", "tiny"]));
     // Header, gaze UNet, encoder, state MLP, condition, time, action input, blocks, head, total.
@@ -287,7 +288,7 @@ fn a_dataset_in_the_published_av_aloha_schema_trains_and_evaluates_directly() {
         "train",
         "--dataset",
         d,
-        "--variant",
+        "--policy-variant",
         "crop+1obs",
         "--preset",
         "tiny",
@@ -306,7 +307,7 @@ fn a_dataset_in_the_published_av_aloha_schema_trains_and_evaluates_directly() {
         "eval",
         "--checkpoint",
         r,
-        "--variants",
+        "--task-variants",
         "in-distribution",
         "--episodes",
         "1",
@@ -360,7 +361,7 @@ fn another_task_collects_trains_and_evaluates_in_its_own_task() {
         "train",
         "--dataset",
         d,
-        "--variant",
+        "--policy-variant",
         "crop+1obs",
         "--preset",
         "tiny",
@@ -379,7 +380,7 @@ fn another_task_collects_trains_and_evaluates_in_its_own_task() {
             "eval",
             "--checkpoint",
             r,
-            "--variants",
+            "--task-variants",
             "distractors",
             "--episodes",
             "1",

@@ -124,7 +124,7 @@ fn a_dataset_episode_is_drawn_with_each_eyes_gaze_where_the_data_says() {
         "--expert",
         "--out",
         eval.to_str().unwrap(),
-        "--variants",
+        "--task-variants",
         "in-distribution,distractors",
         "--episodes",
         "1",

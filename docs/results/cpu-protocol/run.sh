@@ -8,7 +8,9 @@
 # checkpoint on the first 200 published seeds of every task variant; 1obs, then crop+1obs,
 # trained the same way; the final EMA weights of crop+8obs and 1obs as float16 files under
 # weights/; the paired comparisons; the report; the run folders (no checkpoints) copied next
-# to this script.
+# to this script as soon as the run's evaluations are done (runs/NAME: what survives a fresh
+# machine). A run whose folder is already under runs/ counts as done: on a fresh machine its
+# checkpoints are gone, and the later steps read its committed evaluations instead.
 set -euo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/../../.." && pwd)
 cd "$repo"
@@ -36,10 +38,17 @@ train() {
 
 success() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['aggregates'][0]['successes'])" "$1/summary.json"; }
 
+# committed NAME: the run's folder (no checkpoints) is under runs/, its evaluations done.
+committed() { [ -f "$here/runs/$1/eval/published/summary.json" ]; }
+# run_dir NAME: where the run's evaluations are read from.
+run_dir() { if committed "$1"; then echo "$here/runs/$1"; else echo "$W/final/$1"; fi; }
+# keep NAME: the run folder without checkpoints, next to this script.
+keep() {
+  mkdir -p "$here/runs/$1"
+  tar -C "$W/final/$1" --exclude=./checkpoints -cf - . | tar -C "$here/runs/$1" -xf -
+}
+
 mkdir -p "$W/final"
-# crop+8obs started before --head existed, with fovea's first head as the default: a resumed
-# run keeps its recorded head, so it needs no flag.
-train crop8obs crop+8obs
 
 # tuning NAME: the two execution candidates on tuning seeds 500000..500099.
 tuning() {
@@ -67,41 +76,51 @@ publish() {
     --variants in-distribution --threads 2 "${execution[@]}" --out "$W/final/$1/eval/float16-check"
 }
 
+if ! committed crop8obs; then
+  # crop+8obs started before --head existed, with fovea's first head as the default: a resumed
+  # run keeps its recorded head, so it needs no flag.
+  train crop8obs crop+8obs
+  tuning crop8obs
+fi
 # The execution choice, on the crop+8obs run's last checkpoint.
-tuning crop8obs
-a=$(success "$W/final/crop8obs/eval/tuning-a")
-b=$(success "$W/final/crop8obs/eval/tuning-b")
+a=$(success "$(run_dir crop8obs)/eval/tuning-a")
+b=$(success "$(run_dir crop8obs)/eval/tuning-b")
 if [ "$b" -gt "$a" ]; then execution=(--execute 1 --temporal-ensemble 0.01); else execution=(); fi
 echo "execution: (a) $a vs (b) $b successes of 100 → ${execution[*]:-8 per chunk}" | tee "$W/final/execution.txt"
+cp "$W/final/execution.txt" "$here/runs/"
 
-publish crop8obs crop+8obs
-published crop8obs
-# The learning curve.
-for step in 010000 020000 030000; do
-  "$fovea" eval --checkpoint "$W/final/crop8obs/checkpoints/$step" --seeds 500000..500049 \
-    --variants in-distribution --threads 2 "${execution[@]}" --out "$W/final/crop8obs/eval/curve-$step"
-done
+if ! committed crop8obs; then
+  publish crop8obs crop+8obs
+  published crop8obs
+  # The learning curve.
+  for step in 010000 020000 030000; do
+    "$fovea" eval --checkpoint "$W/final/crop8obs/checkpoints/$step" --seeds 500000..500049 \
+      --variants in-distribution --threads 2 "${execution[@]}" --out "$W/final/crop8obs/eval/curve-$step"
+  done
+  keep crop8obs
+fi
 
 # 1obs before crop+1obs: the primary endpoint needs it (README §4, amendment 1).
-train 1obs 1obs --head final-adaln --time-scale 1000
-tuning 1obs
-published 1obs
-publish 1obs 1obs
-train crop1obs crop+1obs --head final-adaln --time-scale 1000
-published crop1obs
+if ! committed 1obs; then
+  train 1obs 1obs --head final-adaln --time-scale 1000
+  tuning 1obs
+  published 1obs
+  publish 1obs 1obs
+  keep 1obs
+fi
+if ! committed crop1obs; then
+  train crop1obs crop+1obs --head final-adaln --time-scale 1000
+  published crop1obs
+  keep crop1obs
+fi
 
 # The endpoints (primary: distractors, crop+8obs vs 1obs).
 mkdir -p "$here/comparisons"
 for pair in "crop8obs 1obs" "crop8obs crop1obs" "crop1obs 1obs"; do
   set -- $pair
-  "$fovea" compare "$W/final/$1/eval/published" "$W/final/$2/eval/published" \
+  "$fovea" compare "$(run_dir "$1")/eval/published" "$(run_dir "$2")/eval/published" \
     --json "$here/comparisons/$1-vs-$2.json" | tee "$here/comparisons/$1-vs-$2.txt"
 done
 
-"$fovea" report "$W/final/crop8obs" "$W/final/crop1obs" "$W/final/1obs" --out "$here/report"
-for name in crop8obs crop1obs 1obs; do
-  mkdir -p "$here/runs/$name"
-  tar -C "$W/final/$name" --exclude=./checkpoints -cf - . | tar -C "$here/runs/$name" -xf -
-done
-cp "$W/final/execution.txt" "$here/runs/"
+"$fovea" report "$(run_dir crop8obs)" "$(run_dir crop1obs)" "$(run_dir 1obs)" --out "$here/report"
 echo "done: $here (report/, comparisons/, runs/, weights/)"

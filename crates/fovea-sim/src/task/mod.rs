@@ -38,7 +38,7 @@ pub trait TaskDef: Sync + 'static {
     /// first (docs/av-aloha.md §6.1).
     fn optional_bodies(&self) -> &'static [&'static str];
     /// The layout of a reset: a pure function of `(variant, seed)`.
-    fn sample_layout(&self, variant: Variant, seed: u64) -> Layout;
+    fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout;
     /// The groups (bits of the returned mask, at most 64) a geom called `name` belongs to, for
     /// [`Contacts::touch`].
     fn geom_groups(&self, name: &str) -> u64;
@@ -203,7 +203,7 @@ impl std::fmt::Display for Task {
 /// A variant of the scene, chosen at reset (docs/av-aloha.md §6; the paper's four evaluation modes).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Variant {
+pub enum TaskVariant {
     /// The task's objects only.
     #[default]
     InDistribution,
@@ -216,33 +216,33 @@ pub enum Variant {
     Lighting,
 }
 
-impl Variant {
+impl TaskVariant {
     /// All variants.
-    pub const ALL: [Variant; 4] =
-        [Variant::InDistribution, Variant::Distractors, Variant::Adverse, Variant::Lighting];
+    pub const ALL: [TaskVariant; 4] =
+        [TaskVariant::InDistribution, TaskVariant::Distractors, TaskVariant::Adverse, TaskVariant::Lighting];
 
     /// CLI and report name.
     pub fn name(self) -> &'static str {
         match self {
-            Variant::InDistribution => "in-distribution",
-            Variant::Distractors => "distractors",
-            Variant::Adverse => "adverse",
-            Variant::Lighting => "lighting",
+            TaskVariant::InDistribution => "in-distribution",
+            TaskVariant::Distractors => "distractors",
+            TaskVariant::Adverse => "adverse",
+            TaskVariant::Lighting => "lighting",
         }
     }
 }
 
-impl FromStr for Variant {
+impl FromStr for TaskVariant {
     type Err = SimError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Variant::ALL.into_iter().find(|v| v.name() == s).ok_or_else(|| SimError::UnknownVariant {
+        TaskVariant::ALL.into_iter().find(|v| v.name() == s).ok_or_else(|| SimError::UnknownVariant {
             given: s.to_string(),
-            known: Variant::ALL.map(Variant::name).join(", "),
+            known: TaskVariant::ALL.map(TaskVariant::name).join(", "),
         })
     }
 }
 
-impl std::fmt::Display for Variant {
+impl std::fmt::Display for TaskVariant {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
     }
@@ -295,7 +295,7 @@ pub struct Layout {
     /// The task.
     pub task: Task,
     /// The variant.
-    pub variant: Variant,
+    pub variant: TaskVariant,
     /// The reset seed.
     pub seed: u64,
     /// Poses of the free objects in play (the task's, then the enabled distractors or the
@@ -308,7 +308,7 @@ pub struct Layout {
 
 impl Layout {
     /// Samples the layout of `task` in `variant` for `seed`.
-    pub fn sample(task: Task, variant: Variant, seed: u64) -> Layout {
+    pub fn sample(task: Task, variant: TaskVariant, seed: u64) -> Layout {
         task.def().sample_layout(variant, seed)
     }
 

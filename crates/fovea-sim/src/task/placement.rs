@@ -2,7 +2,7 @@
 //! placement rules and the paper's light randomisation (docs/av-aloha.md §6), as pure
 //! functions of the seed.
 
-use super::{Layout, LightSetting, ObjectPose, Task, Variant};
+use super::{Layout, LightSetting, ObjectPose, Task, TaskVariant};
 use crate::geometry;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -102,7 +102,7 @@ pub fn place_adverse(rng: &mut ChaCha8Rng, rule: &PlacementBox, avoid: &[[f64; 3
 #[allow(clippy::too_many_arguments)]
 pub fn layout_with_variant(
     task: Task,
-    variant: Variant,
+    variant: TaskVariant,
     seed: u64,
     mut objects: Vec<ObjectPose>,
     avoid: &[[f64; 3]],
@@ -111,11 +111,11 @@ pub fn layout_with_variant(
 ) -> Layout {
     let mut rng = rng_for(seed, STREAM_DISTRACTORS);
     match variant {
-        Variant::Distractors => objects.extend(place_distractors(&mut rng, distractors, avoid)),
-        Variant::Adverse => objects.push(place_adverse(&mut rng, adverse, avoid)),
-        Variant::InDistribution | Variant::Lighting => {}
+        TaskVariant::Distractors => objects.extend(place_distractors(&mut rng, distractors, avoid)),
+        TaskVariant::Adverse => objects.push(place_adverse(&mut rng, adverse, avoid)),
+        TaskVariant::InDistribution | TaskVariant::Lighting => {}
     }
-    let light = if variant == Variant::Lighting { paper_light(seed) } else { LightSetting::DEFAULT };
+    let light = if variant == TaskVariant::Lighting { paper_light(seed) } else { LightSetting::DEFAULT };
     Layout { task, variant, seed, objects, light }
 }
 

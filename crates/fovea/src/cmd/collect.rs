@@ -4,13 +4,13 @@
 use super::common::CameraArgs;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
-use fovea_data::lerobot::{DatasetFormat, Frame};
-use fovea_data::recorder::{Recorder, RecordingConfig};
-use fovea_sim::expert::{run_scripted_episode_with_noise, ActionNoise, DemoFrame};
-use fovea_sim::gaze::GazeConfig;
-use fovea_sim::{Camera, Env, EnvConfig, Task, Variant};
+use fovea_data::collect::ScriptedCollection;
+use fovea_data::lerobot::DatasetFormat;
+use fovea_data::recorder::RecordingConfig;
+use fovea_data::shard::Shard;
+use fovea_sim::expert::ActionNoise;
+use fovea_sim::{Camera, Task};
 use std::path::PathBuf;
-use std::time::Instant;
 
 /// Subcommands of `fovea collect`.
 #[derive(Subcommand)]
@@ -25,9 +25,9 @@ pub struct ScriptedArgs {
     /// Task name.
     #[arg(long, default_value = "thread-needle")]
     task: String,
-    /// Variant of every episode.
-    #[arg(long, default_value = "in-distribution")]
-    variant: String,
+    /// Task variant of every episode: in-distribution, distractors, adverse, lighting.
+    #[arg(long = "task-variant", alias = "variant", default_value = "in-distribution")]
+    task_variant: String,
     /// Episodes to keep (failed ones are retried with the next seed unless --keep-failed).
     #[arg(long, default_value_t = 100)]
     episodes: u64,
@@ -92,7 +92,7 @@ impl ScriptedArgs {
     pub fn stereo(task: Task, episodes: u64, out: PathBuf) -> Self {
         ScriptedArgs {
             task: task.name().into(),
-            variant: "in-distribution".into(),
+            task_variant: "in-distribution".into(),
             episodes,
             out,
             images: CameraArgs { cameras: "zed_cam_left,zed_cam_right".into(), width: 320, height: 240 },
@@ -115,34 +115,13 @@ pub fn run(cmd: CollectCommand) -> Result<()> {
     }
 }
 
-fn to_frame(f: DemoFrame) -> Frame {
-    Frame::recorded(f.observation, &f.action, f.gaze.left_eye, f.gaze.right_eye, &f.ee_poses)
-}
-
 /// Collects scripted demonstrations into a dataset.
 pub fn scripted(a: &ScriptedArgs) -> Result<()> {
     let task: Task = a.task.parse()?;
-    let variant: Variant = a.variant.parse()?;
     let profile = match &a.profile {
         Some(name) => Profile::parse(name)?,
         None => Profile { cameras: a.images.camera_list()?, size: a.images.size(), video: a.video },
     };
-    let (cameras, size) = (profile.cameras.clone(), profile.size);
-    if a.episodes == 0 {
-        bail!("--episodes must be at least 1");
-    }
-    let shard =
-        a.shard.as_deref().map(fovea_data::shard::Shard::parse).transpose().map_err(anyhow::Error::msg)?;
-    // This invocation's episodes: all of them, or the shard's share.
-    let wanted = shard.map_or(a.episodes, |s| s.share(a.episodes));
-    if wanted == 0 {
-        bail!(
-            "--shard {}: none of the {} episodes falls to this part (use fewer parts)",
-            shard.expect("a shard"),
-            a.episodes
-        );
-    }
-    let seed_base = a.seed_start.unwrap_or(0);
     let action_noise = match a.action_noise {
         Some(std_rad) if !(std_rad.is_finite() && std_rad > 0.0 && a.action_noise_tau >= 0.0) => {
             bail!("--action-noise must be a positive number of radians and --action-noise-tau ≥ 0 seconds")
@@ -154,64 +133,42 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
         .with_context(|| format!("unknown dataset format '{}'; use v3.0 or v2.1", a.format))?;
     let recording = RecordingConfig {
         task,
-        cameras: cameras.clone(),
-        image_size: size,
+        cameras: profile.cameras,
+        image_size: profile.size,
         format,
         video: profile.video,
         action_noise,
     };
-    let mut recorder = Recorder::open(&a.out, &recording, a.seed_start)
-        .with_context(|| format!("opening the dataset at {}", a.out.display()))?;
-    let config =
-        EnvConfig { task, ..EnvConfig::recording() }.with_cameras(cameras).with_image_size(size.0, size.1);
-    let mut env = Env::new(config)?;
-    let bar = super::common::Progress::new("collect", wanted, "episodes")?;
-    let (mut kept, mut tried, mut succeeded) = (0u64, 0u64, 0u64);
-    let started = Instant::now();
-    // A bounded number of attempts: an expert that keeps failing must not loop forever.
-    let max_attempts = wanted * 3 + 10;
-    while kept < wanted && tried < max_attempts {
-        // Continues after the highest recorded seed: appending never repeats an episode.
-        let seed = shard.map_or(recorder.next_seed(), |s| s.next_seed(recorder.next_seed(), seed_base));
-        let mut frames = Vec::new();
-        let summary = run_scripted_episode_with_noise(
-            &mut env,
-            seed,
-            variant,
-            GazeConfig::default(),
-            size,
-            action_noise,
-            |f| {
-                frames.push(to_frame(f));
-                Ok(())
-            },
-        )?;
-        tried += 1;
-        succeeded += summary.success as u64;
-        if summary.success || a.keep_failed {
-            for f in frames {
-                recorder.add_frame(f)?;
-            }
-            recorder.finish_episode(seed)?;
-            kept += 1;
-            bar.update(kept, kept, &format!("seed {seed}, expert success {succeeded}/{tried}"));
-        } else {
-            recorder.skip(seed);
+    let collection = ScriptedCollection {
+        task_variant: a.task_variant.parse()?,
+        seed_start: a.seed_start,
+        keep_failed: a.keep_failed,
+        shard: a.shard.as_deref().map(Shard::parse).transpose().map_err(anyhow::Error::msg)?,
+        ..ScriptedCollection::new(recording, a.episodes)
+    };
+    let bar = super::common::Progress::new("collect", collection.wanted()?, "episodes")?;
+    let result = collection.run(&a.out, |p| {
+        if p.was_kept {
+            bar.update(
+                p.kept,
+                p.kept,
+                &format!("seed {}, expert success {}/{}", p.seed, p.succeeded, p.tried),
+            );
         }
-    }
-    let writer = recorder.writer();
+    });
     bar.finish();
-    let secs = started.elapsed().as_secs_f64();
+    let s = result?;
+    let p = s.progress;
     println!(
-        "expert success {succeeded}/{tried} ({:.1} %); kept {kept} episode(s), {} in the dataset ({} frames) at {}",
-        100.0 * succeeded as f64 / tried.max(1) as f64,
-        writer.episodes().len(),
-        writer.total_frames(),
+        "expert success {}/{} ({:.1} %); kept {} episode(s), {} in the dataset ({} frames) at {}",
+        p.succeeded,
+        p.tried,
+        100.0 * p.succeeded as f64 / p.tried.max(1) as f64,
+        p.kept,
+        s.dataset_episodes,
+        s.dataset_frames,
         a.out.display()
     );
-    println!("{:.2} episodes/minute", 60.0 * tried as f64 / secs);
-    if kept < wanted {
-        bail!("only {kept} of {wanted} episodes succeeded within {tried} attempts");
-    }
+    println!("{:.2} episodes/minute", 60.0 * p.tried as f64 / s.elapsed_s);
     Ok(())
 }

@@ -91,3 +91,146 @@ impl Progress {
         self.bar.finish_and_clear();
     }
 }
+
+/// A training's progress: a bar on a terminal; without one (or with `quiet`) the start, a line
+/// every 1 % of the steps (10 to 500) and at each validation, with rate and ETA, and each
+/// checkpoint.
+pub struct TrainProgress {
+    bar: indicatif::ProgressBar,
+    lines: bool,
+    quiet: bool,
+    label: String,
+    preset: String,
+    device: tch::Device,
+    out: std::path::PathBuf,
+}
+
+impl TrainProgress {
+    /// Progress of the `preset` run of `label` on `device` into `out`.
+    pub fn new(
+        label: &str,
+        preset: &str,
+        device: tch::Device,
+        out: &std::path::Path,
+        quiet: bool,
+    ) -> Result<Self> {
+        let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
+        let bar =
+            if quiet || !tty { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(0) };
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix:>8} [{bar:30}] {pos}/{len} steps  {msg}  eta {eta}",
+            )?
+            .progress_chars("=> "),
+        );
+        bar.set_prefix(label.to_string());
+        Ok(TrainProgress {
+            bar,
+            lines: !tty,
+            quiet,
+            label: label.into(),
+            preset: preset.into(),
+            device,
+            out: out.into(),
+        })
+    }
+
+    /// Shows one training event.
+    pub fn event(&self, e: &fovea_policy::train::Event<'_>) {
+        use fovea_policy::train::Event;
+        match e {
+            Event::Start { step, total, parameters } => {
+                self.bar.set_length(*total);
+                self.bar.set_position(*step);
+                self.bar.reset_eta();
+                let line = format!(
+                    "{} {} ({}, {:.1} M parameters) on {:?} at step {step} of {total} → {}",
+                    if *step == 0 { "training" } else { "resuming" },
+                    self.label,
+                    self.preset,
+                    *parameters as f64 / 1e6,
+                    self.device,
+                    self.out.display()
+                );
+                if self.quiet || self.lines {
+                    eprintln!("{line}");
+                } else {
+                    self.bar.println(line);
+                }
+            }
+            Event::Step(m) => {
+                let total = self.bar.length().unwrap_or(m.step);
+                let every = (total / 100).clamp(10, 500);
+                if self.lines && !self.quiet && (m.step.is_multiple_of(every) || m.val_loss.is_some()) {
+                    let left = total.saturating_sub(m.step);
+                    eprintln!(
+                        "step {}/{total}  loss {:.4} (flow {:.4} gaze {:.4}){}  lr {:.1e}  {:.2} steps/s  eta {}",
+                        m.step,
+                        m.loss,
+                        m.flow_loss,
+                        m.gaze_loss,
+                        m.val_loss.map_or(String::new(), |v| format!("  val {v:.4}")),
+                        m.lr,
+                        m.steps_per_s,
+                        indicatif::HumanDuration(std::time::Duration::from_secs_f64(
+                            left as f64 / m.steps_per_s.max(1e-9)
+                        ))
+                    );
+                }
+                self.bar.set_position(m.step);
+                self.bar.set_message(format!(
+                    "loss {:.4} (flow {:.4} gaze {:.4})  lr {:.1e}  {:.2} steps/s",
+                    m.loss, m.flow_loss, m.gaze_loss, m.lr, m.steps_per_s
+                ));
+            }
+            Event::Checkpoint(path) => {
+                if self.quiet || self.lines {
+                    eprintln!("checkpoint {}", path.display());
+                }
+            }
+        }
+    }
+
+    /// Runs `f` with the bar hidden (for output of its own).
+    pub fn suspend<R>(&self, f: impl FnOnce() -> R) -> R {
+        self.bar.suspend(f)
+    }
+
+    /// Removes the bar.
+    pub fn finish(&self) {
+        self.bar.finish();
+    }
+}
+
+/// An evaluation's progress over its rollouts, with the successes so far.
+pub struct RolloutProgress {
+    bar: Progress,
+    successes: usize,
+    ran: u64,
+}
+
+impl RolloutProgress {
+    /// Progress over `total` rollouts labelled `label` (the step, or `expert`).
+    pub fn new(label: &str, total: usize) -> Result<Self> {
+        Ok(RolloutProgress { bar: Progress::new(label, total as u64, "rollouts")?, successes: 0, ran: 0 })
+    }
+
+    /// One rollout finished; `done` of the evaluation's are.
+    pub fn episode(&mut self, r: &fovea_eval::metrics::EpisodeResult, done: usize) {
+        self.successes += r.success as usize;
+        self.ran += 1;
+        let message = format!(
+            "{} seed {} → {}; {} successes this run",
+            r.variant,
+            r.seed,
+            if r.success { "success" } else { "fail" },
+            self.successes
+        );
+        self.bar.update(done as u64, self.ran, &message);
+    }
+
+    /// Removes the bar.
+    pub fn finish(&self) {
+        self.bar.finish();
+    }
+}

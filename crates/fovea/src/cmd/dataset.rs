@@ -3,7 +3,7 @@
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 use fovea_data::reader::Dataset;
-use fovea_sim::{Camera, Image};
+use fovea_sim::Camera;
 use std::path::PathBuf;
 
 /// Subcommands of `fovea dataset`.
@@ -92,8 +92,8 @@ pub struct ReplayArgs {
     /// Dataset root folder (episodes recorded with their seeds).
     path: PathBuf,
     /// Task variant the episodes were recorded in.
-    #[arg(long, default_value = "in-distribution")]
-    variant: String,
+    #[arg(long = "task-variant", alias = "variant", default_value = "in-distribution")]
+    task_variant: String,
     /// Episodes to replay (the first N).
     #[arg(long, default_value_t = 50)]
     episodes: usize,
@@ -243,7 +243,7 @@ pub fn run(cmd: DatasetCommand) -> Result<()> {
 fn bench_recording(a: &BenchRecordingArgs) -> Result<()> {
     use fovea_data::recorder::{Recorder, RecordingConfig};
     use fovea_policy::memory::{current_rss_bytes, peak_rss_bytes};
-    use fovea_sim::{Env, EnvConfig, Task, Variant};
+    use fovea_sim::{Env, EnvConfig, Task, TaskVariant};
     let out = match &a.out {
         Some(o) if o.exists() => {
             bail!("--out {} exists: name a folder that does not (it is removed afterwards)", o.display())
@@ -258,7 +258,7 @@ fn bench_recording(a: &BenchRecordingArgs) -> Result<()> {
         image_height: a.height,
         ..Default::default()
     })?;
-    let first = env.reset(0, Variant::InDistribution)?;
+    let first = env.reset(0, TaskVariant::InDistribution)?;
     let config = RecordingConfig {
         task: Task::THREAD_NEEDLE,
         cameras: cameras.clone(),
@@ -384,30 +384,8 @@ fn bench_loader(a: &BenchLoaderArgs) -> Result<()> {
 
 fn show(a: &ShowArgs) -> Result<()> {
     let d = Dataset::open(&a.path)?;
-    let frames = d.read_frames(a.episode)?;
-    if !d.spec().cameras.contains(&Camera::ZedLeft) {
-        bail!("the dataset stores no zed_cam_left images, which the gaze refers to");
-    }
-    let n = a.frames.clamp(1, frames.len());
-    let picks: Vec<usize> = (0..n).map(|k| k * (frames.len() - 1) / (n - 1).max(1)).collect();
-    let mut rows: Vec<Vec<Image>> = vec![Vec::new(), Vec::new()];
-    for &i in &picks {
-        let f = &frames[i];
-        let radius = (f.images[&Camera::ZedLeft].height as i32 / 24).max(3);
-        for (row, cam, eye, color) in [
-            (0, Camera::ZedLeft, "left_eye", [40, 255, 60]),
-            (1, Camera::ZedRight, "right_eye", [255, 40, 220]),
-        ] {
-            if let (Some(img), Some(g)) = (f.images.get(&cam), f.vectors.get(eye)) {
-                let mut img = img.clone();
-                img.draw_ring([g[0], g[1]], color, radius);
-                rows[row].push(img);
-            }
-        }
-    }
-    let tiles: Vec<Image> = rows.into_iter().flatten().collect();
-    Image::tile(&tiles, n, 3).save_png(&a.out)?;
-    println!("{} frames of episode {} with gaze: {}", n, a.episode, a.out.display());
+    fovea_eval::media::demonstration_strip(&d, a.episode, a.frames)?.save_png(&a.out)?;
+    println!("{} frames of episode {} with gaze: {}", a.frames, a.episode, a.out.display());
     Ok(())
 }
 
@@ -415,10 +393,10 @@ fn replay(a: &ReplayArgs) -> Result<()> {
     use fovea_data::windows::{default_cache_dir, FrameCache};
     use fovea_eval::replay::{replay_env, replay_open_loop};
     use fovea_sim::robot::ACTION_DIM;
-    use fovea_sim::{ControlRate, Task, Variant};
+    use fovea_sim::{ControlRate, Task, TaskVariant};
     let d = Dataset::open(&a.path)?;
     let task: Task = d.task().unwrap_or(Task::THREAD_NEEDLE.name()).parse()?;
-    let variant: Variant = a.variant.parse()?;
+    let variant: TaskVariant = a.task_variant.parse()?;
     // The actions come from the training frame cache (shared with `fovea train --preset cpu`).
     let (w, h) = (160, 120);
     let (cache, _) = FrameCache::load_or_build(&d, Camera::ZedLeft, (w, h), &default_cache_dir())?;

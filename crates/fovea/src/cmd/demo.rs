@@ -15,7 +15,7 @@ use super::teleop;
 use super::train::{self, TrainArgs};
 use anyhow::Result;
 use clap::Args;
-use fovea_sim::{Camera, Image, Task, Variant, VisualProfile};
+use fovea_sim::{Camera, Image, Task, TaskVariant, VisualProfile};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
@@ -34,9 +34,9 @@ pub struct DemoArgs {
     /// Scripted demonstrations to collect.
     #[arg(long, default_value_t = 10)]
     episodes: u64,
-    /// Policy variant to train.
-    #[arg(long, default_value = "crop+8obs")]
-    variant: String,
+    /// Policy variant to train (the paper's ablation names).
+    #[arg(long = "policy-variant", alias = "variant", default_value = "crop+8obs")]
+    policy_variant: String,
     /// Training steps (`cpu` preset, batch 16).
     #[arg(long, default_value_t = 2000)]
     steps: u64,
@@ -59,13 +59,13 @@ const PUBLISHED_WEIGHTS: &str = "docs/results/cpu-protocol/weights/crop+8obs.saf
 /// Runs the demo.
 pub fn run(a: DemoArgs) -> Result<()> {
     let task: Task = a.task.parse()?;
-    let bar = ProgressBar::new(Variant::ALL.len() as u64).with_style(
+    let bar = ProgressBar::new(TaskVariant::ALL.len() as u64).with_style(
         ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} {msg} ({elapsed}, eta {eta})")?
             .progress_chars("=> "),
     );
     bar.set_prefix("render");
     let mut rows = Vec::new();
-    for variant in Variant::ALL {
+    for variant in TaskVariant::ALL {
         bar.set_message(variant.name());
         let dir = a.out.join(variant.name());
         let images = sim::render_scene(
@@ -86,7 +86,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     Image::tile(&rows, Camera::ALL.len(), 4).save_png(&sheet)?;
     println!(
         "contact sheet (rows: {}; columns: cameras): {}",
-        Variant::ALL.map(|v| v.name()).join(", "),
+        TaskVariant::ALL.map(|v| v.name()).join(", "),
         sheet.display()
     );
 
@@ -106,8 +106,8 @@ pub fn run(a: DemoArgs) -> Result<()> {
     println!("dataset (LeRobot v3.0, loads in Python LeRobot): {}", data.display());
     teleop::bot_through_server(task, &a.out.join("teleop"), 1)?;
 
-    let run = a.out.join("runs").join(&a.variant);
-    let mut t = TrainArgs::new(data.clone(), &a.variant, "cpu", run.clone());
+    let run = a.out.join("runs").join(&a.policy_variant);
+    let mut t = TrainArgs::new(data.clone(), &a.policy_variant, "cpu", run.clone());
     t.steps = Some(a.steps);
     t.checkpoint_every = Some((a.steps / 2).max(1));
     train::run(t)?;

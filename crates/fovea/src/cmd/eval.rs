@@ -4,14 +4,11 @@
 
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
-use fovea_eval::evaluate::{
-    default_eval_dir, evaluate_checkpoint, evaluate_expert, merge_evaluations, EvalOptions, EvalSummary,
-};
+use fovea_eval::evaluate::{merge_evaluations, EvalOptions, EvalSummary};
+use fovea_eval::request::{parse_weights, EvalAgent, EvalRequest};
 use fovea_eval::rollout::RolloutConfig;
 use fovea_eval::seeds::Shard;
-use fovea_policy::train::{list_checkpoints, read_run_info, run_dir_of, Weights};
-use fovea_policy::weights_file;
-use fovea_sim::{Task, Variant};
+use fovea_sim::{Task, TaskVariant};
 use std::path::PathBuf;
 
 /// Arguments of `fovea eval`.
@@ -33,9 +30,9 @@ pub struct EvalArgs {
     #[arg(long)]
     pub task: Option<String>,
     /// Task variants, comma-separated (in-distribution, distractors, adverse, lighting).
-    #[arg(long, default_value = "in-distribution,distractors,adverse")]
-    pub variants: String,
-    /// Rollouts per variant: the first N seeds of its published list (docs/eval.md).
+    #[arg(long = "task-variants", alias = "variants", default_value = "in-distribution,distractors,adverse")]
+    pub task_variants: String,
+    /// Rollouts per task variant: the first N seeds of its published list (docs/eval.md).
     #[arg(long, default_value_t = 50)]
     pub episodes: usize,
     /// Evaluate the seeds START..END (inclusive) in every task variant instead of the
@@ -115,7 +112,7 @@ impl EvalArgs {
             checkpoint: Some(checkpoint),
             expert: false,
             task: None,
-            variants: variants.into(),
+            task_variants: variants.into(),
             episodes,
             seeds: None,
             shard: None,
@@ -136,8 +133,8 @@ impl EvalArgs {
     }
 }
 
-fn parse_variants(list: &str) -> Result<Vec<Variant>> {
-    list.split(',').map(str::trim).filter(|s| !s.is_empty()).map(|s| Ok(s.parse::<Variant>()?)).collect()
+fn parse_task_variants(list: &str) -> Result<Vec<TaskVariant>> {
+    list.split(',').map(str::trim).filter(|s| !s.is_empty()).map(|s| Ok(s.parse::<TaskVariant>()?)).collect()
 }
 
 /// Prints an evaluation's aggregates as a table.
@@ -172,6 +169,48 @@ pub fn print_summary(s: &EvalSummary) {
     }
 }
 
+impl EvalArgs {
+    /// The library's request these arguments describe.
+    pub fn request(&self) -> Result<EvalRequest> {
+        let agent = match &self.checkpoint {
+            Some(path) => EvalAgent::Checkpoint(path.clone()),
+            None if self.expert => EvalAgent::Expert,
+            None => bail!("give --checkpoint (or --expert)"),
+        };
+        let options = EvalOptions {
+            task_variants: parse_task_variants(&self.task_variants)?,
+            episodes: self.episodes,
+            seed_range: self
+                .seeds
+                .as_deref()
+                .map(fovea_eval::seeds::parse_range)
+                .transpose()
+                .map_err(anyhow::Error::msg)?,
+            shard: self.shard.as_deref().map(Shard::parse).transpose().map_err(anyhow::Error::msg)?,
+            rollout: RolloutConfig {
+                envs: self.envs,
+                media_episodes: self.media,
+                max_steps: self.max_steps,
+                ..Default::default()
+            },
+            videos: self.videos,
+            execute: self.execute,
+            ensemble: self.temporal_ensemble,
+            flow_steps: self.flow_steps,
+            noise_scale: self.noise_scale,
+            device: fovea_policy::parse_device(&self.device)?,
+            ..Default::default()
+        };
+        Ok(EvalRequest {
+            task: self.task.as_deref().map(str::parse::<Task>).transpose()?,
+            weights: self.weights.as_deref().map(parse_weights).transpose()?,
+            all_checkpoints: self.all_checkpoints,
+            out: self.out.clone(),
+            ..EvalRequest::new(agent, options)
+        })
+    }
+}
+
 /// Runs `fovea eval`; returns the summaries written.
 pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
     if let Some(EvalCommand::Merge { out, parts }) = &a.command {
@@ -183,130 +222,15 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
     if let Some(n) = a.threads {
         tch::set_num_threads(n);
     }
-    let path = a.checkpoint.clone();
-    let file = path
-        .as_deref()
-        .filter(|p| weights_file::is_weights_file(p))
-        .map(weights_file::read_info)
-        .transpose()?;
-    let weights = match (a.weights.as_deref(), &file) {
-        (Some(asked), Some(f)) if asked != f.weights => bail!(
-            "{} holds {} weights only (leave out --weights)",
-            path.as_ref().expect("a file was read").display(),
-            f.weights
-        ),
-        (None, Some(f)) => f.weights.clone(),
-        (asked, _) => asked.unwrap_or("ema").to_string(),
-    };
-    let weights = match weights.as_str() {
-        "ema" => Weights::Ema,
-        "live" => Weights::Live,
-        other => bail!("unknown --weights '{other}': use ema or live"),
-    };
-    let mut options = EvalOptions {
-        variants: parse_variants(&a.variants)?,
-        episodes: a.episodes,
-        seed_range: a
-            .seeds
-            .as_deref()
-            .map(fovea_eval::seeds::parse_range)
-            .transpose()
-            .map_err(anyhow::Error::msg)?,
-        shard: a.shard.as_deref().map(Shard::parse).transpose().map_err(anyhow::Error::msg)?,
-        rollout: RolloutConfig {
-            task: match &a.task {
-                Some(t) => t.parse()?,
-                None => Task::default(),
-            },
-            envs: a.envs,
-            media_episodes: a.media,
-            max_steps: a.max_steps,
-            ..Default::default()
-        },
-        videos: a.videos,
-        execute: a.execute,
-        ensemble: a.temporal_ensemble,
-        flow_steps: a.flow_steps,
-        noise_scale: a.noise_scale,
-        weights,
-        device: fovea_policy::parse_device(&a.device)?,
-    };
-    if let Some(v) = options.seed_range.and_then(fovea_eval::seeds::overlaps_published) {
-        eprintln!(
-            "warning: --seeds overlaps the published {v} test seeds (docs/eval.md): do not tune on them"
-        );
+    let plan = a.request()?.plan()?;
+    for warning in &plan.warnings {
+        eprintln!("warning: {warning}");
     }
-    if a.expert {
-        let out = a.out.clone().ok_or_else(|| anyhow::anyhow!("--expert needs --out"))?;
-        let s = with_bar(&options, "expert", |cb| evaluate_expert(&out, &options, cb))?;
-        print_summary(&s);
-        println!("episodes and summary: {}", out.display());
-        return Ok(vec![s]);
-    }
-    let path = path.expect("clap requires --checkpoint without --expert");
-    let run = if file.is_some() { None } else { run_dir_of(&path) };
-    let trained_on = match (&file, &run) {
-        (Some(f), _) => Some((f.dataset.clone(), path.clone())),
-        (None, Some(run)) => Some((read_run_info(run)?.dataset, run.clone())),
-        (None, None) => None,
-    };
-    if let Some((dataset, source)) = trained_on {
-        options.rollout.image_size = dataset.image_size;
-        // Datasets that record no task are fovea's own older thread-needle ones.
-        let trained: Task = dataset.task.as_deref().unwrap_or(Task::THREAD_NEEDLE.name()).parse()?;
-        if a.task.is_some() && options.rollout.task != trained {
-            bail!(
-                "{} was trained on {trained} data; it cannot be evaluated on {} (leave out --task to use {trained})",
-                source.display(),
-                options.rollout.task
-            );
-        }
-        options.rollout.task = trained;
-        let what = format!("the training data of {}", source.display());
-        if let Some(warning) = fovea_sim::scene_version_mismatch(&what, dataset.scene_version.as_deref()) {
-            eprintln!("warning: {warning}");
-        }
-    }
-    let targets: Vec<PathBuf> = if a.all_checkpoints {
-        let run =
-            run.ok_or_else(|| anyhow::anyhow!("--all-checkpoints needs a run folder (with run.json)"))?;
-        let all = list_checkpoints(&run);
-        if all.is_empty() {
-            bail!("{} has no checkpoints yet: train it first (fovea train)", run.display());
-        }
-        all
-    } else if file.is_some() || path.join("checkpoint.json").is_file() {
-        vec![path.clone()]
-    } else {
-        match run.as_ref().and_then(|r| fovea_policy::train::latest_checkpoint(r)) {
-            Some(c) => vec![c],
-            None => bail!(
-                "{} is neither a checkpoint folder nor a run with checkpoints (train it first: fovea train)",
-                path.display()
-            ),
-        }
-    };
     let mut summaries = Vec::new();
-    for ckpt in &targets {
-        let out = match (&a.out, a.all_checkpoints) {
-            (Some(o), false) => o.clone(),
-            (Some(o), true) => o.join(ckpt.file_name().unwrap_or_default()),
-            (None, _) => {
-                let dir = default_eval_dir(ckpt);
-                let mut name = dir.file_name().unwrap_or_default().to_string_lossy().to_string();
-                if let Some((start, end)) = options.seed_range {
-                    name += &format!("-seeds-{start}-{end}");
-                }
-                if let Some(shard) = options.shard {
-                    name += &format!("-shard-{}-of-{}", shard.index, shard.count);
-                }
-                dir.with_file_name(name)
-            }
-        };
-        let label = ckpt.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
-        let s = with_bar(&options, &label, |cb| evaluate_checkpoint(ckpt, &out, &options, cb))?;
+    for job in &plan.jobs {
+        let s = with_bar(&plan.options, &job.label, |cb| plan.run_job(job, cb))?;
         print_summary(&s);
-        println!("episodes, summary and media: {}", out.display());
+        println!("episodes, summary and media: {}", job.out.display());
         summaries.push(s);
     }
     Ok(summaries)
@@ -319,21 +243,8 @@ fn with_bar<T>(
         &mut dyn FnMut(&fovea_eval::metrics::EpisodeResult, usize, usize),
     ) -> Result<T, fovea_eval::evaluate::EvalError>,
 ) -> Result<T> {
-    let total = options.total_rollouts() as u64;
-    let bar = super::common::Progress::new(label, total, "rollouts")?;
-    let (mut successes, mut ran) = (0, 0);
-    let mut cb = |r: &fovea_eval::metrics::EpisodeResult, done: usize, _total: usize| {
-        successes += r.success as usize;
-        ran += 1;
-        let message = format!(
-            "{} seed {} → {}; {successes} successes this run",
-            r.variant,
-            r.seed,
-            if r.success { "success" } else { "fail" }
-        );
-        bar.update(done as u64, ran, &message);
-    };
-    let out = f(&mut cb);
-    bar.finish();
+    let mut progress = super::common::RolloutProgress::new(label, options.total_rollouts())?;
+    let out = f(&mut |r, done, _total| progress.episode(r, done));
+    progress.finish();
     Ok(out?)
 }

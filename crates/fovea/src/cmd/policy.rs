@@ -8,7 +8,7 @@ use fovea_policy::model::{BatchTensors, FrameEncoding, NormStats, Policy};
 use fovea_policy::optim::{AdamW, AdamWConfig};
 use fovea_policy::train::{optimisation_step, Weights};
 use fovea_policy::weights_file;
-use fovea_policy::{PolicyConfig, TrainConfig, Variant};
+use fovea_policy::{PolicyConfig, PolicyVariant, TrainConfig};
 use std::path::PathBuf;
 use std::time::Instant;
 use tch::{Device, Kind, Tensor};
@@ -56,9 +56,9 @@ pub struct BenchArgs {
     /// Preset: paper, cpu or tiny.
     #[arg(long, default_value = "cpu")]
     preset: String,
-    /// Variant.
-    #[arg(long, default_value = "crop+8obs")]
-    variant: String,
+    /// Policy variant (the paper's ablation names).
+    #[arg(long = "policy-variant", alias = "variant", default_value = "crop+8obs")]
+    policy_variant: String,
     /// Batch size (default: the preset's).
     #[arg(long)]
     batch_size: Option<usize>,
@@ -113,8 +113,9 @@ pub fn run(c: PolicyCommand) -> Result<()> {
         PolicyCommand::Info { preset, head } => {
             let head = fovea_policy::DenoiserHead::parse(&head)?;
             let mut columns = Vec::new();
-            for name in Variant::PAPER {
-                let cfg = PolicyConfig { head, ..PolicyConfig::preset(&preset, Variant::parse(name)?)? };
+            for name in PolicyVariant::PAPER {
+                let cfg =
+                    PolicyConfig { head, ..PolicyConfig::preset(&preset, PolicyVariant::parse(name)?)? };
                 let p = Policy::new(cfg, &unit_stats(0), Device::Cpu)?;
                 columns.push((name, p.parameter_breakdown(), p.parameter_count()));
             }
@@ -200,7 +201,7 @@ fn bench(a: &BenchArgs) -> Result<()> {
         tch::set_num_threads(n);
     }
     let device = fovea_policy::parse_device(&a.device)?;
-    let variant = Variant::parse(&a.variant)?;
+    let variant = PolicyVariant::parse(&a.policy_variant)?;
     let mut cfg = PolicyConfig::preset(&a.preset, variant)?;
     cfg.unet_batch_over_frames = a.unet_batch_over_frames;
     cfg.head = fovea_policy::DenoiserHead::parse(&a.head)?;

@@ -5,7 +5,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use fovea_sim::image::write_atomic;
 use fovea_sim::robot::{self, ACTION_DIM};
-use fovea_sim::{Camera, Env, EnvConfig, Image, Task, Variant, VisualProfile};
+use fovea_sim::{Camera, Env, EnvConfig, Image, Task, TaskVariant, VisualProfile};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -27,17 +27,17 @@ pub struct SceneArgs {
     /// Task name.
     #[arg(long, default_value = "thread-needle")]
     pub task: String,
-    /// Variant: in-distribution, distractors, adverse, lighting.
-    #[arg(long, default_value = "in-distribution")]
-    pub variant: String,
+    /// Task variant: in-distribution, distractors, adverse, lighting.
+    #[arg(long = "task-variant", alias = "variant", default_value = "in-distribution")]
+    pub task_variant: String,
     /// Visual profile: cpu (no shadows, no multisampling) or quality.
     #[arg(long, default_value = "cpu")]
     pub visual: String,
 }
 
 impl SceneArgs {
-    fn parse(&self) -> Result<(Task, Variant, VisualProfile)> {
-        Ok((self.task.parse()?, self.variant.parse()?, VisualProfile::parse(&self.visual)?))
+    fn parse(&self) -> Result<(Task, TaskVariant, VisualProfile)> {
+        Ok((self.task.parse()?, self.task_variant.parse()?, VisualProfile::parse(&self.visual)?))
     }
 }
 
@@ -74,9 +74,9 @@ pub struct BenchArgs {
     /// Image height, pixels.
     #[arg(long, default_value_t = 240)]
     height: u32,
-    /// Variant to benchmark.
-    #[arg(long, default_value = "in-distribution")]
-    variant: String,
+    /// Task variant to benchmark.
+    #[arg(long = "task-variant", alias = "variant", default_value = "in-distribution")]
+    task_variant: String,
     /// Visual profile: cpu (no shadows, no multisampling) or quality (the original's).
     #[arg(long, default_value = "cpu")]
     visual: String,
@@ -100,7 +100,7 @@ impl BenchArgs {
             frames: 30,
             width: 320,
             height: 240,
-            variant: "in-distribution".into(),
+            task_variant: "in-distribution".into(),
             visual: "cpu".into(),
             task: "thread-needle".into(),
             json: false,
@@ -139,7 +139,7 @@ pub fn render(a: &RenderArgs) -> Result<Vec<(Camera, Image)>> {
 #[allow(clippy::too_many_arguments)]
 pub fn render_scene(
     task: Task,
-    variant: Variant,
+    variant: TaskVariant,
     visual: VisualProfile,
     seed: u64,
     cameras: &[Camera],
@@ -209,7 +209,7 @@ pub struct BenchReport {
 
 /// Measures the simulation's speed.
 pub fn measure(a: &BenchArgs) -> Result<BenchReport> {
-    let variant: Variant = a.variant.parse()?;
+    let variant: TaskVariant = a.task_variant.parse()?;
     let visual = VisualProfile::parse(&a.visual)?;
     let task: Task = a.task.parse()?;
     let config = EnvConfig { task, visual, ..EnvConfig::policy() }

@@ -69,8 +69,8 @@ pub struct ServeArgs {
     #[arg(long, default_value = "thread-needle")]
     task: String,
     /// Task variant of every episode.
-    #[arg(long, default_value = "in-distribution")]
-    variant: String,
+    #[arg(long = "task-variant", alias = "variant", default_value = "in-distribution")]
+    task_variant: String,
     /// Dataset folder (created, or appended to).
     #[arg(long)]
     out: PathBuf,
@@ -142,7 +142,7 @@ fn serve(a: &ServeArgs) -> Result<()> {
         .with_context(|| format!("unknown dataset format '{}'; use v3.0 or v2.1", a.format))?;
     let session = SessionConfig {
         task: a.task.parse()?,
-        variant: a.variant.parse()?,
+        variant: a.task_variant.parse()?,
         out: a.out.clone(),
         image_size: (a.width, a.height),
         jpeg_quality: a.jpeg_quality,

@@ -1,13 +1,10 @@
 //! `fovea train`: trains one policy variant on a dataset into a run folder (SPEC §5).
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::Args;
-use fovea_data::reader::Dataset;
-use fovea_data::windows::{default_cache_dir, FrameCache};
-use fovea_policy::train::{self, DatasetInfo, Event, TrainData, TrainOptions};
-use fovea_policy::{PolicyConfig, TrainConfig, Variant};
-use fovea_sim::Camera;
-use indicatif::{ProgressBar, ProgressStyle};
+use fovea_policy::request::TrainRequest;
+use fovea_policy::train::{self, Event};
+use fovea_policy::{DenoiserHead, PolicyVariant};
 use std::path::PathBuf;
 
 /// Arguments of `fovea train`.
@@ -16,9 +13,10 @@ pub struct TrainArgs {
     /// The LeRobot dataset (zed_cam_left images; gaze for crop variants).
     #[arg(long)]
     pub dataset: PathBuf,
-    /// Ablation variant: 1obs, 8obs, crop+1obs, crop+8obs, downscaled+1obs, downscaled+8obs.
-    #[arg(long, default_value = "crop+8obs")]
-    pub variant: String,
+    /// Policy variant (the paper's ablations): 1obs, 8obs, crop+1obs, crop+8obs,
+    /// downscaled+1obs, downscaled+8obs.
+    #[arg(long = "policy-variant", alias = "variant", default_value = "crop+8obs")]
+    pub policy_variant: String,
     /// Size preset: `paper` (SPEC §5 exactly, for a GPU), `cpu` (trains on 2 cores in hours),
     /// `tiny` (smoke tests).
     #[arg(long, default_value = "paper")]
@@ -105,16 +103,20 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 10)]
     pub eval_episodes: usize,
     /// Task variants of those evaluations.
-    #[arg(long, default_value = "in-distribution,distractors,adverse")]
-    pub eval_variants: String,
+    #[arg(
+        long = "eval-task-variants",
+        alias = "eval-variants",
+        default_value = "in-distribution,distractors,adverse"
+    )]
+    pub eval_task_variants: String,
 }
 
 impl TrainArgs {
-    /// A `cpu`-preset run of `variant` on `dataset` (used by the demo and the ablation).
-    pub fn new(dataset: PathBuf, variant: &str, preset: &str, out: PathBuf) -> Self {
+    /// A run of `policy_variant` at `preset` on `dataset`, every other flag at its default (the demo).
+    pub fn new(dataset: PathBuf, policy_variant: &str, preset: &str, out: PathBuf) -> Self {
         TrainArgs {
             dataset,
-            variant: variant.into(),
+            policy_variant: policy_variant.into(),
             preset: preset.into(),
             out,
             steps: None,
@@ -140,172 +142,84 @@ impl TrainArgs {
             quiet: false,
             eval_every: None,
             eval_episodes: 10,
-            eval_variants: "in-distribution,distractors,adverse".into(),
+            eval_task_variants: "in-distribution,distractors,adverse".into(),
         }
+    }
+
+    /// The library's request these arguments describe.
+    pub fn request(&self) -> Result<TrainRequest> {
+        let mut r = TrainRequest::new(
+            self.dataset.clone(),
+            PolicyVariant::parse(&self.policy_variant)?,
+            &self.preset,
+            self.out.clone(),
+        );
+        r.steps = self.steps;
+        r.batch_size = self.batch_size;
+        r.lr = self.lr;
+        r.checkpoint_every = self.checkpoint_every;
+        r.warmup_steps = self.warmup_steps;
+        r.seed = self.seed;
+        r.episodes = self.episodes;
+        r.resume = self.resume;
+        r.stop_after = self.stop_after;
+        r.resnet18_weights = self.resnet18_weights.clone();
+        r.crop_gradient = self.crop_gradient;
+        r.unet_batch_over_frames = self.unet_batch_over_frames;
+        r.head = self.head.as_deref().map(DenoiserHead::parse).transpose()?;
+        r.time_scale = self.time_scale;
+        r.action_offset = self.action_offset;
+        r.strip_length = self.strip_length;
+        r.validation_fraction = self.validation_fraction;
+        r.validate_every = self.validate_every;
+        r.device = fovea_policy::parse_device(&self.device)?;
+        Ok(r)
     }
 }
 
 /// Runs `fovea train`.
 pub fn run(a: TrainArgs) -> Result<()> {
-    let variant = Variant::parse(&a.variant)?;
-    let mut policy = PolicyConfig::preset(&a.preset, variant)?;
-    policy.crop_gradient = a.crop_gradient;
-    policy.action_offset = a.action_offset;
-    policy.unet_batch_over_frames = a.unet_batch_over_frames;
-    // A resumed run keeps its recorded head unless asked otherwise (runs written before the
-    // head was recorded have fovea's first one).
-    let recorded =
-        if a.resume { fovea_policy::train::read_run_info(&a.out).ok().map(|i| i.policy) } else { None };
-    if let Some(r) = &recorded {
-        policy.head = r.head;
-        policy.time_scale = r.time_scale;
-    }
-    if let Some(h) = &a.head {
-        policy.head = fovea_policy::DenoiserHead::parse(h)?;
-    }
-    if let Some(t) = a.time_scale {
-        policy.time_scale = t;
-    }
-    let preset_train = TrainConfig::preset(&a.preset)?;
-    let mut cfg = TrainConfig {
-        steps: a.steps.unwrap_or(preset_train.steps),
-        batch_size: a.batch_size.unwrap_or(preset_train.batch_size),
-        lr: a.lr.unwrap_or(preset_train.lr),
-        checkpoint_every: a.checkpoint_every.unwrap_or(preset_train.checkpoint_every),
-        seed: a.seed,
-        strip_length: a.strip_length,
-        validation_fraction: a.validation_fraction,
-        validate_every: a.validate_every,
-        warmup_steps: a.warmup_steps.unwrap_or(preset_train.warmup_steps),
-        ..preset_train
-    };
-    cfg.log_every = cfg.log_every.min(cfg.checkpoint_every).max(1);
-    let device = fovea_policy::parse_device(&a.device)?;
+    let request = a.request()?;
+    let variant = request.policy_variant;
+    let device = request.device;
+    let (mut policy, cfg) = request.configs()?;
     if let Some(n) = a.threads {
         tch::set_num_threads(n);
     }
-
-    let dataset = Dataset::open(&a.dataset)
-        .with_context(|| format!("opening the training dataset {}", a.dataset.display()))?;
-    if let Some(warning) = fovea_sim::scene_version_mismatch("the dataset", dataset.scene_version()) {
+    let data = request.load_data(&mut policy)?;
+    for warning in &data.warnings {
         eprintln!("warning: {warning}");
     }
-    let camera: Camera = policy.camera.parse()?;
     let (h, w) = policy.image_size;
-    let t = std::time::Instant::now();
-    let (mut cache, loaded) =
-        FrameCache::load_or_build(&dataset, camera, (w as u32, h as u32), &default_cache_dir())?;
-    if let Some(n) = a.episodes {
-        if n == 0 || n > cache.episodes.len() {
-            bail!("--episodes {n}: the dataset has {} episodes", cache.episodes.len());
-        }
-        cache.episodes.truncate(n);
-    }
-    let frames: usize = cache.episodes.iter().map(|e| e.1).sum();
     eprintln!(
-        "frames: {} episodes, {frames} frames of {camera} at {w}×{h} ({} in {:.1} s)",
-        cache.episodes.len(),
-        if loaded { "cache loaded" } else { "decoded" },
-        t.elapsed().as_secs_f64()
+        "frames: {} episodes, {} frames of {} at {w}×{h} ({} in {:.1} s)",
+        data.dataset.episodes,
+        data.dataset.frames,
+        data.camera,
+        if data.from_cache { "cache loaded" } else { "decoded" },
+        data.load_s
     );
-    if !variant.uses_images() {
-        policy.env_state_dim = cache.env_state_dim as i64;
-    }
-    let stats = train::norm_stats_from(&dataset.stats()?, !variant.uses_images())?;
-    let data = TrainData {
-        cache: &cache,
-        dataset: DatasetInfo {
-            path: a.dataset.display().to_string(),
-            episodes: cache.episodes.len(),
-            frames,
-            has_gaze: dataset.has_feature("left_eye"),
-            scene_version: dataset.scene_version().map(String::from),
-            task: dataset.task().map(String::from),
-            image_size: dataset.spec().image_size,
-        },
-        stats,
-    };
-    let options = TrainOptions {
-        resume: a.resume,
-        stop_after: a.stop_after,
-        resnet18_weights: a.resnet18_weights.clone(),
-        device: Some(device),
-    };
 
-    // Without a terminal (a log file, a batch job) the bar is replaced by a line every
-    // `log_lines_every` steps with rate and ETA.
-    let tty = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    let log_lines_every = (cfg.steps / 100).clamp(10, 500);
-    let bar = if a.quiet || !tty { ProgressBar::hidden() } else { ProgressBar::new(cfg.steps) };
-    bar.set_style(
-        ProgressStyle::with_template("{prefix:>8} [{bar:30}] {pos}/{len} steps  {msg}  eta {eta}")?
-            .progress_chars("=> "),
-    );
-    bar.set_prefix(variant.to_string());
     if a.eval_every == Some(0) {
         bail!("--eval-every must be at least 1 step");
     }
+    let progress =
+        super::common::TrainProgress::new(&variant.to_string(), &a.preset, device, &a.out, a.quiet)?;
     let mut eval_error = None;
-    let summary = train::train(&a.out, &data, policy, cfg, &options, |e| match e {
-        Event::Start { step, total, parameters } => {
-            bar.set_length(total);
-            bar.set_position(step);
-            bar.reset_eta();
-            let line = format!(
-                "{} {variant} ({}, {:.1} M parameters) on {device:?} at step {step} of {total} → {}",
-                if step == 0 { "training" } else { "resuming" },
-                a.preset,
-                parameters as f64 / 1e6,
-                a.out.display()
-            );
-            if a.quiet || !tty {
-                eprintln!("{line}");
-            } else {
-                bar.println(line);
-            }
-        }
-        Event::Step(m) => {
-            if !tty && !a.quiet && (m.step.is_multiple_of(log_lines_every) || m.val_loss.is_some()) {
-                let left = bar.length().unwrap_or(m.step).saturating_sub(m.step);
-                eprintln!(
-                    "step {}/{}  loss {:.4} (flow {:.4} gaze {:.4}){}  lr {:.1e}  {:.2} steps/s  eta {}",
-                    m.step,
-                    bar.length().unwrap_or(0),
-                    m.loss,
-                    m.flow_loss,
-                    m.gaze_loss,
-                    m.val_loss.map_or(String::new(), |v| format!("  val {v:.4}")),
-                    m.lr,
-                    m.steps_per_s,
-                    indicatif::HumanDuration(std::time::Duration::from_secs_f64(
-                        left as f64 / m.steps_per_s.max(1e-9)
-                    ))
-                );
-            }
-            bar.set_position(m.step);
-            bar.set_message(format!(
-                "loss {:.4} (flow {:.4} gaze {:.4})  lr {:.1e}  {:.2} steps/s",
-                m.loss, m.flow_loss, m.gaze_loss, m.lr, m.steps_per_s
-            ));
-        }
-        Event::Checkpoint(path) => {
-            if a.quiet || !tty {
-                eprintln!("checkpoint {}", path.display());
-            }
-            let step: u64 = path.file_name().and_then(|n| n.to_str()?.parse().ok()).unwrap_or(0);
-            if let (Some(every), None) = (a.eval_every, &eval_error) {
-                if step.is_multiple_of(every) {
-                    let mut e =
-                        super::eval::EvalArgs::new(path.to_path_buf(), &a.eval_variants, a.eval_episodes);
-                    e.device = a.device.clone();
-                    if let Err(err) = bar.suspend(|| super::eval::run(e)) {
-                        eval_error = Some(err);
-                    }
-                }
+    let summary = train::train(&a.out, &data.train_data(), policy, cfg, &request.options(), |e| {
+        progress.event(&e);
+        let (Event::Checkpoint(path), Some(every), None) = (&e, a.eval_every, &eval_error) else { return };
+        let step: u64 = path.file_name().and_then(|n| n.to_str()?.parse().ok()).unwrap_or(0);
+        if step.is_multiple_of(every) {
+            let mut eval =
+                super::eval::EvalArgs::new(path.to_path_buf(), &a.eval_task_variants, a.eval_episodes);
+            eval.device = a.device.clone();
+            if let Err(err) = progress.suspend(|| super::eval::run(eval)) {
+                eval_error = Some(err);
             }
         }
     })?;
-    bar.finish();
+    progress.finish();
     if let Some(err) = eval_error {
         return Err(err.context("evaluating a checkpoint during training (the training itself finished)"));
     }

@@ -6,7 +6,7 @@
 pub mod expert;
 
 use super::placement::{layout_with_variant, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
-use super::{Contacts, Layout, ObjectPose, Task, TaskDef, Variant};
+use super::{Contacts, Layout, ObjectPose, Task, TaskDef, TaskVariant};
 use crate::expert::ExpertPlan;
 use crate::{Env, SimError};
 
@@ -56,7 +56,7 @@ impl TaskDef for CubeTransfer {
     fn optional_bodies(&self) -> &'static [&'static str] {
         &OPTIONAL_OBJECTS
     }
-    fn sample_layout(&self, variant: Variant, seed: u64) -> Layout {
+    fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout {
         sample_layout(variant, seed)
     }
     fn geom_groups(&self, name: &str) -> u64 {
@@ -87,7 +87,7 @@ impl TaskDef for CubeTransfer {
 const GRASPED_RIGHT: u64 = 1;
 
 /// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`.
-pub fn sample_layout(variant: Variant, seed: u64) -> Layout {
+pub fn sample_layout(variant: TaskVariant, seed: u64) -> Layout {
     let mut rng = rng_for(seed, STREAM_OBJECTS);
     let cube = [uniform(&mut rng, CUBE_X_RANGE_M), uniform(&mut rng, CUBE_Y_RANGE_M), 0.0];
     let objects = vec![ObjectPose { name: "cube".into(), pos: cube, quat: [1.0, 0.0, 0.0, 0.0] }];
@@ -178,7 +178,7 @@ mod tests {
     #[test]
     fn layouts_respect_ranges_and_distances() {
         for seed in 0..300 {
-            for variant in Variant::ALL {
+            for variant in TaskVariant::ALL {
                 let l = sample_layout(variant, seed);
                 let cube = l.object("cube").unwrap().pos;
                 assert!((CUBE_X_RANGE_M.0..CUBE_X_RANGE_M.1).contains(&cube[0]));
@@ -187,14 +187,14 @@ mod tests {
                 assert_eq!(
                     extra,
                     match variant {
-                        Variant::Distractors => 3,
-                        Variant::Adverse => 1,
+                        TaskVariant::Distractors => 3,
+                        TaskVariant::Adverse => 1,
                         _ => 0,
                     }
                 );
                 assert!(l.objects[1..].iter().all(|o| dist(o.pos, cube) > 0.08));
             }
         }
-        assert_eq!(sample_layout(Variant::Distractors, 4), sample_layout(Variant::Distractors, 4));
+        assert_eq!(sample_layout(TaskVariant::Distractors, 4), sample_layout(TaskVariant::Distractors, 4));
     }
 }

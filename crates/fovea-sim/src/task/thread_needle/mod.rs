@@ -8,7 +8,7 @@
 pub mod expert;
 
 use super::placement::{layout_with_variant, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
-use super::{Contacts, Layout, ObjectPose, Task, TaskDef, Variant};
+use super::{Contacts, Layout, ObjectPose, Task, TaskDef, TaskVariant};
 use crate::expert::ExpertPlan;
 use crate::{Env, SimError};
 
@@ -81,7 +81,7 @@ impl TaskDef for ThreadNeedle {
     fn optional_bodies(&self) -> &'static [&'static str] {
         &OPTIONAL_OBJECTS
     }
-    fn sample_layout(&self, variant: Variant, seed: u64) -> Layout {
+    fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout {
         sample_layout(variant, seed)
     }
     fn geom_groups(&self, name: &str) -> u64 {
@@ -106,7 +106,7 @@ impl TaskDef for ThreadNeedle {
 const THREADED: u64 = 1;
 
 /// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`.
-pub fn sample_layout(variant: Variant, seed: u64) -> Layout {
+pub fn sample_layout(variant: TaskVariant, seed: u64) -> Layout {
     let mut rng = rng_for(seed, STREAM_OBJECTS);
     let needle = [uniform(&mut rng, NEEDLE_X_RANGE_M), uniform(&mut rng, NEEDLE_Y_RANGE_M), 0.0];
     let wall = [uniform(&mut rng, WALL_X_RANGE_M), uniform(&mut rng, WALL_Y_RANGE_M), 0.0];
@@ -276,7 +276,7 @@ mod tests {
     fn layouts_respect_ranges_and_distances_over_many_seeds() {
         let within = |v: f64, (lo, hi): (f64, f64)| (lo..hi).contains(&v);
         for seed in 0..500 {
-            for variant in Variant::ALL {
+            for variant in TaskVariant::ALL {
                 let l = sample_layout(variant, seed);
                 let needle = l.object("needle").unwrap().pos;
                 let wall = l.object("wall").unwrap().pos;
@@ -286,7 +286,7 @@ mod tests {
                 let extra: Vec<_> =
                     l.objects.iter().filter(|o| OPTIONAL_OBJECTS.contains(&o.name.as_str())).collect();
                 match variant {
-                    Variant::Distractors => {
+                    TaskVariant::Distractors => {
                         assert_eq!(extra.len(), 3);
                         for (i, o) in extra.iter().enumerate() {
                             assert_eq!(o.name, DISTRACTORS[i]);
@@ -299,7 +299,7 @@ mod tests {
                             }
                         }
                     }
-                    Variant::Adverse => {
+                    TaskVariant::Adverse => {
                         assert_eq!(extra.len(), 1);
                         let o = extra[0];
                         assert!(within(o.pos[0], ADVERSE_BOX.x_m) && within(o.pos[1], ADVERSE_BOX.y_m));
@@ -307,7 +307,7 @@ mod tests {
                     }
                     _ => assert!(extra.is_empty()),
                 }
-                if variant == Variant::Lighting {
+                if variant == TaskVariant::Lighting {
                     let light = l.light;
                     assert!(!light.directional);
                     assert!(within(light.pos[0], (-0.3, 0.3)) && within(light.pos[1], (-0.3, 0.3)));
@@ -322,13 +322,13 @@ mod tests {
 
     #[test]
     fn layouts_are_deterministic_and_seed_dependent() {
-        for variant in Variant::ALL {
+        for variant in TaskVariant::ALL {
             assert_eq!(sample_layout(variant, 11), sample_layout(variant, 11));
             assert_ne!(sample_layout(variant, 11), sample_layout(variant, 12));
         }
         // The needle and wall of a seed do not depend on the variant.
-        let a = sample_layout(Variant::InDistribution, 5);
-        let b = sample_layout(Variant::Distractors, 5);
+        let a = sample_layout(TaskVariant::InDistribution, 5);
+        let b = sample_layout(TaskVariant::Distractors, 5);
         assert_eq!(a.objects[..2], b.objects[..2]);
     }
 }
