@@ -405,3 +405,51 @@ fn another_task_collects_trains_and_evaluates_in_its_own_task() {
     assert!(fails(&eval(&["--task", "cubes"])).contains("known tasks: thread-needle, cube-transfer"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn an_ablation_file_collects_trains_evaluates_reports_and_resumes() {
+    let dir = tempdir("ablate");
+    let config = dir.join("ablation.toml");
+    let out = dir.join("grid");
+    std::fs::write(
+        &config,
+        format!(
+            "dataset = '{}'\ncollect_episodes = 1\nout = '{}'\npreset = 'tiny'\npolicy_variants = ['crop+1obs']\n\
+             steps = 4\ncheckpoint_every = 2\nevaluate_every_checkpoint = 2\ntask_variants = ['in-distribution']\n\
+             eval_episodes = 1\nenvs = 1\ndevice = 'cpu'\n",
+            dir.join("data").display(),
+            out.display()
+        ),
+    )
+    .unwrap();
+    let ablate = || {
+        Command::new(env!("CARGO_BIN_EXE_fovea"))
+            .args(["ablate", "--config", config.to_str().unwrap()])
+            .env("OMP_NUM_THREADS", "1")
+            .env("FOVEA_CACHE", dir.join("cache"))
+            .output()
+            .expect("run fovea")
+    };
+    let first = ok(&ablate());
+    assert!(first.contains("collecting 1 scripted demonstrations"), "{first}");
+    assert!(
+        first.contains("== crop+1obs: training") && first.contains("training crop+1obs (tiny"),
+        "{first}"
+    );
+    let run = out.join("crop+1obs");
+    assert!(run.join("checkpoints/000004").is_dir(), "{first}");
+    // Every 2nd checkpoint and the last: 000004 only.
+    assert!(run.join("eval/000004/summary.json").is_file() && !run.join("eval/000002").exists(), "{first}");
+    assert!(
+        out.join("report/report.md").is_file() && out.join("report/demonstration_with_gaze.png").is_file()
+    );
+    let summary = std::fs::read_to_string(run.join("eval/000004/summary.json")).unwrap();
+    // A rerun finds everything done: no collection, no new steps, the same evaluation.
+    let again = ok(&ablate());
+    assert!(!again.contains("collecting") && !again.contains("training crop+1obs"), "{again}");
+    assert_eq!(std::fs::read_to_string(run.join("eval/000004/summary.json")).unwrap(), summary);
+    // A file that cannot work says what would, and names the file.
+    std::fs::write(&config, "dataset = 'd'\nout = 'o'\npolicy_variants = ['zoom+1obs']\n").unwrap();
+    let bad = fails(&ablate());
+    assert!(bad.contains("crop+8obs") && !bad.contains("panicked"), "{bad}");
+}

@@ -77,7 +77,7 @@ pub fn run(a: &AblateArgs) -> Result<PathBuf> {
                     if let Some(bar) = eval.take() {
                         bar.finish();
                     }
-                    super::eval::print_summary(summary);
+                    super::common::print_summary(summary);
                 }
             }
             Ok(())

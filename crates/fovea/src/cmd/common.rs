@@ -234,3 +234,63 @@ impl RolloutProgress {
         self.bar.finish();
     }
 }
+
+/// Prints an evaluation's aggregates as a table.
+pub fn print_summary(s: &fovea_eval::evaluate::EvalSummary) {
+    println!(
+        "{} (step {}, {} weights): {:<16} {:>9} {:>16} {:>15}",
+        s.info.policy_variant,
+        s.info.step,
+        s.info.weights,
+        "variant",
+        "success",
+        "95 % interval",
+        "mean max reward"
+    );
+    for a in &s.aggregates {
+        println!(
+            "    {:<16} {:>3}/{:<3} {:>5.1} %  [{:>5.1}, {:>5.1}] %  {:>10.2}",
+            a.variant,
+            a.successes,
+            a.episodes,
+            100.0 * a.success_rate,
+            100.0 * a.ci_low,
+            100.0 * a.ci_high,
+            a.mean_max_reward
+        );
+        if a.physics_resets > 0 {
+            println!(
+                "    {:<16} {} rollout(s) ended by a physics reset (MuJoCo found the state diverging)",
+                "", a.physics_resets
+            );
+        }
+    }
+}
+
+/// Runs every job of an evaluation plan with a progress bar each, printing its warnings first
+/// and each job's table after it.
+pub fn run_plan(plan: &fovea_eval::request::EvalPlan) -> Result<Vec<fovea_eval::evaluate::EvalSummary>> {
+    for warning in &plan.warnings {
+        eprintln!("warning: {warning}");
+    }
+    let mut summaries = Vec::new();
+    for job in &plan.jobs {
+        let mut progress = RolloutProgress::new(&job.label, plan.options.total_rollouts())?;
+        let s = plan.run_job(job, |r, done, _total| progress.episode(r, done));
+        progress.finish();
+        let s = s?;
+        print_summary(&s);
+        println!("episodes, summary and media: {}", job.out.display());
+        summaries.push(s);
+    }
+    Ok(summaries)
+}
+
+/// A comma-separated list of task variants (`in-distribution,distractors`).
+pub fn parse_task_variants(list: &str) -> Result<Vec<fovea_sim::TaskVariant>> {
+    list.split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|s| Ok(s.parse::<fovea_sim::TaskVariant>()?))
+        .collect()
+}

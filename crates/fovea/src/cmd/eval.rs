@@ -2,13 +2,14 @@
 //! expert) over task variants, with success rates and Wilson intervals (SPEC §6); `--shard K/N`
 //! runs one part of the seed lists and `fovea eval merge` joins the parts.
 
+use super::common::{print_summary, run_plan};
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 use fovea_eval::evaluate::{merge_evaluations, EvalOptions, EvalSummary};
 use fovea_eval::request::{parse_weights, EvalAgent, EvalRequest};
 use fovea_eval::rollout::RolloutConfig;
 use fovea_eval::seeds::Shard;
-use fovea_sim::{Task, TaskVariant};
+use fovea_sim::Task;
 use std::path::PathBuf;
 
 /// Arguments of `fovea eval`.
@@ -133,42 +134,6 @@ impl EvalArgs {
     }
 }
 
-fn parse_task_variants(list: &str) -> Result<Vec<TaskVariant>> {
-    list.split(',').map(str::trim).filter(|s| !s.is_empty()).map(|s| Ok(s.parse::<TaskVariant>()?)).collect()
-}
-
-/// Prints an evaluation's aggregates as a table.
-pub fn print_summary(s: &EvalSummary) {
-    println!(
-        "{} (step {}, {} weights): {:<16} {:>9} {:>16} {:>15}",
-        s.info.policy_variant,
-        s.info.step,
-        s.info.weights,
-        "variant",
-        "success",
-        "95 % interval",
-        "mean max reward"
-    );
-    for a in &s.aggregates {
-        println!(
-            "    {:<16} {:>3}/{:<3} {:>5.1} %  [{:>5.1}, {:>5.1}] %  {:>10.2}",
-            a.variant,
-            a.successes,
-            a.episodes,
-            100.0 * a.success_rate,
-            100.0 * a.ci_low,
-            100.0 * a.ci_high,
-            a.mean_max_reward
-        );
-        if a.physics_resets > 0 {
-            println!(
-                "    {:<16} {} rollout(s) ended by a physics reset (MuJoCo found the state diverging)",
-                "", a.physics_resets
-            );
-        }
-    }
-}
-
 impl EvalArgs {
     /// The library's request these arguments describe.
     pub fn request(&self) -> Result<EvalRequest> {
@@ -178,7 +143,7 @@ impl EvalArgs {
             None => bail!("give --checkpoint (or --expert)"),
         };
         let options = EvalOptions {
-            task_variants: parse_task_variants(&self.task_variants)?,
+            task_variants: super::common::parse_task_variants(&self.task_variants)?,
             episodes: self.episodes,
             seed_range: self
                 .seeds
@@ -222,29 +187,5 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
     if let Some(n) = a.threads {
         tch::set_num_threads(n);
     }
-    let plan = a.request()?.plan()?;
-    for warning in &plan.warnings {
-        eprintln!("warning: {warning}");
-    }
-    let mut summaries = Vec::new();
-    for job in &plan.jobs {
-        let s = with_bar(&plan.options, &job.label, |cb| plan.run_job(job, cb))?;
-        print_summary(&s);
-        println!("episodes, summary and media: {}", job.out.display());
-        summaries.push(s);
-    }
-    Ok(summaries)
-}
-
-fn with_bar<T>(
-    options: &EvalOptions,
-    label: &str,
-    f: impl FnOnce(
-        &mut dyn FnMut(&fovea_eval::metrics::EpisodeResult, usize, usize),
-    ) -> Result<T, fovea_eval::evaluate::EvalError>,
-) -> Result<T> {
-    let mut progress = super::common::RolloutProgress::new(label, options.total_rollouts())?;
-    let out = f(&mut |r, done, _total| progress.episode(r, done));
-    progress.finish();
-    Ok(out?)
+    run_plan(&a.request()?.plan()?)
 }

@@ -2,6 +2,8 @@
 
 use anyhow::{bail, Result};
 use clap::Args;
+use fovea_eval::evaluate::EvalOptions;
+use fovea_eval::request::{EvalAgent, EvalRequest};
 use fovea_policy::request::TrainRequest;
 use fovea_policy::train::{self, Event};
 use fovea_policy::{DenoiserHead, PolicyVariant};
@@ -211,10 +213,18 @@ pub fn run(a: TrainArgs) -> Result<()> {
         let (Event::Checkpoint(path), Some(every), None) = (&e, a.eval_every, &eval_error) else { return };
         let step: u64 = path.file_name().and_then(|n| n.to_str()?.parse().ok()).unwrap_or(0);
         if step.is_multiple_of(every) {
-            let mut eval =
-                super::eval::EvalArgs::new(path.to_path_buf(), &a.eval_task_variants, a.eval_episodes);
-            eval.device = a.device.clone();
-            if let Err(err) = progress.suspend(|| super::eval::run(eval)) {
+            let evaluate = || -> Result<()> {
+                let options = EvalOptions {
+                    task_variants: super::common::parse_task_variants(&a.eval_task_variants)?,
+                    episodes: a.eval_episodes,
+                    device,
+                    ..Default::default()
+                };
+                let request = EvalRequest::new(EvalAgent::Checkpoint(path.to_path_buf()), options);
+                super::common::run_plan(&request.plan()?)?;
+                Ok(())
+            };
+            if let Err(err) = progress.suspend(evaluate) {
                 eval_error = Some(err);
             }
         }
