@@ -37,7 +37,7 @@ pub enum TeleopError {
     Gaze(#[from] fovea_data::gaze::GazeError),
     /// A file could not be read or written.
     #[error("{0}: {1}")]
-    Io(String, std::io::Error),
+    Io(String, #[source] std::io::Error),
     /// A setting or a request is not usable; the message says what to do.
     #[error("{0}")]
     Config(String),
