@@ -17,8 +17,10 @@ while [ $# -gt 0 ]; do
 done
 fovea=$(scripts/build-release.sh)
 work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
 source bench/teleop-server.sh
+server=""
+# A failed bot run must not leave its server running.
+trap '[ -n "$server" ] && kill "$server" 2>/dev/null; rm -rf "$work"' EXIT
 echo "machine: $(getconf _NPROCESSORS_ONLN) cores; $episodes bot episode(s) per size; server real-time at 25 Hz"
 for size in $sizes; do
   w=${size%x*}; h=${size#*x}
