@@ -13,11 +13,19 @@ pub struct Shard {
     pub count: usize,
 }
 
+/// A `--shard` or `--seeds` text that does not parse; the message says how to write it.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct SpecError(pub String);
+
 impl Shard {
     /// Parses `K/N` with 1 ≤ K ≤ N.
-    pub fn parse(text: &str) -> Result<Shard, String> {
-        let bad =
-            || format!("--shard '{text}': write K/N with 1 ≤ K ≤ N, e.g. 1/4 (the first of four parts)");
+    pub fn parse(text: &str) -> Result<Shard, SpecError> {
+        let bad = || {
+            SpecError(format!(
+                "--shard '{text}': write K/N with 1 ≤ K ≤ N, e.g. 1/4 (the first of four parts)"
+            ))
+        };
         let (k, n) = text.split_once('/').ok_or_else(bad)?;
         let (index, count): (usize, usize) =
             (k.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
@@ -69,7 +77,7 @@ mod tests {
     fn shards_partition_by_position() {
         assert_eq!(Shard::parse("2/3"), Ok(Shard { index: 2, count: 3 }));
         for bad in ["0/3", "4/3", "1/0", "a/b", "3"] {
-            assert!(Shard::parse(bad).unwrap_err().contains("K/N"), "{bad}");
+            assert!(Shard::parse(bad).unwrap_err().0.contains("K/N"), "{bad}");
         }
         let list: Vec<u64> = (10..17).collect();
         let parts: Vec<Vec<u64>> = (1..=3).map(|k| Shard { index: k, count: 3 }.select(&list)).collect();

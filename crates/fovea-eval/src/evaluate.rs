@@ -472,8 +472,12 @@ pub fn merge_evaluations(out: &Path, parts: &[PathBuf]) -> Result<EvalSummary, E
     let part_results: Vec<Vec<EpisodeResult>> =
         parts.iter().map(|p| read_episodes(&p.join("episodes.jsonl"))).collect();
     let all: Vec<EpisodeResult> = part_results.iter().flatten().cloned().collect();
-    let range =
-        plan.seeds.as_deref().map(crate::seeds::parse_range).transpose().map_err(EvalError::Config)?;
+    let range = plan
+        .seeds
+        .as_deref()
+        .map(crate::seeds::parse_range)
+        .transpose()
+        .map_err(|e| EvalError::Config(e.0))?;
     let mut ordered = Vec::with_capacity(all.len());
     for name in &plan.variants {
         let variant: TaskVariant =

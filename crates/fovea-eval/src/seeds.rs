@@ -21,16 +21,19 @@ pub fn seeds(variant: TaskVariant, n: usize) -> Vec<u64> {
 }
 
 /// Parses an inclusive seed range `START..END` (`START..=END` too; a single seed `N`).
-pub fn parse_range(text: &str) -> Result<(u64, u64), String> {
-    let bad =
-        || format!("--seeds '{text}': write an inclusive range START..END of seeds, e.g. 500000..500099");
+pub fn parse_range(text: &str) -> Result<(u64, u64), SpecError> {
+    let bad = || {
+        SpecError(format!(
+            "--seeds '{text}': write an inclusive range START..END of seeds, e.g. 500000..500099"
+        ))
+    };
     let (a, b) = match text.split_once("..") {
         Some((a, b)) => (a.trim(), b.trim().trim_start_matches('=')),
         None => (text.trim(), text.trim()),
     };
     let (start, end): (u64, u64) = (a.parse().map_err(|_| bad())?, b.parse().map_err(|_| bad())?);
     if end < start {
-        return Err(format!("--seeds {start}..{end}: the end comes before the start"));
+        return Err(SpecError(format!("--seeds {start}..{end}: the end comes before the start")));
     }
     Ok((start, end))
 }
@@ -43,7 +46,7 @@ pub fn overlaps_published((start, end): (u64, u64)) -> Option<TaskVariant> {
 
 /// Part K of N of every seed list (`--shard K/N`); the type lives with the data crate,
 /// which shards collection too.
-pub use fovea_data::shard::Shard;
+pub use fovea_data::shard::{Shard, SpecError};
 
 #[cfg(test)]
 mod tests {
@@ -54,8 +57,8 @@ mod tests {
         assert_eq!(parse_range("500000..500099"), Ok((500_000, 500_099)));
         assert_eq!(parse_range("7..=9"), Ok((7, 9)));
         assert_eq!(parse_range("12"), Ok((12, 12)));
-        assert!(parse_range("9..7").unwrap_err().contains("before"));
-        assert!(parse_range("a..b").unwrap_err().contains("START..END"));
+        assert!(parse_range("9..7").unwrap_err().0.contains("before"));
+        assert!(parse_range("a..b").unwrap_err().0.contains("START..END"));
         assert_eq!(overlaps_published((500_000, 500_199)), None);
         assert_eq!(overlaps_published((999_990, 1_000_000)), Some(TaskVariant::InDistribution));
         assert_eq!(overlaps_published((2_050_000, 2_050_001)), Some(TaskVariant::Distractors));

@@ -143,7 +143,7 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
         task_variant: a.task_variant.parse()?,
         seed_start: a.seed_start,
         keep_failed: a.keep_failed,
-        shard: a.shard.as_deref().map(Shard::parse).transpose().map_err(anyhow::Error::msg)?,
+        shard: a.shard.as_deref().map(Shard::parse).transpose()?,
         ..ScriptedCollection::new(recording, a.episodes)
     };
     let bar = super::common::Progress::new("collect", collection.wanted()?, "episodes")?;

@@ -145,13 +145,8 @@ impl EvalArgs {
         let options = EvalOptions {
             task_variants: super::common::parse_task_variants(&self.task_variants)?,
             episodes: self.episodes,
-            seed_range: self
-                .seeds
-                .as_deref()
-                .map(fovea_eval::seeds::parse_range)
-                .transpose()
-                .map_err(anyhow::Error::msg)?,
-            shard: self.shard.as_deref().map(Shard::parse).transpose().map_err(anyhow::Error::msg)?,
+            seed_range: self.seeds.as_deref().map(fovea_eval::seeds::parse_range).transpose()?,
+            shard: self.shard.as_deref().map(Shard::parse).transpose()?,
             rollout: RolloutConfig {
                 envs: self.envs,
                 media_episodes: self.media,
