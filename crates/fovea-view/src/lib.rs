@@ -15,7 +15,7 @@
 //! GET /api/target                          {"kind": "dataset"|"evaluation", ...}
 //! GET /api/episode/E                       one dataset episode: series, names, stages
 //! GET /api/episode/E/frame/F/CAMERA.png    one decoded frame
-//! GET /media/NAME                          a file of an evaluation's media/ folder
+//! GET /media/NAME                          a file of an evaluation's media/ folder (Range requests: 206)
 //! ```
 //!
 //! Gaze is normalised to [−1, 1], x right, y down, on the pixel-centre convention of the
@@ -343,7 +343,56 @@ fn media_type(name: &str) -> &'static str {
     }
 }
 
-async fn media_handler(State(s): State<Arc<ViewState>>, UrlPath(name): UrlPath<String>) -> Response {
+/// The byte range `bytes=START-END`, `bytes=START-` or `bytes=-SUFFIX` of a `len`-byte file,
+/// as an inclusive (first, last); `None` when it is malformed or lies outside the file (one
+/// range only, as browsers ask for media).
+pub fn byte_range(header: &str, len: u64) -> Option<(u64, u64)> {
+    let spec = header.trim().strip_prefix("bytes=")?;
+    if spec.contains(',') || len == 0 {
+        return None;
+    }
+    let (first, last) = spec.split_once('-')?;
+    let (first, last) = match (first.trim(), last.trim()) {
+        ("", suffix) => {
+            let n: u64 = suffix.parse().ok()?;
+            (len.saturating_sub(n), len - 1)
+        }
+        (first, "") => (first.parse().ok()?, len - 1),
+        (first, last) => (first.parse().ok()?, last.parse::<u64>().ok()?.min(len - 1)),
+    };
+    (first <= last && first < len).then_some((first, last))
+}
+
+/// A media file's response to a request with the `Range` header `range`: the whole file
+/// (200), the asked part (206 with Content-Range), or 416 when the range does not fit, so
+/// that browsers can seek in the rollout videos.
+fn ranged(bytes: Vec<u8>, content_type: &'static str, range: Option<&str>) -> Response {
+    let len = bytes.len() as u64;
+    let Some(range) = range else {
+        return ([(header::CONTENT_TYPE, content_type), (header::ACCEPT_RANGES, "bytes")], bytes)
+            .into_response();
+    };
+    match byte_range(range, len) {
+        Some((first, last)) => (
+            StatusCode::PARTIAL_CONTENT,
+            [
+                (header::CONTENT_TYPE, content_type.to_string()),
+                (header::ACCEPT_RANGES, "bytes".into()),
+                (header::CONTENT_RANGE, format!("bytes {first}-{last}/{len}")),
+            ],
+            bytes[first as usize..=last as usize].to_vec(),
+        )
+            .into_response(),
+        None => (StatusCode::RANGE_NOT_SATISFIABLE, [(header::CONTENT_RANGE, format!("bytes */{len}"))])
+            .into_response(),
+    }
+}
+
+async fn media_handler(
+    State(s): State<Arc<ViewState>>,
+    UrlPath(name): UrlPath<String>,
+    headers: axum::http::HeaderMap,
+) -> Response {
     let Target::Evaluation(dir) = &s.target else {
         return not_found("only an evaluation folder has media".into());
     };
@@ -353,7 +402,10 @@ async fn media_handler(State(s): State<Arc<ViewState>>, UrlPath(name): UrlPath<S
     }
     let path = dir.join("media").join(&name);
     match tokio::task::spawn_blocking(move || std::fs::read(path)).await {
-        Ok(Ok(bytes)) => ([(header::CONTENT_TYPE, media_type(&name))], bytes).into_response(),
+        Ok(Ok(bytes)) => {
+            let range = headers.get(header::RANGE).and_then(|v| v.to_str().ok());
+            ranged(bytes, media_type(&name), range)
+        }
         Ok(Err(e)) => not_found(format!("media/{name}: {e}")),
         Err(e) => failed(e),
     }
@@ -427,6 +479,33 @@ impl Viewer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn byte_ranges_by_hand() {
+        assert_eq!(byte_range("bytes=0-99", 1000), Some((0, 99)));
+        assert_eq!(byte_range("bytes=900-", 1000), Some((900, 999)));
+        assert_eq!(byte_range("bytes=-100", 1000), Some((900, 999)));
+        // An end past the file is cut to it; a start past it does not fit.
+        assert_eq!(byte_range("bytes=990-2000", 1000), Some((990, 999)));
+        assert_eq!(byte_range("bytes=1000-", 1000), None);
+        for bad in ["bytes=5-2", "bytes=a-b", "items=0-1", "bytes=0-1,5-6", "bytes=-"] {
+            assert_eq!(byte_range(bad, 1000), None, "{bad}");
+        }
+    }
+
+    #[test]
+    fn a_ranged_request_gets_its_part_and_the_file_length() {
+        let file: Vec<u8> = (0..10).collect();
+        let whole = ranged(file.clone(), "video/mp4", None);
+        assert_eq!(whole.status(), StatusCode::OK);
+        assert_eq!(whole.headers()[header::ACCEPT_RANGES], "bytes");
+        let part = ranged(file.clone(), "video/mp4", Some("bytes=2-4"));
+        assert_eq!(part.status(), StatusCode::PARTIAL_CONTENT);
+        assert_eq!(part.headers()[header::CONTENT_RANGE], "bytes 2-4/10");
+        let outside = ranged(file, "video/mp4", Some("bytes=20-"));
+        assert_eq!(outside.status(), StatusCode::RANGE_NOT_SATISFIABLE);
+        assert_eq!(outside.headers()[header::CONTENT_RANGE], "bytes */10");
+    }
 
     #[test]
     fn media_types_by_extension() {
