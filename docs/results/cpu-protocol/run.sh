@@ -10,7 +10,11 @@
 # weights/; the paired comparisons; the report; the run folders (no checkpoints) copied next
 # to this script as soon as the run's evaluations are done (runs/NAME: what survives a fresh
 # machine). A run whose folder is already under runs/ counts as done: on a fresh machine its
-# checkpoints are gone, and the later steps read its committed evaluations instead.
+# checkpoints are gone, and the later steps read its committed evaluations instead. As soon as
+# a run's training ends, its folder and its 30 000-step EMA as a float32 file
+# (runs/NAME/ema-030000-f32.safetensors, the checkpoint's weights exactly) and as the published
+# float16 file go under this folder too: commit them, and the evaluations can follow on a fresh
+# machine, from the float32 file (README §4, amendment 2).
 set -euo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/../../.." && pwd)
 cd "$repo"
@@ -29,10 +33,8 @@ train() {
   local args=(train --dataset "$data" --variant "$variant" --preset cpu --batch-size 32 --steps 30000
     --checkpoint-every 1000 --strip-length 8 --unet-batch-over-frames --validation-fraction 0.1
     --validate-every 1000 --seed 0 --threads 2 --out "$out" "$@")
-  if [ -f "$out/run.json" ]; then
-    [ -d "$out/checkpoints/030000" ] && return 0
-    args+=(--resume)
-  fi
+  trained "$name" && return 0
+  [ -f "$out/run.json" ] && args+=(--resume)
   "$fovea" "${args[@]}" 2>&1 | tee -a "$W/final/$name.log"
 }
 
@@ -47,12 +49,33 @@ keep() {
   mkdir -p "$here/runs/$1"
   tar -C "$W/final/$1" --exclude=./checkpoints -cf - . | tar -C "$here/runs/$1" -xf -
 }
+# ema_file NAME: the run's 30 000-step EMA at float32, committed until its evaluations are done.
+ema_file() { echo "$here/runs/$1/ema-030000-f32.safetensors"; }
+# trained NAME: the run's 30 000 steps are done, on this machine or committed.
+trained() { [ -d "$W/final/$1/checkpoints/030000" ] || [ -f "$(ema_file "$1")" ]; }
+# weights_of NAME: what the run's evaluations load: its last checkpoint while this machine has
+# it, else the float32 EMA file (a float32 file evaluates exactly as its checkpoint: test
+# train_evaluate_and_report_from_the_command_line).
+weights_of() {
+  if [ -d "$W/final/$1/checkpoints/030000" ]; then echo "$W/final/$1/checkpoints/030000"; else ema_file "$1"; fi
+}
+# keep_trained NAME VARIANT: right after the training, the run folder, the float32 EMA and the
+# published float16 file under this folder.
+keep_trained() {
+  keep "$1"
+  [ -f "$(ema_file "$1")" ] ||
+    "$fovea" policy export "$W/final/$1/checkpoints/030000" --dtype f32 --out "$(ema_file "$1")"
+  mkdir -p "$here/weights"
+  [ -f "$here/weights/$2.safetensors" ] ||
+    "$fovea" policy export "$W/final/$1/checkpoints/030000" --out "$here/weights/$2.safetensors"
+}
 
 mkdir -p "$W/final"
 
 # tuning NAME: the two execution candidates on tuning seeds 500000..500099.
 tuning() {
-  local ckpt=$W/final/$1/checkpoints/030000
+  local ckpt
+  ckpt=$(weights_of "$1")
   "$fovea" eval --checkpoint "$ckpt" --seeds 500000..500099 --variants in-distribution --threads 2 \
     --out "$W/final/$1/eval/tuning-a"
   "$fovea" eval --checkpoint "$ckpt" --seeds 500000..500099 --variants in-distribution --threads 2 \
@@ -62,16 +85,14 @@ tuning() {
 # published NAME: the last checkpoint on the first 200 published seeds of every task variant,
 # the same seeds and execution for every variant.
 published() {
-  "$fovea" eval --checkpoint "$W/final/$1/checkpoints/030000" --episodes 200 \
+  "$fovea" eval --checkpoint "$(weights_of "$1")" --episodes 200 \
     --variants in-distribution,distractors,adverse,lighting --threads 2 --videos 1 \
     "${execution[@]}" --out "$W/final/$1/eval/published"
 }
 
-# publish NAME VARIANT: the last EMA weights as one float16 file, and the file's rollouts on
-# the curve's seeds next to the checkpoint's (what float16 costs).
+# publish NAME VARIANT: the published float16 file's rollouts on the curve's seeds next to the
+# checkpoint's (what float16 costs).
 publish() {
-  mkdir -p "$here/weights"
-  "$fovea" policy export "$W/final/$1/checkpoints/030000" --out "$here/weights/$2.safetensors"
   "$fovea" eval --checkpoint "$here/weights/$2.safetensors" --seeds 500000..500049 \
     --variants in-distribution --threads 2 "${execution[@]}" --out "$W/final/$1/eval/float16-check"
 }
@@ -80,6 +101,7 @@ if ! committed crop8obs; then
   # crop+8obs started before --head existed, with fovea's first head as the default: a resumed
   # run keeps its recorded head, so it needs no flag.
   train crop8obs crop+8obs
+  keep_trained crop8obs crop+8obs
   tuning crop8obs
 fi
 # The execution choice, on the crop+8obs run's last checkpoint.
@@ -103,15 +125,20 @@ fi
 # 1obs before crop+1obs: the primary endpoint needs it (README §4, amendment 1).
 if ! committed 1obs; then
   train 1obs 1obs --head final-adaln --time-scale 1000
+  keep_trained 1obs 1obs
   tuning 1obs
   published 1obs
   publish 1obs 1obs
   keep 1obs
+  # Evaluated and kept: the float32 file has served (git keeps it in the history).
+  rm -f "$(ema_file 1obs)"
 fi
 if ! committed crop1obs; then
   train crop1obs crop+1obs --head final-adaln --time-scale 1000
+  keep_trained crop1obs crop+1obs
   published crop1obs
   keep crop1obs
+  rm -f "$(ema_file crop1obs)"
 fi
 
 # The endpoints (primary: distractors, crop+8obs vs 1obs).
