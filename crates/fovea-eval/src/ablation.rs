@@ -29,7 +29,7 @@ pub enum AblationError {
     /// A training failed.
     #[error("training {policy_variant}")]
     Train {
-        /// The run's variant.
+        /// The run's policy variant.
         policy_variant: PolicyVariant,
         /// Why.
         #[source]
@@ -38,7 +38,7 @@ pub enum AblationError {
     /// An evaluation failed.
     #[error("evaluating {policy_variant}")]
     Eval {
-        /// The run's variant.
+        /// The run's policy variant.
         policy_variant: PolicyVariant,
         /// Why.
         #[source]
@@ -129,7 +129,7 @@ pub enum AblationEvent<'a> {
     Collected(&'a CollectProgress),
     /// A run starts (or resumes, or is found finished).
     Training {
-        /// Its variant.
+        /// Its policy variant.
         policy_variant: PolicyVariant,
         /// Its folder.
         run: &'a Path,
