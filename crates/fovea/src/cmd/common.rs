@@ -31,6 +31,15 @@ impl CameraArgs {
     }
 }
 
+/// A subcommand's arguments from the flags given, every other one at its `#[arg]` default:
+/// how commands that run others (the demo) build them, so that the defaults live in one place.
+pub fn args_from<T: clap::Args + clap::FromArgMatches>(
+    flags: impl IntoIterator<Item = impl Into<std::ffi::OsString> + Clone>,
+) -> Result<T> {
+    let command = T::augment_args(clap::Command::new("fovea").no_binary_name(true));
+    Ok(T::from_arg_matches(&command.try_get_matches_from(flags)?)?)
+}
+
 /// Progress of a long command: a bar on a terminal; without one (a log file, a batch job) a
 /// line on stderr every `every` items and at the end, with the rate and the time left.
 pub struct Progress {
@@ -293,4 +302,22 @@ pub fn parse_task_variants(list: &str) -> Result<Vec<fovea_sim::TaskVariant>> {
         .filter(|s| !s.is_empty())
         .map(|s| Ok(s.parse::<fovea_sim::TaskVariant>()?))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn arguments_from_flags_take_the_defaults_of_their_attributes() {
+        let t: super::super::train::TrainArgs =
+            args_from(["--dataset", "d", "--policy-variant", "1obs", "--preset", "cpu", "--out", "r"])
+                .unwrap();
+        assert_eq!((t.policy_variant.as_str(), t.preset.as_str(), t.strip_length), ("1obs", "cpu", 1));
+        assert_eq!((t.seed, t.validate_every, t.device.as_str()), (0, 1000, "auto"));
+        let e: super::super::eval::EvalArgs = args_from(["--checkpoint", "c", "--episodes", "3"]).unwrap();
+        assert_eq!((e.episodes, e.execute, e.media), (3, 8, 2));
+        assert_eq!(e.task_variants, "in-distribution,distractors,adverse");
+        assert!(args_from::<super::super::eval::EvalArgs>(["--episodes", "x"]).is_err());
+    }
 }

@@ -7,6 +7,7 @@
 //! published crop+8obs weights of the CPU protocol, a policy trained at full CPU scale.
 
 use super::collect::{self, ScriptedArgs};
+use super::common::args_from;
 use super::dataset::{self, DatasetCommand};
 use super::eval::{self, EvalArgs};
 use super::report::{self, ReportArgs};
@@ -107,12 +108,26 @@ pub fn run(a: DemoArgs) -> Result<()> {
     teleop::bot_through_server(task, &a.out.join("teleop"), 1)?;
 
     let run = a.out.join("runs").join(&a.policy_variant);
-    let mut t = TrainArgs::new(data.clone(), &a.policy_variant, "cpu", run.clone());
-    t.steps = Some(a.steps);
-    t.checkpoint_every = Some((a.steps / 2).max(1));
-    train::run(t)?;
+    let (steps, every, episodes) =
+        (a.steps.to_string(), (a.steps / 2).max(1).to_string(), a.eval_episodes.to_string());
+    train::run(args_from::<TrainArgs>([
+        "--dataset".as_ref(),
+        data.as_os_str(),
+        "--policy-variant".as_ref(),
+        a.policy_variant.as_ref(),
+        "--preset".as_ref(),
+        "cpu".as_ref(),
+        "--out".as_ref(),
+        run.as_os_str(),
+        "--steps".as_ref(),
+        steps.as_ref(),
+        "--checkpoint-every".as_ref(),
+        every.as_ref(),
+    ] as [&std::ffi::OsStr; 12])?)?;
     for ckpt in fovea_policy::train::list_checkpoints(&run) {
-        eval::run(EvalArgs::new(ckpt, "in-distribution,distractors,adverse", a.eval_episodes))?;
+        let flags: [&std::ffi::OsStr; 4] =
+            ["--checkpoint".as_ref(), ckpt.as_os_str(), "--episodes".as_ref(), episodes.as_ref()];
+        eval::run(args_from::<EvalArgs>(flags)?)?;
     }
     let path = report::run(&ReportArgs { runs: vec![run], out: a.out.join("report"), dataset: Some(data) })?;
     println!(
@@ -148,10 +163,19 @@ fn evaluate_published(a: &DemoArgs, task: Task) -> Result<Option<PathBuf>> {
         return Ok(None);
     }
     let out = a.out.join("published-crop+8obs");
-    let mut e =
-        EvalArgs::new(file.clone(), "in-distribution,distractors,adverse,lighting", a.published_episodes);
-    e.out = Some(out.clone());
-    e.videos = a.published_episodes;
-    eval::run(e)?;
+    let episodes = a.published_episodes.to_string();
+    let flags: [&std::ffi::OsStr; 10] = [
+        "--checkpoint".as_ref(),
+        file.as_os_str(),
+        "--task-variants".as_ref(),
+        "in-distribution,distractors,adverse,lighting".as_ref(),
+        "--episodes".as_ref(),
+        episodes.as_ref(),
+        "--videos".as_ref(),
+        episodes.as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ];
+    eval::run(args_from::<EvalArgs>(flags)?)?;
     Ok(Some(out))
 }

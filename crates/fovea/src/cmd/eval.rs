@@ -106,35 +106,6 @@ pub enum EvalCommand {
 }
 
 impl EvalArgs {
-    /// Evaluation of `checkpoint` with the defaults.
-    pub fn new(checkpoint: PathBuf, variants: &str, episodes: usize) -> Self {
-        EvalArgs {
-            command: None,
-            checkpoint: Some(checkpoint),
-            expert: false,
-            task: None,
-            task_variants: variants.into(),
-            episodes,
-            seeds: None,
-            shard: None,
-            envs: 10,
-            out: None,
-            all_checkpoints: false,
-            weights: None,
-            media: 2,
-            videos: 0,
-            execute: 8,
-            temporal_ensemble: None,
-            flow_steps: None,
-            noise_scale: None,
-            max_steps: None,
-            device: "auto".into(),
-            threads: None,
-        }
-    }
-}
-
-impl EvalArgs {
     /// The library's request these arguments describe.
     pub fn request(&self) -> Result<EvalRequest> {
         let agent = match &self.checkpoint {

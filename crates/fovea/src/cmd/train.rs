@@ -114,40 +114,6 @@ pub struct TrainArgs {
 }
 
 impl TrainArgs {
-    /// A run of `policy_variant` at `preset` on `dataset`, every other flag at its default (the demo).
-    pub fn new(dataset: PathBuf, policy_variant: &str, preset: &str, out: PathBuf) -> Self {
-        TrainArgs {
-            dataset,
-            policy_variant: policy_variant.into(),
-            preset: preset.into(),
-            out,
-            steps: None,
-            batch_size: None,
-            lr: None,
-            checkpoint_every: None,
-            seed: 0,
-            episodes: None,
-            resume: false,
-            stop_after: None,
-            resnet18_weights: None,
-            crop_gradient: false,
-            unet_batch_over_frames: false,
-            head: None,
-            time_scale: None,
-            action_offset: 0,
-            strip_length: 1,
-            validation_fraction: 0.0,
-            validate_every: 1000,
-            warmup_steps: None,
-            device: "auto".into(),
-            threads: None,
-            quiet: false,
-            eval_every: None,
-            eval_episodes: 10,
-            eval_task_variants: "in-distribution,distractors,adverse".into(),
-        }
-    }
-
     /// The library's request these arguments describe.
     pub fn request(&self) -> Result<TrainRequest> {
         let mut r = TrainRequest::new(
