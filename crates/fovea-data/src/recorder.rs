@@ -82,10 +82,10 @@ impl Recorder {
         self.writer.add_frame(frame)
     }
 
-    /// Commits the current episode, recorded from reset `seed`, with the task's prompt; returns
+    /// Commits the current episode, recorded from reset `seed`, with its prompt; returns
     /// its episode index.
     pub fn finish_episode(&mut self, seed: u64) -> Result<u64, DatasetError> {
-        let index = self.writer.finish_episode(self.task.instruction(), Some(seed))?;
+        let index = self.writer.finish_episode(self.task.prompt(seed), Some(seed))?;
         self.skip(seed);
         Ok(index)
     }

@@ -9,7 +9,7 @@ use crate::evaluate::{
 use crate::metrics::EpisodeResult;
 use fovea_policy::train::{latest_checkpoint, list_checkpoints, read_run_info, run_dir_of, Weights};
 use fovea_policy::weights_file;
-use fovea_sim::Task;
+use fovea_sim::{Task, TaskVariant};
 use std::path::{Path, PathBuf};
 
 /// What an evaluation runs.
@@ -83,6 +83,7 @@ impl EvalRequest {
                 let out = self.out.clone().ok_or_else(|| EvalError::Config("--expert needs --out".into()))?;
                 options.weights = self.weights.unwrap_or(Weights::Ema);
                 let jobs = vec![EvalJob { checkpoint: None, out, label: "expert".into() }];
+                keep_the_tasks_variants(&mut options, &mut warnings)?;
                 return Ok(EvalPlan { options, jobs, warnings });
             }
             EvalAgent::Checkpoint(path) => path,
@@ -160,8 +161,34 @@ impl EvalRequest {
                 EvalJob { checkpoint: Some(ckpt), out, label }
             })
             .collect();
+        keep_the_tasks_variants(&mut options, &mut warnings)?;
         Ok(EvalPlan { options, jobs, warnings })
     }
+}
+
+/// Drops the task variants the task lacks (color-cubes has no adverse object), with a
+/// warning; refuses a request left with none.
+fn keep_the_tasks_variants(options: &mut EvalOptions, warnings: &mut Vec<String>) -> Result<(), EvalError> {
+    let task = options.rollout.task;
+    let (kept, dropped): (Vec<TaskVariant>, Vec<TaskVariant>) =
+        options.task_variants.iter().partition(|v| task.has_variant(**v));
+    let known = || task.variants().iter().map(|v| v.name()).collect::<Vec<_>>().join(", ");
+    if !dropped.is_empty() {
+        let names: Vec<&str> = dropped.iter().map(|v| v.name()).collect();
+        warnings.push(format!(
+            "{task} has no {} variant (the original has none): skipped; its variants: {}",
+            names.join(", "),
+            known()
+        ));
+    }
+    if kept.is_empty() {
+        return Err(EvalError::Config(format!(
+            "none of the task variants asked for exists in {task}; its variants: {}",
+            known()
+        )));
+    }
+    options.task_variants = kept;
+    Ok(())
 }
 
 impl EvalPlan {
@@ -241,5 +268,28 @@ mod tests {
             .unwrap();
         assert!(plan.warnings.iter().any(|w| w.contains("do not tune on them")), "{:?}", plan.warnings);
         assert!(parse_weights("best").unwrap_err().to_string().contains("ema or live"));
+    }
+
+    #[test]
+    fn variants_the_task_lacks_are_skipped_with_a_warning() {
+        use fovea_sim::TaskVariant;
+        let expert = |variants: Vec<TaskVariant>| EvalRequest {
+            out: Some("e".into()),
+            task: Some(Task::COLOR_CUBES),
+            ..EvalRequest::new(
+                EvalAgent::Expert,
+                EvalOptions { task_variants: variants, ..EvalOptions::default() },
+            )
+        };
+        // The default list holds adverse, which color-cubes lacks.
+        let plan = expert(EvalOptions::default().task_variants).plan().unwrap();
+        assert_eq!(plan.options.task_variants, vec![TaskVariant::InDistribution, TaskVariant::Distractors]);
+        assert!(
+            plan.warnings.iter().any(|w| w.contains("color-cubes has no adverse variant")),
+            "{:?}",
+            plan.warnings
+        );
+        let err = expert(vec![TaskVariant::Adverse]).plan().unwrap_err().to_string();
+        assert!(err.contains("in-distribution, distractors, lighting"), "{err}");
     }
 }

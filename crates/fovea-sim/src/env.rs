@@ -355,7 +355,15 @@ impl Env {
     /// parks every optional object (no collisions, damped still) and places the objects in play.
     pub fn reset(&mut self, seed: u64, variant: TaskVariant) -> Result<Observation, SimError> {
         self.load_scene()?;
-        let layout = Layout::sample(self.config.task, variant, seed);
+        let task = self.config.task;
+        if !task.has_variant(variant) {
+            return Err(SimError::VariantNotInTask {
+                task: task.name(),
+                variant,
+                known: task.variants().iter().map(|v| v.name()).collect::<Vec<_>>().join(", "),
+            });
+        }
+        let layout = Layout::sample(task, variant, seed);
         let scene = self.scene_mut()?;
         scene.data.reset();
         apply_light(scene, &layout.light);
@@ -409,7 +417,7 @@ impl Env {
         scene.data.forward();
         episode.target = new_target;
         episode.steps += 1;
-        let reward = evaluate_reward(self.config.task, scene, &mut episode.latches);
+        let reward = evaluate_reward(self.config.task, &episode.layout, scene, &mut episode.latches);
         let advanced_s = (ticks * substeps) as f64 * robot::PHYSICS_DT_S;
         let physics_reset = scene.data.ffi().time < time_before + 0.5 * advanced_s
             || divergence_warnings(&scene.data) > warnings_before;
@@ -490,7 +498,7 @@ impl Env {
         let scene = self.scene.as_mut().ok_or(SimError::NotReset)?;
         let episode = self.episode.as_mut().ok_or(SimError::NotReset)?;
         scene.data.forward();
-        Ok(evaluate_reward(self.config.task, scene, &mut episode.latches))
+        Ok(evaluate_reward(self.config.task, &episode.layout, scene, &mut episode.latches))
     }
 
     // --- Direct access to the scene state: for tests, inverse kinematics and teleoperation. ---
@@ -604,7 +612,7 @@ impl Env {
             scene.data.step();
         }
         scene.data.forward();
-        evaluate_reward(self.config.task, scene, &mut episode.latches);
+        evaluate_reward(self.config.task, &episode.layout, scene, &mut episode.latches);
         episode.target = target;
         Ok(())
     }
@@ -773,7 +781,7 @@ fn overlap(scene: &mut Scene, a: usize, b: usize) -> bool {
 const PIN_QUERY_DIST_M: f64 = 0.01;
 
 /// The reward of the current state (positions and contacts computed); updates the latches.
-fn evaluate_reward(task: Task, scene: &mut Scene, latches: &mut u64) -> u8 {
+fn evaluate_reward(task: Task, layout: &Layout, scene: &mut Scene, latches: &mut u64) -> u8 {
     let mut contacts = Contacts::default();
     let groups = &scene.ids.groups;
     for c in scene.data.contact() {
@@ -786,5 +794,5 @@ fn evaluate_reward(task: Task, scene: &mut Scene, latches: &mut u64) -> u8 {
         let (a, b) = scene.ids.sensor_pairs[k];
         contacts.set_overlap(k, overlap(scene, a, b));
     }
-    task.def().reward(&contacts, latches)
+    task.def().reward(layout, &contacts, latches)
 }

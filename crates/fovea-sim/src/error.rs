@@ -21,6 +21,16 @@ pub enum SimError {
         /// The valid names, comma-separated.
         known: String,
     },
+    /// A variant the task does not have (color-cubes has no adverse object).
+    #[error("{task} has no '{variant}' variant (the original has none); its variants: {known}")]
+    VariantNotInTask {
+        /// The task.
+        task: &'static str,
+        /// The variant asked for.
+        variant: crate::TaskVariant,
+        /// The task's variants, comma-separated.
+        known: String,
+    },
     /// A camera name that is not known.
     #[error("unknown camera '{given}'; known cameras: {known} (or 'all')")]
     UnknownCamera {

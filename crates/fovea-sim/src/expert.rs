@@ -69,6 +69,11 @@ pub struct ExpertPlan {
     pub measure_holds: Vec<(usize, Arm, PointFn)>,
     /// The task's main object: the synthetic gaze's glances go to the other objects.
     pub primary_body: &'static str,
+    /// Whether a stalled IK solve is retried from the other wrist branch
+    /// ([`IkSolver::solve_tcp_either_wrist`]). Thread-needle's plan does not: the retry changes
+    /// its demonstrations (measured: the other branch wins in 208 solves over seeds 0..229,
+    /// success 230/230 either way), and the CPU protocol's dataset must stay reproducible.
+    pub retry_other_wrist: bool,
 }
 
 /// The gripper level, pointing along +x (left arm) or −x (right arm), fingers closing along
@@ -207,7 +212,11 @@ impl ScriptedExpert {
             let pos = geometry::lerp3(from.pos, to.pos, alpha);
             let rot = geometry::quat_to_mat(geometry::slerp(from.quat, to.quat, alpha));
             let k = if arm == Arm::Left { 0 } else { 1 };
-            let sol = self.ik.solve_tcp(arm, pos, Some(&rot), &self.joints[k]);
+            let sol = if self.plan.retry_other_wrist {
+                self.ik.solve_tcp_either_wrist(arm, pos, &rot, &self.joints[k])
+            } else {
+                self.ik.solve_tcp(arm, pos, Some(&rot), &self.joints[k])
+            };
             let v = velocity(&sol.joints, &self.joints[k]);
             self.joints[k] = sol.joints;
             let o = arm.action_offset();

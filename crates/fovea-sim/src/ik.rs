@@ -259,6 +259,27 @@ impl IkSolver {
         IkSolution { joints: q, position_error_m: pe, rotation_error_rad: re, iterations, converged }
     }
 
+    /// [`IkSolver::solve_tcp`] from `initial` and, when that does not converge, from its other
+    /// wrist branch ([`flipped_wrist`]) too; the closer of the two is kept. A target path that
+    /// passes the wrist singularity (wrist angle 0) can continue only on the other branch:
+    /// the thread-needle expert's own targets flip there (seed 3: forearm roll −2.35 rad,
+    /// wrist rotate +2.97 rad in one step), and from the old branch the solve stalls 5–9 cm
+    /// short for 20 ticks (the teleop server lost the grasp so); color-cubes' long reaches
+    /// stall the same way. A solve that converges is returned as it is.
+    pub fn solve_tcp_either_wrist(&mut self, arm: Arm, pos: Vec3, rot: &Mat3, initial: &[f64]) -> IkSolution {
+        let sol = self.solve_tcp(arm, pos, Some(rot), initial);
+        if sol.converged {
+            return sol;
+        }
+        let other = self.solve_tcp(arm, pos, Some(rot), &flipped_wrist(initial));
+        let error = |s: &IkSolution| s.position_error_m + 0.1 * s.rotation_error_rad;
+        if error(&other) < error(&sol) {
+            other
+        } else {
+            sol
+        }
+    }
+
     /// Camera-arm joints that point the stereo pair's optical axis at `target` (world) with a
     /// level horizon, starting from `initial`; the redundant degrees of freedom are pulled
     /// toward the start pose.
@@ -356,6 +377,18 @@ fn scale(v: Vec3, s: f64) -> Vec3 {
     [v[0] * s, v[1] * s, v[2] * s]
 }
 
+/// The other wrist branch of a gripper arm's joints: forearm roll and wrist rotate turned by
+/// half a turn and the wrist angle mirrored, which keeps the TCP's pose (the three wrist axes
+/// meet, nearly) while the arm reaches it the other way round.
+pub fn flipped_wrist(joints: &[f64]) -> Vec<f64> {
+    let half_turn = |q: f64| if q > 0.0 { q - std::f64::consts::PI } else { q + std::f64::consts::PI };
+    let mut q = joints.to_vec();
+    q[3] = half_turn(q[3]);
+    q[4] = -q[4];
+    q[5] = half_turn(q[5]);
+    q
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -376,5 +409,36 @@ mod tests {
         assert!((x[1] - 0.5 / n).abs() < 1e-12 && (x[2] + 0.4 / n).abs() < 1e-12);
         assert!(column(&m, 1)[2].abs() < 1e-12, "y stays horizontal");
         assert!(column(&m, 2)[2] > 0.0, "z points up-ish");
+    }
+    #[test]
+    fn the_other_wrist_branch_by_hand() {
+        let pi = std::f64::consts::PI;
+        let q = flipped_wrist(&[0.1, -0.4, 0.9, 0.7, 0.5, -0.8]);
+        let expected = [0.1, -0.4, 0.9, 0.7 - pi, -0.5, -0.8 + pi];
+        assert!(q.iter().zip(expected).all(|(a, b)| (a - b).abs() < 1e-12), "{q:?}");
+        // Twice is the identity.
+        let back = flipped_wrist(&q);
+        assert!(back.iter().zip([0.1, -0.4, 0.9, 0.7, 0.5, -0.8]).all(|(a, b)| (a - b).abs() < 1e-12));
+    }
+
+    #[test]
+    fn a_solve_that_stalls_on_one_wrist_branch_reaches_the_pose_on_the_other() {
+        let config = crate::EnvConfig::recording().with_cameras(Vec::new());
+        let mut env = crate::Env::new(config).unwrap();
+        env.reset(3, crate::TaskVariant::InDistribution).unwrap();
+        let mut ik = env.ik_solver(IkConfig::default()).unwrap();
+        // The scripted expert's right arm just after its wrist passed the singularity on seed
+        // 3 (rounded), and the joints the teleop server held on the old branch.
+        let new_branch = [0.26, -0.44, 0.87, -0.50, 0.83, 0.73];
+        let old_branch = [0.13, -0.46, 0.87, 1.50, -0.88, -0.94];
+        let (pos, rot) = ik.forward(Arm::Right, &new_branch);
+        let stalled = ik.solve_tcp(Arm::Right, pos, Some(&rot), &old_branch);
+        assert!(!stalled.converged, "the old branch must stall for this test to mean something: {stalled:?}");
+        let either = ik.solve_tcp_either_wrist(Arm::Right, pos, &rot, &old_branch);
+        assert!(either.converged, "{either:?}");
+        assert!(
+            either.position_error_m <= stalled.position_error_m,
+            "{either:?} vs the old branch's {stalled:?}"
+        );
     }
 }

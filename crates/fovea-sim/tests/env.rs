@@ -205,7 +205,18 @@ fn bad_actions_are_errors_not_clamps() {
 #[test]
 fn bad_names_and_sizes_are_clear_errors() {
     let err = "threadneedle".parse::<fovea_sim::Task>().unwrap_err().to_string();
-    assert_eq!(err, "unknown task 'threadneedle'; known tasks: thread-needle, cube-transfer");
+    assert_eq!(err, "unknown task 'threadneedle'; known tasks: thread-needle, cube-transfer, color-cubes");
+    // A variant the task lacks: refused at reset, naming the task's variants.
+    let mut env = Env::new(
+        EnvConfig { task: fovea_sim::Task::COLOR_CUBES, ..EnvConfig::policy() }.with_cameras(vec![]),
+    )
+    .unwrap();
+    let err = env.reset(0, TaskVariant::Adverse).unwrap_err().to_string();
+    assert!(
+        err.contains("color-cubes has no 'adverse' variant")
+            && err.contains("in-distribution, distractors, lighting"),
+        "{err}"
+    );
     let err = "distractor".parse::<TaskVariant>().unwrap_err().to_string();
     assert!(err.contains("known task variants: in-distribution, distractors, adverse, lighting"), "{err}");
     let err = Camera::parse_list("zed_cam_middle").unwrap_err().to_string();

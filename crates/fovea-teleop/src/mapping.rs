@@ -14,7 +14,7 @@
 
 use crate::protocol::{Control, Pose};
 use fovea_sim::geometry::{self, Mat3, Quat, Vec3};
-use fovea_sim::ik::{IkConfig, IkSolution, IkSolver};
+use fovea_sim::ik::{IkConfig, IkSolver};
 use fovea_sim::robot::{Arm, ACTION_DIM};
 use fovea_sim::{Env, SimError};
 
@@ -166,7 +166,7 @@ impl TeleopMapping {
                     xr_pose_to_world(&hand.pose),
                     self.config.position_scale,
                 );
-                self.joints[k] = solve_either_wrist(&mut self.ik, arm, pos, &rot, &self.joints[k]).joints;
+                self.joints[k] = self.ik.solve_tcp_either_wrist(arm, pos, &rot, &self.joints[k]).joints;
                 self.grippers[k] = (1.0 - hand.trigger).clamp(0.0, 1.0);
             }
             let head = xr_pose_to_world(&control.head).1;
@@ -191,38 +191,6 @@ impl TeleopMapping {
             }
         }
         action
-    }
-}
-
-/// The other wrist branch of a gripper arm's joints: forearm roll and wrist rotate turned by
-/// half a turn and the wrist angle mirrored, which keeps the TCP's pose (the three wrist axes
-/// meet, nearly) while the arm reaches it the other way round.
-pub fn flipped_wrist(joints: &[f64]) -> Vec<f64> {
-    let half_turn = |q: f64| if q > 0.0 { q - std::f64::consts::PI } else { q + std::f64::consts::PI };
-    let mut q = joints.to_vec();
-    q[3] = half_turn(q[3]);
-    q[4] = -q[4];
-    q[5] = half_turn(q[5]);
-    q
-}
-
-/// The TCP solve of one control tick from the last solution and, when that does not converge,
-/// from its other wrist branch too; the closer of the two is kept. A target path that passes
-/// the wrist singularity (wrist angle 0) can continue only on the other branch: the scripted
-/// expert's own targets flip there (seed 3: forearm roll −2.35 rad, wrist rotate +2.97 rad in
-/// one step), and from the old branch the solve stalls 5–9 cm short for 20 ticks, which
-/// loses the grasp.
-fn solve_either_wrist(ik: &mut IkSolver, arm: Arm, pos: Vec3, rot: &Mat3, from: &[f64]) -> IkSolution {
-    let sol = ik.solve_tcp(arm, pos, Some(rot), from);
-    if sol.converged {
-        return sol;
-    }
-    let other = ik.solve_tcp(arm, pos, Some(rot), &flipped_wrist(from));
-    let error = |s: &IkSolution| s.position_error_m + 0.1 * s.rotation_error_rad;
-    if error(&other) < error(&sol) {
-        other
-    } else {
-        sol
     }
 }
 
@@ -263,38 +231,6 @@ mod tests {
         // Unmoved hand: unmoved TCP.
         let (p, r) = relative_target(hand0, tcp0, hand0, 1.0);
         assert!(close(&p, &tcp0.0, 1e-12) && close(&r, &i3, 1e-12));
-    }
-
-    #[test]
-    fn the_other_wrist_branch_by_hand() {
-        let pi = std::f64::consts::PI;
-        let q = flipped_wrist(&[0.1, -0.4, 0.9, 0.7, 0.5, -0.8]);
-        let expected = [0.1, -0.4, 0.9, 0.7 - pi, -0.5, -0.8 + pi];
-        assert!(q.iter().zip(expected).all(|(a, b)| (a - b).abs() < 1e-12), "{q:?}");
-        // Twice is the identity.
-        let back = flipped_wrist(&q);
-        assert!(back.iter().zip([0.1, -0.4, 0.9, 0.7, 0.5, -0.8]).all(|(a, b)| (a - b).abs() < 1e-12));
-    }
-
-    #[test]
-    fn a_solve_that_stalls_on_one_wrist_branch_reaches_the_pose_on_the_other() {
-        let config = fovea_sim::EnvConfig::recording().with_cameras(Vec::new());
-        let mut env = Env::new(config).unwrap();
-        env.reset(3, fovea_sim::TaskVariant::InDistribution).unwrap();
-        let mut ik = env.ik_solver(IkConfig::default()).unwrap();
-        // The scripted expert's right arm just after its wrist passed the singularity on seed
-        // 3 (rounded), and the joints the teleop server held on the old branch.
-        let new_branch = [0.26, -0.44, 0.87, -0.50, 0.83, 0.73];
-        let old_branch = [0.13, -0.46, 0.87, 1.50, -0.88, -0.94];
-        let (pos, rot) = ik.forward(Arm::Right, &new_branch);
-        let stalled = ik.solve_tcp(Arm::Right, pos, Some(&rot), &old_branch);
-        assert!(!stalled.converged, "the old branch must stall for this test to mean something: {stalled:?}");
-        let either = solve_either_wrist(&mut ik, Arm::Right, pos, &rot, &old_branch);
-        assert!(either.converged, "{either:?}");
-        assert!(
-            either.position_error_m <= stalled.position_error_m,
-            "{either:?} vs the old branch's {stalled:?}"
-        );
     }
 
     #[test]

@@ -7,6 +7,7 @@
 //! environment state, a reward function over contacts, a plan for the expert). Adding a task is
 //! one module, its MJCF under `assets/tasks/`, and one line in [`REGISTRY`] (docs/sim.md).
 
+pub mod color_cubes;
 pub mod cube_transfer;
 pub mod placement;
 pub mod thread_needle;
@@ -17,7 +18,8 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::str::FromStr;
 
 /// Every task fovea simulates, by name. Adding a task: one line here.
-pub const REGISTRY: &[&dyn TaskDef] = &[&thread_needle::ThreadNeedle, &cube_transfer::CubeTransfer];
+pub const REGISTRY: &[&dyn TaskDef] =
+    &[&thread_needle::ThreadNeedle, &cube_transfer::CubeTransfer, &color_cubes::ColorCubes];
 
 /// What a task is to the rest of fovea. Implemented once per task module.
 pub trait TaskDef: Sync + 'static {
@@ -25,8 +27,14 @@ pub trait TaskDef: Sync + 'static {
     fn name(&self) -> &'static str;
     /// The task's MJCF under `assets/` (objects, sensors, optional objects).
     fn mjcf_file(&self) -> &'static str;
-    /// The prompt stored as each dataset episode's task (the original's).
-    fn prompt(&self) -> &'static str;
+    /// The task's prompts, the original's `PROMPTS` (one for most tasks). Each reset chooses
+    /// one ([`Task::prompt`]); it is stored as the dataset episode's task, and a task with
+    /// several rewards the one its prompt names.
+    fn prompts(&self) -> &'static [&'static str];
+    /// The variants the task has (the original's: color-cubes has no adverse object).
+    fn variants(&self) -> &'static [TaskVariant] {
+        &TaskVariant::ALL
+    }
     /// The reward that means success (`reward == max`).
     fn max_reward(&self) -> u8;
     /// Episode duration, seconds.
@@ -37,16 +45,17 @@ pub trait TaskDef: Sync + 'static {
     /// Bodies the variants switch on (distractors, adverse object); every reset parks them
     /// first (docs/av-aloha.md §6.1).
     fn optional_bodies(&self) -> &'static [&'static str];
-    /// The layout of a reset: a pure function of `(variant, seed)`.
+    /// The layout of a reset: a pure function of `(variant, seed)`, `variant` one of
+    /// [`TaskDef::variants`].
     fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout;
     /// The groups (bits of the returned mask, at most 64) a geom called `name` belongs to, for
     /// [`Contacts::touch`].
     fn geom_groups(&self, name: &str) -> u64;
     /// Pairs of sensor geoms (by name) whose overlap [`Contacts::overlap`] reports, by index.
     fn sensor_pairs(&self) -> &'static [(&'static str, &'static str)];
-    /// The reward of one state. `latches` holds the task's latched conditions (cleared at
-    /// reset); the reward may set them.
-    fn reward(&self, contacts: &Contacts, latches: &mut u64) -> u8;
+    /// The reward of one state of the episode reset to `layout`. `latches` holds the task's
+    /// latched conditions (cleared at reset); the reward may set them.
+    fn reward(&self, layout: &Layout, contacts: &Contacts, latches: &mut u64) -> u8;
     /// The scripted expert's plan, made from the scene right after reset.
     fn expert_plan(&self, env: &Env) -> Result<ExpertPlan, SimError>;
 }
@@ -107,6 +116,9 @@ impl Task {
     pub const THREAD_NEEDLE: Task = Task(&thread_needle::ThreadNeedle);
     /// Pick a red cube up with the right gripper and hand it to the left (docs/av-aloha.md §5.7).
     pub const CUBE_TRANSFER: Task = Task(&cube_transfer::CubeTransfer);
+    /// Cube transfer of the red, blue or yellow cube, as the reset's prompt names
+    /// (docs/av-aloha.md §5.7).
+    pub const COLOR_CUBES: Task = Task(&color_cubes::ColorCubes);
 
     /// All tasks, in registry order.
     pub fn all() -> impl Iterator<Item = Task> {
@@ -123,9 +135,24 @@ impl Task {
         self.0.name()
     }
 
-    /// The prompt stored as each dataset episode's task (the original's, docs/av-aloha.md §5.1).
-    pub fn instruction(self) -> &'static str {
-        self.0.prompt()
+    /// The prompt of the episode reset with `seed`, stored as its dataset episode's task (the
+    /// original's, docs/av-aloha.md §5.1). A task with several prompts draws one uniformly
+    /// from the seed's own stream, the same in every variant: the original takes it as a reset
+    /// option (the first by default); a seeded choice makes datasets cover every prompt and
+    /// keeps resets reproducible.
+    pub fn prompt(self, seed: u64) -> &'static str {
+        let prompts = self.0.prompts();
+        prompts[placement::prompt_index(seed, prompts.len())]
+    }
+
+    /// The variants the task has.
+    pub fn variants(self) -> &'static [TaskVariant] {
+        self.0.variants()
+    }
+
+    /// Whether the task has `variant`.
+    pub fn has_variant(self, variant: TaskVariant) -> bool {
+        self.variants().contains(&variant)
     }
 
     /// The reward that means success (`reward == max`, docs/av-aloha.md §5).
@@ -304,6 +331,8 @@ pub struct Layout {
     pub objects: Vec<ObjectPose>,
     /// The scene light.
     pub light: LightSetting,
+    /// The episode's prompt (see [`Task::prompt`]).
+    pub prompt: String,
 }
 
 impl Layout {

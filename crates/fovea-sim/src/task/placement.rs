@@ -15,12 +15,23 @@ pub const STREAM_OBJECTS: u64 = 0;
 pub const STREAM_DISTRACTORS: u64 = 1;
 /// See [`STREAM_OBJECTS`].
 pub const STREAM_LIGHTS: u64 = 2;
+/// See [`STREAM_OBJECTS`].
+pub const STREAM_PROMPT: u64 = 3;
 
 /// The generator of `stream` for a reset `seed`.
 pub fn rng_for(seed: u64, stream: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(stream);
     rng
+}
+
+/// Which of `count` prompts the reset `seed` chooses: uniform, from its own stream (0 when
+/// there is one, without a draw).
+pub fn prompt_index(seed: u64, count: usize) -> usize {
+    if count <= 1 {
+        return 0;
+    }
+    rng_for(seed, STREAM_PROMPT).gen_range(0..count)
 }
 
 /// A uniform draw in `lo..hi`.
@@ -66,8 +77,20 @@ impl PlacementBox {
 /// The three distractors, as the original places them: up to 50 tries per object, the whole
 /// list restarting when one finds no place; all positions first, then the three yaws.
 pub fn place_distractors(rng: &mut ChaCha8Rng, rule: &PlacementBox, avoid: &[[f64; 3]]) -> Vec<ObjectPose> {
+    place_together(rng, rule, &DISTRACTORS, avoid)
+}
+
+/// Places the bodies `names` as the original places a list of objects: up to 50 tries per
+/// object to keep the rule's distance from `avoid` and from those placed, the whole list
+/// restarting when one finds no place; all positions first, then one random yaw each.
+pub fn place_together(
+    rng: &mut ChaCha8Rng,
+    rule: &PlacementBox,
+    names: &[&str],
+    avoid: &[[f64; 3]],
+) -> Vec<ObjectPose> {
     let mut placed: Vec<[f64; 3]> = Vec::new();
-    while placed.len() < DISTRACTORS.len() {
+    while placed.len() < names.len() {
         let found = (0..DISTRACTOR_TRIES).find_map(|_| {
             let p = rule.draw(rng);
             let free = avoid.iter().chain(&placed).all(|q| dist(p, *q) > rule.min_dist_m);
@@ -78,7 +101,7 @@ pub fn place_distractors(rng: &mut ChaCha8Rng, rule: &PlacementBox, avoid: &[[f6
             None => placed.clear(),
         }
     }
-    DISTRACTORS
+    names
         .iter()
         .zip(placed)
         .map(|(n, pos)| ObjectPose { name: (*n).into(), pos, quat: random_yaw(rng) })
@@ -116,7 +139,7 @@ pub fn layout_with_variant(
         TaskVariant::InDistribution | TaskVariant::Lighting => {}
     }
     let light = if variant == TaskVariant::Lighting { paper_light(seed) } else { LightSetting::DEFAULT };
-    Layout { task, variant, seed, objects, light }
+    Layout { task, variant, seed, objects, light, prompt: task.prompt(seed).into() }
 }
 
 /// The paper's light randomisation (`randomize_light` in H's sim_env): a spot light at x, y ∈

@@ -16,7 +16,7 @@ use super::teleop;
 use super::train::{self, TrainArgs};
 use anyhow::Result;
 use clap::Args;
-use fovea_sim::{Camera, Image, Task, TaskVariant, VisualProfile};
+use fovea_sim::{Camera, Image, Task, VisualProfile};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
@@ -26,7 +26,7 @@ pub struct DemoArgs {
     /// Output folder.
     #[arg(long, default_value = "out/demo")]
     out: PathBuf,
-    /// Task (thread-needle, cube-transfer).
+    /// Task (thread-needle, cube-transfer, color-cubes).
     #[arg(long, default_value = "thread-needle")]
     task: String,
     /// Reset seed of the rendered scenes.
@@ -60,13 +60,14 @@ const PUBLISHED_WEIGHTS: &str = "docs/results/cpu-protocol/weights/crop+8obs.saf
 /// Runs the demo.
 pub fn run(a: DemoArgs) -> Result<()> {
     let task: Task = a.task.parse()?;
-    let bar = ProgressBar::new(TaskVariant::ALL.len() as u64).with_style(
+    let variants = task.variants();
+    let bar = ProgressBar::new(variants.len() as u64).with_style(
         ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} {msg} ({elapsed}, eta {eta})")?
             .progress_chars("=> "),
     );
     bar.set_prefix("render");
     let mut rows = Vec::new();
-    for variant in TaskVariant::ALL {
+    for &variant in variants {
         bar.set_message(variant.name());
         let dir = a.out.join(variant.name());
         let images = sim::render_scene(
@@ -87,7 +88,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     Image::tile(&rows, Camera::ALL.len(), 4).save_png(&sheet)?;
     println!(
         "contact sheet (rows: {}; columns: cameras): {}",
-        TaskVariant::ALL.map(|v| v.name()).join(", "),
+        variants.iter().map(|v| v.name()).collect::<Vec<_>>().join(", "),
         sheet.display()
     );
 

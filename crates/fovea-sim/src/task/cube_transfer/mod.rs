@@ -40,8 +40,8 @@ impl TaskDef for CubeTransfer {
     fn mjcf_file(&self) -> &'static str {
         "tasks/cube_transfer.xml"
     }
-    fn prompt(&self) -> &'static str {
-        PROMPT
+    fn prompts(&self) -> &'static [&'static str] {
+        &[PROMPT]
     }
     fn max_reward(&self) -> u8 {
         MAX_REWARD
@@ -65,7 +65,7 @@ impl TaskDef for CubeTransfer {
     fn sensor_pairs(&self) -> &'static [(&'static str, &'static str)] {
         &[]
     }
-    fn reward(&self, contacts: &Contacts, latches: &mut u64) -> u8 {
+    fn reward(&self, _layout: &Layout, contacts: &Contacts, latches: &mut u64) -> u8 {
         let t = Touches {
             right: contacts.touch(CUBE, RIGHT_GRIPPER),
             left: contacts.touch(CUBE, LEFT_GRIPPER),
@@ -78,8 +78,8 @@ impl TaskDef for CubeTransfer {
         }
         r
     }
-    fn expert_plan(&self, _env: &Env) -> Result<ExpertPlan, SimError> {
-        Ok(expert::plan())
+    fn expert_plan(&self, env: &Env) -> Result<ExpertPlan, SimError> {
+        expert::plan::<expert::OneCube>(env)
     }
 }
 

@@ -72,6 +72,7 @@ pub fn plan() -> ExpertPlan {
         // have closed (after stage 2).
         measure_holds: vec![(GRASP_CLOSED_STAGE, Arm::Right, needle)],
         primary_body: "needle",
+        retry_other_wrist: false,
     }
 }
 

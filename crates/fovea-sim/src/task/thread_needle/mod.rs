@@ -65,8 +65,8 @@ impl TaskDef for ThreadNeedle {
     fn mjcf_file(&self) -> &'static str {
         "tasks/thread_needle.xml"
     }
-    fn prompt(&self) -> &'static str {
-        PROMPT
+    fn prompts(&self) -> &'static [&'static str] {
+        &[PROMPT]
     }
     fn max_reward(&self) -> u8 {
         MAX_REWARD
@@ -90,7 +90,7 @@ impl TaskDef for ThreadNeedle {
     fn sensor_pairs(&self) -> &'static [(&'static str, &'static str)] {
         &SENSOR_PAIRS
     }
-    fn reward(&self, contacts: &Contacts, latches: &mut u64) -> u8 {
+    fn reward(&self, _layout: &Layout, contacts: &Contacts, latches: &mut u64) -> u8 {
         let t = Touches::from_contacts(contacts);
         if t.pins {
             *latches |= THREADED;
@@ -261,15 +261,16 @@ mod tests {
 
     #[test]
     fn the_latch_is_set_by_the_pins_and_kept() {
+        let layout = sample_layout(TaskVariant::InDistribution, 0);
         let mut latches = 0;
         let mut c = Contacts::default();
         c.set_overlap(0, true);
-        assert_eq!(ThreadNeedle.reward(&c, &mut latches), 4);
-        assert_eq!(ThreadNeedle.reward(&Contacts::default(), &mut latches), 4, "latched");
+        assert_eq!(ThreadNeedle.reward(&layout, &c, &mut latches), 4);
+        assert_eq!(ThreadNeedle.reward(&layout, &Contacts::default(), &mut latches), 4, "latched");
         let mut handed = Contacts::default();
         handed.add(geom_groups("needle"), geom_groups("left_left_finger"));
-        assert_eq!(ThreadNeedle.reward(&handed, &mut latches), 5);
-        assert_eq!(ThreadNeedle.reward(&handed, &mut 0), 0, "no latch, no hand-over");
+        assert_eq!(ThreadNeedle.reward(&layout, &handed, &mut latches), 5);
+        assert_eq!(ThreadNeedle.reward(&layout, &handed, &mut 0), 0, "no latch, no hand-over");
     }
 
     #[test]
