@@ -48,7 +48,7 @@ impl TaskDef for ColorCubes {
     }
     fn episode_duration_s(&self) -> f64 {
         // The original records no evaluation length. Cube-transfer's 6 s, plus a second for
-X
+        // the cubes' 2.5× wider box (longer reaches): 58 steps at 8.333 Hz.
         7.0
     }
     fn state_bodies(&self) -> &'static [&'static str] {
