@@ -84,6 +84,39 @@ fn scripted_collection_writes_a_valid_dataset_that_lerobot_loads() {
 }
 
 #[test]
+fn a_task_with_several_prompts_records_each_episodes_prompt() {
+    let dir = tempdir("color-cubes");
+    let root = dir.join("ds");
+    let mut args = collect_args(root.to_str().unwrap(), "4");
+    args.extend(["--task", "color-cubes"]);
+    assert!(ok(&fovea(&args)).contains("expert success"));
+    assert!(ok(&fovea(&["dataset", "validate", root.to_str().unwrap()])).contains("valid (4 episodes"));
+    let ds = fovea_data::reader::Dataset::open(&root).unwrap();
+    let prompts: Vec<String> = ds
+        .episodes
+        .iter()
+        .map(|e| {
+            assert_eq!(e.tasks.len(), 1);
+            assert_eq!(
+                e.tasks[0],
+                fovea_sim::Task::COLOR_CUBES.prompt(e.seed.unwrap()),
+                "episode {}",
+                e.episode_index
+            );
+            e.tasks[0].clone()
+        })
+        .collect();
+    assert!(prompts.iter().any(|p| *p != prompts[0]), "seeds 0.. draw more than one prompt: {prompts:?}");
+    // Python LeRobot reads the 21-D environment state and each episode's own task.
+    ok(&Command::new(python())
+        .arg(script("lerobot_reads_fovea.py"))
+        .arg(&root)
+        .args(["4", "21", &prompts.join("|")])
+        .output()
+        .expect("python"));
+}
+
+#[test]
 fn v2_1_datasets_pass_lerobots_own_converter() {
     let dir = tempdir("v21");
     let root = dir.join("ds");

@@ -1,6 +1,7 @@
 """Loads a fovea dataset with Python LeRobot and checks what a training script relies on.
 
-Usage: python lerobot_reads_fovea.py ROOT EPISODES
+Usage: python lerobot_reads_fovea.py ROOT EPISODES [ENV_STATE_DIM TASKS]
+TASKS: each episode's expected task, '|'-separated (default: thread-needle's prompt for all).
 Exits non-zero (with the failing assertion) if anything is off.
 """
 
@@ -9,15 +10,21 @@ import sys
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 root, episodes = sys.argv[1], int(sys.argv[2])
+env_dim = int(sys.argv[3]) if len(sys.argv) > 3 else 14
+tasks = sys.argv[4].split("|") if len(sys.argv) > 4 else ["thread needle through wall"] * episodes
 ds = LeRobotDataset("fovea/compat", root=root)
 assert ds.num_episodes == episodes, ds.num_episodes
 assert ds.fps == 25
 frame = ds[3]
 assert tuple(frame["observation.images.zed_cam_left"].shape) == (3, 48, 64), frame["observation.images.zed_cam_left"].shape
 assert 0.0 <= float(frame["observation.images.zed_cam_left"].min()) <= float(frame["observation.images.zed_cam_left"].max()) <= 1.0
-for key, dim in [("observation.state", 21), ("action", 21), ("observation.environment_state", 14), ("left_eye", 2), ("right_eye", 2), ("left_arm_pose", 16)]:
+for key, dim in [("observation.state", 21), ("action", 21), ("observation.environment_state", env_dim), ("left_eye", 2), ("right_eye", 2), ("left_arm_pose", 16)]:
     assert tuple(frame[key].shape) == (dim,), (key, frame[key].shape)
-assert frame["task"] == "thread needle through wall", frame["task"]
+# Each episode's task, read at its first frame.
+episode_of = [int(e) for e in ds.hf_dataset["episode_index"]]
+first_frames = [episode_of.index(e) for e in range(episodes)]
+read = [ds[i]["task"] for i in first_frames]
+assert read == tasks, (read, tasks)
 assert all(-1.0 <= float(v) <= 1.0 for v in frame["left_eye"]), frame["left_eye"]
 
 # Policy-style windows: 8 observations at a stride of 3 frames, 16 actions at a stride of 3.

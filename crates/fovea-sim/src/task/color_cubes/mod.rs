@@ -100,6 +100,11 @@ impl HandedCube for PromptedCube {
     fn body(env: &Env) -> Result<&'static str, SimError> {
         Ok(CUBES[target(env.layout().ok_or(SimError::NotReset)?)])
     }
+    // Reaching 0.55 m across for a cube far left, the shoulder leads the elbow, which must
+    // straighten by 2.4 rad: over cube-transfer's 0.8 s the gripper dips ~10 cm below its
+    // path and knocks the cubes (measured, seed 500026). Slower and higher, it does not.
+    const APPROACH_S: f64 = 1.2;
+    const HOVER_M: f64 = 0.12;
 }
 
 /// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`. As the

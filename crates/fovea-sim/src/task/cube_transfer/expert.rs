@@ -21,6 +21,10 @@ pub trait HandedCube: 'static {
     /// The cube's body in the episode under way (its origin 2 cm below its centre, as the
     /// original's cubes).
     fn body(env: &Env) -> Result<&'static str, SimError>;
+    /// How long the right arm takes to its hover point over the cube, seconds.
+    const APPROACH_S: f64 = 0.8;
+    /// Height of the hover point above the grasp, metres.
+    const HOVER_M: f64 = 0.08;
 }
 
 /// The cube, where the eyes stay throughout.
@@ -38,8 +42,6 @@ impl HandedCube for OneCube {
 /// Height of the right gripper's site above the cube's centre when grasping: the fingertip
 /// spheres then sit at the cube's mid-height.
 const GRASP_TCP_ABOVE_CENTRE_M: f64 = 0.013;
-/// Hover height above the grasp before descending.
-const HOVER_M: f64 = 0.08;
 /// Where the cube's centre is handed over, world frame.
 const HANDOVER_M: Vec3 = [0.0, 0.05, 0.18];
 /// Where the left gripper's site waits while the right picks the cube up, world frame.
@@ -96,12 +98,12 @@ fn left_sideways() -> [f64; 4] {
 fn stages<C: HandedCube>() -> Vec<Stage> {
     vec![
         Stage {
-            duration_s: 0.8,
+            duration_s: C::APPROACH_S,
             attention: CUBE,
             plan: |env, _| {
                 let c = cube::<C>(env)?;
                 let right = ArmTarget {
-                    pos: [c[0], c[1], c[2] + GRASP_TCP_ABOVE_CENTRE_M + HOVER_M],
+                    pos: [c[0], c[1], c[2] + GRASP_TCP_ABOVE_CENTRE_M + C::HOVER_M],
                     quat: top_down(Arm::Right),
                     gripper: 1.0,
                 };
