@@ -108,7 +108,9 @@ fn cached_frame_encodings_act_as_re_encoding_does() {
     // Each frame encoded once and reused by the next chunks must give the actions of
     // re-encoding the whole history at every chunk, within float tolerance: the two paths
     // encode batches of different sizes, for which libtorch picks different convolution
-    // kernels (differences of ~1e-5 measured; a misaligned history would differ by ~1e-2).
+    // kernels (differences of ~1e-5 measured alone, 1.5e-4 in the gaze once with the other
+    // tests of this binary running beside it; a misaligned history would differ by ~1e-2, so
+    // the bound is 1e-3).
     tch::set_num_threads(1);
     let run = tmp("cache-run");
     let ckpt = tiny_checkpoint(&run);
@@ -147,11 +149,11 @@ fn cached_frame_encodings_act_as_re_encoding_does() {
         );
         let (sa, sb) = (a.actions.as_ref().unwrap(), b.actions.as_ref().unwrap());
         assert_eq!((sa.chunks, sa.gripper_histogram), (sb.chunks, sb.gripper_histogram));
-        assert!((sa.mean_chunk_jump_rad - sb.mean_chunk_jump_rad).abs() < 1e-4, "{sa:?} {sb:?}");
-        assert!((sa.max_chunk_jump_rad - sb.max_chunk_jump_rad).abs() < 1e-4);
+        assert!((sa.mean_chunk_jump_rad - sb.mean_chunk_jump_rad).abs() < 1e-3, "{sa:?} {sb:?}");
+        assert!((sa.max_chunk_jump_rad - sb.max_chunk_jump_rad).abs() < 1e-3);
         assert_eq!(ga.len(), gb.len());
         for (x, y) in ga.iter().zip(gb) {
-            assert!((x[0] - y[0]).abs() < 1e-4 && (x[1] - y[1]).abs() < 1e-4, "gaze {x:?} vs {y:?}");
+            assert!((x[0] - y[0]).abs() < 1e-3 && (x[1] - y[1]).abs() < 1e-3, "gaze {x:?} vs {y:?}");
         }
     }
     assert_eq!(cached[0].1.len(), 10, "the media seed's gaze at every step");
