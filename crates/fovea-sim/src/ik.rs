@@ -410,6 +410,7 @@ mod tests {
         assert!(column(&m, 1)[2].abs() < 1e-12, "y stays horizontal");
         assert!(column(&m, 2)[2] > 0.0, "z points up-ish");
     }
+
     #[test]
     fn the_other_wrist_branch_by_hand() {
         let pi = std::f64::consts::PI;
