@@ -205,7 +205,10 @@ fn bad_actions_are_errors_not_clamps() {
 #[test]
 fn bad_names_and_sizes_are_clear_errors() {
     let err = "threadneedle".parse::<fovea_sim::Task>().unwrap_err().to_string();
-    assert_eq!(err, "unknown task 'threadneedle'; known tasks: thread-needle, cube-transfer, color-cubes");
+    assert_eq!(
+        err,
+        "unknown task 'threadneedle'; known tasks: thread-needle, peg-insertion, cube-transfer, color-cubes"
+    );
     // A variant the task lacks: refused at reset, naming the task's variants.
     let mut env = Env::new(
         EnvConfig { task: fovea_sim::Task::COLOR_CUBES, ..EnvConfig::policy() }.with_cameras(vec![]),

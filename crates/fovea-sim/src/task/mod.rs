@@ -9,6 +9,7 @@
 
 pub mod color_cubes;
 pub mod cube_transfer;
+pub mod peg_insertion;
 pub mod placement;
 pub mod thread_needle;
 
@@ -18,8 +19,12 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::str::FromStr;
 
 /// Every task fovea simulates, by name. Adding a task: one line here.
-pub const REGISTRY: &[&dyn TaskDef] =
-    &[&thread_needle::ThreadNeedle, &cube_transfer::CubeTransfer, &color_cubes::ColorCubes];
+pub const REGISTRY: &[&dyn TaskDef] = &[
+    &thread_needle::ThreadNeedle,
+    &peg_insertion::PegInsertion,
+    &cube_transfer::CubeTransfer,
+    &color_cubes::ColorCubes,
+];
 
 /// What a task is to the rest of fovea. Implemented once per task module.
 pub trait TaskDef: Sync + 'static {
@@ -114,6 +119,8 @@ pub struct Task(&'static dyn TaskDef);
 impl Task {
     /// Thread a needle through the hole of a wall and hand it over (docs/av-aloha.md §5.2).
     pub const THREAD_NEEDLE: Task = Task(&thread_needle::ThreadNeedle);
+    /// Insert a peg into a socket, both held in the air (docs/av-aloha.md §5.3).
+    pub const PEG_INSERTION: Task = Task(&peg_insertion::PegInsertion);
     /// Pick a red cube up with the right gripper and hand it to the left (docs/av-aloha.md §5.7).
     pub const CUBE_TRANSFER: Task = Task(&cube_transfer::CubeTransfer);
     /// Cube transfer of the red, blue or yellow cube, as the reset's prompt names
