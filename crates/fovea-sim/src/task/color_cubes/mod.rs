@@ -5,7 +5,7 @@
 //! none); its distractors are placed together with the cubes, in their own colours.
 
 use super::cube_transfer::expert::{self, HandedCube};
-use super::cube_transfer::{reward as transfer_reward, Touches};
+use super::cube_transfer::{reward_from_contacts, TransferGroups};
 use super::placement::{self, paper_light, place_together, rng_for, PlacementBox, STREAM_OBJECTS};
 use super::{Contacts, Layout, LightSetting, Task, TaskDef, TaskVariant};
 use crate::expert::ExpertPlan;
@@ -67,26 +67,18 @@ impl TaskDef for ColorCubes {
         &[]
     }
     fn reward(&self, layout: &Layout, contacts: &Contacts, latches: &mut u64) -> u8 {
-        let cube = target(layout) as u32;
-        let t = Touches {
-            right: contacts.touch(cube, RIGHT_GRIPPER),
-            left: contacts.touch(cube, LEFT_GRIPPER),
-            table: contacts.touch(cube, TABLE),
+        let groups = TransferGroups {
+            cube: target(layout) as u32,
+            table: TABLE,
+            right: RIGHT_GRIPPER,
+            left: LEFT_GRIPPER,
         };
-        let mut grasped = *latches & GRASPED_RIGHT != 0;
-        let r = transfer_reward(&t, &mut grasped);
-        if grasped {
-            *latches |= GRASPED_RIGHT;
-        }
-        r
+        reward_from_contacts(contacts, groups, latches)
     }
     fn expert_plan(&self, env: &Env) -> Result<ExpertPlan, SimError> {
         expert::plan::<PromptedCube>(env)
     }
 }
-
-/// Latch bit: the right gripper has held the named cube up alone (`_grasp_right`).
-const GRASPED_RIGHT: u64 = 1;
 
 /// The index (into [`CUBES`]) of the cube the episode's prompt names.
 pub fn target(layout: &Layout) -> usize {

@@ -66,17 +66,7 @@ impl TaskDef for CubeTransfer {
         &[]
     }
     fn reward(&self, _layout: &Layout, contacts: &Contacts, latches: &mut u64) -> u8 {
-        let t = Touches {
-            right: contacts.touch(CUBE, RIGHT_GRIPPER),
-            left: contacts.touch(CUBE, LEFT_GRIPPER),
-            table: contacts.touch(CUBE, TABLE),
-        };
-        let mut grasped = *latches & GRASPED_RIGHT != 0;
-        let r = reward(&t, &mut grasped);
-        if grasped {
-            *latches |= GRASPED_RIGHT;
-        }
-        r
+        reward_from_contacts(contacts, GROUPS, latches)
     }
     fn expert_plan(&self, env: &Env) -> Result<ExpertPlan, SimError> {
         expert::plan::<expert::OneCube>(env)
@@ -85,6 +75,35 @@ impl TaskDef for CubeTransfer {
 
 /// Latch bit: the right gripper has held the cube up alone (`_grasp_right`, until reset).
 const GRASPED_RIGHT: u64 = 1;
+
+/// The geom groups the hand-over reward reads (bits of a task's `geom_groups`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TransferGroups {
+    /// The cube handed over.
+    pub cube: u32,
+    /// The table.
+    pub table: u32,
+    /// The right gripper's geoms.
+    pub right: u32,
+    /// The left gripper's geoms.
+    pub left: u32,
+}
+
+/// The hand-over reward of one state from the contacts of the groups `g` (cube-transfer's, and
+/// color-cubes' on the named cube), with the grasp latch kept in `latches`.
+pub fn reward_from_contacts(contacts: &Contacts, g: TransferGroups, latches: &mut u64) -> u8 {
+    let t = Touches {
+        right: contacts.touch(g.cube, g.right),
+        left: contacts.touch(g.cube, g.left),
+        table: contacts.touch(g.cube, g.table),
+    };
+    let mut grasped = *latches & GRASPED_RIGHT != 0;
+    let r = reward(&t, &mut grasped);
+    if grasped {
+        *latches |= GRASPED_RIGHT;
+    }
+    r
+}
 
 /// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`.
 pub fn sample_layout(variant: TaskVariant, seed: u64) -> Layout {
@@ -108,6 +127,8 @@ const CUBE: u32 = 0;
 const TABLE: u32 = 1;
 const RIGHT_GRIPPER: u32 = 2;
 const LEFT_GRIPPER: u32 = 3;
+const GROUPS: TransferGroups =
+    TransferGroups { cube: CUBE, table: TABLE, right: RIGHT_GRIPPER, left: LEFT_GRIPPER };
 
 /// The groups of a geom called `name` (a bit mask).
 pub fn geom_groups(name: &str) -> u64 {
