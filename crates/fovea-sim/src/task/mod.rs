@@ -11,6 +11,7 @@ pub mod color_cubes;
 pub mod cube_transfer;
 pub mod peg_insertion;
 pub mod placement;
+pub mod slot_insertion;
 pub mod thread_needle;
 
 use crate::expert::ExpertPlan;
@@ -22,6 +23,7 @@ use std::str::FromStr;
 pub const REGISTRY: &[&dyn TaskDef] = &[
     &thread_needle::ThreadNeedle,
     &peg_insertion::PegInsertion,
+    &slot_insertion::SlotInsertion,
     &cube_transfer::CubeTransfer,
     &color_cubes::ColorCubes,
 ];
@@ -121,6 +123,8 @@ impl Task {
     pub const THREAD_NEEDLE: Task = Task(&thread_needle::ThreadNeedle);
     /// Insert a peg into a socket, both held in the air (docs/av-aloha.md §5.3).
     pub const PEG_INSERTION: Task = Task(&peg_insertion::PegInsertion);
+    /// Lower a stick held by both grippers into a slot (docs/av-aloha.md §5.4).
+    pub const SLOT_INSERTION: Task = Task(&slot_insertion::SlotInsertion);
     /// Pick a red cube up with the right gripper and hand it to the left (docs/av-aloha.md §5.7).
     pub const CUBE_TRANSFER: Task = Task(&cube_transfer::CubeTransfer);
     /// Cube transfer of the red, blue or yellow cube, as the reset's prompt names

@@ -89,11 +89,23 @@ pub fn place_together(
     names: &[&str],
     avoid: &[[f64; 3]],
 ) -> Vec<ObjectPose> {
+    place_together_where(rng, rule, names, avoid, &|_| true)
+}
+
+/// [`place_together`] with one more rule a position must keep (slot-insertion's distance in y
+/// from the stick).
+pub fn place_together_where(
+    rng: &mut ChaCha8Rng,
+    rule: &PlacementBox,
+    names: &[&str],
+    avoid: &[[f64; 3]],
+    keep: &dyn Fn([f64; 3]) -> bool,
+) -> Vec<ObjectPose> {
     let mut placed: Vec<[f64; 3]> = Vec::new();
     while placed.len() < names.len() {
         let found = (0..DISTRACTOR_TRIES).find_map(|_| {
             let p = rule.draw(rng);
-            let free = avoid.iter().chain(&placed).all(|q| dist(p, *q) > rule.min_dist_m);
+            let free = keep(p) && avoid.iter().chain(&placed).all(|q| dist(p, *q) > rule.min_dist_m);
             free.then_some(p)
         });
         match found {
@@ -111,9 +123,19 @@ pub fn place_together(
 /// The adverse object, as the original places it: drawn until it keeps its distance (no
 /// bound), then a yaw.
 pub fn place_adverse(rng: &mut ChaCha8Rng, rule: &PlacementBox, avoid: &[[f64; 3]]) -> ObjectPose {
+    place_adverse_where(rng, rule, avoid, &|_| true)
+}
+
+/// [`place_adverse`] with one more rule its position must keep.
+pub fn place_adverse_where(
+    rng: &mut ChaCha8Rng,
+    rule: &PlacementBox,
+    avoid: &[[f64; 3]],
+    keep: &dyn Fn([f64; 3]) -> bool,
+) -> ObjectPose {
     loop {
         let p = rule.draw(rng);
-        if avoid.iter().all(|q| dist(p, *q) > rule.min_dist_m) {
+        if keep(p) && avoid.iter().all(|q| dist(p, *q) > rule.min_dist_m) {
             return ObjectPose { name: ADVERSE.into(), pos: p, quat: random_yaw(rng) };
         }
     }
@@ -127,15 +149,32 @@ pub fn layout_with_variant(
     task: Task,
     variant: TaskVariant,
     seed: u64,
-    mut objects: Vec<ObjectPose>,
+    objects: Vec<ObjectPose>,
     avoid: &[[f64; 3]],
     distractors: &PlacementBox,
     adverse: &PlacementBox,
 ) -> Layout {
+    layout_with_variant_where(task, variant, seed, objects, avoid, distractors, adverse, &|_| true)
+}
+
+/// [`layout_with_variant`] whose distractors and adverse object also keep the rule `keep`.
+#[allow(clippy::too_many_arguments)]
+pub fn layout_with_variant_where(
+    task: Task,
+    variant: TaskVariant,
+    seed: u64,
+    mut objects: Vec<ObjectPose>,
+    avoid: &[[f64; 3]],
+    distractors: &PlacementBox,
+    adverse: &PlacementBox,
+    keep: &dyn Fn([f64; 3]) -> bool,
+) -> Layout {
     let mut rng = rng_for(seed, STREAM_DISTRACTORS);
     match variant {
-        TaskVariant::Distractors => objects.extend(place_distractors(&mut rng, distractors, avoid)),
-        TaskVariant::Adverse => objects.push(place_adverse(&mut rng, adverse, avoid)),
+        TaskVariant::Distractors => {
+            objects.extend(place_together_where(&mut rng, distractors, &DISTRACTORS, avoid, keep))
+        }
+        TaskVariant::Adverse => objects.push(place_adverse_where(&mut rng, adverse, avoid, keep)),
         TaskVariant::InDistribution | TaskVariant::Lighting => {}
     }
     let light = if variant == TaskVariant::Lighting { paper_light(seed) } else { LightSetting::DEFAULT };

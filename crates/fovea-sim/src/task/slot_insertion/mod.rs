@@ -1,0 +1,221 @@
+//! The slot-insertion task of AV-ALOHA (docs/av-aloha.md §5.4, §6): both grippers lift a
+//! 34 cm stick and lower it into a slot, a 3.4 cm channel between two heavy walls, until the
+//! stick's bottom-centre sensor meets the channel's. Placement of the stick, the slot, the
+//! distractors and the adverse object; the paper's light randomisation; the four reward stages.
+//!
+//! Frames: world frame for placement. Both bodies' origins lie on the table: the stick's long
+//! axis and the channel run along x.
+
+pub mod expert;
+
+use super::placement::{layout_with_variant_where, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
+use super::{Contacts, Layout, ObjectPose, Task, TaskDef, TaskVariant};
+use crate::expert::ExpertPlan;
+use crate::{Env, SimError};
+
+/// The prompt stored as each episode's task (G's PROMPTS).
+pub const PROMPT: &str = "insert stick into slot";
+/// Reward stage of success.
+pub const MAX_REWARD: u8 = 4;
+
+/// Half extents of the stick (34 × 2.6 × 4 cm), metres; its geom sits 2 cm above its origin.
+pub const STICK_HALF_SIZE_M: [f64; 3] = [0.17, 0.013, 0.02];
+/// Height of the stick's centre above its body origin, metres.
+pub const STICK_CENTRE_Z_M: f64 = 0.02;
+/// Half length of the slot's walls along x, metres.
+pub const SLOT_HALF_LENGTH_M: f64 = 0.1;
+/// Height of the slot's walls, metres.
+pub const SLOT_HEIGHT_M: f64 = 0.04;
+
+/// Slot placement range, world x and y, metres (z 0, yaw 0).
+pub const SLOT_X_RANGE_M: (f64, f64) = (-0.05, 0.05);
+/// See [`SLOT_X_RANGE_M`].
+pub const SLOT_Y_RANGE_M: (f64, f64) = (0.10, 0.15);
+/// Stick placement range, world x and y, metres (z 0, yaw 0).
+pub const STICK_X_RANGE_M: (f64, f64) = (-0.08, 0.08);
+/// See [`STICK_X_RANGE_M`].
+pub const STICK_Y_RANGE_M: (f64, f64) = (-0.10, 0.0);
+
+/// Bodies the variants switch on, in the task file's order.
+pub const OPTIONAL_OBJECTS: [&str; 4] = ["distractor1", "distractor2", "distractor3", "adverse"];
+/// Where the distractors and the adverse object go: 8 cm from the stick, the slot and each
+/// other, and more than [`DISTRACTOR_MIN_DY_M`] from the stick in y.
+pub const DISTRACTOR_BOX: PlacementBox =
+    PlacementBox { x_m: (-0.2, 0.2), y_m: (-0.2, 0.05), min_dist_m: 0.08 };
+/// See [`DISTRACTOR_BOX`]: clear of the 34 cm stick's length.
+pub const DISTRACTOR_MIN_DY_M: f64 = 0.05;
+
+/// The task, as the registry holds it.
+pub struct SlotInsertion;
+
+impl TaskDef for SlotInsertion {
+    fn name(&self) -> &'static str {
+        "slot-insertion"
+    }
+    fn mjcf_file(&self) -> &'static str {
+        "tasks/slot_insertion.xml"
+    }
+    fn prompts(&self) -> &'static [&'static str] {
+        &[PROMPT]
+    }
+    fn max_reward(&self) -> u8 {
+        MAX_REWARD
+    }
+    fn episode_duration_s(&self) -> f64 {
+        // F's evaluation: 100 steps at 8.333 Hz (75 in its multi-task configuration).
+        12.0
+    }
+    fn state_bodies(&self) -> &'static [&'static str] {
+        &["stick", "slot"]
+    }
+    fn optional_bodies(&self) -> &'static [&'static str] {
+        &OPTIONAL_OBJECTS
+    }
+    fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout {
+        sample_layout(variant, seed)
+    }
+    fn geom_groups(&self, name: &str) -> u64 {
+        geom_groups(name)
+    }
+    fn sensor_pairs(&self) -> &'static [(&'static str, &'static str)] {
+        &[("pin-stick", "pin-slot")]
+    }
+    fn reward(&self, _layout: &Layout, contacts: &Contacts, _latches: &mut u64) -> u8 {
+        reward(&Touches::from_contacts(contacts))
+    }
+    fn expert_plan(&self, _env: &Env) -> Result<ExpertPlan, SimError> {
+        Ok(expert::plan())
+    }
+}
+
+/// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`. (H draws one
+/// unused sample between the slot and the stick; G, followed here, does not.)
+pub fn sample_layout(variant: TaskVariant, seed: u64) -> Layout {
+    let mut rng = rng_for(seed, STREAM_OBJECTS);
+    let slot = [uniform(&mut rng, SLOT_X_RANGE_M), uniform(&mut rng, SLOT_Y_RANGE_M), 0.0];
+    let stick = [uniform(&mut rng, STICK_X_RANGE_M), uniform(&mut rng, STICK_Y_RANGE_M), 0.0];
+    let identity = [1.0, 0.0, 0.0, 0.0];
+    let objects = vec![
+        ObjectPose { name: "slot".into(), pos: slot, quat: identity },
+        ObjectPose { name: "stick".into(), pos: stick, quat: identity },
+    ];
+    let clear_of_stick = move |p: [f64; 3]| (p[1] - stick[1]).abs() > DISTRACTOR_MIN_DY_M;
+    layout_with_variant_where(
+        Task::SLOT_INSERTION,
+        variant,
+        seed,
+        objects,
+        &[stick, slot],
+        &DISTRACTOR_BOX,
+        &DISTRACTOR_BOX,
+        &clear_of_stick,
+    )
+}
+
+/// Geom groups of the reward (bits of [`geom_groups`]), by the original's name rules.
+const STICK: u32 = 0;
+const SLOT: u32 = 1;
+const TABLE: u32 = 2;
+const RIGHT_GRIPPER: u32 = 3;
+const LEFT_GRIPPER: u32 = 4;
+
+/// The groups of a geom called `name` (a bit mask).
+pub fn geom_groups(name: &str) -> u64 {
+    let group = match name {
+        "stick" => STICK,
+        "table" => TABLE,
+        "slot-1" | "slot-2" => SLOT,
+        n if n.starts_with("right") => RIGHT_GRIPPER,
+        n if n.starts_with("left") => LEFT_GRIPPER,
+        _ => return 0,
+    };
+    1 << group
+}
+
+/// What the reward reads from one state of the scene.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Touches {
+    /// The right gripper touches the stick.
+    pub right: bool,
+    /// The left gripper touches the stick.
+    pub left: bool,
+    /// The stick touches the table.
+    pub table: bool,
+    /// The stick touches a wall of the slot.
+    pub slot: bool,
+    /// The stick's sensor overlaps the slot's.
+    pub pins: bool,
+}
+
+impl Touches {
+    /// What the reward reads from the scene's contacts and the pins' overlap.
+    pub fn from_contacts(c: &Contacts) -> Touches {
+        Touches {
+            right: c.touch(STICK, RIGHT_GRIPPER),
+            left: c.touch(STICK, LEFT_GRIPPER),
+            table: c.touch(STICK, TABLE),
+            slot: c.touch(STICK, SLOT),
+            pins: c.overlap(0),
+        }
+    }
+}
+
+/// The reward, 0..=4, as the original computes it (later true conditions overwrite earlier
+/// ones): 1 both grippers touch the stick; 2 … and it is off the table; 3 the stick touches
+/// the slot, off the table; 4 the pins meet.
+pub fn reward(t: &Touches) -> u8 {
+    let mut reward = 0;
+    if t.left && t.right {
+        reward = 1;
+    }
+    if t.left && t.right && !t.table {
+        reward = 2;
+    }
+    if t.slot && !t.table {
+        reward = 3;
+    }
+    if t.pins {
+        reward = 4;
+    }
+    reward
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::placement::dist;
+
+    #[test]
+    fn reward_on_hand_made_touch_sets() {
+        let none = Touches::default();
+        assert_eq!(reward(&none), 0);
+        assert_eq!(reward(&Touches { left: true, ..none }), 0, "one gripper is not enough");
+        assert_eq!(reward(&Touches { left: true, right: true, table: true, ..none }), 1);
+        assert_eq!(reward(&Touches { left: true, right: true, ..none }), 2);
+        assert_eq!(reward(&Touches { slot: true, ..none }), 3);
+        assert_eq!(reward(&Touches { slot: true, table: true, left: true, right: true, ..none }), 1);
+        assert_eq!(reward(&Touches { pins: true, table: true, ..none }), 4, "in the slot, on the table");
+        let mut c = Contacts::default();
+        c.add(geom_groups("stick"), geom_groups("slot-2"));
+        c.add(geom_groups("left_right_finger"), geom_groups("stick"));
+        let t = Touches::from_contacts(&c);
+        assert!(t.slot && t.left && !t.right && !t.pins, "{t:?}");
+    }
+
+    #[test]
+    fn layouts_respect_ranges_and_distances() {
+        for seed in 0..300 {
+            for variant in TaskVariant::ALL {
+                let l = sample_layout(variant, seed);
+                let slot = l.object("slot").unwrap().pos;
+                let stick = l.object("stick").unwrap().pos;
+                assert!((-0.05..0.05).contains(&slot[0]) && (0.10..0.15).contains(&slot[1]));
+                assert!((-0.08..0.08).contains(&stick[0]) && (-0.10..0.0).contains(&stick[1]));
+                for o in &l.objects[2..] {
+                    assert!(dist(o.pos, stick) > 0.08 && dist(o.pos, slot) > 0.08, "{variant} {seed}");
+                    assert!((o.pos[1] - stick[1]).abs() > 0.05, "{variant} {seed}: {:?}", o.pos);
+                }
+            }
+        }
+    }
+}
