@@ -207,7 +207,7 @@ fn bad_names_and_sizes_are_clear_errors() {
     let err = "threadneedle".parse::<fovea_sim::Task>().unwrap_err().to_string();
     assert_eq!(
         err,
-        "unknown task 'threadneedle'; known tasks: thread-needle, peg-insertion, slot-insertion, cube-transfer, color-cubes"
+        "unknown task 'threadneedle'; known tasks: thread-needle, peg-insertion, slot-insertion, hook-package, pour-test-tube, cube-transfer, color-cubes"
     );
     // A variant the task lacks: refused at reset, naming the task's variants.
     let mut env = Env::new(

@@ -403,7 +403,7 @@ fn another_task_collects_trains_and_evaluates_in_its_own_task() {
     let refused = fails(&eval(&["--task", "thread-needle", "--out", dir.join("wrong").to_str().unwrap()]));
     assert!(refused.contains("was trained on cube-transfer data"), "{refused}");
     assert!(fails(&eval(&["--task", "cubes"]))
-        .contains("known tasks: thread-needle, peg-insertion, slot-insertion, cube-transfer, color-cubes"));
+        .contains("known tasks: thread-needle, peg-insertion, slot-insertion, hook-package, pour-test-tube, cube-transfer, color-cubes"));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

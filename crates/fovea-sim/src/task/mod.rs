@@ -9,8 +9,10 @@
 
 pub mod color_cubes;
 pub mod cube_transfer;
+pub mod hook_package;
 pub mod peg_insertion;
 pub mod placement;
+pub mod pour_test_tube;
 pub mod slot_insertion;
 pub mod thread_needle;
 
@@ -24,6 +26,8 @@ pub const REGISTRY: &[&dyn TaskDef] = &[
     &thread_needle::ThreadNeedle,
     &peg_insertion::PegInsertion,
     &slot_insertion::SlotInsertion,
+    &hook_package::HookPackage,
+    &pour_test_tube::PourTestTube,
     &cube_transfer::CubeTransfer,
     &color_cubes::ColorCubes,
 ];
@@ -125,6 +129,10 @@ impl Task {
     pub const PEG_INSERTION: Task = Task(&peg_insertion::PegInsertion);
     /// Lower a stick held by both grippers into a slot (docs/av-aloha.md §5.4).
     pub const SLOT_INSERTION: Task = Task(&slot_insertion::SlotInsertion);
+    /// Hang a package held by both grippers on a hook in a wall (docs/av-aloha.md §5.5).
+    pub const HOOK_PACKAGE: Task = Task(&hook_package::HookPackage);
+    /// Pour a ball from one test tube into another, both held in the air (docs/av-aloha.md §5.6).
+    pub const POUR_TEST_TUBE: Task = Task(&pour_test_tube::PourTestTube);
     /// Pick a red cube up with the right gripper and hand it to the left (docs/av-aloha.md §5.7).
     pub const CUBE_TRANSFER: Task = Task(&cube_transfer::CubeTransfer);
     /// Cube transfer of the red, blue or yellow cube, as the reset's prompt names

@@ -26,7 +26,7 @@ pub struct DemoArgs {
     /// Output folder.
     #[arg(long, default_value = "out/demo")]
     out: PathBuf,
-    /// Task (thread-needle, peg-insertion, slot-insertion, cube-transfer, color-cubes).
+    /// Task (thread-needle, peg-insertion, slot-insertion, hook-package, pour-test-tube, cube-transfer, color-cubes).
     #[arg(long, default_value = "thread-needle")]
     task: String,
     /// Reset seed of the rendered scenes.

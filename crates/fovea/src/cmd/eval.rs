@@ -26,7 +26,7 @@ pub struct EvalArgs {
     /// Evaluate the scripted expert through the same rollout path instead of a policy.
     #[arg(long, conflicts_with = "checkpoint")]
     pub expert: bool,
-    /// Task (thread-needle, peg-insertion, slot-insertion, cube-transfer, color-cubes). Default: the task of the checkpoint's training
+    /// Task (thread-needle, peg-insertion, slot-insertion, hook-package, pour-test-tube, cube-transfer, color-cubes). Default: the task of the checkpoint's training
     /// data (thread-needle for the expert); another task than that is refused.
     #[arg(long)]
     pub task: Option<String>,
