@@ -31,6 +31,7 @@ pub mod geometry;
 pub mod ik;
 pub mod image;
 pub mod linalg;
+pub mod mesh;
 pub mod mjcf;
 pub mod robot;
 pub mod task;

@@ -56,24 +56,47 @@ pub enum VisualProfile {
     /// The original's settings: shadow map 8192, MuJoCo's default 4× multisampling. For
     /// figures, or on a GPU.
     Quality,
+    /// `Cpu` with the robot's visual meshes decimated to [`DECIMATED_FRACTION`] of their
+    /// faces (collision meshes untouched, so the physics is the same); the copies are made
+    /// once, next to the meshes (`crate::mesh`). Faster on llvmpipe; the images differ from
+    /// `Cpu`'s by what `fovea sim bench` prints.
+    Decimated,
+}
+
+/// The fraction of each visual mesh's faces the `decimated` profile keeps.
+pub const DECIMATED_FRACTION: f64 = 0.2;
+
+/// The folder, under the mesh folder, of the `decimated` profile's copies.
+fn decimated_dir() -> String {
+    format!("decimated-{:.0}", DECIMATED_FRACTION * 100.0)
 }
 
 impl VisualProfile {
     fn shadow_size_and_samples(self) -> (u32, u32) {
         match self {
-            VisualProfile::Cpu => (0, 0),
+            VisualProfile::Cpu | VisualProfile::Decimated => (0, 0),
             VisualProfile::Quality => (8192, 4),
         }
     }
 
-    /// Parses `cpu` or `quality`.
+    /// Parses `cpu`, `quality` or `decimated`.
     pub fn parse(s: &str) -> Result<Self, SimError> {
         match s {
             "cpu" => Ok(VisualProfile::Cpu),
             "quality" => Ok(VisualProfile::Quality),
-            _ => {
-                Err(SimError::InvalidConfig(format!("unknown visual profile '{s}'; use 'cpu' or 'quality'")))
-            }
+            "decimated" => Ok(VisualProfile::Decimated),
+            _ => Err(SimError::InvalidConfig(format!(
+                "unknown visual profile '{s}'; use 'cpu', 'quality' or 'decimated'"
+            ))),
+        }
+    }
+
+    /// The profile's name, as [`VisualProfile::parse`] reads it.
+    pub fn name(self) -> &'static str {
+        match self {
+            VisualProfile::Cpu => "cpu",
+            VisualProfile::Quality => "quality",
+            VisualProfile::Decimated => "decimated",
         }
     }
 }
@@ -208,6 +231,8 @@ pub fn assemble(
         .replace("{{GRIPPER_ARM_RIGHT}}", &arm_xml(Arm::Right))
         .replace("{{CAMERA_ARM}}", &camera_arm)
         .replace("{{TASK}}", &task_xml);
+    let xml =
+        if profile == VisualProfile::Decimated { with_decimated_visuals(&xml, &mesh_dir)? } else { xml };
     if let Some(start) = xml.find("{{") {
         let end = xml[start..].find("}}").map_or(xml.len(), |e| start + e + 2);
         return Err(SimError::InvalidConfig(format!(
@@ -218,6 +243,51 @@ pub fn assemble(
     Ok(xml)
 }
 
+/// `xml` with a decimated copy of every `<mesh>` asset (made in the mesh folder if missing)
+/// and every visual geom drawing its copy; collision geoms keep the full meshes.
+fn with_decimated_visuals(xml: &str, mesh_dir: &Path) -> Result<String, SimError> {
+    let attr = |line: &str, name: &str| -> Option<String> {
+        let start = line.find(&format!(" {name}=\""))? + name.len() + 3;
+        Some(line[start..start + line[start..].find('"')?].to_string())
+    };
+    let mut meshes = Vec::new();
+    let mut out = String::with_capacity(xml.len() * 2);
+    for line in xml.lines() {
+        let trimmed = line.trim_start();
+        if let (true, Some(name), Some(file)) =
+            (trimmed.starts_with("<mesh "), attr(line, "name"), attr(line, "file"))
+        {
+            let copy = format!("{}/{file}", decimated_dir());
+            let target = mesh_dir.join(&copy);
+            if !target.is_file() {
+                crate::mesh::write_decimated(&mesh_dir.join(&file), &target, DECIMATED_FRACTION)?;
+            }
+            out.push_str(line);
+            out.push('\n');
+            out.push_str(
+                &line
+                    .replacen(&format!("name=\"{name}\""), &format!("name=\"{name}-decimated\""), 1)
+                    .replacen(&format!("file=\"{file}\""), &format!("file=\"{copy}\""), 1),
+            );
+            out.push('\n');
+            meshes.push(name);
+            continue;
+        }
+        match attr(line, "mesh") {
+            Some(mesh) if line.contains("class=\"visual\"") && meshes.contains(&mesh) => {
+                out.push_str(&line.replacen(
+                    &format!("mesh=\"{mesh}\""),
+                    &format!("mesh=\"{mesh}-decimated\""),
+                    1,
+                ));
+            }
+            _ => out.push_str(line),
+        }
+        out.push('\n');
+    }
+    Ok(out)
+}
+
 fn join(values: &[f64]) -> String {
     values.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(" ")
 }
@@ -225,6 +295,32 @@ fn join(values: &[f64]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn decimated_visuals_draw_copies_and_collisions_keep_the_full_mesh() {
+        let dir = std::env::temp_dir().join(format!("fovea-decimated-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let tetrahedron = crate::mesh::Mesh {
+            vertices: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            faces: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+        };
+        std::fs::write(dir.join("m.stl"), crate::mesh::stl_bytes(&tetrahedron)).unwrap();
+        let xml = "<asset>\n  <mesh name=\"m\" file=\"m.stl\" scale=\"0.001 0.001 0.001\"/>\n</asset>\n\
+                   <geom class=\"visual\" mesh=\"m\"/>\n<geom class=\"collision\" mesh=\"m\"/>\n";
+        let out = with_decimated_visuals(xml, &dir).unwrap();
+        let copy = format!("{}/m.stl", decimated_dir());
+        assert!(
+            out.contains(&format!(
+                "<mesh name=\"m-decimated\" file=\"{copy}\" scale=\"0.001 0.001 0.001\"/>"
+            )),
+            "{out}"
+        );
+        assert!(out.contains("<mesh name=\"m\" file=\"m.stl\""), "the full mesh stays: {out}");
+        assert!(out.contains("<geom class=\"visual\" mesh=\"m-decimated\"/>"), "{out}");
+        assert!(out.contains("<geom class=\"collision\" mesh=\"m\"/>"), "{out}");
+        assert!(crate::mesh::read_stl(&dir.join(copy)).is_ok(), "the copy is made");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn scene_versions_are_compared_and_unrecorded_ones_are_the_first_scene() {

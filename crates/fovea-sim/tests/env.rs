@@ -172,6 +172,30 @@ fn equal_seeds_give_byte_identical_images_and_different_seeds_do_not() {
 }
 
 #[test]
+fn the_decimated_profile_changes_the_pictures_only() {
+    use fovea_sim::VisualProfile;
+    let config = |visual| EnvConfig { visual, ..EnvConfig::policy() }.with_cameras(vec![Camera::ZedLeft]);
+    let mut full = Env::new(config(VisualProfile::Cpu)).unwrap();
+    let mut decimated = Env::new(config(VisualProfile::Decimated)).unwrap();
+    let (a, b) = (
+        full.reset(3, TaskVariant::InDistribution).unwrap(),
+        decimated.reset(3, TaskVariant::InDistribution).unwrap(),
+    );
+    let mut action = a.state;
+    action[1] -= 0.3;
+    action[8] -= 0.3;
+    for _ in 0..4 {
+        full.step(&action).unwrap();
+        decimated.step(&action).unwrap();
+    }
+    // Collision meshes are the full ones in both: the physics is the same, bit for bit.
+    assert_eq!(full.qpos().unwrap(), decimated.qpos().unwrap());
+    let (x, y) = (&a.images[&Camera::ZedLeft], &b.images[&Camera::ZedLeft]);
+    let diff = x.rgb.iter().zip(&y.rgb).map(|(p, q)| p.abs_diff(*q) as f64).sum::<f64>() / x.rgb.len() as f64;
+    assert!(diff > 0.0 && diff < 3.0, "mean |difference| {diff} of 255");
+}
+
+#[test]
 fn images_have_the_requested_size_and_cameras() {
     let config =
         EnvConfig::policy().with_cameras(vec![Camera::WristRight, Camera::WormsEye]).with_image_size(64, 48);

@@ -30,7 +30,8 @@ pub struct SceneArgs {
     /// Task variant: in-distribution, distractors, adverse, lighting.
     #[arg(long = "task-variant", alias = "variant", default_value = "in-distribution")]
     pub task_variant: String,
-    /// Visual profile: cpu (no shadows, no multisampling) or quality.
+    /// Visual profile: cpu (no shadows, no multisampling), decimated (cpu with decimated
+    /// visual meshes) or quality.
     #[arg(long, default_value = "cpu")]
     pub visual: String,
 }
@@ -77,13 +78,15 @@ pub struct BenchArgs {
     /// Task variant to benchmark.
     #[arg(long = "task-variant", alias = "variant", default_value = "in-distribution")]
     task_variant: String,
-    /// Visual profile: cpu (no shadows, no multisampling) or quality (the original's).
-    #[arg(long, default_value = "cpu")]
+    /// Visual profiles to measure, comma-separated: cpu (no shadows, no multisampling),
+    /// decimated (cpu with decimated visual meshes) or quality (the original's). The first is
+    /// the baseline of the others' speed ratios and mean absolute pixel differences.
+    #[arg(long, default_value = "cpu,decimated")]
     visual: String,
     /// Task name.
     #[arg(long, default_value = "thread-needle")]
     task: String,
-    /// Print one JSON object instead of a table.
+    /// Print one JSON object per profile (one per line) instead of a table.
     #[arg(long)]
     json: bool,
     /// Write the timed episode's start state (`qpos`) and its `ctrl` targets per env step to
@@ -194,9 +197,14 @@ pub fn bench_action(step: u32) -> [f32; ACTION_DIM] {
     a
 }
 
-/// Results of `fovea sim bench`.
+/// Results of `fovea sim bench` for one visual profile.
 #[derive(Serialize)]
 pub struct BenchReport {
+    /// The visual profile measured.
+    pub visual: String,
+    /// Mean absolute difference from the first profile's images, 0..=255 per channel, over
+    /// every camera's first frame of the benchmark's scene (`None` for the first profile).
+    pub mean_abs_pixel_diff: Option<f64>,
     /// Physics steps per second (no rendering).
     pub physics_steps_per_s: f64,
     /// Render frames per second, per camera, at the bench resolution.
@@ -207,10 +215,14 @@ pub struct BenchReport {
     pub image_size: (u32, u32),
 }
 
-/// Measures the simulation's speed.
-pub fn measure(a: &BenchArgs) -> Result<BenchReport> {
+/// Measures the simulation's speed with the visual profile `visual`; `baseline` holds the
+/// first profile's frames (one per camera), to which this profile's are compared.
+pub fn measure(
+    a: &BenchArgs,
+    visual: VisualProfile,
+    baseline: Option<&[Image]>,
+) -> Result<(BenchReport, Vec<Image>)> {
     let variant: TaskVariant = a.task_variant.parse()?;
-    let visual = VisualProfile::parse(&a.visual)?;
     let task: Task = a.task.parse()?;
     let config = EnvConfig { task, visual, ..EnvConfig::policy() }
         .with_cameras(vec![])
@@ -223,8 +235,9 @@ pub fn measure(a: &BenchArgs) -> Result<BenchReport> {
     let physics = (ticks * robot::physics_steps_per_tick()) as f64 / t.elapsed().as_secs_f64();
 
     let mut render_fps = Vec::new();
+    let mut frames = Vec::new();
     for cam in Camera::ALL {
-        env.render(cam, a.width, a.height)?; // warm-up: GL context and buffers
+        frames.push(env.render(cam, a.width, a.height)?); // also the warm-up: GL context and buffers
         let t = Instant::now();
         for _ in 0..a.frames {
             std::hint::black_box(env.render(cam, a.width, a.height)?);
@@ -249,30 +262,68 @@ pub fn measure(a: &BenchArgs) -> Result<BenchReport> {
         std::hint::black_box(env.step(&bench_action(k + 1))?);
     }
     let env_rate = a.env_steps as f64 / t.elapsed().as_secs_f64();
-    Ok(BenchReport {
+    let mean_abs_pixel_diff = baseline.map(|base| mean_abs_diff(base, &frames));
+    let report = BenchReport {
+        visual: visual.name().to_string(),
+        mean_abs_pixel_diff,
         physics_steps_per_s: physics,
         render_fps,
         env_steps_per_s: env_rate,
         image_size: (a.width, a.height),
-    })
+    };
+    Ok((report, frames))
+}
+
+/// Mean absolute difference of two equally sized image lists, 0..=255 per channel.
+fn mean_abs_diff(a: &[Image], b: &[Image]) -> f64 {
+    let (sum, n) = a.iter().zip(b).fold((0u64, 0usize), |(sum, n), (x, y)| {
+        let d: u64 = x.rgb.iter().zip(&y.rgb).map(|(p, q)| p.abs_diff(*q) as u64).sum();
+        (sum + d, n + x.rgb.len())
+    });
+    sum as f64 / n.max(1) as f64
 }
 
 fn bench(a: &BenchArgs) -> Result<()> {
-    let r = measure(a)?;
-    if a.json {
-        println!("{}", serde_json::to_string(&r)?);
-        return Ok(());
+    let profiles =
+        a.visual.split(',').map(|v| VisualProfile::parse(v.trim())).collect::<Result<Vec<_>, _>>()?;
+    let mut first: Option<(BenchReport, Vec<Image>)> = None;
+    for visual in profiles {
+        let (r, frames) = measure(a, visual, first.as_ref().map(|(_, f)| f.as_slice()))?;
+        if a.json {
+            println!("{}", serde_json::to_string(&r)?);
+        } else {
+            print_report(a, &r, first.as_ref().map(|(base, _)| base));
+        }
+        if first.is_none() {
+            first = Some((r, frames));
+        }
     }
+    Ok(())
+}
+
+/// The table of one profile's numbers, with its ratios to `base`'s.
+fn print_report(a: &BenchArgs, r: &BenchReport, base: Option<&BenchReport>) {
+    let ratio = |x: f64, b: Option<f64>| {
+        b.map_or(String::new(), |b| format!("  {:.2}x {}", x / b, base.map_or("", |b| b.visual.as_str())))
+    };
+    println!("visual profile {}", r.visual);
     println!("physics:        {:>9.0} steps/s  (dt {} s)", r.physics_steps_per_s, robot::PHYSICS_DT_S);
-    for (cam, fps) in &r.render_fps {
-        println!("render {cam:<16} {fps:>7.1} frames/s at {}x{}", a.width, a.height);
+    for (k, (cam, fps)) in r.render_fps.iter().enumerate() {
+        let b = base.map(|b| b.render_fps[k].1);
+        println!("render {cam:<16} {fps:>7.1} frames/s at {}x{}{}", a.width, a.height, ratio(*fps, b));
     }
     println!(
-        "env, policy rate: {:>7.1} steps/s  (3 ticks x {} physics steps + zed_cam_left at {}x{})",
+        "env, policy rate: {:>7.1} steps/s  (3 ticks x {} physics steps + zed_cam_left at {}x{}){}",
         r.env_steps_per_s,
         robot::physics_steps_per_tick(),
         a.width,
-        a.height
+        a.height,
+        ratio(r.env_steps_per_s, base.map(|b| b.env_steps_per_s))
     );
-    Ok(())
+    if let Some(d) = r.mean_abs_pixel_diff {
+        println!(
+            "images: mean |difference| from {} {d:.2} of 255 per channel (every camera, the first frame)",
+            base.map_or("", |b| b.visual.as_str())
+        );
+    }
 }
