@@ -19,7 +19,7 @@ use crate::metrics::{aggregate, Aggregate, EpisodeResult};
 use crate::rollout::{run_rollouts, Agent, ExpertAgent, PolicyAgent, RolloutConfig, RolloutError};
 use crate::seeds::{seeds, Shard};
 use fovea_policy::train::{load_policy, TrainError, Weights};
-use fovea_sim::{Task, TaskVariant};
+use fovea_sim::{Task, TaskVariant, VisualProfile};
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -150,6 +150,10 @@ pub struct EvalInfo {
     /// Scale of the flow's initial noise, when not 1.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub noise_scale: Option<f32>,
+    /// The visual profile, when not `cpu` (evaluations written before it was recorded are
+    /// `cpu`'s).
+    #[serde(default, skip_serializing_if = "is_cpu")]
+    pub visual: VisualProfile,
     /// `K/N` when the folder holds one part of a sharded evaluation.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shard: Option<String>,
@@ -157,6 +161,10 @@ pub struct EvalInfo {
     /// parts cover it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shard_of: Option<ShardPlan>,
+}
+
+fn is_cpu(v: &VisualProfile) -> bool {
+    *v == VisualProfile::Cpu
 }
 
 /// What a sharded evaluation evaluates as a whole.
@@ -243,6 +251,7 @@ pub fn evaluate_checkpoint(
         ensemble: options.ensemble,
         flow_steps: options.flow_steps,
         noise_scale: options.noise_scale,
+        visual: options.rollout.visual,
         shard: options.shard.map(|s| s.to_string()),
         shard_of: options.shard_plan(),
     };
@@ -270,6 +279,7 @@ pub fn evaluate_expert(
         ensemble: None,
         flow_steps: None,
         noise_scale: None,
+        visual: options.rollout.visual,
         shard: options.shard.map(|s| s.to_string()),
         shard_of: options.shard_plan(),
     };

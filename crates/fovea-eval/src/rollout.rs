@@ -11,7 +11,7 @@ use fovea_policy::Policy;
 use fovea_sim::expert::GazingExpert;
 use fovea_sim::gaze::GazeConfig;
 use fovea_sim::robot::ACTION_DIM;
-use fovea_sim::{Camera, Env, EnvConfig, Image, Observation, SimError, Task, TaskVariant};
+use fovea_sim::{Camera, Env, EnvConfig, Image, Observation, SimError, Task, TaskVariant, VisualProfile};
 use std::collections::VecDeque;
 use tch::{Kind, Tensor};
 
@@ -41,6 +41,8 @@ pub struct RolloutConfig {
     pub media_episodes: usize,
     /// Steps per episode; `None` = the task's (91 policy steps for thread-needle).
     pub max_steps: Option<u32>,
+    /// How the scene is drawn (default `cpu`, what the datasets are rendered with).
+    pub visual: VisualProfile,
 }
 
 impl Default for RolloutConfig {
@@ -51,6 +53,7 @@ impl Default for RolloutConfig {
             image_size: (320, 240),
             media_episodes: 2,
             max_steps: None,
+            visual: VisualProfile::Cpu,
         }
     }
 }
@@ -122,7 +125,7 @@ pub fn run_rollouts(
 ) -> Result<(), RolloutError> {
     let n_envs = config.envs.clamp(1, seeds.len().max(1));
     let (w, h) = config.image_size;
-    let mut env_cfg = EnvConfig { task: config.task, ..EnvConfig::policy() }
+    let mut env_cfg = EnvConfig { task: config.task, visual: config.visual, ..EnvConfig::policy() }
         .with_cameras(vec![Camera::ZedLeft])
         .with_image_size(w, h);
     if let Some(m) = config.max_steps {

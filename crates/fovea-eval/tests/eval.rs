@@ -48,6 +48,30 @@ fn the_expert_through_the_rollout_path_succeeds_as_it_does_in_collection() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+#[test]
+fn the_decimated_profile_is_recorded_and_a_folder_keeps_its_profile() {
+    let out = tmp("decimated");
+    let options = |visual| EvalOptions {
+        task_variants: vec![TaskVariant::InDistribution],
+        episodes: 1,
+        rollout: RolloutConfig {
+            envs: 1,
+            image_size: (64, 48),
+            media_episodes: 0,
+            max_steps: Some(3),
+            visual,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    evaluate_expert(&out, &options(fovea_sim::VisualProfile::Decimated), |_, _, _| {}).unwrap();
+    let info = std::fs::read_to_string(out.join("eval.json")).unwrap();
+    assert!(info.contains("\"visual\": \"decimated\""), "{info}");
+    // Resuming the folder with the default profile is refused: its episodes were drawn otherwise.
+    assert!(evaluate_expert(&out, &options(fovea_sim::VisualProfile::Cpu), |_, _, _| {}).is_err());
+    let _ = std::fs::remove_dir_all(&out);
+}
+
 fn tiny_checkpoint(dir: &Path) -> PathBuf {
     // A few steps on synthetic frames: not a good policy, but a real checkpoint.
     let (h, w) = (48usize, 64usize);

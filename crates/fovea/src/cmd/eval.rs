@@ -83,6 +83,11 @@ pub struct EvalArgs {
     /// Steps per episode (default: the task's 91).
     #[arg(long)]
     pub max_steps: Option<u32>,
+    /// Visual profile of the rollouts: cpu (what datasets are rendered with) or decimated
+    /// (cpu with decimated robot meshes: faster on a CPU renderer, images 0.4 of 255 apart;
+    /// docs/sim.md § Decimated visual meshes).
+    #[arg(long, default_value = "cpu")]
+    pub visual: String,
     /// auto, cpu or cuda.
     #[arg(long, default_value = "auto")]
     pub device: String,
@@ -122,6 +127,7 @@ impl EvalArgs {
                 envs: self.envs,
                 media_episodes: self.media,
                 max_steps: self.max_steps,
+                visual: fovea_sim::VisualProfile::parse(&self.visual)?,
                 ..Default::default()
             },
             videos: self.videos,
