@@ -58,6 +58,26 @@ pub struct Targets {
     pub held_offsets: [Vec3; 2],
 }
 
+impl Targets {
+    /// Both arms' targets that put the point both hold (the one measured by
+    /// [`ExpertPlan::measure_holds`]) at `point`, keeping the grasps, orientations and grippers.
+    pub fn both_holding_at(&self, point: Vec3) -> (ArmTarget, ArmTarget) {
+        (
+            ArmTarget { pos: geometry::add(point, self.held_offsets[0]), ..self.left },
+            ArmTarget { pos: geometry::add(point, self.held_offsets[1]), ..self.right },
+        )
+    }
+
+    /// Both arms' targets moved by `by` (world frame): e.g. what a held object still misses of
+    /// where it should be, which keeps the arms' sag.
+    pub fn both_moved(&self, by: Vec3) -> (ArmTarget, ArmTarget) {
+        (
+            ArmTarget { pos: geometry::add(self.left.pos, by), ..self.left },
+            ArmTarget { pos: geometry::add(self.right.pos, by), ..self.right },
+        )
+    }
+}
+
 /// A task's scripted expert: its stages and what its gaze looks at ([`crate::task::TaskDef::expert_plan`]).
 pub struct ExpertPlan {
     /// The stages, in order.

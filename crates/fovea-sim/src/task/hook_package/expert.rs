@@ -35,7 +35,7 @@ const ON_HOOK_M: f64 = 0.04;
 /// The loop's centre, world frame.
 fn loop_centre(env: &Env) -> Result<Vec3, SimError> {
     let (pos, quat) = env.body_pose(PACKAGE)?;
-    Ok(add(pos, geometry::mat_mul_vec(&geometry::quat_to_mat(quat), LOOP_CENTRE_M)))
+    Ok(geometry::add(pos, geometry::mat_mul_vec(&geometry::quat_to_mat(quat), LOOP_CENTRE_M)))
 }
 
 /// The point of the hook's axis `along_m` out from its centre, world frame.
@@ -75,22 +75,10 @@ fn grasp(env: &Env, arm: Arm, out_m: f64) -> Result<ArmTarget, SimError> {
     Ok(ArmTarget { pos: [x, p[1] + PACKAGE_BOX_Y_M, p[2] + GRASP_Z_M], quat: level(arm), gripper: 1.0 })
 }
 
-/// Both tool sites' targets that put the loop's centre at `centre`, keeping the grasps.
-fn holding_at(t: &Targets, centre: Vec3) -> (ArmTarget, ArmTarget) {
-    (
-        ArmTarget { pos: add(centre, t.held_offsets[0]), ..t.left },
-        ArmTarget { pos: add(centre, t.held_offsets[1]), ..t.right },
-    )
-}
-
 /// Both targets moved by what the loop still misses of the hook's axis point `along_m` out
 /// (the arms' sag is kept).
 fn onto_axis(env: &Env, t: &Targets, along_m: f64) -> Result<(ArmTarget, ArmTarget), SimError> {
-    let miss = geometry::sub(hook_axis(env, along_m)?, loop_centre(env)?);
-    Ok((
-        ArmTarget { pos: add(t.left.pos, miss), ..t.left },
-        ArmTarget { pos: add(t.right.pos, miss), ..t.right },
-    ))
+    Ok(t.both_moved(geometry::sub(hook_axis(env, along_m)?, loop_centre(env)?)))
 }
 
 fn stages() -> Vec<Stage> {
@@ -116,13 +104,13 @@ fn stages() -> Vec<Stage> {
             attention: HOOK,
             plan: |env, t| {
                 let (c, before) = (loop_centre(env)?, hook_axis(env, BEFORE_TIP_M)?);
-                Ok(holding_at(t, [c[0], c[1], before[2]]))
+                Ok(t.both_holding_at([c[0], c[1], before[2]]))
             },
         },
         Stage {
             duration_s: 1.2,
             attention: HOOK,
-            plan: |env, t| Ok(holding_at(t, hook_axis(env, BEFORE_TIP_M)?)),
+            plan: |env, t| Ok(t.both_holding_at(hook_axis(env, BEFORE_TIP_M)?)),
         },
         // Lined up on the axis where the hook and the loop really are (the loop's opening
         // leaves 4 mm around the hook), twice: the first move changes the arms' sag.
@@ -135,8 +123,4 @@ fn stages() -> Vec<Stage> {
         Stage { duration_s: 1.0, attention: HOOK, plan: |env, t| onto_axis(env, t, ON_HOOK_M) },
         Stage { duration_s: 1.0, attention: HOOK, plan: |_, t| Ok((t.left, t.right)) },
     ]
-}
-
-fn add(a: Vec3, b: Vec3) -> Vec3 {
-    geometry::add_scaled(a, 1.0, b)
 }

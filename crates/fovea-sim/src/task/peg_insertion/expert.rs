@@ -133,9 +133,9 @@ fn stages() -> Vec<Stage> {
             duration_s: 1.2,
             attention: SOCKET,
             plan: |_, t| {
-                let left = ArmTarget { pos: add(SOCKET_HELD_M, t.held_offsets[0]), ..t.left };
+                let left = ArmTarget { pos: geometry::add(SOCKET_HELD_M, t.held_offsets[0]), ..t.left };
                 let peg_at = peg_before_mouth(SOCKET_HELD_M, PRE_INSERT_GAP_M);
-                let right = ArmTarget { pos: add(peg_at, t.held_offsets[1]), ..t.right };
+                let right = ArmTarget { pos: geometry::add(peg_at, t.held_offsets[1]), ..t.right };
                 Ok((left, right))
             },
         },
@@ -177,9 +177,5 @@ fn turned(t: ArmTarget, turn_rad: f64) -> ArmTarget {
 fn lined_up(env: &Env, right_target: Vec3, gap_m: f64) -> Result<Vec3, SimError> {
     let want = peg_before_mouth(socket(env)?, gap_m);
     // The commanded target moves by what the peg still misses: the arm's sag is kept.
-    Ok(add(right_target, geometry::sub(want, peg(env)?)))
-}
-
-fn add(a: Vec3, b: Vec3) -> Vec3 {
-    geometry::add_scaled(a, 1.0, b)
+    Ok(geometry::add(right_target, geometry::sub(want, peg(env)?)))
 }

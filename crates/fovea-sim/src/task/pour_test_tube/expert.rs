@@ -35,7 +35,7 @@ const POUR_TILT_DEG: f64 = 105.0;
 /// A point of a tube: `local` in its body frame, world frame.
 fn tube_point(env: &Env, tube: &str, local: Vec3) -> Result<Vec3, SimError> {
     let (pos, quat) = env.body_pose(tube)?;
-    Ok(add(pos, geometry::mat_mul_vec(&geometry::quat_to_mat(quat), local)))
+    Ok(geometry::add(pos, geometry::mat_mul_vec(&geometry::quat_to_mat(quat), local)))
 }
 
 /// The centre of a tube's mouth, world frame.
@@ -82,7 +82,7 @@ fn source_at(t: &Targets, mouth_m: Vec3, tilt_deg: f64) -> ArmTarget {
     let q = tilt(tilt_deg);
     let r = geometry::quat_to_mat(q);
     ArmTarget {
-        pos: add(mouth_m, geometry::mat_mul_vec(&r, t.held_offsets[1])),
+        pos: geometry::add(mouth_m, geometry::mat_mul_vec(&r, t.held_offsets[1])),
         quat: geometry::quat_mul(q, level(Arm::Right)),
         gripper: t.right.gripper,
     }
@@ -90,12 +90,12 @@ fn source_at(t: &Targets, mouth_m: Vec3, tilt_deg: f64) -> ArmTarget {
 
 /// The left arm's target that holds the target tube's mouth at [`TARGET_MOUTH_M`].
 fn target_held(t: &Targets) -> ArmTarget {
-    ArmTarget { pos: add(TARGET_MOUTH_M, t.held_offsets[0]), ..t.left }
+    ArmTarget { pos: geometry::add(TARGET_MOUTH_M, t.held_offsets[0]), ..t.left }
 }
 
 /// The source tube's mouth while pouring.
 fn pour_point() -> Vec3 {
-    add(TARGET_MOUTH_M, POUR_FROM_TARGET_M)
+    geometry::add(TARGET_MOUTH_M, POUR_FROM_TARGET_M)
 }
 
 fn stages() -> Vec<Stage> {
@@ -126,19 +126,24 @@ fn stages() -> Vec<Stage> {
             duration_s: 1.2,
             attention: TUBE2,
             plan: |_, t| {
-                let beside = add(pour_point(), [0.0, -(0.06 + 2.0 * TUBE_OUTER_HALF_WIDTH_M), 0.03]);
+                let beside =
+                    geometry::add(pour_point(), [0.0, -(0.06 + 2.0 * TUBE_OUTER_HALF_WIDTH_M), 0.03]);
                 Ok((target_held(t), source_at(t, beside, 0.0)))
             },
         },
         Stage {
             duration_s: 0.8,
             attention: TUBE2,
-            plan: |_, t| Ok((target_held(t), source_at(t, add(pour_point(), [0.0, -0.04, 0.03]), 45.0))),
+            plan: |_, t| {
+                Ok((target_held(t), source_at(t, geometry::add(pour_point(), [0.0, -0.04, 0.03]), 45.0)))
+            },
         },
         Stage {
             duration_s: 0.8,
             attention: TUBE2,
-            plan: |_, t| Ok((target_held(t), source_at(t, add(pour_point(), [0.0, 0.0, 0.01]), 85.0))),
+            plan: |_, t| {
+                Ok((target_held(t), source_at(t, geometry::add(pour_point(), [0.0, 0.0, 0.01]), 85.0)))
+            },
         },
         // Tipped past level with the mouth at the pouring point: the ball rolls out.
         Stage {
@@ -148,8 +153,4 @@ fn stages() -> Vec<Stage> {
         },
         Stage { duration_s: 1.5, attention: TUBE2, plan: |_, t| Ok((t.left, t.right)) },
     ]
-}
-
-fn add(a: Vec3, b: Vec3) -> Vec3 {
-    geometry::add_scaled(a, 1.0, b)
 }

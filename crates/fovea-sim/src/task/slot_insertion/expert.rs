@@ -40,7 +40,7 @@ const QUARTER: f64 = std::f64::consts::FRAC_PI_2;
 fn stick(env: &Env) -> Result<Vec3, SimError> {
     let (pos, quat) = env.body_pose("stick")?;
     let up = geometry::mat_mul_vec(&geometry::quat_to_mat(quat), [0.0, 0.0, STICK_CENTRE_Z_M]);
-    Ok(add(pos, up))
+    Ok(geometry::add(pos, up))
 }
 
 /// The slot's origin: on the table at the channel's centre.
@@ -67,24 +67,12 @@ pub fn plan() -> ExpertPlan {
 /// Index of the stage after which both grippers hold the stick.
 const GRASP_CLOSED_STAGE: usize = 4;
 
-/// Both tool sites' targets that put the stick's centre at `centre`, keeping the grasps.
-fn holding_at(t: &crate::expert::Targets, centre: Vec3) -> (ArmTarget, ArmTarget) {
-    (
-        ArmTarget { pos: add(centre, t.held_offsets[0]), ..t.left },
-        ArmTarget { pos: add(centre, t.held_offsets[1]), ..t.right },
-    )
-}
-
 /// Where the stick's centre must go so that it sits at height `z` over the channel, from
 /// where it is: the commanded targets move by what the stick still misses (the arms' sag is
 /// kept).
 fn over_slot(env: &Env, t: &crate::expert::Targets, z: f64) -> Result<(ArmTarget, ArmTarget), SimError> {
     let (s, c) = (slot(env)?, stick(env)?);
-    let miss = geometry::sub([s[0], s[1], z], c);
-    Ok((
-        ArmTarget { pos: add(t.left.pos, miss), ..t.left },
-        ArmTarget { pos: add(t.right.pos, miss), ..t.right },
-    ))
+    Ok(t.both_moved(geometry::sub([s[0], s[1], z], c)))
 }
 
 fn stages() -> Vec<Stage> {
@@ -128,7 +116,7 @@ fn stages() -> Vec<Stage> {
             attention: SLOT,
             plan: |env, t| {
                 let c = stick(env)?;
-                Ok(holding_at(t, [c[0], c[1], CARRY_CENTRE_Z_M]))
+                Ok(t.both_holding_at([c[0], c[1], CARRY_CENTRE_Z_M]))
             },
         },
         Stage {
@@ -136,7 +124,7 @@ fn stages() -> Vec<Stage> {
             attention: SLOT,
             plan: |env, t| {
                 let s = slot(env)?;
-                Ok(holding_at(t, [s[0], s[1], CARRY_CENTRE_Z_M]))
+                Ok(t.both_holding_at([s[0], s[1], CARRY_CENTRE_Z_M]))
             },
         },
         // Lined up over the channel where the slot and the stick really are: the channel is
@@ -165,8 +153,4 @@ fn hover(c: Vec3, x: f64, above_m: f64, arm: Arm) -> ArmTarget {
 /// `t` turned about the vertical by `turn_rad` (in place).
 fn turned(t: ArmTarget, turn_rad: f64) -> ArmTarget {
     ArmTarget { quat: geometry::quat_mul(geometry::yaw_quat(turn_rad), t.quat), ..t }
-}
-
-fn add(a: Vec3, b: Vec3) -> Vec3 {
-    geometry::add_scaled(a, 1.0, b)
 }

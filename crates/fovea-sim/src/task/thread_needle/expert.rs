@@ -51,16 +51,12 @@ const LEFT_WAIT_X_M: f64 = -0.16;
 fn needle(env: &Env) -> Result<Vec3, SimError> {
     let (pos, quat) = env.body_pose("needle")?;
     let up = geometry::mat_mul_vec(&geometry::quat_to_mat(quat), [0.0, 0.0, NEEDLE_CENTRE_Z_M]);
-    Ok(add(pos, up))
+    Ok(geometry::add(pos, up))
 }
 
 /// The wall's origin: on the table at its centre.
 fn wall(env: &Env) -> Result<Vec3, SimError> {
     Ok(env.body_pose("wall")?.0)
-}
-
-fn add(a: Vec3, b: Vec3) -> Vec3 {
-    geometry::add_scaled(a, 1.0, b)
 }
 
 /// The plan, for a scene right after reset.
@@ -144,7 +140,10 @@ fn stages() -> Vec<Stage> {
             plan: |env, t| {
                 let b = wall(env)?;
                 let right = ArmTarget {
-                    pos: add([b[0] + PRE_INSERT_X_M, b[1], b[2] + SLOT_CENTRE_Z_M], t.held_offsets[1]),
+                    pos: geometry::add(
+                        [b[0] + PRE_INSERT_X_M, b[1], b[2] + SLOT_CENTRE_Z_M],
+                        t.held_offsets[1],
+                    ),
                     ..t.right
                 };
                 // The left gripper waits level, fingers along +x, well clear of the wall.
@@ -162,7 +161,10 @@ fn stages() -> Vec<Stage> {
             plan: |env, t| {
                 let b = wall(env)?;
                 let right = ArmTarget {
-                    pos: add([b[0] + INSERTED_X_M, b[1], b[2] + SLOT_CENTRE_Z_M], t.held_offsets[1]),
+                    pos: geometry::add(
+                        [b[0] + INSERTED_X_M, b[1], b[2] + SLOT_CENTRE_Z_M],
+                        t.held_offsets[1],
+                    ),
                     ..t.right
                 };
                 Ok((t.left, right))
@@ -193,10 +195,10 @@ fn stages() -> Vec<Stage> {
             attention: NEEDLE_HELD,
             plan: |_, t| {
                 let mut right = t.right;
-                right.pos = add(right.pos, [0.06, 0.0, 0.08]);
+                right.pos = geometry::add(right.pos, [0.06, 0.0, 0.08]);
                 // Straight out of the hole first: lifting inside it would jam on the hole's edge.
                 let mut left = t.left;
-                left.pos = add(left.pos, [-PULL_OUT_X_M, 0.0, 0.0]);
+                left.pos = geometry::add(left.pos, [-PULL_OUT_X_M, 0.0, 0.0]);
                 Ok((left, right))
             },
         },
@@ -205,7 +207,7 @@ fn stages() -> Vec<Stage> {
             attention: NEEDLE_HELD,
             plan: |_, t| {
                 let mut left = t.left;
-                left.pos = add(left.pos, [-0.03, 0.0, 0.08]);
+                left.pos = geometry::add(left.pos, [-0.03, 0.0, 0.08]);
                 Ok((left, t.right))
             },
         },
