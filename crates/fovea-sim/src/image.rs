@@ -20,6 +20,16 @@ impl Image {
         Image { width, height, rgb: vec![0; (width * height * 3) as usize] }
     }
 
+    /// Mean absolute difference of two lists of equally sized images, 0..=255 per channel
+    /// (0 for empty lists).
+    pub fn mean_abs_diff(a: &[Image], b: &[Image]) -> f64 {
+        let (sum, n) = a.iter().zip(b).fold((0u64, 0usize), |(sum, n), (x, y)| {
+            let d: u64 = x.rgb.iter().zip(&y.rgb).map(|(p, q)| p.abs_diff(*q) as u64).sum();
+            (sum + d, n + x.rgb.len().min(y.rgb.len()))
+        });
+        sum as f64 / n.max(1) as f64
+    }
+
     /// The pixel at column `x`, row `y`.
     pub fn pixel(&self, x: u32, y: u32) -> [u8; 3] {
         let i = ((y * self.width + x) * 3) as usize;
@@ -158,6 +168,18 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mean_abs_diff_of_hand_made_images() {
+        let black = Image::black(2, 1);
+        let mut grey = Image::black(2, 1);
+        grey.rgb = vec![10, 20, 30, 0, 0, 0];
+        // |10| + |20| + |30| over 6 channels, and the same again for the second pair.
+        assert_eq!(Image::mean_abs_diff(&[black.clone(), black.clone()], &[grey.clone(), grey]), 10.0);
+        let same = [black];
+        assert_eq!(Image::mean_abs_diff(&same, &same), 0.0);
+        assert_eq!(Image::mean_abs_diff(&[], &[]), 0.0);
+    }
 
     #[test]
     fn a_failed_atomic_write_leaves_no_temporary_file() {

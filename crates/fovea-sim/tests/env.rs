@@ -190,8 +190,10 @@ fn the_decimated_profile_changes_the_pictures_only() {
     }
     // Collision meshes are the full ones in both: the physics is the same, bit for bit.
     assert_eq!(full.qpos().unwrap(), decimated.qpos().unwrap());
-    let (x, y) = (&a.images[&Camera::ZedLeft], &b.images[&Camera::ZedLeft]);
-    let diff = x.rgb.iter().zip(&y.rgb).map(|(p, q)| p.abs_diff(*q) as f64).sum::<f64>() / x.rgb.len() as f64;
+    let diff = fovea_sim::Image::mean_abs_diff(
+        &[a.images[&Camera::ZedLeft].clone()],
+        &[b.images[&Camera::ZedLeft].clone()],
+    );
     assert!(diff > 0.0 && diff < 3.0, "mean |difference| {diff} of 255");
 }
 

@@ -262,7 +262,7 @@ pub fn measure(
         std::hint::black_box(env.step(&bench_action(k + 1))?);
     }
     let env_rate = a.env_steps as f64 / t.elapsed().as_secs_f64();
-    let mean_abs_pixel_diff = baseline.map(|base| mean_abs_diff(base, &frames));
+    let mean_abs_pixel_diff = baseline.map(|base| Image::mean_abs_diff(base, &frames));
     let report = BenchReport {
         visual: visual.name().to_string(),
         mean_abs_pixel_diff,
@@ -272,15 +272,6 @@ pub fn measure(
         image_size: (a.width, a.height),
     };
     Ok((report, frames))
-}
-
-/// Mean absolute difference of two equally sized image lists, 0..=255 per channel.
-fn mean_abs_diff(a: &[Image], b: &[Image]) -> f64 {
-    let (sum, n) = a.iter().zip(b).fold((0u64, 0usize), |(sum, n), (x, y)| {
-        let d: u64 = x.rgb.iter().zip(&y.rgb).map(|(p, q)| p.abs_diff(*q) as u64).sum();
-        (sum + d, n + x.rgb.len())
-    });
-    sum as f64 / n.max(1) as f64
 }
 
 fn bench(a: &BenchArgs) -> Result<()> {
