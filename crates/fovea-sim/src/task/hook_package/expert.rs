@@ -25,6 +25,11 @@ const GRASP_DEPTH_M: f64 = 0.02;
 const TCP_BACK_M: f64 = 0.013;
 /// Where the grippers wait before sliding in, outward from the package's edges along x.
 const APPROACH_X_M: f64 = 0.08;
+/// Height above the package's origin at which the grippers first go out to their approach
+/// points: clear of its loop (13 cm). Going there straight from the start pose, a gripper that
+/// starts over the package (one placed at x < −0.09) swept through its corner and knocked it
+/// over (seed 500140).
+const CLEAR_Z_M: f64 = 0.17;
 /// Where along the hook's axis (from its centre on the wall, outward) the loop waits before
 /// sliding on: 6 cm beyond the tip.
 const BEFORE_TIP_M: f64 = HOOK_HALF_LENGTH_M + 0.06;
@@ -64,7 +69,7 @@ pub fn plan() -> ExpertPlan {
 }
 
 /// Index of the stage after which both grippers hold the package.
-const GRASP_CLOSED_STAGE: usize = 2;
+const GRASP_CLOSED_STAGE: usize = 3;
 
 /// Where an arm's tool site grasps the package's side edge (level, from its side), `out_m`
 /// further out along x.
@@ -84,7 +89,20 @@ fn onto_axis(env: &Env, t: &Targets, along_m: f64) -> Result<(ArmTarget, ArmTarg
 fn stages() -> Vec<Stage> {
     vec![
         Stage {
-            duration_s: 1.2,
+            duration_s: 0.8,
+            attention: PACKAGE,
+            plan: |env, _| {
+                let above = |arm| {
+                    grasp(env, arm, APPROACH_X_M).map(|g| ArmTarget {
+                        pos: [g.pos[0], g.pos[1], g.pos[2] - GRASP_Z_M + CLEAR_Z_M],
+                        ..g
+                    })
+                };
+                Ok((above(Arm::Left)?, above(Arm::Right)?))
+            },
+        },
+        Stage {
+            duration_s: 0.6,
             attention: PACKAGE,
             plan: |env, _| Ok((grasp(env, Arm::Left, APPROACH_X_M)?, grasp(env, Arm::Right, APPROACH_X_M)?)),
         },
