@@ -28,22 +28,19 @@ pub fn named_variables(vs: &nn::VarStore) -> (NamedTensors, NamedTensors) {
     sorted.into_iter().partition(|(_, t)| t.requires_grad())
 }
 
-/// Scales all gradients so that their global L2 norm is at most `max_norm`; returns the norm
-/// before clipping (as `torch.nn.utils.clip_grad_norm_`).
-pub fn clip_grad_norm(params: &[(String, Tensor)], max_norm: f64) -> f64 {
+/// Scales `grads` in place so that their global L2 norm is at most `max_norm`; returns the
+/// norm before clipping (as `torch.nn.utils.clip_grad_norm_`). Undefined entries (variables the
+/// loss does not reach) are skipped.
+pub fn clip_grad_norm(grads: &mut [Tensor], max_norm: f64) -> f64 {
     tch::no_grad(|| {
-        let norms: Vec<Tensor> =
-            params.iter().filter(|(_, p)| p.grad().defined()).map(|(_, p)| p.grad().norm()).collect();
+        let norms: Vec<Tensor> = grads.iter().filter(|g| g.defined()).map(|g| g.norm()).collect();
         if norms.is_empty() {
             return 0.0;
         }
         let total = Tensor::stack(&norms, 0).norm();
         let coef = (max_norm / (total.double_value(&[]) + 1e-6)).min(1.0);
-        for (_, p) in params {
-            let mut g = p.grad();
-            if g.defined() {
-                let _ = g.g_mul_scalar_(coef);
-            }
+        for g in grads.iter_mut().filter(|g| g.defined()) {
+            let _ = g.g_mul_scalar_(coef);
         }
         total.double_value(&[])
     })
@@ -92,32 +89,36 @@ impl AdamW {
         &self.params
     }
 
-    /// Clears every gradient.
-    pub fn zero_grad(&mut self) {
-        for (_, p) in &mut self.params {
-            p.zero_grad();
-        }
+    /// The gradients of `loss` with respect to the trainable variables, in their order
+    /// (undefined where the loss does not reach a variable). The autograd engine hands them
+    /// over as fresh tensors: nothing accumulates into the variables' `.grad` buffers, so
+    /// there is no pass to zero them and none to add into them — what PyTorch's
+    /// `zero_grad(set_to_none=True)` buys, which tch does not expose.
+    pub fn gradients(&self, loss: &Tensor) -> Vec<Tensor> {
+        let params: Vec<&Tensor> = self.params.iter().map(|(_, p)| p).collect();
+        Tensor::run_backward(&[loss], &params, false, false)
     }
 
-    /// One update at learning rate `lr` from the current gradients.
-    pub fn step(&mut self, lr: f64) {
+    /// One update at learning rate `lr` from `grads` (as [`AdamW::gradients`] returns them).
+    pub fn step(&mut self, grads: &[Tensor], lr: f64) {
+        assert_eq!(grads.len(), self.params.len(), "one gradient per trainable variable");
         self.step += 1;
         let AdamWConfig { beta1, beta2, eps, weight_decay } = self.cfg;
         let bc1 = 1.0 - beta1.powi(self.step as i32);
         let bc2 = 1.0 - beta2.powi(self.step as i32);
         tch::no_grad(|| {
-            for (((_, p), m), v) in self.params.iter_mut().zip(&mut self.exp_avg).zip(&mut self.exp_avg_sq) {
-                let g = p.grad();
+            let moments = self.exp_avg.iter_mut().zip(&mut self.exp_avg_sq);
+            for (((_, p), (m, v)), g) in self.params.iter_mut().zip(moments).zip(grads) {
                 if !g.defined() {
                     continue;
                 }
                 // PyTorch's single-tensor AdamW, in place; tch's addcmul_/addcdiv_ take no
                 // `value`, so the scalars are folded into the tensors they multiply.
                 let _ = p.g_mul_scalar_(1.0 - lr * weight_decay);
-                let _ = m.lerp_(&g, 1.0 - beta1);
+                let _ = m.lerp_(g, 1.0 - beta1);
                 // v ← β₂·v + (1 − β₂)·g² = (1 − β₂)·(v·β₂/(1 − β₂) + g²)
                 let _ = v.g_mul_scalar_(beta2 / (1.0 - beta2));
-                let _ = v.addcmul_(&g, &g);
+                let _ = v.addcmul_(g, g);
                 let _ = v.g_mul_scalar_(1.0 - beta2);
                 // p ← p − (lr/bc1)·m/(√v/√bc2 + ε) = p + m/((√v/√bc2 + ε)·(−bc1/lr))
                 if lr != 0.0 {
@@ -278,8 +279,8 @@ mod tests {
         let p = vs.root().var("p", &[1], nn::Init::Const(1.0));
         let mut opt =
             AdamW::new(&vs, AdamWConfig { beta1: 0.9, beta2: 0.999, eps: 1e-8, weight_decay: 0.01 });
-        (&p * 2.0).sum(Kind::Float).backward();
-        opt.step(0.1);
+        let grads = opt.gradients(&(&p * 2.0).sum(Kind::Float));
+        opt.step(&grads, 0.1);
         let expected = 0.999 - 0.1 * 2.0 / (2.0 + 1e-8);
         assert!((p.double_value(&[0]) - expected).abs() < 1e-6, "{}", p.double_value(&[0]));
     }
@@ -289,12 +290,13 @@ mod tests {
         let vs = nn::VarStore::new(Device::Cpu);
         let a = vs.root().var("a", &[1], nn::Init::Const(0.0));
         let b = vs.root().var("b", &[1], nn::Init::Const(0.0));
-        (&a * 3.0 + &b * 4.0).sum(Kind::Float).backward();
-        let (params, _) = named_variables(&vs);
-        let norm = clip_grad_norm(&params, 1.0);
+        let opt = AdamW::new(&vs, AdamWConfig { beta1: 0.9, beta2: 0.999, eps: 1e-8, weight_decay: 0.0 });
+        let mut grads = opt.gradients(&(&a * 3.0 + &b * 4.0).sum(Kind::Float));
+        let norm = clip_grad_norm(&mut grads, 1.0);
         assert!((norm - 5.0).abs() < 1e-6);
-        assert!((a.grad().double_value(&[0]) - 0.6).abs() < 1e-5);
-        assert!((b.grad().double_value(&[0]) - 0.8).abs() < 1e-5);
+        assert!((grads[0].double_value(&[0]) - 0.6).abs() < 1e-5);
+        assert!((grads[1].double_value(&[0]) - 0.8).abs() < 1e-5);
+        assert!(!a.grad().defined(), "nothing accumulates into the variables' .grad");
     }
 
     #[test]

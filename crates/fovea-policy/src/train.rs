@@ -707,18 +707,17 @@ pub fn optimisation_step(
     lr: f64,
     cfg: &TrainConfig,
 ) -> Result<StepDone, f64> {
-    opt.zero_grad();
     let losses = policy.loss(batch, offset, cfg.mask_padded_actions);
     let loss = losses.total.double_value(&[]);
     if !loss.is_finite() {
         return Err(loss);
     }
-    losses.total.backward();
-    let grad_norm = clip_grad_norm(opt.params(), cfg.grad_clip);
+    let mut grads = opt.gradients(&losses.total);
+    let grad_norm = clip_grad_norm(&mut grads, cfg.grad_clip);
     if !grad_norm.is_finite() {
         return Err(grad_norm);
     }
-    opt.step(lr);
+    opt.step(&grads, lr);
     Ok(StepDone {
         loss,
         flow_loss: losses.flow.double_value(&[]),

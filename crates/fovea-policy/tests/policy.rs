@@ -187,10 +187,9 @@ fn a_tiny_policy_overfits_one_batch() {
     );
     for step in 0..400 {
         tch::manual_seed(step);
-        opt.zero_grad();
-        policy.loss(&batch, None, false).total.backward();
-        fovea_policy::optim::clip_grad_norm(opt.params(), 1.0);
-        opt.step(2e-3);
+        let mut grads = opt.gradients(&policy.loss(&batch, None, false).total);
+        fovea_policy::optim::clip_grad_norm(&mut grads, 1.0);
+        opt.step(&grads, 2e-3);
     }
     let after = train::probe_loss(&policy, &batch, 16, 100);
     eprintln!("probe loss {before:.4} → {after:.4}");
@@ -232,9 +231,8 @@ fn flow_matching_learns_a_2d_distribution() {
         let loss = (velocity(&flow_point(&x1, &noise, &t), &t) - flow_target(&x1, &noise))
             .square()
             .mean(Kind::Float);
-        opt.zero_grad();
-        loss.backward();
-        opt.step(3e-3);
+        let grads = opt.gradients(&loss);
+        opt.step(&grads, 3e-3);
     }
     let moments = |steps: usize| {
         tch::manual_seed(9);
@@ -415,6 +413,34 @@ fn loss_and_gradients(p: &Policy, batch: &BatchTensors) -> (f64, Vec<(String, Te
             .collect();
     grads.sort_by(|a, b| a.0.cmp(&b.0));
     (l.total.double_value(&[]), grads)
+}
+
+#[test]
+fn the_optimiser_gets_the_gradients_that_backward_accumulates() {
+    // AdamW::gradients hands the engine's gradients over instead of adding them into zeroed
+    // `.grad` buffers: the same numbers bit for bit (0 + g = g), so training is unchanged.
+    let _serial = serial();
+    tch::set_num_threads(1);
+    let cache = synthetic_cache(2, 40, (48, 64));
+    for name in ["crop+8obs", "1obs"] {
+        let cfg = tiny(name);
+        tch::manual_seed(3);
+        let p = Policy::new(cfg.clone(), &stats(), Device::Cpu).unwrap();
+        let batch = one_batch(&cache, &cfg, &[(0, 3), (0, 17), (1, 8), (1, 30)]);
+        let (_, accumulated) = loss_and_gradients(&p, &batch);
+        let opt = fovea_policy::optim::AdamW::new(
+            &p.vs,
+            fovea_policy::optim::AdamWConfig { beta1: 0.9, beta2: 0.999, eps: 1e-8, weight_decay: 0.0 },
+        );
+        tch::manual_seed(11);
+        let handed = opt.gradients(&p.loss(&batch, Some((1, 2)), false).total);
+        assert_eq!(handed.len(), accumulated.len(), "{name}");
+        for (((n, a), (m, _)), g) in accumulated.iter().zip(opt.params()).zip(&handed) {
+            assert_eq!(n, m, "{name}: the same variable order");
+            assert!(g.defined(), "{name}: {n} has a gradient");
+            assert!(a.equal(g), "{name}: the gradient of {n} differs");
+        }
+    }
 }
 
 #[test]
