@@ -43,6 +43,9 @@ pub struct RolloutConfig {
     pub max_steps: Option<u32>,
     /// How the scene is drawn (default `cpu`, what the datasets are rendered with).
     pub visual: VisualProfile,
+    /// Threads the environments' physics runs on at once (`Env::step_many`; 0: one per core).
+    /// Any number gives the same rollouts.
+    pub sim_threads: usize,
 }
 
 impl Default for RolloutConfig {
@@ -54,6 +57,7 @@ impl Default for RolloutConfig {
             media_episodes: 2,
             max_steps: None,
             visual: VisualProfile::Cpu,
+            sim_threads: 0,
         }
     }
 }
@@ -132,6 +136,10 @@ pub fn run_rollouts(
         env_cfg = env_cfg.with_max_steps(m);
     }
     let mut envs: Vec<Env> = (0..n_envs).map(|_| Env::new(env_cfg.clone())).collect::<Result<_, _>>()?;
+    let sim_threads = match config.sim_threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    };
     let mut running: Vec<Option<Running>> = (0..n_envs).map(|_| None).collect();
     let mut next = 0;
     loop {
@@ -154,10 +162,17 @@ pub fn run_rollouts(
         let obs: Vec<&Observation> =
             slots.iter().map(|&s| &running[s].as_ref().expect("running").obs).collect();
         let actions = agent.act(&envs, &slots, &obs)?;
-        for (k, &slot) in slots.iter().enumerate() {
-            let annotation =
-                running[slot].as_ref().and_then(|r| r.media.as_ref()).map(|_| agent.annotation(slot));
-            let step = envs[slot].step(&actions[k])?;
+        let annotations: Vec<Option<Annotation>> = slots
+            .iter()
+            .map(|&slot| running[slot].as_ref().and_then(|r| r.media.as_ref()).map(|_| agent.annotation(slot)))
+            .collect();
+        let steps = {
+            let mut active: Vec<&mut Env> =
+                envs.iter_mut().enumerate().filter(|(i, _)| running[*i].is_some()).map(|(_, e)| e).collect();
+            let refs: Vec<&[f32]> = actions.iter().map(|a| &a[..]).collect();
+            Env::step_many(&mut active, &refs, sim_threads)?
+        };
+        for ((&slot, step), annotation) in slots.iter().zip(steps).zip(annotations) {
             let r = running[slot].as_mut().expect("running");
             if let (Some(m), Some(a)) = (r.media.as_mut(), annotation) {
                 m.frames.push((r.obs.images[&Camera::ZedLeft].clone(), a));

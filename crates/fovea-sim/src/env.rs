@@ -190,6 +190,48 @@ fn divergence_warnings(data: &MjData<Box<MjModel>>) -> i64 {
         .sum()
 }
 
+/// The physics of one env step: the joint targets ramped from the episode's last ones to
+/// `new_target` over `ticks` control ticks of [`robot::physics_steps_per_tick`] physics steps,
+/// then one forward pass, so that the reward, the state and the images all describe the state
+/// after the last physics step. Touches only `scene` and `episode` (both `Send`: no OpenGL),
+/// so [`Env::step_many`] runs it on worker threads. Returns the clock and the divergence
+/// warnings before it (how a reset by MuJoCo shows).
+fn advance_physics(
+    scene: &mut Scene,
+    episode: &mut Episode,
+    new_target: [f64; ACTION_DIM],
+    ticks: u32,
+) -> (f64, i64) {
+    let before = (scene.data.ffi().time, divergence_warnings(&scene.data));
+    for tick in 1..=ticks {
+        let alpha = tick as f64 / ticks as f64;
+        for (c, (from, to)) in scene.data.ctrl_mut().iter_mut().zip(episode.target.iter().zip(&new_target)) {
+            *c = from + (to - from) * alpha;
+        }
+        for _ in 0..robot::physics_steps_per_tick() {
+            scene.data.step();
+        }
+    }
+    scene.data.forward();
+    episode.target = new_target;
+    before
+}
+
+/// One environment's share of [`Env::step_many`].
+struct PhysicsJob<'a> {
+    scene: &'a mut Scene,
+    episode: &'a mut Episode,
+    target: [f64; ACTION_DIM],
+    ticks: u32,
+    before: (f64, i64),
+}
+
+impl PhysicsJob<'_> {
+    fn run(&mut self) {
+        self.before = advance_physics(self.scene, self.episode, self.target, self.ticks);
+    }
+}
+
 /// MuJoCo ids the task needs, resolved once per compiled scene.
 struct TaskIds {
     /// qpos addresses of the state bodies' free joints (the environment state).
@@ -394,31 +436,58 @@ impl Env {
     pub fn step(&mut self, action: &[f32]) -> Result<Step, SimError> {
         let action = validate_action(action)?;
         let ticks = self.config.rate.ticks_per_step();
+        let episode = self.episode.as_mut().ok_or(SimError::NotReset)?;
+        let scene = self.scene.as_mut().ok_or(SimError::NotReset)?;
+        let before = advance_physics(scene, episode, action_to_targets(&action), ticks);
+        self.finish_step(before)
+    }
+
+    /// [`Env::step`] of several environments, `actions[k]` for `envs[k]`: the physics of each
+    /// (the ramped ticks, most of an env step's time at the policy rate) on up to `threads`
+    /// threads at once, then each one's reward and images in turn on this thread (the
+    /// renderers' OpenGL contexts belong to it). Each environment has its own MuJoCo data, so
+    /// the steps are those of stepping the environments one by one, bit for bit, whatever
+    /// `threads` is (test `stepping_many_at_once_equals_stepping_one_by_one`).
+    pub fn step_many(envs: &mut [&mut Env], actions: &[&[f32]], threads: usize) -> Result<Vec<Step>, SimError> {
+        assert_eq!(envs.len(), actions.len(), "one action per environment");
+        let mut jobs = Vec::with_capacity(envs.len());
+        for (env, action) in envs.iter_mut().zip(actions) {
+            let target = action_to_targets(&validate_action(action)?);
+            let ticks = env.config.rate.ticks_per_step();
+            let Env { scene, episode, .. } = &mut **env;
+            let scene = scene.as_mut().ok_or(SimError::NotReset)?;
+            let episode = episode.as_mut().ok_or(SimError::NotReset)?;
+            jobs.push(PhysicsJob { scene, episode, target, ticks, before: (0.0, 0) });
+        }
+        let per_thread = jobs.len().div_ceil(threads.clamp(1, jobs.len().max(1)));
+        if per_thread >= jobs.len() {
+            jobs.iter_mut().for_each(PhysicsJob::run);
+        } else {
+            std::thread::scope(|s| {
+                let mut chunks = jobs.chunks_mut(per_thread);
+                let mine = chunks.next();
+                for chunk in chunks {
+                    s.spawn(move || chunk.iter_mut().for_each(PhysicsJob::run));
+                }
+                mine.into_iter().flatten().for_each(PhysicsJob::run);
+            });
+        }
+        let befores: Vec<(f64, i64)> = jobs.into_iter().map(|j| j.before).collect();
+        envs.iter_mut().zip(befores).map(|(env, before)| env.finish_step(before)).collect()
+    }
+
+    /// The part of a step after its physics: the reward, the end conditions and the
+    /// observation. `before`: the clock and the divergence warnings before the physics.
+    fn finish_step(&mut self, (time_before, warnings_before): (f64, i64)) -> Result<Step, SimError> {
+        let ticks = self.config.rate.ticks_per_step();
         let substeps = robot::physics_steps_per_tick();
         let max_steps = self.config.episode_steps();
         let episode = self.episode.as_mut().ok_or(SimError::NotReset)?;
         let scene = self.scene.as_mut().ok_or(SimError::NotReset)?;
-        let new_target = action_to_targets(&action);
-        // A reset shows as the clock going back (mj_resetData sets time 0) or as new warnings.
-        let (time_before, warnings_before) = (scene.data.ffi().time, divergence_warnings(&scene.data));
-        for tick in 1..=ticks {
-            let alpha = tick as f64 / ticks as f64;
-            for (c, (from, to)) in
-                scene.data.ctrl_mut().iter_mut().zip(episode.target.iter().zip(&new_target))
-            {
-                *c = from + (to - from) * alpha;
-            }
-            for _ in 0..substeps {
-                scene.data.step();
-            }
-        }
-        // Recompute positions and contacts for the state after the last physics step, so that
-        // the reward, the state and the images all describe the same instant.
-        scene.data.forward();
-        episode.target = new_target;
         episode.steps += 1;
         let reward = evaluate_reward(self.config.task, &episode.layout, scene, &mut episode.latches);
         let advanced_s = (ticks * substeps) as f64 * robot::PHYSICS_DT_S;
+        // A reset shows as the clock going back (mj_resetData sets time 0) or as new warnings.
         let physics_reset = scene.data.ffi().time < time_before + 0.5 * advanced_s
             || divergence_warnings(&scene.data) > warnings_before;
         let success = reward == self.config.task.max_reward() && !physics_reset;

@@ -198,6 +198,45 @@ fn the_decimated_profile_changes_the_pictures_only() {
 }
 
 #[test]
+fn stepping_many_at_once_equals_stepping_one_by_one() {
+    // Env::step_many runs the physics of several environments on worker threads: each has its
+    // own MuJoCo data, so every step must equal Env::step's, bit for bit, images included.
+    let config = || EnvConfig::policy().with_cameras(vec![Camera::ZedLeft]).with_image_size(64, 48);
+    let seeds = [1u64, 2, 3];
+    let mut one_by_one: Vec<Env> = seeds.iter().map(|_| Env::new(config()).unwrap()).collect();
+    let mut at_once: Vec<Env> = seeds.iter().map(|_| Env::new(config()).unwrap()).collect();
+    let mut actions = Vec::new();
+    for ((a, b), &seed) in one_by_one.iter_mut().zip(&mut at_once).zip(&seeds) {
+        let variant = if seed == 2 { TaskVariant::Distractors } else { TaskVariant::InDistribution };
+        let first = a.reset(seed, variant).unwrap();
+        b.reset(seed, variant).unwrap();
+        let mut action = first.state;
+        action[1] -= 0.05 * seed as f32;
+        action[9] -= 0.3;
+        actions.push(action);
+    }
+    for step in 0..4 {
+        let threads = 1 + step % 3; // 1, 2 and 3 threads
+        let mut envs: Vec<&mut Env> = at_once.iter_mut().collect();
+        let refs: Vec<&[f32]> = actions.iter().map(|a| &a[..]).collect();
+        let many = Env::step_many(&mut envs, &refs, threads).unwrap();
+        for ((env, action), got) in one_by_one.iter_mut().zip(&actions).zip(&many) {
+            let want = env.step(action).unwrap();
+            assert_eq!(want.observation.state, got.observation.state, "step {step}, {threads} threads");
+            assert_eq!(want.observation.images, got.observation.images, "step {step}");
+            assert_eq!((want.reward, want.done), (got.reward, got.done), "step {step}");
+        }
+    }
+    for (a, b) in one_by_one.iter().zip(&at_once) {
+        assert_eq!(a.qpos().unwrap(), b.qpos().unwrap());
+    }
+    // Before a reset it is the same error as Env::step's.
+    let mut fresh = Env::new(config()).unwrap();
+    let err = Env::step_many(&mut [&mut fresh], &[&robot::start_action()[..]], 2).unwrap_err();
+    assert!(matches!(err, SimError::NotReset), "{err:?}");
+}
+
+#[test]
 fn images_have_the_requested_size_and_cameras() {
     let config =
         EnvConfig::policy().with_cameras(vec![Camera::WristRight, Camera::WormsEye]).with_image_size(64, 48);

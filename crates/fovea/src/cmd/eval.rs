@@ -88,6 +88,10 @@ pub struct EvalArgs {
     /// docs/sim.md § Decimated visual meshes).
     #[arg(long, default_value = "cpu")]
     pub visual: String,
+    /// Threads the environments' physics runs on at once (0: one per core). The rollouts are
+    /// the same for any number.
+    #[arg(long, default_value_t = 0)]
+    pub sim_threads: usize,
     /// auto, cpu or cuda.
     #[arg(long, default_value = "auto")]
     pub device: String,
@@ -128,6 +132,7 @@ impl EvalArgs {
                 media_episodes: self.media,
                 max_steps: self.max_steps,
                 visual: fovea_sim::VisualProfile::parse(&self.visual)?,
+                sim_threads: self.sim_threads,
                 ..Default::default()
             },
             videos: self.videos,
