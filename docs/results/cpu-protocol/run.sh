@@ -23,17 +23,17 @@ fovea=$(scripts/build-release.sh)
 here=docs/results/cpu-protocol
 data=$W/tn200
 
-[ -f "$data/meta/info.json" ] ||
-  "$fovea" collect scripted --episodes 200 --cameras zed_cam_left --out "$data"
-
-# train NAME VARIANT [extra flags]: the protocol's training, resumed when begun.
+# train NAME VARIANT [extra flags]: the protocol's training, resumed when begun; the dataset is
+# collected first when this machine lacks it (only a training reads it).
 train() {
   local name=$1 variant=$2 out=$W/final/$1
   shift 2
+  trained "$name" && return 0
+  [ -f "$data/meta/info.json" ] ||
+    "$fovea" collect scripted --episodes 200 --cameras zed_cam_left --out "$data"
   local args=(train --dataset "$data" --variant "$variant" --preset cpu --batch-size 32 --steps 30000
     --checkpoint-every 1000 --strip-length 8 --unet-batch-over-frames --validation-fraction 0.1
     --validate-every 1000 --seed 0 --threads 2 --out "$out" "$@")
-  trained "$name" && return 0
   [ -f "$out/run.json" ] && args+=(--resume)
   "$fovea" "${args[@]}" 2>&1 | tee -a "$W/final/$name.log"
 }
@@ -59,12 +59,15 @@ trained() { [ -d "$W/final/$1/checkpoints/030000" ] || [ -f "$(ema_file "$1")" ]
 weights_of() {
   if [ -d "$W/final/$1/checkpoints/030000" ]; then echo "$W/final/$1/checkpoints/030000"; else ema_file "$1"; fi
 }
-# keep_trained NAME VARIANT: right after the training, the run folder, the float32 EMA and the
-# published float16 file under this folder.
+# keep_trained NAME [VARIANT]: right after the training on this machine, the run folder and the
+# float32 EMA under this folder, and, given VARIANT, the published float16 file. Nothing to do
+# where the checkpoint is not here (trained in an earlier session, its files committed).
 keep_trained() {
+  [ -d "$W/final/$1/checkpoints/030000" ] || return 0
   keep "$1"
   [ -f "$(ema_file "$1")" ] ||
     "$fovea" policy export "$W/final/$1/checkpoints/030000" --dtype f32 --out "$(ema_file "$1")"
+  [ -n "${2:-}" ] || return 0
   mkdir -p "$here/weights"
   [ -f "$here/weights/$2.safetensors" ] ||
     "$fovea" policy export "$W/final/$1/checkpoints/030000" --out "$here/weights/$2.safetensors"
@@ -122,10 +125,13 @@ if ! committed crop8obs; then
   keep crop8obs
 fi
 
-# 1obs before crop+1obs: the primary endpoint needs it (README §4, amendment 1).
+# The trainings before the evaluations (README §4, amendment 3): a training needs the dataset
+# and the cores undivided, an evaluation only the committed weights. 1obs first: the primary
+# endpoint needs it (amendment 1). Only crop+8obs and 1obs publish float16 weights.
+committed 1obs || { train 1obs 1obs --head final-adaln --time-scale 1000; keep_trained 1obs 1obs; }
+committed crop1obs || { train crop1obs crop+1obs --head final-adaln --time-scale 1000; keep_trained crop1obs; }
+
 if ! committed 1obs; then
-  train 1obs 1obs --head final-adaln --time-scale 1000
-  keep_trained 1obs 1obs
   tuning 1obs
   published 1obs
   publish 1obs 1obs
@@ -134,8 +140,6 @@ if ! committed 1obs; then
   rm -f "$(ema_file 1obs)"
 fi
 if ! committed crop1obs; then
-  train crop1obs crop+1obs --head final-adaln --time-scale 1000
-  keep_trained crop1obs crop+1obs
   published crop1obs
   keep crop1obs
   rm -f "$(ema_file crop1obs)"
