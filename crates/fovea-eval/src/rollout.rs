@@ -164,7 +164,9 @@ pub fn run_rollouts(
         let actions = agent.act(&envs, &slots, &obs)?;
         let annotations: Vec<Option<Annotation>> = slots
             .iter()
-            .map(|&slot| running[slot].as_ref().and_then(|r| r.media.as_ref()).map(|_| agent.annotation(slot)))
+            .map(|&slot| {
+                running[slot].as_ref().and_then(|r| r.media.as_ref()).map(|_| agent.annotation(slot))
+            })
             .collect();
         let steps = {
             let mut active: Vec<&mut Env> =

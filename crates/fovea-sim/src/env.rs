@@ -448,7 +448,11 @@ impl Env {
     /// renderers' OpenGL contexts belong to it). Each environment has its own MuJoCo data, so
     /// the steps are those of stepping the environments one by one, bit for bit, whatever
     /// `threads` is (test `stepping_many_at_once_equals_stepping_one_by_one`).
-    pub fn step_many(envs: &mut [&mut Env], actions: &[&[f32]], threads: usize) -> Result<Vec<Step>, SimError> {
+    pub fn step_many(
+        envs: &mut [&mut Env],
+        actions: &[&[f32]],
+        threads: usize,
+    ) -> Result<Vec<Step>, SimError> {
         assert_eq!(envs.len(), actions.len(), "one action per environment");
         let mut jobs = Vec::with_capacity(envs.len());
         for (env, action) in envs.iter_mut().zip(actions) {
