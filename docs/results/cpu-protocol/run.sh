@@ -31,11 +31,30 @@ train() {
   trained "$name" && return 0
   [ -f "$data/meta/info.json" ] ||
     "$fovea" collect scripted --episodes 200 --cameras zed_cam_left --out "$data"
+  restore "$name"
   local args=(train --dataset "$data" --variant "$variant" --preset cpu --batch-size 32 --steps 30000
     --checkpoint-every 1000 --strip-length 8 --unet-batch-over-frames --validation-fraction 0.1
     --validate-every 1000 --seed 0 --threads 2 --out "$out" "$@")
   [ -f "$out/run.json" ] && args+=(--resume)
   "$fovea" "${args[@]}" 2>&1 | tee -a "$W/final/$name.log"
+}
+
+# restore NAME: where this machine lacks the run but an earlier session committed its newest
+# checkpoint (save-resume.sh, amendment 4), the run folder and that checkpoint put back for
+# --resume, once the dataset collected here is checked to be the one the run trained on.
+restore() {
+  local out=$W/final/$1 saved=$here/runs/$1/resume
+  [ -d "$saved" ] && [ ! -f "$out/run.json" ] || return 0
+  if ! (cd "$data" && sha256sum --quiet -c "$repo/$saved/dataset.sha256"); then
+    echo "run.sh: $data differs from the dataset $1 trained on ($saved/dataset.sha256): resuming" \
+      "would train on other data; recollect it with this commit's fovea, or delete $saved to" \
+      "train $1 from the start" >&2
+    exit 1
+  fi
+  mkdir -p "$out/checkpoints"
+  tar -C "$here/runs/$1" --exclude=./resume --exclude='./eval' -cf - . | tar -C "$out" -xf -
+  for c in "$saved"/0*/; do cp -r "$c" "$out/checkpoints/"; done
+  echo "restored $1 from $saved"
 }
 
 success() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['aggregates'][0]['successes'])" "$1/summary.json"; }
@@ -67,6 +86,8 @@ keep_trained() {
   keep "$1"
   [ -f "$(ema_file "$1")" ] ||
     "$fovea" policy export "$W/final/$1/checkpoints/030000" --dtype f32 --out "$(ema_file "$1")"
+  # A committed resume checkpoint has served (git keeps it in the history).
+  rm -rf "$here/runs/$1/resume"
   [ -n "${2:-}" ] || return 0
   mkdir -p "$here/weights"
   [ -f "$here/weights/$2.safetensors" ] ||
