@@ -23,21 +23,37 @@ TICKS_PER_STEP = 3
 PHYSICS_STEPS_PER_TICK = 20
 
 
-def python_env_steps_per_s(model, replay, width, height):
-    data = mujoco.MjData(model)
-    data.qpos[:] = replay["qpos0"]
-    data.ctrl[:] = replay["ctrl0"]
-    mujoco.mj_forward(model, data)
-    renderer = mujoco.Renderer(model, height, width)
-    cam = model.camera(replay["camera"]).id
-    needle_joint = model.jnt_qposadr[model.joint("needle_joint").id]
-    wall_joint = model.jnt_qposadr[model.joint("wall_joint").id]
-    pin_needle, pin_wall = model.geom("pin-needle").id, model.geom("pin-wall").id
-    needle_geom = model.geom("needle").id
-    names = [model.geom(g).name for g in range(model.ngeom)]
-    qpos_idx = [model.jnt_qposadr[model.actuator_trnid[i, 0]] for i in range(model.nu)]
+class ReplayEnv:
+    """One environment of the Python loop: fovea's scene in `mujoco`, its env step at the policy
+    rate (what fovea's Env::step does, see the module docstring)."""
 
-    def env_step(prev, target):
+    def __init__(self, model, replay, width, height):
+        self.model, self.replay = model, replay
+        self.data = mujoco.MjData(model)
+        self.renderer = mujoco.Renderer(model, height, width)
+        self.cam = model.camera(replay["camera"]).id
+        self.needle_joint = model.jnt_qposadr[model.joint("needle_joint").id]
+        self.wall_joint = model.jnt_qposadr[model.joint("wall_joint").id]
+        self.pin_needle, self.pin_wall = model.geom("pin-needle").id, model.geom("pin-wall").id
+        self.needle_geom = model.geom("needle").id
+        self.names = [model.geom(g).name for g in range(model.ngeom)]
+        self.qpos_idx = [model.jnt_qposadr[model.actuator_trnid[i, 0]] for i in range(model.nu)]
+        self.reset()
+
+    def reset(self):
+        """The replay's start state, rendered (the first observation)."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = self.replay["qpos0"]
+        self.data.ctrl[:] = self.replay["ctrl0"]
+        mujoco.mj_forward(self.model, self.data)
+        return self.render()
+
+    def render(self):
+        self.renderer.update_scene(self.data, camera=self.cam)
+        return self.renderer.render()
+
+    def step(self, prev, target):
+        model, data = self.model, self.data
         for tick in range(1, TICKS_PER_STEP + 1):
             data.ctrl[:] = prev + (target - prev) * (tick / TICKS_PER_STEP)
             for _ in range(PHYSICS_STEPS_PER_TICK):
@@ -47,36 +63,39 @@ def python_env_steps_per_s(model, replay, width, height):
         # plus the two sensor overlaps (fovea tests them with mj_geomDistance, docs/sim.md).
         touches = set()
         for c in data.contact[: data.ncon]:
-            a, b = names[c.geom1], names[c.geom2]
+            a, b = self.names[c.geom1], self.names[c.geom2]
             if "needle" in (a, b):
                 touches.add(b if a == "needle" else a)
-        pins = mujoco.mj_geomDistance(model, data, pin_needle, pin_wall, 0.01, None) <= 0
-        in_pin = mujoco.mj_geomDistance(model, data, needle_geom, pin_wall, 0.01, None) <= 0
-        state = data.qpos[qpos_idx].astype(np.float32)
-        env_state = np.concatenate([data.qpos[needle_joint : needle_joint + 7], data.qpos[wall_joint : wall_joint + 7]])
-        renderer.update_scene(data, camera=cam)
-        image = renderer.render()
-        return state, env_state.astype(np.float32), image, (touches, pins, in_pin)
+        pins = mujoco.mj_geomDistance(model, data, self.pin_needle, self.pin_wall, 0.01, None) <= 0
+        in_pin = mujoco.mj_geomDistance(model, data, self.needle_geom, self.pin_wall, 0.01, None) <= 0
+        state = data.qpos[self.qpos_idx].astype(np.float32)
+        j, w = self.needle_joint, self.wall_joint
+        env_state = np.concatenate([data.qpos[j : j + 7], data.qpos[w : w + 7]])
+        return state, env_state.astype(np.float32), self.render(), (touches, pins, in_pin)
 
+    def close(self):
+        self.renderer.close()
+
+
+def python_env_steps_per_s(model, replay, width, height):
+    env = ReplayEnv(model, replay, width, height)
     ctrl = [np.asarray(c) for c in replay["ctrl"]]
-    prev = np.asarray(replay["ctrl0"])
-    env_step(prev, ctrl[0])  # warm-up, as fovea's bench does
+    env.step(np.asarray(replay["ctrl0"]), ctrl[0])  # warm-up, as fovea's bench does
     t = time.perf_counter()
     for k in range(1, len(ctrl)):
-        env_step(ctrl[k - 1], ctrl[k])
+        env.step(ctrl[k - 1], ctrl[k])
     rate = (len(ctrl) - 1) / (time.perf_counter() - t)
 
     # Physics alone and rendering alone, for the breakdown.
     t = time.perf_counter()
     for _ in range(5000):
-        mujoco.mj_step(model, data)
+        mujoco.mj_step(model, env.data)
     physics = 5000 / (time.perf_counter() - t)
     t = time.perf_counter()
     for _ in range(100):
-        renderer.update_scene(data, camera=cam)
-        renderer.render()
+        env.render()
     fps = 100 / (time.perf_counter() - t)
-    renderer.close()
+    env.close()
     return rate, physics, fps
 
 
