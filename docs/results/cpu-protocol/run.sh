@@ -14,7 +14,9 @@
 # a run's training ends, its folder and its 30 000-step EMA as a float32 file
 # (runs/NAME/ema-030000-f32.safetensors, the checkpoint's weights exactly) and as the published
 # float16 file go under this folder too: commit them, and the evaluations can follow on a fresh
-# machine, from the float32 file (README §4, amendment 2).
+# machine, from the float32 file (README §4, amendment 2). A training that outlasts its session
+# is continued on a fresh machine from the checkpoint save-resume.sh committed under
+# runs/NAME/resume/, once the recollected dataset matches its checksums (amendment 4).
 set -euo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/../../.." && pwd)
 cd "$repo"
