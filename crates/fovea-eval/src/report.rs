@@ -93,8 +93,16 @@ pub fn load_run(dir: &Path) -> Result<RunReport, ReportError> {
                 .collect()
         })
         .unwrap_or_default();
-    evals.sort_by_key(|e| e.0);
+    sort_evaluations(&mut evals, |s| s.aggregates.iter().map(|a| a.episodes).sum());
     Ok(RunReport { dir: dir.to_path_buf(), info, summary: read(&dir.join("summary.json")), metrics, evals })
+}
+
+/// Orders a run's evaluations by step, then rollouts, then folder: the table of success reads
+/// the last, so it shows the largest evaluation of the last step (a run's 800 published
+/// rollouts, not a 50-rollout check at the same step), whatever order the file system lists
+/// the folders in.
+fn sort_evaluations<S>(evals: &mut [(u64, S, PathBuf)], rollouts: impl Fn(&S) -> u64) {
+    evals.sort_by(|a, b| (a.0, rollouts(&a.1), &a.2).cmp(&(b.0, rollouts(&b.1), &b.2)));
 }
 
 const PALETTE: [RGBColor; 8] = [
@@ -313,7 +321,10 @@ pub fn write_report(
             }
         }
     }
-    let _ = writeln!(md, "## Success at the last evaluated checkpoint\n");
+    let _ = writeln!(
+        md,
+        "## Success at the last evaluated checkpoint\n\nEach run's largest evaluation of its last evaluated step (its folder under eval/).\n"
+    );
     if task_variants.is_empty() {
         let _ = writeln!(md, "No evaluations yet: run `fovea eval --checkpoint RUN` first.\n");
     } else {
@@ -328,7 +339,8 @@ pub fn write_report(
         );
         let _ = writeln!(md, "|---|---|{}", "---|".repeat(task_variants.len()));
         for r in runs {
-            let Some((step, s, _)) = r.evals.last() else { continue };
+            let Some((step, s, eval_dir)) = r.evals.last() else { continue };
+            let folder = eval_dir.file_name().unwrap_or_default().to_string_lossy();
             let cells: Vec<String> = task_variants
                 .iter()
                 .map(|v| {
@@ -345,7 +357,8 @@ pub fn write_report(
                     })
                 })
                 .collect();
-            let _ = writeln!(md, "| {} | {step} | {} |", r.info.policy.variant, cells.join(" | "));
+            let _ =
+                writeln!(md, "| {} | {step} (`{folder}`) | {} |", r.info.policy.variant, cells.join(" | "));
         }
         let _ = writeln!(md);
     }
@@ -420,4 +433,24 @@ pub fn write_report(
     let path = out.join("report.md");
     fovea_sim::image::write_atomic(&path, md.as_bytes()).map_err(|e| file_err(&path, e))?;
     Ok(path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_largest_evaluation_of_the_last_step_sorts_last() {
+        // (step, rollouts, folder) as read_dir might list them.
+        let mut evals: Vec<(u64, u64, PathBuf)> = vec![
+            (30_000, 800, "published".into()),
+            (30_000, 50, "float16-check".into()),
+            (10_000, 50, "curve-010000".into()),
+            (30_000, 100, "tuning-a".into()),
+            (30_000, 100, "tuning-b".into()),
+        ];
+        sort_evaluations(&mut evals, |n| *n);
+        let order: Vec<&str> = evals.iter().map(|e| e.2.to_str().unwrap()).collect();
+        assert_eq!(order, ["curve-010000", "float16-check", "tuning-a", "tuning-b", "published"]);
+    }
 }

@@ -178,3 +178,24 @@ done
 
 "$fovea" report "$(run_dir crop8obs)" "$(run_dir crop1obs)" "$(run_dir 1obs)" --out "$here/report"
 echo "done: $here (report/, comparisons/, runs/, weights/)"
+
+# Amendment 5 (exploratory, after the endpoints): both runs with execution (b) on the 200
+# published distractor seeds, from the published float16 files, and two uncorrected paired
+# comparisons: the same execution (b) for both, and each at the candidate its tuning favours.
+for pair in "1obs 1obs" "crop8obs crop+8obs"; do
+  set -- $pair
+  kept=$here/runs/$1/eval/exploratory-distractors-b
+  [ -f "$kept/summary.json" ] && continue
+  "$fovea" eval --checkpoint "$here/weights/$2.safetensors" --episodes 200 --variants distractors \
+    --threads 2 --execute 1 --temporal-ensemble 0.01 --out "$W/final/$1/eval/exploratory-distractors-b"
+  mkdir -p "$kept"
+  cp -r "$W/final/$1/eval/exploratory-distractors-b/." "$kept/"
+done
+b_of() { echo "$here/runs/$1/eval/exploratory-distractors-b"; }
+"$fovea" compare "$(b_of crop8obs)" "$(b_of 1obs)" --json "$here/comparisons/exploratory-crop8obs-b-vs-1obs-b.json" |
+  tee "$here/comparisons/exploratory-crop8obs-b-vs-1obs-b.txt"
+# 1obs (b) as A: compare lists A's task variants, and it has distractors only.
+"$fovea" compare "$(b_of 1obs)" "$here/runs/crop8obs/eval/published" \
+  --json "$here/comparisons/exploratory-1obs-b-vs-crop8obs-a.json" |
+  tee "$here/comparisons/exploratory-1obs-b-vs-crop8obs-a.txt"
+echo "done: amendment 5's exploratory comparisons in $here/comparisons/"
