@@ -15,7 +15,10 @@ frames of each environment's history (re-encoded, as the twin has no feature cac
 twin's weights are random, so its actions would not do the task: the environments execute
 the joint targets of `fovea sim bench`'s motion (every joint swinging ±0.1 rad at 0.5 Hz,
 `--actions-out`) instead, for the full 91 steps. fovea's rollouts end at success, so both are also given as env steps/s
-(inference included) and as rollouts/min of 91 steps.
+(inference included) and as rollouts/min of 91 steps. The loop runs in its own Python
+process, timed from that process's start (interpreter and imports included, as fovea's time
+includes loading libtorch). The fixed swing touches nothing, so its physics is lighter than a
+policy's rollout, whose grasps give the solver contacts.
 
 Run through bench/run_eval_bench.sh, which builds fovea and passes the paths.
 """
@@ -52,8 +55,8 @@ def as_state(x):
 
 
 def python_loop(mjcf, replay, envs, episodes, preset, variant, head, time_scale):
-    """Rollouts of the Python loop, from compiling the scene (as fovea's time starts with its
-    process); returns (wall seconds, env steps)."""
+    """Rollouts of the Python loop, from compiling the scene; returns (wall seconds, env
+    steps). main() runs it in a child process and times that from its start."""
     t0 = time.perf_counter()
     model = mujoco.MjModel.from_xml_path(mjcf)
     p = policy_torch.PRESETS[preset]
@@ -129,13 +132,22 @@ def main():
     ap.add_argument("--episodes", type=int, default=10, help="rollouts per measurement (at least N)")
     ap.add_argument("--visual", default="cpu,decimated")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--child-python-loop", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     os.makedirs(args.work, exist_ok=True)
     mjcf = os.path.join(args.work, "scene.xml")
     actions = os.path.join(args.work, "actions.json")
+    if args.child_python_loop:
+        # One measurement of the Python loop (the files below were written by the parent).
+        with open(actions) as f:
+            replay = json.load(f)
+        _, steps = python_loop(mjcf, replay, int(args.envs), args.episodes, args.preset, args.policy_variant,
+                               args.head, args.time_scale)
+        print(json.dumps({"env_steps": steps}))
+        return
     subprocess.run([args.fovea, "sim", "export-mjcf", "--out", mjcf], check=True, stdout=subprocess.DEVNULL)
-    subprocess.run([args.fovea, "sim", "bench", "--json", "--visual", "cpu", "--env-steps", str(STEPS_PER_EPISODE),
+    subprocess.run([args.fovea, "sim", "bench", "--json", "--visual", "cpu", "--rounds", "1", "--env-steps", str(STEPS_PER_EPISODE),
                     "--actions-out", actions], check=True, stdout=subprocess.DEVNULL)
     with open(actions) as f:
         replay = json.load(f)
@@ -143,8 +155,16 @@ def main():
     rows = []
     for n in [int(x) for x in args.envs.split(",")]:
         episodes = max(args.episodes, n)
-        wall, steps = python_loop(mjcf, replay, n, episodes, args.preset, args.policy_variant, args.head,
-                                  args.time_scale)
+        # In its own process, timed from its start as fovea's is: the user waits for the
+        # interpreter and the imports of torch and mujoco too.
+        t0 = time.perf_counter()
+        out = subprocess.run([sys.executable, __file__, "--child-python-loop", "--fovea", args.fovea, "--work",
+                              args.work, "--envs", str(n), "--episodes", str(episodes), "--preset", args.preset,
+                              "--policy-variant", args.policy_variant, "--head", args.head, "--time-scale",
+                              str(args.time_scale), "--threads", str(args.threads)],
+                             check=True, capture_output=True, text=True).stdout
+        wall = time.perf_counter() - t0
+        steps = json.loads(out)["env_steps"]
         rows.append(("python", "cpu", 1, n, episodes, wall, steps, None))
         # fovea with its physics on one thread (as the Python loop), then on one per core.
         runs = [(v, t) for v in args.visual.split(",") for t in ([1, 0] if n > 1 else [1])]

@@ -115,7 +115,7 @@ def main():
     rows = []
     for r in range(args.repeats):
         out = subprocess.run(
-            [args.fovea, "sim", "bench", "--json", "--visual", "cpu", "--env-steps", str(args.env_steps), "--actions-out", actions],
+            [args.fovea, "sim", "bench", "--json", "--visual", "cpu", "--rounds", "1", "--env-steps", str(args.env_steps), "--actions-out", actions],
             check=True, capture_output=True, text=True,
         ).stdout
         fovea = json.loads(out)

@@ -19,6 +19,7 @@ use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::MjRenderer;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use std::sync::Mutex;
 
 /// How many control ticks one env step spans.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -288,6 +289,34 @@ pub struct Env {
     episode: Option<Episode>,
 }
 
+/// How many compiled scenes [`compiled_model`] keeps (one per task and profile in use).
+const COMPILED_MODELS_KEPT: usize = 8;
+
+/// The compiled model of `xml`. Compiling the assembled scene (meshes, convex hulls) takes
+/// ≈ 0.2 s; every further environment of the process with the same MJCF gets a copy of the
+/// first compilation (`mj_copyModel`: equal bit for bit, its own memory, so the per-episode
+/// changes of light and optional objects stay in one environment).
+fn compiled_model(xml: &str) -> Result<MjModel, String> {
+    static COMPILED: Mutex<Vec<(String, MjModel)>> = Mutex::new(Vec::new());
+    let cached = |xml: &str| {
+        let kept = COMPILED.lock().unwrap_or_else(|e| e.into_inner());
+        kept.iter().find(|(x, _)| x == xml).map(|(_, m)| m.clone())
+    };
+    if let Some(model) = cached(xml) {
+        return Ok(model);
+    }
+    // Compiled outside the lock: two threads may both compile a new scene once.
+    let model = MjModel::from_xml_string(xml).map_err(|e| e.to_string())?;
+    let mut kept = COMPILED.lock().unwrap_or_else(|e| e.into_inner());
+    if !kept.iter().any(|(x, _)| x == xml) {
+        if kept.len() == COMPILED_MODELS_KEPT {
+            kept.remove(0);
+        }
+        kept.push((xml.to_string(), model.clone()));
+    }
+    Ok(model)
+}
+
 fn id_of(model: &MjModel, kind: MjtObjBase, name: &str) -> Result<usize, SimError> {
     model.name_to_id(kind, name).ok_or_else(|| SimError::ModelLoad {
         scene: "assembled".into(),
@@ -318,10 +347,8 @@ impl Env {
             return Ok(());
         }
         let xml = self.mjcf()?;
-        let model = MjModel::from_xml_string(&xml).map_err(|e| SimError::ModelLoad {
-            scene: self.config.task.name().into(),
-            message: e.to_string(),
-        })?;
+        let model = compiled_model(&xml)
+            .map_err(|message| SimError::ModelLoad { scene: self.config.task.name().into(), message })?;
         let geom = |n: &str| id_of(&model, MjtObjBase::mjOBJ_GEOM, n);
         let qpos_of = |joint: &str| -> Result<usize, SimError> {
             let j = id_of(&model, MjtObjBase::mjOBJ_JOINT, joint)?;

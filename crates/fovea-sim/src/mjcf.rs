@@ -64,7 +64,7 @@ pub enum VisualProfile {
 }
 
 /// The fraction of each visual mesh's faces the `decimated` profile keeps.
-pub const DECIMATED_FRACTION: f64 = 0.2;
+pub const DECIMATED_FRACTION: f64 = 0.1;
 
 /// The folder, under the mesh folder, of the `decimated` profile's copies.
 fn decimated_dir() -> String {

@@ -172,6 +172,20 @@ fn equal_seeds_give_byte_identical_images_and_different_seeds_do_not() {
 }
 
 #[test]
+fn environments_of_one_scene_share_its_compilation_but_not_their_state() {
+    // The second environment's model is a copy of the first's compilation: a reset of one
+    // (the lighting variant moves and recolours the light in its model) leaves the other's alone.
+    let config = EnvConfig::policy().with_cameras(vec![Camera::ZedLeft]);
+    let mut lit = Env::new(config.clone()).unwrap();
+    let lit_image = lit.reset(3, TaskVariant::Lighting).unwrap().images[&Camera::ZedLeft].clone();
+    let mut plain = Env::new(config).unwrap();
+    let plain_image = plain.reset(3, TaskVariant::InDistribution).unwrap().images[&Camera::ZedLeft].clone();
+    assert_ne!(lit_image, plain_image);
+    assert_eq!(lit.render(Camera::ZedLeft, lit_image.width, lit_image.height).unwrap(), lit_image);
+    assert_eq!(plain.reset(3, TaskVariant::Lighting).unwrap().images[&Camera::ZedLeft], lit_image);
+}
+
+#[test]
 fn the_decimated_profile_changes_the_pictures_only() {
     use fovea_sim::VisualProfile;
     let config = |visual| EnvConfig { visual, ..EnvConfig::policy() }.with_cameras(vec![Camera::ZedLeft]);

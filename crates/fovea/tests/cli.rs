@@ -99,6 +99,30 @@ fn exported_mjcf_is_self_contained() {
     assert!(!xml.contains("{{"));
 }
 
+#[test]
+fn sim_bench_compares_the_profiles_over_alternating_rounds() {
+    let small = ["--frames", "2", "--env-steps", "2", "--width", "80", "--height", "60", "--json"];
+    let out = fovea(&[&["sim", "bench", "--visual", "cpu,decimated", "--rounds", "2"], &small[..]].concat());
+    assert!(out.status.success(), "{}", stderr(&out));
+    let reports: Vec<serde_json::Value> =
+        String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(reports.len(), 2);
+    let (cpu, decimated) = (&reports[0], &reports[1]);
+    assert_eq!((cpu["visual"].as_str(), decimated["visual"].as_str()), (Some("cpu"), Some("decimated")));
+    assert!(cpu["render_fps_ratio"].is_null() && cpu["mean_abs_pixel_diff"].is_null());
+    assert_eq!(decimated["rounds"], 2);
+    let ratios = decimated["render_fps_ratio"].as_array().unwrap();
+    assert_eq!(ratios.len(), 6, "one ratio per camera");
+    assert!(ratios.iter().all(|r| r[1].as_f64().unwrap() > 0.0));
+    assert!(decimated["env_steps_ratio"].as_f64().unwrap() > 0.0);
+    let diff = decimated["mean_abs_pixel_diff"].as_f64().unwrap();
+    assert!(diff > 0.0 && diff < 3.0, "mean |difference| {diff}");
+
+    let out = fovea(&[&["sim", "bench", "--rounds", "0"], &small[..]].concat());
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("--rounds"), "{}", stderr(&out));
+}
+
 fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }

@@ -86,6 +86,10 @@ pub struct BenchArgs {
     /// Task name.
     #[arg(long, default_value = "thread-needle")]
     task: String,
+    /// Rounds: every profile is measured once per round, the profiles alternating; the
+    /// numbers printed are medians over the rounds, the ratios medians of per-round ratios.
+    #[arg(long, default_value_t = 3)]
+    rounds: u32,
     /// Print one JSON object per profile (one per line) instead of a table.
     #[arg(long)]
     json: bool,
@@ -106,6 +110,7 @@ impl BenchArgs {
             task_variant: "in-distribution".into(),
             visual: "cpu".into(),
             task: "thread-needle".into(),
+            rounds: 1,
             json: false,
             actions_out: None,
         }
@@ -205,103 +210,177 @@ pub struct BenchReport {
     /// Mean absolute difference from the first profile's images, 0..=255 per channel, over
     /// every camera's first frame of the benchmark's scene (`None` for the first profile).
     pub mean_abs_pixel_diff: Option<f64>,
+    /// Rounds measured; every number below is the median over them.
+    pub rounds: u32,
     /// Physics steps per second (no rendering).
     pub physics_steps_per_s: f64,
     /// Render frames per second, per camera, at the bench resolution.
     pub render_fps: Vec<(String, f64)>,
     /// Env steps per second at the policy rate with the left stereo camera.
     pub env_steps_per_s: f64,
+    /// Per camera, the median over rounds of this profile's frames/s over the first profile's
+    /// in the same round (`None` for the first profile).
+    pub render_fps_ratio: Option<Vec<(String, f64)>>,
+    /// The same ratio of env steps per second.
+    pub env_steps_ratio: Option<f64>,
     /// Image size used, width x height.
     pub image_size: (u32, u32),
 }
 
-/// Measures the simulation's speed with the visual profile `visual`; `baseline` holds the
-/// first profile's frames (one per camera), to which this profile's are compared.
-pub fn measure(
-    a: &BenchArgs,
+/// One round's numbers of one profile.
+struct RoundTimes {
+    physics_steps_per_s: f64,
+    render_fps: Vec<f64>,
+    env_steps_per_s: f64,
+}
+
+/// One visual profile's environments, kept across rounds so that a round times only the work.
+struct ProfileRig {
     visual: VisualProfile,
-    baseline: Option<&[Image]>,
-) -> Result<(BenchReport, Vec<Image>)> {
-    let variant: TaskVariant = a.task_variant.parse()?;
-    let task: Task = a.task.parse()?;
-    let config = EnvConfig { task, visual, ..EnvConfig::policy() }
-        .with_cameras(vec![])
-        .with_image_size(a.width, a.height);
-    let mut env = Env::new(config)?;
-    env.reset(0, variant)?;
-    let ticks = 250;
-    let t = Instant::now();
-    env.hold(&robot::start_action(), ticks)?;
-    let physics = (ticks * robot::physics_steps_per_tick()) as f64 / t.elapsed().as_secs_f64();
+    variant: TaskVariant,
+    /// Renders every camera; no cameras of its own.
+    render_env: Env,
+    /// Steps at the policy rate, rendering `zed_cam_left`.
+    step_env: Env,
+    /// Every camera's first frame (the pixel comparison between profiles).
+    frames: Vec<Image>,
+}
 
-    let mut render_fps = Vec::new();
-    let mut frames = Vec::new();
-    for cam in Camera::ALL {
-        frames.push(env.render(cam, a.width, a.height)?); // also the warm-up: GL context and buffers
-        let t = Instant::now();
-        for _ in 0..a.frames {
-            std::hint::black_box(env.render(cam, a.width, a.height)?);
+impl ProfileRig {
+    fn new(a: &BenchArgs, visual: VisualProfile) -> Result<ProfileRig> {
+        let variant: TaskVariant = a.task_variant.parse()?;
+        let task: Task = a.task.parse()?;
+        let config = EnvConfig { task, visual, ..EnvConfig::policy() }.with_image_size(a.width, a.height);
+        let mut render_env = Env::new(config.clone().with_cameras(vec![]))?;
+        render_env.reset(0, variant)?;
+        // Also the warm-up: GL context and buffers.
+        let frames = Camera::ALL
+            .iter()
+            .map(|cam| render_env.render(*cam, a.width, a.height))
+            .collect::<Result<_, _>>()?;
+        let mut step_env = Env::new(config.with_cameras(vec![Camera::ZedLeft]).with_max_steps(u32::MAX))?;
+        step_env.reset(0, variant)?;
+        if let Some(path) = &a.actions_out {
+            let ctrl: Vec<Vec<f64>> = (0..=a.env_steps)
+                .map(|k| fovea_sim::env::action_to_targets(&bench_action(k)).to_vec())
+                .collect();
+            let replay = serde_json::json!({ "qpos0": step_env.qpos()?, "ctrl0": fovea_sim::env::action_to_targets(&robot::start_action()), "ctrl": ctrl, "camera": Camera::ZedLeft.name() });
+            write_atomic(path, replay.to_string().as_bytes())?;
         }
-        render_fps.push((cam.name().to_string(), a.frames as f64 / t.elapsed().as_secs_f64()));
+        Ok(ProfileRig { visual, variant, render_env, step_env, frames })
     }
 
-    let config = EnvConfig { task, visual, ..EnvConfig::policy() }
-        .with_cameras(vec![Camera::ZedLeft])
-        .with_image_size(a.width, a.height);
-    let mut env = Env::new(config.with_max_steps(u32::MAX))?;
-    env.reset(0, variant)?;
-    if let Some(path) = &a.actions_out {
-        let ctrl: Vec<Vec<f64>> =
-            (0..=a.env_steps).map(|k| fovea_sim::env::action_to_targets(&bench_action(k)).to_vec()).collect();
-        let replay = serde_json::json!({ "qpos0": env.qpos()?, "ctrl0": fovea_sim::env::action_to_targets(&robot::start_action()), "ctrl": ctrl, "camera": Camera::ZedLeft.name() });
-        write_atomic(path, replay.to_string().as_bytes())?;
+    /// Times the physics, every camera's frames and the env steps once, each from the same
+    /// start state (every round does the same work).
+    fn round(&mut self, a: &BenchArgs) -> Result<RoundTimes> {
+        let env = &mut self.render_env;
+        env.reset(0, self.variant)?;
+        let ticks = 250;
+        let t = Instant::now();
+        env.hold(&robot::start_action(), ticks)?;
+        let physics_steps_per_s =
+            (ticks * robot::physics_steps_per_tick()) as f64 / t.elapsed().as_secs_f64();
+        let mut render_fps = Vec::new();
+        for cam in Camera::ALL {
+            let t = Instant::now();
+            for _ in 0..a.frames {
+                std::hint::black_box(env.render(cam, a.width, a.height)?);
+            }
+            render_fps.push(a.frames as f64 / t.elapsed().as_secs_f64());
+        }
+        let env = &mut self.step_env;
+        env.reset(0, self.variant)?;
+        env.step(&bench_action(0))?;
+        let t = Instant::now();
+        for k in 0..a.env_steps {
+            std::hint::black_box(env.step(&bench_action(k + 1))?);
+        }
+        Ok(RoundTimes {
+            physics_steps_per_s,
+            render_fps,
+            env_steps_per_s: a.env_steps as f64 / t.elapsed().as_secs_f64(),
+        })
     }
-    env.step(&bench_action(0))?;
-    let t = Instant::now();
-    for k in 0..a.env_steps {
-        std::hint::black_box(env.step(&bench_action(k + 1))?);
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
     }
-    let env_rate = a.env_steps as f64 / t.elapsed().as_secs_f64();
-    let mean_abs_pixel_diff = baseline.map(|base| Image::mean_abs_diff(base, &frames));
-    let report = BenchReport {
-        visual: visual.name().to_string(),
-        mean_abs_pixel_diff,
-        physics_steps_per_s: physics,
-        render_fps,
-        env_steps_per_s: env_rate,
-        image_size: (a.width, a.height),
-    };
-    Ok((report, frames))
+}
+
+/// Measures every profile in `profiles` for `a.rounds` rounds, the profiles alternating within
+/// each round, so that a slow minute of a shared machine slows every profile alike; the first
+/// profile is the baseline of the others' ratios (medians of per-round ratios) and pixel
+/// differences.
+pub fn measure(a: &BenchArgs, profiles: &[VisualProfile]) -> Result<Vec<BenchReport>> {
+    if a.rounds == 0 || a.frames == 0 || a.env_steps == 0 {
+        anyhow::bail!("--rounds, --frames and --env-steps must be at least 1");
+    }
+    let mut rigs = profiles.iter().map(|v| ProfileRig::new(a, *v)).collect::<Result<Vec<_>>>()?;
+    let mut times: Vec<Vec<RoundTimes>> = profiles.iter().map(|_| Vec::new()).collect();
+    for _ in 0..a.rounds {
+        for (rig, t) in rigs.iter_mut().zip(&mut times) {
+            t.push(rig.round(a)?);
+        }
+    }
+    let cams = || Camera::ALL.iter().map(|c| c.name().to_string());
+    let reports = rigs
+        .iter()
+        .zip(&times)
+        .enumerate()
+        .map(|(p, (rig, t))| {
+            let base = &times[0];
+            let ratio_of = |f: &dyn Fn(&RoundTimes) -> f64| {
+                median(t.iter().zip(base).map(|(x, b)| f(x) / f(b)).collect())
+            };
+            let compared = p > 0;
+            BenchReport {
+                visual: rig.visual.name().to_string(),
+                mean_abs_pixel_diff: compared.then(|| Image::mean_abs_diff(&rigs[0].frames, &rig.frames)),
+                rounds: a.rounds,
+                physics_steps_per_s: median(t.iter().map(|r| r.physics_steps_per_s).collect()),
+                render_fps: cams()
+                    .enumerate()
+                    .map(|(k, c)| (c, median(t.iter().map(|r| r.render_fps[k]).collect())))
+                    .collect(),
+                env_steps_per_s: median(t.iter().map(|r| r.env_steps_per_s).collect()),
+                render_fps_ratio: compared
+                    .then(|| cams().enumerate().map(|(k, c)| (c, ratio_of(&|r| r.render_fps[k]))).collect()),
+                env_steps_ratio: compared.then(|| ratio_of(&|r| r.env_steps_per_s)),
+                image_size: (a.width, a.height),
+            }
+        })
+        .collect();
+    Ok(reports)
 }
 
 fn bench(a: &BenchArgs) -> Result<()> {
     let profiles =
         a.visual.split(',').map(|v| VisualProfile::parse(v.trim())).collect::<Result<Vec<_>, _>>()?;
-    let mut first: Option<(BenchReport, Vec<Image>)> = None;
-    for visual in profiles {
-        let (r, frames) = measure(a, visual, first.as_ref().map(|(_, f)| f.as_slice()))?;
+    let reports = measure(a, &profiles)?;
+    for r in &reports {
         if a.json {
-            println!("{}", serde_json::to_string(&r)?);
+            println!("{}", serde_json::to_string(r)?);
         } else {
-            print_report(a, &r, first.as_ref().map(|(base, _)| base));
-        }
-        if first.is_none() {
-            first = Some((r, frames));
+            print_report(a, r, &reports[0]);
         }
     }
     Ok(())
 }
 
 /// The table of one profile's numbers, with its ratios to `base`'s.
-fn print_report(a: &BenchArgs, r: &BenchReport, base: Option<&BenchReport>) {
-    let ratio = |x: f64, b: Option<f64>| {
-        b.map_or(String::new(), |b| format!("  {:.2}x {}", x / b, base.map_or("", |b| b.visual.as_str())))
-    };
-    println!("visual profile {}", r.visual);
+fn print_report(a: &BenchArgs, r: &BenchReport, base: &BenchReport) {
+    let ratio = |x: Option<f64>| x.map_or(String::new(), |x| format!("  {x:.2}x {}", base.visual));
+    println!("visual profile {} (medians of {} rounds)", r.visual, r.rounds);
     println!("physics:        {:>9.0} steps/s  (dt {} s)", r.physics_steps_per_s, robot::PHYSICS_DT_S);
     for (k, (cam, fps)) in r.render_fps.iter().enumerate() {
-        let b = base.map(|b| b.render_fps[k].1);
-        println!("render {cam:<16} {fps:>7.1} frames/s at {}x{}{}", a.width, a.height, ratio(*fps, b));
+        let x = r.render_fps_ratio.as_ref().map(|v| v[k].1);
+        println!("render {cam:<16} {fps:>7.1} frames/s at {}x{}{}", a.width, a.height, ratio(x));
     }
     println!(
         "env, policy rate: {:>7.1} steps/s  (3 ticks x {} physics steps + zed_cam_left at {}x{}){}",
@@ -309,12 +388,12 @@ fn print_report(a: &BenchArgs, r: &BenchReport, base: Option<&BenchReport>) {
         robot::physics_steps_per_tick(),
         a.width,
         a.height,
-        ratio(r.env_steps_per_s, base.map(|b| b.env_steps_per_s))
+        ratio(r.env_steps_ratio)
     );
     if let Some(d) = r.mean_abs_pixel_diff {
         println!(
             "images: mean |difference| from {} {d:.2} of 255 per channel (every camera, the first frame)",
-            base.map_or("", |b| b.visual.as_str())
+            base.visual
         );
     }
 }
