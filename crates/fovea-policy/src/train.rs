@@ -194,6 +194,10 @@ pub struct Summary {
     pub device: String,
     /// Trainable parameters.
     pub parameters: i64,
+    /// Whether glibc kept freed memory for reuse ([`memory::keep_freed_memory`]): faster
+    /// steps, a larger resident set at paper size (absent in older summaries: false).
+    #[serde(default)]
+    pub keeps_freed_memory: bool,
 }
 
 /// Progress reported to the caller (the CLI draws a bar from it).
@@ -747,6 +751,7 @@ fn summary_of(
             _ => "cpu".into(),
         },
         parameters: policy.parameter_count(),
+        keeps_freed_memory: memory::keeps_freed_memory(),
     };
     write_json(&run_dir.join("summary.json"), &s)?;
     Ok(s)

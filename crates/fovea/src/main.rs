@@ -60,6 +60,11 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
+    // Before libtorch's first allocation: its freed activations stay in the heap for the next
+    // step instead of being unmapped and faulted in again (fovea_policy::memory).
+    fovea_policy::memory::keep_freed_memory(
+        std::env::var(fovea_policy::memory::KEEP_FREED_MEMORY_VAR).ok().as_deref(),
+    );
     let result = match cli.command {
         Command::Sim(c) => cmd::sim::run(c),
         Command::Collect(c) => cmd::collect::run(c),

@@ -259,6 +259,7 @@ fn bench(a: &BenchArgs) -> Result<()> {
         "samples_per_s": 1000.0 * b as f64 / step_ms,
         "peak_rss_bytes": fovea_policy::memory::peak_rss_bytes(),
         "peak_rss_mib": fovea_policy::memory::peak_rss_bytes() as f64 / (1u64 << 20) as f64,
+        "keeps_freed_memory": fovea_policy::memory::keeps_freed_memory(),
     });
     if device.is_cuda() {
         out["cuda_process_bytes"] = fovea_policy::memory::cuda_process_bytes().into();
