@@ -16,7 +16,7 @@
 //! - [`train`]: the training loop, run folders, checkpoints and exact resumption.
 //! - [`request`]: one training request (variant, preset, overrides) resolved and run: what
 //!   `fovea train` and the ablation grid share.
-//! - [`memory`]: peak memory figures.
+//! - [`memory`]: peak memory figures, and glibc kept from unmapping freed activations.
 //! - [`weights_file`]: a trained policy in one safetensors file (float16 or float32), for
 //!   publishing; `fovea eval --checkpoint FILE` runs it.
 //!

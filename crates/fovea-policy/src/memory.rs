@@ -1,6 +1,8 @@
-//! Memory figures for run summaries and benchmarks: the process's resident set on the CPU,
+//! Memory: figures for run summaries and benchmarks — the process's resident set on the CPU,
 //! its device memory (as `nvidia-smi` reports it, the figure the paper's Table 1 gives) on a
 //! GPU. tch exposes no CUDA allocator statistics, so the GPU figure includes the CUDA context.
+//! And the allocator setting that keeps libtorch's freed CPU memory for reuse
+//! ([`keep_freed_memory`]).
 
 use tch::Device;
 
