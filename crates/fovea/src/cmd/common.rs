@@ -304,6 +304,12 @@ pub fn parse_task_variants(list: &str) -> Result<Vec<fovea_sim::TaskVariant>> {
         .collect()
 }
 
+/// The median of `v` (the upper of the two middle values for an even count), for benchmarks.
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -191,9 +191,8 @@ fn sync(device: Device) {
     }
 }
 
-fn median_ms(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    1000.0 * v[v.len() / 2]
+fn median_ms(v: Vec<f64>) -> f64 {
+    1000.0 * super::common::median(v)
 }
 
 fn bench(a: &BenchArgs) -> Result<()> {

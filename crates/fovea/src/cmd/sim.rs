@@ -1,6 +1,6 @@
 //! `fovea sim ...`: render a scene, benchmark the simulation, export the assembled MJCF.
 
-use super::common::CameraArgs;
+use super::common::{median, CameraArgs};
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use fovea_sim::image::write_atomic;
@@ -260,13 +260,6 @@ impl ProfileRig {
             .collect::<Result<_, _>>()?;
         let mut step_env = Env::new(config.with_cameras(vec![Camera::ZedLeft]).with_max_steps(u32::MAX))?;
         step_env.reset(0, variant)?;
-        if let Some(path) = &a.actions_out {
-            let ctrl: Vec<Vec<f64>> = (0..=a.env_steps)
-                .map(|k| fovea_sim::env::action_to_targets(&bench_action(k)).to_vec())
-                .collect();
-            let replay = serde_json::json!({ "qpos0": step_env.qpos()?, "ctrl0": fovea_sim::env::action_to_targets(&robot::start_action()), "ctrl": ctrl, "camera": Camera::ZedLeft.name() });
-            write_atomic(path, replay.to_string().as_bytes())?;
-        }
         Ok(ProfileRig { visual, variant, render_env, step_env, frames })
     }
 
@@ -303,16 +296,6 @@ impl ProfileRig {
     }
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 /// Measures every profile in `profiles` for `a.rounds` rounds, the profiles alternating within
 /// each round, so that a slow minute of a shared machine slows every profile alike; the first
 /// profile is the baseline of the others' ratios (medians of per-round ratios) and pixel
@@ -322,6 +305,13 @@ pub fn measure(a: &BenchArgs, profiles: &[VisualProfile]) -> Result<Vec<BenchRep
         anyhow::bail!("--rounds, --frames and --env-steps must be at least 1");
     }
     let mut rigs = profiles.iter().map(|v| ProfileRig::new(a, *v)).collect::<Result<Vec<_>>>()?;
+    if let (Some(path), Some(rig)) = (&a.actions_out, rigs.first()) {
+        // Every profile starts from the same state (same physics): one file describes them all.
+        let ctrl: Vec<Vec<f64>> =
+            (0..=a.env_steps).map(|k| fovea_sim::env::action_to_targets(&bench_action(k)).to_vec()).collect();
+        let replay = serde_json::json!({ "qpos0": rig.step_env.qpos()?, "ctrl0": fovea_sim::env::action_to_targets(&robot::start_action()), "ctrl": ctrl, "camera": Camera::ZedLeft.name() });
+        write_atomic(path, replay.to_string().as_bytes())?;
+    }
     let mut times: Vec<Vec<RoundTimes>> = profiles.iter().map(|_| Vec::new()).collect();
     for _ in 0..a.rounds {
         for (rig, t) in rigs.iter_mut().zip(&mut times) {
