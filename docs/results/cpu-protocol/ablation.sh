@@ -1,0 +1,176 @@
+#!/usr/bin/env bash
+# Amendment 6 of README.md §4, the whole ablation: six runs trained one at a time, each
+# checked against the run it retrains, resumable across sessions. Every step skips what is done:
+# rerun the same command after an interruption.
+#   docs/results/cpu-protocol/ablation.sh [WORK]          train the next run (WORK: work/)
+#   docs/results/cpu-protocol/ablation.sh save NAME [WORK] before a session ends: commit
+#       runs/NAME/resume/ (the newest checkpoint, the run folder, the dataset's checksums)
+#   docs/results/cpu-protocol/ablation.sh check NAME [WORK] the reproducibility check alone
+# Runs live in WORK/ablation/NAME (log WORK/ablation/NAME.log; the script's PID in
+# WORK/ablation/run.pid for hold.sh). The earlier runs' committed files are read from git
+# at REF, the tree before the amendment, so that nothing here overwrites what they published
+# until a run is trained.
+set -euo pipefail
+repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/../../.." && pwd)
+cd "$repo"
+here=docs/results/cpu-protocol
+REF=38dedbd
+# The dataset the earlier runs trained on: its checksums, as amendment 4 committed them.
+DATASET_SUMS="f2b5915^:$here/runs/crop1obs/resume/dataset.sha256"
+# The float32 EMA files of the runs that kept one (amendment 2), before they left the tree.
+declare -A KEPT_EMA=(
+  [1obs]="0f546f0^:$here/runs/1obs/ema-030000-f32.safetensors"
+  [crop1obs]="6f4e2d3^:$here/runs/crop1obs/ema-030000-f32.safetensors"
+)
+# The runs in the amendment's order: NAME VARIANT.
+RUNS=("crop8obs crop+8obs" "8obs 8obs" "downscaled8obs downscaled+8obs" "downscaled1obs downscaled+1obs"
+  "1obs 1obs" "crop1obs crop+1obs")
+# The allocator of the earlier runs (their peak RSS is comparable only so).
+export FOVEA_KEEP_FREED_MEMORY=0
+
+mode=train
+case ${1:-} in save | check) mode=$1; name=${2:?usage: ablation.sh $1 NAME [WORK]}; shift 2 ;; esac
+W=${1:-work}
+A=$W/ablation
+data=$W/tn200
+mkdir -p "$A"
+
+# check_dataset: the dataset on this machine is the one the earlier runs trained on.
+check_dataset() {
+  git show "$DATASET_SUMS" > "$A/dataset.sha256"
+  (cd "$data" && sha256sum --quiet -c "$repo/$A/dataset.sha256") || {
+    echo "ablation.sh: $data differs from the dataset of the earlier runs ($DATASET_SUMS);" \
+      "recollect it with this commit's fovea (fovea collect scripted --episodes 200" \
+      "--cameras zed_cam_left --out $data)" >&2
+    exit 1
+  }
+}
+
+# check NAME: every logged loss of the run so far equals the committed run's at REF, bit for
+# bit; nothing to compare for a new variant. Prints how many lines agree.
+check() {
+  local name=$1 out=$A/$1
+  git cat-file -e "$REF:$here/runs/$name/metrics.jsonl" 2>/dev/null || {
+    echo "check $name: a new run, nothing to reproduce"
+    return 0
+  }
+  git show "$REF:$here/runs/$name/metrics.jsonl" > "$A/$name.reference-metrics.jsonl"
+  python3 - "$A/$name.reference-metrics.jsonl" "$out/metrics.jsonl" "$name" <<'PY'
+import json, sys
+ref_path, new_path, name = sys.argv[1:]
+fields = ["loss", "flow_loss", "gaze_loss", "grad_norm", "lr", "val_loss", "val_flow_loss"]
+def read(path):
+    rows = {}
+    for line in open(path):
+        try:
+            m = json.loads(line)
+        except ValueError:
+            continue  # a line being written
+        rows[m["step"]] = m
+    return rows
+ref, new = read(ref_path), read(new_path)
+steps = sorted(set(ref) & set(new))
+bad = [(s, f, ref[s].get(f), new[s].get(f)) for s in steps for f in fields if ref[s].get(f) != new[s].get(f)]
+if bad:
+    for s, f, a, b in bad[:10]:
+        print(f"check {name}: step {s} {f}: committed {a!r}, retrained {b!r}", file=sys.stderr)
+    print(f"check {name}: {len(bad)} values differ over {len(steps)} logged steps: stop and find out why"
+          " (README §4, amendment 6)", file=sys.stderr)
+    sys.exit(1)
+print(f"check {name}: {len(steps)} logged steps (up to step {steps[-1] if steps else 0}), every loss bit for bit")
+PY
+}
+
+# check_ema NAME: the retrained 30 000-step EMA equals the float32 file the run kept, if any.
+check_ema() {
+  local name=$1 kept=${KEPT_EMA[$1]:-}
+  [ -n "$kept" ] || return 0
+  git show "$kept" > "$A/$name.kept-ema.safetensors"
+  "$fovea" policy export "$A/$name/checkpoints/030000" --dtype f32 --out "$A/$name.retrained-ema.safetensors"
+  cmp "$A/$name.kept-ema.safetensors" "$A/$name.retrained-ema.safetensors" || {
+    echo "ablation.sh: $name's retrained EMA differs from the one it kept ($kept)" >&2
+    exit 1
+  }
+  echo "check $name: the 30 000-step EMA equals the kept float32 file, byte for byte"
+}
+
+# restore NAME: where this machine lacks the run but a session committed its checkpoint.
+restore() {
+  local out=$A/$1 saved=$here/runs/$1/resume
+  [ -f "$saved/run/run.json" ] && [ ! -f "$out/run.json" ] || return 0
+  (cd "$data" && sha256sum --quiet -c "$repo/$saved/dataset.sha256") || {
+    echo "ablation.sh: $data differs from the dataset $1 trained on ($saved/dataset.sha256)" >&2
+    exit 1
+  }
+  mkdir -p "$out/checkpoints"
+  cp -r "$saved/run/." "$out/"
+  for c in "$saved"/0*/; do cp -r "$c" "$out/checkpoints/"; done
+  basename "$(ls -d "$saved"/0*/ | tail -1)" > "$out/checkpoints/latest"
+  echo "restored $1 from $saved"
+}
+
+# save NAME: the newest checkpoint, the run folder and the dataset's checksums under
+# runs/NAME/resume/ (the run's published files stay as they are until it is trained).
+save() {
+  local out=$A/$1 dest=$here/runs/$1/resume latest ckpt step
+  latest=$(cat "$out/checkpoints/latest" 2>/dev/null) || { echo "save: $out has no checkpoint yet" >&2; exit 1; }
+  ckpt=$out/checkpoints/$latest
+  [ -f "$ckpt/checkpoint.json" ] || { echo "save: $ckpt is not a whole checkpoint" >&2; exit 1; }
+  step=$((10#$latest))
+  rm -rf "$dest.tmp"
+  mkdir -p "$dest.tmp/run"
+  cp -r "$ckpt" "$dest.tmp/$latest"
+  (cd "$data" && find . -type f | LC_ALL=C sort | xargs -d '\n' sha256sum) > "$dest.tmp/dataset.sha256"
+  tar -C "$out" --exclude=./checkpoints -cf - . | tar -C "$dest.tmp/run" -xf -
+  # The metrics up to the checkpoint only: a resumed run rewrites what comes after.
+  python3 - "$dest.tmp/run/metrics.jsonl" "$step" <<'PY'
+import json, os, sys
+path, step = sys.argv[1], int(sys.argv[2])
+kept = []
+for line in open(path):
+    try:
+        if json.loads(line)["step"] <= step:
+            kept.append(line if line.endswith("\n") else line + "\n")
+    except (ValueError, KeyError):
+        pass
+open(path + ".tmp", "w").write("".join(kept))
+os.replace(path + ".tmp", path)
+PY
+  rm -rf "$dest"
+  mv "$dest.tmp" "$dest"
+  echo "saved $1 at step $step: $dest ($(du -sh "$dest" | cut -f1)); commit it"
+}
+
+fovea=$(scripts/build-release.sh)
+case $mode in
+  save) save "$name"; exit 0 ;;
+  check) check "$name"; exit 0 ;;
+esac
+echo $$ > "$A/run.pid"
+
+# trained NAME: its 30 000 steps are done on this machine, or its training is committed (the
+# run folder holds the amendment's summary, which records training_time_s).
+trained() {
+  [ -d "$A/$1/checkpoints/030000" ] ||
+    python3 -c "import json,sys; sys.exit(0 if 'training_time_s' in json.load(open(sys.argv[1])) else 1)" \
+      "$here/runs/$1/summary.json" 2>/dev/null
+}
+
+for run in "${RUNS[@]}"; do
+  set -- $run
+  name=$1 variant=$2 out=$A/$1
+  trained "$name" && continue
+  [ -f "$data/meta/info.json" ] ||
+    "$fovea" collect scripted --episodes 200 --cameras zed_cam_left --out "$data"
+  check_dataset
+  restore "$name"
+  args=(train --dataset "$data" --variant "$variant" --preset cpu --batch-size 32 --steps 30000
+    --checkpoint-every 1000 --strip-length 8 --unet-batch-over-frames --validation-fraction 0.1
+    --validate-every 1000 --seed 0 --threads 2 --head final-adaln --time-scale 1000 --out "$out")
+  [ -f "$out/run.json" ] && args+=(--resume)
+  "$fovea" "${args[@]}" 2>&1 | tee -a "$A/$name.log"
+  check "$name"
+  check_ema "$name"
+  echo "trained $name: $out (commit its folder with the evaluations of the next step)"
+done
+echo "every run of amendment 6 is trained"
