@@ -5,11 +5,12 @@
 //! `MUJOCO_DYNAMIC_LINK_DIR` comes from `.cargo/config.toml` (`.deps/mujoco/lib`, a symlink into
 //! the per-user cache); it is resolved to its real path so the rpath survives a new checkout.
 //! `cargo:rustc-link-arg` only reaches the targets of the package that runs the script, which is
-//! why every crate that links MuJoCo names this file as its `build` script.
+//! why every crate that links MuJoCo names this file as its `build` script (fovea-eval through
+//! its own build.rs, which adds the source commit).
 
 use std::path::PathBuf;
 
-fn main() {
+pub fn main() {
     println!("cargo::rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
     println!("cargo::rerun-if-env-changed=LIBTORCH");
     // libtorch, for the crates that use tch (an unused rpath entry costs nothing elsewhere).

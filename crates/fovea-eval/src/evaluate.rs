@@ -16,7 +16,8 @@
 use crate::lerobot_info::lerobot_eval_info;
 use crate::media::{crop_history_strip, episode_video, frame_strip};
 use crate::metrics::{aggregate, Aggregate, EpisodeResult};
-use crate::rollout::{run_rollouts, Agent, ExpertAgent, PolicyAgent, RolloutConfig, RolloutError};
+use crate::provenance::{with_producer, Provenance};
+use crate::rollout::{run_rollouts, Agent, Batching, ExpertAgent, PolicyAgent, RolloutConfig, RolloutError};
 use crate::seeds::{seeds, Shard};
 use fovea_policy::train::{load_policy, TrainError, Weights};
 use fovea_sim::{Task, TaskVariant, VisualProfile};
@@ -77,6 +78,9 @@ pub struct EvalOptions {
     pub noise_scale: Option<f32>,
     /// EMA (default) or live weights.
     pub weights: Weights,
+    /// How the policy's chunk predictions are grouped into calls (default: one call per
+    /// rollout, so that a rollout does not depend on what runs beside it).
+    pub batching: Batching,
     /// Device for the policy.
     pub device: tch::Device,
 }
@@ -115,6 +119,7 @@ impl Default for EvalOptions {
             flow_steps: None,
             noise_scale: None,
             weights: Weights::Ema,
+            batching: Batching::default(),
             device: tch::Device::cuda_if_available(),
         }
     }
@@ -161,6 +166,22 @@ pub struct EvalInfo {
     /// parts cover it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub shard_of: Option<ShardPlan>,
+    /// How the policy's calls were batched (evaluations written before it was recorded:
+    /// `across-envs`; the expert's actions are each rollout's own: `per-rollout`).
+    #[serde(default = "Batching::before_it_was_recorded")]
+    pub batching: Batching,
+    /// The binaries (version, commit, device, threads) whose rollouts the folder holds, the
+    /// first one first; empty in folders written before it was recorded. Not part of what a
+    /// resumed evaluation must match: a resumption by another binary adds itself here.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub produced_by: Vec<Provenance>,
+}
+
+impl EvalInfo {
+    /// What a resumed evaluation or a shard must match: everything but the producers.
+    fn what_is_evaluated(&self) -> EvalInfo {
+        EvalInfo { produced_by: vec![], ..self.clone() }
+    }
 }
 
 fn is_cpu(v: &VisualProfile) -> bool {
@@ -254,10 +275,13 @@ pub fn evaluate_checkpoint(
         visual: options.rollout.visual,
         shard: options.shard.map(|s| s.to_string()),
         shard_of: options.shard_plan(),
+        batching: options.batching,
+        produced_by: vec![Provenance::current(Some(options.device))],
     };
     let mut agent = PolicyAgent::new(policy, options.rollout.envs, options.execute)?
         .with_ensemble(options.ensemble)?
-        .with_noise_scale(options.noise_scale.unwrap_or(1.0))?;
+        .with_noise_scale(options.noise_scale.unwrap_or(1.0))?
+        .with_batching(options.batching);
     run_eval(&mut agent, eval_info, out, options, fovea_px, on_episode)
 }
 
@@ -282,6 +306,8 @@ pub fn evaluate_expert(
         visual: options.rollout.visual,
         shard: options.shard.map(|s| s.to_string()),
         shard_of: options.shard_plan(),
+        batching: Batching::PerRollout,
+        produced_by: vec![Provenance::current(None)],
     };
     let mut agent = ExpertAgent::new(options.rollout.envs);
     run_eval(&mut agent, info, out, options, None, on_episode)
@@ -294,7 +320,7 @@ fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), EvalError> {
 
 fn run_eval(
     agent: &mut dyn Agent,
-    info: EvalInfo,
+    mut info: EvalInfo,
     out: &Path,
     options: &EvalOptions,
     fovea_px: Option<(i32, i32)>,
@@ -310,7 +336,7 @@ fn run_eval(
     if info_path.is_file() {
         let text = std::fs::read_to_string(&info_path).map_err(|e| file_err(&info_path, e))?;
         let existing: EvalInfo = serde_json::from_str(&text).map_err(|e| file_err(&info_path, e))?;
-        if existing != info {
+        if existing.what_is_evaluated() != info.what_is_evaluated() {
             return Err(EvalError::Config(format!(
                 "{} holds an evaluation of {} (step {}, {} weights); choose another --out or remove it",
                 out.display(),
@@ -319,6 +345,8 @@ fn run_eval(
                 existing.weights
             )));
         }
+        let me = std::mem::take(&mut info.produced_by);
+        info.produced_by = me.into_iter().fold(existing.produced_by, with_producer);
     }
     write_json(&info_path, &info)?;
     let episodes_path = out.join("episodes.jsonl");
@@ -457,9 +485,11 @@ pub fn merge_evaluations(out: &Path, parts: &[PathBuf]) -> Result<EvalSummary, E
             have.join(", ")
         )));
     }
-    let strip = |i: &EvalInfo| EvalInfo { shard: None, shard_of: None, ..i.clone() };
-    let merged_info = strip(&infos[0]);
-    if let Some((part, _)) = parts.iter().zip(&infos).find(|(_, i)| strip(i) != merged_info) {
+    let strip = |i: &EvalInfo| EvalInfo { shard: None, shard_of: None, ..i.what_is_evaluated() };
+    let mut merged_info = strip(&infos[0]);
+    merged_info.produced_by =
+        infos.iter().flat_map(|i| i.produced_by.iter().cloned()).fold(vec![], with_producer);
+    if let Some((part, _)) = parts.iter().zip(&infos).find(|(_, i)| strip(i) != strip(&infos[0])) {
         return Err(EvalError::Config(format!(
             "{} evaluates something else than {} (agent, weights or execution differ in eval.json)",
             part.display(),

@@ -1,10 +1,10 @@
 //! # fovea-eval
 //!
 //! Evaluation of policies on the simulated task (SPEC §6): rollouts in several environments
-//! side by side with batched policy inference ([`rollout`]), fixed published seed lists
+//! side by side, the policy called per rollout or batched across them ([`rollout`]), fixed published seed lists
 //! ([`seeds`]), success rates with Wilson intervals ([`metrics`]), resumable and shardable evaluation folders
 //! ([`evaluate`]) with LeRobot's `eval_info.json` ([`lerobot_info`]), a user's request resolved
-//! into evaluation jobs ([`request`]), rollout pictures ([`media`]), open-loop replay of
+//! into evaluation jobs ([`request`]), what produced an evaluation ([`provenance`]), rollout pictures ([`media`]), open-loop replay of
 //! demonstrations ([`replay`]), the paper's report ([`report`]) and the ablation grid from
 //! collection to report ([`ablation`]).
 #![warn(missing_docs)]
@@ -15,6 +15,7 @@ pub mod lerobot_info;
 pub mod media;
 pub mod metrics;
 pub mod paired;
+pub mod provenance;
 pub mod replay;
 pub mod report;
 pub mod request;

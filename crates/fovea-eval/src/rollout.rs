@@ -26,6 +26,59 @@ pub enum RolloutError {
     Other(String),
 }
 
+/// How a policy's chunk predictions are grouped into calls of the network.
+///
+/// A rollout is chaotic: contact dynamics amplify a last-bit difference in one action into
+/// another episode. libtorch's kernels (GEMM blocking, convolution algorithms) are chosen by
+/// the shapes they see, so with [`Batching::AcrossEnvs`] a rollout's numbers depend on how many
+/// environments needed a chunk at the same step — on `--envs`, the shard and which episodes
+/// already ended. [`Batching::PerRollout`] calls the network once per rollout (batch 1, the
+/// rollout's own frames only), so a rollout depends only on its weights, task variant and seed
+/// (docs/eval.md § Reproducibility).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Batching {
+    /// One call per rollout that needs a chunk: invariant to what runs beside it (default).
+    #[default]
+    PerRollout,
+    /// One call over every environment that needs a chunk at the step: fewer, larger calls;
+    /// what every evaluation written before the mode was recorded used.
+    AcrossEnvs,
+}
+
+impl Batching {
+    /// Every mode, for help texts.
+    pub const ALL: [Batching; 2] = [Batching::PerRollout, Batching::AcrossEnvs];
+
+    /// The name on the command line and in eval.json.
+    pub fn name(self) -> &'static str {
+        match self {
+            Batching::PerRollout => "per-rollout",
+            Batching::AcrossEnvs => "across-envs",
+        }
+    }
+
+    /// What evaluation folders written before the mode was recorded used.
+    pub fn before_it_was_recorded() -> Batching {
+        Batching::AcrossEnvs
+    }
+}
+
+impl std::fmt::Display for Batching {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Batching {
+    type Err = RolloutError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Batching::ALL.into_iter().find(|b| b.name() == s).ok_or_else(|| {
+            RolloutError::Other(format!("unknown batching '{s}': per-rollout (invariant) or across-envs"))
+        })
+    }
+}
+
 /// How rollouts run.
 #[derive(Clone, Debug)]
 pub struct RolloutConfig {
@@ -300,6 +353,7 @@ pub struct PolicyAgent {
     noise_scale: f32,
     /// Encode every history frame at every chunk (the uncached path; for comparisons).
     reencode: bool,
+    batching: Batching,
     slots: Vec<Option<PolicySlot>>,
 }
 
@@ -318,6 +372,7 @@ impl PolicyAgent {
             ensemble: None,
             noise_scale: 1.0,
             reencode: false,
+            batching: Batching::default(),
             slots: (0..envs).map(|_| None).collect(),
         })
     }
@@ -350,6 +405,12 @@ impl PolicyAgent {
         self
     }
 
+    /// How chunk predictions are grouped into calls of the network (default: per rollout).
+    pub fn with_batching(mut self, batching: Batching) -> Self {
+        self.batching = batching;
+        self
+    }
+
     /// The policy.
     pub fn policy(&self) -> &Policy {
         &self.policy
@@ -374,6 +435,109 @@ fn crop_image(t: &Tensor) -> Image {
     let (h, w) = (rgb.size()[1], rgb.size()[2]);
     let bytes: Vec<u8> = rgb.permute([1, 2, 0]).contiguous().view([-1]).try_into().expect("u8 crop");
     Image { width: w as u32, height: h as u32, rgb: bytes }
+}
+
+impl PolicyAgent {
+    /// Predicts a chunk for each of `need` (slots whose pending actions ran out or whose
+    /// `execute` steps are done) in one call of the network: encodes the history frames not
+    /// encoded yet, then samples the flow from each slot's own noise.
+    fn predict_chunks(&mut self, need: &[usize]) -> Result<(), RolloutError> {
+        let cfg = &self.policy.config;
+        let (h, w) = cfg.image_size;
+        let t = cfg.variant.history as i64;
+        let b = need.len() as i64;
+        let dev = self.policy.device();
+        let frames = cfg.variant.uses_images().then(|| {
+            // Encode, in one batch over the slots, the history frames not encoded yet
+            // (normally each slot's newest).
+            let missing: Vec<(usize, usize)> = need
+                .iter()
+                .flat_map(|&s| {
+                    let slot = self.slots[s].as_ref().expect("slot");
+                    let reencode = self.reencode;
+                    slot.encoded
+                        .iter()
+                        .enumerate()
+                        .filter(move |(_, e)| reencode || e.is_none())
+                        .map(move |(j, _)| (s, j))
+                })
+                .collect();
+            if !missing.is_empty() {
+                let mut bytes = Vec::with_capacity(missing.len() * (h * w * 3) as usize);
+                for &(s, j) in &missing {
+                    bytes.extend_from_slice(&self.slots[s].as_ref().expect("slot").images[j]);
+                }
+                let batch = Tensor::from_slice(&bytes).view([missing.len() as i64, h, w, 3]).to_device(dev);
+                let enc = self.policy.encode_frames(&batch);
+                for (row, &(s, j)) in missing.iter().enumerate() {
+                    let one = enc.select(&Tensor::from_slice(&[row as i64]));
+                    self.slots[s].as_mut().expect("slot").encoded[j] = Some(one);
+                }
+            }
+            let rows: Vec<&FrameEncoding> = need
+                .iter()
+                .flat_map(|&s| {
+                    self.slots[s].as_ref().expect("slot").encoded.iter().map(|e| e.as_ref().expect("encoded"))
+                })
+                .collect();
+            FrameEncoding::cat(&rows) // (B·T) rows in (B, T) order
+        });
+        let mut states = Vec::with_capacity((b * t) as usize * ACTION_DIM);
+        let per_chunk = (cfg.chunk * cfg.action_dim) as usize;
+        let mut noise = Vec::with_capacity(need.len() * per_chunk);
+        let e = cfg.env_state_dim;
+        let mut env_states = Vec::with_capacity((b * t * e) as usize);
+        for &s in need {
+            let slot = self.slots[s].as_mut().expect("slot");
+            slot.states.iter().for_each(|x| states.extend_from_slice(x));
+            if e > 0 {
+                slot.env_states.iter().for_each(|x| env_states.extend_from_slice(x));
+            }
+            let scale = self.noise_scale;
+            noise.extend(gaussian(&mut slot.rng, per_chunk).into_iter().map(|x| x * scale));
+        }
+        let states = Tensor::from_slice(&states).view([b, t, ACTION_DIM as i64]).to_device(dev);
+        let noise = Tensor::from_slice(&noise).view([b, cfg.chunk, cfg.action_dim]);
+        if env_states.len() != (b * t * e) as usize {
+            return Err(RolloutError::Other(format!(
+                "the policy sees {e} environment-state values but the task's environment state has {}",
+                env_states.len() / (b * t).max(1) as usize
+            )));
+        }
+        let env_states = Tensor::from_slice(&env_states).view([b, t, e]).to_device(dev);
+        let out =
+            self.policy.act_from_encoding(frames.as_ref(), &states, (e > 0).then_some(&env_states), &noise);
+        let actions = out.actions.to_device(tch::Device::Cpu).to_kind(Kind::Float);
+        for (k, &s) in need.iter().enumerate() {
+            let chunk: Vec<f32> = actions.get(k as i64).view([-1]).try_into().expect("f32 actions");
+            let slot = self.slots[s].as_mut().expect("slot");
+            let planned = slot.pending.front().and_then(|p| p.last()).copied();
+            slot.stats.count_chunk(planned.as_ref().map(|p| &p[..]), &chunk[..ACTION_DIM]);
+            for (j, a) in chunk.chunks_exact(ACTION_DIM).enumerate() {
+                if slot.pending.len() <= j {
+                    slot.pending.push_back(Vec::new());
+                }
+                slot.pending[j].push(a.try_into().expect("21 values"));
+            }
+            slot.since_query = 0;
+            let gaze = out.gaze.as_ref().map(|g| {
+                let v: Vec<f32> =
+                    g.get(k as i64).get(t - 1).to_device(tch::Device::Cpu).try_into().expect("gaze");
+                [v[0], v[1]]
+            });
+            let heatmap = out.heatmap.as_ref().map(|hm| {
+                let last = hm.get(k as i64).get(t - 1).to_device(tch::Device::Cpu);
+                let (r, c) = (last.size()[0] as usize, last.size()[1] as usize);
+                (r, c, Vec::<f32>::try_from(last.view([-1])).expect("heatmap"))
+            });
+            let crops = out
+                .crops
+                .as_ref()
+                .map_or(vec![], |c| (0..t).map(|j| crop_image(&c.get(k as i64).get(j))).collect());
+            slot.annotation = Annotation { gaze, heatmap, crops };
+        }
+        Ok(())
+    }
 }
 
 impl Agent for PolicyAgent {
@@ -401,9 +565,6 @@ impl Agent for PolicyAgent {
         slots: &[usize],
         _obs: &[&Observation],
     ) -> Result<Vec<[f32; ACTION_DIM]>, RolloutError> {
-        let cfg = &self.policy.config;
-        let (h, w) = cfg.image_size;
-        let t = cfg.variant.history as i64;
         let need: Vec<usize> = slots
             .iter()
             .copied()
@@ -412,108 +573,10 @@ impl Agent for PolicyAgent {
                 slot.since_query >= self.execute || slot.pending.is_empty()
             })
             .collect();
-        if !need.is_empty() {
-            let b = need.len() as i64;
-            let dev = self.policy.device();
-            let frames = cfg.variant.uses_images().then(|| {
-                // Encode, in one batch over the slots, the history frames not encoded yet
-                // (normally each slot's newest).
-                let missing: Vec<(usize, usize)> = need
-                    .iter()
-                    .flat_map(|&s| {
-                        let slot = self.slots[s].as_ref().expect("slot");
-                        let reencode = self.reencode;
-                        slot.encoded
-                            .iter()
-                            .enumerate()
-                            .filter(move |(_, e)| reencode || e.is_none())
-                            .map(move |(j, _)| (s, j))
-                    })
-                    .collect();
-                if !missing.is_empty() {
-                    let mut bytes = Vec::with_capacity(missing.len() * (h * w * 3) as usize);
-                    for &(s, j) in &missing {
-                        bytes.extend_from_slice(&self.slots[s].as_ref().expect("slot").images[j]);
-                    }
-                    let batch =
-                        Tensor::from_slice(&bytes).view([missing.len() as i64, h, w, 3]).to_device(dev);
-                    let enc = self.policy.encode_frames(&batch);
-                    for (row, &(s, j)) in missing.iter().enumerate() {
-                        let one = enc.select(&Tensor::from_slice(&[row as i64]));
-                        self.slots[s].as_mut().expect("slot").encoded[j] = Some(one);
-                    }
-                }
-                let rows: Vec<&FrameEncoding> = need
-                    .iter()
-                    .flat_map(|&s| {
-                        self.slots[s]
-                            .as_ref()
-                            .expect("slot")
-                            .encoded
-                            .iter()
-                            .map(|e| e.as_ref().expect("encoded"))
-                    })
-                    .collect();
-                FrameEncoding::cat(&rows) // (B·T) rows in (B, T) order
-            });
-            let mut states = Vec::with_capacity((b * t) as usize * ACTION_DIM);
-            let per_chunk = (cfg.chunk * cfg.action_dim) as usize;
-            let mut noise = Vec::with_capacity(need.len() * per_chunk);
-            let e = cfg.env_state_dim;
-            let mut env_states = Vec::with_capacity((b * t * e) as usize);
-            for &s in &need {
-                let slot = self.slots[s].as_mut().expect("slot");
-                slot.states.iter().for_each(|x| states.extend_from_slice(x));
-                if e > 0 {
-                    slot.env_states.iter().for_each(|x| env_states.extend_from_slice(x));
-                }
-                let scale = self.noise_scale;
-                noise.extend(gaussian(&mut slot.rng, per_chunk).into_iter().map(|x| x * scale));
-            }
-            let states = Tensor::from_slice(&states).view([b, t, ACTION_DIM as i64]).to_device(dev);
-            let noise = Tensor::from_slice(&noise).view([b, cfg.chunk, cfg.action_dim]);
-            if env_states.len() != (b * t * e) as usize {
-                return Err(RolloutError::Other(format!(
-                    "the policy sees {e} environment-state values but the task's environment state has {}",
-                    env_states.len() / (b * t).max(1) as usize
-                )));
-            }
-            let env_states = Tensor::from_slice(&env_states).view([b, t, e]).to_device(dev);
-            let out = self.policy.act_from_encoding(
-                frames.as_ref(),
-                &states,
-                (e > 0).then_some(&env_states),
-                &noise,
-            );
-            let actions = out.actions.to_device(tch::Device::Cpu).to_kind(Kind::Float);
-            for (k, &s) in need.iter().enumerate() {
-                let chunk: Vec<f32> = actions.get(k as i64).view([-1]).try_into().expect("f32 actions");
-                let slot = self.slots[s].as_mut().expect("slot");
-                let planned = slot.pending.front().and_then(|p| p.last()).copied();
-                slot.stats.count_chunk(planned.as_ref().map(|p| &p[..]), &chunk[..ACTION_DIM]);
-                for (j, a) in chunk.chunks_exact(ACTION_DIM).enumerate() {
-                    if slot.pending.len() <= j {
-                        slot.pending.push_back(Vec::new());
-                    }
-                    slot.pending[j].push(a.try_into().expect("21 values"));
-                }
-                slot.since_query = 0;
-                let gaze = out.gaze.as_ref().map(|g| {
-                    let v: Vec<f32> =
-                        g.get(k as i64).get(t - 1).to_device(tch::Device::Cpu).try_into().expect("gaze");
-                    [v[0], v[1]]
-                });
-                let heatmap = out.heatmap.as_ref().map(|hm| {
-                    let last = hm.get(k as i64).get(t - 1).to_device(tch::Device::Cpu);
-                    let (r, c) = (last.size()[0] as usize, last.size()[1] as usize);
-                    (r, c, Vec::<f32>::try_from(last.view([-1])).expect("heatmap"))
-                });
-                let crops = out
-                    .crops
-                    .as_ref()
-                    .map_or(vec![], |c| (0..t).map(|j| crop_image(&c.get(k as i64).get(j))).collect());
-                slot.annotation = Annotation { gaze, heatmap, crops };
-            }
+        match self.batching {
+            Batching::PerRollout => need.iter().try_for_each(|&s| self.predict_chunks(&[s]))?,
+            Batching::AcrossEnvs if need.is_empty() => {}
+            Batching::AcrossEnvs => self.predict_chunks(&need)?,
         }
         let ensemble = self.ensemble;
         Ok(slots

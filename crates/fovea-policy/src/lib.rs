@@ -29,10 +29,12 @@
 pub mod config;
 pub mod dit;
 pub mod error;
+pub mod invariance;
 pub mod memory;
 pub mod model;
 pub mod ops;
 pub mod optim;
+pub mod pause;
 pub mod request;
 pub mod resnet;
 pub mod train;

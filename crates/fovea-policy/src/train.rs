@@ -143,6 +143,10 @@ pub struct CheckpointInfo {
     pub train: TrainConfig,
     /// Training time up to this checkpoint, over all resumptions, seconds.
     pub elapsed_s: f64,
+    /// Of `elapsed_s`, the time the process stood stopped by `SIGTSTP` ([`crate::pause`];
+    /// 0 in checkpoints written before it was counted).
+    #[serde(default)]
+    pub paused_s: f64,
     /// Peak memory so far (see [`Summary::peak_memory_bytes`]).
     pub peak_memory_bytes: u64,
 }
@@ -181,7 +185,16 @@ pub struct Summary {
     pub steps: u64,
     /// Training wall time over all resumptions, seconds.
     pub wall_time_s: f64,
-    /// Mean steps per second.
+    /// Of it, the time the process stood stopped by `SIGTSTP` (Ctrl-Z, `kill -TSTP`:
+    /// docs/results/cpu-protocol/hold.sh), over all resumptions ([`crate::pause`]). Absent in
+    /// older summaries, whose stops (by `SIGSTOP`) were not counted: 0.
+    #[serde(default)]
+    pub paused_s: f64,
+    /// `wall_time_s − paused_s`: the training time without the pauses (Table 1's figure).
+    #[serde(default)]
+    pub training_time_s: f64,
+    /// Mean steps per second of training time (`training_time_s`; of wall time in summaries
+    /// written before pauses were counted).
     pub steps_per_s: f64,
     /// Peak memory: the CUDA process's device memory (nvidia-smi) on a GPU, else the peak
     /// resident set of the process (frame cache included).
@@ -507,6 +520,7 @@ pub fn train(
     let mut ema = Ema::new(&policy.vs, train_cfg.ema_decay);
     let mut step = 0;
     let mut elapsed_before = 0.0;
+    let mut paused_before = 0.0;
     let mut peak_before = 0;
     if let Some(dir) = &resume_from {
         let info: CheckpointInfo = read_json(&dir.join("checkpoint.json"))?;
@@ -516,6 +530,7 @@ pub fn train(
         ema.load(&dir.join("ema.safetensors"))?;
         step = info.step;
         elapsed_before = info.elapsed_s;
+        paused_before = info.paused_s;
         peak_before = info.peak_memory_bytes;
         truncate_metrics(&run_dir.join("metrics.jsonl"), step)?;
     } else {
@@ -534,7 +549,8 @@ pub fn train(
     )?;
     if step >= train_cfg.steps {
         on_event(Event::Start { step, total: train_cfg.steps, parameters });
-        return summary_of(run_dir, &policy, step, elapsed_before, peak_before, baseline_rss);
+        let time = RunTime { wall_s: elapsed_before, paused_s: paused_before };
+        return summary_of(run_dir, &policy, step, time, peak_before, baseline_rss);
     }
 
     let spec = window_spec(&policy_cfg);
@@ -552,7 +568,15 @@ pub fn train(
         .open(run_dir.join("metrics.jsonl"))
         .map_err(|e| file_err(&run_dir.join("metrics.jsonl"), e))?;
     let (ch, cw) = policy_cfg.train_crop;
+    // Stops by SIGTSTP (a build paused beside the run) are counted and left out of the
+    // training time.
+    crate::pause::count_stops();
+    let stopped_at_start = crate::pause::stopped_s();
     let start = Instant::now();
+    let run_time = || RunTime {
+        wall_s: elapsed_before + start.elapsed().as_secs_f64(),
+        paused_s: paused_before + crate::pause::stopped_s() - stopped_at_start,
+    };
     let mut window_start = (Instant::now(), step);
     let stop_at = options.stop_after.map_or(train_cfg.steps, |n| (step + n).min(train_cfg.steps));
     let mut peak = peak_before;
@@ -588,7 +612,8 @@ pub fn train(
             );
         }
 
-        let elapsed_s = elapsed_before + start.elapsed().as_secs_f64();
+        let time = run_time();
+        let elapsed_s = time.wall_s;
         let window_s = window_start.0.elapsed().as_secs_f64();
         let mut m = StepMetrics {
             step,
@@ -622,13 +647,21 @@ pub fn train(
         on_event(Event::Step(&m));
         if step.is_multiple_of(train_cfg.checkpoint_every.max(1)) || step == stop_at {
             peak = peak.max(memory::peak_bytes(device));
-            let dir = save_checkpoint(run_dir, step, &policy, &opt, &ema, &train_cfg, elapsed_s, peak)?;
-            summary_of(run_dir, &policy, step, elapsed_s, peak, baseline_rss)?;
+            let dir = save_checkpoint(run_dir, step, &policy, &opt, &ema, &train_cfg, time, peak)?;
+            summary_of(run_dir, &policy, step, time, peak, baseline_rss)?;
             on_event(Event::Checkpoint(&dir));
         }
     }
-    let elapsed = elapsed_before + start.elapsed().as_secs_f64();
-    summary_of(run_dir, &policy, step, elapsed, peak, baseline_rss)
+    summary_of(run_dir, &policy, step, run_time(), peak, baseline_rss)
+}
+
+/// A run's time so far, over all resumptions.
+#[derive(Clone, Copy, Debug)]
+struct RunTime {
+    /// Wall time, seconds.
+    wall_s: f64,
+    /// Of it, stopped by `SIGTSTP`, seconds.
+    paused_s: f64,
 }
 
 /// The anchors of one step's batch: `batch_size / strip_length` sampled anchors, each
@@ -734,15 +767,17 @@ fn summary_of(
     run_dir: &Path,
     policy: &Policy,
     steps: u64,
-    wall_time_s: f64,
+    time: RunTime,
     peak: u64,
     baseline_rss: u64,
 ) -> Result<Summary, TrainError> {
     let device = policy.device();
     let s = Summary {
         steps,
-        wall_time_s,
-        steps_per_s: steps as f64 / wall_time_s.max(1e-9),
+        wall_time_s: time.wall_s,
+        paused_s: time.paused_s,
+        training_time_s: time.wall_s - time.paused_s,
+        steps_per_s: steps as f64 / (time.wall_s - time.paused_s).max(1e-9),
         peak_memory_bytes: peak.max(memory::peak_bytes(device)),
         memory_kind: if device.is_cuda() { "cuda-process".into() } else { "cpu-rss".into() },
         baseline_rss_bytes: baseline_rss,
@@ -776,7 +811,7 @@ fn save_checkpoint(
     opt: &AdamW,
     ema: &Ema,
     train_cfg: &TrainConfig,
-    elapsed_s: f64,
+    time: RunTime,
     peak: u64,
 ) -> Result<PathBuf, TrainError> {
     let dir = run_dir.join("checkpoints");
@@ -793,7 +828,8 @@ fn save_checkpoint(
         step,
         policy: policy.config.clone(),
         train: train_cfg.clone(),
-        elapsed_s,
+        elapsed_s: time.wall_s,
+        paused_s: time.paused_s,
         peak_memory_bytes: peak,
     };
     write_json(&tmp.join("checkpoint.json"), &info)?;

@@ -65,6 +65,9 @@ fn main() -> ExitCode {
     fovea_policy::memory::keep_freed_memory(
         std::env::var(fovea_policy::memory::KEEP_FREED_MEMORY_VAR).ok().as_deref(),
     );
+    // SIGTSTP (hold.sh, Ctrl-Z) stops the process even where its process group is orphaned (a
+    // nohup'ed run), and a training leaves the time stopped out of its training time.
+    fovea_policy::pause::count_stops();
     let result = match cli.command {
         Command::Sim(c) => cmd::sim::run(c),
         Command::Collect(c) => cmd::collect::run(c),

@@ -4,7 +4,8 @@
 # rerun the same command after an interruption.
 #   docs/results/cpu-protocol/ablation.sh [WORK]          train the next run (WORK: work/)
 #   docs/results/cpu-protocol/ablation.sh save NAME [WORK] before a session ends: commit
-#       runs/NAME/resume/ (the newest checkpoint, the run folder, the dataset's checksums)
+#       runs/NAME/resume/ (the newest checkpoint, the run folder, the dataset's checksums, and
+#       the EMA of the curve checkpoints reached: resume/curve/STEP, restored to NAME/curve/)
 #   docs/results/cpu-protocol/ablation.sh check NAME [WORK] the reproducibility check alone
 # Runs live in WORK/ablation/NAME (log WORK/ablation/NAME.log; the script's PID in
 # WORK/ablation/run.pid for hold.sh). The earlier runs' committed files are read from git
@@ -25,6 +26,8 @@ declare -A KEPT_EMA=(
 # The runs in the amendment's order: NAME VARIANT.
 RUNS=("crop8obs crop+8obs" "8obs 8obs" "downscaled8obs downscaled+8obs" "downscaled1obs downscaled+1obs"
   "1obs 1obs" "crop1obs crop+1obs")
+# The checkpoints of the learning curves besides the last (amendment 6).
+CURVE_CHECKPOINTS=(005000 010000 020000)
 # The allocator of the earlier runs (their peak RSS is comparable only so).
 export FOVEA_KEEP_FREED_MEMORY=0
 
@@ -105,6 +108,7 @@ restore() {
   mkdir -p "$out/checkpoints"
   cp -r "$saved/run/." "$out/"
   for c in "$saved"/0*/; do cp -r "$c" "$out/checkpoints/"; done
+  [ -d "$saved/curve" ] && cp -r "$saved/curve" "$out/curve"
   basename "$(ls -d "$saved"/0*/ | tail -1)" > "$out/checkpoints/latest"
   echo "restored $1 from $saved"
 }
@@ -122,6 +126,18 @@ save() {
   cp -r "$ckpt" "$dest.tmp/$latest"
   (cd "$data" && find . -type f | LC_ALL=C sort | xargs -d '\n' sha256sum) > "$dest.tmp/dataset.sha256"
   tar -C "$out" --exclude=./checkpoints -cf - . | tar -C "$dest.tmp/run" -xf -
+  # The EMA of the learning curve's checkpoints so far (checkpoint.json + ema.safetensors, all
+  # an evaluation reads), from this machine or from an earlier save, so that a later machine
+  # evaluates them.
+  for c in "${CURVE_CHECKPOINTS[@]}"; do
+    mkdir -p "$dest.tmp/curve"
+    if [ -f "$out/checkpoints/$c/ema.safetensors" ]; then
+      mkdir -p "$dest.tmp/curve/$c"
+      cp "$out/checkpoints/$c/checkpoint.json" "$out/checkpoints/$c/ema.safetensors" "$dest.tmp/curve/$c/"
+    elif [ -d "$dest/curve/$c" ]; then
+      cp -r "$dest/curve/$c" "$dest.tmp/curve/"
+    fi
+  done
   # The metrics up to the checkpoint only: a resumed run rewrites what comes after.
   python3 - "$dest.tmp/run/metrics.jsonl" "$step" <<'PY'
 import json, os, sys

@@ -61,6 +61,17 @@ pub fn run(a: &CompareArgs) -> Result<Vec<PairedComparison>> {
         info_b.policy_variant,
         info_b.step
     );
+    // A paired test of two agents wants their rollouts from one binary (docs/eval.md §
+    // Reproducibility): say so when they are not.
+    if let Some(why) = fovea_eval::provenance::producers_differ(&info_a.produced_by, &info_b.produced_by) {
+        println!("note: the two evaluations may not come from one binary: {why}");
+    }
+    if info_a.batching != info_b.batching {
+        println!(
+            "note: A's policy calls were batched {} and B's {}: their rollouts follow different numerics",
+            info_a.batching, info_b.batching
+        );
+    }
     println!("| task variant | pairs | success A | success B | only A / only B | McNemar p | stage ≥ {stage} A | B | McNemar p | mean stage A | B | Wilcoxon p |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &rows {

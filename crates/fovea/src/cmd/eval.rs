@@ -46,9 +46,16 @@ pub struct EvalArgs {
     /// Default output folder RUN/eval/STEP-shard-K-of-N.
     #[arg(long)]
     pub shard: Option<String>,
-    /// Environments side by side (policy inference is batched across them).
+    /// Environments side by side.
     #[arg(long, default_value_t = 10)]
     pub envs: usize,
+    /// How the policy's chunk predictions are grouped into calls: per-rollout (one call per
+    /// rollout: its outcome depends only on the weights, task variant and seed, whatever --envs,
+    /// --shard or a resumption) or across-envs (one call over every environment that needs a
+    /// chunk: the mode of evaluations written before this flag; faster on a GPU, but a
+    /// rollout then depends on its neighbours). docs/eval.md § Reproducibility.
+    #[arg(long, default_value = "per-rollout")]
+    pub batching: fovea_eval::rollout::Batching,
     /// Output folder (default RUN/eval/STEP; required with --expert).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -140,6 +147,7 @@ impl EvalArgs {
             ensemble: self.temporal_ensemble,
             flow_steps: self.flow_steps,
             noise_scale: self.noise_scale,
+            batching: self.batching,
             device: fovea_policy::parse_device(&self.device)?,
             ..Default::default()
         };

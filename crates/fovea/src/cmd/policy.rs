@@ -31,6 +31,28 @@ pub enum PolicyCommand {
     /// One checkpoint's weights as a single safetensors file with its configuration in the
     /// metadata, for publishing: `fovea eval --checkpoint FILE` runs it.
     Export(ExportArgs),
+    /// Whether a sample's numbers depend on the batch it is computed in, stage by stage of
+    /// inference (gaze UNet, crop, encoder, transformer): samples alone against the same
+    /// samples in larger batches, and alone at two torch thread counts. What `fovea eval
+    /// --batching per-rollout` rests on (docs/eval.md § Reproducibility).
+    Invariance(InvarianceArgs),
+}
+
+/// Arguments of `fovea policy invariance`.
+#[derive(Args)]
+pub struct InvarianceArgs {
+    /// A checkpoint folder, a run folder (its latest checkpoint) or a weights file.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Batch sizes (observation histories) to compare with batch 1, comma-separated.
+    #[arg(long, default_value = "2,3,10")]
+    batches: String,
+    /// Two torch thread counts to compare samples computed alone at, `A,B`.
+    #[arg(long, default_value = "1,2")]
+    threads: String,
+    /// Seed of the probe inputs.
+    #[arg(long, default_value_t = 0)]
+    seed: i64,
 }
 
 /// Arguments of `fovea policy export`.
@@ -150,7 +172,49 @@ pub fn run(c: PolicyCommand) -> Result<()> {
         }
         PolicyCommand::Bench(a) => bench(&a),
         PolicyCommand::Export(a) => export(&a),
+        PolicyCommand::Invariance(a) => invariance(&a),
     }
+}
+
+fn invariance(a: &InvarianceArgs) -> Result<()> {
+    use fovea_policy::invariance::{batch_deviations, probe_inputs, thread_deviations, StageDeviation};
+    let list = |s: &str| -> Result<Vec<i64>> {
+        s.split(',')
+            .map(|x| x.trim().parse::<i64>().map_err(|_| anyhow::anyhow!("'{x}' is not a whole number")))
+            .collect()
+    };
+    let batches = list(&a.batches)?;
+    let threads = list(&a.threads)?;
+    if batches.iter().any(|&b| b < 1) || threads.len() != 2 || threads.iter().any(|&n| n < 1) {
+        bail!("--batches takes sizes ≥ 1 (e.g. 2,3,10), --threads two counts ≥ 1 (e.g. 1,2)");
+    }
+    let (policy, _) = fovea_policy::train::load_policy(&a.checkpoint, Weights::Ema, Device::Cpu)?;
+    if !policy.config.variant.uses_images() {
+        bail!("{} sees no images: the measurement covers the image variants", policy.config.variant);
+    }
+    let windows = batches.iter().copied().max().unwrap_or(1).max(2);
+    let (frames, states, noise) = probe_inputs(&policy, windows, a.seed);
+    let row = |what: String, d: &StageDeviation| {
+        println!("| {what} | {} | {:.3e} | {} of {} |", d.stage, d.max_abs, d.differing, d.values)
+    };
+    println!(
+        "{} ({} preset), torch threads {}; probe seed {}",
+        policy.config.variant,
+        policy.config.preset,
+        tch::get_num_threads(),
+        a.seed
+    );
+    println!("| compared | stage | max abs difference | values differing |");
+    println!("|---|---|---|---|");
+    for d in batch_deviations(&policy, &frames, &states, &noise, &batches) {
+        let unit = if d.stage == "actions" { "histories" } else { "frames" };
+        row(format!("alone vs {} {unit} together", d.batch), &d);
+    }
+    let (t0, t1) = (threads[0] as i32, threads[1] as i32);
+    for d in thread_deviations(&policy, &frames, &states, &noise, windows, (t0, t1)) {
+        row(format!("alone, {t0} vs {t1} threads"), &d);
+    }
+    Ok(())
 }
 
 fn export(a: &ExportArgs) -> Result<()> {
