@@ -123,40 +123,82 @@ pub fn compare(a: &[EpisodeResult], b: &[EpisodeResult], stage: u8) -> Vec<Paire
     variant_order(a)
         .into_iter()
         .map(|variant| {
-            let pairs: Vec<(&EpisodeResult, &EpisodeResult)> = a
-                .iter()
-                .filter(|r| r.variant == variant)
-                .filter_map(|ra| {
-                    b.iter().find(|rb| rb.variant == variant && rb.seed == ra.seed).map(|rb| (ra, rb))
-                })
-                .collect();
-            let count = |f: &dyn Fn(&EpisodeResult, &EpisodeResult) -> bool| {
-                pairs.iter().filter(|(x, y)| f(x, y)).count() as u64
-            };
-            let discordant = (count(&|x, y| x.success && !y.success), count(&|x, y| !x.success && y.success));
-            let reached = |r: &EpisodeResult| r.max_reward >= stage;
-            let stage_discordant =
-                (count(&|x, y| reached(x) && !reached(y)), count(&|x, y| !reached(x) && reached(y)));
-            let n = pairs.len().max(1) as f64;
-            let diffs: Vec<f64> =
-                pairs.iter().map(|(x, y)| x.max_reward as f64 - y.max_reward as f64).collect();
-            PairedComparison {
-                variant: variant.to_string(),
-                pairs: pairs.len(),
-                successes: (count(&|x, _| x.success), count(&|_, y| y.success)),
-                discordant,
-                mcnemar_p: mcnemar_exact(discordant.0, discordant.1),
-                stage,
-                reached_stage: (count(&|x, _| reached(x)), count(&|_, y| reached(y))),
-                reached_stage_mcnemar_p: mcnemar_exact(stage_discordant.0, stage_discordant.1),
-                mean_stage: (
-                    pairs.iter().map(|(x, _)| x.max_reward as f64).sum::<f64>() / n,
-                    pairs.iter().map(|(_, y)| y.max_reward as f64).sum::<f64>() / n,
-                ),
-                stage_wilcoxon: wilcoxon_signed_rank(&diffs),
-            }
+            let pairs = pairs_of(a, b, |v| v == variant);
+            statistics(variant.to_string(), &pairs, stage)
         })
         .collect()
+}
+
+/// One comparison over the pairs of every task variant of `variants` together, named
+/// `pooled (V1 + V2 + …)`: an endpoint that pools several task variants (the CPU protocol's
+/// endpoint C), each pair still one (task variant, seed).
+pub fn compare_pooled(
+    a: &[EpisodeResult],
+    b: &[EpisodeResult],
+    variants: &[&str],
+    stage: u8,
+) -> PairedComparison {
+    let pairs = pairs_of(a, b, |v| variants.contains(&v));
+    statistics(format!("pooled ({})", variants.join(" + ")), &pairs, stage)
+}
+
+/// The (A, B) episode pairs of the same (variant, seed), for the variants `keep` accepts, in
+/// `a`'s order.
+fn pairs_of<'r>(
+    a: &'r [EpisodeResult],
+    b: &'r [EpisodeResult],
+    keep: impl Fn(&str) -> bool,
+) -> Vec<(&'r EpisodeResult, &'r EpisodeResult)> {
+    a.iter()
+        .filter(|ra| keep(&ra.variant))
+        .filter_map(|ra| {
+            b.iter().find(|rb| rb.variant == ra.variant && rb.seed == ra.seed).map(|rb| (ra, rb))
+        })
+        .collect()
+}
+
+fn statistics(variant: String, pairs: &[(&EpisodeResult, &EpisodeResult)], stage: u8) -> PairedComparison {
+    let count = |f: &dyn Fn(&EpisodeResult, &EpisodeResult) -> bool| {
+        pairs.iter().filter(|(x, y)| f(x, y)).count() as u64
+    };
+    let discordant = (count(&|x, y| x.success && !y.success), count(&|x, y| !x.success && y.success));
+    let reached = |r: &EpisodeResult| r.max_reward >= stage;
+    let stage_discordant =
+        (count(&|x, y| reached(x) && !reached(y)), count(&|x, y| !reached(x) && reached(y)));
+    let n = pairs.len().max(1) as f64;
+    let diffs: Vec<f64> = pairs.iter().map(|(x, y)| x.max_reward as f64 - y.max_reward as f64).collect();
+    PairedComparison {
+        variant,
+        pairs: pairs.len(),
+        successes: (count(&|x, _| x.success), count(&|_, y| y.success)),
+        discordant,
+        mcnemar_p: mcnemar_exact(discordant.0, discordant.1),
+        stage,
+        reached_stage: (count(&|x, _| reached(x)), count(&|_, y| reached(y))),
+        reached_stage_mcnemar_p: mcnemar_exact(stage_discordant.0, stage_discordant.1),
+        mean_stage: (
+            pairs.iter().map(|(x, _)| x.max_reward as f64).sum::<f64>() / n,
+            pairs.iter().map(|(_, y)| y.max_reward as f64).sum::<f64>() / n,
+        ),
+        stage_wilcoxon: wilcoxon_signed_rank(&diffs),
+    }
+}
+
+/// Holm's step-down adjustment of a family of p-values, in the order given: sorted ascending,
+/// the i-th smallest (from 0) becomes max over j ≤ i of min(1, (m − j)·p₍ⱼ₎). An endpoint is
+/// significant at family-wise level α when its adjusted p is below α — the same as comparing
+/// the smallest p with α/m, the next with α/(m − 1), …, stopping at the first that fails.
+pub fn holm_adjusted(p: &[f64]) -> Vec<f64> {
+    let m = p.len();
+    let mut order: Vec<usize> = (0..m).collect();
+    order.sort_by(|&i, &j| p[i].total_cmp(&p[j]));
+    let mut adjusted = vec![0.0; m];
+    let mut running = 0.0f64;
+    for (rank, &i) in order.iter().enumerate() {
+        running = running.max(((m - rank) as f64 * p[i]).min(1.0));
+        adjusted[i] = running;
+    }
+    adjusted
 }
 
 #[cfg(test)]
@@ -201,6 +243,20 @@ mod tests {
     }
 
     #[test]
+    fn holm_by_hand() {
+        // Sorted 0.01, 0.03, 0.04 → 3·0.01 = 0.03, max(0.03, 2·0.03) = 0.06, max(0.06, 0.04).
+        let adj = holm_adjusted(&[0.01, 0.04, 0.03]);
+        let want = [0.03, 0.06, 0.06];
+        assert!(adj.iter().zip(want).all(|(a, w)| (a - w).abs() < 1e-12), "{adj:?}");
+        // At α = 0.05 only the first is significant: 0.01 < 0.05/3, then 0.03 ≥ 0.05/2 stops.
+        assert_eq!(adj.iter().map(|&a| a < 0.05).collect::<Vec<_>>(), [true, false, false]);
+        // Capped at 1; a single p is its own; an empty family stays empty.
+        assert_eq!(holm_adjusted(&[0.5, 0.9]), [1.0, 1.0]);
+        assert_eq!(holm_adjusted(&[0.2]), [0.2]);
+        assert!(holm_adjusted(&[]).is_empty());
+    }
+
+    #[test]
     fn comparison_pairs_by_seed() {
         let r = |variant: &str, seed, success, max_reward| EpisodeResult {
             variant: variant.into(),
@@ -226,5 +282,16 @@ mod tests {
         assert_eq!(c.reached_stage, (3, 1));
         assert!((c.mean_stage.0 - 14.0 / 3.0).abs() < 1e-12 && (c.mean_stage.1 - 3.0).abs() < 1e-12);
         assert_eq!(c.stage_wilcoxon.n, 2);
+        // Pooled over two task variants: the same seed in another variant is another pair.
+        let mut a2 = a.clone();
+        a2.push(r("adverse", 1, false, 2));
+        a2.push(r("adverse", 4, true, 5));
+        let mut b2 = b.clone();
+        b2.push(r("adverse", 1, true, 5));
+        b2.push(r("lighting", 4, false, 0));
+        let p = compare_pooled(&a2, &b2, &["distractors", "adverse"], 4);
+        assert_eq!(p.variant, "pooled (distractors + adverse)");
+        assert_eq!((p.pairs, p.successes, p.discordant), (4, (2, 2), (1, 1)), "adverse 4 is unpaired");
+        assert_eq!(p.mcnemar_p, mcnemar_exact(1, 1));
     }
 }

@@ -1,5 +1,5 @@
 //! What produced an evaluation: the binary (fovea's version and the source commit it was built
-//! from), the device and torch's thread count. Recorded in eval.json (`produced_by`), so that
+//! from), the device, the CPU model and torch's thread count. Recorded in eval.json (`produced_by`), so that
 //! two evaluations that should agree can be checked to (docs/eval.md § Reproducibility).
 
 use serde::{Deserialize, Serialize};
@@ -17,6 +17,10 @@ pub struct Provenance {
     pub device: String,
     /// torch's intra-op threads (`--threads`).
     pub torch_threads: i32,
+    /// The CPU's model ([`fovea_policy::machine::cpu_model`]): libtorch's CPU kernels, so a
+    /// rollout's last bits, depend on it.
+    #[serde(default)]
+    pub cpu: String,
 }
 
 impl Provenance {
@@ -28,6 +32,7 @@ impl Provenance {
             commit: env!("FOVEA_SOURCE_COMMIT").to_string(),
             device: device.map_or_else(|| "-".to_string(), device_name),
             torch_threads: tch::get_num_threads(),
+            cpu: fovea_policy::machine::cpu_model(),
         }
     }
 
@@ -56,9 +61,10 @@ pub fn with_producer(mut producers: Vec<Provenance>, p: Provenance) -> Vec<Prove
 }
 
 /// Why two evaluations' numbers may differ although they evaluate the same thing the same way:
-/// `None` when both were produced by one and the same clean commit on one kind of device.
+/// `None` when both were produced by one and the same clean commit on one kind of device and
+/// CPU model.
 pub fn producers_differ(a: &[Provenance], b: &[Provenance]) -> Option<String> {
-    let key = |p: &Provenance| (p.commit.clone(), p.device.clone());
+    let key = |p: &Provenance| (p.commit.clone(), format!("{} ({})", p.device, p.cpu));
     let mut keys: Vec<(String, String)> = a.iter().chain(b).map(key).collect();
     keys.sort();
     keys.dedup();
@@ -90,6 +96,7 @@ mod tests {
             commit: commit.into(),
             device: device.into(),
             torch_threads: 2,
+            cpu: "AMD EPYC".into(),
         }
     }
 
@@ -97,8 +104,11 @@ mod tests {
     fn one_clean_commit_on_one_device_agrees_and_anything_else_is_named() {
         assert_eq!(producers_differ(&[p("abc", "cpu")], &[p("abc", "cpu")]), None);
         let two = producers_differ(&[p("abc", "cpu")], &[p("def", "cpu")]).expect("two commits");
-        assert!(two.contains("abc on cpu") && two.contains("def on cpu"), "{two}");
+        assert!(two.contains("abc on cpu (AMD EPYC)") && two.contains("def on cpu (AMD EPYC)"), "{two}");
         assert!(producers_differ(&[p("abc", "cpu")], &[p("abc", "cuda:0")]).is_some());
+        let other_cpu = Provenance { cpu: "Intel Xeon".into(), ..p("abc", "cpu") };
+        let cpus = producers_differ(&[p("abc", "cpu")], &[other_cpu]).expect("two CPU models");
+        assert!(cpus.contains("cpu (Intel Xeon)"), "{cpus}");
         assert!(producers_differ(&[p("abc-dirty", "cpu")], &[p("abc-dirty", "cpu")])
             .expect("dirty")
             .contains("not a clean commit"));
@@ -117,6 +127,6 @@ mod tests {
     fn this_binary_names_its_commit() {
         let me = Provenance::current(Some(tch::Device::Cpu));
         assert_eq!(me.device, "cpu");
-        assert!(!me.commit.is_empty() && me.torch_threads >= 1, "{me:?}");
+        assert!(!me.commit.is_empty() && me.torch_threads >= 1 && !me.cpu.is_empty(), "{me:?}");
     }
 }

@@ -17,6 +17,8 @@
 //! - [`request`]: one training request (variant, preset, overrides) resolved and run: what
 //!   `fovea train` and the ablation grid share.
 //! - [`memory`]: peak memory figures, and glibc kept from unmapping freed activations.
+//! - [`machine`]: the CPU model a computation ran on (its kernels, so its last bits, depend on
+//!   it).
 //! - [`weights_file`]: a trained policy in one safetensors file (float16 or float32), for
 //!   publishing; `fovea eval --checkpoint FILE` runs it.
 //!
@@ -30,6 +32,7 @@ pub mod config;
 pub mod dit;
 pub mod error;
 pub mod invariance;
+pub mod machine;
 pub mod memory;
 pub mod model;
 pub mod ops;

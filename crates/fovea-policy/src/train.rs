@@ -4,7 +4,7 @@
 //! RUN/
 //!   run.json                      policy + trainer configuration, dataset, parameter count
 //!   metrics.jsonl                 one line per `log_every` steps
-//!   summary.json                  steps, wall time, peak memory, device (rewritten at each checkpoint)
+//!   summary.json                  steps, wall time, peak memory, device, CPU models (rewritten at each checkpoint)
 //!   checkpoints/002000/           model.safetensors (live weights + normalisation buffers),
 //!                                 ema.safetensors (same names), optimizer.safetensors,
 //!                                 checkpoint.json (step, configs, elapsed time)
@@ -17,6 +17,7 @@
 //! run continues bit for bit where an uninterrupted one would be (on the CPU).
 
 use crate::config::{PolicyConfig, TrainConfig};
+use crate::machine::CpuSegment;
 use crate::memory;
 use crate::model::{BatchTensors, NormStats, Policy};
 use crate::optim::{clip_grad_norm, cosine_lr, AdamW, AdamWConfig, Ema};
@@ -147,6 +148,10 @@ pub struct CheckpointInfo {
     /// 0 in checkpoints written before it was counted).
     #[serde(default)]
     pub paused_s: f64,
+    /// The CPU models the run trained on so far, from which step each ([`crate::machine`];
+    /// empty in checkpoints written before it was recorded).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cpus: Vec<CpuSegment>,
     /// Peak memory so far (see [`Summary::peak_memory_bytes`]).
     pub peak_memory_bytes: u64,
 }
@@ -193,6 +198,10 @@ pub struct Summary {
     /// `wall_time_s − paused_s`: the training time without the pauses (Table 1's figure).
     #[serde(default)]
     pub training_time_s: f64,
+    /// The CPU models it trained on, from which step each: a CPU training is reproducible bit
+    /// for bit on one model only ([`crate::machine`]). Empty in older summaries.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cpus: Vec<CpuSegment>,
     /// Mean steps per second of training time (`training_time_s`; of wall time in summaries
     /// written before pauses were counted).
     pub steps_per_s: f64,
@@ -521,6 +530,7 @@ pub fn train(
     let mut step = 0;
     let mut elapsed_before = 0.0;
     let mut paused_before = 0.0;
+    let mut cpus_before = vec![];
     let mut peak_before = 0;
     if let Some(dir) = &resume_from {
         let info: CheckpointInfo = read_json(&dir.join("checkpoint.json"))?;
@@ -531,6 +541,7 @@ pub fn train(
         step = info.step;
         elapsed_before = info.elapsed_s;
         paused_before = info.paused_s;
+        cpus_before = info.cpus;
         peak_before = info.peak_memory_bytes;
         truncate_metrics(&run_dir.join("metrics.jsonl"), step)?;
     } else {
@@ -549,7 +560,7 @@ pub fn train(
     )?;
     if step >= train_cfg.steps {
         on_event(Event::Start { step, total: train_cfg.steps, parameters });
-        let time = RunTime { wall_s: elapsed_before, paused_s: paused_before };
+        let time = RunTime { wall_s: elapsed_before, paused_s: paused_before, cpus: cpus_before };
         return summary_of(run_dir, &policy, step, time, peak_before, baseline_rss);
     }
 
@@ -573,7 +584,9 @@ pub fn train(
     crate::pause::count_stops();
     let stopped_at_start = crate::pause::stopped_s();
     let start = Instant::now();
+    let cpus = crate::machine::with_segment(cpus_before, step, crate::machine::cpu_model());
     let run_time = || RunTime {
+        cpus: cpus.clone(),
         wall_s: elapsed_before + start.elapsed().as_secs_f64(),
         paused_s: paused_before + crate::pause::stopped_s() - stopped_at_start,
     };
@@ -647,7 +660,7 @@ pub fn train(
         on_event(Event::Step(&m));
         if step.is_multiple_of(train_cfg.checkpoint_every.max(1)) || step == stop_at {
             peak = peak.max(memory::peak_bytes(device));
-            let dir = save_checkpoint(run_dir, step, &policy, &opt, &ema, &train_cfg, time, peak)?;
+            let dir = save_checkpoint(run_dir, step, &policy, &opt, &ema, &train_cfg, time.clone(), peak)?;
             summary_of(run_dir, &policy, step, time, peak, baseline_rss)?;
             on_event(Event::Checkpoint(&dir));
         }
@@ -655,13 +668,15 @@ pub fn train(
     summary_of(run_dir, &policy, step, run_time(), peak, baseline_rss)
 }
 
-/// A run's time so far, over all resumptions.
-#[derive(Clone, Copy, Debug)]
+/// A run's time so far, over all resumptions, and the CPU models it ran on.
+#[derive(Clone, Debug)]
 struct RunTime {
     /// Wall time, seconds.
     wall_s: f64,
     /// Of it, stopped by `SIGTSTP`, seconds.
     paused_s: f64,
+    /// From which step on which CPU model.
+    cpus: Vec<CpuSegment>,
 }
 
 /// The anchors of one step's batch: `batch_size / strip_length` sampled anchors, each
@@ -778,6 +793,7 @@ fn summary_of(
         paused_s: time.paused_s,
         training_time_s: time.wall_s - time.paused_s,
         steps_per_s: steps as f64 / (time.wall_s - time.paused_s).max(1e-9),
+        cpus: time.cpus,
         peak_memory_bytes: peak.max(memory::peak_bytes(device)),
         memory_kind: if device.is_cuda() { "cuda-process".into() } else { "cpu-rss".into() },
         baseline_rss_bytes: baseline_rss,
@@ -830,6 +846,7 @@ fn save_checkpoint(
         train: train_cfg.clone(),
         elapsed_s: time.wall_s,
         paused_s: time.paused_s,
+        cpus: time.cpus,
         peak_memory_bytes: peak,
     };
     write_json(&tmp.join("checkpoint.json"), &info)?;

@@ -176,11 +176,15 @@ fn a_rollout_is_the_same_whatever_runs_beside_it() {
     let text = std::fs::read_to_string(batched.join("eval.json")).unwrap();
     assert!(text.contains("\"batching\": \"across-envs\""), "{text}");
     assert_eq!(records(&batched).len(), 12);
-    // ... and `fovea compare` says that the two followed other numerics.
-    let compared =
-        ok(fovea_cmd(&["compare", reference_dir.to_str().unwrap(), batched.to_str().unwrap()], &cache)
-            .output()
-            .unwrap());
+    // ... and `fovea compare` says that the two followed other numerics; `--pool` pairs the
+    // seeds of both task variants in one row.
+    let (ra, rb) = (reference_dir.to_str().unwrap(), batched.to_str().unwrap());
+    let compared = ok(fovea_cmd(&["compare", ra, rb, "--pool", "in-distribution,distractors"], &cache)
+        .output()
+        .unwrap());
     assert!(compared.contains("batched per-rollout and B's across-envs"), "{compared}");
+    assert!(compared.contains("| pooled (in-distribution + distractors) | 12 |"), "{compared}");
+    let refused = fovea_cmd(&["compare", ra, rb, "--pool", "adverse"], &cache).output().unwrap();
+    assert!(!refused.status.success() && String::from_utf8_lossy(&refused.stderr).contains("share no pair"));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -7,6 +7,8 @@
 #       runs/NAME/resume/ (the newest checkpoint, the run folder, the dataset's checksums, and
 #       the EMA of the curve checkpoints reached: resume/curve/STEP, restored to NAME/curve/)
 #   docs/results/cpu-protocol/ablation.sh check NAME [WORK] the reproducibility check alone
+#   docs/results/cpu-protocol/ablation.sh evaluate NAME [WORK] the binary check, the curves and
+#       the published evaluation of a trained run (done after each training; resumable)
 # Runs live in WORK/ablation/NAME (log WORK/ablation/NAME.log; the script's PID in
 # WORK/ablation/run.pid for hold.sh). The earlier runs' committed files are read from git
 # at REF, the tree before the amendment, so that nothing here overwrites what they published
@@ -32,7 +34,7 @@ CURVE_CHECKPOINTS=(005000 010000 020000)
 export FOVEA_KEEP_FREED_MEMORY=0
 
 mode=train
-case ${1:-} in save | check) mode=$1; name=${2:?usage: ablation.sh $1 NAME [WORK]}; shift 2 ;; esac
+case ${1:-} in save | check | evaluate) mode=$1; name=${2:?usage: ablation.sh $1 NAME [WORK]}; shift 2 ;; esac
 W=${1:-work}
 A=$W/ablation
 data=$W/tn200
@@ -50,7 +52,11 @@ check_dataset() {
 }
 
 # check NAME: every logged loss of the run so far equals the committed run's at REF, bit for
-# bit; nothing to compare for a new variant. Prints how many lines agree.
+# bit; nothing to compare for a new variant. Prints how many lines agree. Amendment 6a: where
+# the first logged step already differs, the machine is another CPU model than the committed
+# run's (libtorch's kernels differ), and the retrained run is a new run of the same
+# configuration: said, written to NAME.reproduction, not an error; a difference after an
+# agreeing start is one.
 check() {
   local name=$1 out=$A/$1
   git cat-file -e "$REF:$here/runs/$name/metrics.jsonl" 2>/dev/null || {
@@ -74,6 +80,14 @@ def read(path):
 ref, new = read(ref_path), read(new_path)
 steps = sorted(set(ref) & set(new))
 bad = [(s, f, ref[s].get(f), new[s].get(f)) for s in steps for f in fields if ref[s].get(f) != new[s].get(f)]
+cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "unknown")
+if bad and bad[0][0] == steps[0]:
+    s, f, a, b = bad[0]
+    note = (f"check {name}: another CPU model than the committed run's ({cpu} here): step {s} {f} "
+            f"{b!r} against {a!r}; a new run of the same configuration (amendment 6a)")
+    print(note)
+    open(new_path.rsplit("/", 2)[0] + f"/{name}.reproduction", "w").write(note + "\n")
+    sys.exit(0)
 if bad:
     for s, f, a, b in bad[:10]:
         print(f"check {name}: step {s} {f}: committed {a!r}, retrained {b!r}", file=sys.stderr)
@@ -157,10 +171,69 @@ PY
   echo "saved $1 at step $step: $dest ($(du -sh "$dest" | cut -f1)); commit it"
 }
 
+# binary_check: this binary's rollouts of the fixed evaluation equal the first binary's
+# (binary-check/, committed by the first binary that ran it), byte for byte.
+binary_check() {
+  local commit out cpu ref
+  # One reference per CPU model (amendment 6a): the kernels, so the rollouts, depend on it.
+  cpu=$(grep -m1 '^model name' /proc/cpuinfo | cut -d: -f2 | xargs | tr -c 'A-Za-z0-9\n' - | tr A-Z a-z)
+  ref=$here/binary-check/${cpu:-unknown}
+  commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- crates build Cargo.toml Cargo.lock || echo -dirty)
+  out=$A/binary-check/$commit
+  "$fovea" eval --checkpoint "$here/weights/crop+8obs.safetensors" --seeds 700000..700009 \
+    --task-variants in-distribution,distractors,adverse --media 0 --videos 0 --out "$out" > "$out.log" 2>&1 ||
+    { echo "ablation.sh: the binary check failed to run (log $out.log)" >&2; exit 1; }
+  if [ ! -f "$ref/episodes.jsonl" ]; then
+    mkdir -p "$ref"
+    cp "$out"/{eval.json,episodes.jsonl,summary.json} "$ref/"
+    echo "binary check: the first binary ($commit) on this CPU model; commit $ref"
+  elif cmp -s <(LC_ALL=C sort "$ref/episodes.jsonl") <(LC_ALL=C sort "$out/episodes.jsonl"); then
+    echo "binary check: $commit rolls out what the first binary did, byte for byte"
+  else
+    echo "ablation.sh: binary $commit rolls out otherwise than the first binary on this CPU model" \
+      "($ref): redo every evaluation of amendment 6 made before it with this binary, or evaluate" \
+      "with the first" >&2
+    exit 1
+  fi
+}
+
+# evaluate NAME: after the binary check, the learning curve (the EMA at each curve step on the
+# curve seeds: eval/curve-STEP) and the published evaluation of the last checkpoint
+# (eval/published); earlier evaluations of those names move to eval/superseded-NAME. Resumes
+# by rerunning; needs the run's checkpoints on this machine (or its saved curve EMAs).
+evaluate() {
+  local name=$1 out=$A/$1 evals=$here/runs/$1/eval step ckpt dest
+  binary_check
+  for step in "${CURVE_CHECKPOINTS[@]}" 030000; do
+    ckpt=$out/checkpoints/$step
+    [ -f "$ckpt/ema.safetensors" ] || ckpt=$out/curve/$step
+    [ -f "$ckpt/ema.safetensors" ] || { echo "ablation.sh: $name has no step-$step checkpoint here" >&2; exit 1; }
+    dest=$evals/curve-$step
+    supersede "$dest" '"seeds": "600000..600049"'
+    "$fovea" eval --checkpoint "$ckpt" --seeds 600000..600049 --task-variants in-distribution,distractors,adverse \
+      --media 2 --videos 0 --out "$dest"
+  done
+  dest=$evals/published
+  supersede "$dest" '"batching": "per-rollout"'
+  "$fovea" eval --checkpoint "$out/checkpoints/030000" --episodes 200 \
+    --task-variants in-distribution,distractors,adverse,lighting --media 2 --videos 2 --out "$dest"
+  echo "evaluated $name: $evals (commit it)"
+}
+
+# supersede DIR MARK: DIR, if it holds an evaluation made before this amendment (its eval.json
+# lacks MARK), moves to eval/superseded-NAME.
+supersede() {
+  local dir=$1 mark=$2
+  [ -f "$dir/eval.json" ] && ! grep -qF "$mark" "$dir/eval.json" || return 0
+  git mv "$dir" "$(dirname "$dir")/superseded-$(basename "$dir")"
+  echo "moved $dir to superseded-$(basename "$dir")"
+}
+
 fovea=$(scripts/build-release.sh)
 case $mode in
   save) save "$name"; exit 0 ;;
   check) check "$name"; exit 0 ;;
+  evaluate) evaluate "$name"; exit 0 ;;
 esac
 echo $$ > "$A/run.pid"
 
@@ -175,7 +248,12 @@ trained() {
 for run in "${RUNS[@]}"; do
   set -- $run
   name=$1 variant=$2 out=$A/$1
-  trained "$name" && continue
+  if trained "$name"; then
+    # Trained here or committed: evaluated unless its published evaluation is this amendment's.
+    grep -qF '"batching": "per-rollout"' "$here/runs/$name/eval/published/eval.json" 2>/dev/null &&
+      [ -f "$here/runs/$name/eval/published/summary.json" ] || evaluate "$name"
+    continue
+  fi
   [ -f "$data/meta/info.json" ] ||
     "$fovea" collect scripted --episodes 200 --cameras zed_cam_left --out "$data"
   check_dataset
@@ -187,6 +265,15 @@ for run in "${RUNS[@]}"; do
   "$fovea" "${args[@]}" 2>&1 | tee -a "$A/$name.log"
   check "$name"
   check_ema "$name"
-  echo "trained $name: $out (commit its folder with the evaluations of the next step)"
+  # The run's published files: its configuration, every logged step and the summary (with
+  # training_time_s); the resume checkpoint of earlier sessions leaves the tree.
+  cp "$out"/{run.json,metrics.jsonl,summary.json} "$here/runs/$name/"
+  [ -d "$here/runs/$name/resume" ] && git rm -rq "$here/runs/$name/resume"
+  echo "trained $name: $out"
+  # Published float16 weights of the new variants, as weights/ holds the others'.
+  case $name in 8obs | downscaled8obs)
+    "$fovea" policy export "$out/checkpoints/030000" --dtype f16 --out "$here/weights/$variant.safetensors" ;;
+  esac
+  evaluate "$name"
 done
 echo "every run of amendment 6 is trained"

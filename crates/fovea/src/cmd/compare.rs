@@ -4,7 +4,7 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use fovea_eval::evaluate::{read_episodes, EvalInfo};
-use fovea_eval::paired::{compare, PairedComparison};
+use fovea_eval::paired::{compare, compare_pooled, PairedComparison};
 use fovea_sim::Task;
 use std::path::{Path, PathBuf};
 
@@ -19,6 +19,11 @@ pub struct CompareArgs {
     /// "threaded" for thread-needle).
     #[arg(long)]
     pub stage: Option<u8>,
+    /// Also compare the pairs of these task variants together (comma-separated, e.g.
+    /// `in-distribution,distractors,adverse`): one row `pooled (…)`, each pair still one
+    /// (task variant, seed).
+    #[arg(long, value_delimiter = ',')]
+    pub pool: Vec<fovea_sim::TaskVariant>,
     /// Write the comparison as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -48,7 +53,15 @@ pub fn run(a: &CompareArgs) -> Result<Vec<PairedComparison>> {
     }
     let task: Task = info_a.task;
     let stage = a.stage.unwrap_or(task.max_reward().saturating_sub(1));
-    let rows = compare(&eps_a, &eps_b, stage);
+    let mut rows = compare(&eps_a, &eps_b, stage);
+    if !a.pool.is_empty() {
+        let names: Vec<&str> = a.pool.iter().map(|v| v.name()).collect();
+        let pooled = compare_pooled(&eps_a, &eps_b, &names, stage);
+        if pooled.pairs == 0 {
+            bail!("--pool {}: the two evaluations share no pair in these task variants", names.join(","));
+        }
+        rows.push(pooled);
+    }
     if rows.iter().all(|r| r.pairs == 0) {
         bail!("the two evaluations share no (variant, seed) pair: evaluate both on the same seeds");
     }
