@@ -63,32 +63,13 @@ pub fn batch_deviations(
     for &b in batches {
         let frames_b = frames.narrow(0, 0, b * t);
         let together = policy.encode_frames(&frames_b);
-        let alone_rows: Vec<FrameEncoding> =
-            (0..b * t).map(|i| policy.encode_frames(&frames_b.narrow(0, i, 1))).collect();
-        let alone = FrameEncoding::cat(&alone_rows.iter().collect::<Vec<_>>());
-        let mut stage = |name, x: Option<&Tensor>, y: Option<&Tensor>| {
-            if let (Some(x), Some(y)) = (x, y) {
-                out.push(deviation(name, b * t, x, y));
-            }
-        };
-        stage("heatmap logits", together.heatmap.as_ref(), alone.heatmap.as_ref());
-        stage("gaze", together.gaze.as_ref(), alone.gaze.as_ref());
-        stage("crops", together.crops.as_ref(), alone.crops.as_ref());
-        stage("image features", Some(&together.features), Some(&alone.features));
+        let alone = encode_alone(policy, &frames_b, b * t);
+        out.extend(image_stages(b * t, &together, &alone));
         // The network after the image branch, on identical inputs (the frames encoded alone).
         let actions_together = policy
             .act_from_encoding(Some(&alone), &states.narrow(0, 0, b), None, &noise.narrow(0, 0, b))
             .actions;
-        let actions_alone: Vec<Tensor> = (0..b)
-            .map(|i| {
-                let rows =
-                    alone.select(&Tensor::arange_start(i * t, (i + 1) * t, (Kind::Int64, Device::Cpu)));
-                policy
-                    .act_from_encoding(Some(&rows), &states.narrow(0, i, 1), None, &noise.narrow(0, i, 1))
-                    .actions
-            })
-            .collect();
-        out.push(deviation("actions", b, &actions_together, &Tensor::cat(&actions_alone, 0)));
+        out.push(deviation("actions", b, &actions_together, &act_alone(policy, &alone, states, noise, b)));
     }
     out
 }
@@ -108,34 +89,49 @@ pub fn thread_deviations(
     let before = tch::get_num_threads();
     let run = |n: i32| {
         tch::set_num_threads(n);
-        let rows: Vec<FrameEncoding> =
-            (0..samples * t).map(|i| policy.encode_frames(&frames.narrow(0, i, 1))).collect();
-        let enc = FrameEncoding::cat(&rows.iter().collect::<Vec<_>>());
-        let actions: Vec<Tensor> = (0..samples)
-            .map(|i| {
-                let rows = enc.select(&Tensor::arange_start(i * t, (i + 1) * t, (Kind::Int64, Device::Cpu)));
-                policy
-                    .act_from_encoding(Some(&rows), &states.narrow(0, i, 1), None, &noise.narrow(0, i, 1))
-                    .actions
-            })
-            .collect();
-        (enc, Tensor::cat(&actions, 0))
+        let enc = encode_alone(policy, frames, samples * t);
+        let actions = act_alone(policy, &enc, states, noise, samples);
+        (enc, actions)
     };
     let (a, actions_a) = run(threads.0);
     let (b, actions_b) = run(threads.1);
     tch::set_num_threads(before);
-    let mut out = vec![];
-    let mut stage = |name, x: Option<&Tensor>, y: Option<&Tensor>| {
-        if let (Some(x), Some(y)) = (x, y) {
-            out.push(deviation(name, samples * t, x, y));
-        }
-    };
-    stage("heatmap logits", a.heatmap.as_ref(), b.heatmap.as_ref());
-    stage("gaze", a.gaze.as_ref(), b.gaze.as_ref());
-    stage("crops", a.crops.as_ref(), b.crops.as_ref());
-    stage("image features", Some(&a.features), Some(&b.features));
+    let mut out = image_stages(samples * t, &a, &b);
     out.push(deviation("actions", samples, &actions_a, &actions_b));
     out
+}
+
+/// The first `n` frames of `frames`, each encoded in a call of its own, as one encoding.
+fn encode_alone(policy: &Policy, frames: &Tensor, n: i64) -> FrameEncoding {
+    let rows: Vec<FrameEncoding> = (0..n).map(|i| policy.encode_frames(&frames.narrow(0, i, 1))).collect();
+    FrameEncoding::cat(&rows.iter().collect::<Vec<_>>())
+}
+
+/// The actions of the first `samples` histories of `enc` (T rows each), each predicted in a
+/// call of its own: (samples, K, A).
+fn act_alone(policy: &Policy, enc: &FrameEncoding, states: &Tensor, noise: &Tensor, samples: i64) -> Tensor {
+    let t = policy.config.variant.history as i64;
+    let actions: Vec<Tensor> = (0..samples)
+        .map(|i| {
+            let rows = enc.select(&Tensor::arange_start(i * t, (i + 1) * t, (Kind::Int64, Device::Cpu)));
+            policy
+                .act_from_encoding(Some(&rows), &states.narrow(0, i, 1), None, &noise.narrow(0, i, 1))
+                .actions
+        })
+        .collect();
+    Tensor::cat(&actions, 0)
+}
+
+/// The deviations of the image branch's stages between two encodings of the same `frames`
+/// frames (the gaze stages where the variant has them).
+fn image_stages(frames: i64, a: &FrameEncoding, b: &FrameEncoding) -> Vec<StageDeviation> {
+    let pairs = [
+        ("heatmap logits", a.heatmap.as_ref(), b.heatmap.as_ref()),
+        ("gaze", a.gaze.as_ref(), b.gaze.as_ref()),
+        ("crops", a.crops.as_ref(), b.crops.as_ref()),
+        ("image features", Some(&a.features), Some(&b.features)),
+    ];
+    pairs.into_iter().filter_map(|(name, x, y)| Some(deviation(name, frames, x?, y?))).collect()
 }
 
 /// Inputs for the measurements: `windows` observation histories of pseudo-random frames (the

@@ -560,7 +560,7 @@ pub fn train(
     )?;
     if step >= train_cfg.steps {
         on_event(Event::Start { step, total: train_cfg.steps, parameters });
-        let time = RunTime { wall_s: elapsed_before, paused_s: paused_before, cpus: cpus_before };
+        let time = RunTime { wall_s: elapsed_before, paused_s: paused_before, cpus: &cpus_before };
         return summary_of(run_dir, &policy, step, time, peak_before, baseline_rss);
     }
 
@@ -586,7 +586,7 @@ pub fn train(
     let start = Instant::now();
     let cpus = crate::machine::with_segment(cpus_before, step, crate::machine::cpu_model());
     let run_time = || RunTime {
-        cpus: cpus.clone(),
+        cpus: &cpus,
         wall_s: elapsed_before + start.elapsed().as_secs_f64(),
         paused_s: paused_before + crate::pause::stopped_s() - stopped_at_start,
     };
@@ -660,7 +660,7 @@ pub fn train(
         on_event(Event::Step(&m));
         if step.is_multiple_of(train_cfg.checkpoint_every.max(1)) || step == stop_at {
             peak = peak.max(memory::peak_bytes(device));
-            let dir = save_checkpoint(run_dir, step, &policy, &opt, &ema, &train_cfg, time.clone(), peak)?;
+            let dir = save_checkpoint(run_dir, step, &policy, &opt, &ema, &train_cfg, time, peak)?;
             summary_of(run_dir, &policy, step, time, peak, baseline_rss)?;
             on_event(Event::Checkpoint(&dir));
         }
@@ -669,14 +669,14 @@ pub fn train(
 }
 
 /// A run's time so far, over all resumptions, and the CPU models it ran on.
-#[derive(Clone, Debug)]
-struct RunTime {
+#[derive(Clone, Copy, Debug)]
+struct RunTime<'a> {
     /// Wall time, seconds.
     wall_s: f64,
     /// Of it, stopped by `SIGTSTP`, seconds.
     paused_s: f64,
     /// From which step on which CPU model.
-    cpus: Vec<CpuSegment>,
+    cpus: &'a [CpuSegment],
 }
 
 /// The anchors of one step's batch: `batch_size / strip_length` sampled anchors, each
@@ -782,7 +782,7 @@ fn summary_of(
     run_dir: &Path,
     policy: &Policy,
     steps: u64,
-    time: RunTime,
+    time: RunTime<'_>,
     peak: u64,
     baseline_rss: u64,
 ) -> Result<Summary, TrainError> {
@@ -793,7 +793,7 @@ fn summary_of(
         paused_s: time.paused_s,
         training_time_s: time.wall_s - time.paused_s,
         steps_per_s: steps as f64 / (time.wall_s - time.paused_s).max(1e-9),
-        cpus: time.cpus,
+        cpus: time.cpus.to_vec(),
         peak_memory_bytes: peak.max(memory::peak_bytes(device)),
         memory_kind: if device.is_cuda() { "cuda-process".into() } else { "cpu-rss".into() },
         baseline_rss_bytes: baseline_rss,
@@ -827,7 +827,7 @@ fn save_checkpoint(
     opt: &AdamW,
     ema: &Ema,
     train_cfg: &TrainConfig,
-    time: RunTime,
+    time: RunTime<'_>,
     peak: u64,
 ) -> Result<PathBuf, TrainError> {
     let dir = run_dir.join("checkpoints");
@@ -846,7 +846,7 @@ fn save_checkpoint(
         train: train_cfg.clone(),
         elapsed_s: time.wall_s,
         paused_s: time.paused_s,
-        cpus: time.cpus,
+        cpus: time.cpus.to_vec(),
         peak_memory_bytes: peak,
     };
     write_json(&tmp.join("checkpoint.json"), &info)?;
