@@ -15,6 +15,7 @@ pub mod lerobot_info;
 pub mod media;
 pub mod metrics;
 pub mod paired;
+mod predict;
 pub mod provenance;
 pub mod replay;
 pub mod report;

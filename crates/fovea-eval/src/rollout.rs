@@ -5,6 +5,7 @@
 //! ([`ExpertAgent`]); the expert's known success rate validates the loop itself.
 
 use crate::metrics::EpisodeResult;
+use crate::predict::{predict, ChunkCall, ChunkPrediction, PredictionPool};
 use fovea_data::windows::resize_bilinear;
 use fovea_policy::model::FrameEncoding;
 use fovea_policy::Policy;
@@ -13,7 +14,6 @@ use fovea_sim::gaze::GazeConfig;
 use fovea_sim::robot::ACTION_DIM;
 use fovea_sim::{Camera, Env, EnvConfig, Image, Observation, SimError, Task, TaskVariant, VisualProfile};
 use std::collections::VecDeque;
-use tch::{Kind, Tensor};
 
 /// What went wrong in a rollout.
 #[derive(Debug, thiserror::Error)]
@@ -33,8 +33,9 @@ pub enum RolloutError {
 /// the shapes they see, so with [`Batching::AcrossEnvs`] a rollout's numbers depend on how many
 /// environments needed a chunk at the same step — on `--envs`, the shard and which episodes
 /// already ended. [`Batching::PerRollout`] calls the network once per rollout (batch 1, the
-/// rollout's own frames only), so a rollout depends only on its weights, task variant and seed
-/// (docs/eval.md § Reproducibility).
+/// rollout's own frames only, on one intra-op thread; calls of several rollouts run side by
+/// side on the agent's prediction threads), so a rollout depends only on its weights, task
+/// variant and seed (docs/eval.md § Reproducibility).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Batching {
@@ -340,8 +341,9 @@ pub fn combine_predictions(predictions: &[[f32; ACTION_DIM]], ensemble: Option<f
     out
 }
 
-/// A trained policy: observation history per slot, action chunks predicted for all slots
-/// that need one in a single batch, a new chunk every `execute` steps (8 of 16, SPEC §5).
+/// A trained policy: observation history per slot, action chunks predicted per rollout (calls
+/// side by side on the pool's threads) or in one batch over the slots that need one
+/// ([`Batching`]), a new chunk every `execute` steps (8 of 16, SPEC §5).
 /// Each step executes the newest prediction made for it, or with `ensemble` the weighted
 /// average of all of them (ACT's temporal ensembling; `execute` 1 predicts every step). At an
 /// episode's start the history is filled with copies of the first observation. Each frame is
@@ -354,6 +356,12 @@ pub struct PolicyAgent {
     /// Encode every history frame at every chunk (the uncached path; for comparisons).
     reencode: bool,
     batching: Batching,
+    /// Calls run side by side with [`Batching::PerRollout`], each on one intra-op thread:
+    /// torch's thread count when the agent was made (`--threads`). Any number gives the same
+    /// rollouts.
+    prediction_threads: usize,
+    /// Started at the first per-rollout call.
+    pool: Option<PredictionPool>,
     slots: Vec<Option<PolicySlot>>,
 }
 
@@ -373,6 +381,8 @@ impl PolicyAgent {
             noise_scale: 1.0,
             reencode: false,
             batching: Batching::default(),
+            prediction_threads: tch::get_num_threads().max(1) as usize,
+            pool: None,
             slots: (0..envs).map(|_| None).collect(),
         })
     }
@@ -427,90 +437,67 @@ impl PolicyAgent {
     }
 }
 
-/// ImageNet-normalised (3, h, w) crop → RGB image.
-fn crop_image(t: &Tensor) -> Image {
-    let mean = Tensor::from_slice(&fovea_policy::model::IMAGENET_MEAN).view([3, 1, 1]);
-    let std = Tensor::from_slice(&fovea_policy::model::IMAGENET_STD).view([3, 1, 1]);
-    let rgb = ((t.to_device(tch::Device::Cpu) * std + mean) * 255.0).clamp(0.0, 255.0).to_kind(Kind::Uint8);
-    let (h, w) = (rgb.size()[1], rgb.size()[2]);
-    let bytes: Vec<u8> = rgb.permute([1, 2, 0]).contiguous().view([-1]).try_into().expect("u8 crop");
-    Image { width: w as u32, height: h as u32, rgb: bytes }
-}
-
 impl PolicyAgent {
-    /// Predicts a chunk for each of `need` (slots whose pending actions ran out or whose
-    /// `execute` steps are done) in one call of the network: encodes the history frames not
-    /// encoded yet, then samples the flow from each slot's own noise.
-    fn predict_chunks(&mut self, need: &[usize]) -> Result<(), RolloutError> {
+    /// Takes the inputs of one network call for the slots `need` out of them: the history
+    /// frames not encoded yet (normally each slot's newest), states and each slot's own noise.
+    fn take_call(&mut self, need: &[usize]) -> Result<ChunkCall, RolloutError> {
         let cfg = &self.policy.config;
-        let (h, w) = cfg.image_size;
-        let t = cfg.variant.history as i64;
-        let b = need.len() as i64;
-        let dev = self.policy.device();
-        let frames = cfg.variant.uses_images().then(|| {
-            // Encode, in one batch over the slots, the history frames not encoded yet
-            // (normally each slot's newest).
-            let missing: Vec<(usize, usize)> = need
-                .iter()
-                .flat_map(|&s| {
-                    let slot = self.slots[s].as_ref().expect("slot");
-                    let reencode = self.reencode;
-                    slot.encoded
-                        .iter()
-                        .enumerate()
-                        .filter(move |(_, e)| reencode || e.is_none())
-                        .map(move |(j, _)| (s, j))
-                })
-                .collect();
-            if !missing.is_empty() {
-                let mut bytes = Vec::with_capacity(missing.len() * (h * w * 3) as usize);
-                for &(s, j) in &missing {
-                    bytes.extend_from_slice(&self.slots[s].as_ref().expect("slot").images[j]);
-                }
-                let batch = Tensor::from_slice(&bytes).view([missing.len() as i64, h, w, 3]).to_device(dev);
-                let enc = self.policy.encode_frames(&batch);
-                for (row, &(s, j)) in missing.iter().enumerate() {
-                    let one = enc.select(&Tensor::from_slice(&[row as i64]));
-                    self.slots[s].as_mut().expect("slot").encoded[j] = Some(one);
-                }
-            }
-            let rows: Vec<&FrameEncoding> = need
-                .iter()
-                .flat_map(|&s| {
-                    self.slots[s].as_ref().expect("slot").encoded.iter().map(|e| e.as_ref().expect("encoded"))
-                })
-                .collect();
-            FrameEncoding::cat(&rows) // (B·T) rows in (B, T) order
-        });
-        let mut states = Vec::with_capacity((b * t) as usize * ACTION_DIM);
+        let t = cfg.variant.history;
+        let e = cfg.env_state_dim as usize;
         let per_chunk = (cfg.chunk * cfg.action_dim) as usize;
-        let mut noise = Vec::with_capacity(need.len() * per_chunk);
-        let e = cfg.env_state_dim;
-        let mut env_states = Vec::with_capacity((b * t * e) as usize);
-        for &s in need {
-            let slot = self.slots[s].as_mut().expect("slot");
-            slot.states.iter().for_each(|x| states.extend_from_slice(x));
-            if e > 0 {
-                slot.env_states.iter().for_each(|x| env_states.extend_from_slice(x));
+        if let Some(slot) = need.first().map(|&s| self.slots[s].as_ref().expect("slot")).filter(|_| e > 0) {
+            let seen = slot.env_states.front().map_or(0, Vec::len);
+            if seen != e {
+                return Err(RolloutError::Other(format!(
+                    "the policy sees {e} environment-state values but the task's environment state has {seen}"
+                )));
             }
-            let scale = self.noise_scale;
-            noise.extend(gaussian(&mut slot.rng, per_chunk).into_iter().map(|x| x * scale));
         }
-        let states = Tensor::from_slice(&states).view([b, t, ACTION_DIM as i64]).to_device(dev);
-        let noise = Tensor::from_slice(&noise).view([b, cfg.chunk, cfg.action_dim]);
-        if env_states.len() != (b * t * e) as usize {
-            return Err(RolloutError::Other(format!(
-                "the policy sees {e} environment-state values but the task's environment state has {}",
-                env_states.len() / (b * t).max(1) as usize
-            )));
-        }
-        let env_states = Tensor::from_slice(&env_states).view([b, t, e]).to_device(dev);
-        let out =
-            self.policy.act_from_encoding(frames.as_ref(), &states, (e > 0).then_some(&env_states), &noise);
-        let actions = out.actions.to_device(tch::Device::Cpu).to_kind(Kind::Float);
-        for (k, &s) in need.iter().enumerate() {
-            let chunk: Vec<f32> = actions.get(k as i64).view([-1]).try_into().expect("f32 actions");
+        let mut call = ChunkCall {
+            slots: need.to_vec(),
+            encoded: Vec::with_capacity(need.len()),
+            missing: vec![],
+            missing_bytes: vec![],
+            states: Vec::with_capacity(need.len() * t * ACTION_DIM),
+            env_states: Vec::with_capacity(need.len() * t * e),
+            noise: Vec::with_capacity(need.len() * per_chunk),
+        };
+        let (reencode, scale, images) = (self.reencode, self.noise_scale, cfg.variant.uses_images());
+        for (row, &s) in need.iter().enumerate() {
             let slot = self.slots[s].as_mut().expect("slot");
+            if images {
+                for (j, encoded) in slot.encoded.iter_mut().enumerate() {
+                    if reencode {
+                        *encoded = None;
+                    }
+                    if encoded.is_none() {
+                        call.missing.push((row, j));
+                        call.missing_bytes.extend_from_slice(&slot.images[j]);
+                    }
+                }
+            }
+            call.encoded.push(std::mem::take(&mut slot.encoded));
+            slot.states.iter().for_each(|x| call.states.extend_from_slice(x));
+            if e > 0 {
+                slot.env_states.iter().for_each(|x| call.env_states.extend_from_slice(x));
+            }
+            call.noise.extend(gaussian(&mut slot.rng, per_chunk).into_iter().map(|x| x * scale));
+        }
+        Ok(call)
+    }
+
+    /// Hands a call's predictions to its slots: the frames' encodings back, the chunk into
+    /// the pending actions, the annotation for media.
+    fn give_prediction(&mut self, prediction: ChunkPrediction) {
+        let rows = prediction
+            .slots
+            .iter()
+            .zip(prediction.encoded)
+            .zip(prediction.chunks)
+            .zip(prediction.annotations);
+        for (((&s, encoded), chunk), annotation) in rows {
+            let slot = self.slots[s].as_mut().expect("slot");
+            slot.encoded = encoded;
             let planned = slot.pending.front().and_then(|p| p.last()).copied();
             slot.stats.count_chunk(planned.as_ref().map(|p| &p[..]), &chunk[..ACTION_DIM]);
             for (j, a) in chunk.chunks_exact(ACTION_DIM).enumerate() {
@@ -520,23 +507,8 @@ impl PolicyAgent {
                 slot.pending[j].push(a.try_into().expect("21 values"));
             }
             slot.since_query = 0;
-            let gaze = out.gaze.as_ref().map(|g| {
-                let v: Vec<f32> =
-                    g.get(k as i64).get(t - 1).to_device(tch::Device::Cpu).try_into().expect("gaze");
-                [v[0], v[1]]
-            });
-            let heatmap = out.heatmap.as_ref().map(|hm| {
-                let last = hm.get(k as i64).get(t - 1).to_device(tch::Device::Cpu);
-                let (r, c) = (last.size()[0] as usize, last.size()[1] as usize);
-                (r, c, Vec::<f32>::try_from(last.view([-1])).expect("heatmap"))
-            });
-            let crops = out
-                .crops
-                .as_ref()
-                .map_or(vec![], |c| (0..t).map(|j| crop_image(&c.get(k as i64).get(j))).collect());
-            slot.annotation = Annotation { gaze, heatmap, crops };
+            slot.annotation = annotation;
         }
-        Ok(())
     }
 }
 
@@ -574,9 +546,22 @@ impl Agent for PolicyAgent {
             })
             .collect();
         match self.batching {
-            Batching::PerRollout => need.iter().try_for_each(|&s| self.predict_chunks(&[s]))?,
+            Batching::PerRollout if need.is_empty() => {}
+            Batching::PerRollout => {
+                let calls = need.iter().map(|&s| self.take_call(&[s])).collect::<Result<Vec<_>, _>>()?;
+                if self.pool.is_none() {
+                    self.pool = Some(PredictionPool::new(&self.policy, self.prediction_threads)?);
+                }
+                for prediction in self.pool.as_ref().expect("started").run(calls)? {
+                    self.give_prediction(prediction);
+                }
+            }
             Batching::AcrossEnvs if need.is_empty() => {}
-            Batching::AcrossEnvs => self.predict_chunks(&need)?,
+            Batching::AcrossEnvs => {
+                let call = self.take_call(&need)?;
+                let prediction = predict(&self.policy, call);
+                self.give_prediction(prediction);
+            }
         }
         let ensemble = self.ensemble;
         Ok(slots

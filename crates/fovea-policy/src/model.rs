@@ -297,6 +297,17 @@ impl Policy {
         Ok(p)
     }
 
+    /// A copy with its own tensors, for another thread (libtorch tensors may move between
+    /// threads but not be shared by them). Its initialisation draws from the global torch
+    /// generator before the weights are copied over.
+    pub fn duplicate(&self) -> Result<Policy, PolicyError> {
+        let mut copy = Policy::new(self.config.clone(), &self.norm_stats(), self.device())?;
+        copy.vs
+            .copy(&self.vs)
+            .map_err(|e| PolicyError::config(format!("copying the policy's weights: {e}")))?;
+        Ok(copy)
+    }
+
     /// Trainable parameters.
     pub fn parameter_count(&self) -> i64 {
         self.vs.trainable_variables().iter().map(|t| t.numel() as i64).sum()

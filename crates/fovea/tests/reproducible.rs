@@ -1,8 +1,8 @@
 //! A rollout depends only on its weights, task variant and seed (docs/eval.md §
 //! Reproducibility): with a small trained policy, the same seeds evaluated with 1, 3 and 10
-//! environments side by side, as two merged shards, on one or two physics threads, and killed
-//! half-way then resumed give every (task variant, seed) the same episodes.jsonl line, byte
-//! for byte.
+//! environments side by side, as two merged shards, on one or two physics threads, on one or
+//! two prediction threads, and killed half-way then resumed give every (task variant, seed)
+//! the same episodes.jsonl line, byte for byte.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -110,11 +110,12 @@ fn a_rollout_is_the_same_whatever_runs_beside_it() {
             "0",
             "--device",
             "cpu",
-            "--threads",
-            "1",
             "--out",
             out.to_str().unwrap(),
         ];
+        if !extra.contains(&"--threads") {
+            args.extend_from_slice(&["--threads", "1"]);
+        }
         args.extend_from_slice(extra);
         fovea_cmd(&args, &cache)
     };
@@ -133,6 +134,8 @@ fn a_rollout_is_the_same_whatever_runs_beside_it() {
         ("envs1", vec!["--envs", "1"]),
         ("envs3", vec!["--envs", "3", "--sim-threads", "1"]),
         ("envs3-sim2", vec!["--envs", "3", "--sim-threads", "2"]),
+        // Two calls of the network side by side, each on one intra-op thread.
+        ("envs3-threads2", vec!["--envs", "3", "--threads", "2"]),
     ] {
         let out = dir.join(name);
         ok(eval(&out, &extra).output().unwrap());

@@ -102,7 +102,9 @@ pub struct EvalArgs {
     /// auto, cpu or cuda.
     #[arg(long, default_value = "auto")]
     pub device: String,
-    /// CPU threads for torch.
+    /// CPU threads for torch (default: one per core). With `--batching per-rollout`, the
+    /// number of rollouts whose network calls run at once, each on one thread (any number
+    /// gives the same rollouts); with `across-envs`, the threads of each batched call.
     #[arg(long)]
     pub threads: Option<i32>,
 }
