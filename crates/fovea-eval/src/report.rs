@@ -3,9 +3,11 @@
 //! From each run it reads `run.json`, `summary.json`, `metrics.jsonl` and every
 //! `eval/STEP/summary.json`, and writes into the report folder:
 //!
-//! - `success_vs_step.png` — success against training step per task variant and policy
-//!   variant, with Wilson 95 % intervals (the paper's Figure 8);
-//! - `crop_vs_downscaled.png` — the same for the crop and downscaled variants only (Figure 9);
+//! - `figure8.png` — success against training step per task variant and policy variant, with
+//!   Wilson 95 % intervals (the paper's Figure 8): one line per run through the evaluations
+//!   that share one protocol (seeds, rollouts, execution), beside each run's largest
+//!   evaluation of its last step;
+//! - `figure9.png` — the same for the crop and downscaled variants only (Figure 9);
 //! - `training_loss.png` — training loss curves;
 //! - `heatmaps-RUN.png`, `crops-RUN.png` — predicted heatmaps and the history of foveal crops
 //!   from the latest evaluation of each crop run (Figures 4 and 5);
@@ -86,6 +88,8 @@ pub fn load_run(dir: &Path) -> Result<RunReport, ReportError> {
     let mut evals: Vec<(u64, EvalSummary, PathBuf)> = std::fs::read_dir(dir.join("eval"))
         .map(|r| {
             r.flatten()
+                // A replaced evaluation (eval/superseded-NAME) is kept for the record, not reported.
+                .filter(|e| !e.file_name().to_string_lossy().starts_with(SUPERSEDED))
                 .filter_map(|e| {
                     let s: EvalSummary = read(&e.path().join("summary.json"))?;
                     Some((s.info.step, s, e.path()))
@@ -96,6 +100,9 @@ pub fn load_run(dir: &Path) -> Result<RunReport, ReportError> {
     sort_evaluations(&mut evals, |s| s.aggregates.iter().map(|a| a.episodes).sum());
     Ok(RunReport { dir: dir.to_path_buf(), info, summary: read(&dir.join("summary.json")), metrics, evals })
 }
+
+/// The prefix of an evaluation folder that another evaluation replaced (docs/eval.md).
+pub const SUPERSEDED: &str = "superseded-";
 
 /// Orders a run's evaluations by step, then rollouts, then folder: the table of success reads
 /// the last, so it shows the largest evaluation of the last step (a run's 800 published
@@ -126,44 +133,112 @@ fn register_font() {
     });
 }
 
-/// One line of a success chart: label, colour, points (step, rate, low, high).
-type Series = (String, RGBColor, Vec<(f64, f64, f64, f64)>);
+/// What makes two evaluations points of one learning curve: everything `eval.json` says but
+/// which checkpoint was evaluated and who produced it — the same seeds, rollouts per task
+/// variant, execution, weights and batching.
+fn protocol_key(s: &EvalSummary) -> String {
+    let info = crate::evaluate::EvalInfo {
+        agent: String::new(),
+        step: 0,
+        policy_variant: String::new(),
+        preset: String::new(),
+        shard: None,
+        shard_of: None,
+        produced_by: vec![],
+        ..s.info.clone()
+    };
+    let episodes: Vec<(&str, u64)> = s.aggregates.iter().map(|a| (a.variant.as_str(), a.episodes)).collect();
+    format!("{}{episodes:?}", serde_json::to_string(&info).unwrap_or_default())
+}
 
-fn success_chart(
-    path: &Path,
-    title: &str,
-    variants: &[String],
-    runs: &[&RunReport],
-) -> Result<(), ReportError> {
+/// A run's points in a success chart: its evaluations under the chart's protocol, one per
+/// step, and its largest evaluation of its last step where that is another protocol (the
+/// published seeds, say).
+#[derive(Default)]
+struct Curve<'a> {
+    points: Vec<(u64, &'a EvalSummary)>,
+    last: Option<(u64, &'a EvalSummary)>,
+}
+
+/// A run's line: label, colour, curve.
+struct Line<'a> {
+    label: String,
+    color: RGBColor,
+    curve: Curve<'a>,
+    image: ImageInput,
+}
+
+/// The learning curves of runs (each run's evaluations, sorted as [`load_run`] sorts them):
+/// the protocol that most (run, step) evaluations share (ties: the one with more rollouts), so
+/// that every line runs through evaluations on the same seeds with the same execution; returns
+/// a curve per run and the protocol's description.
+fn learning_curves<'a>(runs: &[&'a [(u64, EvalSummary, PathBuf)]]) -> (Vec<Curve<'a>>, String) {
+    let mut points: std::collections::BTreeMap<String, (std::collections::BTreeSet<(usize, u64)>, u64)> =
+        Default::default();
+    for (k, evals) in runs.iter().enumerate() {
+        for (step, s, _) in evals.iter() {
+            let entry = points.entry(protocol_key(s)).or_default();
+            entry.0.insert((k, *step));
+            entry.1 += s.aggregates.iter().map(|a| a.episodes).sum::<u64>();
+        }
+    }
+    let chosen =
+        points.iter().max_by_key(|(_, (p, rollouts))| (p.len(), *rollouts)).map(|(key, _)| key.clone());
+    let mut described = String::new();
+    let curves = runs
+        .iter()
+        .map(|evals| {
+            let mut curve = Curve::default();
+            // By step, then rollouts: the last of a step is its largest.
+            for (step, s, _) in evals.iter().filter(|(_, s, _)| Some(protocol_key(s)) == chosen) {
+                if described.is_empty() {
+                    described = describe_protocol(s);
+                }
+                match curve.points.last_mut() {
+                    Some(last) if last.0 == *step => *last = (*step, s),
+                    _ => curve.points.push((*step, s)),
+                }
+            }
+            curve.last = evals
+                .last()
+                .filter(|(_, s, _)| Some(protocol_key(s)) != chosen)
+                .map(|(step, s, _)| (*step, s));
+            curve
+        })
+        .collect();
+    (curves, described)
+}
+
+/// In words: which seeds and how many rollouts per task variant an evaluation ran.
+fn describe_protocol(s: &EvalSummary) -> String {
+    let episodes = s.aggregates.first().map_or(0, |a| a.episodes);
+    match &s.info.seeds {
+        Some(range) => format!("seeds {range}, {episodes} rollouts per task variant"),
+        None => format!("the first {episodes} published seeds of each task variant"),
+    }
+}
+
+fn success_chart(path: &Path, title: &str, variants: &[String], lines: &[Line]) -> Result<(), ReportError> {
     register_font();
     let panels = variants.len().max(1);
     let root = BitMapBackend::new(path, (420 * panels as u32, 380)).into_drawing_area();
     let draw = |e: &dyn std::fmt::Display| file_err(path, e.to_string());
     root.fill(&WHITE).map_err(|e| draw(&e))?;
     let root = root.titled(title, ("sans-serif", 20)).map_err(|e| draw(&e))?;
-    let max_step = runs.iter().flat_map(|r| r.evals.iter().map(|e| e.0)).max().unwrap_or(1).max(1) as f64;
+    let steps = lines.iter().flat_map(|l| l.curve.points.iter().chain(&l.curve.last).map(|p| p.0));
+    let max_step = steps.max().unwrap_or(1).max(1) as f64;
+    // (step, rate, low, high) in % of one task variant's aggregate of an evaluation.
+    let point = |variant: &String, (step, s): &(u64, &EvalSummary)| {
+        let a = s.aggregates.iter().find(|a| &a.variant == variant)?;
+        Some((*step as f64, 100.0 * a.success_rate, 100.0 * a.ci_low, 100.0 * a.ci_high))
+    };
     for (area, variant) in root.split_evenly((1, panels)).iter().zip(variants) {
-        let series: Vec<Series> = runs
-            .iter()
-            .enumerate()
-            .map(|(k, r)| {
-                let pts = r
-                    .evals
-                    .iter()
-                    .filter_map(|(step, s, _)| {
-                        let a = s.aggregates.iter().find(|a| &a.variant == variant)?;
-                        Some((*step as f64, 100.0 * a.success_rate, 100.0 * a.ci_low, 100.0 * a.ci_high))
-                    })
-                    .collect();
-                (r.label(), PALETTE[k % PALETTE.len()], pts)
-            })
-            .collect();
         let mut chart = ChartBuilder::on(area)
             .caption(variant, ("sans-serif", 16))
             .margin(8)
             .x_label_area_size(36)
             .y_label_area_size(44)
-            .build_cartesian_2d(0f64..max_step * 1.05, 0f64..100f64)
+            .build_cartesian_2d(0f64..max_step * 1.08, 0f64..100f64)
             .map_err(|e| draw(&e))?;
         chart
             .configure_mesh()
@@ -174,16 +249,46 @@ fn success_chart(
             .y_label_formatter(&|y| format!("{y:.0}"))
             .draw()
             .map_err(|e| draw(&e))?;
-        for (label, color, pts) in &series {
-            let c = *color;
+        for line in lines {
+            let c = line.color;
+            let pts: Vec<(f64, f64, f64, f64)> =
+                line.curve.points.iter().filter_map(|p| point(variant, p)).collect();
+            if pts.len() > 1 {
+                // The Wilson band: up along the upper ends, back along the lower.
+                let band: Vec<(f64, f64)> =
+                    pts.iter().map(|p| (p.0, p.3)).chain(pts.iter().rev().map(|p| (p.0, p.2))).collect();
+                chart
+                    .draw_series(std::iter::once(Polygon::new(band, c.mix(0.15).filled())))
+                    .map_err(|e| draw(&e))?;
+            }
             chart
                 .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.stroke_width(2)))
                 .map_err(|e| draw(&e))?
-                .label(label.clone())
+                .label(line.label.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2)));
             chart
                 .draw_series(pts.iter().map(|p| ErrorBar::new_vertical(p.0, p.2, p.1, p.3, c.filled(), 6)))
                 .map_err(|e| draw(&e))?;
+            // The last step's own evaluation (other seeds): a hollow square, a little right.
+            if let Some(p) = line.curve.last.as_ref().and_then(|p| point(variant, p)) {
+                let x = p.0 + max_step * 0.02;
+                chart
+                    .draw_series(std::iter::once(ErrorBar::new_vertical(
+                        x,
+                        p.2,
+                        p.1,
+                        p.3,
+                        c.stroke_width(1),
+                        8,
+                    )))
+                    .map_err(|e| draw(&e))?;
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(x - max_step * 0.008, p.1 - 1.5), (x + max_step * 0.008, p.1 + 1.5)],
+                        c.stroke_width(2),
+                    )))
+                    .map_err(|e| draw(&e))?;
+            }
         }
         chart
             .configure_series_labels()
@@ -244,6 +349,21 @@ fn loss_chart(path: &Path, runs: &[&RunReport]) -> Result<(), ReportError> {
     root.present().map_err(|e| draw(&e))
 }
 
+/// The paper's Table 1: peak GPU memory and training time of 8obs and crop+8obs.
+const PAPER_8OBS_MIB: f64 = 30_720.0;
+const PAPER_CROP_8OBS_MIB: f64 = 5_762.0;
+const PAPER_8OBS_S: f64 = (12 * 3600 + 15 * 60) as f64;
+const PAPER_CROP_8OBS_S: f64 = (8 * 3600 + 5 * 60) as f64;
+
+/// A run's training time without pauses; its wall time where the summary predates the count.
+fn training_time_s(s: &Summary) -> f64 {
+    if s.training_time_s > 0.0 {
+        s.training_time_s
+    } else {
+        s.wall_time_s
+    }
+}
+
 fn hms(seconds: f64) -> String {
     let s = seconds.max(0.0).round() as u64;
     format!("{}h {:02}m {:02}s", s / 3600, s / 60 % 60, s % 60)
@@ -275,18 +395,22 @@ pub fn write_report(
         "| method | preset | parameters | steps | training time | s/step | time for 100 k steps | peak memory | device |"
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    let mut older = false;
     for r in runs {
         match &r.summary {
             Some(s) => {
-                let per_step = s.wall_time_s / s.steps.max(1) as f64;
+                let time_s = training_time_s(s);
+                older |= s.training_time_s <= 0.0;
+                let per_step = time_s / s.steps.max(1) as f64;
                 let _ = writeln!(
                     md,
-                    "| {} | {} | {:.1} M | {} | {} | {:.3} | {} | {:.0} MiB ({}) | {} |",
+                    "| {} | {} | {:.1} M | {} | {}{} | {:.3} | {} | {:.0} MiB ({}) | {} |",
                     r.info.policy.variant,
                     r.info.policy.preset,
                     s.parameters as f64 / 1e6,
                     s.steps,
-                    hms(s.wall_time_s),
+                    hms(time_s),
+                    if s.training_time_s > 0.0 { "" } else { " *" },
                     per_step,
                     hms(per_step * 100_000.0),
                     s.peak_memory_bytes as f64 / (1u64 << 20) as f64,
@@ -305,10 +429,27 @@ pub fn write_report(
     }
     let _ = writeln!(
         md,
-        "\nPeak memory is the process's resident set on the CPU (frame cache and libraries included; \
-         `baseline_rss_bytes` in each run's summary.json is the part before the model) and the CUDA \
-         process memory on a GPU.\n"
+        "\nTraining time is the run's own count without the time it stood paused (`training_time_s` of \
+         summary.json{}). Peak memory is the process's resident set on the CPU (frame cache and \
+         libraries included; `baseline_rss_bytes` in each run's summary.json is the part before the \
+         model) and the CUDA process memory on a GPU.\n",
+        if older { "; * marks a summary written before pauses were counted: its wall time" } else { "" }
     );
+    let by_variant = |name: &str| {
+        runs.iter().find(|r| r.info.policy.variant.to_string() == name).and_then(|r| r.summary.as_ref())
+    };
+    if let (Some(full), Some(crop)) = (by_variant("8obs"), by_variant("crop+8obs")) {
+        let memory = full.peak_memory_bytes as f64 / crop.peak_memory_bytes.max(1) as f64;
+        let time = training_time_s(full) / training_time_s(crop).max(1e-9);
+        let _ = writeln!(
+            md,
+            "8obs against crop+8obs: peak memory {memory:.2}×, training time {time:.2}× (the paper's Table 1, 100 k \
+             steps at batch 64 on one GPU: {:.2}× and {:.2}×, {PAPER_8OBS_MIB} against {PAPER_CROP_8OBS_MIB} MiB, \
+             12 h 15 m against 8 h 5 m).\n",
+            PAPER_8OBS_MIB / PAPER_CROP_8OBS_MIB,
+            PAPER_8OBS_S / PAPER_CROP_8OBS_S
+        );
+    }
 
     // Success, last evaluated checkpoint of each run.
     let mut task_variants: Vec<String> = Vec::new();
@@ -366,27 +507,59 @@ pub fn write_report(
     // Figures.
     let all: Vec<&RunReport> = runs.iter().collect();
     if !task_variants.is_empty() {
+        let evals: Vec<&[(u64, EvalSummary, PathBuf)]> = runs.iter().map(|r| &r.evals[..]).collect();
+        let (curves, protocol) = learning_curves(&evals);
+        let lines: Vec<Line> = runs
+            .iter()
+            .zip(curves)
+            .enumerate()
+            .map(|(k, (r, curve))| Line {
+                label: r.label(),
+                color: PALETTE[k % PALETTE.len()],
+                curve,
+                image: r.info.policy.variant.image,
+            })
+            .collect();
         success_chart(
-            &out.join("success_vs_step.png"),
+            &out.join("figure8.png"),
             "success against training step (Figure 8)",
             &task_variants,
-            &all,
+            &lines,
         )?;
-        let _ = writeln!(md, "## Success against training step (Figure 8)\n\n![](success_vs_step.png)\n");
-        let cd: Vec<&RunReport> = runs
-            .iter()
-            .filter(|r| matches!(r.info.policy.variant.image, ImageInput::Fovea | ImageInput::Downscaled))
+        let legend = |lines: &[Line]| {
+            let mut text = format!("Lines: {protocol}, each point one checkpoint's EMA weights, bands and bars Wilson 95 % intervals.");
+            if let Some((step, s)) = lines.iter().find_map(|l| l.curve.last) {
+                let _ = write!(
+                    text,
+                    " Hollow squares: each run's largest evaluation of its last step ({}, step {step}), drawn a little to the right.",
+                    describe_protocol(s)
+                );
+            }
+            text
+        };
+        let _ = writeln!(
+            md,
+            "## Success against training step (Figure 8)\n\n![](figure8.png)\n\n{}\n",
+            legend(&lines)
+        );
+        let crop_or_downscaled: Vec<Line> = lines
+            .into_iter()
+            .filter(|l| matches!(l.image, ImageInput::Fovea | ImageInput::Downscaled))
             .collect();
-        if cd.iter().any(|r| r.info.policy.variant.image == ImageInput::Downscaled)
-            && cd.iter().any(|r| r.info.policy.variant.image == ImageInput::Fovea)
+        if crop_or_downscaled.iter().any(|l| l.image == ImageInput::Downscaled)
+            && crop_or_downscaled.iter().any(|l| l.image == ImageInput::Fovea)
         {
             success_chart(
-                &out.join("crop_vs_downscaled.png"),
+                &out.join("figure9.png"),
                 "crop against downscaled (Figure 9)",
                 &task_variants,
-                &cd,
+                &crop_or_downscaled,
             )?;
-            let _ = writeln!(md, "## Crop against downscaled (Figure 9)\n\n![](crop_vs_downscaled.png)\n");
+            let _ = writeln!(
+                md,
+                "## Crop against downscaled (Figure 9)\n\n![](figure9.png)\n\n{}\n",
+                legend(&crop_or_downscaled)
+            );
         }
     }
     if runs.iter().any(|r| !r.metrics.is_empty()) {
@@ -438,6 +611,47 @@ pub fn write_report(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An evaluation at `step` of `episodes` rollouts in distribution, on `seeds` (None: the
+    /// published lists).
+    fn eval(step: u64, seeds: Option<&str>, episodes: u64, variant: &str) -> (u64, EvalSummary, PathBuf) {
+        let s: EvalSummary = serde_json::from_value(serde_json::json!({
+            "info": {"agent": format!("runs/x/checkpoints/{step}"), "step": step, "policy_variant": variant,
+                     "preset": "cpu", "weights": "ema", "execute": 8, "seeds": seeds},
+            "aggregates": [{"variant": "in-distribution", "episodes": episodes, "successes": episodes / 2,
+                            "success_rate": 0.5, "ci_low": 0.4, "ci_high": 0.6, "mean_max_reward": 3.0,
+                            "mean_sum_reward": 100.0}]
+        }))
+        .unwrap();
+        (step, s, PathBuf::from(format!("eval/{step}")))
+    }
+
+    #[test]
+    fn a_learning_curve_runs_through_one_protocol_and_shows_the_published_evaluation_beside_it() {
+        let curve = Some("600000..600049");
+        let mut a = vec![
+            eval(5000, curve, 50, "crop+8obs"),
+            eval(10000, curve, 50, "crop+8obs"),
+            eval(30000, Some("500000..500199"), 200, "crop+8obs"), // tuning seeds
+            eval(30000, curve, 50, "crop+8obs"),
+            eval(30000, None, 200, "crop+8obs"), // published
+        ];
+        let mut b = vec![eval(5000, curve, 50, "8obs"), eval(30000, None, 200, "8obs")];
+        sort_evaluations(&mut a, |s| s.aggregates[0].episodes);
+        sort_evaluations(&mut b, |s| s.aggregates[0].episodes);
+        let (curves, described) = learning_curves(&[&a, &b]);
+        assert_eq!(described, "seeds 600000..600049, 50 rollouts per task variant");
+        let steps = |c: &Curve| c.points.iter().map(|p| p.0).collect::<Vec<_>>();
+        assert_eq!(steps(&curves[0]), [5000, 10000, 30000], "the tuning evaluation is not a curve point");
+        assert_eq!(steps(&curves[1]), [5000]);
+        for c in &curves {
+            let (step, s) = c.last.expect("the published evaluation");
+            assert_eq!((step, s.info.seeds.as_deref(), s.aggregates[0].episodes), (30000, None, 200));
+        }
+        // Two evaluations of one protocol at one step: the curve keeps one point.
+        let twice = vec![eval(5000, curve, 50, "1obs"), eval(5000, curve, 50, "1obs")];
+        assert_eq!(learning_curves(&[&twice]).0[0].points.len(), 1);
+    }
 
     #[test]
     fn the_largest_evaluation_of_the_last_step_sorts_last() {
