@@ -266,7 +266,7 @@ impl AblationConfig {
             }
             _ => None,
         };
-        Ok(write_report(&runs, &out, demonstration.as_deref())?)
+        Ok(write_report(&runs, &out, demonstration.as_deref(), &[])?)
     }
 }
 

@@ -349,6 +349,53 @@ fn loss_chart(path: &Path, runs: &[&RunReport]) -> Result<(), ReportError> {
     root.present().map_err(|e| draw(&e))
 }
 
+/// One line of `fovea policy bench`'s output (JSON), for Table 1's time per step.
+#[derive(Clone, Debug, serde::Deserialize)]
+pub struct BenchLine {
+    /// Policy variant.
+    pub variant: String,
+    /// Windows per strip that share frames (1: every window its own frames).
+    pub share_frames: usize,
+    /// Median milliseconds per optimisation step.
+    pub ms_per_step: f64,
+    /// Batch size.
+    pub batch: i64,
+    /// Torch threads.
+    pub threads: i64,
+}
+
+/// The bench lines of a file of `fovea policy bench` output (one JSON object per line; other
+/// lines are skipped).
+pub fn read_bench(path: &Path) -> Result<Vec<BenchLine>, ReportError> {
+    let text = std::fs::read_to_string(path).map_err(|e| file_err(path, e))?;
+    let lines: Vec<BenchLine> = text.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
+    if lines.is_empty() {
+        return Err(ReportError::Run(format!(
+            "{} holds no line of fovea policy bench output: write one with `fovea policy bench ... >> {}`",
+            path.display(),
+            path.display()
+        )));
+    }
+    Ok(lines)
+}
+
+/// The median time per step of `variant`'s bench lines, per window (`strips` false) or with
+/// frames shared by strips, and how many lines it is the median of.
+fn bench_ms(bench: &[BenchLine], variant: &str, strips: bool) -> Option<(f64, usize)> {
+    let mut ms: Vec<f64> = bench
+        .iter()
+        .filter(|b| b.variant == variant && (b.share_frames > 1) == strips)
+        .map(|b| b.ms_per_step)
+        .collect();
+    if ms.is_empty() {
+        return None;
+    }
+    ms.sort_by(f64::total_cmp);
+    let n = ms.len();
+    let median = if n % 2 == 1 { ms[n / 2] } else { (ms[n / 2 - 1] + ms[n / 2]) / 2.0 };
+    Some((median, n))
+}
+
 /// The paper's Table 1: peak GPU memory and training time of 8obs and crop+8obs.
 const PAPER_8OBS_MIB: f64 = 30_720.0;
 const PAPER_CROP_8OBS_MIB: f64 = 5_762.0;
@@ -370,11 +417,13 @@ fn hms(seconds: f64) -> String {
 }
 
 /// Writes the report of `runs` into `out`; `demonstration` is an optional picture of a
-/// demonstration with gaze (Figure 6) copied in. Returns the path of `report.md`.
+/// demonstration with gaze (Figure 6) copied in, `bench` lines of `fovea policy bench` give
+/// Table 1 its time per step per window and with strips. Returns the path of `report.md`.
 pub fn write_report(
     runs: &[RunReport],
     out: &Path,
     demonstration: Option<&Path>,
+    bench: &[BenchLine],
 ) -> Result<PathBuf, ReportError> {
     if runs.is_empty() {
         return Err(ReportError::Run("no runs given: pass one or more run folders".into()));
@@ -390,11 +439,24 @@ pub fn write_report(
 
     // Table 1.
     let _ = writeln!(md, "## Training cost (the paper's Table 1)\n");
+    let bench_columns = if bench.is_empty() { "" } else { " ms/step per window | ms/step with strips |" };
     let _ = writeln!(
         md,
-        "| method | preset | parameters | steps | training time | s/step | time for 100 k steps | peak memory | device |"
+        "| method | preset | parameters | steps | training time | s/step | time for 100 k steps | peak memory | device |{bench_columns}"
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(
+        md,
+        "|---|---|---|---|---|---|---|---|---|{}",
+        if bench.is_empty() { "" } else { "---|---|" }
+    );
+    let bench_cells = |variant: &str| {
+        if bench.is_empty() {
+            return String::new();
+        }
+        let cell =
+            |strips| bench_ms(bench, variant, strips).map_or("–".to_string(), |(ms, _)| format!("{ms:.0}"));
+        format!(" {} | {} |", cell(false), cell(true))
+    };
     let mut older = false;
     for r in runs {
         match &r.summary {
@@ -404,7 +466,7 @@ pub fn write_report(
                 let per_step = time_s / s.steps.max(1) as f64;
                 let _ = writeln!(
                     md,
-                    "| {} | {} | {:.1} M | {} | {}{} | {:.3} | {} | {:.0} MiB ({}) | {} |",
+                    "| {} | {} | {:.1} M | {} | {}{} | {:.3} | {} | {:.0} MiB ({}) | {} |{}",
                     r.info.policy.variant,
                     r.info.policy.preset,
                     s.parameters as f64 / 1e6,
@@ -415,14 +477,17 @@ pub fn write_report(
                     hms(per_step * 100_000.0),
                     s.peak_memory_bytes as f64 / (1u64 << 20) as f64,
                     s.memory_kind,
-                    s.device
+                    s.device,
+                    bench_cells(&r.info.policy.variant.to_string())
                 );
             }
             None => {
                 let _ = writeln!(
                     md,
-                    "| {} | {} | – | – | – | – | – | – | – |",
-                    r.info.policy.variant, r.info.policy.preset
+                    "| {} | {} | – | – | – | – | – | – | – |{}",
+                    r.info.policy.variant,
+                    r.info.policy.preset,
+                    bench_cells(&r.info.policy.variant.to_string())
                 );
             }
         }
@@ -435,6 +500,23 @@ pub fn write_report(
          model) and the CUDA process memory on a GPU.\n",
         if older { "; * marks a summary written before pauses were counted: its wall time" } else { "" }
     );
+    if let Some(b) = bench.first() {
+        let repeats = runs
+            .iter()
+            .flat_map(|r| {
+                [false, true].map(|strips| bench_ms(bench, &r.info.policy.variant.to_string(), strips))
+            })
+            .flatten()
+            .map(|(_, n)| n)
+            .max()
+            .unwrap_or(0);
+        let _ = writeln!(
+            md,
+            "The time per step per window and with strips (each distinct frame encoded once) is `fovea policy \
+             bench`'s, the median of up to {repeats} repeats at batch {}, {} threads, on an otherwise idle machine.\n",
+            b.batch, b.threads
+        );
+    }
     let by_variant = |name: &str| {
         runs.iter().find(|r| r.info.policy.variant.to_string() == name).and_then(|r| r.summary.as_ref())
     };
@@ -651,6 +733,29 @@ mod tests {
         // Two evaluations of one protocol at one step: the curve keeps one point.
         let twice = vec![eval(5000, curve, 50, "1obs"), eval(5000, curve, 50, "1obs")];
         assert_eq!(learning_curves(&[&twice]).0[0].points.len(), 1);
+    }
+
+    #[test]
+    fn bench_medians_per_variant_and_mode() {
+        let line = |variant: &str, share_frames, ms_per_step| BenchLine {
+            variant: variant.into(),
+            share_frames,
+            ms_per_step,
+            batch: 32,
+            threads: 2,
+        };
+        let bench = [
+            line("8obs", 1, 900.0),
+            line("8obs", 1, 700.0),
+            line("8obs", 1, 800.0),
+            line("8obs", 8, 300.0),
+            line("8obs", 8, 200.0),
+            line("1obs", 1, 100.0),
+        ];
+        assert_eq!(bench_ms(&bench, "8obs", false), Some((800.0, 3)));
+        assert_eq!(bench_ms(&bench, "8obs", true), Some((250.0, 2)));
+        assert_eq!(bench_ms(&bench, "1obs", true), None);
+        assert_eq!(bench_ms(&bench, "crop+8obs", false), None);
     }
 
     #[test]

@@ -130,7 +130,12 @@ pub fn run(a: DemoArgs) -> Result<()> {
             ["--checkpoint".as_ref(), ckpt.as_os_str(), "--episodes".as_ref(), episodes.as_ref()];
         eval::run(args_from::<EvalArgs>(flags)?)?;
     }
-    let path = report::run(&ReportArgs { runs: vec![run], out: a.out.join("report"), dataset: Some(data) })?;
+    let path = report::run(&ReportArgs {
+        runs: vec![run],
+        out: a.out.join("report"),
+        dataset: Some(data),
+        bench: None,
+    })?;
     println!(
         "At this scale ({} demonstrations, {} steps) expect little or no success: the point is the loop.",
         a.episodes, a.steps

@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 use clap::Args;
-use fovea_eval::report::{load_run, write_report};
+use fovea_eval::report::{load_run, read_bench, write_report};
 use std::path::PathBuf;
 
 /// Arguments of `fovea report`.
@@ -17,6 +17,10 @@ pub struct ReportArgs {
     /// A dataset with both stereo cameras: its first episode is drawn with gaze (Figure 6).
     #[arg(long)]
     pub dataset: Option<PathBuf>,
+    /// `fovea policy bench` output (JSON lines) for Table 1's time per step per window and with
+    /// strips.
+    #[arg(long)]
+    pub bench: Option<PathBuf>,
 }
 
 /// Runs `fovea report`; returns the path of report.md.
@@ -33,7 +37,8 @@ pub fn run(a: &ReportArgs) -> Result<PathBuf> {
         )))?;
         demonstration = Some(strip);
     }
-    let path = write_report(&runs, &a.out, demonstration.as_deref())?;
+    let bench = a.bench.as_deref().map(read_bench).transpose()?.unwrap_or_default();
+    let path = write_report(&runs, &a.out, demonstration.as_deref(), &bench)?;
     println!("report: {}", path.display());
     Ok(path)
 }
