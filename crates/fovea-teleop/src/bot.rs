@@ -228,7 +228,9 @@ async fn bot(
                         }
                         if f.state == EpisodeState::Done && !decided {
                             decided = true;
-                            let action = if f.max_reward == 5 { Command::Save } else { Command::Redo };
+                            // Success is the task's highest stage (5 for thread-needle only).
+                            let action =
+                                if f.max_reward >= task.max_reward() { Command::Save } else { Command::Redo };
                             ws.send(text(&ClientMessage::Command { action })).await.map_err(net)?;
                         }
                     }

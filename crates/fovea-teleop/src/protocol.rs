@@ -149,7 +149,7 @@ pub struct Control {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Command {
-    /// Keep the episode (refused unless it reached reward 5 or the server keeps failures).
+    /// Keep the episode (refused unless it reached the task's highest reward or the server keeps failures).
     Save,
     /// Drop the episode and start the next one.
     Redo,
@@ -283,6 +283,11 @@ pub struct Feedback {
     pub environment_state: Vec<f32>,
 }
 
+/// What a `welcome` without `max_reward` means: the servers before it served thread-needle only.
+fn thread_needle_max_reward() -> u8 {
+    fovea_sim::Task::THREAD_NEEDLE.max_reward()
+}
+
 /// Server → client text messages.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
@@ -293,6 +298,10 @@ pub enum ServerMessage {
         protocol: u32,
         /// Task name.
         task: String,
+        /// The task's highest reward stage: reaching it is success (5 for thread-needle, 4 or
+        /// 3 for the others). Absent from servers before it was sent: thread-needle's 5.
+        #[serde(default = "thread_needle_max_reward")]
+        max_reward: u8,
         /// Size of every image.
         image: ImageInfo,
         /// Frame rate, Hz.
@@ -321,7 +330,7 @@ pub enum ServerMessage {
         episode_index: u64,
         /// Frames written.
         frames: usize,
-        /// Reached reward 5.
+        /// Reached the task's highest reward.
         success: bool,
         /// Round trips over the episode.
         latency: LatencyStats,

@@ -50,7 +50,7 @@ pub struct SessionConfig {
     pub image_size: (u32, u32),
     /// JPEG quality 1..=100 of the stream.
     pub jpeg_quality: u8,
-    /// Save episodes that did not reach reward 5 too.
+    /// Save episodes that did not reach the task's highest reward too.
     pub keep_failed: bool,
     /// Seed of the first episode; default: after the dataset's highest seed.
     pub seed_start: Option<u64>,
@@ -110,7 +110,7 @@ pub struct TeleopEpisode {
     pub frames: usize,
     /// Frames that carry a gaze sample of their own (the rest are interpolated).
     pub gaze_labelled_frames: usize,
-    /// Reached reward 5.
+    /// Reached the task's highest reward.
     pub success: bool,
     /// Highest reward stage.
     pub max_reward: u8,
@@ -233,6 +233,7 @@ impl Session {
         ServerMessage::Welcome {
             protocol: PROTOCOL_VERSION,
             task: self.config.task.name().into(),
+            max_reward: self.config.task.max_reward(),
             image: ImageInfo { width: self.config.image_size.0, height: self.config.image_size.1 },
             fps,
             lockstep,
@@ -393,11 +394,15 @@ impl Session {
             self.state = EpisodeState::Done;
             self.mapping.disengage();
             self.status = if step.success {
-                "success (reward 5): save, or redo".into()
+                format!("success (reward {}): save, or redo", self.config.task.max_reward())
             } else if self.config.keep_failed {
-                format!("time is up at stage {}/5: save (failures are kept), or redo", self.max_reward)
+                format!(
+                    "time is up at stage {}/{}: save (failures are kept), or redo",
+                    self.max_reward,
+                    self.config.task.max_reward()
+                )
             } else {
-                format!("time is up at stage {}/5: redo", self.max_reward)
+                format!("time is up at stage {}/{}: redo", self.max_reward, self.config.task.max_reward())
             };
         }
         Ok(())
@@ -480,8 +485,9 @@ impl Session {
             return Ok(Self::refuse(
                 "not_done",
                 format!(
-                    "the episode reached stage {}/5, not 5: keep going, or redo (start the server with --keep-failed to keep failures)",
-                    self.max_reward
+                    "the episode reached stage {}/{top}, not {top}: keep going, or redo (start the server with --keep-failed to keep failures)",
+                    self.max_reward,
+                    top = self.config.task.max_reward()
                 ),
             ));
         }

@@ -79,6 +79,46 @@ fn runtime() -> tokio::runtime::Runtime {
 }
 
 #[test]
+fn the_bot_saves_a_task_whose_highest_stage_is_not_five() {
+    // Peg-insertion succeeds at its own highest stage; the bot once waited for a 5.
+    let task = fovea_sim::Task::PEG_INSERTION;
+    assert_ne!(task.max_reward(), 5);
+    let out = tempdir("bot-peg");
+    let mut cfg = config(out.clone(), (160, 120), true);
+    cfg.session.task = task;
+    cfg.session.max_steps = None; // the task's own duration
+    cfg.stop_after_episodes = Some(1);
+    let server = Server::start(cfg).unwrap();
+    let bot = BotConfig::new("127.0.0.1", server.addr().port(), 1);
+    let summary = run_bot(&bot, |_, _| {}).unwrap();
+    let served = server.wait().unwrap();
+    assert_eq!((summary.saved, served.saved_episodes), (1, 1), "{summary:?}");
+    let teleop = read_teleop_episodes(&out).unwrap();
+    assert!(teleop[0].success && teleop[0].max_reward == task.max_reward(), "{:?}", teleop[0]);
+}
+
+#[test]
+fn the_welcome_names_the_task_and_its_highest_stage() {
+    let json = serde_json::to_string(&ServerMessage::Welcome {
+        protocol: PROTOCOL_VERSION,
+        task: "peg-insertion".into(),
+        max_reward: 4,
+        image: fovea_teleop::protocol::ImageInfo { width: 320, height: 240 },
+        fps: 25.0,
+        lockstep: false,
+        keep_failed: false,
+    })
+    .unwrap();
+    assert!(json.contains("\"max_reward\":4"), "{json}");
+    // A server from before the field: thread-needle's 5.
+    let old = json.replace(",\"max_reward\":4", "");
+    match serde_json::from_str::<ServerMessage>(&old).unwrap() {
+        ServerMessage::Welcome { max_reward, .. } => assert_eq!(max_reward, 5),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
 fn the_bot_records_a_successful_episode_with_gaze_through_the_server() {
     let out = tempdir("bot");
     let mut cfg = config(out.clone(), (160, 120), true);
