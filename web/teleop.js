@@ -135,7 +135,7 @@ function showFeedback(f) {
   line.textContent = `${f.state} — ${f.status}`;
   line.className = f.state === 'running' ? 'running' : f.state === 'done' ? 'done' : '';
   $('step').textContent = `${f.step} / ${f.max_steps}`;
-  $('reward').textContent = `${f.reward} (best ${f.max_reward}) / ${state.welcome ? state.welcome.max_reward : 5}`;
+  $('reward').textContent = `${f.reward} (best ${f.max_reward}) / ${state.welcome?.max_reward ?? 5}`;
   $('saved').textContent = f.saved_episodes;
   $('latency').textContent = f.latency.count ? `${f.latency.mean_ms.toFixed(1)} ms mean, ${f.latency.p95_ms.toFixed(1)} ms p95` : '–';
   const sync = !f.out_of_sync_left && !f.out_of_sync_right;

@@ -113,11 +113,14 @@ fn crop_image(t: &Tensor) -> Image {
 type Job = (usize, ChunkCall);
 type Done = (usize, Result<ChunkPrediction, String>);
 
-/// Threads that run network calls side by side, each on one intra-op thread.
+/// Threads that run network calls side by side, each on one intra-op thread and with its own
+/// copy of the weights (tch's tensors may move between threads but not be shared by them).
 ///
-/// The threads live as long as the pool: libtorch's thread settings belong to the thread that
-/// makes them (OpenMP's and MKL's thread count), and changing them clears oneDNN's cache of
-/// compiled kernels, so each thread sets them once, when it starts.
+/// The threads live as long as the pool: the thread counts of OpenMP and MKL are each
+/// thread's own, and changing them clears oneDNN's cache of compiled kernels, so each thread
+/// sets them once, when it starts. (libtorch's `set_num_threads` also stores the count that
+/// threads started later begin with and turns MKL's dynamic threading off process-wide; the
+/// CLI sets the thread count at start-up so that those are the same before and after a pool.)
 pub(crate) struct PredictionPool {
     jobs: Option<mpsc::Sender<Job>>,
     done: mpsc::Receiver<Done>,
@@ -135,9 +138,10 @@ impl PredictionPool {
             .collect::<Result<Vec<_>, _>>()?;
         let threads = copies
             .into_iter()
-            .map(|policy| {
+            .enumerate()
+            .map(|(k, policy)| {
                 let (job_queue, done_tx) = (job_queue.clone(), done_tx.clone());
-                std::thread::spawn(move || {
+                std::thread::Builder::new().name(format!("fovea-predict-{k}")).spawn(move || {
                     tch::set_num_threads(1);
                     loop {
                         let job = job_queue.lock().map(|q| q.recv());
@@ -157,7 +161,8 @@ impl PredictionPool {
                     }
                 })
             })
-            .collect();
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| RolloutError::Other(format!("starting a prediction thread: {e}")))?;
         Ok(PredictionPool { jobs: Some(jobs), done, threads })
     }
 

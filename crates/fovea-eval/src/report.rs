@@ -147,7 +147,9 @@ fn protocol_key(s: &EvalSummary) -> String {
         produced_by: vec![],
         ..s.info.clone()
     };
-    let episodes: Vec<(&str, u64)> = s.aggregates.iter().map(|a| (a.variant.as_str(), a.episodes)).collect();
+    let mut episodes: Vec<(&str, u64)> =
+        s.aggregates.iter().map(|a| (a.variant.as_str(), a.episodes)).collect();
+    episodes.sort(); // the order of --task-variants is not part of the protocol
     format!("{}{episodes:?}", serde_json::to_string(&info).unwrap_or_default())
 }
 
@@ -169,9 +171,9 @@ struct Line<'a> {
 }
 
 /// The learning curves of runs (each run's evaluations, sorted as [`load_run`] sorts them):
-/// the protocol that most (run, step) evaluations share (ties: the one with more rollouts), so
-/// that every line runs through evaluations on the same seeds with the same execution; returns
-/// a curve per run and the protocol's description.
+/// the protocol that the most runs share, then the most (run, step) evaluations, then the most
+/// rollouts, so that every line runs through evaluations on the same seeds with the same
+/// execution; returns a curve per run and the protocol's description.
 fn learning_curves<'a>(runs: &[&'a [(u64, EvalSummary, PathBuf)]]) -> (Vec<Curve<'a>>, String) {
     let mut points: std::collections::BTreeMap<String, (std::collections::BTreeSet<(usize, u64)>, u64)> =
         Default::default();
@@ -182,8 +184,11 @@ fn learning_curves<'a>(runs: &[&'a [(u64, EvalSummary, PathBuf)]]) -> (Vec<Curve
             entry.1 += s.aggregates.iter().map(|a| a.episodes).sum::<u64>();
         }
     }
+    let reach = |p: &std::collections::BTreeSet<(usize, u64)>| {
+        (p.iter().map(|(run, _)| run).collect::<std::collections::BTreeSet<_>>().len(), p.len())
+    };
     let chosen =
-        points.iter().max_by_key(|(_, (p, rollouts))| (p.len(), *rollouts)).map(|(key, _)| key.clone());
+        points.iter().max_by_key(|(_, (p, rollouts))| (reach(p), *rollouts)).map(|(key, _)| key.clone());
     let mut described = String::new();
     let curves = runs
         .iter()
@@ -209,13 +214,16 @@ fn learning_curves<'a>(runs: &[&'a [(u64, EvalSummary, PathBuf)]]) -> (Vec<Curve
     (curves, described)
 }
 
-/// In words: which seeds and how many rollouts per task variant an evaluation ran.
+/// In words: which seeds and how many rollouts per task variant an evaluation ran, and with
+/// which weights.
 fn describe_protocol(s: &EvalSummary) -> String {
     let episodes = s.aggregates.first().map_or(0, |a| a.episodes);
-    match &s.info.seeds {
+    let seeds = match &s.info.seeds {
         Some(range) => format!("seeds {range}, {episodes} rollouts per task variant"),
         None => format!("the first {episodes} published seeds of each task variant"),
-    }
+    };
+    let weights = if s.info.weights == "ema" { "EMA" } else { s.info.weights.as_str() };
+    format!("{seeds}, {weights} weights")
 }
 
 fn success_chart(path: &Path, title: &str, variants: &[String], lines: &[Line]) -> Result<(), ReportError> {
@@ -352,6 +360,8 @@ fn loss_chart(path: &Path, runs: &[&RunReport]) -> Result<(), ReportError> {
 /// One line of `fovea policy bench`'s output (JSON), for Table 1's time per step.
 #[derive(Clone, Debug, serde::Deserialize)]
 pub struct BenchLine {
+    /// Preset of the model.
+    pub preset: String,
     /// Policy variant.
     pub variant: String,
     /// Windows per strip that share frames (1: every window its own frames).
@@ -379,12 +389,12 @@ pub fn read_bench(path: &Path) -> Result<Vec<BenchLine>, ReportError> {
     Ok(lines)
 }
 
-/// The median time per step of `variant`'s bench lines, per window (`strips` false) or with
-/// frames shared by strips, and how many lines it is the median of.
-fn bench_ms(bench: &[BenchLine], variant: &str, strips: bool) -> Option<(f64, usize)> {
+/// The median time per step of the bench lines of `variant` at `preset`, per window (`strips`
+/// false) or with frames shared by strips, and how many lines it is the median of.
+fn bench_ms(bench: &[BenchLine], preset: &str, variant: &str, strips: bool) -> Option<(f64, usize)> {
     let mut ms: Vec<f64> = bench
         .iter()
-        .filter(|b| b.variant == variant && (b.share_frames > 1) == strips)
+        .filter(|b| b.preset == preset && b.variant == variant && (b.share_frames > 1) == strips)
         .map(|b| b.ms_per_step)
         .collect();
     if ms.is_empty() {
@@ -449,12 +459,14 @@ pub fn write_report(
         "|---|---|---|---|---|---|---|---|---|{}",
         if bench.is_empty() { "" } else { "---|---|" }
     );
-    let bench_cells = |variant: &str| {
+    let bench_cells = |r: &RunReport| {
         if bench.is_empty() {
             return String::new();
         }
-        let cell =
-            |strips| bench_ms(bench, variant, strips).map_or("–".to_string(), |(ms, _)| format!("{ms:.0}"));
+        let (preset, variant) = (&r.info.policy.preset, r.info.policy.variant.to_string());
+        let cell = |strips| {
+            bench_ms(bench, preset, &variant, strips).map_or("–".to_string(), |(ms, _)| format!("{ms:.0}"))
+        };
         format!(" {} | {} |", cell(false), cell(true))
     };
     let mut older = false;
@@ -478,7 +490,7 @@ pub fn write_report(
                     s.peak_memory_bytes as f64 / (1u64 << 20) as f64,
                     s.memory_kind,
                     s.device,
-                    bench_cells(&r.info.policy.variant.to_string())
+                    bench_cells(r)
                 );
             }
             None => {
@@ -487,7 +499,7 @@ pub fn write_report(
                     "| {} | {} | – | – | – | – | – | – | – |{}",
                     r.info.policy.variant,
                     r.info.policy.preset,
-                    bench_cells(&r.info.policy.variant.to_string())
+                    bench_cells(r)
                 );
             }
         }
@@ -500,11 +512,24 @@ pub fn write_report(
          model) and the CUDA process memory on a GPU.\n",
         if older { "; * marks a summary written before pauses were counted: its wall time" } else { "" }
     );
-    if let Some(b) = bench.first() {
+    // The bench lines the table used, and the settings they were measured with.
+    let used: Vec<&BenchLine> = bench
+        .iter()
+        .filter(|b| {
+            runs.iter()
+                .any(|r| r.info.policy.preset == b.preset && r.info.policy.variant.to_string() == b.variant)
+        })
+        .collect();
+    if !used.is_empty() {
+        let mut settings: Vec<String> =
+            used.iter().map(|b| format!("batch {}, {} threads", b.batch, b.threads)).collect();
+        settings.sort();
+        settings.dedup();
         let repeats = runs
             .iter()
             .flat_map(|r| {
-                [false, true].map(|strips| bench_ms(bench, &r.info.policy.variant.to_string(), strips))
+                let variant = r.info.policy.variant.to_string();
+                [false, true].map(|strips| bench_ms(bench, &r.info.policy.preset, &variant, strips))
             })
             .flatten()
             .map(|(_, n)| n)
@@ -513,24 +538,33 @@ pub fn write_report(
         let _ = writeln!(
             md,
             "The time per step per window and with strips (each distinct frame encoded once) is `fovea policy \
-             bench`'s, the median of up to {repeats} repeats at batch {}, {} threads, on an otherwise idle machine.\n",
-            b.batch, b.threads
+             bench`'s at the run's preset, the median of up to {repeats} repeats ({}){}.\n",
+            settings.join("; "),
+            if settings.len() > 1 { ": the lines mix settings, compare within one" } else { "" }
         );
     }
     let by_variant = |name: &str| {
-        runs.iter().find(|r| r.info.policy.variant.to_string() == name).and_then(|r| r.summary.as_ref())
+        runs.iter()
+            .filter(|r| r.info.policy.variant.to_string() == name)
+            .find_map(|r| r.summary.as_ref().map(|s| (r, s)))
     };
-    if let (Some(full), Some(crop)) = (by_variant("8obs"), by_variant("crop+8obs")) {
+    if let (Some((full_run, full)), Some((crop_run, crop))) = (by_variant("8obs"), by_variant("crop+8obs")) {
+        // Per step, so that a run still training compares; on one preset and device only.
+        let comparable =
+            full_run.info.policy.preset == crop_run.info.policy.preset && full.device == crop.device;
         let memory = full.peak_memory_bytes as f64 / crop.peak_memory_bytes.max(1) as f64;
-        let time = training_time_s(full) / training_time_s(crop).max(1e-9);
-        let _ = writeln!(
-            md,
-            "8obs against crop+8obs: peak memory {memory:.2}×, training time {time:.2}× (the paper's Table 1, 100 k \
-             steps at batch 64 on one GPU: {:.2}× and {:.2}×, {PAPER_8OBS_MIB} against {PAPER_CROP_8OBS_MIB} MiB, \
-             12 h 15 m against 8 h 5 m).\n",
-            PAPER_8OBS_MIB / PAPER_CROP_8OBS_MIB,
-            PAPER_8OBS_S / PAPER_CROP_8OBS_S
-        );
+        let per_step = |s: &Summary| training_time_s(s) / s.steps.max(1) as f64;
+        let time = per_step(full) / per_step(crop).max(1e-12);
+        if comparable {
+            let _ = writeln!(
+                md,
+                "8obs against crop+8obs: peak memory {memory:.2}×, training time per step {time:.2}× (the paper's Table 1, 100 k \
+                 steps at batch 64 on one GPU: {:.2}× and {:.2}×, {PAPER_8OBS_MIB} against {PAPER_CROP_8OBS_MIB} MiB, \
+                 12 h 15 m against 8 h 5 m).\n",
+                PAPER_8OBS_MIB / PAPER_CROP_8OBS_MIB,
+                PAPER_8OBS_S / PAPER_CROP_8OBS_S
+            );
+        }
     }
 
     // Success, last evaluated checkpoint of each run.
@@ -609,12 +643,22 @@ pub fn write_report(
             &lines,
         )?;
         let legend = |lines: &[Line]| {
-            let mut text = format!("Lines: {protocol}, each point one checkpoint's EMA weights, bands and bars Wilson 95 % intervals.");
-            if let Some((step, s)) = lines.iter().find_map(|l| l.curve.last) {
+            let mut text = format!(
+                "Lines: {protocol}, one point per checkpoint; bands and bars: Wilson 95 % intervals."
+            );
+            let squares: Vec<String> = lines
+                .iter()
+                .filter_map(|l| {
+                    l.curve
+                        .last
+                        .map(|(step, s)| format!("{} at step {step}: {}", l.label, describe_protocol(s)))
+                })
+                .collect();
+            if !squares.is_empty() {
                 let _ = write!(
                     text,
-                    " Hollow squares: each run's largest evaluation of its last step ({}, step {step}), drawn a little to the right.",
-                    describe_protocol(s)
+                    " Hollow squares, a little to the right: each run's largest evaluation of its last step where it is not a curve point ({}).",
+                    squares.join("; ")
                 );
             }
             text
@@ -722,7 +766,7 @@ mod tests {
         sort_evaluations(&mut a, |s| s.aggregates[0].episodes);
         sort_evaluations(&mut b, |s| s.aggregates[0].episodes);
         let (curves, described) = learning_curves(&[&a, &b]);
-        assert_eq!(described, "seeds 600000..600049, 50 rollouts per task variant");
+        assert_eq!(described, "seeds 600000..600049, 50 rollouts per task variant, EMA weights");
         let steps = |c: &Curve| c.points.iter().map(|p| p.0).collect::<Vec<_>>();
         assert_eq!(steps(&curves[0]), [5000, 10000, 30000], "the tuning evaluation is not a curve point");
         assert_eq!(steps(&curves[1]), [5000]);
@@ -730,6 +774,13 @@ mod tests {
             let (step, s) = c.last.expect("the published evaluation");
             assert_eq!((step, s.info.seeds.as_deref(), s.aggregates[0].episodes), (30000, None, 200));
         }
+        // One run evaluated at many steps on its own seeds does not take the figure from the
+        // protocol two runs share.
+        let mut solo: Vec<_> = [1000, 2000, 3000].map(|step| eval(step, Some("1..2"), 2, "1obs")).into();
+        solo.push(eval(30000, curve, 50, "1obs"));
+        let (curves, described) = learning_curves(&[&solo, &b]);
+        assert!(described.starts_with("seeds 600000..600049"), "{described}");
+        assert_eq!(curves[0].points.len(), 1);
         // Two evaluations of one protocol at one step: the curve keeps one point.
         let twice = vec![eval(5000, curve, 50, "1obs"), eval(5000, curve, 50, "1obs")];
         assert_eq!(learning_curves(&[&twice]).0[0].points.len(), 1);
@@ -738,6 +789,7 @@ mod tests {
     #[test]
     fn bench_medians_per_variant_and_mode() {
         let line = |variant: &str, share_frames, ms_per_step| BenchLine {
+            preset: "cpu".into(),
             variant: variant.into(),
             share_frames,
             ms_per_step,
@@ -752,10 +804,15 @@ mod tests {
             line("8obs", 8, 200.0),
             line("1obs", 1, 100.0),
         ];
-        assert_eq!(bench_ms(&bench, "8obs", false), Some((800.0, 3)));
-        assert_eq!(bench_ms(&bench, "8obs", true), Some((250.0, 2)));
-        assert_eq!(bench_ms(&bench, "1obs", true), None);
-        assert_eq!(bench_ms(&bench, "crop+8obs", false), None);
+        assert_eq!(bench_ms(&bench, "cpu", "8obs", false), Some((800.0, 3)));
+        assert_eq!(bench_ms(&bench, "cpu", "8obs", true), Some((250.0, 2)));
+        assert_eq!(bench_ms(&bench, "cpu", "1obs", true), None);
+        assert_eq!(bench_ms(&bench, "cpu", "crop+8obs", false), None);
+        assert_eq!(
+            bench_ms(&bench, "paper", "8obs", false),
+            None,
+            "another preset's lines are not this one's"
+        );
     }
 
     #[test]

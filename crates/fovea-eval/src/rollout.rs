@@ -357,8 +357,8 @@ pub struct PolicyAgent {
     reencode: bool,
     batching: Batching,
     /// Calls run side by side with [`Batching::PerRollout`], each on one intra-op thread:
-    /// torch's thread count when the agent was made (`--threads`). Any number gives the same
-    /// rollouts.
+    /// torch's thread count when the agent was made (`--threads`), at most one per slot, one on
+    /// a GPU. Any number gives the same rollouts.
     prediction_threads: usize,
     /// Started at the first per-rollout call.
     pool: Option<PredictionPool>,
@@ -445,9 +445,8 @@ impl PolicyAgent {
         let t = cfg.variant.history;
         let e = cfg.env_state_dim as usize;
         let per_chunk = (cfg.chunk * cfg.action_dim) as usize;
-        if let Some(slot) = need.first().map(|&s| self.slots[s].as_ref().expect("slot")).filter(|_| e > 0) {
-            let seen = slot.env_states.front().map_or(0, Vec::len);
-            if seen != e {
+        for slot in need.iter().map(|&s| self.slots[s].as_ref().expect("slot")).filter(|_| e > 0) {
+            if let Some(seen) = slot.env_states.iter().map(Vec::len).find(|&n| n != e) {
                 return Err(RolloutError::Other(format!(
                     "the policy sees {e} environment-state values but the task's environment state has {seen}"
                 )));
@@ -548,10 +547,13 @@ impl Agent for PolicyAgent {
         match self.batching {
             Batching::PerRollout if need.is_empty() => {}
             Batching::PerRollout => {
-                let calls = need.iter().map(|&s| self.take_call(&[s])).collect::<Result<Vec<_>, _>>()?;
                 if self.pool.is_none() {
-                    self.pool = Some(PredictionPool::new(&self.policy, self.prediction_threads)?);
+                    // More threads than slots would never all be busy; on a GPU the calls queue
+                    // on the device anyway, and each copy of the weights costs device memory.
+                    let threads = if self.policy.device().is_cuda() { 1 } else { self.prediction_threads };
+                    self.pool = Some(PredictionPool::new(&self.policy, threads.min(self.slots.len()))?);
                 }
+                let calls = need.iter().map(|&s| self.take_call(&[s])).collect::<Result<Vec<_>, _>>()?;
                 for prediction in self.pool.as_ref().expect("started").run(calls)? {
                     self.give_prediction(prediction);
                 }

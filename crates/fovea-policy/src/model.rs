@@ -297,7 +297,7 @@ impl Policy {
         Ok(p)
     }
 
-    /// A copy with its own tensors, for another thread (libtorch tensors may move between
+    /// A copy with its own tensors, for another thread (tch's tensors may move between
     /// threads but not be shared by them). Its initialisation draws from the global torch
     /// generator before the weights are copied over.
     pub fn duplicate(&self) -> Result<Policy, PolicyError> {

@@ -183,6 +183,8 @@ async fn bot(
     ws.send(text(&hello)).await.map_err(|e| TeleopError::Network(e.to_string()))?;
     let mut summary = BotSummary::default();
     let mut task = Task::THREAD_NEEDLE;
+    // The task's highest reward stage, as the welcome announces it.
+    let mut top_stage = task.max_reward();
     let mut image_size = (0, 0);
     let mut replay: Option<Replay> = None;
     let mut decided = false;
@@ -199,11 +201,12 @@ async fn bot(
                 let message: ServerMessage = serde_json::from_str(t.as_str())
                     .map_err(|e| TeleopError::Network(format!("unexpected server message {t}: {e}")))?;
                 match message {
-                    ServerMessage::Welcome { protocol, task: t, image, .. } => {
+                    ServerMessage::Welcome { protocol, task: t, max_reward, image, .. } => {
                         if protocol != PROTOCOL_VERSION {
                             return Err(TeleopError::Network(format!("server speaks protocol {protocol}")));
                         }
                         task = t.parse()?;
+                        top_stage = max_reward;
                         image_size = (image.width, image.height);
                     }
                     ServerMessage::Episode { seed, variant, max_steps, .. } => {
@@ -230,7 +233,7 @@ async fn bot(
                             decided = true;
                             // Success is the task's highest stage (5 for thread-needle only).
                             let action =
-                                if f.max_reward >= task.max_reward() { Command::Save } else { Command::Redo };
+                                if f.max_reward >= top_stage { Command::Save } else { Command::Redo };
                             ws.send(text(&ClientMessage::Command { action })).await.map_err(net)?;
                         }
                     }
@@ -247,6 +250,12 @@ async fn bot(
                             return Err(TeleopError::Network(format!("server refused the bot: {message}")));
                         }
                         summary.errors.push(format!("{code}: {message}"));
+                        if code == "not_done" {
+                            // The save was refused (the top stage was reached only on a step
+                            // that a physics reset ended, say): the next episode, not a wait.
+                            let action = Command::Redo;
+                            ws.send(text(&ClientMessage::Command { action })).await.map_err(net)?;
+                        }
                     }
                 }
             }

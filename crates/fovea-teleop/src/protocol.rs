@@ -255,7 +255,7 @@ pub struct Feedback {
     pub step: u32,
     /// Step budget.
     pub max_steps: u32,
-    /// Reward stage now, 0..=5.
+    /// Reward stage now, 0 to the task's highest (the welcome's `max_reward`).
     pub reward: u8,
     /// Highest reward stage so far.
     pub max_reward: u8,

@@ -310,6 +310,15 @@ pub fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// Sets torch's thread count: `threads`, or the default (one per core) when not given. Set in
+/// either case, because libtorch's `set_num_threads` also fixes process-wide state — the count
+/// that threads started later begin with, MKL's dynamic threading off — which an evaluation's
+/// prediction threads set (fovea-eval `predict.rs`): set at start-up, it is the same before
+/// and after them, so a training with evaluations and its resumption see the same settings.
+pub fn set_torch_threads(threads: Option<i32>) {
+    tch::set_num_threads(threads.unwrap_or_else(tch::get_num_threads).max(1));
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -171,8 +171,6 @@ pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
         println!("merged {} shards: {}", parts.len(), out.display());
         return Ok(vec![s]);
     }
-    if let Some(n) = a.threads {
-        tch::set_num_threads(n);
-    }
+    super::common::set_torch_threads(a.threads);
     run_plan(&a.request()?.plan()?)
 }

@@ -151,9 +151,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
     let variant = request.policy_variant;
     let device = request.device;
     let (mut policy, cfg) = request.configs()?;
-    if let Some(n) = a.threads {
-        tch::set_num_threads(n);
-    }
+    super::common::set_torch_threads(a.threads);
     let data = request.load_data(&mut policy)?;
     for warning in &data.warnings {
         eprintln!("warning: {warning}");
