@@ -53,7 +53,7 @@ pub struct ScriptedCollection {
     /// Seed of the first episode; later ones follow. `None`: continue after the dataset's last
     /// episode (0 for a new dataset).
     pub seed_start: Option<u64>,
-    /// Keep episodes that do not reach reward 5.
+    /// Keep episodes that do not reach the task's highest reward.
     pub keep_failed: bool,
     /// Collect only this part of the episodes and seeds.
     pub shard: Option<Shard>,

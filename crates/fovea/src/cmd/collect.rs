@@ -40,7 +40,7 @@ pub struct ScriptedArgs {
     /// after the dataset's last episode (0 for a new dataset).
     #[arg(long)]
     seed_start: Option<u64>,
-    /// Keep episodes that do not reach reward 5.
+    /// Keep episodes that do not reach the task's highest reward.
     #[arg(long)]
     keep_failed: bool,
     /// LeRobot format: v3.0 (current) or v2.1 (the reference's).

@@ -98,7 +98,7 @@ pub struct ServeArgs {
     /// JPEG quality 1..=100.
     #[arg(long, default_value_t = 85)]
     jpeg_quality: u8,
-    /// Also save episodes that did not reach reward 5.
+    /// Also save episodes that did not reach the task's highest reward.
     #[arg(long)]
     keep_failed: bool,
     /// Stop after this many saved episodes (default: run until interrupted).
