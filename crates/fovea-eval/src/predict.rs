@@ -229,15 +229,9 @@ mod tests {
     fn calls_side_by_side_predict_what_calls_one_after_another_do() {
         tch::set_num_threads(1);
         tch::manual_seed(0);
-        let stats = NormStats {
-            state_min: vec![-1.0; 21],
-            state_max: vec![1.0; 21],
-            action_min: vec![-1.0; 21],
-            action_max: vec![1.0; 21],
-            ..Default::default()
-        };
-        let variant = PolicyVariant::parse("crop+8obs").unwrap();
-        let policy = Policy::new(PolicyConfig::tiny(variant), &stats, tch::Device::Cpu).unwrap();
+        let config = PolicyConfig::tiny(PolicyVariant::parse("crop+8obs").unwrap());
+        let stats = NormStats::symmetric(&config, 1.0);
+        let policy = Policy::new(config, &stats, tch::Device::Cpu).unwrap();
         let alone: Vec<ChunkPrediction> =
             calls(&policy, 3).into_iter().map(|c| predict(&policy, c)).collect();
         let pool = PredictionPool::new(&policy, 2).unwrap();

@@ -162,14 +162,9 @@ mod tests {
 
     fn tiny(variant: &str) -> Policy {
         tch::manual_seed(0);
-        let stats = NormStats {
-            state_min: vec![-1.0; 21],
-            state_max: vec![1.0; 21],
-            action_min: vec![-1.0; 21],
-            action_max: vec![1.0; 21],
-            ..Default::default()
-        };
-        Policy::new(PolicyConfig::tiny(PolicyVariant::parse(variant).unwrap()), &stats, Device::Cpu).unwrap()
+        let config = PolicyConfig::tiny(PolicyVariant::parse(variant).unwrap());
+        let stats = NormStats::symmetric(&config, 1.0);
+        Policy::new(config, &stats, Device::Cpu).unwrap()
     }
 
     #[test]

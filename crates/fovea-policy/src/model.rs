@@ -52,6 +52,17 @@ pub struct NormStats {
     pub env_state_max: Vec<f32>,
 }
 
+impl NormStats {
+    /// Every state, action and environment-state value of `config` in [−bound, bound]: the
+    /// statistics of synthetic data and probe inputs.
+    pub fn symmetric(config: &crate::PolicyConfig, bound: f32) -> NormStats {
+        let range = |n: i64| (vec![-bound; n as usize], vec![bound; n as usize]);
+        let ((state_min, state_max), (action_min, action_max), (env_state_min, env_state_max)) =
+            (range(config.state_dim), range(config.action_dim), range(config.env_state_dim));
+        NormStats { state_min, state_max, action_min, action_max, env_state_min, env_state_max }
+    }
+}
+
 /// Where the training crop of a batch starts: `(top, left)` pixels; `None` is the centre crop.
 pub type CropOffset = Option<(i64, i64)>;
 

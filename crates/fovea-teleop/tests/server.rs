@@ -78,6 +78,17 @@ fn runtime() -> tokio::runtime::Runtime {
     tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap()
 }
 
+/// Serves `cfg` until one episode is saved, with the bot as the operator; the bot's summary.
+fn bot_saves_one_episode(mut cfg: ServeConfig) -> fovea_teleop::bot::BotSummary {
+    cfg.stop_after_episodes = Some(1);
+    let server = Server::start(cfg).unwrap();
+    let bot = BotConfig::new("127.0.0.1", server.addr().port(), 1);
+    let summary = run_bot(&bot, |_, _| {}).unwrap();
+    let served = server.wait().unwrap();
+    assert_eq!((summary.saved, served.saved_episodes), (1, 1), "{summary:?}");
+    summary
+}
+
 #[test]
 fn the_bot_saves_a_task_whose_highest_stage_is_not_five() {
     // Peg-insertion succeeds at its own highest stage; the bot once waited for a 5.
@@ -87,12 +98,7 @@ fn the_bot_saves_a_task_whose_highest_stage_is_not_five() {
     let mut cfg = config(out.clone(), (160, 120), true);
     cfg.session.task = task;
     cfg.session.max_steps = None; // the task's own duration
-    cfg.stop_after_episodes = Some(1);
-    let server = Server::start(cfg).unwrap();
-    let bot = BotConfig::new("127.0.0.1", server.addr().port(), 1);
-    let summary = run_bot(&bot, |_, _| {}).unwrap();
-    let served = server.wait().unwrap();
-    assert_eq!((summary.saved, served.saved_episodes), (1, 1), "{summary:?}");
+    bot_saves_one_episode(cfg);
     let teleop = read_teleop_episodes(&out).unwrap();
     assert!(teleop[0].success && teleop[0].max_reward == task.max_reward(), "{:?}", teleop[0]);
 }
@@ -121,13 +127,7 @@ fn the_welcome_names_the_task_and_its_highest_stage() {
 #[test]
 fn the_bot_records_a_successful_episode_with_gaze_through_the_server() {
     let out = tempdir("bot");
-    let mut cfg = config(out.clone(), (160, 120), true);
-    cfg.stop_after_episodes = Some(1);
-    let server = Server::start(cfg).unwrap();
-    let bot = BotConfig::new("127.0.0.1", server.addr().port(), 1);
-    let summary = run_bot(&bot, |_, _| {}).unwrap();
-    let served = server.wait().unwrap();
-    assert_eq!((summary.saved, served.saved_episodes), (1, 1), "{summary:?}");
+    let summary = bot_saves_one_episode(config(out.clone(), (160, 120), true));
     assert!(summary.errors.is_empty(), "{:?}", summary.errors);
     let dataset = Dataset::open(&out).unwrap();
     assert!(dataset.validate().is_empty(), "{:?}", dataset.validate());
