@@ -174,11 +174,10 @@ PY
 # binary_check: this binary's rollouts of the fixed evaluation equal the first binary's
 # (binary-check/, committed by the first binary that ran it), byte for byte.
 binary_check() {
-  local commit out cpu ref
+  local out cpu ref
   # One reference per CPU model (amendment 6a): the kernels, so the rollouts, depend on it.
   cpu=$(grep -m1 '^model name' /proc/cpuinfo | cut -d: -f2 | xargs | tr -c 'A-Za-z0-9\n' - | tr A-Z a-z)
   ref=$here/binary-check/${cpu:-unknown}
-  commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- crates build Cargo.toml Cargo.lock || echo -dirty)
   out=$A/binary-check/$commit
   "$fovea" eval --checkpoint "$here/weights/crop+8obs.safetensors" --seeds 700000..700009 \
     --task-variants in-distribution,distractors,adverse --media 0 --videos 0 --out "$out" > "$out.log" 2>&1 ||
@@ -229,7 +228,14 @@ supersede() {
   echo "moved $dir to superseded-$(basename "$dir")"
 }
 
-fovea=$(scripts/build-release.sh)
+# One binary for the whole invocation: a copy in a folder named by its commit (still called
+# fovea, which hold.sh looks for), so that a build made while this runs cannot change what the
+# later steps train or evaluate with.
+built=$(scripts/build-release.sh)
+commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- crates build Cargo.toml Cargo.lock || echo -dirty)
+mkdir -p "$A/bin/$commit"
+fovea=$A/bin/$commit/fovea
+[ -x "$fovea" ] && [ "${commit%-dirty}" = "$commit" ] || { cp "$built" "$fovea.tmp" && mv "$fovea.tmp" "$fovea"; }
 case $mode in
   save) save "$name"; exit 0 ;;
   check) check "$name"; exit 0 ;;
