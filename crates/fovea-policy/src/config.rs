@@ -114,6 +114,45 @@ impl DenoiserHead {
     }
 }
 
+/// Whose arithmetic the model follows where fovea's and the original implementation's differ
+/// (human-vision's `flare` policy; docs/research/original-flare-policy.md §4.3 lists each
+/// difference). A recorded model choice, like [`DenoiserHead`]: configurations that do not
+/// record it are fovea's.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Numerics {
+    /// fovea's own (every run of the CPU protocol): RMSNorm without a gain (ε 1e-6), erf GELU in
+    /// the MLP, the same rotary frequencies in every head, the pixel-centre spatial-softmax
+    /// grid, the foveal crop by `grid_sample`, the downscaled image by plain bilinear with a
+    /// scaled centre, actions clamped to the training range.
+    #[default]
+    Fovea,
+    /// The original's, for weights imported from it or exported to it: learned RMSNorm gains
+    /// (ε 1e-5, +2·width per block), tanh GELU, rotary frequencies over the full width (each
+    /// head its own band), the corner-aligned softmax grid, the crop by torchvision's
+    /// `roi_align` (aligned = false, adaptive sampling), an antialiased downscale with a floor
+    /// centre, ε 1e-8 in the normalisations, no clamp.
+    HumanVision,
+}
+
+impl Numerics {
+    /// `fovea` or `human-vision`.
+    pub fn parse(text: &str) -> Result<Self, PolicyError> {
+        match text {
+            "fovea" => Ok(Numerics::Fovea),
+            "human-vision" => Ok(Numerics::HumanVision),
+            _ => Err(PolicyError::Config(format!(
+                "unknown numerics '{text}': use fovea (fovea's own) or human-vision (the original implementation's)"
+            ))),
+        }
+    }
+
+    /// True for [`Numerics::HumanVision`].
+    pub fn is_human_vision(self) -> bool {
+        self == Numerics::HumanVision
+    }
+}
+
 fn legacy_head() -> DenoiserHead {
     DenoiserHead::FinalAdaln
 }
@@ -187,6 +226,9 @@ pub struct PolicyConfig {
     /// are fovea's first model's (`final-adaln`).
     #[serde(default = "legacy_head")]
     pub head: DenoiserHead,
+    /// Whose arithmetic the model follows where fovea's and the original's differ (fovea's
+    /// unless recorded otherwise).
+    pub numerics: Numerics,
     /// Euler steps at sampling (6).
     pub flow_steps: usize,
     /// Weight of the gaze MSE in the loss (1.0).
@@ -240,6 +282,7 @@ impl PolicyConfig {
             time_embedding: 128,
             time_scale: 1.0,
             head: DenoiserHead::Linear,
+            numerics: Numerics::Fovea,
             flow_steps: 6,
             gaze_loss_weight: 1.0,
             crop_gradient: false,
@@ -353,6 +396,9 @@ impl PolicyConfig {
                 "time_scale {} must be a positive number (1: the reference's raw t)",
                 self.time_scale
             ));
+        }
+        if self.numerics.is_human_vision() && self.crop_gradient {
+            return Err("crop_gradient with human-vision numerics: the original's roi_align passes no gradient to the crop position".into());
         }
         if self.flow_steps == 0 {
             return Err("flow_steps must be at least 1".into());
@@ -506,6 +552,14 @@ mod tests {
         assert_eq!(round, paper);
         assert_eq!(DenoiserHead::parse("final-adaln").unwrap(), DenoiserHead::FinalAdaln);
         assert!(DenoiserHead::parse("adaln").unwrap_err().to_string().contains("linear"));
+        // Numerics: fovea's unless recorded.
+        assert_eq!(c.numerics, Numerics::Fovea);
+        assert_eq!(Numerics::parse("human-vision").unwrap(), Numerics::HumanVision);
+        assert!(Numerics::parse("original").unwrap_err().to_string().contains("human-vision"));
+        let hv: PolicyConfig = serde_json::from_str(r#"{"numerics": "human-vision"}"#).unwrap();
+        assert!(hv.numerics.is_human_vision());
+        let no_gradient = PolicyConfig { crop_gradient: true, ..hv };
+        assert!(no_gradient.validate().unwrap_err().to_string().contains("roi_align"));
         let bad = PolicyConfig { train_crop: (300, 304), ..PolicyConfig::default() };
         assert!(bad.validate().unwrap_err().to_string().contains("train_crop"));
     }

@@ -4,7 +4,8 @@
 //! zero, so every gate is zero and a fresh block passes its input through unchanged (the
 //! property that makes deep DiTs train stably).
 
-use crate::ops::{rms_norm, rotary_embedding};
+use crate::config::Numerics;
+use crate::ops::{rms_norm, rms_norm_gain, rotary_embedding, rotary_embedding_full_width};
 use tch::nn::{self, Module};
 use tch::Tensor;
 
@@ -17,6 +18,9 @@ pub struct DitBlockConfig {
     pub heads: i64,
     /// Hidden width of the MLP (2048).
     pub mlp_width: i64,
+    /// fovea's block, or the original implementation's (learned RMSNorm gains `norm1`,
+    /// `norm2` with ε 1e-5, tanh GELU, full-width rotary frequencies).
+    pub numerics: Numerics,
 }
 
 /// One AdaLN-Zero block. Parameter names follow `vs / "attn_qkv"` etc.
@@ -29,6 +33,8 @@ pub struct DitBlock {
     fc2: nn::Linear,
     /// SiLU → Linear(width → 6·width): shift, scale, gate for attention, then for the MLP.
     modulation: nn::Linear,
+    /// The RMSNorm gains before attention and before the MLP (human-vision numerics only).
+    norm_gains: Option<(Tensor, Tensor)>,
 }
 
 fn modulate(x: &Tensor, shift: &Tensor, scale: &Tensor) -> Tensor {
@@ -53,6 +59,18 @@ impl DitBlock {
             fc1: nn::linear(&vs / "mlp_fc1", w, cfg.mlp_width, Default::default()),
             fc2: nn::linear(&vs / "mlp_fc2", cfg.mlp_width, w, Default::default()),
             modulation: nn::linear(&vs / "adaln_modulation", w, 6 * w, zero),
+            norm_gains: cfg.numerics.is_human_vision().then(|| {
+                let gain = |name: &str| (&vs / name).var("weight", &[w], nn::Init::Const(1.0));
+                (gain("norm1"), gain("norm2"))
+            }),
+        }
+    }
+
+    /// The pre-norm of attention (`first`) or of the MLP.
+    fn norm(&self, x: &Tensor, first: bool) -> Tensor {
+        match &self.norm_gains {
+            Some((g1, g2)) => rms_norm_gain(x, if first { g1 } else { g2 }, 1e-5),
+            None => rms_norm(x, 1e-6),
         }
     }
 
@@ -64,15 +82,17 @@ impl DitBlock {
         let m = self.modulation.forward(&cond.silu()).chunk(6, -1); // 6 × (B, D)
         let (heads, dh) = (self.cfg.heads, d / self.cfg.heads);
 
-        let h = modulate(&rms_norm(x, 1e-6), &m[0], &m[1]);
+        let human_vision = self.cfg.numerics.is_human_vision();
+        let h = modulate(&self.norm(x, true), &m[0], &m[1]);
         let qkv = self.qkv.forward(&h).reshape([b, k, 3, heads, dh]).permute([2, 0, 3, 1, 4]); // (3, B, H, K, dh)
-        let (q, kk, v) = (rotary_embedding(&qkv.get(0)), rotary_embedding(&qkv.get(1)), qkv.get(2));
+        let rope = if human_vision { rotary_embedding_full_width } else { rotary_embedding };
+        let (q, kk, v) = (rope(&qkv.get(0)), rope(&qkv.get(1)), qkv.get(2));
         let attn = Tensor::scaled_dot_product_attention(&q, &kk, &v, None::<Tensor>, 0.0, false, None, false);
         let attn = self.proj.forward(&attn.transpose(1, 2).reshape([b, k, d])); // (B, K, D)
         let x = x + m[2].unsqueeze(1) * attn;
 
-        let h = modulate(&rms_norm(&x, 1e-6), &m[3], &m[4]);
-        let mlp = self.fc2.forward(&self.fc1.forward(&h).gelu("none"));
+        let h = modulate(&self.norm(&x, false), &m[3], &m[4]);
+        let mlp = self.fc2.forward(&self.fc1.forward(&h).gelu(if human_vision { "tanh" } else { "none" }));
         &x + m[5].unsqueeze(1) * mlp
     }
 }
@@ -83,7 +103,22 @@ mod tests {
     use tch::{Device, Kind};
 
     fn block(vs: &nn::VarStore) -> DitBlock {
-        DitBlock::new(vs.root() / "block", DitBlockConfig { width: 32, heads: 4, mlp_width: 64 })
+        let cfg = DitBlockConfig { width: 32, heads: 4, mlp_width: 64, numerics: Numerics::Fovea };
+        DitBlock::new(vs.root() / "block", cfg)
+    }
+
+    #[test]
+    fn the_human_vision_block_has_norm_gains_and_starts_as_the_identity_too() {
+        tch::manual_seed(0);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let cfg = DitBlockConfig { width: 32, heads: 4, mlp_width: 64, numerics: Numerics::HumanVision };
+        let b = DitBlock::new(vs.root() / "block", cfg);
+        let names = vs.variables();
+        assert_eq!(names["block.norm1.weight"].size(), vec![32]);
+        assert!(names.contains_key("block.norm2.weight"));
+        let x = Tensor::randn([2, 16, 32], (Kind::Float, Device::Cpu));
+        let y = b.forward(&x, &Tensor::randn([2, 32], (Kind::Float, Device::Cpu)));
+        assert!((y - &x).abs().max().double_value(&[]) < 1e-7);
     }
 
     #[test]

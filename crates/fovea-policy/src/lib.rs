@@ -21,6 +21,11 @@
 //!   it).
 //! - [`weights_file`]: a trained policy in one safetensors file (float16 or float32), for
 //!   publishing; `fovea eval --checkpoint FILE` runs it.
+//! - [`human_vision`]: weights interchange with the original implementation (its LeRobot
+//!   `pretrained_model` folders): import and export.
+//! - [`predict_io`]: one network call on LeRobot-named inputs from a file, given the initial
+//!   noise: how implementations are compared number for number.
+//! - [`tensor_file`]: plain safetensors files of named tensors.
 //!
 //! ## Shapes
 //! `B` batch, `T` history, `C` channels, `H`/`W` image height and width, `A` action dim (21),
@@ -31,6 +36,7 @@
 pub mod config;
 pub mod dit;
 pub mod error;
+pub mod human_vision;
 pub mod invariance;
 pub mod machine;
 pub mod memory;
@@ -38,13 +44,15 @@ pub mod model;
 pub mod ops;
 pub mod optim;
 pub mod pause;
+pub mod predict_io;
 pub mod request;
 pub mod resnet;
+pub mod tensor_file;
 pub mod train;
 pub mod unet;
 pub mod weights_file;
 
-pub use config::{DenoiserHead, ImageInput, PolicyConfig, PolicyVariant, TrainConfig};
+pub use config::{DenoiserHead, ImageInput, Numerics, PolicyConfig, PolicyVariant, TrainConfig};
 pub use error::PolicyError;
 
 /// The device a user names (`--device`): `auto` (CUDA when libtorch sees a GPU, else the

@@ -22,8 +22,9 @@ use crate::config::{DenoiserHead, ImageInput, PolicyConfig};
 use crate::dit::{DitBlock, DitBlockConfig};
 use crate::error::PolicyError;
 use crate::ops::{
-    crop_at, euler_sample, flow_point, flow_target, normalize_min_max, resize, rms_norm,
-    sinusoidal_embedding, spatial_softmax, unnormalize_min_max,
+    crop_at, euler_sample, flow_point, flow_target, normalize_min_max, normalize_min_max_lerobot, resize,
+    resize_antialiased, rms_norm, roi_align_crop, sinusoidal_embedding, spatial_softmax,
+    spatial_softmax_corners, unnormalize_min_max,
 };
 use crate::resnet::{Norm, ResNet18};
 use crate::unet::GazeUnet;
@@ -271,7 +272,8 @@ impl Policy {
         let per_step =
             if c.variant.uses_images() { c.feature_dim } else { c.env_state_dim } + gaze_feats + c.state_dim;
         let d = c.dit_width;
-        let block_cfg = DitBlockConfig { width: d, heads: c.dit_heads, mlp_width: c.dit_mlp };
+        let block_cfg =
+            DitBlockConfig { width: d, heads: c.dit_heads, mlp_width: c.dit_mlp, numerics: c.numerics };
         let norm = &root / "normalizer";
         let buffer = |name: &str, v: &[f32]| norm.add(name, Tensor::from_slice(v).to_device(device), false);
         let p = Policy {
@@ -390,16 +392,30 @@ impl Policy {
         offset: CropOffset,
         train: bool,
     ) -> FrameEncoding {
+        let unit = images.permute([0, 3, 1, 2]).to_kind(Kind::Float) / 255.0; // (U, 3, H, W)
+        self.encode_unit_slots(&unit, frame_index, offset, train)
+    }
+
+    /// [`Policy::encode_slots`] from frames as floats in [0, 1], (U, 3, H, W).
+    fn encode_unit_slots(
+        &self,
+        unit: &Tensor,
+        frame_index: Option<&Tensor>,
+        offset: CropOffset,
+        train: bool,
+    ) -> FrameEncoding {
         let c = &self.config;
-        let (_, h, w, _) = images.size4().expect("images must be (U, H, W, 3)");
+        let human_vision = c.numerics.is_human_vision();
+        let (_, _, h, w) = unit.size4().expect("frames must be (U, 3, H, W)");
         let dev = self.device();
         let to_slots = |t: &Tensor| frame_index.map_or_else(|| t.shallow_clone(), |i| t.index_select(0, i));
         let (ch, cw) = c.train_crop;
         let (top, left) = offset.unwrap_or(((h - ch) / 2, (w - cw) / 2));
         let mean = Tensor::from_slice(&IMAGENET_MEAN).to_device(dev).view([1, 3, 1, 1]);
         let std = Tensor::from_slice(&IMAGENET_STD).to_device(dev).view([1, 3, 1, 1]);
-        let whole = images.permute([0, 3, 1, 2]).to_kind(Kind::Float) / 255.0;
-        let whole = (whole - mean) / std; // (U, 3, H, W)
+        // LeRobot's Normalize divides by std + 1e-8.
+        let std = if human_vision { std + 1e-8 } else { std };
+        let whole = (unit - mean) / std; // (U, 3, H, W)
         let x = whole.narrow(2, top, ch).narrow(3, left, cw); // (U, 3, ch, cw)
 
         let (mut gaze, mut heatmap, mut crops) = (None, None, None);
@@ -410,13 +426,14 @@ impl Policy {
                 let net = self.gaze_net.as_ref().expect("fovea variants have a gaze UNet");
                 let small = resize(&x, c.gaze_input); // (U, 3, h, w)
                                                       // logits (S, 1, h, w), gaze per slot (S, 2) and per frame (U, 2).
+                let softmax = if human_vision { spatial_softmax_corners } else { spatial_softmax };
                 let (logits, g, g_frames) = if c.unet_batch_over_frames {
                     let logits = net.forward_t(&small, train);
-                    let g = spatial_softmax(&logits);
+                    let g = softmax(&logits);
                     (to_slots(&logits), to_slots(&g), g)
                 } else {
                     let logits = net.forward_t(&to_slots(&small), train);
-                    let g = spatial_softmax(&logits);
+                    let g = softmax(&logits);
                     // Slots of one frame predict the same gaze: crop each frame at its first
                     // slot's.
                     let g_frames =
@@ -424,7 +441,11 @@ impl Policy {
                     (logits, g, g_frames)
                 };
                 let centre = if c.crop_gradient { g_frames } else { g_frames.detach() };
-                let patch = crop_at(&x, &centre, c.fovea); // (U, 3, fh, fw)
+                let patch = if human_vision {
+                    roi_align_crop(&x, &centre, c.fovea)
+                } else {
+                    crop_at(&x, &centre, c.fovea)
+                }; // (U, 3, fh, fw)
                 gaze = Some(g);
                 heatmap = Some(logits);
                 crops = Some(to_slots(&patch));
@@ -442,9 +463,17 @@ impl Policy {
                         (o as f64 / room as f64 * small_room as f64).round() as i64
                     }
                 };
-                let (st, sl) = (scaled(top, h - ch, dh - fh), scaled(left, w - cw, dw - fw));
-                resize(&whole, c.downscaled_resize).narrow(2, st, fh).narrow(3, sl, fw)
-                // (U, 3, fh, fw)
+                let (st, sl) = match (human_vision, offset) {
+                    // The original: an antialiased resize, the floor centre at evaluation.
+                    (true, None) => ((dh - fh) / 2, (dw - fw) / 2),
+                    _ => (scaled(top, h - ch, dh - fh), scaled(left, w - cw, dw - fw)),
+                };
+                let small = if human_vision {
+                    resize_antialiased(&whole, c.downscaled_resize)
+                } else {
+                    resize(&whole, c.downscaled_resize)
+                };
+                small.narrow(2, st, fh).narrow(3, sl, fw) // (U, 3, fh, fw)
             }
         };
         let (encoder, feature) = self.encoder.as_ref().expect("image variants have an encoder");
@@ -470,7 +499,7 @@ impl Policy {
             // Dropout per window slot, as if every window had encoded its own frames.
             (Some(f), _, _) => f.features.dropout(c.feature_dropout, train), // (B·T, F)
             (None, Some(proj), Some((lo, hi))) => {
-                let e = normalize_min_max(env_states, lo, hi).reshape([b * t, c.env_state_dim]);
+                let e = self.normalize(env_states, lo, hi).reshape([b * t, c.env_state_dim]);
                 proj.forward(&e).gelu("none").dropout(c.feature_dropout, train) // (B·T, E)
             }
             _ => unreachable!("a policy sees images or the environment state"),
@@ -478,10 +507,19 @@ impl Policy {
         if let Some(g) = frames.and_then(|f| f.gaze.as_ref()) {
             feat = Tensor::cat(&[feat, g.shallow_clone()], 1); // (B·T, F + 2)
         }
-        let s = normalize_min_max(states, &self.state_min, &self.state_max).reshape([b * t, c.state_dim]);
+        let s = self.normalize(states, &self.state_min, &self.state_max).reshape([b * t, c.state_dim]);
         let s = self.state_proj.forward(&s).gelu("none").dropout(c.state_dropout, train); // (B·T, S)
         let per_step = Tensor::cat(&[feat, s], 1); // (B·T, F' + S)
         self.cond_proj.forward(&per_step.reshape([b, -1])) // (B, D)
+    }
+
+    /// Min–max normalisation to [−1, 1] by the policy's numerics.
+    fn normalize(&self, x: &Tensor, min: &Tensor, max: &Tensor) -> Tensor {
+        if self.config.numerics.is_human_vision() {
+            normalize_min_max_lerobot(x, min, max)
+        } else {
+            normalize_min_max(x, min, max)
+        }
     }
 
     /// The denoiser's velocity.
@@ -532,7 +570,7 @@ impl Policy {
             .uses_images()
             .then(|| self.encode_slots(&batch.frames, Some(&batch.frame_index.view([-1])), offset, train));
         let condition = self.condition(slots.as_ref(), &batch.states, &batch.env_states, train);
-        let x1 = normalize_min_max(&batch.actions, &self.action_min, &self.action_max); // (B, K, A)
+        let x1 = self.normalize(&batch.actions, &self.action_min, &self.action_max); // (B, K, A)
         let b = x1.size()[0];
         let noise = x1.randn_like();
         let t = Tensor::rand([b], (Kind::Float, x1.device()));
@@ -592,6 +630,30 @@ impl Policy {
         tch::no_grad(|| self.encode_slots(images, None, None, false))
     }
 
+    /// [`Policy::encode_frames`] for frames as floats in [0, 1], `frames` (N, 3, H, W), at
+    /// `config.image_size` — or, with human-vision numerics, any size, resized to it
+    /// (antialiased bilinear) as the original does with frames of another size.
+    pub fn encode_unit_frames(&self, frames: &Tensor) -> Result<FrameEncoding, PolicyError> {
+        let (ih, iw) = self.config.image_size;
+        let (_, c, h, w) = frames.size4().map_err(|_| {
+            PolicyError::config(format!("frames must be (N, 3, H, W), got {:?}", frames.size()))
+        })?;
+        if c != 3 {
+            return Err(PolicyError::config(format!("frames must have 3 channels, got {c}")));
+        }
+        let frames = frames.to_device(self.device()).to_kind(Kind::Float);
+        let frames = if (h, w) == (ih, iw) {
+            frames
+        } else if self.config.numerics.is_human_vision() {
+            resize_antialiased(&frames, (ih, iw))
+        } else {
+            return Err(PolicyError::config(format!(
+                "frames are {h}×{w}, the policy's {ih}×{iw}: resize them first (fovea's numerics take frames at the policy's size)"
+            )));
+        };
+        Ok(tch::no_grad(|| self.encode_unit_slots(&frames, None, None, false)))
+    }
+
     /// [`Policy::act_from_noise`] from the frames' encodings: `frames` holds the B·T window
     /// slots in (B, T) order (`None` for `state+Nobs`), `states` (B, T, S) raw, `env_states`
     /// (B, T, E) raw for `state+Nobs`, `noise` (B, K, A).
@@ -613,7 +675,9 @@ impl Policy {
             let x = euler_sample(&noise.to_device(self.device()), c.flow_steps, |x, tt| {
                 self.velocity(x, tt, &condition)
             });
-            let actions = unnormalize_min_max(&x.clamp(-1.0, 1.0), &self.action_min, &self.action_max);
+            // The original unnormalises whatever the flow ends at.
+            let x = if c.numerics.is_human_vision() { x } else { x.clamp(-1.0, 1.0) };
+            let actions = unnormalize_min_max(&x, &self.action_min, &self.action_max);
             let centre = ((h - c.train_crop.0) / 2, (w - c.train_crop.1) / 2);
             let (gaze, heatmap, crops) =
                 enc.map_or((None, None, None), |e| (e.gaze.as_ref(), e.heatmap.as_ref(), e.crops.as_ref()));

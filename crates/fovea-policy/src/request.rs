@@ -2,7 +2,7 @@
 //! resolved into the policy's and the trainer's configurations, and the dataset loaded into
 //! the frame cache. What `fovea train` and the ablation grid both run.
 
-use crate::config::{DenoiserHead, PolicyConfig, PolicyVariant, TrainConfig};
+use crate::config::{DenoiserHead, Numerics, PolicyConfig, PolicyVariant, TrainConfig};
 use crate::model::NormStats;
 use crate::train::{self, DatasetInfo, Event, Summary, TrainData, TrainError, TrainOptions};
 use fovea_data::reader::Dataset;
@@ -52,6 +52,8 @@ pub struct TrainRequest {
     pub head: Option<DenoiserHead>,
     /// The flow time's factor before the sinusoidal embedding.
     pub time_scale: Option<f64>,
+    /// Whose arithmetic the model follows (fovea's, or the original implementation's).
+    pub numerics: Option<Numerics>,
     /// Frames from the newest observation to the first action label.
     pub action_offset: usize,
     /// Windows per strip of consecutive windows that share frames.
@@ -111,6 +113,7 @@ impl TrainRequest {
             unet_batch_over_frames: false,
             head: None,
             time_scale: None,
+            numerics: None,
             action_offset: 0,
             strip_length: 1,
             validation_fraction: 0.0,
@@ -132,7 +135,11 @@ impl TrainRequest {
             if let Ok(recorded) = train::read_run_info(&self.out) {
                 policy.head = recorded.policy.head;
                 policy.time_scale = recorded.policy.time_scale;
+                policy.numerics = recorded.policy.numerics;
             }
+        }
+        if let Some(numerics) = self.numerics {
+            policy.numerics = numerics;
         }
         if let Some(head) = self.head {
             policy.head = head;

@@ -104,6 +104,14 @@ pub fn export(
         dtype,
         source: checkpoint.display().to_string(),
     };
+    write(&policy, &info, out)?;
+    Ok(info)
+}
+
+/// Writes `policy` with `info` as a weights file `out` (atomically), its trainable parameters
+/// stored as `info.dtype`.
+pub fn write(policy: &Policy, info: &WeightsFileInfo, out: &Path) -> Result<(), TrainError> {
+    let dtype = info.dtype;
     // Sorted names: the same checkpoint gives the same bytes.
     let stored: BTreeMap<String, (Tensor, Vec<u8>)> = policy
         .vs
@@ -134,12 +142,11 @@ pub fn export(
         })
         .collect::<Vec<_>>();
     let metadata =
-        HashMap::from([(METADATA_KEY.to_string(), serde_json::to_string(&info).expect("serialisable"))]);
+        HashMap::from([(METADATA_KEY.to_string(), serde_json::to_string(info).expect("serialisable"))]);
     let bytes = safetensors::tensor::serialize(views, &Some(metadata))
         .map_err(|e| TrainError::File { path: out.to_path_buf(), source: format!("{e:?}").into() })?;
     fovea_sim::image::write_atomic(out, &bytes)
-        .map_err(|e| TrainError::File { path: out.to_path_buf(), source: e.into() })?;
-    Ok(info)
+        .map_err(|e| TrainError::File { path: out.to_path_buf(), source: e.into() })
 }
 
 fn read_file(path: &Path) -> Result<Vec<u8>, TrainError> {

@@ -29,8 +29,18 @@ pub enum PolicyCommand {
     /// Times training steps (forward, backward, clip, AdamW) on random data; prints one JSON line.
     Bench(BenchArgs),
     /// One checkpoint's weights as a single safetensors file with its configuration in the
-    /// metadata, for publishing: `fovea eval --checkpoint FILE` runs it.
+    /// metadata, for publishing: `fovea eval --checkpoint FILE` runs it. With `--format
+    /// human-vision`: as the original implementation's `pretrained_model` folder instead.
     Export(ExportArgs),
+    /// The original implementation's policy (human-vision's LeRobot fork, type `flare`: a
+    /// `pretrained_model` folder of config.json and model.safetensors) as a fovea weights file
+    /// with human-vision numerics: `fovea eval --checkpoint FILE` runs it.
+    Import(ImportArgs),
+    /// One network call on inputs from a safetensors file named as LeRobot names them
+    /// (`observation.images.CAMERA` (B, T, 3, H, W) in [0, 1], `observation.state` (B, T, S)
+    /// raw, `noise` (B, K, A)), writing `action` (B, K, A) and, for gaze variants, `gaze`
+    /// (B, T, 1, 2): how fovea is compared with another implementation number for number.
+    Predict(PredictArgs),
     /// Whether a sample's numbers depend on the batch it is computed in, stage by stage of
     /// inference (gaze UNet, crop, encoder, transformer): samples alone against the same
     /// samples in larger batches, and alone at two torch thread counts. What `fovea eval
@@ -55,14 +65,54 @@ pub struct InvarianceArgs {
     seed: i64,
 }
 
+/// Arguments of `fovea policy import`.
+#[derive(Args)]
+pub struct ImportArgs {
+    /// The original's `pretrained_model` folder (config.json, model.safetensors).
+    dir: PathBuf,
+    /// The weights file to write (NAME.safetensors).
+    #[arg(long)]
+    out: PathBuf,
+    /// The task `fovea eval` runs it on (default: the folder's train_config.json's, else
+    /// thread-needle).
+    #[arg(long)]
+    task: Option<String>,
+}
+
+/// Arguments of `fovea policy predict`.
+#[derive(Args)]
+pub struct PredictArgs {
+    /// A checkpoint folder, a run folder (its latest checkpoint) or a weights file.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// The inputs (safetensors).
+    #[arg(long)]
+    inputs: PathBuf,
+    /// The outputs to write (safetensors).
+    #[arg(long)]
+    out: PathBuf,
+    /// `ema` or `live` weights of a checkpoint folder.
+    #[arg(long, default_value = "ema")]
+    weights: String,
+}
+
 /// Arguments of `fovea policy export`.
 #[derive(Args)]
 pub struct ExportArgs {
-    /// A checkpoint folder (RUN/checkpoints/STEP) or a run folder (its latest checkpoint).
+    /// A checkpoint folder (RUN/checkpoints/STEP) or a run folder (its latest checkpoint); with
+    /// `--format human-vision` also a weights file.
     checkpoint: PathBuf,
-    /// The file to write (NAME.safetensors).
+    /// The file to write (NAME.safetensors), or with `--format human-vision` the folder.
     #[arg(long)]
     out: PathBuf,
+    /// `fovea` (one weights file) or `human-vision` (the original's `pretrained_model`
+    /// folder, which its `FlarePolicy.from_pretrained` loads strictly; only for policies with
+    /// human-vision numerics and the paper's ResNet18s).
+    #[arg(long, default_value = "fovea")]
+    format: String,
+    /// With `--format human-vision`: actions the original executes per chunk.
+    #[arg(long, default_value_t = 8)]
+    n_action_steps: usize,
     /// Storage of the trainable parameters: f16 (half the size) or f32 (lossless); the
     /// normalisation buffers stay f32.
     #[arg(long, default_value = "f16")]
@@ -172,6 +222,8 @@ pub fn run(c: PolicyCommand) -> Result<()> {
         }
         PolicyCommand::Bench(a) => bench(&a),
         PolicyCommand::Export(a) => export(&a),
+        PolicyCommand::Import(a) => import(&a),
+        PolicyCommand::Predict(a) => predict(&a),
         PolicyCommand::Invariance(a) => invariance(&a),
     }
 }
@@ -217,15 +269,72 @@ fn invariance(a: &InvarianceArgs) -> Result<()> {
     Ok(())
 }
 
-fn export(a: &ExportArgs) -> Result<()> {
+fn parse_weights(name: &str) -> Result<Weights> {
+    match name {
+        "ema" => Ok(Weights::Ema),
+        "live" => Ok(Weights::Live),
+        other => bail!("unknown --weights '{other}': use ema or live"),
+    }
+}
+
+fn import(a: &ImportArgs) -> Result<()> {
     if a.out.extension().is_none_or(|e| e != "safetensors") {
         bail!("--out {}: name the file NAME.safetensors", a.out.display());
     }
-    let weights = match a.weights.as_str() {
-        "ema" => Weights::Ema,
-        "live" => Weights::Live,
-        other => bail!("unknown --weights '{other}': use ema or live"),
-    };
+    let imported = fovea_policy::human_vision::import(&a.dir, a.task.as_deref())?;
+    weights_file::write(&imported.policy, &imported.info, &a.out)?;
+    let c = &imported.policy.config;
+    println!(
+        "{}: the original's {} policy of {} ({} parameters, human-vision numerics, task {})",
+        a.out.display(),
+        c.variant,
+        a.dir.display(),
+        imported.policy.parameter_count(),
+        imported.info.dataset.task.as_deref().unwrap_or("thread-needle"),
+    );
+    println!(
+        "evaluate it: fovea eval --checkpoint {} --execute {} (the original executes {} actions per chunk)",
+        a.out.display(),
+        imported.n_action_steps,
+        imported.n_action_steps
+    );
+    Ok(())
+}
+
+fn predict(a: &PredictArgs) -> Result<()> {
+    let (policy, _) =
+        fovea_policy::train::load_policy(&a.checkpoint, parse_weights(&a.weights)?, Device::Cpu)?;
+    let p = fovea_policy::predict_io::predict_file(&policy, &a.inputs, &a.out)?;
+    println!(
+        "{}: action {:?}{}",
+        a.out.display(),
+        p.actions.size(),
+        p.gaze.map_or(String::new(), |g| format!(", gaze {:?}", g.size()))
+    );
+    Ok(())
+}
+
+fn export(a: &ExportArgs) -> Result<()> {
+    let weights = parse_weights(&a.weights)?;
+    match a.format.as_str() {
+        "fovea" => {}
+        "human-vision" => {
+            let (policy, info) = fovea_policy::train::load_policy(&a.checkpoint, weights, Device::Cpu)?;
+            fovea_policy::human_vision::export(&policy, a.n_action_steps, &a.out)?;
+            println!(
+                "{}: {} (step {}) as the original's pretrained_model folder: FlarePolicy.from_pretrained(\"{}\")",
+                a.out.display(),
+                policy.config.variant,
+                info.step,
+                a.out.display()
+            );
+            return Ok(());
+        }
+        other => bail!("unknown --format '{other}': use fovea or human-vision"),
+    }
+    if a.out.extension().is_none_or(|e| e != "safetensors") {
+        bail!("--out {}: name the file NAME.safetensors", a.out.display());
+    }
     let checkpoint = match fovea_policy::train::run_dir_of(&a.checkpoint) {
         Some(run) if run == a.checkpoint => fovea_policy::train::latest_checkpoint(&run)
             .ok_or_else(|| anyhow::anyhow!("{} has no checkpoints yet: train it first", run.display()))?,

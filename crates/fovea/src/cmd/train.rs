@@ -71,6 +71,12 @@ pub struct TrainArgs {
     /// --resume.
     #[arg(long)]
     pub time_scale: Option<f64>,
+    /// Whose arithmetic the model follows: `fovea` (its own) or `human-vision` (the original
+    /// implementation's, so that `fovea policy export --format human-vision` gives a folder
+    /// that computes what fovea computes). Default: fovea's for a new run, the recorded one
+    /// with --resume.
+    #[arg(long)]
+    pub numerics: Option<String>,
     /// Frames from the newest observation to the first action label (0: the reference's;
     /// 2 compensates the environment's 3-tick target ramp at the policy rate).
     #[arg(long, default_value_t = 0)]
@@ -136,6 +142,7 @@ impl TrainArgs {
         r.unet_batch_over_frames = self.unet_batch_over_frames;
         r.head = self.head.as_deref().map(DenoiserHead::parse).transpose()?;
         r.time_scale = self.time_scale;
+        r.numerics = self.numerics.as_deref().map(fovea_policy::Numerics::parse).transpose()?;
         r.action_offset = self.action_offset;
         r.strip_length = self.strip_length;
         r.validation_fraction = self.validation_fraction;
