@@ -940,16 +940,26 @@ mod tests {
         name: &'static str,
         variant: &'static str,
         batch: i64,
-        /// The frames' size: the policy's 48×64, or another the original resizes from.
+        /// The frames' size: the policy's, or another the original resizes from.
         frame: (i64, i64),
+        /// The paper preset's model exactly (56.7 M parameters, 240×320 frames); its inputs
+        /// (7 MB) are drawn again from their seed rather than stored.
+        paper: bool,
     }
 
-    const GOLDEN_CASES: [GoldenCase; 5] = [
-        GoldenCase { name: "crop8obs", variant: "crop+8obs", batch: 1, frame: (48, 64) },
-        GoldenCase { name: "crop1obs", variant: "crop+1obs", batch: 2, frame: (96, 128) },
-        GoldenCase { name: "8obs", variant: "8obs", batch: 1, frame: (48, 64) },
-        GoldenCase { name: "1obs", variant: "1obs", batch: 2, frame: (48, 64) },
-        GoldenCase { name: "downscaled8obs", variant: "downscaled+8obs", batch: 1, frame: (48, 64) },
+    const GOLDEN_CASES: [GoldenCase; 6] = [
+        GoldenCase { name: "crop8obs", variant: "crop+8obs", batch: 1, frame: (48, 64), paper: false },
+        GoldenCase { name: "crop1obs", variant: "crop+1obs", batch: 2, frame: (96, 128), paper: false },
+        GoldenCase { name: "8obs", variant: "8obs", batch: 1, frame: (48, 64), paper: false },
+        GoldenCase { name: "1obs", variant: "1obs", batch: 2, frame: (48, 64), paper: false },
+        GoldenCase {
+            name: "downscaled8obs",
+            variant: "downscaled+8obs",
+            batch: 1,
+            frame: (48, 64),
+            paper: false,
+        },
+        GoldenCase { name: "paper-crop8obs", variant: "crop+8obs", batch: 1, frame: (240, 320), paper: true },
     ];
 
     fn golden_dir() -> std::path::PathBuf {
@@ -992,18 +1002,27 @@ mod tests {
         let record = std::env::var_os("FOVEA_HUMAN_VISION_GOLDEN_OUT").map(std::path::PathBuf::from);
         let scratch = temp("golden");
         for (k, case) in GOLDEN_CASES.iter().enumerate() {
-            let policy = random_policy(small_config(case.variant), 100 + k as u64);
+            let config = if case.paper {
+                let variant = PolicyVariant::parse(case.variant).unwrap();
+                PolicyConfig { numerics: Numerics::HumanVision, ..PolicyConfig::paper(variant) }
+            } else {
+                small_config(case.variant)
+            };
+            let policy = random_policy(config, 100 + k as u64);
             let case_dir = golden.join(case.name);
             let folder = record.as_ref().unwrap_or(&scratch).join(case.name).join("pretrained_model");
             export(&policy, 8, &folder).unwrap();
             let (sum, abs_sum) = fingerprint(&folder.join(MODEL_FILE));
+            // Stored inputs in the case's folder; the paper case's beside its weights.
+            let inputs_file = if case.paper {
+                folder.with_file_name("inputs.safetensors")
+            } else {
+                case_dir.join("inputs.safetensors")
+            };
             if record.is_some() {
                 std::fs::create_dir_all(&case_dir).unwrap();
-                crate::tensor_file::write(
-                    &case_dir.join("inputs.safetensors"),
-                    &golden_inputs(case, &policy.config, 200 + k as u64),
-                )
-                .unwrap();
+                crate::tensor_file::write(&inputs_file, &golden_inputs(case, &policy.config, 200 + k as u64))
+                    .unwrap();
                 let print = json!({"sum": sum, "abs_sum": abs_sum});
                 std::fs::write(case_dir.join("weights.json"), print.to_string()).unwrap();
                 continue;
@@ -1018,7 +1037,11 @@ mod tests {
                 case.name
             );
             let imported = import(&folder, None).unwrap();
-            let inputs = crate::tensor_file::read(&case_dir.join("inputs.safetensors")).unwrap();
+            let inputs = if case.paper {
+                golden_inputs(case, &policy.config, 200 + k as u64)
+            } else {
+                crate::tensor_file::read(&inputs_file).unwrap()
+            };
             let want = crate::tensor_file::read(&case_dir.join("outputs.safetensors")).unwrap();
             let got = crate::predict_io::predict(&imported.policy, &inputs).unwrap();
             let action_error = max_difference(&got.actions, &want["action"]);

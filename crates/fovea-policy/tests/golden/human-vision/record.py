@@ -48,7 +48,9 @@ def record(case: Path, models: Path) -> dict:
         for p in patches:
             p.stop()
     policy.eval()
-    inputs = load_file(str(case / "inputs.safetensors"))
+    stored = case / "inputs.safetensors"
+    # The paper case's inputs lie beside its weights (fovea draws them again from their seed).
+    inputs = load_file(str(stored if stored.exists() else models / case.name / "inputs.safetensors"))
     noise = inputs.pop("noise")
     with torch.no_grad():
         observation = policy.normalize_inputs(dict(inputs))
