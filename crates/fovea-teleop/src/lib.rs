@@ -11,7 +11,8 @@
 //! - [`session`]: the episode state machine and the recording (no networking);
 //! - [`server`]: axum + tokio, one operator at a time, the web pages of `web/`;
 //! - [`bot`]: a scripted client that replays the scripted expert's poses and gaze;
-//! - [`fuzz`]: a hostile client that floods the server (robustness checks).
+//! - [`fuzz`]: a hostile client that floods the server (robustness checks);
+//! - [`webrtc`]: the original's WebRTC link (VP8 tracks with frame-id trailers; in progress).
 #![warn(missing_docs)]
 
 pub mod bot;
@@ -22,6 +23,7 @@ pub mod mapping;
 pub mod protocol;
 pub mod server;
 pub mod session;
+pub mod webrtc;
 
 /// Why teleoperation failed.
 #[derive(Debug, thiserror::Error)]
@@ -44,4 +46,7 @@ pub enum TeleopError {
     /// The network connection failed.
     #[error("connection: {0}")]
     Network(String),
+    /// The video codec failed.
+    #[error("{0}")]
+    Codec(String),
 }

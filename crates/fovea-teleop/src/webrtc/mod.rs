@@ -1,0 +1,9 @@
+//! The WebRTC link of the original (paper §3.1, shared/AV-ALOHA.md §10; the design in
+//! docs/research/webrtc-link.md): the stereo camera as two VP8 tracks whose frames carry their
+//! frame id in a 4-byte trailer, the headset's JSON on a `control` data channel.
+//!
+//! - [`vp8`]: the codec (libvpx), RGB → I420;
+//! - [`rtp_vp8`]: frames into RTP payloads (RFC 7741) with the frame-id trailer, and back.
+
+pub mod rtp_vp8;
+pub mod vp8;
