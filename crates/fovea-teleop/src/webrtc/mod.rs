@@ -3,7 +3,9 @@
 //! frame id in a 4-byte trailer, the headset's JSON on a `control` data channel.
 //!
 //! - [`vp8`]: the codec (libvpx), RGB → I420;
-//! - [`rtp_vp8`]: frames into RTP payloads (RFC 7741) with the frame-id trailer, and back.
+//! - [`rtp_vp8`]: frames into RTP payloads (RFC 7741) with the frame-id trailer, and back;
+//! - [`headset`]: the headset app's control-channel JSON, and its mapping onto fovea's controls.
 
+pub mod headset;
 pub mod rtp_vp8;
 pub mod vp8;
