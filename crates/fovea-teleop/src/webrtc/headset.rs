@@ -192,7 +192,7 @@ mod tests {
     use super::*;
 
     /// A message as the app's JsonUtility writes it: PascalCase keys in declaration order.
-    const SAMPLE: &str = r#"{"HPosition":{"x":0.01,"y":1.62,"z":0.05},"HRotation":{"x":0.0,"y":0.7071068,"z":0.0,"w":0.7071068},"LPosition":{"x":-0.2,"y":1.1,"z":0.3},"LRotation":{"x":0.0,"y":0.0,"z":0.0,"w":1.0},"LThumbstick":{"x":0.0,"y":0.5},"LIndexTrigger":0.25,"LHandTrigger":0.0,"LButtonOne":false,"LButtonTwo":false,"LButtonThumbstick":false,"RPosition":{"x":0.2,"y":1.1,"z":0.3},"RRotation":{"x":0.0,"y":0.0,"z":0.0,"w":1.0},"RThumbstick":{"x":0.0,"y":0.0},"RIndexTrigger":1.0,"RHandTrigger":0.5,"RButtonOne":true,"RButtonTwo":false,"RButtonThumbstick":false,"LEyePixel":{"x":160.5,"y":120.0},"REyePixel":{"x":0.0,"y":0.0},"LeftTimestamp":42,"RightTimestamp":41}"#;
+    const SAMPLE: &str = r#"{"HPosition":{"x":0.01,"y":1.62,"z":0.05},"HRotation":{"x":0.0,"y":0.6,"z":0.0,"w":0.8},"LPosition":{"x":-0.2,"y":1.1,"z":0.3},"LRotation":{"x":0.0,"y":0.0,"z":0.0,"w":1.0},"LThumbstick":{"x":0.0,"y":0.5},"LIndexTrigger":0.25,"LHandTrigger":0.0,"LButtonOne":false,"LButtonTwo":false,"LButtonThumbstick":false,"RPosition":{"x":0.2,"y":1.1,"z":0.3},"RRotation":{"x":0.0,"y":0.0,"z":0.0,"w":1.0},"RThumbstick":{"x":0.0,"y":0.0},"RIndexTrigger":1.0,"RHandTrigger":0.5,"RButtonOne":true,"RButtonTwo":false,"RButtonThumbstick":false,"LEyePixel":{"x":160.5,"y":120.0},"REyePixel":{"x":0.0,"y":0.0},"LeftTimestamp":42,"RightTimestamp":41}"#;
 
     #[test]
     fn the_apps_message_reads_into_a_control_by_hand() {
@@ -200,17 +200,17 @@ mod tests {
         let (c, command) = HeadsetButtons::default().control(&d).unwrap();
         assert!(c.engaged, "hold A engages");
         assert_eq!(command, None);
-        // z mirrored: Unity forward (+z) is the client's −z; the head turned 90° about Unity's
-        // up (y) turns the other way in a right-handed frame: q = (0, −0.707, 0, 0.707).
+        // z mirrored: Unity forward (+z) is the client's −z; the head turned 74° about Unity's
+        // up (y; q = (0, 0.6, 0, 0.8)) turns the other way in a right-handed frame.
         assert_eq!(c.head.position, [0.01, 1.62, -0.05]);
-        assert_eq!(c.head.orientation, [-0.0, -0.7071068, 0.0, 0.7071068]);
+        assert_eq!(c.head.orientation, [-0.0, -0.6, 0.0, 0.8]);
         assert_eq!((c.left.trigger, c.right.trigger, c.right.grip), (0.25, 1.0, 0.5));
         assert_eq!(c.left.thumbstick, [0.0, 0.5]);
         assert_eq!(c.gaze, Gaze { left: Some([160.5, 120.0]), right: None }, "(0, 0) is a miss");
         assert_eq!(c.displayed, Displayed { left: Some(42), right: Some(41) });
         // The mirror is its own inverse.
         let (p, q) = client_to_unity(&c.head);
-        assert_eq!((p, q), ([0.01, 1.62, 0.05], [0.0, 0.7071068, 0.0, 0.7071068]));
+        assert_eq!((p, q), ([0.01, 1.62, 0.05], [0.0, 0.6, 0.0, 0.8]));
     }
 
     #[test]
