@@ -32,8 +32,9 @@ log() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
 
 # --- apt: headless EGL (Mesa llvmpipe on CPU) -------------------------------------
 # chromium: the browser test of the teleop page (driven by npm playwright-core, below).
-# libvpx-dev, pkg-config: the VP8 encoder of the WebRTC teleop link (env-libvpx-sys links libvpx).
-apt_pkgs=(libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 ffmpeg unzip python3-venv python3-pip chromium libvpx-dev pkg-config)
+# libvpx-dev, libssl-dev, pkg-config: the WebRTC teleop link (env-libvpx-sys links libvpx for VP8;
+# str0m does DTLS with the system OpenSSL).
+apt_pkgs=(libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 ffmpeg unzip python3-venv python3-pip chromium libvpx-dev libssl-dev pkg-config)
 command -v node >/dev/null 2>&1 || apt_pkgs+=(nodejs)
 command -v npm >/dev/null 2>&1 || apt_pkgs+=(npm)
 missing=()

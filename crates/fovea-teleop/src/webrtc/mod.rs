@@ -4,8 +4,10 @@
 //!
 //! - [`vp8`]: the codec (libvpx), RGB → I420;
 //! - [`rtp_vp8`]: frames into RTP payloads (RFC 7741) with the frame-id trailer, and back;
-//! - [`headset`]: the headset app's control-channel JSON, and its mapping onto fovea's controls.
+//! - [`headset`]: the headset app's control-channel JSON, and its mapping onto fovea's controls;
+//! - [`peer`]: the robot's side of one connection (str0m, Sans-IO): offer, answer, media, channel.
 
 pub mod headset;
+pub mod peer;
 pub mod rtp_vp8;
 pub mod vp8;
