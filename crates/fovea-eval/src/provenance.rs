@@ -21,6 +21,11 @@ pub struct Provenance {
     /// rollout's last bits, depend on it.
     #[serde(default)]
     pub cpu: String,
+    /// The instruction set libtorch's kernels dispatch on
+    /// ([`fovea_policy::machine::kernel_isa`]; empty in records that predate it): one model
+    /// name can hide two.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub isa: String,
 }
 
 impl Provenance {
@@ -33,6 +38,7 @@ impl Provenance {
             device: device.map_or_else(|| "-".to_string(), device_name),
             torch_threads: tch::get_num_threads(),
             cpu: fovea_policy::machine::cpu_model(),
+            isa: fovea_policy::machine::kernel_isa(),
         }
     }
 
@@ -64,7 +70,10 @@ pub fn with_producer(mut producers: Vec<Provenance>, p: Provenance) -> Vec<Prove
 /// `None` when both were produced by one and the same clean commit on one kind of device and
 /// CPU model.
 pub fn producers_differ(a: &[Provenance], b: &[Provenance]) -> Option<String> {
-    let key = |p: &Provenance| (p.commit.clone(), format!("{} ({})", p.device, p.cpu));
+    let key = |p: &Provenance| {
+        let isa = if p.isa.is_empty() { String::new() } else { format!(", {}", p.isa) };
+        (p.commit.clone(), format!("{} ({}{isa})", p.device, p.cpu))
+    };
     let mut keys: Vec<(String, String)> = a.iter().chain(b).map(key).collect();
     keys.sort();
     keys.dedup();
@@ -97,6 +106,7 @@ mod tests {
             device: device.into(),
             torch_threads: 2,
             cpu: "AMD EPYC".into(),
+            isa: String::new(),
         }
     }
 
@@ -109,6 +119,10 @@ mod tests {
         let other_cpu = Provenance { cpu: "Intel Xeon".into(), ..p("abc", "cpu") };
         let cpus = producers_differ(&[p("abc", "cpu")], &[other_cpu]).expect("two CPU models");
         assert!(cpus.contains("cpu (Intel Xeon)"), "{cpus}");
+        // One model name, two kernel instruction sets: another machine.
+        let isa = |i: &str| Provenance { isa: i.into(), ..p("abc", "cpu") };
+        let kernels = producers_differ(&[isa("avx2")], &[isa("avx512")]).expect("two instruction sets");
+        assert!(kernels.contains("cpu (AMD EPYC, avx512)"), "{kernels}");
         assert!(producers_differ(&[p("abc-dirty", "cpu")], &[p("abc-dirty", "cpu")])
             .expect("dirty")
             .contains("not a clean commit"));

@@ -14,6 +14,43 @@ pub fn cpu_model() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
+/// The instruction set libtorch dispatches its CPU kernels on, as ATen chooses it: `avx512`
+/// where the processor has AVX-512 F, BW, VL and DQ (and FMA), `avx2` where it has AVX2 and
+/// FMA, `default` otherwise, capped by the `ATEN_CPU_CAPABILITY` environment variable as ATen
+/// caps it. Two machines that report the same model name can differ here (amendment 6a of
+/// docs/results/cpu-protocol/README.md), and with it the last bits of every result.
+pub fn kernel_isa() -> String {
+    let flags = std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|t| cpu_flags(&t)).unwrap_or_default();
+    isa_of(&flags, std::env::var("ATEN_CPU_CAPABILITY").ok().as_deref()).to_string()
+}
+
+/// The first `flags` line of a `/proc/cpuinfo` text.
+fn cpu_flags(cpuinfo: &str) -> Option<Vec<String>> {
+    cpuinfo.lines().find_map(|l| {
+        let rest = l.strip_prefix("flags")?.trim_start().strip_prefix(':')?;
+        Some(rest.split_whitespace().map(str::to_string).collect())
+    })
+}
+
+/// ATen's choice for these CPU flags and cap.
+fn isa_of(flags: &[String], cap: Option<&str>) -> &'static str {
+    let has = |f: &str| flags.iter().any(|g| g == f);
+    let avx2 = has("avx2") && has("fma");
+    let avx512 = avx2 && ["avx512f", "avx512bw", "avx512vl", "avx512dq"].into_iter().all(has);
+    let found = if avx512 {
+        "avx512"
+    } else if avx2 {
+        "avx2"
+    } else {
+        "default"
+    };
+    let rank = |isa: &str| ["default", "avx2", "avx512"].iter().position(|&i| i == isa);
+    match cap.and_then(|c| rank(&c.to_lowercase()).map(|r| (r, c))) {
+        Some((r, _)) if r < rank(found).expect("a known level") => ["default", "avx2", "avx512"][r],
+        _ => found,
+    }
+}
+
 /// The first `model name` of a `/proc/cpuinfo` text.
 fn model_name(cpuinfo: &str) -> Option<String> {
     cpuinfo
@@ -32,12 +69,17 @@ pub struct CpuSegment {
     pub from_step: u64,
     /// [`cpu_model`] of the machine.
     pub cpu: String,
+    /// [`kernel_isa`] of the machine (absent in segments written before it was recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub isa: Option<String>,
 }
 
-/// `segments` with the current machine added from `step` on, unless the last one is it.
-pub fn with_segment(mut segments: Vec<CpuSegment>, step: u64, cpu: String) -> Vec<CpuSegment> {
-    if segments.last().is_none_or(|s| s.cpu != cpu) {
-        segments.push(CpuSegment { from_step: step, cpu });
+/// `segments` with the current machine added from `step` on, unless the last one is it (an
+/// earlier segment that did not record its instruction set matches any).
+pub fn with_segment(mut segments: Vec<CpuSegment>, step: u64, cpu: String, isa: String) -> Vec<CpuSegment> {
+    let same = |s: &CpuSegment| s.cpu == cpu && s.isa.as_ref().is_none_or(|i| *i == isa);
+    if segments.last().is_none_or(|s| !same(s)) {
+        segments.push(CpuSegment { from_step: step, cpu, isa: Some(isa) });
     }
     segments
 }
@@ -57,16 +99,35 @@ mod tests {
 
     #[test]
     fn a_segment_starts_where_the_machine_changes() {
-        let one = with_segment(vec![], 0, "A".into());
-        let same = with_segment(one.clone(), 1000, "A".into());
-        assert_eq!(same, one, "a resumption on the same model adds nothing");
-        let two = with_segment(same, 20000, "B".into());
-        assert_eq!(
-            two,
-            vec![
-                CpuSegment { from_step: 0, cpu: "A".into() },
-                CpuSegment { from_step: 20000, cpu: "B".into() }
-            ]
-        );
+        let seg = |from_step, cpu: &str, isa: Option<&str>| CpuSegment {
+            from_step,
+            cpu: cpu.into(),
+            isa: isa.map(str::to_string),
+        };
+        let one = with_segment(vec![], 0, "A".into(), "avx2".into());
+        let same = with_segment(one.clone(), 1000, "A".into(), "avx2".into());
+        assert_eq!(same, one, "a resumption on the same machine adds nothing");
+        let two = with_segment(same, 20000, "B".into(), "avx2".into());
+        assert_eq!(two, vec![seg(0, "A", Some("avx2")), seg(20000, "B", Some("avx2"))]);
+        // The same model name with other kernels is another machine; a segment that predates
+        // the field matches.
+        let three = with_segment(two, 25000, "B".into(), "avx512".into());
+        assert_eq!(three.last(), Some(&seg(25000, "B", Some("avx512"))));
+        let old = vec![seg(0, "A", None)];
+        assert_eq!(with_segment(old.clone(), 500, "A".into(), "avx2".into()), old);
+    }
+
+    #[test]
+    fn the_kernel_isa_is_atens_choice_by_hand() {
+        let flags = |f: &str| f.split(' ').map(str::to_string).collect::<Vec<_>>();
+        let avx512 = flags("fpu sse avx2 fma avx512f avx512bw avx512vl avx512dq");
+        assert_eq!(isa_of(&avx512, None), "avx512");
+        assert_eq!(isa_of(&avx512, Some("AVX2")), "avx2", "ATEN_CPU_CAPABILITY caps it");
+        assert_eq!(isa_of(&flags("fpu avx2 fma avx512f"), None), "avx2", "AVX-512 F alone is not enough");
+        assert_eq!(isa_of(&flags("fpu avx2"), None), "default", "AVX2 needs FMA");
+        assert_eq!(isa_of(&flags("fpu avx2 fma"), Some("avx512")), "avx2", "a cap does not raise it");
+        let text = "processor\t: 0\nflags\t\t: fpu avx2 fma\nprocessor\t: 1\n";
+        assert_eq!(cpu_flags(text), Some(flags("fpu avx2 fma")));
+        assert!(["default", "avx2", "avx512"].contains(&kernel_isa().as_str()));
     }
 }

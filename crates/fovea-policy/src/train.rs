@@ -584,7 +584,12 @@ pub fn train(
     crate::pause::count_stops();
     let stopped_at_start = crate::pause::stopped_s();
     let start = Instant::now();
-    let cpus = crate::machine::with_segment(cpus_before, step, crate::machine::cpu_model());
+    let cpus = crate::machine::with_segment(
+        cpus_before,
+        step,
+        crate::machine::cpu_model(),
+        crate::machine::kernel_isa(),
+    );
     let run_time = || RunTime {
         cpus: &cpus,
         wall_s: elapsed_before + start.elapsed().as_secs_f64(),
