@@ -266,7 +266,7 @@ pub fn evaluate_checkpoint(
         step: info.step,
         policy_variant: policy.config.variant.to_string(),
         preset: policy.config.preset.clone(),
-        weights: crate::request::weights_name(options.weights).into(),
+        weights: options.weights.name().into(),
         execute: options.execute,
         seeds: options.seed_range.map(|(a, b)| format!("{a}..{b}")),
         ensemble: options.ensemble,

@@ -90,14 +90,14 @@ impl EvalRequest {
         };
         let file = weights_file::is_weights_file(path).then(|| weights_file::read_info(path)).transpose()?;
         options.weights = match (&file, self.weights) {
-            (Some(f), Some(asked)) if weights_name(asked) != f.weights => {
+            (Some(f), Some(asked)) if asked.name() != f.weights => {
                 return Err(EvalError::Config(format!(
                     "{} holds {} weights only (leave out --weights)",
                     path.display(),
                     f.weights
                 )))
             }
-            (Some(f), None) if f.weights == "live" => Weights::Live,
+            (Some(f), None) if f.weights == Weights::Live.name() => Weights::Live,
             (_, asked) => asked.unwrap_or(Weights::Ema),
         };
         let run = if file.is_some() { None } else { run_dir_of(path) };
@@ -205,23 +205,6 @@ impl EvalPlan {
     }
 }
 
-/// `ema` or `live`, as eval.json and weights files name them.
-pub fn weights_name(w: Weights) -> &'static str {
-    match w {
-        Weights::Ema => "ema",
-        Weights::Live => "live",
-    }
-}
-
-/// Parses `ema` or `live`.
-pub fn parse_weights(name: &str) -> Result<Weights, EvalError> {
-    match name {
-        "ema" => Ok(Weights::Ema),
-        "live" => Ok(Weights::Live),
-        other => Err(EvalError::Config(format!("unknown --weights '{other}': use ema or live"))),
-    }
-}
-
 /// `RUN/eval/STEP`, with `-seeds-START-END` and `-shard-K-of-N` appended when they apply.
 fn default_out(checkpoint: &Path, options: &EvalOptions) -> PathBuf {
     let dir = default_eval_dir(checkpoint);
@@ -267,7 +250,7 @@ mod tests {
             .plan()
             .unwrap();
         assert!(plan.warnings.iter().any(|w| w.contains("do not tune on them")), "{:?}", plan.warnings);
-        assert!(parse_weights("best").unwrap_err().to_string().contains("ema or live"));
+        assert!(Weights::parse("best").unwrap_err().to_string().contains("ema or live"));
     }
 
     #[test]

@@ -526,7 +526,7 @@ pub fn import(dir: &Path, task: Option<&str>) -> Result<Imported, TrainError> {
             task: Some(task),
             image_size: (w as u32, h as u32),
         },
-        weights: "live".into(),
+        weights: crate::train::Weights::Live.name().into(),
         dtype: StorageDtype::F32,
         source: dir.display().to_string(),
     };

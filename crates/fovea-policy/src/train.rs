@@ -299,6 +299,25 @@ pub enum Weights {
     Live,
 }
 
+impl Weights {
+    /// `ema` or `live`, as the CLI, eval.json and weights files name them.
+    pub fn name(self) -> &'static str {
+        match self {
+            Weights::Ema => "ema",
+            Weights::Live => "live",
+        }
+    }
+
+    /// Parses [`Weights::name`].
+    pub fn parse(name: &str) -> Result<Self, crate::PolicyError> {
+        match name {
+            "ema" => Ok(Weights::Ema),
+            "live" => Ok(Weights::Live),
+            other => Err(crate::PolicyError::Config(format!("unknown --weights '{other}': use ema or live"))),
+        }
+    }
+}
+
 /// Zero statistics of the right sizes: a model's buffers before its weights are loaded.
 pub(crate) fn placeholder_stats(config: &PolicyConfig) -> NormStats {
     let zeros = |n: i64| vec![0.0; n as usize];

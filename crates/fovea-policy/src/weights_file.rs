@@ -97,10 +97,7 @@ pub fn export(
         version: WEIGHTS_FILE_VERSION,
         checkpoint: checkpoint_info,
         dataset: read_run_info(&run)?.dataset,
-        weights: match weights {
-            Weights::Ema => "ema".into(),
-            Weights::Live => "live".into(),
-        },
+        weights: weights.name().into(),
         dtype,
         source: checkpoint.display().to_string(),
     };

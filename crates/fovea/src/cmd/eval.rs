@@ -6,7 +6,7 @@ use super::common::{print_summary, run_plan};
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 use fovea_eval::evaluate::{merge_evaluations, EvalOptions, EvalSummary};
-use fovea_eval::request::{parse_weights, EvalAgent, EvalRequest};
+use fovea_eval::request::{EvalAgent, EvalRequest};
 use fovea_eval::rollout::RolloutConfig;
 use fovea_eval::seeds::Shard;
 use fovea_sim::Task;
@@ -155,7 +155,7 @@ impl EvalArgs {
         };
         Ok(EvalRequest {
             task: self.task.as_deref().map(str::parse::<Task>).transpose()?,
-            weights: self.weights.as_deref().map(parse_weights).transpose()?,
+            weights: self.weights.as_deref().map(fovea_policy::train::Weights::parse).transpose()?,
             all_checkpoints: self.all_checkpoints,
             out: self.out.clone(),
             ..EvalRequest::new(agent, options)

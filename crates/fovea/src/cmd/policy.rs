@@ -269,14 +269,6 @@ fn invariance(a: &InvarianceArgs) -> Result<()> {
     Ok(())
 }
 
-fn parse_weights(name: &str) -> Result<Weights> {
-    match name {
-        "ema" => Ok(Weights::Ema),
-        "live" => Ok(Weights::Live),
-        other => bail!("unknown --weights '{other}': use ema or live"),
-    }
-}
-
 fn import(a: &ImportArgs) -> Result<()> {
     if a.out.extension().is_none_or(|e| e != "safetensors") {
         bail!("--out {}: name the file NAME.safetensors", a.out.display());
@@ -303,7 +295,7 @@ fn import(a: &ImportArgs) -> Result<()> {
 
 fn predict(a: &PredictArgs) -> Result<()> {
     let (policy, _) =
-        fovea_policy::train::load_policy(&a.checkpoint, parse_weights(&a.weights)?, Device::Cpu)?;
+        fovea_policy::train::load_policy(&a.checkpoint, Weights::parse(&a.weights)?, Device::Cpu)?;
     let p = fovea_policy::predict_io::predict_file(&policy, &a.inputs, &a.out)?;
     println!(
         "{}: action {:?}{}",
@@ -315,7 +307,7 @@ fn predict(a: &PredictArgs) -> Result<()> {
 }
 
 fn export(a: &ExportArgs) -> Result<()> {
-    let weights = parse_weights(&a.weights)?;
+    let weights = Weights::parse(&a.weights)?;
     match a.format.as_str() {
         "fovea" => {}
         "human-vision" => {
