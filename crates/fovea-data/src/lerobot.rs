@@ -17,6 +17,7 @@
 //! at worst an episode whose data file landed but whose `info.json` did not, which
 //! [`DatasetWriter::open_or_create`] and `fovea dataset validate --repair` roll back.
 
+use crate::features;
 use crate::stats::{aggregate, FeatureStats, StatsAccumulator};
 use arrow_array::builder::{ListBuilder, StringBuilder};
 use arrow_array::{
@@ -169,14 +170,14 @@ pub fn video_file(key: &str, (chunk, file): (u64, u64)) -> String {
 
 /// The keys of the vector features of a frame, in column order.
 pub const VECTOR_KEYS: [&str; 8] = [
-    "observation.state",
-    "observation.environment_state",
-    "action",
-    "left_eye",
-    "right_eye",
-    "left_arm_pose",
-    "right_arm_pose",
-    "middle_arm_pose",
+    features::STATE,
+    features::ENVIRONMENT_STATE,
+    features::ACTION,
+    features::LEFT_EYE,
+    features::RIGHT_EYE,
+    features::LEFT_ARM_POSE,
+    features::RIGHT_ARM_POSE,
+    features::MIDDLE_ARM_POSE,
 ];
 
 /// The vector features of a frame of `spec`, with their dimensions and component names (the
@@ -186,14 +187,14 @@ fn vector_features(spec: &DatasetSpec) -> Vec<(&'static str, usize, Vec<String>)
     let pose: Vec<String> = (0..16).map(|i| format!("m{}{}", i / 4, i % 4)).collect();
     let env_state = spec.env_state_names.clone();
     vec![
-        ("observation.state", 21, names(&ACTUATOR_NAMES)),
-        ("observation.environment_state", env_state.len(), env_state),
-        ("action", 21, names(&ACTUATOR_NAMES)),
-        ("left_eye", 2, names(&["x", "y"])),
-        ("right_eye", 2, names(&["x", "y"])),
-        ("left_arm_pose", 16, pose.clone()),
-        ("right_arm_pose", 16, pose.clone()),
-        ("middle_arm_pose", 16, pose),
+        (features::STATE, 21, names(&ACTUATOR_NAMES)),
+        (features::ENVIRONMENT_STATE, env_state.len(), env_state),
+        (features::ACTION, 21, names(&ACTUATOR_NAMES)),
+        (features::LEFT_EYE, 2, names(&["x", "y"])),
+        (features::RIGHT_EYE, 2, names(&["x", "y"])),
+        (features::LEFT_ARM_POSE, 16, pose.clone()),
+        (features::RIGHT_ARM_POSE, 16, pose.clone()),
+        (features::MIDDLE_ARM_POSE, 16, pose),
     ]
 }
 
@@ -224,14 +225,14 @@ impl Frame {
         ee_poses: &[[f32; 16]; 3],
     ) -> Frame {
         let mut vectors: BTreeMap<&'static str, Vec<f32>> = BTreeMap::new();
-        vectors.insert("observation.state", observation.state.to_vec());
-        vectors.insert("observation.environment_state", observation.environment_state.to_vec());
-        vectors.insert("action", action.to_vec());
-        vectors.insert("left_eye", left_eye.to_vec());
-        vectors.insert("right_eye", right_eye.to_vec());
-        vectors.insert("left_arm_pose", ee_poses[0].to_vec());
-        vectors.insert("right_arm_pose", ee_poses[1].to_vec());
-        vectors.insert("middle_arm_pose", ee_poses[2].to_vec());
+        vectors.insert(features::STATE, observation.state.to_vec());
+        vectors.insert(features::ENVIRONMENT_STATE, observation.environment_state.to_vec());
+        vectors.insert(features::ACTION, action.to_vec());
+        vectors.insert(features::LEFT_EYE, left_eye.to_vec());
+        vectors.insert(features::RIGHT_EYE, right_eye.to_vec());
+        vectors.insert(features::LEFT_ARM_POSE, ee_poses[0].to_vec());
+        vectors.insert(features::RIGHT_ARM_POSE, ee_poses[1].to_vec());
+        vectors.insert(features::MIDDLE_ARM_POSE, ee_poses[2].to_vec());
         Frame { images: observation.images, vectors }
     }
 }

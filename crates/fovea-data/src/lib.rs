@@ -3,6 +3,7 @@
 //! Datasets of demonstrations with gaze, in the LeRobot format (codebase v3.0) that Python
 //! LeRobot loads unchanged:
 //! - [`collect`]: scripted collection (the expert with synthetic gaze, retries, shards);
+//! - [`features`]: the feature names (`observation.state`, `left_eye`, …);
 //! - [`gaze`]: the one synchronisation of gaze samples to recorded frames, shared by scripted
 //!   collection and teleoperation;
 //! - [`lerobot`]: the crash-safe writer (create or append, whole episodes only);
@@ -17,6 +18,7 @@
 #![warn(missing_docs)]
 
 pub mod collect;
+pub mod features;
 pub mod gaze;
 pub mod lerobot;
 pub mod merge;

@@ -248,7 +248,7 @@ impl Dataset {
     /// Names of the `observation.environment_state` components as info.json declares them
     /// (`s0`, `s1`, … where it gives only a shape, as the original's datasets do).
     pub fn env_state_names(&self) -> Vec<String> {
-        let f = &self.info["features"]["observation.environment_state"];
+        let f = &self.info["features"][crate::features::ENVIRONMENT_STATE];
         if let Some(names) = f["names"].as_array() {
             return names.iter().map(|n| n.as_str().unwrap_or_default().to_string()).collect();
         }

@@ -9,6 +9,7 @@
 //! `delta_timestamps` do; at rollout start the history is likewise filled with copies of the
 //! first observation.
 
+use crate::features;
 use crate::lerobot::DatasetError;
 use crate::reader::Dataset;
 use fovea_sim::{Camera, Image};
@@ -145,10 +146,10 @@ impl FrameCache {
             for f in frames {
                 c.images.extend_from_slice(&resize_bilinear(&f.images[&camera], w, h).rgb);
                 let get = |k: &str, n: usize| f.vectors.get(k).cloned().unwrap_or_else(|| vec![0.0; n]);
-                c.states.extend(get("observation.state", 21));
-                c.actions.extend(get("action", 21));
-                c.gaze.extend(get("left_eye", 2));
-                c.env_states.extend(get("observation.environment_state", env_state_dim));
+                c.states.extend(get(features::STATE, 21));
+                c.actions.extend(get(features::ACTION, 21));
+                c.gaze.extend(get(features::LEFT_EYE, 2));
+                c.env_states.extend(get(features::ENVIRONMENT_STATE, env_state_dim));
             }
             Ok(())
         })?;

@@ -29,8 +29,8 @@ pub fn demonstration_strip(dataset: &Dataset, episode: u64, n: usize) -> Result<
         let f = &frames[i];
         let radius = (f.images[&Camera::ZedLeft].height as i32 / 24).max(3);
         for (row, cam, eye, color) in [
-            (0, Camera::ZedLeft, "left_eye", [40, 255, 60]),
-            (1, Camera::ZedRight, "right_eye", [255, 40, 220]),
+            (0, Camera::ZedLeft, fovea_data::features::LEFT_EYE, [40, 255, 60]),
+            (1, Camera::ZedRight, fovea_data::features::RIGHT_EYE, [255, 40, 220]),
         ] {
             if let (Some(img), Some(g)) = (f.images.get(&cam), f.vectors.get(eye)) {
                 let mut img = img.clone();

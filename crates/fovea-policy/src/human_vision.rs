@@ -153,7 +153,7 @@ fn buffer_key(feature: &str) -> String {
 }
 
 fn camera_key(camera: &str) -> String {
-    format!("observation.images.{camera}")
+    fovea_data::features::image(camera)
 }
 
 /// The `(H, W)` pair of a draccus tuple.
@@ -241,12 +241,14 @@ fn policy_config(dir: &Path, cfg: &Value) -> Result<(PolicyConfig, usize), Train
         _ => return Err(bad(format!("vision.image_keys {images:?}: fovea's policy sees one camera"))),
     };
     let use_gaze = flag("use_gaze", false);
-    if use_gaze && keys("eye_keys", "left_eye").len() != 1 {
+    if use_gaze && keys("eye_keys", fovea_data::features::LEFT_EYE).len() != 1 {
         return Err(bad("vision.eye_keys: fovea predicts one eye's gaze".into()));
     }
     let observation_keys = field("observation_keys");
     if observation_keys.as_array().is_some_and(|a| {
-        a.iter().any(|k| k.as_str() != Some(&camera_key(&camera)) && k.as_str() != Some("observation.state"))
+        a.iter().any(|k| {
+            k.as_str() != Some(&camera_key(&camera)) && k.as_str() != Some(fovea_data::features::STATE)
+        })
     }) {
         return Err(bad(format!(
             "observation_keys {observation_keys}: fovea's policy sees the camera and observation.state only"
@@ -255,8 +257,8 @@ fn policy_config(dir: &Path, cfg: &Value) -> Result<(PolicyConfig, usize), Train
     let shape = |features: &str, key: &str| -> Option<i64> {
         field(features).get(key)?.get("shape")?.as_array()?.first()?.as_i64()
     };
-    let state_dim = shape("input_features", "observation.state").unwrap_or(21);
-    let action_dim = shape("output_features", "action").unwrap_or(21);
+    let state_dim = shape("input_features", fovea_data::features::STATE).unwrap_or(21);
+    let action_dim = shape("output_features", fovea_data::features::ACTION).unwrap_or(21);
     let resize = pair(dir, vfield("resize_shape"), "vision.resize_shape")?;
     let crop = pair(dir, vfield("crop_shape"), "vision.crop_shape")?;
     let gaze_crop = match vfield("gaze_crop_shape") {
@@ -581,6 +583,7 @@ pub fn unexportable(config: &PolicyConfig) -> Option<String> {
 /// The original's config.json for `config` (draccus's layout of `FlareConfig`: every field,
 /// tuples as lists, enums by name).
 fn original_config(config: &PolicyConfig, n_action_steps: usize) -> Value {
+    use fovea_data::features::{ACTION, LEFT_EYE, STATE};
     let camera = camera_key(&config.camera);
     let (h, w) = config.image_size;
     let downscaled = config.variant.image == ImageInput::Downscaled;
@@ -594,12 +597,12 @@ fn original_config(config: &PolicyConfig, n_action_steps: usize) -> Value {
         "type": "flare",
         "n_obs_steps": config.variant.history,
         "normalization_mapping": {"VISUAL": "MEAN_STD", "STATE": "MIN_MAX", "ACTION": "MIN_MAX"},
-        "observation_keys": [camera, "observation.state"],
+        "observation_keys": [camera, STATE],
         "input_features": {
-            "observation.state": {"type": "STATE", "shape": [config.state_dim]},
+            (STATE): {"type": "STATE", "shape": [config.state_dim]},
             camera.clone(): {"type": "VISUAL", "shape": [3, h, w]},
         },
-        "output_features": {"action": {"type": "ACTION", "shape": [config.action_dim]}},
+        "output_features": {(ACTION): {"type": "ACTION", "shape": [config.action_dim]}},
         "device": "cpu",
         "use_amp": false,
         "use_ema": false,
@@ -621,7 +624,7 @@ fn original_config(config: &PolicyConfig, n_action_steps: usize) -> Value {
             "gaze_crop_shape": list(config.fovea),
             "gaze_add_small_features": false,
             "gaze_peripheral_dropout": 0.3,
-            "eye_keys": ["left_eye"],
+            "eye_keys": [LEFT_EYE],
             "image_keys": [camera],
         },
         "flow_net": "transformer",

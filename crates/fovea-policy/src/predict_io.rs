@@ -15,17 +15,17 @@ use std::path::Path;
 use tch::{Kind, Tensor};
 
 /// The state input's name.
-pub const STATE: &str = "observation.state";
+pub const STATE: &str = fovea_data::features::STATE;
 /// The initial flow sample's name.
 pub const NOISE: &str = "noise";
 /// The action chunk's name.
-pub const ACTION: &str = "action";
+pub const ACTION: &str = fovea_data::features::ACTION;
 /// The predicted gaze's name.
 pub const GAZE: &str = "gaze";
 
 /// The image input's name for `camera`.
 pub fn image_key(camera: &str) -> String {
-    format!("observation.images.{camera}")
+    fovea_data::features::image(camera)
 }
 
 /// What one call predicts.

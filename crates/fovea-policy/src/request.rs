@@ -198,7 +198,7 @@ impl TrainRequest {
             path: self.dataset.display().to_string(),
             episodes: cache.episodes.len(),
             frames: cache.episodes.iter().map(|e| e.1).sum(),
-            has_gaze: dataset.has_feature("left_eye"),
+            has_gaze: dataset.has_feature(fovea_data::features::LEFT_EYE),
             scene_version: dataset.scene_version().map(String::from),
             task: dataset.task().map(String::from),
             image_size: dataset.spec().image_size,

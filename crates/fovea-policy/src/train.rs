@@ -388,10 +388,10 @@ pub fn norm_stats_from(
                 TrainError::Config(format!("the dataset's meta/stats.json has no '{key}' statistics"))
             })
     };
-    let (state_min, state_max) = get("observation.state")?;
-    let (action_min, action_max) = get("action")?;
+    let (state_min, state_max) = get(fovea_data::features::STATE)?;
+    let (action_min, action_max) = get(fovea_data::features::ACTION)?;
     let (env_state_min, env_state_max) =
-        if with_env_state { get("observation.environment_state")? } else { (vec![], vec![]) };
+        if with_env_state { get(fovea_data::features::ENVIRONMENT_STATE)? } else { (vec![], vec![]) };
     Ok(NormStats { state_min, state_max, action_min, action_max, env_state_min, env_state_max })
 }
 

@@ -509,8 +509,8 @@ impl Session {
         for (k, (l, r)) in left.into_iter().zip(right).enumerate() {
             let set = self
                 .writer
-                .set_pending_vector(k, "left_eye", &l)
-                .and_then(|()| self.writer.set_pending_vector(k, "right_eye", &r));
+                .set_pending_vector(k, fovea_data::features::LEFT_EYE, &l)
+                .and_then(|()| self.writer.set_pending_vector(k, fovea_data::features::RIGHT_EYE, &r));
             if let Err(e) = set {
                 return Ok(Self::refuse("internal", format!("the gaze could not be stored ({e}); redo")));
             }

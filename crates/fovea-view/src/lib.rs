@@ -166,9 +166,10 @@ pub fn replay_stages(task: Task, seed: Option<u64>, frames: &[Frame]) -> Result<
     env.reset(seed.unwrap_or(0), fovea_sim::TaskVariant::InDistribution)?;
     let mut stages = Vec::with_capacity(frames.len());
     for f in frames {
-        let (Some(state), Some(env_state)) =
-            (f.vectors.get("observation.state"), f.vectors.get("observation.environment_state"))
-        else {
+        let (Some(state), Some(env_state)) = (
+            f.vectors.get(fovea_data::features::STATE),
+            f.vectors.get(fovea_data::features::ENVIRONMENT_STATE),
+        ) else {
             return Err(ViewError::Target {
                 path: PathBuf::new(),
                 message: "the frames lack observation.state or observation.environment_state".into(),
@@ -528,8 +529,8 @@ mod tests {
             (64, 48),
             |f| {
                 let vectors = [
-                    ("observation.state", f.observation.state.to_vec()),
-                    ("observation.environment_state", f.observation.environment_state.clone()),
+                    (fovea_data::features::STATE, f.observation.state.to_vec()),
+                    (fovea_data::features::ENVIRONMENT_STATE, f.observation.environment_state.clone()),
                 ];
                 frames.push(Frame { images: Default::default(), vectors: vectors.into_iter().collect() });
                 rewards.push(f.reward);
