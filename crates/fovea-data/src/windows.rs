@@ -141,15 +141,29 @@ impl FrameCache {
             env_states: Vec::with_capacity(total * env_state_dim),
             episodes: Vec::with_capacity(dataset.episodes.len()),
         };
-        dataset.for_each_episode(|_, frames| {
+        // State and action must be in every frame; gaze and the environment state only where the
+        // dataset has them (elsewhere zeros stand in: the variants that need them check the
+        // dataset first).
+        let optional = |k: &str| !dataset.has_feature(k);
+        let (gaze_optional, env_optional) =
+            (optional(features::LEFT_EYE), optional(features::ENVIRONMENT_STATE));
+        dataset.for_each_episode(|episode, frames| {
             c.episodes.push((c.states.len() / 21, frames.len()));
-            for f in frames {
+            for (i, f) in frames.iter().enumerate() {
                 c.images.extend_from_slice(&resize_bilinear(&f.images[&camera], w, h).rgb);
-                let get = |k: &str, n: usize| f.vectors.get(k).cloned().unwrap_or_else(|| vec![0.0; n]);
-                c.states.extend(get(features::STATE, 21));
-                c.actions.extend(get(features::ACTION, 21));
-                c.gaze.extend(get(features::LEFT_EYE, 2));
-                c.env_states.extend(get(features::ENVIRONMENT_STATE, env_state_dim));
+                let get = |k: &str, n: usize, may_lack: bool| match f.vectors.get(k) {
+                    Some(v) if v.len() == n => Ok(v.clone()),
+                    None if may_lack => Ok(vec![0.0; n]),
+                    found => Err(DatasetError::BadFrame(format!(
+                        "episode {} frame {i}: {k} {}, where the dataset's features say {n} values: validate it (fovea dataset validate)",
+                        episode.episode_index,
+                        found.map_or("is missing".to_string(), |v| format!("has {} values", v.len()))
+                    ))),
+                };
+                c.states.extend(get(features::STATE, 21, false)?);
+                c.actions.extend(get(features::ACTION, 21, false)?);
+                c.gaze.extend(get(features::LEFT_EYE, 2, gaze_optional)?);
+                c.env_states.extend(get(features::ENVIRONMENT_STATE, env_state_dim, env_optional)?);
             }
             Ok(())
         })?;
