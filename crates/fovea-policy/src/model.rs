@@ -13,6 +13,10 @@
 //! noisy actions (B,16,21) → Linear → 6 × AdaLN-Zero DiT block (time emb + condition) → (B,16,21)
 //! ```
 //!
+//! Where fovea's arithmetic and the original implementation's differ, the policy follows one
+//! or the other ([`crate::config::Numerics`]; the original's for weights imported from it,
+//! [`crate::human_vision`]).
+//!
 //! The normalisation statistics live in the var store as non-trainable tensors, so the weights
 //! file alone is a complete policy. In training, a batch stores each distinct frame once and
 //! indexes it into the windows ([`BatchTensors::frame_index`]): the image branch encodes each
@@ -424,8 +428,9 @@ impl Policy {
             ImageInput::State => unreachable!("state+Nobs variants encode no images"),
             ImageInput::Fovea => {
                 let net = self.gaze_net.as_ref().expect("fovea variants have a gaze UNet");
-                let small = resize(&x, c.gaze_input); // (U, 3, h, w)
-                                                      // logits (S, 1, h, w), gaze per slot (S, 2) and per frame (U, 2).
+                // The UNet's input (U, 3, h, w); below, logits (S, 1, h, w), gaze per slot (S, 2)
+                // and per frame (U, 2).
+                let small = resize(&x, c.gaze_input);
                 let softmax = if human_vision { spatial_softmax_corners } else { spatial_softmax };
                 let (logits, g, g_frames) = if c.unet_batch_over_frames {
                     let logits = net.forward_t(&small, train);
