@@ -450,6 +450,9 @@ pub fn import(dir: &Path, task: Option<&str>) -> Result<Imported, TrainError> {
         values.push((name, t));
     }
     if !missing.is_empty() || !misshapen.is_empty() {
+        // The variables come in a HashMap's order: sorted, the message is the same every time.
+        missing.sort();
+        misshapen.sort();
         let mut why = String::new();
         if !missing.is_empty() {
             why += &format!("{} tensors missing: {}", missing.len(), missing.join(", "));
