@@ -179,6 +179,7 @@ binary_check() {
   cpu=$(grep -m1 '^model name' /proc/cpuinfo | cut -d: -f2 | xargs | tr -c 'A-Za-z0-9\n' - | tr A-Z a-z)
   ref=$here/binary-check/${cpu:-unknown}
   out=$A/binary-check/$commit
+  mkdir -p "$A/binary-check"
   "$fovea" eval --checkpoint "$here/weights/crop+8obs.safetensors" --seeds 700000..700009 \
     --task-variants in-distribution,distractors,adverse --media 0 --videos 0 --out "$out" > "$out.log" 2>&1 ||
     { echo "ablation.sh: the binary check failed to run (log $out.log)" >&2; exit 1; }
