@@ -371,12 +371,7 @@ fn constant_buffers(config: &PolicyConfig, policy: &Policy) -> Vec<(String, Tens
     ];
     if config.variant.uses_gaze() {
         let (h, w) = config.gaze_input;
-        let grid = |n: i64| -> Vec<f32> {
-            (0..n)
-                .map(|j| if j == n - 1 { 1.0 } else { (-1.0 + j as f64 * 2.0 / (n - 1) as f64) as f32 })
-                .collect()
-        };
-        let (xs, ys) = (grid(w), grid(h));
+        let (xs, ys) = (crate::ops::corner_grid(w), crate::ops::corner_grid(h));
         let rows: Vec<f32> = ys.iter().flat_map(|&y| xs.iter().flat_map(move |&x| [x, y])).collect();
         out.push((
             "flow.net.vision_encoder.spatial_softmax.pos_grid".into(),

@@ -31,7 +31,7 @@ pub fn spatial_softmax_corners(heatmap: &Tensor) -> Tensor {
 }
 
 /// numpy's `linspace(−1, 1, n)` in float64, as float32 (a single point is −1, as numpy's).
-fn corner_grid(n: i64) -> Vec<f32> {
+pub(crate) fn corner_grid(n: i64) -> Vec<f32> {
     if n == 1 {
         return vec![-1.0];
     }
