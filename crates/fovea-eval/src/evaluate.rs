@@ -333,6 +333,7 @@ fn run_eval(
     }
     std::fs::create_dir_all(out.join("media")).map_err(|e| file_err(out, e))?;
     let info_path = out.join("eval.json");
+    let mut earlier_producers = None;
     if info_path.is_file() {
         let text = std::fs::read_to_string(&info_path).map_err(|e| file_err(&info_path, e))?;
         let existing: EvalInfo = serde_json::from_str(&text).map_err(|e| file_err(&info_path, e))?;
@@ -345,10 +346,8 @@ fn run_eval(
                 existing.weights
             )));
         }
-        let me = std::mem::take(&mut info.produced_by);
-        info.produced_by = me.into_iter().fold(existing.produced_by, with_producer);
+        earlier_producers = Some(existing.produced_by);
     }
-    write_json(&info_path, &info)?;
     let episodes_path = out.join("episodes.jsonl");
     let mut results = read_episodes(&episodes_path);
     // Rewrite without a torn line, keeping only episodes of the requested lists.
@@ -358,6 +357,14 @@ fn run_eval(
         .flat_map(|&v| options.seed_list(v).into_iter().map(move |s| (v.name().to_string(), s)))
         .collect();
     results.retain(|r| wanted.contains(&(r.variant.clone(), r.seed)));
+    if let Some(earlier) = earlier_producers {
+        // This binary is a producer only if it rolls out something: a rerun of a finished
+        // evaluation leaves the record of who made it as it was.
+        let me = std::mem::take(&mut info.produced_by);
+        info.produced_by =
+            if results.len() == wanted.len() { earlier } else { me.into_iter().fold(earlier, with_producer) };
+    }
+    write_json(&info_path, &info)?;
     let text: String =
         results.iter().map(|r| serde_json::to_string(r).expect("serialisable") + "\n").collect();
     fovea_sim::image::write_atomic(&episodes_path, text.as_bytes())

@@ -227,6 +227,17 @@ fn policy_rollouts_are_reproducible_resumable_and_illustrated() {
         v
     };
     assert_eq!(key(&together), key(&apart), "batching must not change a rollout");
+    // A rerun with nothing left to do adds no producer: the rollouts are the earlier binary's.
+    let info_path = together.join("eval.json");
+    let mut info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&info_path).unwrap()).unwrap();
+    info["produced_by"][0]["commit"] = "an-earlier-binary".into();
+    std::fs::write(&info_path, serde_json::to_string(&info).unwrap()).unwrap();
+    evaluate_checkpoint(&ckpt, &together, &opts(2, 2), |_, _, _| panic!("nothing to roll out")).unwrap();
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&info_path).unwrap()).unwrap();
+    let producers = info["produced_by"].as_array().unwrap();
+    assert_eq!((producers.len(), producers[0]["commit"].as_str()), (1, Some("an-earlier-binary")));
     assert_eq!(a.aggregates[0].episodes, 2);
     assert_eq!(b.aggregates[0].episodes, 2);
     assert_eq!(key(&together)[0].3, 12);

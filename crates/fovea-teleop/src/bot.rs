@@ -8,7 +8,7 @@
 use crate::mapping::world_to_xr_pose;
 use crate::protocol::{
     decode_frame, ClientMessage, Command, Control, Controller, Displayed, EpisodeState, Eye, Gaze,
-    GazeSource, LatencyStats, Pose, ServerMessage, PROTOCOL_VERSION,
+    GazeSource, LatencyStats, Pose, ServerMessage, Transport, PROTOCOL_VERSION,
 };
 use crate::TeleopError;
 use fovea_sim::camera::normalized_to_pixel;
@@ -24,8 +24,12 @@ use tokio_tungstenite::tungstenite::Message;
 /// Settings of the bot.
 #[derive(Clone, Debug)]
 pub struct BotConfig {
-    /// `ws://HOST:PORT/ws` (with `?token=…` when the server has one).
-    pub url: String,
+    /// The server's `host:port`.
+    pub server: String,
+    /// The server's token, if it has one.
+    pub token: Option<String>,
+    /// The link to speak: fovea's WebSocket, or the headset app's WebRTC.
+    pub transport: Transport,
     /// Episodes to get saved.
     pub episodes: u64,
     /// Give up after this many episodes (saved or not).
@@ -35,14 +39,26 @@ pub struct BotConfig {
 }
 
 impl BotConfig {
-    /// `episodes` episodes from the server at `ws://host:port/ws`.
+    /// `episodes` episodes from the server at `host:port`, over the WebSocket.
     pub fn new(host: &str, port: u16, episodes: u64) -> Self {
         BotConfig {
-            url: format!("ws://{host}:{port}/ws"),
+            server: format!("{host}:{port}"),
+            token: None,
+            transport: Transport::WebSocket,
             episodes,
             max_attempts: episodes * 3 + 2,
             idle_timeout: Duration::from_secs(30),
         }
+    }
+
+    /// `?token=…` when there is one.
+    pub fn token_query(&self) -> String {
+        self.token.as_ref().map(|t| format!("?token={t}")).unwrap_or_default()
+    }
+
+    /// `ws://HOST:PORT/ws`, with the token.
+    pub fn ws_url(&self) -> String {
+        format!("ws://{}/ws{}", self.server, self.token_query())
     }
 }
 
@@ -55,8 +71,10 @@ pub struct BotSummary {
     pub attempts: u64,
     /// Stereo frames received (a frame = both eyes).
     pub frames: u64,
-    /// Frame bytes received.
+    /// Image bytes received (JPEG, or VP8 with its frame-id trailers).
     pub bytes: u64,
+    /// WebRTC: UDP payload bytes received (media, control, ICE, DTLS).
+    pub udp_bytes: u64,
     /// Seconds from the welcome to the end.
     pub elapsed_s: f64,
     /// Round trips of each saved episode, as the server measured them.
@@ -73,7 +91,7 @@ impl BotSummary {
 }
 
 /// The expert replaying in the bot's own scene.
-struct Replay {
+pub(crate) struct Replay {
     env: Env,
     agent: GazingExpert,
     ik: IkSolver,
@@ -153,27 +171,154 @@ fn text(message: &ClientMessage) -> Message {
     Message::Text(serde_json::to_string(message).expect("serialisable").into())
 }
 
+/// What the bot does next, after a server message.
+pub(crate) enum Reaction {
+    Nothing,
+    Send(Command),
+    Stop,
+}
+
+/// The bot's side of the protocol, whatever carries it: the server's messages in, the
+/// controls and commands out.
+pub(crate) struct Brain<'a> {
+    config: &'a BotConfig,
+    on_saved: &'a mut dyn FnMut(u64, &LatencyStats),
+    summary: BotSummary,
+    task: Task,
+    /// The task's highest reward stage, as the welcome announces it.
+    top_stage: u8,
+    image_size: (u32, u32),
+    replay: Option<Replay>,
+    decided: bool,
+    started: Instant,
+}
+
+impl<'a> Brain<'a> {
+    fn new(config: &'a BotConfig, on_saved: &'a mut dyn FnMut(u64, &LatencyStats)) -> Self {
+        let task = Task::THREAD_NEEDLE;
+        Brain {
+            config,
+            on_saved,
+            summary: BotSummary::default(),
+            task,
+            top_stage: task.max_reward(),
+            image_size: (0, 0),
+            replay: None,
+            decided: false,
+            started: Instant::now(),
+        }
+    }
+
+    pub(crate) fn message(&mut self, message: ServerMessage) -> Result<Reaction, TeleopError> {
+        match message {
+            ServerMessage::Welcome { protocol, task, max_reward, image, .. } => {
+                if protocol != PROTOCOL_VERSION {
+                    return Err(TeleopError::Network(format!("server speaks protocol {protocol}")));
+                }
+                self.task = task.parse()?;
+                self.top_stage = max_reward;
+                self.image_size = (image.width, image.height);
+            }
+            ServerMessage::Episode { seed, variant, max_steps, .. } => {
+                if self.summary.attempts >= self.config.max_attempts {
+                    return Ok(Reaction::Stop);
+                }
+                self.summary.attempts += 1;
+                self.replay = Some(Replay::new(self.task, seed, variant.parse()?, max_steps)?);
+                self.decided = false;
+            }
+            ServerMessage::Feedback(f) => {
+                // Closed loop: the bot's scene follows the server's, so a tick the server
+                // held (a late reply) or a dropped frame cannot make the two diverge; the
+                // expert re-plans from the robot's actual state.
+                if let Some(r) = self.replay.as_mut().filter(|_| f.state == EpisodeState::Running) {
+                    if !f.joint_state.is_empty() && !r.finished_locally {
+                        // A state that does not fit this scene is reported, not fatal.
+                        if let Err(e) = r.env.set_state(&f.joint_state, &f.environment_state) {
+                            self.summary.errors.push(format!("the server's state: {e}"));
+                        }
+                    }
+                }
+                if f.state == EpisodeState::Done && !self.decided {
+                    self.decided = true;
+                    // Success is the task's highest stage (5 for thread-needle only).
+                    let action = if f.max_reward >= self.top_stage { Command::Save } else { Command::Redo };
+                    return Ok(Reaction::Send(action));
+                }
+            }
+            ServerMessage::Saved { episode_index, latency, .. } => {
+                self.summary.saved += 1;
+                self.summary.latency.push(latency);
+                (self.on_saved)(episode_index, &latency);
+                if self.summary.saved >= self.config.episodes {
+                    return Ok(Reaction::Stop);
+                }
+            }
+            ServerMessage::Error { code, message } => {
+                if code == "busy" || code == "protocol" || code == "hello" {
+                    return Err(TeleopError::Network(format!("server refused the bot: {message}")));
+                }
+                self.summary.errors.push(format!("{code}: {message}"));
+                if code == "not_done" {
+                    // The save was refused (the top stage was reached only on a step that a
+                    // physics reset ended, say): the next episode, not a wait.
+                    return Ok(Reaction::Send(Command::Redo));
+                }
+            }
+        }
+        Ok(Reaction::Nothing)
+    }
+
+    /// Both eyes of frame `id` arrived (`bytes` of images): the control that answers it.
+    pub(crate) fn frame(&mut self, id: u32, bytes: usize) -> Result<Option<Control>, TeleopError> {
+        self.summary.frames += 1;
+        self.summary.bytes += bytes as u64;
+        let Some(r) = self.replay.as_mut() else { return Ok(None) };
+        r.reply(id, self.image_size).map(Some)
+    }
+
+    /// UDP bytes received (WebRTC).
+    pub(crate) fn count_udp(&mut self, bytes: usize) {
+        self.summary.udp_bytes += bytes as u64;
+    }
+
+    /// Its settings.
+    pub(crate) fn config(&self) -> &BotConfig {
+        self.config
+    }
+
+    pub(crate) fn finish(mut self) -> BotSummary {
+        self.summary.elapsed_s = self.started.elapsed().as_secs_f64();
+        self.summary
+    }
+}
+
 /// Connects, records `config.episodes` episodes, and returns what it saw. Blocking.
 pub fn run_bot(
     config: &BotConfig,
     mut on_saved: impl FnMut(u64, &LatencyStats),
 ) -> Result<BotSummary, TeleopError> {
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .enable_all()
-        .build()
-        .map_err(|e| TeleopError::Network(e.to_string()))?;
-    runtime.block_on(bot(config, &mut on_saved))
+    match config.transport {
+        Transport::WebSocket => {
+            let runtime = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()
+                .map_err(|e| TeleopError::Network(e.to_string()))?;
+            runtime.block_on(bot(config, &mut on_saved))
+        }
+        Transport::WebRtc => crate::webrtc::answerer::run_bot(config, Brain::new(config, &mut on_saved)),
+    }
 }
 
 async fn bot(
     config: &BotConfig,
     on_saved: &mut dyn FnMut(u64, &LatencyStats),
 ) -> Result<BotSummary, TeleopError> {
+    let url = config.ws_url();
     // TCP_NODELAY (the `true`): small control messages must not wait for ACKs.
-    let (mut ws, _) =
-        tokio_tungstenite::connect_async_with_config(config.url.as_str(), None, true).await.map_err(|e| {
-            TeleopError::Network(format!("{}: {e} (is `fovea teleop serve` running?)", config.url))
-        })?;
+    let (mut ws, _) = tokio_tungstenite::connect_async_with_config(url.as_str(), None, true)
+        .await
+        .map_err(|e| TeleopError::Network(format!("{url}: {e} (is `fovea teleop serve` running?)")))?;
     let hello = ClientMessage::Hello {
         protocol: PROTOCOL_VERSION,
         client: format!("fovea-bot/{}", env!("CARGO_PKG_VERSION")),
@@ -181,15 +326,8 @@ async fn bot(
         stereo: true,
     };
     ws.send(text(&hello)).await.map_err(|e| TeleopError::Network(e.to_string()))?;
-    let mut summary = BotSummary::default();
-    let mut task = Task::THREAD_NEEDLE;
-    // The task's highest reward stage, as the welcome announces it.
-    let mut top_stage = task.max_reward();
-    let mut image_size = (0, 0);
-    let mut replay: Option<Replay> = None;
-    let mut decided = false;
-    let mut pending: Option<(u32, bool)> = None; // (frame id, left seen) awaiting its right eye
-    let started = Instant::now();
+    let mut brain = Brain::new(config, on_saved);
+    let mut pending: Option<(u32, usize)> = None; // (frame id, left bytes) awaiting its right eye
     let net = |e: tokio_tungstenite::tungstenite::Error| TeleopError::Network(e.to_string());
     loop {
         let next = tokio::time::timeout(config.idle_timeout, ws.next()).await.map_err(|_| {
@@ -200,93 +338,37 @@ async fn bot(
             Message::Text(t) => {
                 let message: ServerMessage = serde_json::from_str(t.as_str())
                     .map_err(|e| TeleopError::Network(format!("unexpected server message {t}: {e}")))?;
-                match message {
-                    ServerMessage::Welcome { protocol, task: t, max_reward, image, .. } => {
-                        if protocol != PROTOCOL_VERSION {
-                            return Err(TeleopError::Network(format!("server speaks protocol {protocol}")));
-                        }
-                        task = t.parse()?;
-                        top_stage = max_reward;
-                        image_size = (image.width, image.height);
+                match brain.message(message)? {
+                    Reaction::Nothing => {}
+                    Reaction::Send(action) => {
+                        ws.send(text(&ClientMessage::Command { action })).await.map_err(net)?
                     }
-                    ServerMessage::Episode { seed, variant, max_steps, .. } => {
-                        if summary.attempts >= config.max_attempts {
-                            break;
-                        }
-                        summary.attempts += 1;
-                        replay = Some(Replay::new(task, seed, variant.parse()?, max_steps)?);
-                        decided = false;
-                    }
-                    ServerMessage::Feedback(f) => {
-                        // Closed loop: the bot's scene follows the server's, so a tick the
-                        // server held (a late reply) or a dropped frame cannot make the two
-                        // diverge; the expert re-plans from the robot's actual state.
-                        if let Some(r) = replay.as_mut().filter(|_| f.state == EpisodeState::Running) {
-                            if !f.joint_state.is_empty() && !r.finished_locally {
-                                // A state that does not fit this scene is reported, not fatal.
-                                if let Err(e) = r.env.set_state(&f.joint_state, &f.environment_state) {
-                                    summary.errors.push(format!("the server's state: {e}"));
-                                }
-                            }
-                        }
-                        if f.state == EpisodeState::Done && !decided {
-                            decided = true;
-                            // Success is the task's highest stage (5 for thread-needle only).
-                            let action =
-                                if f.max_reward >= top_stage { Command::Save } else { Command::Redo };
-                            ws.send(text(&ClientMessage::Command { action })).await.map_err(net)?;
-                        }
-                    }
-                    ServerMessage::Saved { episode_index, latency, .. } => {
-                        summary.saved += 1;
-                        summary.latency.push(latency);
-                        on_saved(episode_index, &latency);
-                        if summary.saved >= config.episodes {
-                            break;
-                        }
-                    }
-                    ServerMessage::Error { code, message } => {
-                        if code == "busy" || code == "protocol" || code == "hello" {
-                            return Err(TeleopError::Network(format!("server refused the bot: {message}")));
-                        }
-                        summary.errors.push(format!("{code}: {message}"));
-                        if code == "not_done" {
-                            // The save was refused (the top stage was reached only on a step
-                            // that a physics reset ended, say): the next episode, not a wait.
-                            let action = Command::Redo;
-                            ws.send(text(&ClientMessage::Command { action })).await.map_err(net)?;
-                        }
-                    }
+                    Reaction::Stop => break,
                 }
             }
             Message::Binary(b) => {
                 let (id, eye, jpeg) = decode_frame(&b).map_err(|e| TeleopError::Network(e.to_string()))?;
-                summary.bytes += jpeg.len() as u64;
                 // Reply once both eyes of a frame are in.
-                let complete = match (eye, pending) {
+                let both = match (eye, pending) {
                     (Eye::Left, _) => {
-                        pending = Some((id, true));
-                        false
+                        pending = Some((id, jpeg.len()));
+                        None
                     }
-                    (Eye::Right, Some((p, true))) => p == id,
-                    (Eye::Right, _) => false,
+                    (Eye::Right, Some((p, left))) if p == id => Some(left + jpeg.len()),
+                    (Eye::Right, _) => None,
                 };
-                if !complete {
-                    continue;
-                }
+                let Some(bytes) = both else { continue };
                 pending = None;
-                summary.frames += 1;
-                let Some(r) = replay.as_mut() else { continue };
-                let control = r.reply(id, image_size)?;
-                ws.send(text(&ClientMessage::Control(Box::new(control)))).await.map_err(net)?;
+                if let Some(control) = brain.frame(id, bytes)? {
+                    ws.send(text(&ClientMessage::Control(Box::new(control)))).await.map_err(net)?;
+                }
             }
             Message::Close(_) => break,
             _ => {}
         }
     }
-    summary.elapsed_s = started.elapsed().as_secs_f64();
     let _ = ws.close(None).await;
-    Ok(summary)
+    Ok(brain.finish())
 }
 
 /// A control message with every pose at the identity (for tests and examples).

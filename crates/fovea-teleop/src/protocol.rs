@@ -108,6 +108,42 @@ pub struct Displayed {
     pub right: Option<u32>,
 }
 
+/// The link between the robot and an operator's client.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Transport {
+    /// fovea's protocol: JSON text and JPEG frames on a WebSocket (this file).
+    #[default]
+    WebSocket,
+    /// The original headset app's: two VP8 tracks with frame-id trailers and the `control`
+    /// data channel (crate::webrtc).
+    WebRtc,
+}
+
+impl Transport {
+    /// Every transport, in `--help` order.
+    pub const ALL: [Transport; 2] = [Transport::WebSocket, Transport::WebRtc];
+
+    /// Its name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Transport::WebSocket => "websocket",
+            Transport::WebRtc => "webrtc",
+        }
+    }
+}
+
+impl std::str::FromStr for Transport {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Transport::ALL
+            .into_iter()
+            .find(|t| t.name() == s)
+            .ok_or_else(|| format!("unknown transport '{s}': use websocket or webrtc"))
+    }
+}
+
 /// Where a client's gaze comes from; stored with each episode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -203,7 +239,7 @@ pub enum EpisodeState {
     Running,
     /// Disengaged mid-episode: the simulation holds; engaging again re-anchors the poses.
     Paused,
-    /// Reward 5 reached, or the step budget spent: save or redo.
+    /// The task's highest reward reached, or the step budget spent: save or redo.
     Done,
 }
 

@@ -3,7 +3,12 @@
 //!
 //! - `GET /` → the desktop / WebXR page (`web/teleop.html`, built into the binary);
 //!   `GET /ws` → the WebSocket of the protocol (`?token=…` when the server has a token).
-//! - One operator at a time: a second connection gets a `busy` error and is closed.
+//! - With WebRTC on ([`ServeConfig::webrtc`]), the original headset app's link beside it:
+//!   `GET /webrtc/offer` → a fresh offer (`{"sdp", "type": "offer"}`), `POST /webrtc/answer`
+//!   takes the answer; the stereo frames then go as VP8 over UDP and the headset's JSON comes on
+//!   the `control` data channel ([`crate::webrtc::link`]). The same session, controls and
+//!   checks as the WebSocket's.
+//! - One operator at a time, whatever the transport: a second connection gets a `busy` error.
 //! - Bad client messages are answered with an `error` message and counted; they never stop
 //!   the server. A frame the client cannot take in time is dropped, never queued without end.
 //! - Work per connection is bounded: controls coalesce into a short inbox (a client that sends
@@ -14,15 +19,19 @@
 //!   then a new frame. In *lockstep* mode it instead steps once per control message that
 //!   acknowledges the newest frame (deterministic; for tests and benchmarks).
 
+use crate::protocol::GazeSource;
 use crate::protocol::{parse_client_message, ClientMessage, Control, ServerMessage, PROTOCOL_VERSION};
 use crate::session::{ClientInfo, Session, SessionConfig};
+use crate::webrtc::headset::{parse_headset_data, HeadsetButtons};
+use crate::webrtc::link::{self, LinkConfig, LinkCounters, LinkEvents, LinkFrame, LinkHandle};
+use crate::webrtc::peer::RobotPeer;
+use crate::webrtc::signal::{parse_answer, SessionDescription};
 use crate::TeleopError;
 use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
-use axum::extract::{Query, State};
+use axum::extract::{ConnectInfo, Query, State};
 use axum::http::{header, StatusCode};
 use axum::response::{Html, IntoResponse, Response};
-use axum::routing::get;
-use axum::serve::ListenerExt;
+use axum::routing::{get, post};
 use axum::Router;
 use futures_util::{SinkExt, StreamExt};
 use std::collections::HashMap;
@@ -78,6 +87,8 @@ pub struct ServeConfig {
     pub lockstep: bool,
     /// Stop after this many saved episodes.
     pub stop_after_episodes: Option<u64>,
+    /// Serve the WebRTC link too (`/webrtc/offer`, `/webrtc/answer`), with these settings.
+    pub webrtc: Option<LinkConfig>,
 }
 
 impl ServeConfig {
@@ -116,6 +127,10 @@ pub struct ServeSummary {
     pub connections: u64,
     /// Connections refused (busy, bad hello).
     pub refused_connections: u64,
+    /// WebRTC: UDP payload bytes sent (media, control, ICE, DTLS).
+    pub udp_bytes_sent: u64,
+    /// WebRTC: VP8 bitstream bytes sent, per eye.
+    pub vp8_bytes_sent: [u64; 2],
 }
 
 /// Counters shared by the network tasks and the simulation thread.
@@ -136,12 +151,48 @@ struct Inbox {
     queued_commands: AtomicUsize,
 }
 
+impl Inbox {
+    /// Queues a control for the simulation thread (the oldest waiting one goes when the inbox
+    /// is full). False when the simulation has stopped.
+    fn deliver_control(&self, state: &AppState, conn: u64, control: Box<Control>) -> bool {
+        let was_empty = {
+            let mut controls = self.controls.lock().expect("inbox lock");
+            if controls.len() >= CONTROL_INBOX {
+                controls.pop_front();
+                state.counters.coalesced.fetch_add(1, Ordering::Relaxed);
+            }
+            controls.push_back((control, Instant::now()));
+            controls.len() == 1
+        };
+        !was_empty || state.to_sim.send(ToSim::Controls { conn }).is_ok()
+    }
+
+    /// Queues a command with the controls that came before it (so they apply first).
+    /// `Ok(false)` when the simulation has stopped; `Err` with the refusal when too many wait.
+    fn deliver_command(&self, state: &AppState, conn: u64, message: ClientMessage) -> Result<bool, String> {
+        if self.queued_commands.load(Ordering::Relaxed) >= COMMAND_QUEUE {
+            return Err(format!("more than {COMMAND_QUEUE} commands are waiting: wait for their replies"));
+        }
+        self.queued_commands.fetch_add(1, Ordering::Relaxed);
+        let controls_before: Vec<(Box<Control>, Instant)> =
+            self.controls.lock().expect("inbox lock").drain(..).collect();
+        Ok(state.to_sim.send(ToSim::Message { conn, message, controls_before }).is_ok())
+    }
+}
+
+/// How the simulation thread reaches its operator.
+enum ClientLink {
+    /// Text and binary (JPEG) messages on the WebSocket.
+    WebSocket { text: tmpsc::UnboundedSender<String>, frames: tmpsc::Sender<Vec<u8>> },
+    /// The WebRTC link's thread: raw frames to encode, messages for the control channel.
+    WebRtc(LinkHandle),
+}
+
 enum ToSim {
     Connect {
         conn: u64,
         client: ClientInfo,
-        text: tmpsc::UnboundedSender<String>,
-        frames: tmpsc::Sender<Vec<u8>>,
+        link: ClientLink,
         inbox: Arc<Inbox>,
     },
     /// The connection's control inbox went from empty to not empty.
@@ -167,6 +218,60 @@ struct AppState {
     token: Option<Arc<str>>,
     next_conn: Arc<AtomicU64>,
     counters: Arc<Counters>,
+    webrtc: Option<Arc<WebRtcState>>,
+}
+
+impl AppState {
+    /// Whether a request presents the server's token (always, without one).
+    fn authorised(&self, query: &HashMap<String, String>) -> bool {
+        self.token.as_ref().is_none_or(|t| query.get("token").map(String::as_str) == Some(&**t))
+    }
+}
+
+/// The WebRTC side of a server: the offer waiting for its answer, and the links.
+struct WebRtcState {
+    config: LinkConfig,
+    pending: Mutex<Option<PendingOffer>>,
+    counters: Arc<LinkCounters>,
+    shutdown: Arc<AtomicBool>,
+    links: Mutex<Vec<std::thread::JoinHandle<()>>>,
+}
+
+/// An offer sent, its answer not yet taken. A newer offer replaces it.
+struct PendingOffer {
+    peer: RobotPeer,
+    socket: std::net::UdpSocket,
+    client: ClientInfo,
+}
+
+/// The local address a client reached the server on: an address of this host that the client
+/// can reach, so the one its WebRTC candidates name.
+#[derive(Clone, Copy, Debug)]
+struct LocalAddr(SocketAddr);
+
+impl axum::extract::connect_info::Connected<axum::serve::IncomingStream<'_, NoDelayListener>> for LocalAddr {
+    fn connect_info(stream: axum::serve::IncomingStream<'_, NoDelayListener>) -> Self {
+        LocalAddr(stream.io().local_addr().unwrap_or_else(|_| ([127, 0, 0, 1], 0).into()))
+    }
+}
+
+/// The server's TCP listener, TCP_NODELAY on every connection: without it, Nagle's algorithm
+/// and the peer's delayed ACK hold the tail of each JPEG back by up to 40 ms, a frame period.
+struct NoDelayListener(tokio::net::TcpListener);
+
+impl axum::serve::Listener for NoDelayListener {
+    type Io = tokio::net::TcpStream;
+    type Addr = SocketAddr;
+
+    async fn accept(&mut self) -> (Self::Io, Self::Addr) {
+        let (tcp, addr) = axum::serve::Listener::accept(&mut self.0).await;
+        let _ = tcp.set_nodelay(true);
+        (tcp, addr)
+    }
+
+    fn local_addr(&self) -> std::io::Result<Self::Addr> {
+        self.0.local_addr()
+    }
 }
 
 /// A running server (see [`Server::start`]).
@@ -177,6 +282,7 @@ pub struct Server {
     sim: Option<std::thread::JoinHandle<Result<ServeSummary, TeleopError>>>,
     net: Option<std::thread::JoinHandle<()>>,
     counters: Arc<Counters>,
+    webrtc: Option<Arc<WebRtcState>>,
 }
 
 impl Server {
@@ -210,12 +316,22 @@ impl Server {
                 })
             }
         }
+        let webrtc = config.webrtc.clone().map(|config| {
+            Arc::new(WebRtcState {
+                config,
+                pending: Mutex::new(None),
+                counters: Arc::default(),
+                shutdown: Arc::default(),
+                links: Mutex::default(),
+            })
+        });
         let state = AppState {
             to_sim: to_sim.clone(),
             busy: Arc::new(AtomicBool::new(false)),
             token: config.token.map(Arc::from),
             next_conn: Arc::new(AtomicU64::new(1)),
             counters: counters.clone(),
+            webrtc: webrtc.clone(),
         };
         let (shutdown, shutdown_rx) = tokio::sync::oneshot::channel::<()>();
         let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -229,11 +345,7 @@ impl Server {
             .spawn(move || {
                 runtime.block_on(async move {
                     let listener = match tokio::net::TcpListener::from_std(listener) {
-                        // Without TCP_NODELAY, Nagle's algorithm and the peer's delayed ACK
-                        // hold the tail of each JPEG back by up to 40 ms: a whole frame period.
-                        Ok(l) => l.tap_io(|tcp| {
-                            let _ = tcp.set_nodelay(true);
-                        }),
+                        Ok(l) => NoDelayListener(l),
                         Err(e) => {
                             tracing::error!("teleop listener: {e}");
                             return;
@@ -248,7 +360,10 @@ impl Server {
                             }),
                         )
                         .route("/ws", get(ws_handler))
+                        .route("/webrtc/offer", get(webrtc_offer))
+                        .route("/webrtc/answer", post(webrtc_answer))
                         .with_state(state);
+                    let app = app.into_make_service_with_connect_info::<LocalAddr>();
                     let serve = axum::serve(listener, app).with_graceful_shutdown(async move {
                         let _ = shutdown_rx.await;
                     });
@@ -260,7 +375,15 @@ impl Server {
                 runtime.shutdown_timeout(Duration::from_secs(1));
             })
             .map_err(|e| TeleopError::Network(e.to_string()))?;
-        Ok(Server { addr, to_sim, shutdown: Some(shutdown), sim: Some(sim), net: Some(net), counters })
+        Ok(Server {
+            addr,
+            to_sim,
+            shutdown: Some(shutdown),
+            sim: Some(sim),
+            net: Some(net),
+            counters,
+            webrtc,
+        })
     }
 
     /// The bound address.
@@ -294,6 +417,12 @@ impl Server {
         if let Some(h) = self.net.take() {
             let _ = h.join();
         }
+        if let Some(w) = &self.webrtc {
+            w.shutdown.store(true, Ordering::Relaxed);
+            for h in w.links.lock().expect("links lock").drain(..) {
+                let _ = h.join();
+            }
+        }
         let mut summary = match result {
             Some(Ok(r)) => r?,
             Some(Err(_)) => return Err(TeleopError::Config("the simulation thread panicked".into())),
@@ -303,6 +432,10 @@ impl Server {
         summary.controls_coalesced = self.counters.coalesced.load(Ordering::Relaxed);
         summary.connections = self.counters.connections.load(Ordering::Relaxed);
         summary.refused_connections = self.counters.refused.load(Ordering::Relaxed);
+        if let Some(w) = &self.webrtc {
+            summary.udp_bytes_sent = w.counters.udp_bytes.load(Ordering::Relaxed);
+            summary.vp8_bytes_sent = [0, 1].map(|k| w.counters.vp8_bytes[k].load(Ordering::Relaxed));
+        }
         Ok(summary)
     }
 }
@@ -327,19 +460,202 @@ async fn ws_handler(
     Query(query): Query<HashMap<String, String>>,
     State(state): State<AppState>,
 ) -> Response {
-    if let Some(token) = &state.token {
-        if query.get("token").map(String::as_str) != Some(&**token) {
-            state.counters.refused.fetch_add(1, Ordering::Relaxed);
-            return (
-                StatusCode::UNAUTHORIZED,
-                "this server needs its token: open the page as http://HOST:PORT/?token=SECRET",
-            )
-                .into_response();
-        }
+    if !state.authorised(&query) {
+        return unauthorised(&state);
     }
     ws.max_message_size(HARD_MESSAGE_LIMIT)
         .max_frame_size(HARD_MESSAGE_LIMIT)
         .on_upgrade(move |socket| connection(socket, state))
+}
+
+fn unauthorised(state: &AppState) -> Response {
+    state.counters.refused.fetch_add(1, Ordering::Relaxed);
+    (StatusCode::UNAUTHORIZED, "this server needs its token: open the page as http://HOST:PORT/?token=SECRET")
+        .into_response()
+}
+
+fn json_error(status: StatusCode, code: &str, message: impl Into<String>) -> Response {
+    (status, [(header::CONTENT_TYPE, "application/json")], error_json(code, message)).into_response()
+}
+
+/// `GET /webrtc/offer[?client=NAME&gaze_source=eye-tracking|head-ray|mouse|scripted]`: a fresh
+/// connection's offer, its ICE candidates gathered (host candidates on the address the client
+/// reached this server on; no trickle). The headset app sends no hello, so the query names it.
+async fn webrtc_offer(
+    Query(query): Query<HashMap<String, String>>,
+    ConnectInfo(LocalAddr(local)): ConnectInfo<LocalAddr>,
+    State(state): State<AppState>,
+) -> Response {
+    if !state.authorised(&query) {
+        return unauthorised(&state);
+    }
+    let Some(webrtc) = &state.webrtc else {
+        return json_error(
+            StatusCode::NOT_FOUND,
+            "webrtc",
+            "this server has no WebRTC link: start it with --transport webrtc",
+        );
+    };
+    if state.busy.load(Ordering::SeqCst) {
+        state.counters.refused.fetch_add(1, Ordering::Relaxed);
+        return json_error(
+            StatusCode::CONFLICT,
+            "busy",
+            "another operator is connected; try again when they have finished",
+        );
+    }
+    let gaze_source = match query.get("gaze_source").map(|g| serde_json::from_value(g.as_str().into())) {
+        None => GazeSource::EyeTracking,
+        Some(Ok(g)) => g,
+        Some(Err(_)) => {
+            return json_error(
+                StatusCode::BAD_REQUEST,
+                "malformed",
+                "gaze_source must be eye-tracking, head-ray, mouse or scripted",
+            )
+        }
+    };
+    let name = query.get("client").cloned().unwrap_or_else(|| "av-aloha-headset".into());
+    let client = ClientInfo { name, gaze_source, stereo: true };
+    let offer = std::net::UdpSocket::bind((local.ip(), 0))
+        .and_then(|socket| Ok((socket.local_addr()?, socket)))
+        .map_err(|e| TeleopError::Network(format!("cannot open a UDP socket on {}: {e}", local.ip())))
+        .and_then(|(addr, socket)| {
+            let (peer, sdp) = RobotPeer::offer(Instant::now(), &[addr])?;
+            Ok((PendingOffer { peer, socket, client }, sdp))
+        });
+    match offer {
+        Ok((pending, sdp)) => {
+            *webrtc.pending.lock().expect("pending lock") = Some(pending);
+            let body = serde_json::to_string(&SessionDescription::offer(sdp)).expect("serialisable");
+            ([(header::CONTENT_TYPE, "application/json")], body).into_response()
+        }
+        Err(e) => json_error(StatusCode::INTERNAL_SERVER_ERROR, "internal", e.to_string()),
+    }
+}
+
+/// `POST /webrtc/answer` with `{"sdp": …, "type": "answer"}`: connects the waiting offer.
+/// 204 once the answer is taken; the operator is connected when the control channel opens.
+async fn webrtc_answer(
+    Query(query): Query<HashMap<String, String>>,
+    State(state): State<AppState>,
+    body: String,
+) -> Response {
+    if !state.authorised(&query) {
+        return unauthorised(&state);
+    }
+    let Some(webrtc) = state.webrtc.clone() else {
+        return json_error(
+            StatusCode::NOT_FOUND,
+            "webrtc",
+            "this server has no WebRTC link: start it with --transport webrtc",
+        );
+    };
+    let sdp = match parse_answer(&body) {
+        Ok(sdp) => sdp,
+        Err(e) => return json_error(StatusCode::BAD_REQUEST, "malformed", e),
+    };
+    let Some(mut pending) = webrtc.pending.lock().expect("pending lock").take() else {
+        return json_error(
+            StatusCode::CONFLICT,
+            "no_offer",
+            "no offer is waiting for an answer: GET /webrtc/offer first",
+        );
+    };
+    if let Err(e) = pending.peer.accept_answer(&sdp) {
+        return json_error(StatusCode::BAD_REQUEST, "malformed", e.to_string());
+    }
+    if state.busy.swap(true, Ordering::SeqCst) {
+        state.counters.refused.fetch_add(1, Ordering::Relaxed);
+        return json_error(
+            StatusCode::CONFLICT,
+            "busy",
+            "another operator is connected; try again when they have finished",
+        );
+    }
+    let conn = state.next_conn.fetch_add(1, Ordering::Relaxed);
+    let events = HeadsetEvents {
+        _slot: SlotGuard(state.busy.clone()),
+        state: state.clone(),
+        conn,
+        client: Some(pending.client),
+        inbox: Arc::new(Inbox::default()),
+        buttons: HeadsetButtons::default(),
+        opened: false,
+    };
+    let spawned = link::spawn(
+        pending.peer,
+        pending.socket,
+        webrtc.config.clone(),
+        Box::new(events),
+        webrtc.counters.clone(),
+        webrtc.shutdown.clone(),
+    );
+    match spawned {
+        Ok(handle) => {
+            let mut links = webrtc.links.lock().expect("links lock");
+            links.retain(|h| !h.is_finished());
+            links.push(handle);
+            StatusCode::NO_CONTENT.into_response()
+        }
+        Err(e) => json_error(StatusCode::INTERNAL_SERVER_ERROR, "internal", e.to_string()),
+    }
+}
+
+/// A WebRTC operator: the headset's messages into the session, as a WebSocket client's are.
+struct HeadsetEvents {
+    _slot: SlotGuard,
+    state: AppState,
+    conn: u64,
+    client: Option<ClientInfo>,
+    inbox: Arc<Inbox>,
+    buttons: HeadsetButtons,
+    opened: bool,
+}
+
+impl HeadsetEvents {
+    fn reject(&self, code: &str, message: String) -> ServerMessage {
+        self.state.counters.rejected.fetch_add(1, Ordering::Relaxed);
+        self.state.counters.rejected_this_connection.fetch_add(1, Ordering::Relaxed);
+        ServerMessage::Error { code: code.into(), message }
+    }
+}
+
+impl LinkEvents for HeadsetEvents {
+    fn open(&mut self, handle: LinkHandle) {
+        let Some(client) = self.client.take() else { return };
+        self.state.counters.connections.fetch_add(1, Ordering::Relaxed);
+        self.state.counters.rejected_this_connection.store(0, Ordering::Relaxed);
+        let connect = ToSim::Connect {
+            conn: self.conn,
+            client,
+            link: ClientLink::WebRtc(handle),
+            inbox: self.inbox.clone(),
+        };
+        self.opened = self.state.to_sim.send(connect).is_ok();
+    }
+
+    fn headset_data(&mut self, bytes: &[u8]) -> Result<(), ServerMessage> {
+        let data = parse_headset_data(bytes).map_err(|e| self.reject(e.code(), e.to_string()))?;
+        let (control, command) =
+            self.buttons.control(&data).map_err(|e| self.reject(e.code(), e.to_string()))?;
+        self.inbox.deliver_control(&self.state, self.conn, Box::new(control));
+        if let Some(action) = command {
+            let message = ClientMessage::Command { action };
+            self.inbox
+                .deliver_command(&self.state, self.conn, message)
+                .map_err(|m| self.reject("queue_full", m))?;
+        }
+        Ok(())
+    }
+
+    fn closed(&mut self, reason: &str) {
+        tracing::info!("webrtc operator {} left: {reason}", self.conn);
+        if self.opened {
+            let _ = self.state.to_sim.send(ToSim::Disconnect { conn: self.conn });
+        }
+        self.inbox.controls.lock().expect("inbox lock").clear();
+    }
 }
 
 /// Frees the single-operator slot when a connection ends, however it ends.
@@ -413,8 +729,8 @@ async fn connection(mut socket: WebSocket, state: AppState) {
     let (close_tx, mut close_rx) = tokio::sync::oneshot::channel::<(u16, String, String)>();
     let unsent_errors = Arc::new(AtomicU64::new(0));
     let inbox = Arc::new(Inbox::default());
-    let connect =
-        ToSim::Connect { conn, client, text: text_tx.clone(), frames: frame_tx, inbox: inbox.clone() };
+    let link = ClientLink::WebSocket { text: text_tx.clone(), frames: frame_tx };
+    let connect = ToSim::Connect { conn, client, link, inbox: inbox.clone() };
     if state.to_sim.send(connect).is_err() {
         close_with(&mut socket, "internal", "the simulation has stopped", 1011).await;
         return;
@@ -471,35 +787,15 @@ async fn connection(mut socket: WebSocket, state: AppState) {
             Ok(Message::Text(text)) => match parse_client_message(text.as_str()) {
                 Ok(ClientMessage::Hello { .. }) => reject("malformed", "hello was already received".into()),
                 Ok(ClientMessage::Control(control)) => {
-                    let was_empty = {
-                        let mut controls = inbox.controls.lock().expect("inbox lock");
-                        if controls.len() >= CONTROL_INBOX {
-                            controls.pop_front();
-                            state.counters.coalesced.fetch_add(1, Ordering::Relaxed);
-                        }
-                        controls.push_back((control, Instant::now()));
-                        controls.len() == 1
-                    };
-                    if was_empty && state.to_sim.send(ToSim::Controls { conn }).is_err() {
+                    if !inbox.deliver_control(&state, conn, control) {
                         break;
                     }
                 }
-                Ok(message) => {
-                    if inbox.queued_commands.load(Ordering::Relaxed) >= COMMAND_QUEUE {
-                        reject(
-                            "queue_full",
-                            format!("more than {COMMAND_QUEUE} commands are waiting: wait for their replies"),
-                        );
-                        continue;
-                    }
-                    inbox.queued_commands.fetch_add(1, Ordering::Relaxed);
-                    // The controls sent before the command go with it, so they apply first.
-                    let controls_before: Vec<(Box<Control>, Instant)> =
-                        inbox.controls.lock().expect("inbox lock").drain(..).collect();
-                    if state.to_sim.send(ToSim::Message { conn, message, controls_before }).is_err() {
-                        break;
-                    }
-                }
+                Ok(message) => match inbox.deliver_command(&state, conn, message) {
+                    Ok(true) => {}
+                    Ok(false) => break,
+                    Err(refusal) => reject("queue_full", refusal),
+                },
                 Err(e) => reject(e.code(), e.to_string()),
             },
             Ok(Message::Binary(b)) => reject(
@@ -552,14 +848,18 @@ fn internal(e: &TeleopError) -> ServerMessage {
 
 struct Client {
     conn: u64,
-    text: tmpsc::UnboundedSender<String>,
-    frames: tmpsc::Sender<Vec<u8>>,
+    link: ClientLink,
     inbox: Arc<Inbox>,
 }
 
 impl Client {
     fn send(&self, message: &ServerMessage) {
-        let _ = self.text.send(serde_json::to_string(message).expect("serialisable"));
+        match &self.link {
+            ClientLink::WebSocket { text, .. } => {
+                let _ = text.send(serde_json::to_string(message).expect("serialisable"));
+            }
+            ClientLink::WebRtc(link) => link.send_message(message.clone()),
+        }
     }
 }
 
@@ -592,14 +892,27 @@ fn simulation_thread(
         summary: &mut ServeSummary,
         last_frame_at: &mut Instant,
     ) -> Result<(), TeleopError> {
+        let frames = match &client.link {
+            ClientLink::WebSocket { frames, .. } => frames,
+            ClientLink::WebRtc(link) => {
+                let id = session.advance_frame(Instant::now());
+                *last_frame_at = Instant::now();
+                let images = Box::new(session.displayed_images().map(Clone::clone));
+                match link.send_frame(LinkFrame { id, images }) {
+                    true => summary.frames_sent += 2,
+                    false => summary.frames_dropped += 2,
+                }
+                return Ok(());
+            }
+        };
         let messages = session.next_frame(Instant::now())?;
         *last_frame_at = Instant::now();
-        if client.frames.capacity() < messages.len() {
+        if frames.capacity() < messages.len() {
             summary.frames_dropped += messages.len() as u64;
             return Ok(());
         }
         for bytes in messages {
-            match client.frames.try_send(bytes) {
+            match frames.try_send(bytes) {
                 Ok(()) => summary.frames_sent += 1,
                 Err(_) => summary.frames_dropped += 1,
             }
@@ -632,9 +945,9 @@ fn simulation_thread(
         let now = Instant::now();
         let wait = next_tick.min(next_feedback).saturating_duration_since(now);
         match from_net.recv_timeout(wait) {
-            Ok(ToSim::Connect { conn, client: info, text, frames, inbox }) => {
+            Ok(ToSim::Connect { conn, client: info, link, inbox }) => {
                 session.connect(info);
-                let c = Client { conn, text, frames, inbox };
+                let c = Client { conn, link, inbox };
                 c.send(&session.welcome(config.fps, config.lockstep));
                 c.send(&session.episode_message());
                 fatal_to_client(&c, send_frame(&mut session, &c, &mut summary, &mut last_frame_at))?;

@@ -199,7 +199,9 @@ impl Session {
             state: EpisodeState::Waiting,
             observation,
             jpeg: None,
-            next_frame_id: 0,
+            // 0 means "no frame yet" to the headset app (its LeftTimestamp before the first
+            // frame), so no frame carries it.
+            next_frame_id: 1,
             frame_id: None,
             control: None,
             recorded: Vec::new(),
@@ -408,20 +410,30 @@ impl Session {
         Ok(())
     }
 
-    /// The binary messages of the next frame (both eyes, or the left only for a mono client),
-    /// sent at `at` under a new frame id.
+    /// The observation on display goes out again under a new frame id, sent at `at`.
+    /// Returns the id (never 0).
+    pub fn advance_frame(&mut self, at: Instant) -> u32 {
+        let id = self.next_frame_id;
+        self.next_frame_id = self.next_frame_id.checked_add(1).unwrap_or(1);
+        self.frame_id = Some(id);
+        self.round_trips.sent(id, at);
+        id
+    }
+
+    /// The images on display (left, right eye).
+    pub fn displayed_images(&self) -> [&fovea_sim::Image; 2] {
+        [&self.observation.images[&Camera::ZedLeft], &self.observation.images[&Camera::ZedRight]]
+    }
+
+    /// The WebSocket messages of the next frame (both eyes, or the left only for a mono
+    /// client), sent at `at` under a new frame id.
     pub fn next_frame(&mut self, at: Instant) -> Result<Vec<Vec<u8>>, TeleopError> {
         if self.jpeg.is_none() {
             let q = self.config.jpeg_quality;
-            let encode = |cam: Camera| -> Result<Vec<u8>, TeleopError> {
-                crate::jpeg::encode(&self.observation.images[&cam], q)
-            };
-            self.jpeg = Some([encode(Camera::ZedLeft)?, encode(Camera::ZedRight)?]);
+            let [left, right] = self.displayed_images();
+            self.jpeg = Some([crate::jpeg::encode(left, q)?, crate::jpeg::encode(right, q)?]);
         }
-        let id = self.next_frame_id;
-        self.next_frame_id = self.next_frame_id.wrapping_add(1);
-        self.frame_id = Some(id);
-        self.round_trips.sent(id, at);
+        let id = self.advance_frame(at);
         let stereo = self.client.as_ref().is_none_or(|c| c.stereo);
         let jpeg = self.jpeg.as_ref().expect("encoded above");
         let mut out = vec![crate::protocol::encode_frame(id, Eye::Left, &jpeg[0])];
@@ -429,6 +441,11 @@ impl Session {
             out.push(crate::protocol::encode_frame(id, Eye::Right, &jpeg[1]));
         }
         Ok(out)
+    }
+
+    /// The task being recorded.
+    pub fn task(&self) -> Task {
+        self.config.task
     }
 
     /// The status message.

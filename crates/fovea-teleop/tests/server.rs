@@ -1,12 +1,14 @@
-//! The teleoperation server end to end on loopback: the bot records a successful episode,
+//! The teleoperation server end to end on loopback: the bot records a successful episode of
+//! every task over both transports,
 //! malformed input never stops it, one operator at a time, a disconnect loses only its
 //! episode, and the token guards non-loopback addresses.
 
 use fovea_data::reader::Dataset;
 use fovea_teleop::bot::{idle_control, run_bot, BotConfig};
-use fovea_teleop::protocol::{ClientMessage, GazeSource, ServerMessage, PROTOCOL_VERSION};
+use fovea_teleop::protocol::{ClientMessage, GazeSource, ServerMessage, Transport, PROTOCOL_VERSION};
 use fovea_teleop::server::{ServeConfig, Server};
 use fovea_teleop::session::{read_teleop_episodes, SessionConfig};
+use fovea_teleop::webrtc::link::LinkConfig;
 use fovea_teleop::TeleopError;
 use futures_util::{SinkExt, StreamExt};
 use rand::{Rng, SeedableRng};
@@ -33,6 +35,7 @@ fn config(out: PathBuf, image_size: (u32, u32), lockstep: bool) -> ServeConfig {
         fps: 25.0,
         lockstep,
         stop_after_episodes: None,
+        webrtc: None,
     }
 }
 
@@ -89,18 +92,42 @@ fn bot_saves_one_episode(mut cfg: ServeConfig) -> fovea_teleop::bot::BotSummary 
     summary
 }
 
+/// The bot records one successful episode of every task in the registry over `transport`
+/// (lockstep, so the run is deterministic and as fast as the two simulations).
+fn the_bot_saves_every_task(transport: Transport, tasks: impl Iterator<Item = fovea_sim::Task>) {
+    for task in tasks {
+        let out = tempdir(&format!("bot-{}-{}", transport.name(), task.name()));
+        let mut cfg = config(out.clone(), (64, 48), true);
+        cfg.session.task = task;
+        cfg.session.max_steps = None; // the task's own duration
+        cfg.webrtc = (transport == Transport::WebRtc).then(LinkConfig::default);
+        cfg.stop_after_episodes = Some(1);
+        let server = Server::start(cfg).unwrap();
+        let bot = BotConfig { transport, ..BotConfig::new("127.0.0.1", server.addr().port(), 1) };
+        let summary = run_bot(&bot, |_, _| {}).unwrap();
+        let served = server.wait().unwrap();
+        assert_eq!((summary.saved, served.saved_episodes), (1, 1), "{}: {summary:?}", task.name());
+        let dataset = Dataset::open(&out).unwrap();
+        assert!(dataset.validate().is_empty(), "{}: {:?}", task.name(), dataset.validate());
+        let e = &read_teleop_episodes(&out).unwrap()[0];
+        assert!(e.success && e.max_reward == task.max_reward(), "{}: {e:?}", task.name());
+        assert_eq!(e.gaze_labelled_frames, e.frames, "{}: the bot labels every frame", task.name());
+        if transport == Transport::WebRtc {
+            assert!(served.vp8_bytes_sent.iter().all(|b| *b > 0), "{served:?}");
+            assert!(summary.udp_bytes > 0 && summary.bytes > 0, "{summary:?}");
+        }
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}
+
 #[test]
-fn the_bot_saves_a_task_whose_highest_stage_is_not_five() {
-    // Peg-insertion succeeds at its own highest stage; the bot once waited for a 5.
-    let task = fovea_sim::Task::PEG_INSERTION;
-    assert_ne!(task.max_reward(), 5);
-    let out = tempdir("bot-peg");
-    let mut cfg = config(out.clone(), (160, 120), true);
-    cfg.session.task = task;
-    cfg.session.max_steps = None; // the task's own duration
-    bot_saves_one_episode(cfg);
-    let teleop = read_teleop_episodes(&out).unwrap();
-    assert!(teleop[0].success && teleop[0].max_reward == task.max_reward(), "{:?}", teleop[0]);
+fn the_bot_saves_every_task_over_the_websocket() {
+    the_bot_saves_every_task(Transport::WebSocket, fovea_sim::Task::all());
+}
+
+#[test]
+fn the_bot_saves_every_task_over_webrtc() {
+    the_bot_saves_every_task(Transport::WebRtc, fovea_sim::Task::all());
 }
 
 #[test]

@@ -10,8 +10,12 @@
 //! redoes, each on the press (the app sends levels); triggers close the grippers; the eye
 //! pixels are gaze, `LeftTimestamp`/`RightTimestamp` the frames they were seen on.
 
+use crate::mapping::{world_to_xr_position, world_to_xr_quat};
 use crate::protocol::MAX_CLIENT_MESSAGE_BYTES;
-use crate::protocol::{check_control, Command, Control, Controller, Displayed, Gaze, Pose, ProtocolError};
+use crate::protocol::{
+    check_control, Command, Control, Controller, Displayed, EpisodeState, Feedback, Gaze, Pose,
+    ProtocolError, ServerMessage, WorldPose,
+};
 use serde::{Deserialize, Serialize};
 
 /// A 2-vector as Unity writes it.
@@ -106,6 +110,88 @@ pub struct HeadsetFeedback {
     pub middle_arm_rotation: [f64; 4],
 }
 
+/// One message of fovea on the control channel: the original's feedback keys, which the app
+/// reads, and fovea's own [`ServerMessage`] under `fovea`, which the app ignores (Unity's
+/// `JsonUtility` skips unknown keys) and fovea's bot and page read: the welcome, each episode,
+/// the periodic feedback with the robot's state, saves and errors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RobotMessage {
+    /// What the original sent.
+    #[serde(flatten)]
+    pub feedback: HeadsetFeedback,
+    /// fovea's message.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fovea: Option<ServerMessage>,
+}
+
+impl HeadsetFeedback {
+    /// Before any feedback: nothing out of sync, the arms at the origin.
+    pub fn initial(info: String) -> Self {
+        let (origin, identity) = ([0.0; 3], [0.0, 0.0, 0.0, 1.0]);
+        HeadsetFeedback {
+            head_out_of_sync: false,
+            left_out_of_sync: false,
+            right_out_of_sync: false,
+            info,
+            left_arm_position: origin,
+            left_arm_rotation: identity,
+            right_arm_position: origin,
+            right_arm_rotation: identity,
+            middle_arm_position: origin,
+            middle_arm_rotation: identity,
+        }
+    }
+
+    /// The app's view of fovea's feedback. fovea's mapping is a clutch (the poses at engage
+    /// are the anchor), so the operator's hands are in sync with the arms by construction:
+    /// `left/rightOutOfSync` stay false, and `headOutOfSync` says that the display lags (an eye
+    /// more than [`crate::session::MAX_FRAMES_BEHIND`] frames behind), which is what an
+    /// operator of fovea must fix. The arm poses are the grippers' and the camera's world
+    /// poses in Unity's axes. `top_stage`: the task's highest reward.
+    pub fn from_feedback(f: &Feedback, top_stage: u8) -> Self {
+        let (lp, lq) = world_to_unity(&f.end_effectors.left);
+        let (rp, rq) = world_to_unity(&f.end_effectors.right);
+        let (mp, mq) = world_to_unity(&f.end_effectors.camera);
+        HeadsetFeedback {
+            head_out_of_sync: f.out_of_sync_left || f.out_of_sync_right,
+            left_out_of_sync: false,
+            right_out_of_sync: false,
+            info: operator_info(f, top_stage),
+            left_arm_position: lp,
+            left_arm_rotation: lq,
+            right_arm_position: rp,
+            right_arm_rotation: rq,
+            middle_arm_position: mp,
+            middle_arm_rotation: mq,
+        }
+    }
+}
+
+/// The line the app shows, in the original's words where it had them ("Episode 3, Step: 00042").
+pub fn operator_info(f: &Feedback, top_stage: u8) -> String {
+    let i = f.episode_index;
+    match f.state {
+        EpisodeState::Waiting => format!("Episode {i}. Hold A to start."),
+        EpisodeState::Running => format!("Episode {i}, Step: {:05}", f.step),
+        EpisodeState::Paused => format!("Episode {i} paused at step {}. Hold A to continue.", f.step),
+        EpisodeState::Done if f.max_reward >= top_stage => {
+            format!("Episode {i} completed. Press X to save or Y to redo.")
+        }
+        EpisodeState::Done => {
+            format!("Episode {i} ended at stage {}/{top_stage}. Press Y to redo.", f.max_reward)
+        }
+    }
+}
+
+/// A world pose (`[w, x, y, z]`) in Unity's axes, quaternion `[x, y, z, w]`.
+fn world_to_unity(pose: &WorldPose) -> ([f64; 3], [f64; 4]) {
+    let client = Pose {
+        position: world_to_xr_position(pose.position),
+        orientation: world_to_xr_quat(pose.orientation),
+    };
+    client_to_unity(&client)
+}
+
 /// Parses one message of the app (binary UTF-8, or text), with the WebSocket path's size limit.
 pub fn parse_headset_data(bytes: &[u8]) -> Result<HeadsetData, ProtocolError> {
     if bytes.len() > MAX_CLIENT_MESSAGE_BYTES {
@@ -131,6 +217,48 @@ pub fn client_to_unity(pose: &Pose) -> ([f64; 3], [f64; 4]) {
     let [x, y, z] = pose.position;
     let [qx, qy, qz, qw] = pose.orientation;
     ([x, y, -z], [-qx, -qy, qz, qw])
+}
+
+impl HeadsetData {
+    /// What the app would send for `control` (the inverse of [`HeadsetButtons::control`]):
+    /// fovea's bot speaks the link so. `save` and `redo` hold X and Y down in this sample.
+    pub fn from_control(control: &Control, save: bool, redo: bool) -> Self {
+        let unity = |pose: &Pose| {
+            let ([x, y, z], [qx, qy, qz, qw]) = client_to_unity(pose);
+            (V3 { x, y, z }, Q4 { x: qx, y: qy, z: qz, w: qw })
+        };
+        let (h_position, h_rotation) = unity(&control.head);
+        let (l_position, l_rotation) = unity(&control.left.pose);
+        let (r_position, r_rotation) = unity(&control.right.pose);
+        let stick = |c: &Controller| V2 { x: c.thumbstick[0], y: c.thumbstick[1] };
+        let button = |c: &Controller, k: usize| c.buttons.get(k).copied().unwrap_or(false);
+        // The app's miss value and "no frame yet".
+        let pixel = |p: Option<[f64; 2]>| p.map_or(V2 { x: 0.0, y: 0.0 }, |[x, y]| V2 { x, y });
+        HeadsetData {
+            h_position,
+            h_rotation,
+            l_position,
+            l_rotation,
+            l_thumbstick: stick(&control.left),
+            l_index_trigger: control.left.trigger,
+            l_hand_trigger: control.left.grip,
+            l_button_one: save,
+            l_button_two: redo,
+            l_button_thumbstick: button(&control.left, 2),
+            r_position,
+            r_rotation,
+            r_thumbstick: stick(&control.right),
+            r_index_trigger: control.right.trigger,
+            r_hand_trigger: control.right.grip,
+            r_button_one: control.engaged,
+            r_button_two: button(&control.right, 1),
+            r_button_thumbstick: button(&control.right, 2),
+            l_eye_pixel: pixel(control.gaze.left),
+            r_eye_pixel: pixel(control.gaze.right),
+            left_timestamp: control.displayed.left.unwrap_or(0),
+            right_timestamp: control.displayed.right.unwrap_or(0),
+        }
+    }
 }
 
 /// The app's buttons are levels; save and redo happen on a press. One per connection.
@@ -211,6 +339,18 @@ mod tests {
         // The mirror is its own inverse.
         let (p, q) = client_to_unity(&c.head);
         assert_eq!((p, q), ([0.01, 1.62, 0.05], [0.0, 0.6, 0.0, 0.8]));
+    }
+
+    #[test]
+    fn a_control_goes_to_the_apps_message_and_back() {
+        let d = parse_headset_data(SAMPLE.as_bytes()).unwrap();
+        let (c, _) = HeadsetButtons::default().control(&d).unwrap();
+        let again = HeadsetData::from_control(&c, false, false);
+        assert_eq!(again, d, "everything the app sends survives the round trip");
+        let (back, _) = HeadsetButtons::default().control(&again).unwrap();
+        assert_eq!(back, c);
+        let pressed = HeadsetData::from_control(&c, true, false);
+        assert!(pressed.l_button_one && !pressed.l_button_two);
     }
 
     #[test]

@@ -5,9 +5,16 @@
 //! - [`vp8`]: the codec (libvpx), RGB → I420;
 //! - [`rtp_vp8`]: frames into RTP payloads (RFC 7741) with the frame-id trailer, and back;
 //! - [`headset`]: the headset app's control-channel JSON, and its mapping onto fovea's controls;
-//! - [`peer`]: the robot's side of one connection (str0m, Sans-IO): offer, answer, media, channel.
+//! - [`peer`]: the robot's side of one connection (str0m, Sans-IO): offer, answer, media, channel;
+//! - [`link`]: that connection on a UDP socket, in a thread of its own, with the encoders;
+//! - [`answerer`]: the headset's side, as the original app speaks it (fovea's bot runs on it);
+//! - [`signal`]: the offer and answer over fovea's HTTP server (`GET /webrtc/offer`,
+//!   `POST /webrtc/answer`).
 
+pub mod answerer;
 pub mod headset;
+pub mod link;
 pub mod peer;
 pub mod rtp_vp8;
+pub mod signal;
 pub mod vp8;

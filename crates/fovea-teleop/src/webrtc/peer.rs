@@ -210,11 +210,10 @@ impl RobotPeer {
         contents: &[u8],
     ) -> Result<(), TeleopError> {
         let contents = contents.try_into().map_err(|e| rtc_error("datagram", e))?;
+        // Every datagram on the connection's socket is its own (one peer per socket), so
+        // none is filtered by `Rtc::accepts`, which refuses DTLS from a pair not yet nominated.
         let input = Input::Receive(now, Receive { proto: Protocol::Udp, source, destination, contents });
-        if self.rtc.accepts(&input) {
-            self.rtc.handle_input(input).map_err(|e| rtc_error("input", e))?;
-        }
-        Ok(())
+        self.rtc.handle_input(input).map_err(|e| rtc_error("input", e))
     }
 
     /// Time passed.

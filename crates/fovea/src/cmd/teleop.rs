@@ -5,8 +5,10 @@ use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use fovea_data::lerobot::DatasetFormat;
 use fovea_teleop::bot::{run_bot, BotConfig};
+use fovea_teleop::protocol::Transport;
 use fovea_teleop::server::{ServeConfig, Server};
 use fovea_teleop::session::SessionConfig;
+use fovea_teleop::webrtc::link::LinkConfig;
 use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
 
@@ -116,6 +118,14 @@ pub struct ServeArgs {
     /// LeRobot format: v3.0 or v2.1.
     #[arg(long, default_value = "v3.0")]
     format: String,
+    /// websocket: fovea's page and bot (JPEG over the WebSocket); webrtc: also the original
+    /// headset app's link (VP8 tracks with frame-id trailers, the `control` data channel;
+    /// signalling at GET /webrtc/offer and POST /webrtc/answer).
+    #[arg(long, default_value = "websocket")]
+    transport: Transport,
+    /// WebRTC: target bit rate of each eye's VP8 stream, kbit/s.
+    #[arg(long, default_value_t = 500)]
+    bitrate_kbps: u32,
 }
 
 /// Arguments of `fovea teleop bot`.
@@ -126,6 +136,10 @@ pub struct BotArgs {
     /// Episodes to get saved.
     #[arg(long, default_value_t = 1)]
     episodes: u64,
+    /// websocket (fovea's protocol) or webrtc (the headset app's link: the server must run
+    /// with --transport webrtc).
+    #[arg(long, default_value = "websocket")]
+    transport: Transport,
 }
 
 /// Runs a `fovea teleop` subcommand.
@@ -159,6 +173,11 @@ fn serve(a: &ServeArgs) -> Result<()> {
         fps: a.fps,
         lockstep: a.lockstep,
         stop_after_episodes: a.episodes,
+        webrtc: (a.transport == Transport::WebRtc).then(|| LinkConfig {
+            fps: a.fps,
+            bitrate_kbps: a.bitrate_kbps,
+            ..LinkConfig::default()
+        }),
     };
     let server = Server::start(config)
         .with_context(|| format!("starting the teleop server for {}", a.out.display()))?;
@@ -167,6 +186,9 @@ fn serve(a: &ServeArgs) -> Result<()> {
     // Scripts and tests read this line for the port.
     println!("listening on {addr}");
     println!("open http://{addr}/{query} in a browser (desktop, or a headset's browser for WebXR)");
+    if a.transport == Transport::WebRtc {
+        println!("WebRTC: the headset gets its offer at http://{addr}/webrtc/offer{query} and posts its answer to /webrtc/answer");
+    }
     println!("recording into {} (Ctrl-C stops; only saved episodes are written)", a.out.display());
     let summary = server.wait()?;
     println!(
@@ -179,12 +201,24 @@ fn serve(a: &ServeArgs) -> Result<()> {
         summary.connections,
         summary.refused_connections
     );
+    if a.transport == Transport::WebRtc {
+        let [l, r] = summary.vp8_bytes_sent;
+        println!(
+            "WebRTC: {:.1} MiB over UDP; VP8 {:.1} MiB left eye, {:.1} MiB right eye",
+            summary.udp_bytes_sent as f64 / 1048576.0,
+            l as f64 / 1048576.0,
+            r as f64 / 1048576.0
+        );
+    }
     Ok(())
 }
 
 fn bot(a: &BotArgs) -> Result<()> {
-    let config =
-        BotConfig { url: a.server.url(), ..BotConfig::new(&a.server.host, a.server.port, a.episodes) };
+    let config = BotConfig {
+        token: a.server.token.clone(),
+        transport: a.transport,
+        ..BotConfig::new(&a.server.host, a.server.port, a.episodes)
+    };
     let summary = run_bot(&config, |index, latency| {
         println!(
             "saved episode {index}: round trip mean {:.1} ms, p95 {:.1} ms, max {:.1} ms over {} frames",
@@ -200,6 +234,13 @@ fn bot(a: &BotArgs) -> Result<()> {
         summary.frames_per_s(),
         summary.bytes as f64 / summary.frames.max(1) as f64 / 1024.0
     );
+    if a.transport == Transport::WebRtc {
+        println!(
+            "bot: {:.0} kbit/s over UDP, {:.0} kbit/s of VP8 frames (both eyes)",
+            summary.udp_bytes as f64 * 8.0 / 1000.0 / summary.elapsed_s.max(1e-9),
+            summary.bytes as f64 * 8.0 / 1000.0 / summary.elapsed_s.max(1e-9)
+        );
+    }
     for e in &summary.errors {
         println!("server said: {e}");
     }
@@ -245,6 +286,7 @@ pub fn bot_through_server(task: fovea_sim::Task, out: &std::path::Path, episodes
         fps: 25.0,
         lockstep: true,
         stop_after_episodes: Some(episodes),
+        webrtc: None,
     })?;
     let port = server.addr().port();
     let summary = run_bot(&BotConfig::new("127.0.0.1", port, episodes), |index, latency| {
