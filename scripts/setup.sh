@@ -134,6 +134,20 @@ if [ $with_torch -eq 1 ] && ! "$venv/bin/python" -c "import lerobot, importlib.m
   "$venv/bin/python" -m pip install -q "lerobot[dataset]==$LEROBOT_VERSION" "torch==$TORCH_VERSION"
 fi
 
+# --- aiortc, the second WebRTC stack of the teleop link's end-to-end test (its own venv) -----
+# cryptography is held at 46.0.3, the last that bundles OpenSSL 3.5: with OpenSSL 4's DTLS 1.3
+# the ClientHello outgrows one datagram, and aiortc cuts its memory BIO into 1 500-byte reads
+# at arbitrary points, so no peer but another aiortc can reassemble the flight (docs/teleop.md).
+AIORTC_VERSION=1.16.0
+AIORTC_CRYPTOGRAPHY=46.0.3
+rtc_venv=$cache/venv-aiortc-$AIORTC_VERSION
+if ! "$rtc_venv/bin/python" -c "import aiortc, cryptography; assert aiortc.__version__ == '$AIORTC_VERSION' and cryptography.__version__ == '$AIORTC_CRYPTOGRAPHY'" 2>/dev/null; then
+  log "venv: aiortc==$AIORTC_VERSION for the WebRTC test peer"
+  "$PY" -m venv "$rtc_venv"
+  "$rtc_venv/bin/python" -m pip install -q "aiortc==$AIORTC_VERSION" "cryptography==$AIORTC_CRYPTOGRAPHY"
+fi
+ln -sfn "$rtc_venv" "$deps/venv-aiortc"
+
 # --- playwright-core for the browser test (no browser download: it drives /usr/bin/chromium)
 if [ ! -f "$repo/web/node_modules/playwright-core/package.json" ]; then
   log "npm: installing web/ test dependencies (playwright-core)"

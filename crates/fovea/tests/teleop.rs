@@ -1,7 +1,8 @@
-//! `fovea teleop serve` driven by a real browser: headless Chromium opens the desktop page,
-//! receives frames, the mouse rests on a known point of the left image, the operator engages
-//! and saves; the dataset's gaze must be that point. Needs the system Chromium and the npm
-//! package playwright-core, both installed by scripts/setup.sh.
+//! `fovea teleop serve` driven by clients no one here wrote: headless Chromium opens the
+//! desktop page, receives frames, the mouse rests on a known point of the left image, the
+//! operator engages and saves; and aiortc plays the headset app on the WebRTC link. The
+//! dataset's gaze must be that point. Needs the system Chromium, the npm package
+//! playwright-core and aiortc, all installed by scripts/setup.sh.
 
 mod common;
 
@@ -64,4 +65,84 @@ fn the_desktop_page_in_headless_chromium_records_the_mouse_as_gaze() {
     assert!(moved > 0.005, "right TCP moved {moved} m along y");
     let teleop = std::fs::read_to_string(out.join("meta/teleop_episodes.jsonl")).unwrap();
     assert!(teleop.contains("\"gaze_source\":\"mouse\""), "{teleop}");
+}
+
+/// An address of this host that is not loopback (WebRTC stacks offer no loopback candidates):
+/// the one its routing picks (a connected UDP socket; nothing is sent).
+fn non_loopback_address() -> std::net::IpAddr {
+    let probe = std::net::UdpSocket::bind("0.0.0.0:0").unwrap();
+    probe
+        .connect("198.51.100.1:9")
+        .expect("a route to a non-local address (this test needs a network interface)");
+    let ip = probe.local_addr().unwrap().ip();
+    assert!(!ip.is_loopback() && !ip.is_unspecified(), "no non-loopback address for the WebRTC test: {ip}");
+    ip
+}
+
+#[test]
+fn the_headsets_webrtc_link_carries_an_episode_to_aiortc_and_back() {
+    // aiortc (PyPI, installed by scripts/setup.sh) plays the headset app: it answers fovea's
+    // offer, reads each frame's id from its trailer, decodes the VP8 without it, and sends the
+    // app's JSON at 20 Hz with the gaze on a fixed point of each image.
+    let python = common::repo().join(".deps/venv-aiortc/bin/python");
+    assert!(python.exists(), "{} is missing: run scripts/setup.sh", python.display());
+    let out = tempdir("webrtc");
+    let host = non_loopback_address().to_string();
+    let args = ["teleop", "serve", "--transport", "webrtc", "--host", &host, "--token", "t", "--port", "0"];
+    let args = [&args[..], &["--keep-failed", "--episodes", "1", "--out"]].concat();
+    let args: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).chain([out.as_os_str()]).collect();
+    let (child, addr, _stdout) = spawn_listening(&args);
+    let mut server = Server(child);
+    let (fx, fy) = (0.25, 0.75);
+    let peer = std::process::Command::new(&python)
+        .arg(common::repo().join("crates/fovea/tests/python/webrtc_headset.py"))
+        .args([format!("http://{addr}"), "--token".into(), "t".into(), "--record-s".into(), "3".into()])
+        .args(["--gaze".to_string(), fx.to_string(), fy.to_string(), "--save".into()])
+        .output()
+        .expect("run the aiortc peer");
+    let report = String::from_utf8_lossy(&peer.stdout);
+    assert!(
+        peer.status.success(),
+        "aiortc peer failed:\n{report}\n{}",
+        String::from_utf8_lossy(&peer.stderr)
+    );
+    let seen: serde_json::Value = serde_json::from_str(report.trim().lines().last().unwrap()).unwrap();
+    assert!(seen["errors"].as_array().unwrap().is_empty(), "{seen}");
+    assert_eq!(seen["label"], "control");
+    // The original's ten feedback keys (fovea's own message rides under "fovea").
+    let keys: Vec<&str> =
+        seen["original_keys"].as_array().unwrap().iter().map(|k| k.as_str().unwrap()).collect();
+    assert_eq!(keys.len(), 10, "{keys:?}");
+    assert!(keys.contains(&"headOutOfSync") && keys.contains(&"middleArmRotation"), "{keys:?}");
+    for eye in seen["eyes"].as_array().unwrap() {
+        assert!(eye["frames"].as_u64().unwrap() >= 25, "{seen}");
+        assert_eq!(eye["increasing"], true, "frame ids rise on each eye: {seen}");
+        assert!(eye["decoded"].as_u64().unwrap() >= 20, "the frames decode without their trailer: {seen}");
+    }
+    assert_eq!(seen["first_ids"][0][0], 1, "ids start at 1 (0 is the app's none): {seen}");
+    let both = seen["ids_in_both_eyes"].as_u64().unwrap();
+    assert!(both + 2 >= seen["eyes"][0]["frames"].as_u64().unwrap(), "each id on both eyes: {seen}");
+    assert!(seen["saved"].is_object(), "X saved the episode: {seen}");
+    let status = server.0.wait().unwrap();
+    assert!(status.success(), "the server should stop after one saved episode");
+
+    let dataset = Dataset::open(&out).unwrap();
+    assert!(dataset.validate().is_empty(), "{:?}", dataset.validate());
+    let frames = dataset.read_frames(0).unwrap();
+    assert_eq!(seen["saved"]["frames"].as_u64().unwrap() as usize, frames.len());
+    let expected = [2.0 * fx as f32 - 1.0, 2.0 * fy as f32 - 1.0];
+    for (i, f) in frames.iter().enumerate() {
+        for eye in ["left_eye", "right_eye"] {
+            let g = &f.vectors[eye];
+            assert!(
+                (g[0] - expected[0]).abs() < 0.01 && (g[1] - expected[1]).abs() < 0.01,
+                "frame {i} {eye} {g:?}, expected {expected:?}"
+            );
+        }
+    }
+    let teleop = std::fs::read_to_string(out.join("meta/teleop_episodes.jsonl")).unwrap();
+    assert!(
+        teleop.contains("\"client\":\"aiortc-headset\"") && teleop.contains("\"gaze_source\":\"scripted\""),
+        "{teleop}"
+    );
 }
