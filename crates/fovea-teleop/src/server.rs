@@ -1015,7 +1015,12 @@ fn simulation_thread(
                 feedback.rejected_messages = counters.rejected_this_connection.load(Ordering::Relaxed);
                 c.send(&ServerMessage::Feedback(Box::new(feedback)));
             }
-            next_feedback = now + FEEDBACK_PERIOD;
+            // On a fixed schedule: `now + period` would add each wake-up's lateness (a tick's
+            // rendering, say) to every period, and 10 Hz became 8.
+            next_feedback += FEEDBACK_PERIOD;
+            if next_feedback < now {
+                next_feedback = now + FEEDBACK_PERIOD;
+            }
         }
         if config.stop_after_episodes.is_some_and(|n| session.saved() >= n) {
             break;

@@ -251,9 +251,9 @@ impl Link {
                 Ok((n, source)) => {
                     // A datagram str0m cannot parse is the sender's problem, not the link's.
                     if let Err(e) = self.peer.receive(Instant::now(), source, self.local, &buf[..n]) {
-                        tracing::warn!(
-                            "webrtc datagram from {source} ignored: {e} {:02x?} len {n}",
-                            &buf[..n.min(16)]
+                        tracing::debug!(
+                            "webrtc datagram from {source} ignored ({n} bytes from {:02x?}): {e}",
+                            &buf[..n.min(8)]
                         );
                     }
                 }
