@@ -46,6 +46,10 @@ use tokio::sync::mpsc as tmpsc;
 const PAGE_HTML: &str = include_str!("../../../web/teleop.html");
 /// Its script.
 const PAGE_JS: &str = include_str!("../../../web/teleop.js");
+/// The WebRTC page (the headset app's link in a browser), its script and its frame transform.
+const WEBRTC_HTML: &str = include_str!("../../../web/webrtc.html");
+const WEBRTC_JS: &str = include_str!("../../../web/webrtc.js");
+const WEBRTC_WORKER_JS: &str = include_str!("../../../web/webrtc-worker.js");
 
 /// Frames queued for a client before new ones are dropped (2 per tick: 2 ticks).
 const FRAME_QUEUE: usize = 4;
@@ -359,6 +363,9 @@ impl Server {
                                 ([(header::CONTENT_TYPE, "text/javascript; charset=utf-8")], PAGE_JS)
                             }),
                         )
+                        .route("/webrtc.html", get(|| async { Html(WEBRTC_HTML) }))
+                        .route("/webrtc.js", get(|| async { javascript(WEBRTC_JS) }))
+                        .route("/webrtc-worker.js", get(|| async { javascript(WEBRTC_WORKER_JS) }))
                         .route("/ws", get(ws_handler))
                         .route("/webrtc/offer", get(webrtc_offer))
                         .route("/webrtc/answer", post(webrtc_answer))
@@ -466,6 +473,10 @@ async fn ws_handler(
     ws.max_message_size(HARD_MESSAGE_LIMIT)
         .max_frame_size(HARD_MESSAGE_LIMIT)
         .on_upgrade(move |socket| connection(socket, state))
+}
+
+fn javascript(text: &'static str) -> Response {
+    ([(header::CONTENT_TYPE, "text/javascript; charset=utf-8")], text).into_response()
 }
 
 fn unauthorised(state: &AppState) -> Response {

@@ -146,3 +146,50 @@ fn the_headsets_webrtc_link_carries_an_episode_to_aiortc_and_back() {
         "{teleop}"
     );
 }
+
+#[test]
+fn the_webrtc_page_in_headless_chromium_reads_the_trailer_and_records_the_mouse_as_gaze() {
+    // Chromium's own WebRTC stack: an RTCRtpScriptTransform cuts each frame's id, the video
+    // elements decode what is left, the page sends the app's JSON at 20 Hz; its answer carries
+    // no candidates, as the app's.
+    let out = tempdir("webrtc-page");
+    let host = non_loopback_address().to_string();
+    let args = ["teleop", "serve", "--transport", "webrtc", "--host", &host, "--token", "t", "--port", "0"];
+    let args = [&args[..], &["--keep-failed", "--episodes", "1", "--out"]].concat();
+    let args: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).chain([out.as_os_str()]).collect();
+    let (child, addr, _stdout) = spawn_listening(&args);
+    let mut server = Server(child);
+    let (fx, fy) = (0.25, 0.75);
+    let url = format!("http://{addr}/webrtc.html?token=t");
+    let seen = drive_page("webrtc.mjs", &[url, fx.to_string(), fy.to_string()]);
+    assert!(seen["errors"].as_array().unwrap().is_empty(), "{seen}");
+    assert_eq!(seen["original_keys"].as_array().unwrap().len(), 10, "{seen}");
+    for eye in seen["eyes"].as_array().unwrap() {
+        assert_eq!(eye["increasing"], true, "frame ids rise on each eye: {seen}");
+        assert!(eye["decoded"].as_u64().unwrap() >= 10, "the video decodes without the trailer: {seen}");
+        assert_eq!(eye["first"][0], 1, "{seen}");
+    }
+    assert!(seen["same_ids"].as_u64().unwrap() + 2 >= seen["eyes"][0]["frames"].as_u64().unwrap(), "{seen}");
+    assert!(seen["saved"].is_object(), "{seen}");
+    let status = server.0.wait().unwrap();
+    assert!(status.success(), "the server should stop after one saved episode");
+    let dataset = Dataset::open(&out).unwrap();
+    assert!(dataset.validate().is_empty(), "{:?}", dataset.validate());
+    let frames = dataset.read_frames(0).unwrap();
+    assert_eq!(seen["saved"]["frames"].as_u64().unwrap() as usize, frames.len());
+    // The page samples the mouse at 20 Hz over a 25 Hz stream: every frame still gets the
+    // point (labelled or interpolated between labelled ones).
+    let expected = [2.0 * fx as f32 - 1.0, 2.0 * fy as f32 - 1.0];
+    for (i, f) in frames.iter().enumerate() {
+        let g = &f.vectors["left_eye"];
+        assert!(
+            (g[0] - expected[0]).abs() < 0.02 && (g[1] - expected[1]).abs() < 0.02,
+            "frame {i} {g:?}, expected {expected:?}"
+        );
+    }
+    let teleop = std::fs::read_to_string(out.join("meta/teleop_episodes.jsonl")).unwrap();
+    assert!(
+        teleop.contains("\"client\":\"fovea-web/webrtc\"") && teleop.contains("\"gaze_source\":\"mouse\""),
+        "{teleop}"
+    );
+}

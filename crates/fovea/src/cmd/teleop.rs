@@ -187,7 +187,7 @@ fn serve(a: &ServeArgs) -> Result<()> {
     println!("listening on {addr}");
     println!("open http://{addr}/{query} in a browser (desktop, or a headset's browser for WebXR)");
     if a.transport == Transport::WebRtc {
-        println!("WebRTC: the headset gets its offer at http://{addr}/webrtc/offer{query} and posts its answer to /webrtc/answer");
+        println!("WebRTC: the headset gets its offer at http://{addr}/webrtc/offer{query} and posts its answer to /webrtc/answer; in a browser: http://{addr}/webrtc.html{query}");
     }
     println!("recording into {} (Ctrl-C stops; only saved episodes are written)", a.out.display());
     let summary = server.wait()?;
