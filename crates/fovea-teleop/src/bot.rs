@@ -30,6 +30,9 @@ pub struct BotConfig {
     pub token: Option<String>,
     /// The link to speak: fovea's WebSocket, or the headset app's WebRTC.
     pub transport: Transport,
+    /// WebRTC: take the offer from this Firestore document and answer there, as the app does
+    /// (the server runs with the same `--firestore`), instead of fovea's HTTP endpoints.
+    pub firestore: Option<crate::webrtc::firestore::FirestoreConfig>,
     /// Episodes to get saved.
     pub episodes: u64,
     /// Give up after this many episodes (saved or not).
@@ -45,6 +48,7 @@ impl BotConfig {
             server: format!("{host}:{port}"),
             token: None,
             transport: Transport::WebSocket,
+            firestore: None,
             episodes,
             max_attempts: episodes * 3 + 2,
             idle_timeout: Duration::from_secs(30),

@@ -22,10 +22,11 @@
 use crate::protocol::GazeSource;
 use crate::protocol::{parse_client_message, ClientMessage, Control, ServerMessage, PROTOCOL_VERSION};
 use crate::session::{ClientInfo, Session, SessionConfig};
+use crate::webrtc::firestore::FirestoreConfig;
 use crate::webrtc::headset::{parse_headset_data, HeadsetButtons};
 use crate::webrtc::link::{self, LinkConfig, LinkCounters, LinkEvents, LinkFrame, LinkHandle};
 use crate::webrtc::peer::RobotPeer;
-use crate::webrtc::signal::{parse_answer, SessionDescription};
+use crate::webrtc::signal::{local_ip_towards, parse_answer, SessionDescription};
 use crate::TeleopError;
 use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{ConnectInfo, Query, State};
@@ -248,6 +249,15 @@ struct PendingOffer {
     client: ClientInfo,
 }
 
+/// The first address of a base URL's host.
+fn firestore_host(base_url: &str) -> Option<SocketAddr> {
+    use std::net::ToSocketAddrs;
+    let rest = base_url.split_once("://")?.1;
+    let authority = rest.split('/').next()?;
+    let with_port = if authority.contains(':') { authority.to_string() } else { format!("{authority}:443") };
+    with_port.to_socket_addrs().ok()?.next()
+}
+
 /// The local address a client reached the server on: an address of this host that the client
 /// can reach, so the one its WebRTC candidates name.
 #[derive(Clone, Copy, Debug)]
@@ -337,6 +347,25 @@ impl Server {
             counters: counters.clone(),
             webrtc: webrtc.clone(),
         };
+        if let Some(w) = &webrtc {
+            if let Some(firestore) = w.config.firestore.clone() {
+                // The host candidate: the bound address, or the one this host reaches the
+                // service from.
+                let ip = if config.addr.ip().is_unspecified() {
+                    firestore_host(&firestore.base_url)
+                        .and_then(|a| local_ip_towards(a).ok())
+                        .unwrap_or(config.addr.ip())
+                } else {
+                    config.addr.ip()
+                };
+                let (state, w2) = (state.clone(), w.clone());
+                let handle = std::thread::Builder::new()
+                    .name("fovea-teleop-firestore".into())
+                    .spawn(move || firestore_signalling(state, w2, firestore, ip))
+                    .map_err(|e| TeleopError::Network(e.to_string()))?;
+                w.links.lock().expect("links lock").push(handle);
+            }
+        }
         let (shutdown, shutdown_rx) = tokio::sync::oneshot::channel::<()>();
         let runtime = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(2)
@@ -528,13 +557,11 @@ async fn webrtc_offer(
     };
     let name = query.get("client").cloned().unwrap_or_else(|| "av-aloha-headset".into());
     let client = ClientInfo { name, gaze_source, stereo: true };
-    let offer = std::net::UdpSocket::bind((local.ip(), 0))
-        .and_then(|socket| Ok((socket.local_addr()?, socket)))
-        .map_err(|e| TeleopError::Network(format!("cannot open a UDP socket on {}: {e}", local.ip())))
-        .and_then(|(addr, socket)| {
-            let (peer, sdp) = RobotPeer::offer(Instant::now(), &[addr])?;
-            Ok((PendingOffer { peer, socket, client }, sdp))
-        });
+    let stun = webrtc.config.stun.clone();
+    // Blocking: a STUN server may take its time (at most STUN_TIMEOUT each).
+    let offer = tokio::task::spawn_blocking(move || new_offer(local, &stun, client))
+        .await
+        .unwrap_or_else(|e| Err(TeleopError::Network(format!("the offer task failed: {e}"))));
     match offer {
         Ok((pending, sdp)) => {
             *webrtc.pending.lock().expect("pending lock") = Some(pending);
@@ -543,6 +570,31 @@ async fn webrtc_offer(
         }
         Err(e) => json_error(StatusCode::INTERNAL_SERVER_ERROR, "internal", e.to_string()),
     }
+}
+
+/// How long a STUN server may take to answer before the offer goes without its candidate.
+const STUN_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// A peer and its media socket on `local`'s address, with a server-reflexive candidate from
+/// each STUN server that answers (one that does not is logged and skipped, as a browser does).
+fn new_offer(
+    local: SocketAddr,
+    stun: &[String],
+    client: ClientInfo,
+) -> Result<(PendingOffer, String), TeleopError> {
+    let socket = std::net::UdpSocket::bind((local.ip(), 0))
+        .map_err(|e| TeleopError::Network(format!("cannot open a UDP socket on {}: {e}", local.ip())))?;
+    let addr = socket.local_addr().map_err(|e| TeleopError::Network(e.to_string()))?;
+    let mut reflexive = Vec::new();
+    for url in stun {
+        match crate::webrtc::stun::reflexive_address(&socket, url, STUN_TIMEOUT) {
+            Ok(mapped) if mapped != addr => reflexive.push((mapped, addr)),
+            Ok(_) => {} // no NAT on the way: the host candidate is the same address
+            Err(e) => tracing::warn!("STUN: {e}; offering host candidates only"),
+        }
+    }
+    let (peer, sdp) = RobotPeer::offer(Instant::now(), &[addr], &reflexive)?;
+    Ok((PendingOffer { peer, socket, client }, sdp))
 }
 
 /// `POST /webrtc/answer` with `{"sdp": …, "type": "answer"}`: connects the waiting offer.
@@ -566,23 +618,34 @@ async fn webrtc_answer(
         Ok(sdp) => sdp,
         Err(e) => return json_error(StatusCode::BAD_REQUEST, "malformed", e),
     };
-    let Some(mut pending) = webrtc.pending.lock().expect("pending lock").take() else {
+    let Some(pending) = webrtc.pending.lock().expect("pending lock").take() else {
         return json_error(
             StatusCode::CONFLICT,
             "no_offer",
             "no offer is waiting for an answer: GET /webrtc/offer first",
         );
     };
-    if let Err(e) = pending.peer.accept_answer(&sdp) {
-        return json_error(StatusCode::BAD_REQUEST, "malformed", e.to_string());
+    match connect_answer(&state, &webrtc, pending, &sdp) {
+        Ok(()) => StatusCode::NO_CONTENT.into_response(),
+        Err((status, code, message)) => json_error(status, code, message),
+    }
+}
+
+/// Takes the answer to `pending` and starts its link: the operator is connected when the
+/// control channel opens. Whichever way the answer came (HTTP, Firestore).
+fn connect_answer(
+    state: &AppState,
+    webrtc: &WebRtcState,
+    mut pending: PendingOffer,
+    sdp: &str,
+) -> Result<(), (StatusCode, &'static str, String)> {
+    if let Err(e) = pending.peer.accept_answer(sdp) {
+        return Err((StatusCode::BAD_REQUEST, "malformed", e.to_string()));
     }
     if state.busy.swap(true, Ordering::SeqCst) {
         state.counters.refused.fetch_add(1, Ordering::Relaxed);
-        return json_error(
-            StatusCode::CONFLICT,
-            "busy",
-            "another operator is connected; try again when they have finished",
-        );
+        let m = "another operator is connected; try again when they have finished".to_string();
+        return Err((StatusCode::CONFLICT, "busy", m));
     }
     let conn = state.next_conn.fetch_add(1, Ordering::Relaxed);
     let events = HeadsetEvents {
@@ -607,9 +670,75 @@ async fn webrtc_answer(
             let mut links = webrtc.links.lock().expect("links lock");
             links.retain(|h| !h.is_finished());
             links.push(handle);
-            StatusCode::NO_CONTENT.into_response()
+            Ok(())
         }
-        Err(e) => json_error(StatusCode::INTERNAL_SERVER_ERROR, "internal", e.to_string()),
+        Err(e) => Err((StatusCode::INTERNAL_SERVER_ERROR, "internal", e.to_string())),
+    }
+}
+
+/// How often the Firestore signaller looks for the headset's answer (the original watched
+/// the document; REST polls it).
+const FIRESTORE_POLL: Duration = Duration::from_millis(500);
+/// An offer in the document that nobody answered is replaced by a fresh one after this.
+const FIRESTORE_OFFER_LIFETIME: Duration = Duration::from_secs(60);
+
+/// The original's signalling loop (G:vr/headset.py `run_offer`): while no operator is
+/// connected, an offer in the Firestore document; its answer connects; the document is then
+/// deleted; when the operator leaves, a new offer. Ends with the server.
+fn firestore_signalling(
+    state: AppState,
+    webrtc: Arc<WebRtcState>,
+    firestore: FirestoreConfig,
+    ip: std::net::IpAddr,
+) {
+    let client =
+        || ClientInfo { name: "av-aloha-headset".into(), gaze_source: GazeSource::EyeTracking, stereo: true };
+    let stopped = || webrtc.shutdown.load(Ordering::Relaxed);
+    let pause = |d: Duration| {
+        let end = Instant::now() + d;
+        while !stopped() && Instant::now() < end {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    };
+    while !stopped() {
+        if state.busy.load(Ordering::SeqCst) {
+            pause(Duration::from_millis(200));
+            continue;
+        }
+        let offered = new_offer(SocketAddr::new(ip, 0), &webrtc.config.stun, client())
+            .and_then(|(pending, sdp)| firestore.write(&sdp, "offer").map(|()| pending));
+        let pending = match offered {
+            Ok(p) => p,
+            Err(e) => {
+                tracing::warn!("Firestore signalling: {e}; trying again in 5 s");
+                pause(Duration::from_secs(5));
+                continue;
+            }
+        };
+        tracing::info!("Firestore: an offer is waiting in {}", firestore.name());
+        let since = Instant::now();
+        let answer = loop {
+            if stopped() || since.elapsed() > FIRESTORE_OFFER_LIFETIME {
+                break None;
+            }
+            match firestore.read() {
+                Ok(Some((sdp, kind))) if kind == "answer" => break Some(sdp),
+                Ok(_) => {}
+                Err(e) => tracing::warn!("Firestore signalling: {e}"),
+            }
+            pause(FIRESTORE_POLL);
+        };
+        if let Err(e) = firestore.delete() {
+            tracing::warn!("Firestore signalling: {e}");
+        }
+        if let Some(sdp) = answer {
+            match connect_answer(&state, &webrtc, pending, &sdp) {
+                Ok(()) => tracing::info!("Firestore: the headset answered"),
+                Err((_, _, e)) => tracing::warn!("Firestore: the answer was refused: {e}"),
+            }
+            // The link takes the operator slot once the answer is taken; give it a moment.
+            pause(Duration::from_millis(500));
+        }
     }
 }
 

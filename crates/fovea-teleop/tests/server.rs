@@ -8,6 +8,7 @@ use fovea_teleop::bot::{idle_control, run_bot, BotConfig};
 use fovea_teleop::protocol::{ClientMessage, GazeSource, ServerMessage, Transport, PROTOCOL_VERSION};
 use fovea_teleop::server::{ServeConfig, Server};
 use fovea_teleop::session::{read_teleop_episodes, SessionConfig};
+use fovea_teleop::webrtc::firestore::FirestoreConfig;
 use fovea_teleop::webrtc::link::LinkConfig;
 use fovea_teleop::TeleopError;
 use futures_util::{SinkExt, StreamExt};
@@ -87,7 +88,7 @@ fn bot_saves_one_episode(mut cfg: ServeConfig) -> fovea_teleop::bot::BotSummary 
     let server = Server::start(cfg).unwrap();
     let bot = BotConfig::new("127.0.0.1", server.addr().port(), 1);
     let summary = run_bot(&bot, |_, _| {}).unwrap();
-    let served = server.wait().unwrap();
+    let served = if summary.saved == 1 { server.wait() } else { server.stop() }.unwrap();
     assert_eq!((summary.saved, served.saved_episodes), (1, 1), "{summary:?}");
     summary
 }
@@ -105,7 +106,8 @@ fn the_bot_saves_every_task(transport: Transport, tasks: impl Iterator<Item = fo
         let server = Server::start(cfg).unwrap();
         let bot = BotConfig { transport, ..BotConfig::new("127.0.0.1", server.addr().port(), 1) };
         let summary = run_bot(&bot, |_, _| {}).unwrap();
-        let served = server.wait().unwrap();
+        // A bot that gave up leaves a server that would wait for its episode: stop it.
+        let served = if summary.saved == 1 { server.wait() } else { server.stop() }.unwrap();
         assert_eq!((summary.saved, served.saved_episodes), (1, 1), "{}: {summary:?}", task.name());
         let dataset = Dataset::open(&out).unwrap();
         assert!(dataset.validate().is_empty(), "{}: {:?}", task.name(), dataset.validate());
@@ -128,6 +130,135 @@ fn the_bot_saves_every_task_over_the_websocket() {
 #[test]
 fn the_bot_saves_every_task_over_webrtc() {
     the_bot_saves_every_task(Transport::WebRtc, fovea_sim::Task::all());
+}
+
+#[test]
+fn with_a_stun_server_the_offer_carries_a_server_reflexive_candidate() {
+    // The test's STUN server answers that the media socket is 203.0.113.7 (a NAT's address).
+    let stun = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let stun_url = format!("stun:{}", stun.local_addr().unwrap());
+    let answering = std::thread::spawn(move || {
+        let mut buf = [0u8; 64];
+        let (_, from) = stun.recv_from(&mut buf).unwrap();
+        let t: [u8; 12] = buf[8..20].try_into().unwrap();
+        let public = SocketAddr::from(([203, 0, 113, 7], from.port()));
+        stun.send_to(&fovea_teleop::webrtc::stun::binding_response(t, public), from).unwrap();
+    });
+    let mut cfg = config(tempdir("stun"), (64, 48), true);
+    cfg.webrtc =
+        Some(LinkConfig { stun: vec![stun_url, "stun:127.0.0.1:9".into()], ..LinkConfig::default() });
+    let server = Server::start(cfg).unwrap();
+    let offer = fovea_teleop::webrtc::signal::fetch_offer(&server.addr().to_string(), "").unwrap();
+    answering.join().unwrap();
+    let candidates: Vec<&str> = offer.lines().filter(|l| l.starts_with("a=candidate")).collect();
+    // "a=candidate:F 1 udp PRIORITY ADDRESS PORT typ KIND …": the host's port, seen by the NAT.
+    let port_of = |kind: &str, address: &str| {
+        candidates.iter().find_map(|c| {
+            let f: Vec<&str> = c.split(' ').collect();
+            (f[7] == kind && f[4] == address).then(|| f[5].to_string())
+        })
+    };
+    let host = port_of("host", "127.0.0.1").unwrap_or_else(|| panic!("{candidates:?}"));
+    assert_eq!(port_of("srflx", "203.0.113.7"), Some(host), "{candidates:?}");
+    // The silent second server costs its timeout, not the offer.
+    server.stop().unwrap();
+}
+
+/// A stand-in for Firestore's REST API on loopback, the calls the original link makes: PATCH,
+/// GET and DELETE of the one document and POST `documents:commit` (whose body it reads as
+/// leniently as the real service, the app's raw CRs included). Logs every call.
+fn fake_firestore() -> (SocketAddr, std::sync::Arc<std::sync::Mutex<Vec<String>>>) {
+    use std::io::{BufRead, BufReader, Read, Write};
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    let log = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let calls = log.clone();
+    std::thread::spawn(move || {
+        let mut document: Option<serde_json::Value> = None;
+        for stream in listener.incoming() {
+            let mut stream = stream.unwrap();
+            let mut reader = BufReader::new(stream.try_clone().unwrap());
+            let mut line = String::new();
+            reader.read_line(&mut line).unwrap();
+            let mut parts = line.split(' ');
+            let (method, path) = (parts.next().unwrap().to_string(), parts.next().unwrap().to_string());
+            let mut length = 0;
+            loop {
+                let mut header = String::new();
+                reader.read_line(&mut header).unwrap();
+                if header == "\r\n" {
+                    break;
+                }
+                if let Some(v) = header.to_ascii_lowercase().strip_prefix("content-length:") {
+                    length = v.trim().parse().unwrap();
+                }
+            }
+            let mut body = vec![0u8; length];
+            reader.read_exact(&mut body).unwrap();
+            let body = String::from_utf8(body).unwrap();
+            let raw_cr = body.contains('\r');
+            calls.lock().unwrap().push(format!(
+                "{method} {}{}",
+                path.rsplit('/').next().unwrap(),
+                if raw_cr { " (raw CR)" } else { "" }
+            ));
+            let json = |b: &str| serde_json::from_str::<serde_json::Value>(&b.replace('\r', "\\r")).unwrap();
+            let (status, reply) = match (method.as_str(), path.ends_with(":commit")) {
+                ("PATCH", false) => {
+                    document = Some(json(&body)["fields"].clone());
+                    ("200 OK", "{}".to_string())
+                }
+                ("GET", false) => match &document {
+                    Some(fields) => {
+                        ("200 OK", serde_json::json!({"name": path, "fields": fields}).to_string())
+                    }
+                    None => ("404 Not Found", r#"{"error":{"code":404}}"#.to_string()),
+                },
+                ("DELETE", false) => {
+                    document = None;
+                    ("200 OK", "{}".to_string())
+                }
+                ("POST", true) => {
+                    document = Some(json(&body)["writes"][0]["update"]["fields"].clone());
+                    ("200 OK", "{}".to_string())
+                }
+                _ => ("400 Bad Request", "{}".to_string()),
+            };
+            let _ = write!(
+                stream,
+                "HTTP/1.1 {status}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{reply}",
+                reply.len()
+            );
+        }
+    });
+    (addr, log)
+}
+
+#[test]
+fn the_original_firestore_exchange_connects_the_headset() {
+    // The robot offers in the document, the app (fovea's bot, answering as the app does: a
+    // documents:commit with raw CRs) answers there, the robot deletes it and connects.
+    let (addr, log) = fake_firestore();
+    let firestore = FirestoreConfig {
+        base_url: format!("http://{addr}"),
+        ..FirestoreConfig::parse("av-aloha-demo/secret/robot-1").unwrap()
+    };
+    let mut cfg = config(tempdir("firestore"), (64, 48), true);
+    cfg.webrtc = Some(LinkConfig { firestore: Some(firestore.clone()), ..LinkConfig::default() });
+    cfg.stop_after_episodes = Some(1);
+    let server = Server::start(cfg).unwrap();
+    let bot = BotConfig {
+        transport: Transport::WebRtc,
+        firestore: Some(firestore),
+        ..BotConfig::new("127.0.0.1", server.addr().port(), 1)
+    };
+    let summary = run_bot(&bot, |_, _| {}).unwrap();
+    let served = if summary.saved == 1 { server.wait() } else { server.stop() }.unwrap();
+    assert_eq!((summary.saved, served.saved_episodes), (1, 1), "{summary:?}");
+    let log = log.lock().unwrap().clone();
+    let at = |call: &str| log.iter().position(|c| c == call).unwrap_or_else(|| panic!("no {call}: {log:?}"));
+    assert!(at("PATCH robot-1") < at("POST documents:commit (raw CR)"), "{log:?}");
+    assert!(at("POST documents:commit (raw CR)") < at("DELETE robot-1"), "{log:?}");
 }
 
 #[test]

@@ -83,7 +83,7 @@ fn non_loopback_address() -> std::net::IpAddr {
 fn the_headsets_webrtc_link_carries_an_episode_to_aiortc_and_back() {
     // aiortc (PyPI, installed by scripts/setup.sh) plays the headset app: it answers fovea's
     // offer, reads each frame's id from its trailer, decodes the VP8 without it, and sends the
-    // app's JSON at 20 Hz with the gaze on a fixed point of each image.
+    // app's JSON at 20 Hz with the gaze on a fixed point of each image — after five bad messages.
     let python = common::repo().join(".deps/venv-aiortc/bin/python");
     assert!(python.exists(), "{} is missing: run scripts/setup.sh", python.display());
     let out = tempdir("webrtc");
@@ -97,7 +97,7 @@ fn the_headsets_webrtc_link_carries_an_episode_to_aiortc_and_back() {
     let peer = std::process::Command::new(&python)
         .arg(common::repo().join("crates/fovea/tests/python/webrtc_headset.py"))
         .args([format!("http://{addr}"), "--token".into(), "t".into(), "--record-s".into(), "3".into()])
-        .args(["--gaze".to_string(), fx.to_string(), fy.to_string(), "--save".into()])
+        .args(["--gaze".to_string(), fx.to_string(), fy.to_string(), "--save".into(), "--malformed".into()])
         .output()
         .expect("run the aiortc peer");
     let report = String::from_utf8_lossy(&peer.stdout);
@@ -108,6 +108,11 @@ fn the_headsets_webrtc_link_carries_an_episode_to_aiortc_and_back() {
     );
     let seen: serde_json::Value = serde_json::from_str(report.trim().lines().last().unwrap()).unwrap();
     assert!(seen["errors"].as_array().unwrap().is_empty(), "{seen}");
+    // Five bad messages before the episode (not UTF-8, not JSON, a key missing, a trigger out of
+    // range, too large): each answered with an error, none applied, the link stays up.
+    let rejections: Vec<&str> =
+        seen["rejections"].as_array().unwrap().iter().map(|c| c.as_str().unwrap()).collect();
+    assert_eq!(rejections, ["malformed", "malformed", "malformed", "malformed", "too_large"], "{seen}");
     assert_eq!(seen["label"], "control");
     // The original's ten feedback keys (fovea's own message rides under "fovea").
     let keys: Vec<&str> =

@@ -5,12 +5,13 @@
 //! [`RobotMessage`]s. fovea's bot runs on it (`fovea teleop bot --transport webrtc`).
 
 use super::headset::{HeadsetData, RobotMessage};
+use super::peer::ICE_GRACE;
 use super::rtp_vp8::split_frame_id;
-use super::signal::{fetch_offer, send_answer, video_mids};
+use super::signal::{fetch_offer, local_ip_towards, send_answer, video_mids};
 use crate::bot::{BotConfig, BotSummary, Brain, Reaction};
 use crate::protocol::{Command, Control};
 use crate::TeleopError;
-use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
+use std::net::{ToSocketAddrs, UdpSocket};
 use std::time::{Duration, Instant};
 use str0m::change::SdpOffer;
 use str0m::channel::ChannelId;
@@ -21,21 +22,32 @@ fn rtc_error(what: &str, e: impl std::fmt::Display) -> TeleopError {
     TeleopError::Network(format!("WebRTC {what}: {e}"))
 }
 
-/// The local address this host reaches `server` from (a connected UDP socket's, no packet
-/// sent): the one to offer as a candidate.
-fn local_ip_towards(server: SocketAddr) -> std::io::Result<std::net::IpAddr> {
-    let any: SocketAddr = if server.is_ipv4() { ([0, 0, 0, 0], 0).into() } else { ([0u16; 8], 0).into() };
-    let probe = UdpSocket::bind(any)?;
-    probe.connect(server)?;
-    Ok(probe.local_addr()?.ip())
-}
-
 /// Runs the bot's side of the protocol over the WebRTC link until `brain` has its episodes.
 pub(crate) fn run_bot(config: &BotConfig, mut brain: Brain<'_>) -> Result<BotSummary, TeleopError> {
     let net = |what: &str, e: std::io::Error| TeleopError::Network(format!("{what}: {e}"));
     let token = config.token.as_ref().map(|t| format!("token={t}&")).unwrap_or_default();
     let client = format!("fovea-bot/{}", env!("CARGO_PKG_VERSION"));
-    let offer = fetch_offer(&config.server, &format!("?{token}client={client}&gaze_source=scripted"))?;
+    let offer = match &config.firestore {
+        // As the app: the offer from the document (polled until there is one).
+        Some(firestore) => {
+            let since = Instant::now();
+            loop {
+                if let Some((sdp, kind)) = firestore.read()? {
+                    if kind == "offer" {
+                        break sdp;
+                    }
+                }
+                if since.elapsed() > config.idle_timeout {
+                    return Err(TeleopError::Network(format!(
+                        "no offer in Firestore's {} in time",
+                        firestore.name()
+                    )));
+                }
+                std::thread::sleep(Duration::from_millis(200));
+            }
+        }
+        None => fetch_offer(&config.server, &format!("?{token}client={client}&gaze_source=scripted"))?,
+    };
     let mids = video_mids(&offer);
     if mids.len() != 2 {
         return Err(TeleopError::Network(format!(
@@ -56,7 +68,10 @@ pub(crate) fn run_bot(config: &BotConfig, mut brain: Brain<'_>) -> Result<BotSum
     rtc.add_local_candidate(Candidate::host(local, "udp").map_err(|e| rtc_error("candidate", e))?);
     let offer = SdpOffer::from_sdp_string(&offer).map_err(|e| rtc_error("offer SDP", e))?;
     let answer = rtc.sdp_api().accept_offer(offer).map_err(|e| rtc_error("answer", e))?;
-    send_answer(&config.server, &config.token_query(), answer.to_sdp_string())?;
+    match &config.firestore {
+        Some(firestore) => firestore.commit_answer_as_the_app(&answer.to_sdp_string())?,
+        None => send_answer(&config.server, &config.token_query(), answer.to_sdp_string())?,
+    }
 
     let mut channel: Option<ChannelId> = None;
     // The newest frame id of each eye, and its bytes; a frame is complete when both match.
@@ -64,6 +79,7 @@ pub(crate) fn run_bot(config: &BotConfig, mut brain: Brain<'_>) -> Result<BotSum
     let mut answered: Option<u32> = None;
     let mut last: Option<Control> = None;
     let mut heard = Instant::now();
+    let mut ice_lost_since: Option<Instant> = None;
     let mut buf = vec![0u8; 65536]; // a datagram cut short would never parse
     let send = |rtc: &mut Rtc, channel: Option<ChannelId>, data: &HeadsetData| -> Result<(), TeleopError> {
         let Some(mut ch) = channel.and_then(|id| rtc.channel(id)) else { return Ok(()) };
@@ -112,11 +128,19 @@ pub(crate) fn run_bot(config: &BotConfig, mut brain: Brain<'_>) -> Result<BotSum
                         }
                     }
                 }
-                Output::Event(Event::IceConnectionStateChange(IceConnectionState::Disconnected))
-                | Output::Event(Event::ChannelClose(_)) => break 'link,
+                // A disconnect that lasts (not a moment of starvation on a loaded host) or a
+                // closed channel ends the link.
+                Output::Event(Event::IceConnectionStateChange(IceConnectionState::Disconnected)) => {
+                    ice_lost_since.get_or_insert_with(Instant::now);
+                }
+                Output::Event(Event::IceConnectionStateChange(_)) => ice_lost_since = None,
+                Output::Event(Event::ChannelClose(_)) => break 'link,
                 Output::Event(_) => {}
             }
         };
+        if ice_lost_since.is_some_and(|t| t.elapsed() > ICE_GRACE) {
+            break 'link;
+        }
         if heard.elapsed() > brain.config().idle_timeout {
             return Err(TeleopError::Network(format!(
                 "nothing from the server for {:?}",

@@ -37,6 +37,12 @@ pub struct LinkConfig {
     pub connect_timeout: Duration,
     /// Close when the headset sends nothing on the control channel for this long.
     pub silent_timeout: Duration,
+    /// STUN servers (`stun:HOST[:PORT]`) to learn the media socket's public address from, for
+    /// a server-reflexive candidate beside the host one (none: host candidates only).
+    pub stun: Vec<String>,
+    /// Signal through this Firestore document too, as the original did (the shipped app reads
+    /// its offer there), beside the HTTP endpoints.
+    pub firestore: Option<super::firestore::FirestoreConfig>,
 }
 
 impl Default for LinkConfig {
@@ -46,6 +52,8 @@ impl Default for LinkConfig {
             bitrate_kbps: 500,
             connect_timeout: Duration::from_secs(20),
             silent_timeout: Duration::from_secs(30),
+            stun: Vec::new(),
+            firestore: None,
         }
     }
 }

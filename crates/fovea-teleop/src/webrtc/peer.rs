@@ -24,6 +24,9 @@ use str0m::{Candidate, Event, IceConnectionState, Input, Output, Rtc};
 /// The data channel's label, as the original's.
 pub const CONTROL_CHANNEL: &str = "control";
 
+/// How long ICE may stay disconnected before the connection counts as gone.
+pub const ICE_GRACE: std::time::Duration = std::time::Duration::from_secs(5);
+
 /// What the connection tells its driver.
 #[derive(Debug, PartialEq)]
 pub enum PeerEvent {
@@ -35,7 +38,9 @@ pub enum PeerEvent {
     Control(Vec<u8>),
     /// The receiver lost a picture of this eye: send a keyframe.
     KeyframeRequest(Eye),
-    /// The connection is gone (ICE disconnected or closed, DTLS or SCTP closed).
+    /// The connection is gone: closed (DTLS, SCTP, the channel), or ICE disconnected for
+    /// [`ICE_GRACE`] on end (a short loss of connectivity, a starved thread on a loaded host,
+    /// recovers by itself, as in browsers).
     Disconnected,
 }
 
@@ -59,7 +64,7 @@ pub enum PeerOutput {
 
 /// Random starting points of picture ids and sequence numbers (RFC 3550 §5.1 advises them):
 /// the process's hash seed, drawn fresh for each connection.
-fn random_start() -> u64 {
+pub(crate) fn random_start() -> u64 {
     use std::hash::{BuildHasher, Hasher};
     std::collections::hash_map::RandomState::new().build_hasher().finish()
 }
@@ -81,18 +86,32 @@ pub struct RobotPeer {
     sequence: [u64; 2],
     connected: bool,
     closed: bool,
+    /// Since when ICE reports the peer unreachable (None: reachable).
+    ice_lost_since: Option<Instant>,
+    /// ICE stayed lost past the grace: [`PeerEvent::Disconnected`] is due.
+    lost: bool,
 }
 
 impl RobotPeer {
     /// A connection that offers the two eyes and the control channel, reachable at the `local`
-    /// UDP addresses (host candidates; no STUN here). Returns it and the offer's SDP.
-    pub fn offer(now: Instant, local: &[SocketAddr]) -> Result<(Self, String), TeleopError> {
+    /// UDP addresses (host candidates) and at `reflexive` ones (what a STUN server saw of a
+    /// local address: (mapped, base)). Returns it and the offer's SDP.
+    pub fn offer(
+        now: Instant,
+        local: &[SocketAddr],
+        reflexive: &[(SocketAddr, SocketAddr)],
+    ) -> Result<(Self, String), TeleopError> {
         if local.is_empty() {
             return Err(TeleopError::Config("a WebRTC offer needs at least one local address".into()));
         }
         let mut rtc = Rtc::builder().set_rtp_mode(true).clear_codecs().enable_vp8(true).build(now);
         for &addr in local {
             let candidate = Candidate::host(addr, "udp").map_err(|e| rtc_error("host candidate", e))?;
+            rtc.add_local_candidate(candidate);
+        }
+        for &(mapped, base) in reflexive {
+            let candidate = Candidate::server_reflexive(mapped, base, "udp")
+                .map_err(|e| rtc_error("server-reflexive candidate", e))?;
             rtc.add_local_candidate(candidate);
         }
         let mut change = rtc.sdp_api();
@@ -126,6 +145,8 @@ impl RobotPeer {
             sequence: [(start >> 16) & 0xffff, (start >> 32) & 0xffff],
             connected: false,
             closed: false,
+            ice_lost_since: None,
+            lost: false,
         };
         Ok((peer, sdp))
     }
@@ -218,11 +239,19 @@ impl RobotPeer {
 
     /// Time passed.
     pub fn timeout(&mut self, now: Instant) -> Result<(), TeleopError> {
+        if self.ice_lost_since.is_some_and(|t| now.duration_since(t) > ICE_GRACE) {
+            self.ice_lost_since = None;
+            self.closed = true;
+            self.lost = true;
+        }
         self.rtc.handle_input(Input::Timeout(now)).map_err(|e| rtc_error("timeout", e))
     }
 
     /// The next thing to do.
     pub fn poll(&mut self) -> Result<PeerOutput, TeleopError> {
+        if std::mem::take(&mut self.lost) {
+            return Ok(PeerOutput::Event(PeerEvent::Disconnected));
+        }
         loop {
             let output = match self.rtc.poll_output() {
                 Ok(o) => o,
@@ -260,7 +289,15 @@ impl RobotPeer {
                     .iter()
                     .position(|&m| m == k.mid)
                     .map(|i| PeerEvent::KeyframeRequest(if i == 0 { Eye::Left } else { Eye::Right })),
-                Event::IceConnectionStateChange(IceConnectionState::Disconnected) | Event::Closed => {
+                Event::IceConnectionStateChange(IceConnectionState::Disconnected) => {
+                    self.ice_lost_since.get_or_insert_with(Instant::now);
+                    None
+                }
+                Event::IceConnectionStateChange(_) => {
+                    self.ice_lost_since = None;
+                    None
+                }
+                Event::Closed => {
                     let was = !self.closed;
                     self.closed = true;
                     was.then_some(PeerEvent::Disconnected)
@@ -358,7 +395,7 @@ mod tests {
     #[test]
     fn a_webrtc_receiver_gets_both_eyes_with_their_frame_ids_and_the_control_channel_works() {
         let mut now = Instant::now();
-        let (mut robot, offer) = RobotPeer::offer(now, &[robot_addr()]).unwrap();
+        let (mut robot, offer) = RobotPeer::offer(now, &[robot_addr()], &[]).unwrap();
         assert!(
             offer.contains("m=video") && offer.contains("VP8") && offer.contains("webrtc-datachannel"),
             "{offer}"

@@ -53,21 +53,89 @@ pub fn http_request(
     path: &str,
     body: Option<&str>,
 ) -> Result<(u16, String), TeleopError> {
-    let net = |e: std::io::Error| TeleopError::Network(format!("{method} http://{server}{path}: {e}"));
-    let mut tcp = std::net::TcpStream::connect(server).map_err(net)?;
-    tcp.set_read_timeout(Some(Duration::from_secs(10))).map_err(net)?;
+    http_request_url(method, &format!("http://{server}{path}"), body, &[])
+}
+
+/// One HTTP/1.1 request to `url` (`http://` or `https://`, the latter on the system OpenSSL
+/// with its trust store), `Connection: close`, with extra `headers`: the status and the body
+/// (chunked or not). The Firestore exchange needs no more.
+pub fn http_request_url(
+    method: &str,
+    url: &str,
+    body: Option<&str>,
+    headers: &[(&str, &str)],
+) -> Result<(u16, String), TeleopError> {
+    let net = |e: &dyn std::fmt::Display| TeleopError::Network(format!("{method} {url}: {e}"));
+    let (tls, rest) = match url.split_once("://") {
+        Some(("http", rest)) => (false, rest),
+        Some(("https", rest)) => (true, rest),
+        _ => return Err(net(&"not an http:// or https:// URL")),
+    };
+    let (authority, path) = rest.find('/').map_or((rest, "/"), |i| (&rest[..i], &rest[i..]));
+    let host =
+        authority.rsplit_once(':').filter(|(_, p)| p.parse::<u16>().is_ok()).map_or(authority, |(h, _)| h);
+    let address = if authority.len() > host.len() {
+        authority.to_string()
+    } else {
+        format!("{host}:{}", if tls { 443 } else { 80 })
+    };
+    let tcp = std::net::TcpStream::connect(&address).map_err(|e| net(&e))?;
+    tcp.set_read_timeout(Some(Duration::from_secs(10))).map_err(|e| net(&e))?;
     let body = body.unwrap_or("");
-    let request = format!(
-        "{method} {path} HTTP/1.1\r\nHost: {server}\r\nConnection: close\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
+    let mut request = format!(
+        "{method} {path} HTTP/1.1\r\nHost: {authority}\r\nConnection: close\r\nContent-Type: application/json\r\nContent-Length: {}\r\n",
         body.len()
     );
-    tcp.write_all(request.as_bytes()).map_err(net)?;
-    let mut response = String::new();
-    tcp.read_to_string(&mut response).map_err(net)?;
-    let malformed = || TeleopError::Network(format!("{method} http://{server}{path}: not an HTTP response"));
-    let (head, body) = response.split_once("\r\n\r\n").ok_or_else(malformed)?;
-    let status = head.split(' ').nth(1).and_then(|s| s.parse().ok()).ok_or_else(malformed)?;
-    Ok((status, body.to_string()))
+    for (k, v) in headers {
+        request.push_str(&format!("{k}: {v}\r\n"));
+    }
+    request.push_str("\r\n");
+    request.push_str(body);
+    let mut response = Vec::new();
+    if tls {
+        let connector =
+            openssl::ssl::SslConnector::builder(openssl::ssl::SslMethod::tls()).map_err(|e| net(&e))?.build();
+        let mut stream = connector.connect(host, tcp).map_err(|e| net(&e))?;
+        stream.write_all(request.as_bytes()).map_err(|e| net(&e))?;
+        read_all(&mut stream, &mut response).map_err(|e| net(&e))?;
+    } else {
+        let mut tcp = tcp;
+        tcp.write_all(request.as_bytes()).map_err(|e| net(&e))?;
+        read_all(&mut tcp, &mut response).map_err(|e| net(&e))?;
+    }
+    let response = String::from_utf8_lossy(&response);
+    let (head, body) = response.split_once("\r\n\r\n").ok_or_else(|| net(&"not an HTTP response"))?;
+    let status = head.split(' ').nth(1).and_then(|s| s.parse().ok()).ok_or_else(|| net(&"no status"))?;
+    let chunked = head.lines().any(|l| {
+        l.to_ascii_lowercase().starts_with("transfer-encoding:") && l.to_ascii_lowercase().contains("chunked")
+    });
+    let body =
+        if chunked { dechunk(body).ok_or_else(|| net(&"a broken chunked body"))? } else { body.to_string() };
+    Ok((status, body))
+}
+
+/// Reads to the end; a TLS peer that closes without close_notify ends the body too.
+fn read_all(stream: &mut impl Read, out: &mut Vec<u8>) -> std::io::Result<()> {
+    match stream.read_to_end(out) {
+        Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof || e.kind() == std::io::ErrorKind::Other => {
+            Ok(())
+        }
+        r => r.map(|_| ()),
+    }
+}
+
+/// A `Transfer-Encoding: chunked` body's data.
+fn dechunk(mut body: &str) -> Option<String> {
+    let mut out = String::new();
+    loop {
+        let (size, rest) = body.split_once("\r\n")?;
+        let size = usize::from_str_radix(size.split(';').next()?.trim(), 16).ok()?;
+        if size == 0 {
+            return Some(out);
+        }
+        out.push_str(rest.get(..size)?);
+        body = rest.get(size..)?.strip_prefix("\r\n")?;
+    }
 }
 
 /// `GET /webrtc/offer` (with `query`, e.g. `?token=…&client=…`): the offer's SDP.
@@ -89,6 +157,16 @@ pub fn send_answer(server: &str, query: &str, sdp: String) -> Result<(), TeleopE
         return Err(TeleopError::Network(format!("the server refused the answer ({status}): {reply}")));
     }
     Ok(())
+}
+
+/// The local address this host reaches `server` from (a connected UDP socket's; no packet is
+/// sent): the one to name in a host candidate.
+pub fn local_ip_towards(server: std::net::SocketAddr) -> std::io::Result<std::net::IpAddr> {
+    let any: std::net::SocketAddr =
+        if server.is_ipv4() { ([0, 0, 0, 0], 0).into() } else { ([0u16; 8], 0).into() };
+    let probe = std::net::UdpSocket::bind(any)?;
+    probe.connect(server)?;
+    Ok(probe.local_addr()?.ip())
 }
 
 /// The `a=mid` of each video m-line of an SDP, in order (the offer's left eye, then right).
@@ -126,6 +204,12 @@ mod tests {
         assert!(parse_answer(r#"{"sdp":"hello","type":"answer"}"#).unwrap_err().contains("v=0"));
         let json = serde_json::to_string(&SessionDescription::offer("v=0".into())).unwrap();
         assert_eq!(json, r#"{"sdp":"v=0","type":"offer"}"#);
+    }
+
+    #[test]
+    fn a_chunked_body_is_put_back_together() {
+        assert_eq!(dechunk("4\r\nWiki\r\n6;x=1\r\npedia \r\n0\r\n\r\n").as_deref(), Some("Wikipedia "));
+        assert_eq!(dechunk("5\r\nWiki"), None);
     }
 
     #[test]

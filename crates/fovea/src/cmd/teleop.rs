@@ -8,6 +8,7 @@ use fovea_teleop::bot::{run_bot, BotConfig};
 use fovea_teleop::protocol::Transport;
 use fovea_teleop::server::{ServeConfig, Server};
 use fovea_teleop::session::SessionConfig;
+use fovea_teleop::webrtc::firestore::FirestoreConfig;
 use fovea_teleop::webrtc::link::LinkConfig;
 use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
@@ -126,6 +127,39 @@ pub struct ServeArgs {
     /// WebRTC: target bit rate of each eye's VP8 stream, kbit/s.
     #[arg(long, default_value_t = 500)]
     bitrate_kbps: u32,
+    /// WebRTC on real networks: a STUN server (`stun:HOST[:PORT]`, repeatable) to learn this
+    /// host's public address from, offered beside the host candidate (default: none).
+    #[arg(long)]
+    stun: Vec<String>,
+    #[command(flatten)]
+    firestore: FirestoreArgs,
+}
+
+/// The original's signalling through a Firestore document (the shipped headset app reads its
+/// offer there).
+#[derive(Args)]
+pub struct FirestoreArgs {
+    /// WebRTC: also signal through the Firestore document PROJECT/PASSWORD/ROBOT_ID, as the
+    /// original (the app's project id, password and robot id).
+    #[arg(long, value_name = "PROJECT/PASSWORD/ROBOT_ID")]
+    firestore: Option<String>,
+    /// The Firestore service (another URL for a local stand-in).
+    #[arg(long, default_value = "https://firestore.googleapis.com")]
+    firestore_url: String,
+    /// An OAuth access token for fovea's writes, where the project's rules require one.
+    #[arg(long)]
+    firestore_token: Option<String>,
+}
+
+impl FirestoreArgs {
+    fn config(&self) -> Result<Option<FirestoreConfig>> {
+        let Some(spec) = &self.firestore else { return Ok(None) };
+        Ok(Some(FirestoreConfig {
+            base_url: self.firestore_url.clone(),
+            bearer: self.firestore_token.clone(),
+            ..FirestoreConfig::parse(spec)?
+        }))
+    }
 }
 
 /// Arguments of `fovea teleop bot`.
@@ -140,6 +174,10 @@ pub struct BotArgs {
     /// with --transport webrtc).
     #[arg(long, default_value = "websocket")]
     transport: Transport,
+    /// WebRTC: take the offer from the server's Firestore document and answer there, as the
+    /// headset app does.
+    #[command(flatten)]
+    firestore: FirestoreArgs,
 }
 
 /// Runs a `fovea teleop` subcommand.
@@ -152,6 +190,10 @@ pub fn run(cmd: TeleopCommand) -> Result<()> {
 }
 
 fn serve(a: &ServeArgs) -> Result<()> {
+    let firestore = a.firestore.config()?;
+    if firestore.is_some() && a.transport != Transport::WebRtc {
+        anyhow::bail!("--firestore signals for the WebRTC link: add --transport webrtc");
+    }
     let format = DatasetFormat::parse(&a.format)
         .with_context(|| format!("unknown dataset format '{}'; use v3.0 or v2.1", a.format))?;
     let session = SessionConfig {
@@ -176,6 +218,8 @@ fn serve(a: &ServeArgs) -> Result<()> {
         webrtc: (a.transport == Transport::WebRtc).then(|| LinkConfig {
             fps: a.fps,
             bitrate_kbps: a.bitrate_kbps,
+            stun: a.stun.clone(),
+            firestore: firestore.clone(),
             ..LinkConfig::default()
         }),
     };
@@ -186,6 +230,9 @@ fn serve(a: &ServeArgs) -> Result<()> {
     // Scripts and tests read this line for the port.
     println!("listening on {addr}");
     println!("open http://{addr}/{query} in a browser (desktop, or a headset's browser for WebXR)");
+    if let Some(f) = &firestore {
+        println!("WebRTC: offers also go to the Firestore document {} at {}", f.name(), f.base_url);
+    }
     if a.transport == Transport::WebRtc {
         println!("WebRTC: the headset gets its offer at http://{addr}/webrtc/offer{query} and posts its answer to /webrtc/answer; in a browser: http://{addr}/webrtc.html{query}");
     }
@@ -217,6 +264,7 @@ fn bot(a: &BotArgs) -> Result<()> {
     let config = BotConfig {
         token: a.server.token.clone(),
         transport: a.transport,
+        firestore: a.firestore.config()?,
         ..BotConfig::new(&a.server.host, a.server.port, a.episodes)
     };
     let summary = run_bot(&config, |index, latency| {

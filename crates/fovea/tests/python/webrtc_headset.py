@@ -63,6 +63,8 @@ async def main():
     parser.add_argument("--hz", type=float, default=20.0)
     parser.add_argument("--gaze", type=float, nargs=2, default=[0.25, 0.75])
     parser.add_argument("--save", action="store_true")
+    parser.add_argument("--malformed", action="store_true",
+                        help="first send bad messages of five kinds; each must come back as an error")
     args = parser.parse_args()
     token = f"token={args.token}&" if args.token else ""
 
@@ -98,7 +100,7 @@ async def main():
     vpx.Vp8Decoder.decode = decode_without_trailer
 
     control = {"channel": None, "welcome": None, "saved": None, "episodes": [], "feedback": 0,
-               "original_keys": None, "errors": []}
+               "original_keys": None, "errors": [], "rejections": [], "bad_sent": 0}
     opened = asyncio.Event()
     saved = asyncio.Event()
 
@@ -130,7 +132,10 @@ async def main():
                 control["saved"] = fovea
                 saved.set()
             elif kind == "error":
-                control["errors"].append(fovea)
+                if fovea.get("code") in ("malformed", "too_large") and len(control["rejections"]) < control["bad_sent"]:
+                    control["rejections"].append(fovea["code"])
+                else:
+                    control["errors"].append(fovea)
 
     async def count(track, eye):
         try:
@@ -159,6 +164,21 @@ async def main():
     w, h = image["width"], image["height"]
     gaze_px = [(args.gaze[0] * w, args.gaze[1] * h)] * 2
     period = 1.0 / args.hz
+    if args.malformed:
+        # Not UTF-8, not JSON, a key missing, a trigger out of range, too large: answered and
+        # counted by the server, never applied.
+        good = headset_data(False, False, gaze_px, [0, 0])
+        missing = dict(good)
+        del missing["RightTimestamp"]
+        squeezed = dict(good, RIndexTrigger=1.5)
+        bad = [b"\xff\xfe", b"not json", json.dumps(missing).encode(), json.dumps(squeezed).encode(),
+               b" " * (16 * 1024 + 1)]
+        control["bad_sent"] = len(bad)
+        for message in bad:
+            control["channel"].send(message)
+        deadline = time.monotonic() + 5
+        while len(control["rejections"]) < len(bad) and time.monotonic() < deadline:
+            await asyncio.sleep(0.05)
     start = time.monotonic()
     engaged_window = None
     pressed = False
@@ -209,6 +229,7 @@ async def main():
         "saved": control["saved"],
         "headset_messages_sent": sent,
         "errors": [str(e) for e in control["errors"]],
+        "rejections": control["rejections"],
     }
     for c in counters:
         c.cancel()
