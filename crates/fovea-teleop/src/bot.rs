@@ -281,6 +281,11 @@ impl<'a> Brain<'a> {
         r.reply(id, self.image_size).map(Some)
     }
 
+    /// Something went wrong that the summary should tell.
+    pub(crate) fn error(&mut self, message: String) {
+        self.summary.errors.push(message);
+    }
+
     /// UDP bytes received (WebRTC).
     pub(crate) fn count_udp(&mut self, bytes: usize) {
         self.summary.udp_bytes += bytes as u64;

@@ -39,32 +39,14 @@ fn the_desktop_page_in_headless_chromium_records_the_mouse_as_gaze() {
     let seen = drive_page("desktop.mjs", &[format!("http://{addr}/"), fx.to_string(), fy.to_string()]);
     assert_eq!(seen["xr_offered"], false, "headless Chromium has no immersive-vr");
     assert!(seen["errors"].as_array().unwrap().is_empty(), "{seen}");
-    let status = server.0.wait().unwrap();
-    assert!(status.success(), "the server should stop after one saved episode");
-
-    let dataset = Dataset::open(&out).unwrap();
-    assert!(dataset.validate().is_empty(), "{:?}", dataset.validate());
-    assert_eq!(dataset.episodes.len(), 1);
-    let frames = dataset.read_frames(0).unwrap();
+    let eyes = (&["left_eye", "right_eye"][..], 0.01);
+    let frames =
+        the_saved_episode_looked_at(&mut server, &out, &seen, (fx, fy), eyes, ["fovea-web/desktop", "mouse"]);
     assert!(frames.len() >= 25, "{} frames", frames.len());
-    assert_eq!(seen["saved"]["frames"].as_u64().unwrap() as usize, frames.len());
-    // The pointer at (0.25, 0.75) of the image is (-0.5, 0.5) in the datasets' convention.
-    let expected = [2.0 * fx as f32 - 1.0, 2.0 * fy as f32 - 1.0];
-    for (i, f) in frames.iter().enumerate() {
-        for eye in ["left_eye", "right_eye"] {
-            let g = &f.vectors[eye];
-            assert!(
-                (g[0] - expected[0]).abs() < 0.01 && (g[1] - expected[1]).abs() < 0.01,
-                "frame {i} {eye} {g:?}, expected {expected:?}"
-            );
-        }
-    }
     // The right hand was nudged forward (+y in the world): its TCP moved.
     let y = |f: &fovea_data::lerobot::Frame| f.vectors["right_arm_pose"][7];
     let moved = y(frames.last().unwrap()) - y(&frames[0]);
     assert!(moved > 0.005, "right TCP moved {moved} m along y");
-    let teleop = std::fs::read_to_string(out.join("meta/teleop_episodes.jsonl")).unwrap();
-    assert!(teleop.contains("\"gaze_source\":\"mouse\""), "{teleop}");
 }
 
 /// An address of this host that is not loopback (WebRTC stacks offer no loopback candidates):
@@ -79,6 +61,58 @@ fn non_loopback_address() -> std::net::IpAddr {
     ip
 }
 
+/// `fovea teleop serve --transport webrtc` on the host's non-loopback address (token `t`),
+/// stopping after one saved episode (failures kept): the server, its address, its dataset
+/// folder and the rest of its stdout (kept open).
+fn webrtc_server(name: &str) -> (Server, String, PathBuf, impl Sized) {
+    let out = tempdir(name);
+    let host = non_loopback_address().to_string();
+    let args = ["teleop", "serve", "--transport", "webrtc", "--host", &host, "--token", "t", "--port", "0"];
+    let args = [&args[..], &["--keep-failed", "--episodes", "1", "--out"]].concat();
+    let args: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).chain([out.as_os_str()]).collect();
+    let (child, addr, stdout) = spawn_listening(&args);
+    (Server(child), addr, out, stdout)
+}
+
+/// The server stops after the client's saved episode (`seen["saved"]`), and the dataset holds
+/// it: valid, its frames' gaze at `point` of the image (within `tolerance`, in the datasets'
+/// −1..1 convention) for each of `eyes`, its teleop record naming the client and gaze source.
+fn the_saved_episode_looked_at(
+    server: &mut Server,
+    out: &std::path::Path,
+    seen: &serde_json::Value,
+    point: (f64, f64),
+    (eyes, tolerance): (&[&str], f32),
+    record: [&str; 2],
+) -> Vec<fovea_data::lerobot::Frame> {
+    let status = server.0.wait().unwrap();
+    assert!(status.success(), "the server should stop after one saved episode");
+    let dataset = Dataset::open(out).unwrap();
+    assert!(dataset.validate().is_empty(), "{:?}", dataset.validate());
+    assert_eq!(dataset.episodes.len(), 1);
+    let frames = dataset.read_frames(0).unwrap();
+    assert_eq!(seen["saved"]["frames"].as_u64().unwrap() as usize, frames.len());
+    // The point (fx, fy) of the image is (2 fx − 1, 2 fy − 1) in the datasets' convention.
+    let expected = [2.0 * point.0 as f32 - 1.0, 2.0 * point.1 as f32 - 1.0];
+    for (i, f) in frames.iter().enumerate() {
+        for eye in eyes {
+            let g = &f.vectors[*eye];
+            assert!(
+                (g[0] - expected[0]).abs() < tolerance && (g[1] - expected[1]).abs() < tolerance,
+                "frame {i} {eye} {g:?}, expected {expected:?}"
+            );
+        }
+    }
+    let teleop = std::fs::read_to_string(out.join("meta/teleop_episodes.jsonl")).unwrap();
+    let [client, gaze_source] = record;
+    assert!(
+        teleop.contains(&format!("\"client\":\"{client}\""))
+            && teleop.contains(&format!("\"gaze_source\":\"{gaze_source}\"")),
+        "{teleop}"
+    );
+    frames
+}
+
 #[test]
 fn the_headsets_webrtc_link_carries_an_episode_to_aiortc_and_back() {
     // aiortc (PyPI, installed by scripts/setup.sh) plays the headset app: it answers fovea's
@@ -86,13 +120,7 @@ fn the_headsets_webrtc_link_carries_an_episode_to_aiortc_and_back() {
     // app's JSON at 20 Hz with the gaze on a fixed point of each image — after five bad messages.
     let python = common::repo().join(".deps/venv-aiortc/bin/python");
     assert!(python.exists(), "{} is missing: run scripts/setup.sh", python.display());
-    let out = tempdir("webrtc");
-    let host = non_loopback_address().to_string();
-    let args = ["teleop", "serve", "--transport", "webrtc", "--host", &host, "--token", "t", "--port", "0"];
-    let args = [&args[..], &["--keep-failed", "--episodes", "1", "--out"]].concat();
-    let args: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).chain([out.as_os_str()]).collect();
-    let (child, addr, _stdout) = spawn_listening(&args);
-    let mut server = Server(child);
+    let (mut server, addr, out, _stdout) = webrtc_server("webrtc");
     let (fx, fy) = (0.25, 0.75);
     let peer = std::process::Command::new(&python)
         .arg(common::repo().join("crates/fovea/tests/python/webrtc_headset.py"))
@@ -128,28 +156,8 @@ fn the_headsets_webrtc_link_carries_an_episode_to_aiortc_and_back() {
     let both = seen["ids_in_both_eyes"].as_u64().unwrap();
     assert!(both + 2 >= seen["eyes"][0]["frames"].as_u64().unwrap(), "each id on both eyes: {seen}");
     assert!(seen["saved"].is_object(), "X saved the episode: {seen}");
-    let status = server.0.wait().unwrap();
-    assert!(status.success(), "the server should stop after one saved episode");
-
-    let dataset = Dataset::open(&out).unwrap();
-    assert!(dataset.validate().is_empty(), "{:?}", dataset.validate());
-    let frames = dataset.read_frames(0).unwrap();
-    assert_eq!(seen["saved"]["frames"].as_u64().unwrap() as usize, frames.len());
-    let expected = [2.0 * fx as f32 - 1.0, 2.0 * fy as f32 - 1.0];
-    for (i, f) in frames.iter().enumerate() {
-        for eye in ["left_eye", "right_eye"] {
-            let g = &f.vectors[eye];
-            assert!(
-                (g[0] - expected[0]).abs() < 0.01 && (g[1] - expected[1]).abs() < 0.01,
-                "frame {i} {eye} {g:?}, expected {expected:?}"
-            );
-        }
-    }
-    let teleop = std::fs::read_to_string(out.join("meta/teleop_episodes.jsonl")).unwrap();
-    assert!(
-        teleop.contains("\"client\":\"aiortc-headset\"") && teleop.contains("\"gaze_source\":\"scripted\""),
-        "{teleop}"
-    );
+    let eyes = (&["left_eye", "right_eye"][..], 0.01);
+    the_saved_episode_looked_at(&mut server, &out, &seen, (fx, fy), eyes, ["aiortc-headset", "scripted"]);
 }
 
 #[test]
@@ -157,13 +165,7 @@ fn the_webrtc_page_in_headless_chromium_reads_the_trailer_and_records_the_mouse_
     // Chromium's own WebRTC stack: an RTCRtpScriptTransform cuts each frame's id, the video
     // elements decode what is left, the page sends the app's JSON at 20 Hz; its answer carries
     // no candidates, as the app's.
-    let out = tempdir("webrtc-page");
-    let host = non_loopback_address().to_string();
-    let args = ["teleop", "serve", "--transport", "webrtc", "--host", &host, "--token", "t", "--port", "0"];
-    let args = [&args[..], &["--keep-failed", "--episodes", "1", "--out"]].concat();
-    let args: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).chain([out.as_os_str()]).collect();
-    let (child, addr, _stdout) = spawn_listening(&args);
-    let mut server = Server(child);
+    let (mut server, addr, out, _stdout) = webrtc_server("webrtc-page");
     let (fx, fy) = (0.25, 0.75);
     let url = format!("http://{addr}/webrtc.html?token=t");
     let seen = drive_page("webrtc.mjs", &[url, fx.to_string(), fy.to_string()]);
@@ -176,25 +178,8 @@ fn the_webrtc_page_in_headless_chromium_reads_the_trailer_and_records_the_mouse_
     }
     assert!(seen["same_ids"].as_u64().unwrap() + 2 >= seen["eyes"][0]["frames"].as_u64().unwrap(), "{seen}");
     assert!(seen["saved"].is_object(), "{seen}");
-    let status = server.0.wait().unwrap();
-    assert!(status.success(), "the server should stop after one saved episode");
-    let dataset = Dataset::open(&out).unwrap();
-    assert!(dataset.validate().is_empty(), "{:?}", dataset.validate());
-    let frames = dataset.read_frames(0).unwrap();
-    assert_eq!(seen["saved"]["frames"].as_u64().unwrap() as usize, frames.len());
-    // The page samples the mouse at 20 Hz over a 25 Hz stream: every frame still gets the
-    // point (labelled or interpolated between labelled ones).
-    let expected = [2.0 * fx as f32 - 1.0, 2.0 * fy as f32 - 1.0];
-    for (i, f) in frames.iter().enumerate() {
-        let g = &f.vectors["left_eye"];
-        assert!(
-            (g[0] - expected[0]).abs() < 0.02 && (g[1] - expected[1]).abs() < 0.02,
-            "frame {i} {g:?}, expected {expected:?}"
-        );
-    }
-    let teleop = std::fs::read_to_string(out.join("meta/teleop_episodes.jsonl")).unwrap();
-    assert!(
-        teleop.contains("\"client\":\"fovea-web/webrtc\"") && teleop.contains("\"gaze_source\":\"mouse\""),
-        "{teleop}"
-    );
+    // The page samples the mouse at 20 Hz over a 25 Hz stream: every frame still gets the point
+    // (labelled, or interpolated between labelled ones).
+    let eyes = (&["left_eye"][..], 0.02);
+    the_saved_episode_looked_at(&mut server, &out, &seen, (fx, fy), eyes, ["fovea-web/webrtc", "mouse"]);
 }

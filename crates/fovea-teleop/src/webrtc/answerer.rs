@@ -134,11 +134,15 @@ pub(crate) fn run_bot(config: &BotConfig, mut brain: Brain<'_>) -> Result<BotSum
                     ice_lost_since.get_or_insert_with(Instant::now);
                 }
                 Output::Event(Event::IceConnectionStateChange(_)) => ice_lost_since = None,
-                Output::Event(Event::ChannelClose(_)) => break 'link,
+                Output::Event(Event::ChannelClose(_)) => {
+                    brain.error("the robot closed the control channel".into());
+                    break 'link;
+                }
                 Output::Event(_) => {}
             }
         };
         if ice_lost_since.is_some_and(|t| t.elapsed() > ICE_GRACE) {
+            brain.error(format!("the robot was unreachable for {} s", ICE_GRACE.as_secs()));
             break 'link;
         }
         if heard.elapsed() > brain.config().idle_timeout {

@@ -23,8 +23,10 @@ pub const FRAME_POLL: Duration = Duration::from_millis(2);
 /// Frames waiting for the encoder; beyond it the simulation's new frames are dropped.
 const FRAME_QUEUE: usize = 2;
 /// How long a link goes on after its session ended, so that the last messages (the `saved`
-/// of a server that stops after it) reach the headset.
-const LINGER: Duration = Duration::from_millis(500);
+/// of a server that stops after it) reach the headset: at least the first, until the control
+/// channel has nothing left to send, at most the second (a loaded host's SCTP may hold them
+/// for the headset's acknowledgements).
+const LINGER: (Duration, Duration) = (Duration::from_millis(200), Duration::from_secs(3));
 
 /// Settings of a link.
 #[derive(Clone, Debug)]
@@ -184,8 +186,11 @@ impl Link {
             if self.shutdown.load(Ordering::Relaxed) {
                 return "the server stopped".into();
             }
-            if ending.is_some_and(|t| Instant::now() > t) {
-                return "the session ended".into();
+            if let Some(since) = ending {
+                let waited = since.elapsed();
+                if waited > LINGER.1 || (waited > LINGER.0 && self.peer.control_buffered() == 0) {
+                    return "the session ended".into();
+                }
             }
             // Everything the peer wants done now.
             let deadline = loop {
@@ -228,7 +233,7 @@ impl Link {
                     }
                     Err(mpsc::TryRecvError::Empty) => break,
                     Err(mpsc::TryRecvError::Disconnected) if opened => {
-                        ending.get_or_insert_with(|| Instant::now() + LINGER);
+                        ending.get_or_insert_with(Instant::now);
                         break;
                     }
                     Err(mpsc::TryRecvError::Disconnected) => break,

@@ -222,6 +222,11 @@ impl RobotPeer {
         }
     }
 
+    /// Bytes of control messages not yet handed to the network (0 once all went out).
+    pub fn control_buffered(&mut self) -> usize {
+        self.rtc.channel(self.channel).map_or(0, |mut c| c.buffered_amount())
+    }
+
     /// A datagram from the network.
     pub fn receive(
         &mut self,
