@@ -72,6 +72,11 @@ function connect() {
   }
 }
 
+// The WebRTC mode keeps the page's token.
+if (params.get('token')) {
+  document.getElementById('webrtc-mode').href = `/webrtc.html?token=${encodeURIComponent(params.get('token'))}`;
+}
+
 function openSocket() {
   const url = new URL('ws', location.href);
   url.protocol = location.protocol === 'https:' ? 'wss:' : 'ws:';
