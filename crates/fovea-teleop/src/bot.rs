@@ -247,6 +247,7 @@ impl<'a> Brain<'a> {
                     self.decided = true;
                     // Success is the task's highest stage (5 for thread-needle only).
                     let action = if f.max_reward >= self.top_stage { Command::Save } else { Command::Redo };
+                    self.await_next_episode();
                     return Ok(Reaction::Send(action));
                 }
             }
@@ -266,11 +267,20 @@ impl<'a> Brain<'a> {
                 if code == "not_done" {
                     // The save was refused (the top stage was reached only on a step that a
                     // physics reset ended, say): the next episode, not a wait.
+                    self.await_next_episode();
                     return Ok(Reaction::Send(Command::Redo));
                 }
             }
         }
         Ok(Reaction::Nothing)
+    }
+
+    /// No replies until the next `episode` message: over WebRTC the new episode's first
+    /// frames (video) can come before its announcement (data channel), and a reply from the old
+    /// scene would engage the new episode at the old episode's last poses — an anchor that
+    /// sends every later pose astray.
+    fn await_next_episode(&mut self) {
+        self.replay = None;
     }
 
     /// Both eyes of frame `id` arrived (`bytes` of images): the control that answers it.

@@ -50,6 +50,8 @@ const WEBRTC_HTML: &str = include_str!("../../../web/webrtc.html");
 const WEBRTC_JS: &str = include_str!("../../../web/webrtc.js");
 const WEBRTC_WORKER_JS: &str = include_str!("../../../web/webrtc-worker.js");
 
+/// What a second operator is told, whichever the transport.
+const BUSY: &str = "another operator is connected; try again when they have finished";
 /// Frames queued for a client before new ones are dropped (2 per tick: 2 ticks).
 const FRAME_QUEUE: usize = 4;
 /// A connection must say hello within this time.
@@ -493,13 +495,7 @@ async fn close_with(socket: &mut WebSocket, code: &str, message: &str, close_cod
 async fn connection(mut socket: WebSocket, state: AppState) {
     if state.busy.swap(true, Ordering::SeqCst) {
         state.counters.refused.fetch_add(1, Ordering::Relaxed);
-        close_with(
-            &mut socket,
-            "busy",
-            "another operator is connected; try again when they have finished",
-            1013,
-        )
-        .await;
+        close_with(&mut socket, "busy", BUSY, 1013).await;
         return;
     }
     let _slot = SlotGuard(state.busy.clone());

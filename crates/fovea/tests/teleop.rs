@@ -52,11 +52,8 @@ fn the_desktop_page_in_headless_chromium_records_the_mouse_as_gaze() {
 /// An address of this host that is not loopback (WebRTC stacks offer no loopback candidates):
 /// the one its routing picks (a connected UDP socket; nothing is sent).
 fn non_loopback_address() -> std::net::IpAddr {
-    let probe = std::net::UdpSocket::bind("0.0.0.0:0").unwrap();
-    probe
-        .connect("198.51.100.1:9")
+    let ip = fovea_teleop::webrtc::signal::local_ip_towards(([198, 51, 100, 1], 9).into())
         .expect("a route to a non-local address (this test needs a network interface)");
-    let ip = probe.local_addr().unwrap().ip();
     assert!(!ip.is_loopback() && !ip.is_unspecified(), "no non-loopback address for the WebRTC test: {ip}");
     ip
 }

@@ -2,14 +2,14 @@
 //! endpoints, the original's Firestore exchange, and the bridge from a link's events to the
 //! session's inbox, which the WebSocket's controls and commands share.
 
-use super::{json_error, unauthorised, AppState, ClientLink, Inbox, SlotGuard, ToSim};
+use super::{json_error, unauthorised, AppState, ClientLink, Inbox, SlotGuard, ToSim, BUSY};
 use crate::protocol::{ClientMessage, GazeSource, ServerMessage};
 use crate::session::ClientInfo;
 use crate::webrtc::firestore::FirestoreConfig;
 use crate::webrtc::headset::{parse_headset_data, HeadsetButtons};
 use crate::webrtc::link::{self, LinkConfig, LinkCounters, LinkEvents, LinkHandle};
 use crate::webrtc::peer::RobotPeer;
-use crate::webrtc::signal::{local_ip_towards, parse_answer, SessionDescription};
+use crate::webrtc::signal::{local_ip_towards, parse_answer, HttpUrl, SessionDescription};
 use crate::TeleopError;
 use axum::extract::{ConnectInfo, Query, State};
 use axum::http::{header, StatusCode};
@@ -42,10 +42,7 @@ pub(super) struct PendingOffer {
 /// The first address of a base URL's host.
 fn firestore_host(base_url: &str) -> Option<SocketAddr> {
     use std::net::ToSocketAddrs;
-    let rest = base_url.split_once("://")?.1;
-    let authority = rest.split('/').next()?;
-    let with_port = if authority.contains(':') { authority.to_string() } else { format!("{authority}:443") };
-    with_port.to_socket_addrs().ok()?.next()
+    HttpUrl::parse(base_url)?.address.to_socket_addrs().ok()?.next()
 }
 
 /// The local address a client reached the server on: an address of this host that the client
@@ -103,11 +100,7 @@ pub(super) async fn webrtc_offer(
     };
     if state.busy.load(Ordering::SeqCst) {
         state.counters.refused.fetch_add(1, Ordering::Relaxed);
-        return json_error(
-            StatusCode::CONFLICT,
-            "busy",
-            "another operator is connected; try again when they have finished",
-        );
+        return json_error(StatusCode::CONFLICT, "busy", BUSY);
     }
     let gaze_source = match query.get("gaze_source").map(|g| serde_json::from_value(g.as_str().into())) {
         None => GazeSource::EyeTracking,
@@ -209,8 +202,7 @@ fn connect_answer(
     }
     if state.busy.swap(true, Ordering::SeqCst) {
         state.counters.refused.fetch_add(1, Ordering::Relaxed);
-        let m = "another operator is connected; try again when they have finished".to_string();
-        return Err((StatusCode::CONFLICT, "busy", m));
+        return Err((StatusCode::CONFLICT, "busy", BUSY.to_string()));
     }
     let conn = state.next_conn.fetch_add(1, Ordering::Relaxed);
     let events = HeadsetEvents {

@@ -5,7 +5,7 @@
 //! [`RobotMessage`]s. fovea's bot runs on it (`fovea teleop bot --transport webrtc`).
 
 use super::headset::{HeadsetData, RobotMessage};
-use super::peer::ICE_GRACE;
+use super::peer::{rtc_error, ICE_GRACE};
 use super::rtp_vp8::split_frame_id;
 use super::signal::{fetch_offer, local_ip_towards, send_answer, video_mids};
 use crate::bot::{BotConfig, BotSummary, Brain, Reaction};
@@ -17,10 +17,6 @@ use str0m::change::SdpOffer;
 use str0m::channel::ChannelId;
 use str0m::net::{Protocol, Receive};
 use str0m::{Candidate, Event, IceConnectionState, Input, Output, Rtc};
-
-fn rtc_error(what: &str, e: impl std::fmt::Display) -> TeleopError {
-    TeleopError::Network(format!("WebRTC {what}: {e}"))
-}
 
 /// Runs the bot's side of the protocol over the WebRTC link until `brain` has its episodes.
 pub(crate) fn run_bot(config: &BotConfig, mut brain: Brain<'_>) -> Result<BotSummary, TeleopError> {

@@ -69,7 +69,7 @@ pub(crate) fn random_start() -> u64 {
     std::collections::hash_map::RandomState::new().build_hasher().finish()
 }
 
-fn rtc_error(what: &str, e: impl std::fmt::Display) -> TeleopError {
+pub(crate) fn rtc_error(what: &str, e: impl std::fmt::Display) -> TeleopError {
     TeleopError::Network(format!("WebRTC {what}: {e}"))
 }
 

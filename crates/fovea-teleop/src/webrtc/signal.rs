@@ -66,18 +66,8 @@ pub fn http_request_url(
     headers: &[(&str, &str)],
 ) -> Result<(u16, String), TeleopError> {
     let net = |e: &dyn std::fmt::Display| TeleopError::Network(format!("{method} {url}: {e}"));
-    let (tls, rest) = match url.split_once("://") {
-        Some(("http", rest)) => (false, rest),
-        Some(("https", rest)) => (true, rest),
-        _ => return Err(net(&"not an http:// or https:// URL")),
-    };
-    let (authority, path) = rest.find('/').map_or((rest, "/"), |i| (&rest[..i], &rest[i..]));
-    let host =
-        authority.rsplit_once(':').filter(|(_, p)| p.parse::<u16>().is_ok()).map_or(authority, |(h, _)| h);
-    let address = if authority.len() > host.len() {
-        authority.to_string()
-    } else {
-        format!("{host}:{}", if tls { 443 } else { 80 })
+    let Some(HttpUrl { tls, authority, host, address, path }) = HttpUrl::parse(url) else {
+        return Err(net(&"not an http:// or https:// URL"));
     };
     let tcp = std::net::TcpStream::connect(&address).map_err(|e| net(&e))?;
     tcp.set_read_timeout(Some(Duration::from_secs(10))).map_err(|e| net(&e))?;
@@ -112,6 +102,42 @@ pub fn http_request_url(
     let body =
         if chunked { dechunk(body).ok_or_else(|| net(&"a broken chunked body"))? } else { body.to_string() };
     Ok((status, body))
+}
+
+/// The parts of an `http://` or `https://` URL a request needs.
+pub struct HttpUrl<'a> {
+    /// `https`.
+    pub tls: bool,
+    /// `host[:port]` as written (the `Host` header).
+    pub authority: &'a str,
+    /// The host alone (TLS's server name).
+    pub host: &'a str,
+    /// `host:port`, the port defaulted (80, 443): what to connect to.
+    pub address: String,
+    /// The path and query, `/` at least.
+    pub path: &'a str,
+}
+
+impl<'a> HttpUrl<'a> {
+    /// None for anything but `http://` and `https://`.
+    pub fn parse(url: &'a str) -> Option<Self> {
+        let (tls, rest) = match url.split_once("://")? {
+            ("http", rest) => (false, rest),
+            ("https", rest) => (true, rest),
+            _ => return None,
+        };
+        let (authority, path) = rest.find('/').map_or((rest, "/"), |i| (&rest[..i], &rest[i..]));
+        let host = authority
+            .rsplit_once(':')
+            .filter(|(_, p)| p.parse::<u16>().is_ok())
+            .map_or(authority, |(h, _)| h);
+        let address = if authority.len() > host.len() {
+            authority.to_string()
+        } else {
+            format!("{host}:{}", if tls { 443 } else { 80 })
+        };
+        Some(HttpUrl { tls, authority, host, address, path })
+    }
 }
 
 /// Reads to the end; a TLS peer that closes without close_notify ends the body too.
@@ -204,6 +230,21 @@ mod tests {
         assert!(parse_answer(r#"{"sdp":"hello","type":"answer"}"#).unwrap_err().contains("v=0"));
         let json = serde_json::to_string(&SessionDescription::offer("v=0".into())).unwrap();
         assert_eq!(json, r#"{"sdp":"v=0","type":"offer"}"#);
+    }
+
+    #[test]
+    fn a_url_splits_with_its_default_port() {
+        let u = HttpUrl::parse("https://firestore.googleapis.com/v1/projects/p").unwrap();
+        assert_eq!(
+            (u.tls, u.host, u.address.as_str(), u.path),
+            (true, "firestore.googleapis.com", "firestore.googleapis.com:443", "/v1/projects/p")
+        );
+        let u = HttpUrl::parse("http://127.0.0.1:8080").unwrap();
+        assert_eq!(
+            (u.tls, u.authority, u.address.as_str(), u.path),
+            (false, "127.0.0.1:8080", "127.0.0.1:8080", "/")
+        );
+        assert!(HttpUrl::parse("stun:example.org").is_none());
     }
 
     #[test]
