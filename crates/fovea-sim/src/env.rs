@@ -13,7 +13,7 @@ use crate::geometry::{Mat3, Quat, Vec3};
 use crate::image::Image;
 use crate::mjcf::{self, AssetPaths, SceneConfig, VisualProfile, MAX_RENDER_SIZE};
 use crate::robot::{self, Arm, ACTION_DIM, ACTUATOR_NAMES};
-use crate::task::{Contacts, Layout, LightSetting, Task, TaskVariant, LIGHT_NAME};
+use crate::task::{Contacts, Layout, LightSetting, SceneView, Task, TaskVariant, LIGHT_NAME};
 use crate::SimError;
 use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::MjRenderer;
@@ -358,18 +358,19 @@ impl Env {
         let groups = (0..model.ffi().ngeom as usize)
             .map(|g| task.geom_groups(model.id_to_name(MjtObjBase::mjOBJ_GEOM, g).unwrap_or("")))
             .collect();
-        let sensor_pairs = task
-            .sensor_pairs()
+        let descriptor = task.descriptor();
+        let sensor_pairs = descriptor
+            .sensor_pairs
             .iter()
             .map(|(a, b)| Ok((geom(a)?, geom(b)?)))
             .collect::<Result<_, SimError>>()?;
-        let state_qpos = task
-            .state_bodies()
+        let state_qpos = descriptor
+            .state_bodies
             .iter()
             .map(|b| qpos_of(&format!("{b}_joint")))
             .collect::<Result<_, SimError>>()?;
         let mut optional = Vec::new();
-        for name in task.optional_bodies() {
+        for name in descriptor.optional_bodies {
             let body = id_of(&model, MjtObjBase::mjOBJ_BODY, name)?;
             let joint = id_of(&model, MjtObjBase::mjOBJ_JOINT, &format!("{name}_joint"))?;
             let geoms = (0..model.ffi().ngeom as usize)
@@ -783,6 +784,18 @@ impl Env {
             .filter(|c| c.dist < -depth_m && !on_table(c.geom[0]) && !on_table(c.geom[1]))
             .map(|c| (name(c.geom[0]), name(c.geom[1]), -c.dist))
             .collect())
+    }
+}
+
+impl SceneView for Env {
+    fn body_pose(&self, name: &str) -> Result<(Vec3, Quat), SimError> {
+        Env::body_pose(self, name)
+    }
+    fn site_pose(&self, name: &str) -> Result<(Vec3, Mat3), SimError> {
+        Env::site_pose(self, name)
+    }
+    fn layout(&self) -> Option<&Layout> {
+        Env::layout(self)
     }
 }
 

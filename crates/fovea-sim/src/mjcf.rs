@@ -216,7 +216,7 @@ pub fn assemble(
         .read("robot/camera_arm.xml")?
         .replace("{{POS}}", &join(&camera_pos))
         .replace("{{QUAT}}", &join(&camera_quat));
-    let task_xml = paths.read(task.def().mjcf_file())?;
+    let task_xml = paths.read(task.descriptor().mjcf_file)?;
     let (max_w, max_h) = MAX_RENDER_SIZE;
     let xml = paths
         .read("scene.xml")?

@@ -284,10 +284,9 @@ fn bad_actions_are_errors_not_clamps() {
 #[test]
 fn bad_names_and_sizes_are_clear_errors() {
     let err = "threadneedle".parse::<fovea_sim::Task>().unwrap_err().to_string();
-    assert_eq!(
-        err,
-        "unknown task 'threadneedle'; known tasks: thread-needle, peg-insertion, slot-insertion, hook-package, pour-test-tube, cube-transfer, color-cubes"
-    );
+    let known: Vec<&str> = fovea_sim::Task::all().map(fovea_sim::Task::name).collect();
+    assert_eq!(known.len(), fovea_sim::task::REGISTRY.len());
+    assert_eq!(err, format!("unknown task 'threadneedle'; known tasks: {}", known.join(", ")));
     // A variant the task lacks: refused at reset, naming the task's variants.
     let mut env = Env::new(
         EnvConfig { task: fovea_sim::Task::COLOR_CUBES, ..EnvConfig::policy() }.with_cameras(vec![]),

@@ -1,23 +1,27 @@
 //! Tasks and their variants: what is on the table, how reset randomises it, how progress is
 //! rewarded, and how the scripted expert does it.
 //!
-//! The seam is [`TaskDef`]: one module per task implements it and owns its objects — nothing
-//! outside the module names them. The environment, the datasets and the expert machinery only
-//! see what the trait describes (an MJCF file, named geom groups, sensor pairs, the bodies of the
-//! environment state, a reward function over contacts, a plan for the expert). Adding a task is
-//! one module, its MJCF under `assets/tasks/`, and one line in [`REGISTRY`] (docs/sim.md).
+//! A task is its data, a [`TaskDescriptor`] (name, MJCF file, prompts, variants, maximum
+//! reward, episode length, state bodies, optional objects, sensor pairs), plus its logic, a
+//! [`TaskDef`] (layouts, geom groups, rewards, the expert's [`plan::ExpertPlan`]). One module
+//! per task holds both and owns its objects — nothing outside the module names them. The
+//! environment, the datasets and the expert machinery only see what these two describe, and a
+//! task's logic sees the scene only through [`SceneView`]. Adding a task is one folder here, its
+//! MJCF under `assets/tasks/`, and one line in [`REGISTRY`] (docs/sim.md).
 
 pub mod color_cubes;
 pub mod cube_transfer;
 pub mod hook_package;
 pub mod peg_insertion;
 pub mod placement;
+pub mod plan;
 pub mod pour_test_tube;
 pub mod slot_insertion;
 pub mod thread_needle;
 
-use crate::expert::ExpertPlan;
-use crate::{Env, SimError};
+use crate::geometry::{Mat3, Quat, Vec3};
+use crate::SimError;
+use plan::ExpertPlan;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use std::str::FromStr;
 
@@ -32,43 +36,62 @@ pub const REGISTRY: &[&dyn TaskDef] = &[
     &color_cubes::ColorCubes,
 ];
 
-/// What a task is to the rest of fovea. Implemented once per task module.
-pub trait TaskDef: Sync + 'static {
+/// A task as data: everything the rest of fovea reads of it without running its logic. One
+/// `const` per task module, returned by its [`TaskDef::descriptor`].
+#[derive(Debug)]
+pub struct TaskDescriptor {
     /// CLI and dataset name (`thread-needle`).
-    fn name(&self) -> &'static str;
+    pub name: &'static str,
     /// The task's MJCF under `assets/` (objects, sensors, optional objects).
-    fn mjcf_file(&self) -> &'static str;
+    pub mjcf_file: &'static str,
     /// The task's prompts, the original's `PROMPTS` (one for most tasks). Each reset chooses
     /// one ([`Task::prompt`]); it is stored as the dataset episode's task, and a task with
     /// several rewards the one its prompt names.
-    fn prompts(&self) -> &'static [&'static str];
+    pub prompts: &'static [&'static str],
     /// The variants the task has (the original's: color-cubes has no adverse object).
-    fn variants(&self) -> &'static [TaskVariant] {
-        &TaskVariant::ALL
-    }
-    /// The reward that means success (`reward == max`).
-    fn max_reward(&self) -> u8;
+    pub variants: &'static [TaskVariant],
+    /// The reward that means success (`reward == max_reward`).
+    pub max_reward: u8,
     /// Episode duration, seconds.
-    fn episode_duration_s(&self) -> f64;
+    pub episode_duration_s: f64,
     /// Bodies whose free-joint qpos (position, quaternion w-x-y-z; joint `<body>_joint`), in
     /// this order, make the `environment_state` observation.
-    fn state_bodies(&self) -> &'static [&'static str];
+    pub state_bodies: &'static [&'static str],
     /// Bodies the variants switch on (distractors, adverse object); every reset parks them
     /// first (docs/av-aloha.md §6.1).
-    fn optional_bodies(&self) -> &'static [&'static str];
-    /// The layout of a reset: a pure function of `(variant, seed)`, `variant` one of
-    /// [`TaskDef::variants`].
+    pub optional_bodies: &'static [&'static str],
+    /// Pairs of sensor geoms (by name) whose overlap [`Contacts::overlap`] reports, by index.
+    pub sensor_pairs: &'static [(&'static str, &'static str)],
+}
+
+/// What a task does: the logic that differs from task to task. Implemented once per task
+/// module; its data is its [`TaskDescriptor`].
+pub trait TaskDef: Sync + 'static {
+    /// The task's data.
+    fn descriptor(&self) -> &'static TaskDescriptor;
+    /// The layout of a reset: a pure function of `(variant, seed)`, `variant` one of the
+    /// descriptor's variants.
     fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout;
     /// The groups (bits of the returned mask, at most 64) a geom called `name` belongs to, for
     /// [`Contacts::touch`].
     fn geom_groups(&self, name: &str) -> u64;
-    /// Pairs of sensor geoms (by name) whose overlap [`Contacts::overlap`] reports, by index.
-    fn sensor_pairs(&self) -> &'static [(&'static str, &'static str)];
     /// The reward of one state of the episode reset to `layout`. `latches` holds the task's
     /// latched conditions (cleared at reset); the reward may set them.
     fn reward(&self, layout: &Layout, contacts: &Contacts, latches: &mut u64) -> u8;
     /// The scripted expert's plan, made from the scene right after reset.
-    fn expert_plan(&self, env: &Env) -> Result<ExpertPlan, SimError>;
+    fn expert_plan(&self, scene: &dyn SceneView) -> Result<ExpertPlan, SimError>;
+}
+
+/// What a task's logic reads from the live scene: poses of named bodies and sites (world
+/// frame) and the reset's layout. [`crate::Env`] implements it; tasks never see the
+/// environment itself.
+pub trait SceneView {
+    /// Position and orientation (w, x, y, z) of the body called `name`.
+    fn body_pose(&self, name: &str) -> Result<(Vec3, Quat), SimError>;
+    /// Position and orientation (row-major 3×3) of the site called `name`.
+    fn site_pose(&self, name: &str) -> Result<(Vec3, Mat3), SimError>;
+    /// The layout of the current episode (`None` before the first reset).
+    fn layout(&self) -> Option<&Layout>;
 }
 
 /// Which geom groups touch, and which sensor pairs overlap, in one state of the scene.
@@ -149,9 +172,14 @@ impl Task {
         self.0
     }
 
+    /// The task's data.
+    pub fn descriptor(self) -> &'static TaskDescriptor {
+        self.0.descriptor()
+    }
+
     /// CLI and dataset name.
     pub fn name(self) -> &'static str {
-        self.0.name()
+        self.descriptor().name
     }
 
     /// The prompt of the episode reset with `seed`, stored as its dataset episode's task (the
@@ -160,13 +188,13 @@ impl Task {
     /// option (the first by default); a seeded choice makes datasets cover every prompt and
     /// keeps resets reproducible.
     pub fn prompt(self, seed: u64) -> &'static str {
-        let prompts = self.0.prompts();
+        let prompts = self.descriptor().prompts;
         prompts[placement::prompt_index(seed, prompts.len())]
     }
 
     /// The variants the task has.
     pub fn variants(self) -> &'static [TaskVariant] {
-        self.0.variants()
+        self.descriptor().variants
     }
 
     /// Whether the task has `variant`.
@@ -176,18 +204,22 @@ impl Task {
 
     /// The reward that means success (`reward == max`, docs/av-aloha.md §5).
     pub fn max_reward(self) -> u8 {
-        self.0.max_reward()
+        self.descriptor().max_reward
     }
 
     /// Episode duration, seconds (11 s, 91 policy steps at 8.333 Hz, for thread-needle).
     pub fn episode_duration_s(self) -> f64 {
-        self.0.episode_duration_s()
+        self.descriptor().episode_duration_s
     }
 
     /// Names of the `environment_state` components (`needle_x`, …, `wall_qz`).
     pub fn env_state_names(self) -> Vec<String> {
         let parts = ["x", "y", "z", "qw", "qx", "qy", "qz"];
-        self.0.state_bodies().iter().flat_map(|b| parts.iter().map(move |p| format!("{b}_{p}"))).collect()
+        self.descriptor()
+            .state_bodies
+            .iter()
+            .flat_map(|b| parts.iter().map(move |p| format!("{b}_{p}")))
+            .collect()
     }
 }
 

@@ -7,9 +7,10 @@
 use super::cube_transfer::expert::{self, HandedCube};
 use super::cube_transfer::{reward_from_contacts, TransferGroups};
 use super::placement::{self, paper_light, place_together, rng_for, PlacementBox, STREAM_OBJECTS};
+use super::plan::ExpertPlan;
 use super::{Contacts, Layout, LightSetting, Task, TaskDef, TaskVariant};
-use crate::expert::ExpertPlan;
-use crate::{Env, SimError};
+use super::{SceneView, TaskDescriptor};
+use crate::SimError;
 
 /// The cubes, in the order of [`PROMPTS`] and of the environment state (the original's).
 pub const CUBES: [&str; 3] = ["red_cube", "blue_cube", "yellow_cube"];
@@ -27,44 +28,55 @@ pub const PLACEMENT_BOX: PlacementBox =
 const VARIANTS: [TaskVariant; 3] =
     [TaskVariant::InDistribution, TaskVariant::Distractors, TaskVariant::Lighting];
 
+/// The task's data.
+pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
+    name: "color-cubes",
+    mjcf_file: "tasks/color_cubes.xml",
+    prompts: &PROMPTS,
+    variants: &VARIANTS,
+    max_reward: MAX_REWARD,
+    // The original records no evaluation length. Cube-transfer's 6 s, plus a second for
+    // the cubes' 2.5× wider box (longer reaches): 58 steps at 8.333 Hz.
+    episode_duration_s: 7.0,
+    state_bodies: &CUBES,
+    optional_bodies: &placement::DISTRACTORS,
+    sensor_pairs: &[],
+};
+
 /// The task, as the registry holds it.
 pub struct ColorCubes;
 
 impl TaskDef for ColorCubes {
-    fn name(&self) -> &'static str {
-        "color-cubes"
+    fn descriptor(&self) -> &'static TaskDescriptor {
+        &DESCRIPTOR
     }
-    fn mjcf_file(&self) -> &'static str {
-        "tasks/color_cubes.xml"
-    }
-    fn prompts(&self) -> &'static [&'static str] {
-        &PROMPTS
-    }
-    fn variants(&self) -> &'static [TaskVariant] {
-        &VARIANTS
-    }
-    fn max_reward(&self) -> u8 {
-        MAX_REWARD
-    }
-    fn episode_duration_s(&self) -> f64 {
-        // The original records no evaluation length. Cube-transfer's 6 s, plus a second for
-        // the cubes' 2.5× wider box (longer reaches): 58 steps at 8.333 Hz.
-        7.0
-    }
-    fn state_bodies(&self) -> &'static [&'static str] {
-        &CUBES
-    }
-    fn optional_bodies(&self) -> &'static [&'static str] {
-        &placement::DISTRACTORS
-    }
+    /// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`. As the
+    /// original: the cubes (and with distractors, the distractors after them) are placed together
+    /// by one rejection loop, then each gets a random yaw; `adverse` is not a variant of this task
+    /// (it samples as in-distribution, and [`crate::Env::reset`] refuses it).
     fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout {
-        sample_layout(variant, seed)
+        let mut rng = rng_for(seed, STREAM_OBJECTS);
+        let mut names: Vec<&str> = CUBES.to_vec();
+        if variant == TaskVariant::Distractors {
+            names.extend(placement::DISTRACTORS);
+        }
+        let objects = place_together(&mut rng, &PLACEMENT_BOX, &names, &[]);
+        let light = if variant == TaskVariant::Lighting { paper_light(seed) } else { LightSetting::DEFAULT };
+        let prompt = Task::COLOR_CUBES.prompt(seed).into();
+        Layout { task: Task::COLOR_CUBES, variant, seed, objects, light, prompt }
     }
+    /// The groups of a geom called `name` (a bit mask), by the original's name rules.
     fn geom_groups(&self, name: &str) -> u64 {
-        geom_groups(name)
-    }
-    fn sensor_pairs(&self) -> &'static [(&'static str, &'static str)] {
-        &[]
+        let group = match name {
+            "table" => TABLE,
+            n if n.starts_with("right") => RIGHT_GRIPPER,
+            n if n.starts_with("left") => LEFT_GRIPPER,
+            n => match CUBES.iter().position(|c| *c == n) {
+                Some(k) => k as u32,
+                None => return 0,
+            },
+        };
+        1 << group
     }
     fn reward(&self, layout: &Layout, contacts: &Contacts, latches: &mut u64) -> u8 {
         let groups = TransferGroups {
@@ -75,8 +87,8 @@ impl TaskDef for ColorCubes {
         };
         reward_from_contacts(contacts, groups, latches)
     }
-    fn expert_plan(&self, env: &Env) -> Result<ExpertPlan, SimError> {
-        expert::plan::<PromptedCube>(env)
+    fn expert_plan(&self, scene: &dyn SceneView) -> Result<ExpertPlan, SimError> {
+        expert::plan::<PromptedCube>(scene)
     }
 }
 
@@ -89,7 +101,7 @@ pub fn target(layout: &Layout) -> usize {
 struct PromptedCube;
 
 impl HandedCube for PromptedCube {
-    fn body(env: &Env) -> Result<&'static str, SimError> {
+    fn body(env: &dyn SceneView) -> Result<&'static str, SimError> {
         Ok(CUBES[target(env.layout().ok_or(SimError::NotReset)?)])
     }
     // Reaching 0.55 m across for a cube far left, the shoulder leads the elbow, which must
@@ -99,40 +111,10 @@ impl HandedCube for PromptedCube {
     const HOVER_M: f64 = 0.12;
 }
 
-/// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`. As the
-/// original: the cubes (and with distractors, the distractors after them) are placed together
-/// by one rejection loop, then each gets a random yaw; `adverse` is not a variant of this task
-/// (it samples as in-distribution, and [`crate::Env::reset`] refuses it).
-pub fn sample_layout(variant: TaskVariant, seed: u64) -> Layout {
-    let mut rng = rng_for(seed, STREAM_OBJECTS);
-    let mut names: Vec<&str> = CUBES.to_vec();
-    if variant == TaskVariant::Distractors {
-        names.extend(placement::DISTRACTORS);
-    }
-    let objects = place_together(&mut rng, &PLACEMENT_BOX, &names, &[]);
-    let light = if variant == TaskVariant::Lighting { paper_light(seed) } else { LightSetting::DEFAULT };
-    let prompt = Task::COLOR_CUBES.prompt(seed).into();
-    Layout { task: Task::COLOR_CUBES, variant, seed, objects, light, prompt }
-}
-
 /// Geom groups of the reward: one per cube (its index in [`CUBES`]), then these.
 const TABLE: u32 = 3;
 const RIGHT_GRIPPER: u32 = 4;
 const LEFT_GRIPPER: u32 = 5;
-
-/// The groups of a geom called `name` (a bit mask), by the original's name rules.
-pub fn geom_groups(name: &str) -> u64 {
-    let group = match name {
-        "table" => TABLE,
-        n if n.starts_with("right") => RIGHT_GRIPPER,
-        n if n.starts_with("left") => LEFT_GRIPPER,
-        n => match CUBES.iter().position(|c| *c == n) {
-            Some(k) => k as u32,
-            None => return 0,
-        },
-    };
-    1 << group
-}
 
 #[cfg(test)]
 mod tests {
@@ -143,7 +125,7 @@ mod tests {
     fn layouts_keep_the_originals_box_and_distances() {
         for seed in 0..300 {
             for variant in VARIANTS {
-                let l = sample_layout(variant, seed);
+                let l = ColorCubes.sample_layout(variant, seed);
                 let n = if variant == TaskVariant::Distractors { 6 } else { 3 };
                 assert_eq!(l.objects.len(), n);
                 for (i, o) in l.objects.iter().enumerate() {
@@ -155,25 +137,28 @@ mod tests {
                 assert_eq!(l.objects[..3].iter().map(|o| o.name.as_str()).collect::<Vec<_>>(), CUBES);
             }
         }
-        assert_eq!(sample_layout(TaskVariant::Distractors, 7), sample_layout(TaskVariant::Distractors, 7));
+        assert_eq!(
+            ColorCubes.sample_layout(TaskVariant::Distractors, 7),
+            ColorCubes.sample_layout(TaskVariant::Distractors, 7)
+        );
     }
 
     #[test]
     fn the_prompt_names_the_rewarded_cube_and_every_prompt_occurs() {
         let mut seen = [0usize; 3];
         for seed in 0..300 {
-            let l = sample_layout(TaskVariant::InDistribution, seed);
+            let l = ColorCubes.sample_layout(TaskVariant::InDistribution, seed);
             let k = target(&l);
             seen[k] += 1;
             assert_eq!(l.prompt, PROMPTS[k]);
             assert!(PROMPTS[k].contains(CUBES[k].trim_end_matches("_cube")));
             // The same prompt in every variant of a seed.
-            assert_eq!(sample_layout(TaskVariant::Lighting, seed).prompt, l.prompt);
+            assert_eq!(ColorCubes.sample_layout(TaskVariant::Lighting, seed).prompt, l.prompt);
             // Holding the named cube up in the right gripper alone is reward 2; any other cube
             // is nothing.
             for (other, cube) in CUBES.iter().enumerate() {
                 let mut c = Contacts::default();
-                c.add(geom_groups(cube), geom_groups("right_left_finger"));
+                c.add(ColorCubes.geom_groups(cube), ColorCubes.geom_groups("right_left_finger"));
                 let want = if other == k { 2 } else { 0 };
                 assert_eq!(ColorCubes.reward(&l, &c, &mut 0), want, "seed {seed}, cube {other}");
             }

@@ -11,16 +11,17 @@
 //! turned back while it is lifted, so the hand-over sees it square.
 
 use super::CUBE_CENTRE_Z_M;
-use crate::expert::{top_down, ArmTarget, ExpertPlan, Stage};
 use crate::geometry::{self, Quat, Vec3};
 use crate::robot::Arm;
-use crate::{Env, SimError};
+use crate::task::plan::{top_down, ArmTarget, ExpertPlan, Stage};
+use crate::task::SceneView;
+use crate::SimError;
 
 /// Which body a hand-over plan moves.
 pub trait HandedCube: 'static {
     /// The cube's body in the episode under way (its origin 2 cm below its centre, as the
     /// original's cubes).
-    fn body(env: &Env) -> Result<&'static str, SimError>;
+    fn body(env: &dyn SceneView) -> Result<&'static str, SimError>;
     /// How long the right arm takes to its hover point over the cube, seconds.
     const APPROACH_S: f64 = 0.8;
     /// Height of the hover point above the grasp, metres.
@@ -34,7 +35,7 @@ const CUBE: &str = "cube";
 pub struct OneCube;
 
 impl HandedCube for OneCube {
-    fn body(_env: &Env) -> Result<&'static str, SimError> {
+    fn body(_env: &dyn SceneView) -> Result<&'static str, SimError> {
         Ok(CUBE)
     }
 }
@@ -53,7 +54,7 @@ const LEFT_WAIT_X_M: f64 = -0.10;
 const LEFT_GRASP_X_M: f64 = -0.02;
 
 /// The plan, for a scene right after reset.
-pub fn plan<C: HandedCube>(env: &Env) -> Result<ExpertPlan, SimError> {
+pub fn plan<C: HandedCube>(env: &dyn SceneView) -> Result<ExpertPlan, SimError> {
     Ok(ExpertPlan {
         stages: stages::<C>(),
         attention_point: |env, _| cube::<C>(env),
@@ -67,14 +68,14 @@ pub fn plan<C: HandedCube>(env: &Env) -> Result<ExpertPlan, SimError> {
 const GRASP_CLOSED_STAGE: usize = 3;
 
 /// The cube's centre, world frame (its body origin is 2 cm below).
-fn cube<C: HandedCube>(env: &Env) -> Result<Vec3, SimError> {
+fn cube<C: HandedCube>(env: &dyn SceneView) -> Result<Vec3, SimError> {
     let (pos, quat) = env.body_pose(C::body(env)?)?;
     let up = geometry::mat_mul_vec(&geometry::quat_to_mat(quat), [0.0, 0.0, CUBE_CENTRE_Z_M]);
     Ok(geometry::add_scaled(pos, 1.0, up))
 }
 
 /// The right gripper top-down, turned about world z to grasp the cube square.
-fn grasp_top_down<C: HandedCube>(env: &Env) -> Result<Quat, SimError> {
+fn grasp_top_down<C: HandedCube>(env: &dyn SceneView) -> Result<Quat, SimError> {
     let (_, quat) = env.body_pose(C::body(env)?)?;
     let m = geometry::quat_to_mat(quat);
     // The yaw of the cube's x axis (m is row-major: column 0 is (m[0], m[3], m[6])).

@@ -6,9 +6,10 @@
 pub mod expert;
 
 use super::placement::{layout_with_variant, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
+use super::plan::ExpertPlan;
 use super::{Contacts, Layout, ObjectPose, Task, TaskDef, TaskVariant};
-use crate::expert::ExpertPlan;
-use crate::{Env, SimError};
+use super::{SceneView, TaskDescriptor};
+use crate::SimError;
 
 /// The prompt stored as each episode's task (G's PROMPTS; "pick cube" before 2025-05-29).
 pub const PROMPT: &str = "pick red cube";
@@ -30,46 +31,59 @@ pub const OPTIONAL_OBJECTS: [&str; 4] = ["distractor1", "distractor2", "distract
 /// and from each other.
 pub const DISTRACTOR_BOX: PlacementBox = PlacementBox { x_m: (-0.1, 0.1), y_m: (0.0, 0.2), min_dist_m: 0.08 };
 
+/// The task's data.
+pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
+    name: "cube-transfer",
+    mjcf_file: "tasks/cube_transfer.xml",
+    prompts: &[PROMPT],
+    variants: &TaskVariant::ALL,
+    max_reward: MAX_REWARD,
+    // The follow-up's evaluation: 50 steps at 8.333 Hz.
+    episode_duration_s: 6.0,
+    state_bodies: &["cube"],
+    optional_bodies: &OPTIONAL_OBJECTS,
+    sensor_pairs: &[],
+};
+
 /// The task, as the registry holds it.
 pub struct CubeTransfer;
 
 impl TaskDef for CubeTransfer {
-    fn name(&self) -> &'static str {
-        "cube-transfer"
+    fn descriptor(&self) -> &'static TaskDescriptor {
+        &DESCRIPTOR
     }
-    fn mjcf_file(&self) -> &'static str {
-        "tasks/cube_transfer.xml"
-    }
-    fn prompts(&self) -> &'static [&'static str] {
-        &[PROMPT]
-    }
-    fn max_reward(&self) -> u8 {
-        MAX_REWARD
-    }
-    fn episode_duration_s(&self) -> f64 {
-        // The follow-up's evaluation: 50 steps at 8.333 Hz.
-        6.0
-    }
-    fn state_bodies(&self) -> &'static [&'static str] {
-        &["cube"]
-    }
-    fn optional_bodies(&self) -> &'static [&'static str] {
-        &OPTIONAL_OBJECTS
-    }
+    /// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`.
     fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout {
-        sample_layout(variant, seed)
+        let mut rng = rng_for(seed, STREAM_OBJECTS);
+        let cube = [uniform(&mut rng, CUBE_X_RANGE_M), uniform(&mut rng, CUBE_Y_RANGE_M), 0.0];
+        let objects = vec![ObjectPose { name: "cube".into(), pos: cube, quat: [1.0, 0.0, 0.0, 0.0] }];
+        // The original places the adverse object in the distractors' box.
+        layout_with_variant(
+            Task::CUBE_TRANSFER,
+            variant,
+            seed,
+            objects,
+            &[cube],
+            &DISTRACTOR_BOX,
+            &DISTRACTOR_BOX,
+        )
     }
+    /// The groups of a geom called `name` (a bit mask).
     fn geom_groups(&self, name: &str) -> u64 {
-        geom_groups(name)
-    }
-    fn sensor_pairs(&self) -> &'static [(&'static str, &'static str)] {
-        &[]
+        let group = match name {
+            "cube" => CUBE,
+            "table" => TABLE,
+            n if n.starts_with("right") => RIGHT_GRIPPER,
+            n if n.starts_with("left") => LEFT_GRIPPER,
+            _ => return 0,
+        };
+        1 << group
     }
     fn reward(&self, _layout: &Layout, contacts: &Contacts, latches: &mut u64) -> u8 {
         reward_from_contacts(contacts, GROUPS, latches)
     }
-    fn expert_plan(&self, env: &Env) -> Result<ExpertPlan, SimError> {
-        expert::plan::<expert::OneCube>(env)
+    fn expert_plan(&self, scene: &dyn SceneView) -> Result<ExpertPlan, SimError> {
+        expert::plan::<expert::OneCube>(scene)
     }
 }
 
@@ -105,23 +119,6 @@ pub fn reward_from_contacts(contacts: &Contacts, g: TransferGroups, latches: &mu
     r
 }
 
-/// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`.
-pub fn sample_layout(variant: TaskVariant, seed: u64) -> Layout {
-    let mut rng = rng_for(seed, STREAM_OBJECTS);
-    let cube = [uniform(&mut rng, CUBE_X_RANGE_M), uniform(&mut rng, CUBE_Y_RANGE_M), 0.0];
-    let objects = vec![ObjectPose { name: "cube".into(), pos: cube, quat: [1.0, 0.0, 0.0, 0.0] }];
-    // The original places the adverse object in the distractors' box.
-    layout_with_variant(
-        Task::CUBE_TRANSFER,
-        variant,
-        seed,
-        objects,
-        &[cube],
-        &DISTRACTOR_BOX,
-        &DISTRACTOR_BOX,
-    )
-}
-
 /// Geom groups of the reward (bits of [`geom_groups`]), by the original's name rules.
 const CUBE: u32 = 0;
 const TABLE: u32 = 1;
@@ -129,18 +126,6 @@ const RIGHT_GRIPPER: u32 = 2;
 const LEFT_GRIPPER: u32 = 3;
 const GROUPS: TransferGroups =
     TransferGroups { cube: CUBE, table: TABLE, right: RIGHT_GRIPPER, left: LEFT_GRIPPER };
-
-/// The groups of a geom called `name` (a bit mask).
-pub fn geom_groups(name: &str) -> u64 {
-    let group = match name {
-        "cube" => CUBE,
-        "table" => TABLE,
-        n if n.starts_with("right") => RIGHT_GRIPPER,
-        n if n.starts_with("left") => LEFT_GRIPPER,
-        _ => return 0,
-    };
-    1 << group
-}
 
 /// What the reward reads from one state of the scene.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -200,7 +185,7 @@ mod tests {
     fn layouts_respect_ranges_and_distances() {
         for seed in 0..300 {
             for variant in TaskVariant::ALL {
-                let l = sample_layout(variant, seed);
+                let l = CubeTransfer.sample_layout(variant, seed);
                 let cube = l.object("cube").unwrap().pos;
                 assert!((CUBE_X_RANGE_M.0..CUBE_X_RANGE_M.1).contains(&cube[0]));
                 assert!((CUBE_Y_RANGE_M.0..CUBE_Y_RANGE_M.1).contains(&cube[1]));
@@ -216,6 +201,9 @@ mod tests {
                 assert!(l.objects[1..].iter().all(|o| dist(o.pos, cube) > 0.08));
             }
         }
-        assert_eq!(sample_layout(TaskVariant::Distractors, 4), sample_layout(TaskVariant::Distractors, 4));
+        assert_eq!(
+            CubeTransfer.sample_layout(TaskVariant::Distractors, 4),
+            CubeTransfer.sample_layout(TaskVariant::Distractors, 4)
+        );
     }
 }

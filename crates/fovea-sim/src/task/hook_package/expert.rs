@@ -7,10 +7,11 @@
 //! Frames: world. The hook's axis leaves the wall toward −y, rising.
 
 use super::{HOOK_HALF_LENGTH_M, HOOK_TILT_RAD, LOOP_CENTRE_M, PACKAGE_BOX_Y_M, PACKAGE_HALF_WIDTH_M};
-use crate::expert::{level, ArmTarget, ExpertPlan, Stage, Targets};
 use crate::geometry::{self, Vec3};
 use crate::robot::Arm;
-use crate::{Env, SimError};
+use crate::task::plan::{level, ArmTarget, ExpertPlan, Stage, Targets};
+use crate::task::SceneView;
+use crate::SimError;
 
 /// The package.
 const PACKAGE: &str = "package";
@@ -38,13 +39,13 @@ const BEFORE_TIP_M: f64 = HOOK_HALF_LENGTH_M + 0.06;
 const ON_HOOK_M: f64 = 0.04;
 
 /// The loop's centre, world frame.
-fn loop_centre(env: &Env) -> Result<Vec3, SimError> {
+fn loop_centre(env: &dyn SceneView) -> Result<Vec3, SimError> {
     let (pos, quat) = env.body_pose(PACKAGE)?;
     Ok(geometry::add(pos, geometry::mat_mul_vec(&geometry::quat_to_mat(quat), LOOP_CENTRE_M)))
 }
 
 /// The point of the hook's axis `along_m` out from its centre, world frame.
-fn hook_axis(env: &Env, along_m: f64) -> Result<Vec3, SimError> {
+fn hook_axis(env: &dyn SceneView, along_m: f64) -> Result<Vec3, SimError> {
     let (pos, quat) = env.body_pose(HOOK)?;
     // The geoms' euler (HOOK_TILT_RAD, 0, 0) turns their z axis to (0, −sin, cos).
     let out = [0.0, -HOOK_TILT_RAD.sin(), HOOK_TILT_RAD.cos()];
@@ -73,7 +74,7 @@ const GRASP_CLOSED_STAGE: usize = 3;
 
 /// Where an arm's tool site grasps the package's side edge (level, from its side), `out_m`
 /// further out along x.
-fn grasp(env: &Env, arm: Arm, out_m: f64) -> Result<ArmTarget, SimError> {
+fn grasp(env: &dyn SceneView, arm: Arm, out_m: f64) -> Result<ArmTarget, SimError> {
     let side = if arm == Arm::Right { 1.0 } else { -1.0 };
     let (p, _) = env.body_pose(PACKAGE)?;
     let x = p[0] + side * (PACKAGE_HALF_WIDTH_M - GRASP_DEPTH_M + TCP_BACK_M + out_m);
@@ -82,7 +83,7 @@ fn grasp(env: &Env, arm: Arm, out_m: f64) -> Result<ArmTarget, SimError> {
 
 /// Both targets moved by what the loop still misses of the hook's axis point `along_m` out
 /// (the arms' sag is kept).
-fn onto_axis(env: &Env, t: &Targets, along_m: f64) -> Result<(ArmTarget, ArmTarget), SimError> {
+fn onto_axis(env: &dyn SceneView, t: &Targets, along_m: f64) -> Result<(ArmTarget, ArmTarget), SimError> {
     Ok(t.both_moved(geometry::sub(hook_axis(env, along_m)?, loop_centre(env)?)))
 }
 

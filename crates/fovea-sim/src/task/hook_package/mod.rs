@@ -9,9 +9,10 @@
 pub mod expert;
 
 use super::placement::{layout_with_variant, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
+use super::plan::ExpertPlan;
 use super::{Contacts, Layout, ObjectPose, Task, TaskDef, TaskVariant};
-use crate::expert::ExpertPlan;
-use crate::{Env, SimError};
+use super::{SceneView, TaskDescriptor};
+use crate::SimError;
 
 /// The prompt stored as each episode's task (G's PROMPTS).
 pub const PROMPT: &str = "hook package";
@@ -48,70 +49,67 @@ pub const OPTIONAL_OBJECTS: [&str; 4] = ["distractor1", "distractor2", "distract
 pub const DISTRACTOR_BOX: PlacementBox =
     PlacementBox { x_m: (-0.15, 0.15), y_m: (-0.05, 0.2), min_dist_m: 0.08 };
 
+/// The task's data.
+pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
+    name: "hook-package",
+    mjcf_file: "tasks/hook_package.xml",
+    prompts: &[PROMPT],
+    variants: &TaskVariant::ALL,
+    max_reward: MAX_REWARD,
+    // F's evaluation: 100 steps at 8.333 Hz.
+    episode_duration_s: 12.0,
+    state_bodies: &["package", "hook"],
+    optional_bodies: &OPTIONAL_OBJECTS,
+    sensor_pairs: &[("pin-package", "pin-hook")],
+};
+
 /// The task, as the registry holds it.
 pub struct HookPackage;
 
 impl TaskDef for HookPackage {
-    fn name(&self) -> &'static str {
-        "hook-package"
+    fn descriptor(&self) -> &'static TaskDescriptor {
+        &DESCRIPTOR
     }
-    fn mjcf_file(&self) -> &'static str {
-        "tasks/hook_package.xml"
-    }
-    fn prompts(&self) -> &'static [&'static str] {
-        &[PROMPT]
-    }
-    fn max_reward(&self) -> u8 {
-        MAX_REWARD
-    }
-    fn episode_duration_s(&self) -> f64 {
-        // F's evaluation: 100 steps at 8.333 Hz.
-        12.0
-    }
-    fn state_bodies(&self) -> &'static [&'static str] {
-        &["package", "hook"]
-    }
-    fn optional_bodies(&self) -> &'static [&'static str] {
-        &OPTIONAL_OBJECTS
-    }
+    /// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`. The hook is
+    /// drawn first, then the package; the distractors keep clear of the package only (the hook
+    /// is high on the wall), as the original's.
     fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout {
-        sample_layout(variant, seed)
+        let mut rng = rng_for(seed, STREAM_OBJECTS);
+        let hook = [uniform(&mut rng, HOOK_X_RANGE_M), HOOK_Y_M, uniform(&mut rng, HOOK_Z_RANGE_M)];
+        let package = [uniform(&mut rng, PACKAGE_X_RANGE_M), uniform(&mut rng, PACKAGE_Y_RANGE_M), 0.0];
+        let identity = [1.0, 0.0, 0.0, 0.0];
+        let objects = vec![
+            ObjectPose { name: "hook".into(), pos: hook, quat: identity },
+            ObjectPose { name: "package".into(), pos: package, quat: identity },
+        ];
+        layout_with_variant(
+            Task::HOOK_PACKAGE,
+            variant,
+            seed,
+            objects,
+            &[package],
+            &DISTRACTOR_BOX,
+            &DISTRACTOR_BOX,
+        )
     }
+    /// The groups of a geom called `name` (a bit mask).
     fn geom_groups(&self, name: &str) -> u64 {
-        geom_groups(name)
-    }
-    fn sensor_pairs(&self) -> &'static [(&'static str, &'static str)] {
-        &[("pin-package", "pin-hook")]
+        let group = match name {
+            "hook" => HOOK,
+            "table" => TABLE,
+            n if n.starts_with("package-") => PACKAGE,
+            n if n.starts_with("right") => RIGHT_GRIPPER,
+            n if n.starts_with("left") => LEFT_GRIPPER,
+            _ => return 0,
+        };
+        1 << group
     }
     fn reward(&self, _layout: &Layout, contacts: &Contacts, _latches: &mut u64) -> u8 {
         reward(&Touches::from_contacts(contacts))
     }
-    fn expert_plan(&self, _env: &Env) -> Result<ExpertPlan, SimError> {
+    fn expert_plan(&self, _scene: &dyn SceneView) -> Result<ExpertPlan, SimError> {
         Ok(expert::plan())
     }
-}
-
-/// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`. The hook is
-/// drawn first, then the package; the distractors keep clear of the package only (the hook
-/// is high on the wall), as the original's.
-pub fn sample_layout(variant: TaskVariant, seed: u64) -> Layout {
-    let mut rng = rng_for(seed, STREAM_OBJECTS);
-    let hook = [uniform(&mut rng, HOOK_X_RANGE_M), HOOK_Y_M, uniform(&mut rng, HOOK_Z_RANGE_M)];
-    let package = [uniform(&mut rng, PACKAGE_X_RANGE_M), uniform(&mut rng, PACKAGE_Y_RANGE_M), 0.0];
-    let identity = [1.0, 0.0, 0.0, 0.0];
-    let objects = vec![
-        ObjectPose { name: "hook".into(), pos: hook, quat: identity },
-        ObjectPose { name: "package".into(), pos: package, quat: identity },
-    ];
-    layout_with_variant(
-        Task::HOOK_PACKAGE,
-        variant,
-        seed,
-        objects,
-        &[package],
-        &DISTRACTOR_BOX,
-        &DISTRACTOR_BOX,
-    )
 }
 
 /// Geom groups of the reward (bits of [`geom_groups`]), by the original's name rules.
@@ -120,19 +118,6 @@ const HOOK: u32 = 1;
 const TABLE: u32 = 2;
 const RIGHT_GRIPPER: u32 = 3;
 const LEFT_GRIPPER: u32 = 4;
-
-/// The groups of a geom called `name` (a bit mask).
-pub fn geom_groups(name: &str) -> u64 {
-    let group = match name {
-        "hook" => HOOK,
-        "table" => TABLE,
-        n if n.starts_with("package-") => PACKAGE,
-        n if n.starts_with("right") => RIGHT_GRIPPER,
-        n if n.starts_with("left") => LEFT_GRIPPER,
-        _ => return 0,
-    };
-    1 << group
-}
 
 /// What the reward reads from one state of the scene.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -198,18 +183,18 @@ mod tests {
         assert_eq!(reward(&Touches { hook: true, table: true, left: true, right: true, ..none }), 1);
         assert_eq!(reward(&Touches { pins: true, table: true, ..none }), 4, "the pins alone decide");
         let mut c = Contacts::default();
-        c.add(geom_groups("package-4"), geom_groups("hook"));
-        c.add(geom_groups("right_left_finger"), geom_groups("package-1"));
+        c.add(HookPackage.geom_groups("package-4"), HookPackage.geom_groups("hook"));
+        c.add(HookPackage.geom_groups("right_left_finger"), HookPackage.geom_groups("package-1"));
         let t = Touches::from_contacts(&c);
         assert!(t.hook && t.right && !t.left && !t.pins, "{t:?}");
-        assert_eq!(geom_groups("wall"), 0, "the wall takes no part in the reward");
+        assert_eq!(HookPackage.geom_groups("wall"), 0, "the wall takes no part in the reward");
     }
 
     #[test]
     fn layouts_respect_ranges_and_distances() {
         for seed in 0..300 {
             for variant in TaskVariant::ALL {
-                let l = sample_layout(variant, seed);
+                let l = HookPackage.sample_layout(variant, seed);
                 let hook = l.object("hook").unwrap().pos;
                 let package = l.object("package").unwrap().pos;
                 assert!((-0.1..0.1).contains(&hook[0]) && hook[1] == 0.3 && (0.2..0.3).contains(&hook[2]));
@@ -220,6 +205,9 @@ mod tests {
                 }
             }
         }
-        assert_eq!(sample_layout(TaskVariant::Adverse, 5), sample_layout(TaskVariant::Adverse, 5));
+        assert_eq!(
+            HookPackage.sample_layout(TaskVariant::Adverse, 5),
+            HookPackage.sample_layout(TaskVariant::Adverse, 5)
+        );
     }
 }

@@ -10,10 +10,11 @@
 //! decides success happens.
 
 use super::{PEG_HALF_SIZE_M, PIN_HALF_LENGTH_M, SOCKET_HALF_LENGTH_M};
-use crate::expert::{top_down, ArmTarget, ExpertPlan, Stage};
 use crate::geometry::{self, Vec3};
 use crate::robot::Arm;
-use crate::{Env, SimError};
+use crate::task::plan::{top_down, ArmTarget, ExpertPlan, Stage};
+use crate::task::SceneView;
+use crate::SimError;
 
 /// The peg, where the right gripper takes it.
 const PEG: &str = "peg";
@@ -42,15 +43,15 @@ const PRE_INSERT_GAP_M: f64 = 0.02;
 const INSERT_DEPTH_M: f64 = SOCKET_HALF_LENGTH_M - PIN_HALF_LENGTH_M + 0.01;
 
 /// A body's origin (the peg's and the socket's are their centres), world frame.
-fn centre(env: &Env, body: &str) -> Result<Vec3, SimError> {
+fn centre(env: &dyn SceneView, body: &str) -> Result<Vec3, SimError> {
     Ok(env.body_pose(body)?.0)
 }
 
-fn peg(env: &Env) -> Result<Vec3, SimError> {
+fn peg(env: &dyn SceneView) -> Result<Vec3, SimError> {
     centre(env, "peg")
 }
 
-fn socket(env: &Env) -> Result<Vec3, SimError> {
+fn socket(env: &dyn SceneView) -> Result<Vec3, SimError> {
     centre(env, "hole")
 }
 
@@ -78,7 +79,7 @@ const GRASP_CLOSED_STAGE: usize = 4;
 const QUARTER: f64 = std::f64::consts::FRAC_PI_2;
 
 /// The world point an attention label of this plan refers to in the current scene.
-fn attention_point(env: &Env, attention: &str) -> Result<Vec3, SimError> {
+fn attention_point(env: &dyn SceneView, attention: &str) -> Result<Vec3, SimError> {
     let s = socket(env)?;
     Ok(match attention {
         SOCKET => s,
@@ -174,7 +175,7 @@ fn turned(t: ArmTarget, turn_rad: f64) -> ArmTarget {
 
 /// The right gripper's target that moves the peg's centre from where it is to its place
 /// `gap` short of the mouth of the socket where it is (negative: inside), keeping the grasp.
-fn lined_up(env: &Env, right_target: Vec3, gap_m: f64) -> Result<Vec3, SimError> {
+fn lined_up(env: &dyn SceneView, right_target: Vec3, gap_m: f64) -> Result<Vec3, SimError> {
     let want = peg_before_mouth(socket(env)?, gap_m);
     // The commanded target moves by what the peg still misses: the arm's sag is kept.
     Ok(geometry::add(right_target, geometry::sub(want, peg(env)?)))

@@ -9,9 +9,10 @@
 pub mod expert;
 
 use super::placement::{layout_with_variant, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
+use super::plan::ExpertPlan;
 use super::{Contacts, Layout, ObjectPose, Task, TaskDef, TaskVariant};
-use crate::expert::ExpertPlan;
-use crate::{Env, SimError};
+use super::{SceneView, TaskDescriptor};
+use crate::SimError;
 
 /// The prompt stored as each episode's task (G's PROMPTS).
 pub const PROMPT: &str = "insert peg into socket";
@@ -48,69 +49,66 @@ pub const OPTIONAL_OBJECTS: [&str; 4] = ["distractor1", "distractor2", "distract
 pub const DISTRACTOR_BOX: PlacementBox =
     PlacementBox { x_m: (-0.2, 0.2), y_m: (-0.1, 0.1), min_dist_m: 0.08 };
 
+/// The task's data.
+pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
+    name: "peg-insertion",
+    mjcf_file: "tasks/peg_insertion.xml",
+    prompts: &[PROMPT],
+    variants: &TaskVariant::ALL,
+    max_reward: MAX_REWARD,
+    // F's evaluation: 100 steps at 8.333 Hz.
+    episode_duration_s: 12.0,
+    state_bodies: &["peg", "hole"],
+    optional_bodies: &OPTIONAL_OBJECTS,
+    sensor_pairs: &[("peg", "pin")],
+};
+
 /// The task, as the registry holds it.
 pub struct PegInsertion;
 
 impl TaskDef for PegInsertion {
-    fn name(&self) -> &'static str {
-        "peg-insertion"
+    fn descriptor(&self) -> &'static TaskDescriptor {
+        &DESCRIPTOR
     }
-    fn mjcf_file(&self) -> &'static str {
-        "tasks/peg_insertion.xml"
-    }
-    fn prompts(&self) -> &'static [&'static str] {
-        &[PROMPT]
-    }
-    fn max_reward(&self) -> u8 {
-        MAX_REWARD
-    }
-    fn episode_duration_s(&self) -> f64 {
-        // F's evaluation: 100 steps at 8.333 Hz.
-        12.0
-    }
-    fn state_bodies(&self) -> &'static [&'static str] {
-        &["peg", "hole"]
-    }
-    fn optional_bodies(&self) -> &'static [&'static str] {
-        &OPTIONAL_OBJECTS
-    }
+    /// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`.
     fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout {
-        sample_layout(variant, seed)
+        let mut rng = rng_for(seed, STREAM_OBJECTS);
+        let peg = [uniform(&mut rng, PEG_X_RANGE_M), uniform(&mut rng, PEG_Y_RANGE_M), PEG_Z_M];
+        let socket = [uniform(&mut rng, SOCKET_X_RANGE_M), uniform(&mut rng, SOCKET_Y_RANGE_M), SOCKET_Z_M];
+        let identity = [1.0, 0.0, 0.0, 0.0];
+        let objects = vec![
+            ObjectPose { name: "peg".into(), pos: peg, quat: identity },
+            ObjectPose { name: "hole".into(), pos: socket, quat: identity },
+        ];
+        // Distances in 3-D, the placements' z included, as the original compares them.
+        layout_with_variant(
+            Task::PEG_INSERTION,
+            variant,
+            seed,
+            objects,
+            &[peg, socket],
+            &DISTRACTOR_BOX,
+            &DISTRACTOR_BOX,
+        )
     }
+    /// The groups of a geom called `name` (a bit mask).
     fn geom_groups(&self, name: &str) -> u64 {
-        geom_groups(name)
-    }
-    fn sensor_pairs(&self) -> &'static [(&'static str, &'static str)] {
-        &[("peg", "pin")]
+        let group = match name {
+            "peg" => PEG,
+            "table" => TABLE,
+            n if n.starts_with("hole-") => SOCKET,
+            n if n.starts_with("right") => RIGHT_GRIPPER,
+            n if n.starts_with("left") => LEFT_GRIPPER,
+            _ => return 0,
+        };
+        1 << group
     }
     fn reward(&self, _layout: &Layout, contacts: &Contacts, _latches: &mut u64) -> u8 {
         reward(&Touches::from_contacts(contacts))
     }
-    fn expert_plan(&self, _env: &Env) -> Result<ExpertPlan, SimError> {
+    fn expert_plan(&self, _scene: &dyn SceneView) -> Result<ExpertPlan, SimError> {
         Ok(expert::plan())
     }
-}
-
-/// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`.
-pub fn sample_layout(variant: TaskVariant, seed: u64) -> Layout {
-    let mut rng = rng_for(seed, STREAM_OBJECTS);
-    let peg = [uniform(&mut rng, PEG_X_RANGE_M), uniform(&mut rng, PEG_Y_RANGE_M), PEG_Z_M];
-    let socket = [uniform(&mut rng, SOCKET_X_RANGE_M), uniform(&mut rng, SOCKET_Y_RANGE_M), SOCKET_Z_M];
-    let identity = [1.0, 0.0, 0.0, 0.0];
-    let objects = vec![
-        ObjectPose { name: "peg".into(), pos: peg, quat: identity },
-        ObjectPose { name: "hole".into(), pos: socket, quat: identity },
-    ];
-    // Distances in 3-D, the placements' z included, as the original compares them.
-    layout_with_variant(
-        Task::PEG_INSERTION,
-        variant,
-        seed,
-        objects,
-        &[peg, socket],
-        &DISTRACTOR_BOX,
-        &DISTRACTOR_BOX,
-    )
 }
 
 /// Geom groups of the reward (bits of [`geom_groups`]), by the original's name rules.
@@ -119,19 +117,6 @@ const SOCKET: u32 = 1;
 const TABLE: u32 = 2;
 const RIGHT_GRIPPER: u32 = 3;
 const LEFT_GRIPPER: u32 = 4;
-
-/// The groups of a geom called `name` (a bit mask).
-pub fn geom_groups(name: &str) -> u64 {
-    let group = match name {
-        "peg" => PEG,
-        "table" => TABLE,
-        n if n.starts_with("hole-") => SOCKET,
-        n if n.starts_with("right") => RIGHT_GRIPPER,
-        n if n.starts_with("left") => LEFT_GRIPPER,
-        _ => return 0,
-    };
-    1 << group
-}
 
 /// What the reward reads from one state of the scene.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -205,7 +190,7 @@ mod tests {
         assert_eq!(reward(&Touches { peg_socket: true, socket_table: true, ..none }), 0);
         assert_eq!(reward(&Touches { peg_pin: true, peg_table: true, ..none }), 4, "the pin alone decides");
         let mut c = Contacts::default();
-        c.add(geom_groups("peg"), geom_groups("hole-3"));
+        c.add(PegInsertion.geom_groups("peg"), PegInsertion.geom_groups("hole-3"));
         c.set_overlap(0, true);
         let t = Touches::from_contacts(&c);
         assert!(t.peg_socket && t.peg_pin && !t.right_peg, "{t:?}");
@@ -215,7 +200,7 @@ mod tests {
     fn layouts_respect_ranges_and_distances() {
         for seed in 0..300 {
             for variant in TaskVariant::ALL {
-                let l = sample_layout(variant, seed);
+                let l = PegInsertion.sample_layout(variant, seed);
                 let peg = l.object("peg").unwrap().pos;
                 let socket = l.object("hole").unwrap().pos;
                 assert!((0.10..0.20).contains(&peg[0]) && (-0.10..0.10).contains(&peg[1]) && peg[2] == 0.01);
@@ -226,6 +211,9 @@ mod tests {
                 }
             }
         }
-        assert_eq!(sample_layout(TaskVariant::Adverse, 5), sample_layout(TaskVariant::Adverse, 5));
+        assert_eq!(
+            PegInsertion.sample_layout(TaskVariant::Adverse, 5),
+            PegInsertion.sample_layout(TaskVariant::Adverse, 5)
+        );
     }
 }

@@ -7,10 +7,11 @@
 //! Frames: world. A tube's tilt turns its axis from +z toward +y.
 
 use super::{TUBE_MOUTH_Z_M, TUBE_OUTER_HALF_WIDTH_M};
-use crate::expert::{level, ArmTarget, ExpertPlan, Stage, Targets};
 use crate::geometry::{self, Quat, Vec3};
 use crate::robot::Arm;
-use crate::{Env, SimError};
+use crate::task::plan::{level, ArmTarget, ExpertPlan, Stage, Targets};
+use crate::task::SceneView;
+use crate::SimError;
 
 /// The source tube, with the ball.
 const TUBE1: &str = "tube1";
@@ -33,13 +34,13 @@ const POUR_FROM_TARGET_M: Vec3 = [0.0, -0.015, 0.03];
 const POUR_TILT_DEG: f64 = 105.0;
 
 /// A point of a tube: `local` in its body frame, world frame.
-fn tube_point(env: &Env, tube: &str, local: Vec3) -> Result<Vec3, SimError> {
+fn tube_point(env: &dyn SceneView, tube: &str, local: Vec3) -> Result<Vec3, SimError> {
     let (pos, quat) = env.body_pose(tube)?;
     Ok(geometry::add(pos, geometry::mat_mul_vec(&geometry::quat_to_mat(quat), local)))
 }
 
 /// The centre of a tube's mouth, world frame.
-fn mouth(env: &Env, tube: &str) -> Result<Vec3, SimError> {
+fn mouth(env: &dyn SceneView, tube: &str) -> Result<Vec3, SimError> {
     tube_point(env, tube, [0.0, 0.0, TUBE_MOUTH_Z_M])
 }
 
@@ -64,7 +65,7 @@ pub fn plan() -> ExpertPlan {
 const GRASP_CLOSED_STAGE: usize = 2;
 
 /// Where an arm's tool site grasps `tube` (level, from its side), `out_m` further out along x.
-fn grasp(env: &Env, arm: Arm, tube: &str, out_m: f64) -> Result<ArmTarget, SimError> {
+fn grasp(env: &dyn SceneView, arm: Arm, tube: &str, out_m: f64) -> Result<ArmTarget, SimError> {
     let side = if arm == Arm::Right { 1.0 } else { -1.0 };
     let p = tube_point(env, tube, [0.0, 0.0, GRASP_Z_M])?;
     Ok(ArmTarget { pos: [p[0] + side * (TCP_BACK_M + out_m), p[1], p[2]], quat: level(arm), gripper: 1.0 })

@@ -10,9 +10,10 @@
 pub mod expert;
 
 use super::placement::{layout_with_variant, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
+use super::plan::ExpertPlan;
 use super::{Contacts, Layout, ObjectPose, Task, TaskDef, TaskVariant};
-use crate::expert::ExpertPlan;
-use crate::{Env, SimError};
+use super::{SceneView, TaskDescriptor};
+use crate::SimError;
 
 /// The prompt stored as each episode's task (G's PROMPTS).
 pub const PROMPT: &str = "pour ball into test tube";
@@ -41,71 +42,68 @@ pub const OPTIONAL_OBJECTS: [&str; 4] = ["distractor1", "distractor2", "distract
 pub const DISTRACTOR_BOX: PlacementBox =
     PlacementBox { x_m: (-0.15, 0.15), y_m: (-0.1, 0.1), min_dist_m: 0.08 };
 
+/// The task's data.
+pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
+    name: "pour-test-tube",
+    mjcf_file: "tasks/pour_test_tube.xml",
+    prompts: &[PROMPT],
+    variants: &TaskVariant::ALL,
+    max_reward: MAX_REWARD,
+    // F's evaluation: 125 steps at 8.333 Hz.
+    episode_duration_s: 15.0,
+    state_bodies: &["ball", "tube1", "tube2"],
+    optional_bodies: &OPTIONAL_OBJECTS,
+    sensor_pairs: &[("ball", "pin")],
+};
+
 /// The task, as the registry holds it.
 pub struct PourTestTube;
 
 impl TaskDef for PourTestTube {
-    fn name(&self) -> &'static str {
-        "pour-test-tube"
+    fn descriptor(&self) -> &'static TaskDescriptor {
+        &DESCRIPTOR
     }
-    fn mjcf_file(&self) -> &'static str {
-        "tasks/pour_test_tube.xml"
-    }
-    fn prompts(&self) -> &'static [&'static str] {
-        &[PROMPT]
-    }
-    fn max_reward(&self) -> u8 {
-        MAX_REWARD
-    }
-    fn episode_duration_s(&self) -> f64 {
-        // F's evaluation: 125 steps at 8.333 Hz.
-        15.0
-    }
-    fn state_bodies(&self) -> &'static [&'static str] {
-        &["ball", "tube1", "tube2"]
-    }
-    fn optional_bodies(&self) -> &'static [&'static str] {
-        &OPTIONAL_OBJECTS
-    }
+    /// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`. The ball starts
+    /// in the source tube: its body gets the tube's place (its geom sits 4 cm up, and it drops to
+    /// the tube's floor as the episode starts).
     fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout {
-        sample_layout(variant, seed)
+        let mut rng = rng_for(seed, STREAM_OBJECTS);
+        let tube1 = [uniform(&mut rng, TUBE1_X_RANGE_M), uniform(&mut rng, TUBE1_Y_RANGE_M), 0.0];
+        let tube2 = [uniform(&mut rng, TUBE2_X_RANGE_M), uniform(&mut rng, TUBE2_Y_RANGE_M), 0.0];
+        let identity = [1.0, 0.0, 0.0, 0.0];
+        let objects = vec![
+            ObjectPose { name: "ball".into(), pos: tube1, quat: identity },
+            ObjectPose { name: "tube1".into(), pos: tube1, quat: identity },
+            ObjectPose { name: "tube2".into(), pos: tube2, quat: identity },
+        ];
+        layout_with_variant(
+            Task::POUR_TEST_TUBE,
+            variant,
+            seed,
+            objects,
+            &[tube1, tube2],
+            &DISTRACTOR_BOX,
+            &DISTRACTOR_BOX,
+        )
     }
+    /// The groups of a geom called `name` (a bit mask).
     fn geom_groups(&self, name: &str) -> u64 {
-        geom_groups(name)
-    }
-    fn sensor_pairs(&self) -> &'static [(&'static str, &'static str)] {
-        &[("ball", "pin")]
+        let group = match name {
+            "table" => TABLE,
+            n if n.starts_with("tube1-") => TUBE1,
+            n if n.starts_with("tube2-") => TUBE2,
+            n if n.starts_with("right") => RIGHT_GRIPPER,
+            n if n.starts_with("left") => LEFT_GRIPPER,
+            _ => return 0,
+        };
+        1 << group
     }
     fn reward(&self, _layout: &Layout, contacts: &Contacts, _latches: &mut u64) -> u8 {
         reward(&Touches::from_contacts(contacts))
     }
-    fn expert_plan(&self, _env: &Env) -> Result<ExpertPlan, SimError> {
+    fn expert_plan(&self, _scene: &dyn SceneView) -> Result<ExpertPlan, SimError> {
         Ok(expert::plan())
     }
-}
-
-/// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`. The ball starts
-/// in the source tube: its body gets the tube's place (its geom sits 4 cm up, and it drops to
-/// the tube's floor as the episode starts).
-pub fn sample_layout(variant: TaskVariant, seed: u64) -> Layout {
-    let mut rng = rng_for(seed, STREAM_OBJECTS);
-    let tube1 = [uniform(&mut rng, TUBE1_X_RANGE_M), uniform(&mut rng, TUBE1_Y_RANGE_M), 0.0];
-    let tube2 = [uniform(&mut rng, TUBE2_X_RANGE_M), uniform(&mut rng, TUBE2_Y_RANGE_M), 0.0];
-    let identity = [1.0, 0.0, 0.0, 0.0];
-    let objects = vec![
-        ObjectPose { name: "ball".into(), pos: tube1, quat: identity },
-        ObjectPose { name: "tube1".into(), pos: tube1, quat: identity },
-        ObjectPose { name: "tube2".into(), pos: tube2, quat: identity },
-    ];
-    layout_with_variant(
-        Task::POUR_TEST_TUBE,
-        variant,
-        seed,
-        objects,
-        &[tube1, tube2],
-        &DISTRACTOR_BOX,
-        &DISTRACTOR_BOX,
-    )
 }
 
 /// Geom groups of the reward (bits of [`geom_groups`]), by the original's name rules.
@@ -114,19 +112,6 @@ const TUBE2: u32 = 1;
 const TABLE: u32 = 2;
 const RIGHT_GRIPPER: u32 = 3;
 const LEFT_GRIPPER: u32 = 4;
-
-/// The groups of a geom called `name` (a bit mask).
-pub fn geom_groups(name: &str) -> u64 {
-    let group = match name {
-        "table" => TABLE,
-        n if n.starts_with("tube1-") => TUBE1,
-        n if n.starts_with("tube2-") => TUBE2,
-        n if n.starts_with("right") => RIGHT_GRIPPER,
-        n if n.starts_with("left") => LEFT_GRIPPER,
-        _ => return 0,
-    };
-    1 << group
-}
 
 /// What the reward reads from one state of the scene.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -193,19 +178,19 @@ mod tests {
             "the pin alone decides"
         );
         let mut c = Contacts::default();
-        c.add(geom_groups("right_left_finger"), geom_groups("tube1-3"));
-        c.add(geom_groups("tube2-5"), geom_groups("table"));
-        c.add(geom_groups("left_right_finger"), geom_groups("tube1-2"));
+        c.add(PourTestTube.geom_groups("right_left_finger"), PourTestTube.geom_groups("tube1-3"));
+        c.add(PourTestTube.geom_groups("tube2-5"), PourTestTube.geom_groups("table"));
+        c.add(PourTestTube.geom_groups("left_right_finger"), PourTestTube.geom_groups("tube1-2"));
         let t = Touches::from_contacts(&c);
         assert!(t.right_tube1 && t.tube2_table && !t.left_tube2 && !t.tube1_table, "{t:?}");
-        assert_eq!(geom_groups("ball"), 0, "the ball counts only through the pin");
+        assert_eq!(PourTestTube.geom_groups("ball"), 0, "the ball counts only through the pin");
     }
 
     #[test]
     fn layouts_respect_ranges_and_distances() {
         for seed in 0..300 {
             for variant in TaskVariant::ALL {
-                let l = sample_layout(variant, seed);
+                let l = PourTestTube.sample_layout(variant, seed);
                 let ball = l.object("ball").unwrap().pos;
                 let tube1 = l.object("tube1").unwrap().pos;
                 let tube2 = l.object("tube2").unwrap().pos;
@@ -218,6 +203,9 @@ mod tests {
                 }
             }
         }
-        assert_eq!(sample_layout(TaskVariant::Adverse, 5), sample_layout(TaskVariant::Adverse, 5));
+        assert_eq!(
+            PourTestTube.sample_layout(TaskVariant::Adverse, 5),
+            PourTestTube.sample_layout(TaskVariant::Adverse, 5)
+        );
     }
 }

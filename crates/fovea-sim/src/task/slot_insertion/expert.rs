@@ -5,10 +5,11 @@
 //! (reward 4). The eyes go to the stick until it is held, then to the slot.
 
 use super::{SLOT_HEIGHT_M, STICK_CENTRE_Z_M, STICK_HALF_SIZE_M};
-use crate::expert::{top_down, ArmTarget, ExpertPlan, Stage};
 use crate::geometry::{self, Vec3};
 use crate::robot::Arm;
-use crate::{Env, SimError};
+use crate::task::plan::{top_down, ArmTarget, ExpertPlan, Stage};
+use crate::task::SceneView;
+use crate::SimError;
 
 /// The stick.
 const STICK: &str = "stick";
@@ -37,14 +38,14 @@ const IN_SLOT_CENTRE_Z_M: f64 = STICK_CENTRE_Z_M + 0.003;
 const QUARTER: f64 = std::f64::consts::FRAC_PI_2;
 
 /// The stick's centre (its body origin is on the table), world frame.
-fn stick(env: &Env) -> Result<Vec3, SimError> {
+fn stick(env: &dyn SceneView) -> Result<Vec3, SimError> {
     let (pos, quat) = env.body_pose("stick")?;
     let up = geometry::mat_mul_vec(&geometry::quat_to_mat(quat), [0.0, 0.0, STICK_CENTRE_Z_M]);
     Ok(geometry::add(pos, up))
 }
 
 /// The slot's origin: on the table at the channel's centre.
-fn slot(env: &Env) -> Result<Vec3, SimError> {
+fn slot(env: &dyn SceneView) -> Result<Vec3, SimError> {
     Ok(env.body_pose("slot")?.0)
 }
 
@@ -70,7 +71,11 @@ const GRASP_CLOSED_STAGE: usize = 4;
 /// Where the stick's centre must go so that it sits at height `z` over the channel, from
 /// where it is: the commanded targets move by what the stick still misses (the arms' sag is
 /// kept).
-fn over_slot(env: &Env, t: &crate::expert::Targets, z: f64) -> Result<(ArmTarget, ArmTarget), SimError> {
+fn over_slot(
+    env: &dyn SceneView,
+    t: &crate::task::plan::Targets,
+    z: f64,
+) -> Result<(ArmTarget, ArmTarget), SimError> {
     let (s, c) = (slot(env)?, stick(env)?);
     Ok(t.both_moved(geometry::sub([s[0], s[1], z], c)))
 }

@@ -9,9 +9,10 @@
 pub mod expert;
 
 use super::placement::{layout_with_variant_where, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
+use super::plan::ExpertPlan;
 use super::{Contacts, Layout, ObjectPose, Task, TaskDef, TaskVariant};
-use crate::expert::ExpertPlan;
-use crate::{Env, SimError};
+use super::{SceneView, TaskDescriptor};
+use crate::SimError;
 
 /// The prompt stored as each episode's task (G's PROMPTS).
 pub const PROMPT: &str = "insert stick into slot";
@@ -45,71 +46,68 @@ pub const DISTRACTOR_BOX: PlacementBox =
 /// See [`DISTRACTOR_BOX`]: clear of the 34 cm stick's length.
 pub const DISTRACTOR_MIN_DY_M: f64 = 0.05;
 
+/// The task's data.
+pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
+    name: "slot-insertion",
+    mjcf_file: "tasks/slot_insertion.xml",
+    prompts: &[PROMPT],
+    variants: &TaskVariant::ALL,
+    max_reward: MAX_REWARD,
+    // F's evaluation: 100 steps at 8.333 Hz (75 in its multi-task configuration).
+    episode_duration_s: 12.0,
+    state_bodies: &["stick", "slot"],
+    optional_bodies: &OPTIONAL_OBJECTS,
+    sensor_pairs: &[("pin-stick", "pin-slot")],
+};
+
 /// The task, as the registry holds it.
 pub struct SlotInsertion;
 
 impl TaskDef for SlotInsertion {
-    fn name(&self) -> &'static str {
-        "slot-insertion"
+    fn descriptor(&self) -> &'static TaskDescriptor {
+        &DESCRIPTOR
     }
-    fn mjcf_file(&self) -> &'static str {
-        "tasks/slot_insertion.xml"
-    }
-    fn prompts(&self) -> &'static [&'static str] {
-        &[PROMPT]
-    }
-    fn max_reward(&self) -> u8 {
-        MAX_REWARD
-    }
-    fn episode_duration_s(&self) -> f64 {
-        // F's evaluation: 100 steps at 8.333 Hz (75 in its multi-task configuration).
-        12.0
-    }
-    fn state_bodies(&self) -> &'static [&'static str] {
-        &["stick", "slot"]
-    }
-    fn optional_bodies(&self) -> &'static [&'static str] {
-        &OPTIONAL_OBJECTS
-    }
+    /// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`. (H draws one
+    /// unused sample between the slot and the stick; G, followed here, does not.)
     fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout {
-        sample_layout(variant, seed)
+        let mut rng = rng_for(seed, STREAM_OBJECTS);
+        let slot = [uniform(&mut rng, SLOT_X_RANGE_M), uniform(&mut rng, SLOT_Y_RANGE_M), 0.0];
+        let stick = [uniform(&mut rng, STICK_X_RANGE_M), uniform(&mut rng, STICK_Y_RANGE_M), 0.0];
+        let identity = [1.0, 0.0, 0.0, 0.0];
+        let objects = vec![
+            ObjectPose { name: "slot".into(), pos: slot, quat: identity },
+            ObjectPose { name: "stick".into(), pos: stick, quat: identity },
+        ];
+        let clear_of_stick = move |p: [f64; 3]| (p[1] - stick[1]).abs() > DISTRACTOR_MIN_DY_M;
+        layout_with_variant_where(
+            Task::SLOT_INSERTION,
+            variant,
+            seed,
+            objects,
+            &[stick, slot],
+            &DISTRACTOR_BOX,
+            &DISTRACTOR_BOX,
+            &clear_of_stick,
+        )
     }
+    /// The groups of a geom called `name` (a bit mask).
     fn geom_groups(&self, name: &str) -> u64 {
-        geom_groups(name)
-    }
-    fn sensor_pairs(&self) -> &'static [(&'static str, &'static str)] {
-        &[("pin-stick", "pin-slot")]
+        let group = match name {
+            "stick" => STICK,
+            "table" => TABLE,
+            "slot-1" | "slot-2" => SLOT,
+            n if n.starts_with("right") => RIGHT_GRIPPER,
+            n if n.starts_with("left") => LEFT_GRIPPER,
+            _ => return 0,
+        };
+        1 << group
     }
     fn reward(&self, _layout: &Layout, contacts: &Contacts, _latches: &mut u64) -> u8 {
         reward(&Touches::from_contacts(contacts))
     }
-    fn expert_plan(&self, _env: &Env) -> Result<ExpertPlan, SimError> {
+    fn expert_plan(&self, _scene: &dyn SceneView) -> Result<ExpertPlan, SimError> {
         Ok(expert::plan())
     }
-}
-
-/// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`. (H draws one
-/// unused sample between the slot and the stick; G, followed here, does not.)
-pub fn sample_layout(variant: TaskVariant, seed: u64) -> Layout {
-    let mut rng = rng_for(seed, STREAM_OBJECTS);
-    let slot = [uniform(&mut rng, SLOT_X_RANGE_M), uniform(&mut rng, SLOT_Y_RANGE_M), 0.0];
-    let stick = [uniform(&mut rng, STICK_X_RANGE_M), uniform(&mut rng, STICK_Y_RANGE_M), 0.0];
-    let identity = [1.0, 0.0, 0.0, 0.0];
-    let objects = vec![
-        ObjectPose { name: "slot".into(), pos: slot, quat: identity },
-        ObjectPose { name: "stick".into(), pos: stick, quat: identity },
-    ];
-    let clear_of_stick = move |p: [f64; 3]| (p[1] - stick[1]).abs() > DISTRACTOR_MIN_DY_M;
-    layout_with_variant_where(
-        Task::SLOT_INSERTION,
-        variant,
-        seed,
-        objects,
-        &[stick, slot],
-        &DISTRACTOR_BOX,
-        &DISTRACTOR_BOX,
-        &clear_of_stick,
-    )
 }
 
 /// Geom groups of the reward (bits of [`geom_groups`]), by the original's name rules.
@@ -118,19 +116,6 @@ const SLOT: u32 = 1;
 const TABLE: u32 = 2;
 const RIGHT_GRIPPER: u32 = 3;
 const LEFT_GRIPPER: u32 = 4;
-
-/// The groups of a geom called `name` (a bit mask).
-pub fn geom_groups(name: &str) -> u64 {
-    let group = match name {
-        "stick" => STICK,
-        "table" => TABLE,
-        "slot-1" | "slot-2" => SLOT,
-        n if n.starts_with("right") => RIGHT_GRIPPER,
-        n if n.starts_with("left") => LEFT_GRIPPER,
-        _ => return 0,
-    };
-    1 << group
-}
 
 /// What the reward reads from one state of the scene.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -196,8 +181,8 @@ mod tests {
         assert_eq!(reward(&Touches { slot: true, table: true, left: true, right: true, ..none }), 1);
         assert_eq!(reward(&Touches { pins: true, table: true, ..none }), 4, "in the slot, on the table");
         let mut c = Contacts::default();
-        c.add(geom_groups("stick"), geom_groups("slot-2"));
-        c.add(geom_groups("left_right_finger"), geom_groups("stick"));
+        c.add(SlotInsertion.geom_groups("stick"), SlotInsertion.geom_groups("slot-2"));
+        c.add(SlotInsertion.geom_groups("left_right_finger"), SlotInsertion.geom_groups("stick"));
         let t = Touches::from_contacts(&c);
         assert!(t.slot && t.left && !t.right && !t.pins, "{t:?}");
     }
@@ -206,7 +191,7 @@ mod tests {
     fn layouts_respect_ranges_and_distances() {
         for seed in 0..300 {
             for variant in TaskVariant::ALL {
-                let l = sample_layout(variant, seed);
+                let l = SlotInsertion.sample_layout(variant, seed);
                 let slot = l.object("slot").unwrap().pos;
                 let stick = l.object("stick").unwrap().pos;
                 assert!((-0.05..0.05).contains(&slot[0]) && (0.10..0.15).contains(&slot[1]));

@@ -9,10 +9,11 @@
 //! Each stage names what the operator would look at; [`attention_point`] says where that is.
 
 use super::{HOLE, NEEDLE_CENTRE_Z_M, NEEDLE_HALF_SIZE_M};
-use crate::expert::{level, top_down, ArmTarget, ExpertPlan, Stage};
 use crate::geometry::{self, Vec3};
 use crate::robot::Arm;
-use crate::{Env, SimError};
+use crate::task::plan::{level, top_down, ArmTarget, ExpertPlan, Stage};
+use crate::task::SceneView;
+use crate::SimError;
 
 /// Where the right gripper will grasp the needle.
 const NEEDLE_GRASP: &str = "needle-grasp";
@@ -48,14 +49,14 @@ const LIFT_Z_M: f64 = 0.10;
 const LEFT_WAIT_X_M: f64 = -0.16;
 
 /// The needle's centre (its body origin is its bottom centre), world frame.
-fn needle(env: &Env) -> Result<Vec3, SimError> {
+fn needle(env: &dyn SceneView) -> Result<Vec3, SimError> {
     let (pos, quat) = env.body_pose("needle")?;
     let up = geometry::mat_mul_vec(&geometry::quat_to_mat(quat), [0.0, 0.0, NEEDLE_CENTRE_Z_M]);
     Ok(geometry::add(pos, up))
 }
 
 /// The wall's origin: on the table at its centre.
-fn wall(env: &Env) -> Result<Vec3, SimError> {
+fn wall(env: &dyn SceneView) -> Result<Vec3, SimError> {
     Ok(env.body_pose("wall")?.0)
 }
 
@@ -76,7 +77,7 @@ pub fn plan() -> ExpertPlan {
 const GRASP_CLOSED_STAGE: usize = 2;
 
 /// The world point an attention label of this plan refers to in the current scene.
-fn attention_point(env: &Env, attention: &str) -> Result<Vec3, SimError> {
+fn attention_point(env: &dyn SceneView, attention: &str) -> Result<Vec3, SimError> {
     let n = needle(env)?;
     let b = wall(env)?;
     Ok(match attention {

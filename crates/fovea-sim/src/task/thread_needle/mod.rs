@@ -8,9 +8,10 @@
 pub mod expert;
 
 use super::placement::{layout_with_variant, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
+use super::plan::ExpertPlan;
 use super::{Contacts, Layout, ObjectPose, Task, TaskDef, TaskVariant};
-use crate::expert::ExpertPlan;
-use crate::{Env, SimError};
+use super::{SceneView, TaskDescriptor};
+use crate::SimError;
 
 /// The prompt stored as each episode's task (G's PROMPTS).
 pub const PROMPT: &str = "thread needle through wall";
@@ -55,40 +56,58 @@ pub const DISTRACTOR_BOX: PlacementBox =
 pub const ADVERSE_BOX: PlacementBox =
     PlacementBox { x_m: (0.15, 0.25), y_m: (-0.075, 0.15), min_dist_m: 0.08 };
 
+/// The task's data.
+pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
+    name: "thread-needle",
+    mjcf_file: "tasks/thread_needle.xml",
+    prompts: &[PROMPT],
+    variants: &TaskVariant::ALL,
+    max_reward: MAX_REWARD,
+    // The paper's evaluation: 11 s, 91 policy steps at 8.333 Hz.
+    episode_duration_s: 11.0,
+    state_bodies: &["needle", "wall"],
+    optional_bodies: &OPTIONAL_OBJECTS,
+    sensor_pairs: &SENSOR_PAIRS,
+};
+
 /// The task, as the registry holds it.
 pub struct ThreadNeedle;
 
 impl TaskDef for ThreadNeedle {
-    fn name(&self) -> &'static str {
-        "thread-needle"
+    fn descriptor(&self) -> &'static TaskDescriptor {
+        &DESCRIPTOR
     }
-    fn mjcf_file(&self) -> &'static str {
-        "tasks/thread_needle.xml"
-    }
-    fn prompts(&self) -> &'static [&'static str] {
-        &[PROMPT]
-    }
-    fn max_reward(&self) -> u8 {
-        MAX_REWARD
-    }
-    fn episode_duration_s(&self) -> f64 {
-        // The paper's evaluation: 11 s, 91 policy steps at 8.333 Hz.
-        11.0
-    }
-    fn state_bodies(&self) -> &'static [&'static str] {
-        &["needle", "wall"]
-    }
-    fn optional_bodies(&self) -> &'static [&'static str] {
-        &OPTIONAL_OBJECTS
-    }
+    /// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`.
     fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout {
-        sample_layout(variant, seed)
+        let mut rng = rng_for(seed, STREAM_OBJECTS);
+        let needle = [uniform(&mut rng, NEEDLE_X_RANGE_M), uniform(&mut rng, NEEDLE_Y_RANGE_M), 0.0];
+        let wall = [uniform(&mut rng, WALL_X_RANGE_M), uniform(&mut rng, WALL_Y_RANGE_M), 0.0];
+        let identity = [1.0, 0.0, 0.0, 0.0];
+        let objects = vec![
+            ObjectPose { name: "wall".into(), pos: wall, quat: identity },
+            ObjectPose { name: "needle".into(), pos: needle, quat: identity },
+        ];
+        layout_with_variant(
+            Task::THREAD_NEEDLE,
+            variant,
+            seed,
+            objects,
+            &[needle],
+            &DISTRACTOR_BOX,
+            &ADVERSE_BOX,
+        )
     }
+    /// The groups of a geom called `name` (a bit mask).
     fn geom_groups(&self, name: &str) -> u64 {
-        geom_groups(name)
-    }
-    fn sensor_pairs(&self) -> &'static [(&'static str, &'static str)] {
-        &SENSOR_PAIRS
+        let group = match name {
+            "needle" => NEEDLE,
+            "table" => TABLE,
+            n if n.starts_with("wall-") => WALL,
+            n if n.starts_with("right") => RIGHT_GRIPPER,
+            n if n.starts_with("left") => LEFT_GRIPPER,
+            _ => return 0,
+        };
+        1 << group
     }
     fn reward(&self, _layout: &Layout, contacts: &Contacts, latches: &mut u64) -> u8 {
         let t = Touches::from_contacts(contacts);
@@ -97,26 +116,13 @@ impl TaskDef for ThreadNeedle {
         }
         reward(&t, *latches & THREADED != 0)
     }
-    fn expert_plan(&self, _env: &Env) -> Result<ExpertPlan, SimError> {
+    fn expert_plan(&self, _scene: &dyn SceneView) -> Result<ExpertPlan, SimError> {
         Ok(expert::plan())
     }
 }
 
 /// Latch bit: the needle has been threaded (stage 4, until reset).
 const THREADED: u64 = 1;
-
-/// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`.
-pub fn sample_layout(variant: TaskVariant, seed: u64) -> Layout {
-    let mut rng = rng_for(seed, STREAM_OBJECTS);
-    let needle = [uniform(&mut rng, NEEDLE_X_RANGE_M), uniform(&mut rng, NEEDLE_Y_RANGE_M), 0.0];
-    let wall = [uniform(&mut rng, WALL_X_RANGE_M), uniform(&mut rng, WALL_Y_RANGE_M), 0.0];
-    let identity = [1.0, 0.0, 0.0, 0.0];
-    let objects = vec![
-        ObjectPose { name: "wall".into(), pos: wall, quat: identity },
-        ObjectPose { name: "needle".into(), pos: needle, quat: identity },
-    ];
-    layout_with_variant(Task::THREAD_NEEDLE, variant, seed, objects, &[needle], &DISTRACTOR_BOX, &ADVERSE_BOX)
-}
 
 /// Geom groups of the reward (bits of [`geom_groups`]), decided once per compiled scene from
 /// the geom names by the original's rules: any geom whose name starts with "right"/"left" is
@@ -126,19 +132,6 @@ const TABLE: u32 = 1;
 const WALL: u32 = 2;
 const RIGHT_GRIPPER: u32 = 3;
 const LEFT_GRIPPER: u32 = 4;
-
-/// The groups of a geom called `name` (a bit mask).
-pub fn geom_groups(name: &str) -> u64 {
-    let group = match name {
-        "needle" => NEEDLE,
-        "table" => TABLE,
-        n if n.starts_with("wall-") => WALL,
-        n if n.starts_with("right") => RIGHT_GRIPPER,
-        n if n.starts_with("left") => LEFT_GRIPPER,
-        _ => return 0,
-    };
-    1 << group
-}
 
 /// The sensor geoms: the needle's centre slice and the cube in the wall's hole.
 pub const PIN_NEEDLE: &str = "pin-needle";
@@ -239,21 +232,21 @@ mod tests {
 
     #[test]
     fn groups_follow_the_name_rules() {
-        assert_eq!(geom_groups("needle"), 1 << NEEDLE);
-        assert_eq!(geom_groups("right_left_g0"), 1 << RIGHT_GRIPPER);
-        assert_eq!(geom_groups("left_right_finger"), 1 << LEFT_GRIPPER);
-        assert_eq!(geom_groups("wall-4"), 1 << WALL);
-        assert_eq!(geom_groups("pin-wall"), 0);
-        assert_eq!(geom_groups(""), 0);
+        assert_eq!(ThreadNeedle.geom_groups("needle"), 1 << NEEDLE);
+        assert_eq!(ThreadNeedle.geom_groups("right_left_g0"), 1 << RIGHT_GRIPPER);
+        assert_eq!(ThreadNeedle.geom_groups("left_right_finger"), 1 << LEFT_GRIPPER);
+        assert_eq!(ThreadNeedle.geom_groups("wall-4"), 1 << WALL);
+        assert_eq!(ThreadNeedle.geom_groups("pin-wall"), 0);
+        assert_eq!(ThreadNeedle.geom_groups(""), 0);
         let mut c = Contacts::default();
-        c.add(geom_groups("wall-2"), geom_groups("right_right_finger"));
+        c.add(ThreadNeedle.geom_groups("wall-2"), ThreadNeedle.geom_groups("right_right_finger"));
         assert_eq!(
             Touches::from_contacts(&c),
             Touches::default(),
             "contacts without the needle do not count"
         );
-        c.add(geom_groups("right_left_g1"), geom_groups("needle"));
-        c.add(geom_groups("needle"), geom_groups("table"));
+        c.add(ThreadNeedle.geom_groups("right_left_g1"), ThreadNeedle.geom_groups("needle"));
+        c.add(ThreadNeedle.geom_groups("needle"), ThreadNeedle.geom_groups("table"));
         c.set_overlap(1, true);
         let t = Touches::from_contacts(&c);
         assert!(t.right && t.table && !t.left && !t.wall && t.needle_in_pin && !t.pins, "{t:?}");
@@ -261,14 +254,14 @@ mod tests {
 
     #[test]
     fn the_latch_is_set_by_the_pins_and_kept() {
-        let layout = sample_layout(TaskVariant::InDistribution, 0);
+        let layout = ThreadNeedle.sample_layout(TaskVariant::InDistribution, 0);
         let mut latches = 0;
         let mut c = Contacts::default();
         c.set_overlap(0, true);
         assert_eq!(ThreadNeedle.reward(&layout, &c, &mut latches), 4);
         assert_eq!(ThreadNeedle.reward(&layout, &Contacts::default(), &mut latches), 4, "latched");
         let mut handed = Contacts::default();
-        handed.add(geom_groups("needle"), geom_groups("left_left_finger"));
+        handed.add(ThreadNeedle.geom_groups("needle"), ThreadNeedle.geom_groups("left_left_finger"));
         assert_eq!(ThreadNeedle.reward(&layout, &handed, &mut latches), 5);
         assert_eq!(ThreadNeedle.reward(&layout, &handed, &mut 0), 0, "no latch, no hand-over");
     }
@@ -278,7 +271,7 @@ mod tests {
         let within = |v: f64, (lo, hi): (f64, f64)| (lo..hi).contains(&v);
         for seed in 0..500 {
             for variant in TaskVariant::ALL {
-                let l = sample_layout(variant, seed);
+                let l = ThreadNeedle.sample_layout(variant, seed);
                 let needle = l.object("needle").unwrap().pos;
                 let wall = l.object("wall").unwrap().pos;
                 assert!(within(needle[0], NEEDLE_X_RANGE_M) && within(needle[1], NEEDLE_Y_RANGE_M));
@@ -324,12 +317,12 @@ mod tests {
     #[test]
     fn layouts_are_deterministic_and_seed_dependent() {
         for variant in TaskVariant::ALL {
-            assert_eq!(sample_layout(variant, 11), sample_layout(variant, 11));
-            assert_ne!(sample_layout(variant, 11), sample_layout(variant, 12));
+            assert_eq!(ThreadNeedle.sample_layout(variant, 11), ThreadNeedle.sample_layout(variant, 11));
+            assert_ne!(ThreadNeedle.sample_layout(variant, 11), ThreadNeedle.sample_layout(variant, 12));
         }
         // The needle and wall of a seed do not depend on the variant.
-        let a = sample_layout(TaskVariant::InDistribution, 5);
-        let b = sample_layout(TaskVariant::Distractors, 5);
+        let a = ThreadNeedle.sample_layout(TaskVariant::InDistribution, 5);
+        let b = ThreadNeedle.sample_layout(TaskVariant::Distractors, 5);
         assert_eq!(a.objects[..2], b.objects[..2]);
     }
 }
