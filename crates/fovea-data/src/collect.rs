@@ -2,7 +2,7 @@
 //! [`Recorder`]. A failed episode is retried with the next seed (or kept, if asked); the seeds
 //! continue an existing dataset's, and a shard collects its own interleaved share of them.
 
-use crate::lerobot::{DatasetError, Frame};
+use crate::format::{DatasetError, Frame};
 use crate::recorder::{Recorder, RecordingConfig};
 use crate::shard::Shard;
 use fovea_sim::expert::{run_scripted_episode_with_noise, DemoFrame};
@@ -194,7 +194,7 @@ fn to_frame(f: DemoFrame) -> Frame {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lerobot::DatasetFormat;
+    use crate::format::DatasetFormat;
     use fovea_sim::{Camera, Task};
 
     fn collection(episodes: u64, shard: Option<Shard>) -> ScriptedCollection {

@@ -19,6 +19,7 @@
 
 pub mod collect;
 pub mod features;
+pub mod format;
 pub mod gaze;
 pub mod lerobot;
 pub mod merge;
@@ -27,5 +28,6 @@ pub mod recorder;
 pub mod shard;
 pub mod spool;
 pub mod stats;
+mod tables;
 pub mod video;
 pub mod windows;

@@ -1,7 +1,8 @@
 //! Joining datasets: the parts of a sharded collection (`fovea collect scripted --shard K/N`,
 //! one per job-array element) into one dataset, as `fovea dataset merge OUT DS...` does.
 
-use crate::lerobot::{DatasetError, DatasetWriter};
+use crate::format::DatasetError;
+use crate::lerobot::DatasetWriter;
 use crate::reader::Dataset;
 use std::path::{Path, PathBuf};
 

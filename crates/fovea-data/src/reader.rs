@@ -1,11 +1,14 @@
 //! Opening, describing and validating LeRobot datasets (codebase v3.0 and v2.1).
 
-use crate::lerobot::Frame;
-use crate::lerobot::{
-    column, episode_stats, episode_videos, parquet_column_names, read_parquet, read_parquet_columns,
-    video_file, DatasetError, DatasetFormat, DatasetSpec, EpisodeRecord, EPISODES_PATH,
+use crate::format::{
+    vector_feature_key, video_file, BoxedError, DatasetError, DatasetFormat, DatasetSpec, EpisodeRecord,
+    Frame, EPISODES_PATH, FOVEA_META_PATH,
 };
 use crate::stats::FeatureStats;
+use crate::tables::{
+    column, episode_stats, episode_videos, parquet_column_names, read_parquet, read_parquet_columns,
+    read_parquet_rows,
+};
 use arrow_array::{
     Array, BinaryArray, FixedSizeListArray, Float32Array, Int64Array, ListArray, StringArray, StructArray,
 };
@@ -31,7 +34,7 @@ pub struct Dataset {
 
 /// `meta/fovea.json`, or null when the dataset was not written by fovea.
 fn read_fovea_meta(root: &Path) -> Result<Value, DatasetError> {
-    let path = root.join(crate::lerobot::FOVEA_META_PATH);
+    let path = root.join(FOVEA_META_PATH);
     match std::fs::read_to_string(&path) {
         Ok(text) => serde_json::from_str(&text).map_err(|e| err(&path, format!("not valid JSON ({e})"))),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Value::Null),
@@ -39,7 +42,7 @@ fn read_fovea_meta(root: &Path) -> Result<Value, DatasetError> {
     }
 }
 
-fn err(path: &Path, cause: impl Into<crate::lerobot::BoxedError>) -> DatasetError {
+fn err(path: &Path, cause: impl Into<BoxedError>) -> DatasetError {
     DatasetError::File { path: path.to_path_buf(), source: cause.into() }
 }
 
@@ -371,7 +374,7 @@ impl Dataset {
             row.ok_or_else(|| err(&path, format!("no row for frame {frame} of episode {episode_index}")))?;
         let names: Vec<String> = spec.cameras.iter().map(|c| format!("observation.images.{c}")).collect();
         let names: Vec<&str> = names.iter().map(String::as_str).collect();
-        let batches = crate::lerobot::read_parquet_rows(&path, &names, row, 1)?;
+        let batches = read_parquet_rows(&path, &names, row, 1)?;
         let b = batches.first().ok_or_else(|| err(&path, format!("row {row} is missing")))?;
         for cam in &spec.cameras {
             let col = column::<StructArray>(b, &format!("observation.images.{cam}"), &path)?;
@@ -465,7 +468,7 @@ impl Dataset {
                     .column_by_name(field.name())
                     .and_then(|c| c.as_any().downcast_ref::<FixedSizeListArray>())
                 {
-                    if let Some(key) = crate::lerobot::vector_feature_key(field.name()) {
+                    if let Some(key) = vector_feature_key(field.name()) {
                         vectors.push((key, list.clone()));
                     }
                 }

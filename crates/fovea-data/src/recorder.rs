@@ -4,7 +4,8 @@
 //! `meta/fovea.json`) and continues the reset seeds of an existing dataset, so that appending
 //! never repeats an episode.
 
-use crate::lerobot::{DatasetError, DatasetFormat, DatasetSpec, DatasetWriter, Frame};
+use crate::format::{DatasetError, DatasetFormat, DatasetSpec, Frame};
+use crate::lerobot::DatasetWriter;
 use fovea_sim::{robot, Camera, Task, SCENE_VERSION};
 use std::path::Path;
 

@@ -13,7 +13,7 @@
 //! which opening the dataset again removes (temporaries of a process still running are left
 //! alone).
 
-use crate::lerobot::DatasetError;
+use crate::format::DatasetError;
 use crate::stats::{FeatureStats, StatsAccumulator};
 use crate::video::VideoEncoder;
 use fovea_sim::Image;
@@ -178,7 +178,7 @@ impl ImageStream {
                             Message::Commit => return Ok(true),
                         };
                         for (c, img) in images.iter().enumerate() {
-                            crate::lerobot::image_stats(img, &mut stats[c]);
+                            crate::stats::image_stats(img, &mut stats[c]);
                             match spool.as_mut() {
                                 Some(s) => s.append(&img.encode_png())?,
                                 None => encoders[c].push(img)?,

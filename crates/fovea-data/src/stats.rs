@@ -1,7 +1,9 @@
 //! Per-feature statistics (min, max, mean, std, count) as LeRobot stores them, with exact
 //! aggregation across episodes (parallel variance), so appending never rereads old data.
 
+use fovea_sim::Image;
 use serde::{Deserialize, Serialize};
+use serde_json::{json, Value};
 
 /// Statistics of one feature, per component (a vector feature has one entry per dimension, an
 /// image one per channel, in [0, 1]).
@@ -98,6 +100,34 @@ pub fn aggregate(parts: &[FeatureStats]) -> Option<FeatureStats> {
         *s = s.sqrt();
     }
     Some(out)
+}
+
+/// Image statistics over every 4th pixel in each direction, channels in [0, 1].
+pub(crate) fn image_stats(img: &Image, acc: &mut StatsAccumulator) {
+    for y in (0..img.height).step_by(4) {
+        for x in (0..img.width).step_by(4) {
+            let p = img.pixel(x, y);
+            acc.push(&[p[0] as f64 / 255.0, p[1] as f64 / 255.0, p[2] as f64 / 255.0]);
+        }
+    }
+}
+
+pub(crate) fn scalar_stats(values: impl Iterator<Item = f64>) -> FeatureStats {
+    let mut acc = StatsAccumulator::new(1);
+    values.for_each(|v| acc.push(&[v]));
+    acc.finish()
+}
+
+/// stats.json entry: images as (3, 1, 1) arrays, everything else flat.
+pub(crate) fn stats_json(key: &str, s: &FeatureStats) -> Value {
+    let shape = |v: &[f64]| -> Value {
+        if key.starts_with("observation.images.") {
+            json!(v.iter().map(|x| json!([[x]])).collect::<Vec<_>>())
+        } else {
+            json!(v)
+        }
+    };
+    json!({"min": shape(&s.min), "max": shape(&s.max), "mean": shape(&s.mean), "std": shape(&s.std), "count": [s.count]})
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 //! AV1 with LeRobot's default settings (libsvtav1, crf 30, GOP 2, yuv420p), which LeRobot
 //! decodes frame-accurately.
 
-use crate::lerobot::DatasetError;
+use crate::format::DatasetError;
 use fovea_sim::Image;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};

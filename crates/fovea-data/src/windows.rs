@@ -10,7 +10,7 @@
 //! first observation.
 
 use crate::features;
-use crate::lerobot::DatasetError;
+use crate::format::DatasetError;
 use crate::reader::Dataset;
 use fovea_sim::{Camera, Image};
 

@@ -1,6 +1,7 @@
 //! Writer → reader round trips, appending, and clear errors for damaged datasets.
 
-use fovea_data::lerobot::{DatasetError, DatasetFormat, DatasetSpec, DatasetWriter, Frame};
+use fovea_data::format::{DatasetError, DatasetFormat, DatasetSpec, Frame};
+use fovea_data::lerobot::DatasetWriter;
 use fovea_data::reader::Dataset;
 use fovea_sim::{Camera, Image};
 use std::collections::BTreeMap;

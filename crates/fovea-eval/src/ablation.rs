@@ -7,7 +7,7 @@ use crate::metrics::EpisodeResult;
 use crate::report::{load_run, write_report, ReportError};
 use crate::request::{EvalAgent, EvalJob, EvalRequest};
 use fovea_data::collect::{CollectError, CollectProgress, ScriptedCollection};
-use fovea_data::lerobot::DatasetFormat;
+use fovea_data::format::DatasetFormat;
 use fovea_data::reader::Dataset;
 use fovea_data::recorder::RecordingConfig;
 use fovea_policy::request::TrainRequest;

@@ -41,14 +41,14 @@ pub enum EvalError {
         path: PathBuf,
         /// What went wrong, kept as its cause (shown in the message too).
         #[source]
-        source: fovea_data::lerobot::BoxedError,
+        source: fovea_data::format::BoxedError,
     },
     /// The request does not fit what is on disk.
     #[error("{0}")]
     Config(String),
 }
 
-pub(crate) fn file_err(path: &Path, e: impl Into<fovea_data::lerobot::BoxedError>) -> EvalError {
+pub(crate) fn file_err(path: &Path, e: impl Into<fovea_data::format::BoxedError>) -> EvalError {
     EvalError::File { path: path.to_path_buf(), source: e.into() }
 }
 

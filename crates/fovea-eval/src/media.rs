@@ -4,7 +4,7 @@
 //! demonstration with its gaze (Figure 6).
 
 use crate::rollout::{Annotation, EpisodeMedia};
-use fovea_data::lerobot::DatasetError;
+use fovea_data::format::DatasetError;
 use fovea_data::reader::Dataset;
 use fovea_sim::{Camera, Image};
 use std::path::Path;
@@ -102,7 +102,7 @@ pub fn episode_video(
     fovea_px: Option<(i32, i32)>,
     rate: (u32, u32),
     path: &Path,
-) -> Result<(), fovea_data::lerobot::DatasetError> {
+) -> Result<(), fovea_data::format::DatasetError> {
     // SVT-AV1 encodes frames of at least 64×64: enlarge smaller renders (tests, tiny presets).
     let factor = media.frames.first().map_or(1, |(img, _)| {
         let short = img.width.min(img.height).max(1);

@@ -7,7 +7,6 @@
 //! thread: the rollouts stay independent of their neighbours (and of `--threads`) and the cores
 //! are kept busy without batching across rollouts.
 
-use crate::rollout::{Annotation, RolloutError};
 use fovea_policy::model::FrameEncoding;
 use fovea_policy::Policy;
 use fovea_sim::robot::ACTION_DIM;
@@ -35,6 +34,23 @@ pub(crate) struct ChunkCall {
     /// (B, K, A) the flow's initial noise, from each rollout's own generator.
     pub noise: Vec<f32>,
 }
+
+/// What an agent showed at one step, for media: the predicted gaze, the gaze heatmap and the
+/// history of foveal crops (Figures 4 and 5).
+#[derive(Clone, Debug, Default)]
+pub struct Annotation {
+    /// Predicted gaze of the newest frame, [−1, 1] of the image.
+    pub gaze: Option<[f32; 2]>,
+    /// Heatmap probabilities of the newest frame, (rows, cols, values).
+    pub heatmap: Option<(usize, usize, Vec<f32>)>,
+    /// The crops the encoder saw, oldest first (de-normalised to RGB).
+    pub crops: Vec<Image>,
+}
+
+/// What went wrong predicting chunks: the prediction threads stopped or could not start.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct PredictError(pub String);
 
 /// What one call predicted, row by row.
 pub(crate) struct ChunkPrediction {
@@ -129,12 +145,12 @@ pub(crate) struct PredictionPool {
 
 impl PredictionPool {
     /// `threads` (≥ 1) threads, each calling its own copy of `policy`.
-    pub fn new(policy: &Policy, threads: usize) -> Result<PredictionPool, RolloutError> {
+    pub fn new(policy: &Policy, threads: usize) -> Result<PredictionPool, PredictError> {
         let (jobs, job_queue) = mpsc::channel::<Job>();
         let (done_tx, done) = mpsc::channel::<Done>();
         let job_queue = Arc::new(Mutex::new(job_queue));
         let copies = (0..threads.max(1))
-            .map(|_| policy.duplicate().map_err(|e| RolloutError::Other(e.to_string())))
+            .map(|_| policy.duplicate().map_err(|e| PredictError(e.to_string())))
             .collect::<Result<Vec<_>, _>>()?;
         let threads = copies
             .into_iter()
@@ -162,26 +178,26 @@ impl PredictionPool {
                 })
             })
             .collect::<Result<Vec<_>, _>>()
-            .map_err(|e| RolloutError::Other(format!("starting a prediction thread: {e}")))?;
+            .map_err(|e| PredictError(format!("starting a prediction thread: {e}")))?;
         Ok(PredictionPool { jobs: Some(jobs), done, threads })
     }
 
     /// Runs every call, as many at once as the pool has threads; the predictions in the calls'
     /// order.
-    pub fn run(&self, calls: Vec<ChunkCall>) -> Result<Vec<ChunkPrediction>, RolloutError> {
+    pub fn run(&self, calls: Vec<ChunkCall>) -> Result<Vec<ChunkPrediction>, PredictError> {
         let n = calls.len();
         let jobs = self.jobs.as_ref().expect("the pool is running");
         for job in calls.into_iter().enumerate() {
-            jobs.send(job).map_err(|_| RolloutError::Other("the prediction threads stopped".into()))?;
+            jobs.send(job).map_err(|_| PredictError("the prediction threads stopped".into()))?;
         }
         // Every answer is collected, failed or not, so that none is left for the next run.
         let mut out: Vec<Option<Result<ChunkPrediction, String>>> = (0..n).map(|_| None).collect();
         for _ in 0..n {
             let (index, prediction) =
-                self.done.recv().map_err(|_| RolloutError::Other("the prediction threads stopped".into()))?;
+                self.done.recv().map_err(|_| PredictError("the prediction threads stopped".into()))?;
             out[index] = Some(prediction);
         }
-        out.into_iter().map(|p| p.expect("every call answered").map_err(RolloutError::Other)).collect()
+        out.into_iter().map(|p| p.expect("every call answered").map_err(PredictError)).collect()
     }
 }
 

@@ -34,11 +34,11 @@ pub enum ReportError {
         path: PathBuf,
         /// What went wrong, kept as its cause (shown in the message too).
         #[source]
-        source: fovea_data::lerobot::BoxedError,
+        source: fovea_data::format::BoxedError,
     },
 }
 
-pub(crate) fn file_err(path: &Path, e: impl Into<fovea_data::lerobot::BoxedError>) -> ReportError {
+pub(crate) fn file_err(path: &Path, e: impl Into<fovea_data::format::BoxedError>) -> ReportError {
     ReportError::File { path: path.to_path_buf(), source: e.into() }
 }
 

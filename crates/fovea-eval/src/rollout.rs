@@ -6,6 +6,7 @@
 
 use crate::metrics::EpisodeResult;
 use crate::predict::{predict, ChunkCall, ChunkPrediction, PredictionPool};
+pub use crate::predict::{Annotation, PredictError};
 use fovea_data::windows::resize_bilinear;
 use fovea_policy::model::FrameEncoding;
 use fovea_policy::Policy;
@@ -21,6 +22,9 @@ pub enum RolloutError {
     /// The simulation refused.
     #[error(transparent)]
     Sim(#[from] SimError),
+    /// The policy's prediction threads failed.
+    #[error(transparent)]
+    Predict(#[from] PredictError),
     /// Anything else, said plainly.
     #[error("{0}")]
     Other(String),
@@ -114,18 +118,6 @@ impl Default for RolloutConfig {
             sim_threads: 0,
         }
     }
-}
-
-/// What an agent showed at one step, for media: the predicted gaze, the gaze heatmap and the
-/// history of foveal crops (Figures 4 and 5).
-#[derive(Clone, Debug, Default)]
-pub struct Annotation {
-    /// Predicted gaze of the newest frame, [−1, 1] of the image.
-    pub gaze: Option<[f32; 2]>,
-    /// Heatmap probabilities of the newest frame, (rows, cols, values).
-    pub heatmap: Option<(usize, usize, Vec<f32>)>,
-    /// The crops the encoder saw, oldest first (de-normalised to RGB).
-    pub crops: Vec<Image>,
 }
 
 /// The frames of one recorded episode.

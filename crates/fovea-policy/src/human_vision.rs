@@ -20,7 +20,7 @@
 
 use crate::config::{DenoiserHead, ImageInput, Numerics, PolicyConfig, PolicyVariant, TrainConfig};
 use crate::model::{Policy, IMAGENET_MEAN, IMAGENET_STD};
-use crate::train::{placeholder_stats, CheckpointInfo, DatasetInfo, TrainError, RUN_VERSION};
+use crate::run::{placeholder_stats, CheckpointInfo, DatasetInfo, TrainError, RUN_VERSION};
 use crate::weights_file::{StorageDtype, WeightsFileInfo, WEIGHTS_FILE_VERSION};
 use serde_json::{json, Value};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
@@ -526,7 +526,7 @@ pub fn import(dir: &Path, task: Option<&str>) -> Result<Imported, TrainError> {
             task: Some(task),
             image_size: (w as u32, h as u32),
         },
-        weights: crate::train::Weights::Live.name().into(),
+        weights: crate::run::Weights::Live.name().into(),
         dtype: StorageDtype::F32,
         source: dir.display().to_string(),
     };

@@ -9,7 +9,7 @@
 //! (B, T, 1, 2) in [−1, 1] of the evaluation's centre crop (the original's `pred_eyes`).
 
 use crate::model::Policy;
-use crate::train::TrainError;
+use crate::run::TrainError;
 use std::collections::BTreeMap;
 use std::path::Path;
 use tch::{Kind, Tensor};

@@ -4,7 +4,8 @@
 
 use crate::config::{DenoiserHead, Numerics, PolicyConfig, PolicyVariant, TrainConfig};
 use crate::model::NormStats;
-use crate::train::{self, DatasetInfo, Event, Summary, TrainData, TrainError, TrainOptions};
+use crate::run::{DatasetInfo, Summary, TrainError};
+use crate::train::{self, Event, TrainData, TrainOptions};
 use fovea_data::reader::Dataset;
 use fovea_data::windows::{default_cache_dir, FrameCache};
 use fovea_sim::Camera;

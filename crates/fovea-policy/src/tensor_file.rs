@@ -1,7 +1,7 @@
 //! Plain safetensors files of named tensors, read and written through libtorch tensors: the
 //! original implementation's weights, and `fovea policy predict`'s inputs and outputs.
 
-use crate::train::TrainError;
+use crate::run::TrainError;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;

@@ -9,7 +9,10 @@
 //! reads the file with `safetensors.safe_open(path, "pt")` (`.metadata()["fovea"]`).
 
 use crate::model::Policy;
-use crate::train::{read_run_info, run_dir_of, CheckpointInfo, DatasetInfo, TrainError, Weights};
+use crate::run::{
+    load_checkpoint, placeholder_stats, read_run_info, run_dir_of, CheckpointInfo, DatasetInfo, TrainError,
+    Weights,
+};
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
@@ -86,7 +89,7 @@ pub fn export(
     dtype: StorageDtype,
     out: &Path,
 ) -> Result<WeightsFileInfo, TrainError> {
-    let (policy, checkpoint_info) = crate::train::load_policy(checkpoint, weights, Device::Cpu)?;
+    let (policy, checkpoint_info) = load_checkpoint(checkpoint, weights, Device::Cpu)?;
     let run = run_dir_of(checkpoint).ok_or_else(|| {
         TrainError::Config(format!(
             "{} is not inside a run folder (RUN/checkpoints/STEP with RUN/run.json): export needs the run's dataset record",
@@ -207,7 +210,7 @@ pub fn load(path: &Path, device: Device) -> Result<(Policy, WeightsFileInfo), Tr
     )?;
     let tensors = SafeTensors::deserialize(&bytes).map_err(|e| not_ours(path, format!("{e:?}")))?;
     let config = info.checkpoint.policy.clone();
-    let policy = Policy::new(config.clone(), &crate::train::placeholder_stats(&config), device)?;
+    let policy = Policy::new(config.clone(), &placeholder_stats(&config), device)?;
     let mismatch = |why: String| TrainError::File {
         path: path.to_path_buf(),
         source: format!("{why}: the file does not match the model its metadata describes").into(),

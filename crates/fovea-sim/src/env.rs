@@ -429,7 +429,7 @@ impl Env {
         if !task.has_variant(variant) {
             return Err(SimError::VariantNotInTask {
                 task: task.name(),
-                variant,
+                variant: variant.name(),
                 known: task.variants().iter().map(|v| v.name()).collect::<Vec<_>>().join(", "),
             });
         }

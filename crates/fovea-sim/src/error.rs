@@ -26,8 +26,8 @@ pub enum SimError {
     VariantNotInTask {
         /// The task.
         task: &'static str,
-        /// The variant asked for.
-        variant: crate::TaskVariant,
+        /// The variant asked for, by name.
+        variant: &'static str,
         /// The task's variants, comma-separated.
         known: String,
     },

@@ -33,7 +33,7 @@ pub enum TeleopError {
     Sim(#[from] fovea_sim::SimError),
     /// The dataset could not be written.
     #[error(transparent)]
-    Dataset(#[from] fovea_data::lerobot::DatasetError),
+    Dataset(#[from] fovea_data::format::DatasetError),
     /// Gaze could not be synchronised.
     #[error(transparent)]
     Gaze(#[from] fovea_data::gaze::GazeError),

@@ -17,8 +17,8 @@ use crate::protocol::{
     ServerMessage, WorldPose, PROTOCOL_VERSION,
 };
 use crate::TeleopError;
+use fovea_data::format::{DatasetFormat, Frame};
 use fovea_data::gaze::{synchronize, GazeSample};
-use fovea_data::lerobot::{DatasetFormat, Frame};
 use fovea_data::recorder::{Recorder, RecordingConfig};
 use fovea_sim::camera::pixel_to_normalized;
 use fovea_sim::expert::site_transform;

@@ -27,7 +27,7 @@ use axum::http::{header, StatusCode};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
-use fovea_data::lerobot::Frame;
+use fovea_data::format::Frame;
 use fovea_data::reader::Dataset;
 use fovea_sim::{Camera, Env, EnvConfig, Task};
 use serde_json::{json, Value};
@@ -51,7 +51,7 @@ pub enum ViewError {
     },
     /// The dataset could not be read.
     #[error(transparent)]
-    Data(#[from] fovea_data::lerobot::DatasetError),
+    Data(#[from] fovea_data::format::DatasetError),
     /// The replay of the reward stages failed.
     #[error(transparent)]
     Sim(#[from] fovea_sim::SimError),

@@ -115,7 +115,7 @@ mod tests {
     #[test]
     fn a_cause_is_printed_once() {
         let io = std::io::Error::new(std::io::ErrorKind::StorageFull, "No space left on device");
-        let err = anyhow::Error::new(fovea_data::lerobot::DatasetError::File {
+        let err = anyhow::Error::new(fovea_data::format::DatasetError::File {
             path: "d/meta/info.json".into(),
             source: io.into(),
         })

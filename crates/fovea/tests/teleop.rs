@@ -44,7 +44,7 @@ fn the_desktop_page_in_headless_chromium_records_the_mouse_as_gaze() {
         the_saved_episode_looked_at(&mut server, &out, &seen, (fx, fy), eyes, ["fovea-web/desktop", "mouse"]);
     assert!(frames.len() >= 25, "{} frames", frames.len());
     // The right hand was nudged forward (+y in the world): its TCP moved.
-    let y = |f: &fovea_data::lerobot::Frame| f.vectors["right_arm_pose"][7];
+    let y = |f: &fovea_data::format::Frame| f.vectors["right_arm_pose"][7];
     let moved = y(frames.last().unwrap()) - y(&frames[0]);
     assert!(moved > 0.005, "right TCP moved {moved} m along y");
 }
@@ -81,7 +81,7 @@ fn the_saved_episode_looked_at(
     point: (f64, f64),
     (eyes, tolerance): (&[&str], f32),
     record: [&str; 2],
-) -> Vec<fovea_data::lerobot::Frame> {
+) -> Vec<fovea_data::format::Frame> {
     let status = server.0.wait().unwrap();
     assert!(status.success(), "the server should stop after one saved episode");
     let dataset = Dataset::open(out).unwrap();

@@ -5,7 +5,7 @@ use super::common::CameraArgs;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use fovea_data::collect::ScriptedCollection;
-use fovea_data::lerobot::DatasetFormat;
+use fovea_data::format::DatasetFormat;
 use fovea_data::recorder::RecordingConfig;
 use fovea_data::shard::Shard;
 use fovea_sim::expert::ActionNoise;

@@ -263,7 +263,7 @@ fn bench_recording(a: &BenchRecordingArgs) -> Result<()> {
         task: Task::THREAD_NEEDLE,
         cameras: cameras.clone(),
         image_size: (a.width, a.height),
-        format: fovea_data::lerobot::DatasetFormat::V3_0,
+        format: fovea_data::format::DatasetFormat::V3_0,
         video: a.video,
         action_noise: None,
     };
@@ -281,7 +281,7 @@ fn bench_recording(a: &BenchRecordingArgs) -> Result<()> {
                 line.rotate_left((i * 3) % row);
             }
         }
-        let frame = fovea_data::lerobot::Frame::recorded(
+        let frame = fovea_data::format::Frame::recorded(
             observation,
             &first.state,
             [0.0; 2],

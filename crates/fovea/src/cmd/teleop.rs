@@ -3,7 +3,7 @@
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
-use fovea_data::lerobot::DatasetFormat;
+use fovea_data::format::DatasetFormat;
 use fovea_teleop::bot::{run_bot, BotConfig};
 use fovea_teleop::protocol::Transport;
 use fovea_teleop::server::{ServeConfig, Server};
