@@ -115,7 +115,7 @@ pub struct DatasetSpec {
     pub env_state_names: Vec<String>,
     /// The simulated task that recorded it (`thread-needle`, …), stored in
     /// [`FOVEA_META_PATH`]; `None` for data from elsewhere.
-    pub task: Option<String>,
+    pub task: Option<fovea_sim::Task>,
     /// Noise the scripted expert executed on top of its recorded (clean) actions, stored in
     /// [`FOVEA_META_PATH`]; `None`: clean demonstrations.
     pub action_noise: Option<fovea_sim::expert::ActionNoise>,

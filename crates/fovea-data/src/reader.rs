@@ -12,8 +12,8 @@ use crate::tables::{
 use arrow_array::{
     Array, BinaryArray, FixedSizeListArray, Float32Array, Int64Array, ListArray, StringArray, StructArray,
 };
-use fovea_sim::Camera;
 use fovea_sim::Image;
+use fovea_sim::{Camera, Task};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -28,16 +28,33 @@ pub struct Dataset {
     pub episodes: Vec<EpisodeRecord>,
     /// Task strings by task index.
     pub tasks: Vec<String>,
-    /// fovea's own metadata (`meta/fovea.json`; null when absent).
-    pub fovea_meta: Value,
+    /// fovea's own metadata (`meta/fovea.json`; all `None` when absent).
+    pub fovea_meta: FoveaMeta,
 }
 
-/// `meta/fovea.json`, or null when the dataset was not written by fovea.
-fn read_fovea_meta(root: &Path) -> Result<Value, DatasetError> {
+/// `meta/fovea.json` ([`FOVEA_META_PATH`]): what fovea records beside LeRobot's metadata.
+#[derive(Clone, Debug, Default, PartialEq, serde::Deserialize)]
+pub struct FoveaMeta {
+    /// The simulation scene that recorded the dataset.
+    #[serde(default)]
+    pub scene_version: Option<String>,
+    /// The simulated task that recorded it.
+    #[serde(default)]
+    pub task: Option<Task>,
+    /// The noise its scripted expert executed.
+    #[serde(default)]
+    pub action_noise: Option<fovea_sim::expert::ActionNoise>,
+}
+
+/// `meta/fovea.json`, or nothing recorded when the dataset was not written by fovea. A file
+/// that does not parse (not JSON, an unknown task) is an error naming the file and the key.
+fn read_fovea_meta(root: &Path) -> Result<FoveaMeta, DatasetError> {
     let path = root.join(FOVEA_META_PATH);
     match std::fs::read_to_string(&path) {
-        Ok(text) => serde_json::from_str(&text).map_err(|e| err(&path, format!("not valid JSON ({e})"))),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Value::Null),
+        Ok(text) => {
+            serde_json::from_str(&text).map_err(|e| err(&path, format!("not valid fovea metadata ({e})")))
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(FoveaMeta::default()),
         Err(e) => Err(err(&path, e.to_string())),
     }
 }
@@ -236,16 +253,16 @@ impl Dataset {
             cameras,
             image_size: (w, h),
             video,
-            scene_version: self.scene_version().map(String::from),
+            scene_version: self.fovea_meta.scene_version.clone(),
             env_state_names: self.env_state_names(),
-            task: self.task().map(String::from),
-            action_noise: serde_json::from_value(self.fovea_meta["action_noise"].clone()).ok(),
+            task: self.fovea_meta.task,
+            action_noise: self.fovea_meta.action_noise,
         }
     }
 
     /// The simulated task that recorded the dataset, if it says.
-    pub fn task(&self) -> Option<&str> {
-        self.fovea_meta["task"].as_str()
+    pub fn task(&self) -> Option<Task> {
+        self.fovea_meta.task
     }
 
     /// Names of the `observation.environment_state` components as info.json declares them
@@ -261,7 +278,7 @@ impl Dataset {
 
     /// The simulation scene version that recorded the dataset, if it says.
     pub fn scene_version(&self) -> Option<&str> {
-        self.fovea_meta["scene_version"].as_str()
+        self.fovea_meta.scene_version.as_deref()
     }
 
     /// True when `info.json` declares the feature (`left_eye`, `observation.state`, …).

@@ -38,7 +38,7 @@ impl RecordingConfig {
             video: self.video,
             scene_version: Some(SCENE_VERSION.to_string()),
             env_state_names: self.task.env_state_names(),
-            task: Some(self.task.name().to_string()),
+            task: Some(self.task),
             action_noise: self.action_noise,
         }
     }
@@ -147,7 +147,7 @@ mod tests {
         let spec = config.spec();
         assert_eq!(spec.fps, 25);
         assert_eq!(spec.env_state_names.len(), 7);
-        assert_eq!(spec.task.as_deref(), Some("cube-transfer"));
+        assert_eq!(spec.task, Some(Task::CUBE_TRANSFER));
         assert_eq!(spec.scene_version.as_deref(), Some(SCENE_VERSION));
     }
 }

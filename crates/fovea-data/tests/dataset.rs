@@ -28,7 +28,7 @@ fn spec() -> DatasetSpec {
         video: false,
         scene_version: Some("test-scene".into()),
         env_state_names: fovea_sim::Task::THREAD_NEEDLE.env_state_names(),
-        task: Some("thread-needle".into()),
+        task: Some(fovea_sim::Task::THREAD_NEEDLE),
         action_noise: None,
     }
 }

@@ -139,8 +139,9 @@ pub struct EvalInfo {
     pub policy_variant: String,
     /// Preset of the policy.
     pub preset: String,
-    /// `ema` or `live`.
-    pub weights: String,
+    /// The checkpoint's weights evaluated; `None` (`-`) for the scripted expert.
+    #[serde(with = "weights_or_dash")]
+    pub weights: Option<Weights>,
     /// Actions executed per chunk.
     pub execute: usize,
     /// `START..END` when a seed range was evaluated instead of the published lists.
@@ -181,6 +182,23 @@ impl EvalInfo {
     /// What a resumed evaluation or a shard must match: everything but the producers.
     fn what_is_evaluated(&self) -> EvalInfo {
         EvalInfo { produced_by: vec![], ..self.clone() }
+    }
+}
+
+/// eval.json's `weights`: `ema` or `live`, `-` for the scripted expert (which has none).
+mod weights_or_dash {
+    use fovea_policy::train::Weights;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(w: &Option<Weights>, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(w.map_or("-", Weights::name))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Weights>, D::Error> {
+        match String::deserialize(d)?.as_str() {
+            "-" => Ok(None),
+            name => Weights::parse(name).map(Some).map_err(serde::de::Error::custom),
+        }
     }
 }
 
@@ -266,7 +284,7 @@ pub fn evaluate_checkpoint(
         step: info.step,
         policy_variant: policy.config.variant.to_string(),
         preset: policy.config.preset.clone(),
-        weights: options.weights.name().into(),
+        weights: Some(options.weights),
         execute: options.execute,
         seeds: options.seed_range.map(|(a, b)| format!("{a}..{b}")),
         ensemble: options.ensemble,
@@ -297,7 +315,7 @@ pub fn evaluate_expert(
         step: 0,
         policy_variant: "expert".into(),
         preset: "-".into(),
-        weights: "-".into(),
+        weights: None,
         execute: 1,
         seeds: options.seed_range.map(|(a, b)| format!("{a}..{b}")),
         ensemble: None,
@@ -343,7 +361,7 @@ fn run_eval(
                 out.display(),
                 existing.agent,
                 existing.step,
-                existing.weights
+                existing.weights.map_or("-", Weights::name)
             )));
         }
         earlier_producers = Some(existing.produced_by);

@@ -15,7 +15,7 @@
 //!   table, and the figures.
 
 use crate::evaluate::EvalSummary;
-use fovea_policy::train::{RunInfo, StepMetrics, Summary};
+use fovea_policy::train::{RunInfo, StepMetrics, Summary, Weights};
 use fovea_policy::ImageInput;
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -222,7 +222,11 @@ fn describe_protocol(s: &EvalSummary) -> String {
         Some(range) => format!("seeds {range}, {episodes} rollouts per task variant"),
         None => format!("the first {episodes} published seeds of each task variant"),
     };
-    let weights = if s.info.weights == "ema" { "EMA" } else { s.info.weights.as_str() };
+    let weights = match s.info.weights {
+        Some(Weights::Ema) => "EMA",
+        Some(w) => w.name(),
+        None => "-",
+    };
     format!("{seeds}, {weights} weights")
 }
 

@@ -90,15 +90,15 @@ impl EvalRequest {
         };
         let file = weights_file::is_weights_file(path).then(|| weights_file::read_info(path)).transpose()?;
         options.weights = match (&file, self.weights) {
-            (Some(f), Some(asked)) if asked.name() != f.weights => {
+            (Some(f), Some(asked)) if asked != f.weights => {
                 return Err(EvalError::Config(format!(
                     "{} holds {} weights only (leave out --weights)",
                     path.display(),
                     f.weights
                 )))
             }
-            (Some(f), None) if f.weights == Weights::Live.name() => Weights::Live,
-            (_, asked) => asked.unwrap_or(Weights::Ema),
+            (Some(f), _) => f.weights,
+            (None, asked) => asked.unwrap_or_default(),
         };
         let run = if file.is_some() { None } else { run_dir_of(path) };
         let trained_on = match (&file, &run) {
@@ -108,11 +108,7 @@ impl EvalRequest {
         };
         if let Some((dataset, source)) = trained_on {
             options.rollout.image_size = dataset.image_size;
-            // Datasets that record no task are fovea's own older thread-needle ones.
-            let trained: Task =
-                dataset.task.as_deref().unwrap_or(Task::THREAD_NEEDLE.name()).parse().map_err(|e| {
-                    EvalError::Config(format!("the training data of {}: {e}", source.display()))
-                })?;
+            let trained = dataset.task;
             if self.task.is_some_and(|asked| asked != trained) {
                 return Err(EvalError::Config(format!(
                     "{} was trained on {trained} data; it cannot be evaluated on {} (leave out --task to use {trained})",

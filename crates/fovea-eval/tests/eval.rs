@@ -114,7 +114,7 @@ fn tiny_checkpoint(dir: &Path) -> PathBuf {
             frames: 30,
             has_gaze: true,
             scene_version: Some(fovea_sim::SCENE_VERSION.into()),
-            task: None,
+            task: fovea_sim::Task::THREAD_NEEDLE,
             image_size: (64, 48),
         },
         stats,

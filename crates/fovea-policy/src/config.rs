@@ -72,6 +72,13 @@ impl PolicyVariant {
     }
 }
 
+impl std::str::FromStr for PolicyVariant {
+    type Err = PolicyError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        PolicyVariant::parse(s)
+    }
+}
+
 impl fmt::Display for PolicyVariant {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self.image {

@@ -22,6 +22,7 @@ use crate::config::{DenoiserHead, ImageInput, Numerics, PolicyConfig, PolicyVari
 use crate::model::{Policy, IMAGENET_MEAN, IMAGENET_STD};
 use crate::run::{placeholder_stats, CheckpointInfo, DatasetInfo, TrainError, RUN_VERSION};
 use crate::weights_file::{StorageDtype, WeightsFileInfo, WEIGHTS_FILE_VERSION};
+use fovea_sim::Task;
 use serde_json::{json, Value};
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::Path;
@@ -386,7 +387,7 @@ fn constant_buffers(config: &PolicyConfig, policy: &Policy) -> Vec<(String, Tens
 /// variable of the policy comes from the folder: a missing or unknown tensor, or a shape
 /// that does not fit, is an error that lists them. `task` (default: the folder's
 /// train_config.json's environment task, else thread-needle) is what `fovea eval` runs it on.
-pub fn import(dir: &Path, task: Option<&str>) -> Result<Imported, TrainError> {
+pub fn import(dir: &Path, task: Option<Task>) -> Result<Imported, TrainError> {
     let config_path = dir.join(CONFIG_FILE);
     let text = std::fs::read_to_string(&config_path).map_err(|e| {
         file_error(
@@ -499,11 +500,7 @@ pub fn import(dir: &Path, task: Option<&str>) -> Result<Imported, TrainError> {
     }
 
     let step = dir.parent().and_then(|p| p.file_name()).and_then(|n| n.to_str()).and_then(|n| n.parse().ok());
-    let task = match task {
-        Some(t) => t.to_string(),
-        None => recorded_task(dir).unwrap_or_else(|| "thread-needle".into()),
-    };
-    task.parse::<fovea_sim::task::Task>().map_err(|e| TrainError::Config(format!("--task: {e}")))?;
+    let task = task.or_else(|| recorded_task(dir)).unwrap_or_else(Task::before_it_was_recorded);
     let (h, w) = config.image_size;
     let info = WeightsFileInfo {
         version: WEIGHTS_FILE_VERSION,
@@ -523,10 +520,10 @@ pub fn import(dir: &Path, task: Option<&str>) -> Result<Imported, TrainError> {
             frames: 0,
             has_gaze: config.variant.uses_gaze(),
             scene_version: None,
-            task: Some(task),
+            task,
             image_size: (w as u32, h as u32),
         },
-        weights: crate::run::Weights::Live.name().into(),
+        weights: crate::run::Weights::Live,
         dtype: StorageDtype::F32,
         source: dir.display().to_string(),
     };
@@ -535,7 +532,7 @@ pub fn import(dir: &Path, task: Option<&str>) -> Result<Imported, TrainError> {
 
 /// The fovea task of the original's environment (`train_config.json` beside config.json:
 /// `env.task`, e.g. `thread-needle-v1`).
-fn recorded_task(dir: &Path) -> Option<String> {
+fn recorded_task(dir: &Path) -> Option<Task> {
     let text = std::fs::read_to_string(dir.join("train_config.json")).ok()?;
     let cfg: Value = serde_json::from_str(&text).ok()?;
     let name = cfg.get("env")?.get("task")?.as_str()?;
@@ -546,7 +543,7 @@ fn recorded_task(dir: &Path) -> Option<String> {
             name
         }
     });
-    name.parse::<fovea_sim::task::Task>().ok().map(|t| t.name().to_string())
+    name.parse::<Task>().ok()
 }
 
 /// Why `config` cannot be written in the original's layout, if it cannot.
@@ -863,7 +860,7 @@ mod tests {
             for (name, t) in policy.vs.variables() {
                 assert!(back[&name].equal(&t), "{variant}: {name} changed");
             }
-            assert_eq!(imported.info.dataset.task.as_deref(), Some("thread-needle"));
+            assert_eq!(imported.info.dataset.task, Task::THREAD_NEEDLE);
         }
         std::fs::remove_dir_all(&dir).unwrap();
     }

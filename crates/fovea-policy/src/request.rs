@@ -9,6 +9,7 @@ use crate::train::{self, Event, TrainData, TrainOptions};
 use fovea_data::reader::Dataset;
 use fovea_data::windows::{default_cache_dir, FrameCache};
 use fovea_sim::Camera;
+use fovea_sim::Task;
 use std::path::PathBuf;
 use std::time::Instant;
 use tch::Device;
@@ -201,7 +202,7 @@ impl TrainRequest {
             frames: cache.episodes.iter().map(|e| e.1).sum(),
             has_gaze: dataset.has_feature(fovea_data::features::LEFT_EYE),
             scene_version: dataset.scene_version().map(String::from),
-            task: dataset.task().map(String::from),
+            task: dataset.task().unwrap_or_else(Task::before_it_was_recorded),
             image_size: dataset.spec().image_size,
         };
         Ok(LoadedData {

@@ -5,6 +5,7 @@
 use crate::config::{PolicyConfig, TrainConfig};
 use crate::machine::CpuSegment;
 use crate::model::{NormStats, Policy};
+use fovea_sim::Task;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use tch::Device;
@@ -68,10 +69,10 @@ pub struct DatasetInfo {
     /// The simulation scene that recorded it (`None`: not recorded).
     #[serde(default)]
     pub scene_version: Option<String>,
-    /// The simulated task that recorded it (`None`: not recorded, i.e. thread-needle for
-    /// fovea's own older datasets).
-    #[serde(default)]
-    pub task: Option<String>,
+    /// The simulated task that recorded it ([`Task::before_it_was_recorded`] where the file
+    /// or the dataset does not say).
+    #[serde(default = "Task::before_it_was_recorded", deserialize_with = "fovea_sim::task::recorded_task")]
+    pub task: Task,
     /// Recorded image size (width, height): evaluation renders at it and resizes as training
     /// did.
     #[serde(default = "recorded_image_size")]
@@ -241,10 +242,12 @@ pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), Tra
     fovea_sim::image::write_atomic(path, text.as_bytes()).map_err(|e| file_err(path, e))
 }
 
-/// Which weights of a checkpoint to load.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Which weights of a checkpoint to load. Named `ema` or `live` on the command line and in
+/// every file (eval.json, weights files).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Weights {
     /// The EMA (what evaluation uses by default).
+    #[default]
     Ema,
     /// The live training weights.
     Live,
@@ -259,13 +262,48 @@ impl Weights {
         }
     }
 
+    /// Both, for help texts and parsers.
+    pub const ALL: [Weights; 2] = [Weights::Ema, Weights::Live];
+
     /// Parses [`Weights::name`].
     pub fn parse(name: &str) -> Result<Self, crate::PolicyError> {
-        match name {
-            "ema" => Ok(Weights::Ema),
-            "live" => Ok(Weights::Live),
-            other => Err(crate::PolicyError::Config(format!("unknown --weights '{other}': use ema or live"))),
+        Weights::ALL
+            .into_iter()
+            .find(|w| w.name() == name)
+            .ok_or_else(|| crate::PolicyError::Config(format!("unknown --weights '{name}': use ema or live")))
+    }
+
+    /// The file of these weights in a checkpoint folder.
+    pub fn checkpoint_file(self) -> &'static str {
+        match self {
+            Weights::Ema => "ema.safetensors",
+            Weights::Live => "model.safetensors",
         }
+    }
+}
+
+impl std::str::FromStr for Weights {
+    type Err = crate::PolicyError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Weights::parse(s)
+    }
+}
+
+impl Serialize for Weights {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for Weights {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        Weights::parse(&String::deserialize(d)?).map_err(serde::de::Error::custom)
+    }
+}
+
+impl std::fmt::Display for Weights {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 
@@ -310,10 +348,7 @@ pub fn load_checkpoint(
         )));
     }
     let mut policy = Policy::new(info.policy.clone(), &placeholder_stats(&info.policy), device)?;
-    let file = dir.join(match weights {
-        Weights::Ema => "ema.safetensors",
-        Weights::Live => "model.safetensors",
-    });
+    let file = dir.join(weights.checkpoint_file());
     policy
         .vs
         .load(&file)

@@ -69,8 +69,8 @@ pub struct WeightsFileInfo {
     pub checkpoint: CheckpointInfo,
     /// What the run was trained on.
     pub dataset: DatasetInfo,
-    /// Which of the checkpoint's weights: `ema` or `live`.
-    pub weights: String,
+    /// Which of the checkpoint's weights.
+    pub weights: Weights,
     /// How the trainable parameters are stored.
     pub dtype: StorageDtype,
     /// The checkpoint folder it was exported from, as given.
@@ -100,7 +100,7 @@ pub fn export(
         version: WEIGHTS_FILE_VERSION,
         checkpoint: checkpoint_info,
         dataset: read_run_info(&run)?.dataset,
-        weights: weights.name().into(),
+        weights,
         dtype,
         source: checkpoint.display().to_string(),
     };

@@ -67,7 +67,7 @@ fn info(cache: &FrameCache, has_gaze: bool) -> DatasetInfo {
         frames: cache.len(),
         has_gaze,
         scene_version: None,
-        task: None,
+        task: fovea_sim::Task::THREAD_NEEDLE,
         image_size: cache.image_size,
     }
 }
@@ -577,7 +577,7 @@ fn a_weights_file_runs_the_checkpoint_it_was_exported_from() {
 
     let f16_file = tmp.join("f16.safetensors");
     let written = weights_file::export(&ckpt, Weights::Ema, StorageDtype::F16, &f16_file).unwrap();
-    assert_eq!((written.weights.as_str(), written.dtype), ("ema", StorageDtype::F16));
+    assert_eq!((written.weights, written.dtype), (Weights::Ema, StorageDtype::F16));
     let read = weights_file::read_info(&f16_file).unwrap();
     assert_eq!(read.dataset, info_of_run(&tmp.join("run")), "the dataset record travels with the weights");
     let (half, _) = weights_file::load(&f16_file, Device::Cpu).unwrap();

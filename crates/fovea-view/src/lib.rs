@@ -194,14 +194,13 @@ pub fn episode_json(dataset: &Dataset, episode_index: u64, frames: &[Frame]) -> 
             names.insert(key.to_string(), dataset.info["features"][key]["names"].clone());
         }
     }
-    let task = dataset.task().map(str::parse::<Task>);
-    let max_stage = task.as_ref().and_then(|t| t.as_ref().ok()).map(|t| t.max_reward());
+    let task = dataset.task();
+    let max_stage = task.map(Task::max_reward);
     let (stages, note) = match task {
-        Some(Ok(task)) => match replay_stages(task, record.and_then(|r| r.seed), frames) {
+        Some(task) => match replay_stages(task, record.and_then(|r| r.seed), frames) {
             Ok(s) => (json!(s), Value::Null),
             Err(e) => (Value::Null, json!(format!("no reward replay: {e}"))),
         },
-        Some(Err(e)) => (Value::Null, json!(format!("no reward replay: {e}"))),
         None => (
             Value::Null,
             json!("no reward replay: the dataset does not say which simulated task recorded it"),

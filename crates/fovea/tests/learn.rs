@@ -398,8 +398,9 @@ fn another_task_collects_trains_and_evaluates_in_its_own_task() {
     assert!(summary.contains("\"task\": \"cube-transfer\""), "{summary}");
     let refused = fails(&eval(&["--task", "thread-needle", "--out", dir.join("wrong").to_str().unwrap()]));
     assert!(refused.contains("was trained on cube-transfer data"), "{refused}");
-    assert!(fails(&eval(&["--task", "cubes"]))
-        .contains("known tasks: thread-needle, peg-insertion, slot-insertion, hook-package, pour-test-tube, cube-transfer, color-cubes"));
+    let known: Vec<&str> = fovea_sim::Task::all().map(fovea_sim::Task::name).collect();
+    let refused = fails(&eval(&["--task", "cubes"]));
+    assert!(refused.contains(&format!("known tasks: {}", known.join(", "))), "{refused}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -162,6 +162,13 @@ impl Task {
     /// (docs/av-aloha.md §5.7).
     pub const COLOR_CUBES: Task = Task(&color_cubes::ColorCubes);
 
+    /// The task of files that do not name one: datasets, runs and weights files written
+    /// before fovea recorded the task, and data from elsewhere, were thread-needle's. The one
+    /// place this rule lives.
+    pub fn before_it_was_recorded() -> Task {
+        Task::THREAD_NEEDLE
+    }
+
     /// All tasks, in registry order.
     pub fn all() -> impl Iterator<Item = Task> {
         REGISTRY.iter().map(|d| Task(*d))
@@ -260,6 +267,13 @@ impl<'de> Deserialize<'de> for Task {
         let name = String::deserialize(d)?;
         name.parse().map_err(serde::de::Error::custom)
     }
+}
+
+/// Deserialises a file's task field, absent or `null` in files that predate it: then
+/// [`Task::before_it_was_recorded`]. For `#[serde(default = "Task::before_it_was_recorded",
+/// deserialize_with = "fovea_sim::task::recorded_task")]`.
+pub fn recorded_task<'de, D: Deserializer<'de>>(d: D) -> Result<Task, D::Error> {
+    Ok(Option::<Task>::deserialize(d)?.unwrap_or_else(Task::before_it_was_recorded))
 }
 
 impl FromStr for Task {

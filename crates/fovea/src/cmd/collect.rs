@@ -9,7 +9,7 @@ use fovea_data::format::DatasetFormat;
 use fovea_data::recorder::RecordingConfig;
 use fovea_data::shard::Shard;
 use fovea_sim::expert::ActionNoise;
-use fovea_sim::{Camera, Task};
+use fovea_sim::{Camera, Task, TaskVariant};
 use std::path::PathBuf;
 
 /// Subcommands of `fovea collect`.
@@ -22,12 +22,12 @@ pub enum CollectCommand {
 /// Arguments of `fovea collect scripted`.
 #[derive(Args)]
 pub struct ScriptedArgs {
-    /// Task name.
-    #[arg(long, default_value = "thread-needle")]
-    task: String,
-    /// Task variant of every episode: in-distribution, distractors, adverse, lighting.
-    #[arg(long = "task-variant", alias = "variant", default_value = "in-distribution")]
-    task_variant: String,
+    /// Task.
+    #[arg(long, value_parser = super::common::task_parser(), default_value = "thread-needle")]
+    task: Task,
+    /// Task variant of every episode.
+    #[arg(long = "task-variant", alias = "variant", value_parser = super::common::task_variant_parser(), default_value = "in-distribution")]
+    task_variant: TaskVariant,
     /// Episodes to keep (failed ones are retried with the next seed unless --keep-failed).
     #[arg(long, default_value_t = 100)]
     episodes: u64,
@@ -91,8 +91,8 @@ impl ScriptedArgs {
     /// `task` in distribution, both stereo cameras at 320x240 (the demo's settings).
     pub fn stereo(task: Task, episodes: u64, out: PathBuf) -> Self {
         ScriptedArgs {
-            task: task.name().into(),
-            task_variant: "in-distribution".into(),
+            task,
+            task_variant: TaskVariant::InDistribution,
             episodes,
             out,
             images: CameraArgs { cameras: "zed_cam_left,zed_cam_right".into(), width: 320, height: 240 },
@@ -117,7 +117,7 @@ pub fn run(cmd: CollectCommand) -> Result<()> {
 
 /// Collects scripted demonstrations into a dataset.
 pub fn scripted(a: &ScriptedArgs) -> Result<()> {
-    let task: Task = a.task.parse()?;
+    let task = a.task;
     let profile = match &a.profile {
         Some(name) => Profile::parse(name)?,
         None => Profile { cameras: a.images.camera_list()?, size: a.images.size(), video: a.video },
@@ -140,7 +140,7 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
         action_noise,
     };
     let collection = ScriptedCollection {
-        task_variant: a.task_variant.parse()?,
+        task_variant: a.task_variant,
         seed_start: a.seed_start,
         keep_failed: a.keep_failed,
         shard: a.shard.as_deref().map(Shard::parse).transpose()?,

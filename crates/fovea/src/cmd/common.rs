@@ -1,8 +1,78 @@
 //! Arguments shared by several subcommands.
 
 use anyhow::Result;
+use clap::builder::{PossibleValue, TypedValueParser};
 use clap::Args;
-use fovea_sim::Camera;
+use fovea_policy::train::Weights;
+use fovea_policy::PolicyVariant;
+use fovea_sim::{Camera, Task, TaskVariant};
+use std::marker::PhantomData;
+use std::str::FromStr;
+
+/// A value parser for one of fovea's identities: the value arrives typed (parsed by the
+/// library's `FromStr`, whose error names the valid values), and `--help` lists the names the
+/// library gives, so that help cannot go stale when a task or variant is added.
+pub struct Named<T> {
+    names: fn() -> Vec<&'static str>,
+    parsed: PhantomData<fn() -> T>,
+}
+
+impl<T> Clone for Named<T> {
+    fn clone(&self) -> Self {
+        Named { names: self.names, parsed: PhantomData }
+    }
+}
+
+impl<T> TypedValueParser for Named<T>
+where
+    T: FromStr + Clone + Send + Sync + 'static,
+    T::Err: std::fmt::Display,
+{
+    type Value = T;
+
+    fn parse_ref(
+        &self,
+        cmd: &clap::Command,
+        arg: Option<&clap::Arg>,
+        value: &std::ffi::OsStr,
+    ) -> Result<T, clap::Error> {
+        let text = value.to_string_lossy();
+        text.parse::<T>().map_err(|e| {
+            let arg = arg
+                .and_then(clap::Arg::get_long)
+                .map_or_else(|| "the value".to_string(), |l| format!("'--{l}'"));
+            clap::Error::raw(
+                clap::error::ErrorKind::InvalidValue,
+                format!("invalid value '{text}' for {arg}: {e}\n"),
+            )
+            .with_cmd(cmd)
+        })
+    }
+
+    fn possible_values(&self) -> Option<Box<dyn Iterator<Item = PossibleValue> + '_>> {
+        Some(Box::new((self.names)().into_iter().map(PossibleValue::new)))
+    }
+}
+
+/// `--task`: the registry's tasks.
+pub fn task_parser() -> Named<Task> {
+    Named { names: || Task::all().map(Task::name).collect(), parsed: PhantomData }
+}
+
+/// `--task-variant(s)`: the four variants.
+pub fn task_variant_parser() -> Named<TaskVariant> {
+    Named { names: || TaskVariant::ALL.map(TaskVariant::name).to_vec(), parsed: PhantomData }
+}
+
+/// `--policy-variant`: the paper's six listed (any `[crop+|downscaled+|state+]Nobs` parses).
+pub fn policy_variant_parser() -> Named<PolicyVariant> {
+    Named { names: || PolicyVariant::PAPER.to_vec(), parsed: PhantomData }
+}
+
+/// `--weights`: `ema` or `live`.
+pub fn weights_parser() -> Named<Weights> {
+    Named { names: || Weights::ALL.map(Weights::name).to_vec(), parsed: PhantomData }
+}
 
 /// Which cameras to render, and at what size.
 #[derive(Args, Clone)]
@@ -250,7 +320,7 @@ pub fn print_summary(s: &fovea_eval::evaluate::EvalSummary) {
         "{} (step {}, {} weights): {:<16} {:>9} {:>16} {:>15}",
         s.info.policy_variant,
         s.info.step,
-        s.info.weights,
+        s.info.weights.map_or("-", Weights::name),
         "variant",
         "success",
         "95 % interval",
@@ -295,15 +365,6 @@ pub fn run_plan(plan: &fovea_eval::request::EvalPlan) -> Result<Vec<fovea_eval::
     Ok(summaries)
 }
 
-/// A comma-separated list of task variants (`in-distribution,distractors`).
-pub fn parse_task_variants(list: &str) -> Result<Vec<fovea_sim::TaskVariant>> {
-    list.split(',')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-        .map(|s| Ok(s.parse::<fovea_sim::TaskVariant>()?))
-        .collect()
-}
-
 /// The median of `v` (the upper of the two middle values for an even count), for benchmarks.
 pub fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -328,11 +389,17 @@ mod tests {
         let t: super::super::train::TrainArgs =
             args_from(["--dataset", "d", "--policy-variant", "1obs", "--preset", "cpu", "--out", "r"])
                 .unwrap();
-        assert_eq!((t.policy_variant.as_str(), t.preset.as_str(), t.strip_length), ("1obs", "cpu", 1));
+        assert_eq!(
+            (t.policy_variant.to_string().as_str(), t.preset.as_str(), t.strip_length),
+            ("1obs", "cpu", 1)
+        );
         assert_eq!((t.seed, t.validate_every, t.device.as_str()), (0, 1000, "auto"));
         let e: super::super::eval::EvalArgs = args_from(["--checkpoint", "c", "--episodes", "3"]).unwrap();
         assert_eq!((e.episodes, e.execute, e.media), (3, 8, 2));
-        assert_eq!(e.task_variants, "in-distribution,distractors,adverse");
+        assert_eq!(
+            e.task_variants,
+            [TaskVariant::InDistribution, TaskVariant::Distractors, TaskVariant::Adverse]
+        );
         assert!(args_from::<super::super::eval::EvalArgs>(["--episodes", "x"]).is_err());
     }
 }

@@ -92,8 +92,8 @@ pub struct ReplayArgs {
     /// Dataset root folder (episodes recorded with their seeds).
     path: PathBuf,
     /// Task variant the episodes were recorded in.
-    #[arg(long = "task-variant", alias = "variant", default_value = "in-distribution")]
-    task_variant: String,
+    #[arg(long = "task-variant", alias = "variant", value_parser = super::common::task_variant_parser(), default_value = "in-distribution")]
+    task_variant: fovea_sim::TaskVariant,
     /// Episodes to replay (the first N).
     #[arg(long, default_value_t = 50)]
     episodes: usize,
@@ -395,8 +395,8 @@ fn replay(a: &ReplayArgs) -> Result<()> {
     use fovea_sim::robot::ACTION_DIM;
     use fovea_sim::{ControlRate, Task, TaskVariant};
     let d = Dataset::open(&a.path)?;
-    let task: Task = d.task().unwrap_or(Task::THREAD_NEEDLE.name()).parse()?;
-    let variant: TaskVariant = a.task_variant.parse()?;
+    let task = d.task().unwrap_or_else(Task::before_it_was_recorded);
+    let variant: TaskVariant = a.task_variant;
     // The actions come from the training frame cache (shared with `fovea train --preset cpu`).
     let (w, h) = (160, 120);
     let (cache, _) = FrameCache::load_or_build(&d, Camera::ZedLeft, (w, h), &default_cache_dir())?;

@@ -26,9 +26,9 @@ pub struct DemoArgs {
     /// Output folder.
     #[arg(long, default_value = "out/demo")]
     out: PathBuf,
-    /// Task (thread-needle, peg-insertion, slot-insertion, hook-package, pour-test-tube, cube-transfer, color-cubes).
-    #[arg(long, default_value = "thread-needle")]
-    task: String,
+    /// Task.
+    #[arg(long, value_parser = super::common::task_parser(), default_value = "thread-needle")]
+    task: Task,
     /// Reset seed of the rendered scenes.
     #[arg(long, default_value_t = 7)]
     seed: u64,
@@ -36,8 +36,8 @@ pub struct DemoArgs {
     #[arg(long, default_value_t = 10)]
     episodes: u64,
     /// Policy variant to train (the paper's ablation names).
-    #[arg(long = "policy-variant", alias = "variant", default_value = "crop+8obs")]
-    policy_variant: String,
+    #[arg(long = "policy-variant", alias = "variant", value_parser = super::common::policy_variant_parser(), default_value = "crop+8obs")]
+    policy_variant: fovea_policy::PolicyVariant,
     /// Training steps (`cpu` preset, batch 16).
     #[arg(long, default_value_t = 2000)]
     steps: u64,
@@ -59,7 +59,7 @@ const PUBLISHED_WEIGHTS: &str = "docs/results/cpu-protocol/weights/crop+8obs.saf
 
 /// Runs the demo.
 pub fn run(a: DemoArgs) -> Result<()> {
-    let task: Task = a.task.parse()?;
+    let task = a.task;
     let variants = task.variants();
     let bar = ProgressBar::new(variants.len() as u64).with_style(
         ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} {msg} ({elapsed}, eta {eta})")?
@@ -108,14 +108,15 @@ pub fn run(a: DemoArgs) -> Result<()> {
     println!("dataset (LeRobot v3.0, loads in Python LeRobot): {}", data.display());
     teleop::bot_through_server(task, &a.out.join("teleop"), 1)?;
 
-    let run = a.out.join("runs").join(&a.policy_variant);
+    let policy_variant = a.policy_variant.to_string();
+    let run = a.out.join("runs").join(&policy_variant);
     let (steps, every, episodes) =
         (a.steps.to_string(), (a.steps / 2).max(1).to_string(), a.eval_episodes.to_string());
     train::run(args_from::<TrainArgs>([
         "--dataset".as_ref(),
         data.as_os_str(),
         "--policy-variant".as_ref(),
-        a.policy_variant.as_ref(),
+        policy_variant.as_ref(),
         "--preset".as_ref(),
         "cpu".as_ref(),
         "--out".as_ref(),
@@ -163,8 +164,7 @@ fn evaluate_published(a: &DemoArgs, task: Task) -> Result<Option<PathBuf>> {
         return Ok(None);
     }
     let trained = fovea_policy::weights_file::read_info(file)?.dataset.task;
-    let trained = trained.as_deref().unwrap_or(Task::THREAD_NEEDLE.name()).to_string();
-    if trained != task.name() {
+    if trained != task {
         println!("the published weights are for {trained}, not {task}: not evaluated");
         return Ok(None);
     }

@@ -26,13 +26,13 @@ pub struct EvalArgs {
     /// Evaluate the scripted expert through the same rollout path instead of a policy.
     #[arg(long, conflicts_with = "checkpoint")]
     pub expert: bool,
-    /// Task (thread-needle, peg-insertion, slot-insertion, hook-package, pour-test-tube, cube-transfer, color-cubes). Default: the task of the checkpoint's training
-    /// data (thread-needle for the expert); another task than that is refused.
-    #[arg(long)]
-    pub task: Option<String>,
-    /// Task variants, comma-separated (in-distribution, distractors, adverse, lighting).
-    #[arg(long = "task-variants", alias = "variants", default_value = "in-distribution,distractors,adverse")]
-    pub task_variants: String,
+    /// Task. Default: the task of the checkpoint's training data (thread-needle for the
+    /// expert); another task than that is refused.
+    #[arg(long, value_parser = super::common::task_parser())]
+    pub task: Option<Task>,
+    /// Task variants, comma-separated.
+    #[arg(long = "task-variants", alias = "variants", value_delimiter = ',', value_parser = super::common::task_variant_parser(), default_value = "in-distribution,distractors,adverse")]
+    pub task_variants: Vec<fovea_sim::TaskVariant>,
     /// Rollouts per task variant: the first N seeds of its published list (docs/eval.md).
     #[arg(long, default_value_t = 50)]
     pub episodes: usize,
@@ -62,9 +62,9 @@ pub struct EvalArgs {
     /// Every checkpoint of the run, each into its default folder.
     #[arg(long)]
     pub all_checkpoints: bool,
-    /// `ema` or `live` weights (default: ema; a weights file holds one of them, its own).
-    #[arg(long)]
-    pub weights: Option<String>,
+    /// Which weights of a checkpoint (default: ema; a weights file holds one of them, its own).
+    #[arg(long, value_parser = super::common::weights_parser())]
+    pub weights: Option<fovea_policy::train::Weights>,
     /// Episodes per variant saved as pictures (the first seeds of each list).
     #[arg(long, default_value_t = 2)]
     pub media: usize,
@@ -132,7 +132,7 @@ impl EvalArgs {
             None => bail!("give --checkpoint (or --expert)"),
         };
         let options = EvalOptions {
-            task_variants: super::common::parse_task_variants(&self.task_variants)?,
+            task_variants: self.task_variants.clone(),
             episodes: self.episodes,
             seed_range: self.seeds.as_deref().map(fovea_eval::seeds::parse_range).transpose()?,
             shard: self.shard.as_deref().map(Shard::parse).transpose()?,
@@ -154,8 +154,8 @@ impl EvalArgs {
             ..Default::default()
         };
         Ok(EvalRequest {
-            task: self.task.as_deref().map(str::parse::<Task>).transpose()?,
-            weights: self.weights.as_deref().map(fovea_policy::train::Weights::parse).transpose()?,
+            task: self.task,
+            weights: self.weights,
             all_checkpoints: self.all_checkpoints,
             out: self.out.clone(),
             ..EvalRequest::new(agent, options)

@@ -75,8 +75,8 @@ pub struct ImportArgs {
     out: PathBuf,
     /// The task `fovea eval` runs it on (default: the folder's train_config.json's, else
     /// thread-needle).
-    #[arg(long)]
-    task: Option<String>,
+    #[arg(long, value_parser = super::common::task_parser())]
+    task: Option<fovea_sim::Task>,
 }
 
 /// Arguments of `fovea policy predict`.
@@ -91,9 +91,9 @@ pub struct PredictArgs {
     /// The outputs to write (safetensors).
     #[arg(long)]
     out: PathBuf,
-    /// `ema` or `live` weights of a checkpoint folder.
-    #[arg(long, default_value = "ema")]
-    weights: String,
+    /// Which weights of a checkpoint folder.
+    #[arg(long, value_parser = super::common::weights_parser(), default_value = "ema")]
+    weights: Weights,
 }
 
 /// Arguments of `fovea policy export`.
@@ -117,9 +117,9 @@ pub struct ExportArgs {
     /// normalisation buffers stay f32.
     #[arg(long, default_value = "f16")]
     dtype: String,
-    /// `ema` or `live` weights.
-    #[arg(long, default_value = "ema")]
-    weights: String,
+    /// Which weights.
+    #[arg(long, value_parser = super::common::weights_parser(), default_value = "ema")]
+    weights: Weights,
 }
 
 /// Arguments of `fovea policy bench`.
@@ -129,8 +129,8 @@ pub struct BenchArgs {
     #[arg(long, default_value = "cpu")]
     preset: String,
     /// Policy variant (the paper's ablation names).
-    #[arg(long = "policy-variant", alias = "variant", default_value = "crop+8obs")]
-    policy_variant: String,
+    #[arg(long = "policy-variant", alias = "variant", value_parser = super::common::policy_variant_parser(), default_value = "crop+8obs")]
+    policy_variant: PolicyVariant,
     /// Batch size (default: the preset's).
     #[arg(long)]
     batch_size: Option<usize>,
@@ -273,7 +273,7 @@ fn import(a: &ImportArgs) -> Result<()> {
     if a.out.extension().is_none_or(|e| e != "safetensors") {
         bail!("--out {}: name the file NAME.safetensors", a.out.display());
     }
-    let imported = fovea_policy::human_vision::import(&a.dir, a.task.as_deref())?;
+    let imported = fovea_policy::human_vision::import(&a.dir, a.task)?;
     weights_file::write(&imported.policy, &imported.info, &a.out)?;
     let c = &imported.policy.config;
     println!(
@@ -282,7 +282,7 @@ fn import(a: &ImportArgs) -> Result<()> {
         c.variant,
         a.dir.display(),
         imported.policy.parameter_count(),
-        imported.info.dataset.task.as_deref().unwrap_or("thread-needle"),
+        imported.info.dataset.task,
     );
     println!(
         "evaluate it: fovea eval --checkpoint {} --execute {} (the original executes {} actions per chunk)",
@@ -294,8 +294,7 @@ fn import(a: &ImportArgs) -> Result<()> {
 }
 
 fn predict(a: &PredictArgs) -> Result<()> {
-    let (policy, _) =
-        fovea_policy::train::load_policy(&a.checkpoint, Weights::parse(&a.weights)?, Device::Cpu)?;
+    let (policy, _) = fovea_policy::train::load_policy(&a.checkpoint, a.weights, Device::Cpu)?;
     let p = fovea_policy::predict_io::predict_file(&policy, &a.inputs, &a.out)?;
     println!(
         "{}: action {:?}{}",
@@ -307,7 +306,7 @@ fn predict(a: &PredictArgs) -> Result<()> {
 }
 
 fn export(a: &ExportArgs) -> Result<()> {
-    let weights = Weights::parse(&a.weights)?;
+    let weights = a.weights;
     match a.format.as_str() {
         "fovea" => {}
         "human-vision" => {
@@ -365,7 +364,7 @@ fn bench(a: &BenchArgs) -> Result<()> {
         tch::set_num_threads(n);
     }
     let device = fovea_policy::parse_device(&a.device)?;
-    let variant = PolicyVariant::parse(&a.policy_variant)?;
+    let variant = a.policy_variant;
     let mut cfg = PolicyConfig::preset(&a.preset, variant)?;
     cfg.unet_batch_over_frames = a.unet_batch_over_frames;
     cfg.head = fovea_policy::DenoiserHead::parse(&a.head)?;

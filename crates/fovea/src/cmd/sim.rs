@@ -24,12 +24,12 @@ pub enum SimCommand {
 /// The scene to build.
 #[derive(Args, Clone)]
 pub struct SceneArgs {
-    /// Task name.
-    #[arg(long, default_value = "thread-needle")]
-    pub task: String,
-    /// Task variant: in-distribution, distractors, adverse, lighting.
-    #[arg(long = "task-variant", alias = "variant", default_value = "in-distribution")]
-    pub task_variant: String,
+    /// Task.
+    #[arg(long, value_parser = super::common::task_parser(), default_value = "thread-needle")]
+    pub task: Task,
+    /// Task variant.
+    #[arg(long = "task-variant", alias = "variant", value_parser = super::common::task_variant_parser(), default_value = "in-distribution")]
+    pub task_variant: TaskVariant,
     /// Visual profile: cpu (no shadows, no multisampling), decimated (cpu with decimated
     /// visual meshes) or quality.
     #[arg(long, default_value = "cpu")]
@@ -38,7 +38,7 @@ pub struct SceneArgs {
 
 impl SceneArgs {
     fn parse(&self) -> Result<(Task, TaskVariant, VisualProfile)> {
-        Ok((self.task.parse()?, self.task_variant.parse()?, VisualProfile::parse(&self.visual)?))
+        Ok((self.task, self.task_variant, VisualProfile::parse(&self.visual)?))
     }
 }
 
@@ -76,16 +76,16 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 240)]
     height: u32,
     /// Task variant to benchmark.
-    #[arg(long = "task-variant", alias = "variant", default_value = "in-distribution")]
-    task_variant: String,
+    #[arg(long = "task-variant", alias = "variant", value_parser = super::common::task_variant_parser(), default_value = "in-distribution")]
+    task_variant: TaskVariant,
     /// Visual profiles to measure, comma-separated: cpu (no shadows, no multisampling),
     /// decimated (cpu with decimated visual meshes) or quality (the original's). The first is
     /// the baseline of the others' speed ratios and mean absolute pixel differences.
     #[arg(long, default_value = "cpu,decimated")]
     visual: String,
-    /// Task name.
-    #[arg(long, default_value = "thread-needle")]
-    task: String,
+    /// Task.
+    #[arg(long, value_parser = super::common::task_parser(), default_value = "thread-needle")]
+    task: Task,
     /// Rounds: every profile is measured once per round, the profiles alternating; the
     /// numbers printed are medians over the rounds, the ratios medians of per-round ratios.
     #[arg(long, default_value_t = 3)]
@@ -107,9 +107,9 @@ impl BenchArgs {
             frames: 30,
             width: 320,
             height: 240,
-            task_variant: "in-distribution".into(),
+            task_variant: TaskVariant::InDistribution,
             visual: "cpu".into(),
-            task: "thread-needle".into(),
+            task: Task::THREAD_NEEDLE,
             rounds: 1,
             json: false,
             actions_out: None,
@@ -248,8 +248,7 @@ struct ProfileRig {
 
 impl ProfileRig {
     fn new(a: &BenchArgs, visual: VisualProfile) -> Result<ProfileRig> {
-        let variant: TaskVariant = a.task_variant.parse()?;
-        let task: Task = a.task.parse()?;
+        let (variant, task) = (a.task_variant, a.task);
         let config = EnvConfig { task, visual, ..EnvConfig::policy() }.with_image_size(a.width, a.height);
         let mut render_env = Env::new(config.clone().with_cameras(vec![]))?;
         render_env.reset(0, variant)?;

@@ -68,12 +68,12 @@ pub struct FuzzArgs {
 /// Arguments of `fovea teleop serve`.
 #[derive(Args)]
 pub struct ServeArgs {
-    /// Task name.
-    #[arg(long, default_value = "thread-needle")]
-    task: String,
+    /// Task.
+    #[arg(long, value_parser = super::common::task_parser(), default_value = "thread-needle")]
+    task: fovea_sim::Task,
     /// Task variant of every episode.
-    #[arg(long = "task-variant", alias = "variant", default_value = "in-distribution")]
-    task_variant: String,
+    #[arg(long = "task-variant", alias = "variant", value_parser = super::common::task_variant_parser(), default_value = "in-distribution")]
+    task_variant: fovea_sim::TaskVariant,
     /// Dataset folder (created, or appended to).
     #[arg(long)]
     out: PathBuf,
@@ -197,8 +197,8 @@ fn serve(a: &ServeArgs) -> Result<()> {
     let format = DatasetFormat::parse(&a.format)
         .with_context(|| format!("unknown dataset format '{}'; use v3.0 or v2.1", a.format))?;
     let session = SessionConfig {
-        task: a.task.parse()?,
-        variant: a.task_variant.parse()?,
+        task: a.task,
+        variant: a.task_variant,
         out: a.out.clone(),
         image_size: (a.width, a.height),
         jpeg_quality: a.jpeg_quality,

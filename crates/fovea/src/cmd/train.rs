@@ -15,10 +15,10 @@ pub struct TrainArgs {
     /// The LeRobot dataset (zed_cam_left images; gaze for crop variants).
     #[arg(long)]
     pub dataset: PathBuf,
-    /// Policy variant (the paper's ablations): 1obs, 8obs, crop+1obs, crop+8obs,
-    /// downscaled+1obs, downscaled+8obs.
-    #[arg(long = "policy-variant", alias = "variant", default_value = "crop+8obs")]
-    pub policy_variant: String,
+    /// Policy variant (the paper's ablations; any history N as `Nobs`, `state+Nobs` for the
+    /// state-only bound).
+    #[arg(long = "policy-variant", alias = "variant", value_parser = super::common::policy_variant_parser(), default_value = "crop+8obs")]
+    pub policy_variant: PolicyVariant,
     /// Size preset: `paper` (SPEC §5 exactly, for a GPU), `cpu` (trains on 2 cores in hours),
     /// `tiny` (smoke tests).
     #[arg(long, default_value = "paper")]
@@ -114,20 +114,18 @@ pub struct TrainArgs {
     #[arg(
         long = "eval-task-variants",
         alias = "eval-variants",
+        value_delimiter = ',',
+        value_parser = super::common::task_variant_parser(),
         default_value = "in-distribution,distractors,adverse"
     )]
-    pub eval_task_variants: String,
+    pub eval_task_variants: Vec<fovea_sim::TaskVariant>,
 }
 
 impl TrainArgs {
     /// The library's request these arguments describe.
     pub fn request(&self) -> Result<TrainRequest> {
-        let mut r = TrainRequest::new(
-            self.dataset.clone(),
-            PolicyVariant::parse(&self.policy_variant)?,
-            &self.preset,
-            self.out.clone(),
-        );
+        let mut r =
+            TrainRequest::new(self.dataset.clone(), self.policy_variant, &self.preset, self.out.clone());
         r.steps = self.steps;
         r.batch_size = self.batch_size;
         r.lr = self.lr;
@@ -186,7 +184,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
         if step.is_multiple_of(every) {
             let evaluate = || -> Result<()> {
                 let options = EvalOptions {
-                    task_variants: super::common::parse_task_variants(&a.eval_task_variants)?,
+                    task_variants: a.eval_task_variants.clone(),
                     episodes: a.eval_episodes,
                     device,
                     ..Default::default()
