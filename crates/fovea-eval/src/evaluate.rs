@@ -369,12 +369,12 @@ fn run_eval(
     let episodes_path = out.join("episodes.jsonl");
     let mut results = read_episodes(&episodes_path);
     // Rewrite without a torn line, keeping only episodes of the requested lists.
-    let wanted: Vec<(String, u64)> = options
+    let wanted: Vec<(TaskVariant, u64)> = options
         .task_variants
         .iter()
-        .flat_map(|&v| options.seed_list(v).into_iter().map(move |s| (v.name().to_string(), s)))
+        .flat_map(|&v| options.seed_list(v).into_iter().map(move |s| (v, s)))
         .collect();
-    results.retain(|r| wanted.contains(&(r.variant.clone(), r.seed)));
+    results.retain(|r| wanted.contains(&(r.variant, r.seed)));
     if let Some(earlier) = earlier_producers {
         // This binary is a producer only if it rolls out something: a rerun of a finished
         // evaluation leaves the record of who made it as it was.
@@ -397,7 +397,7 @@ fn run_eval(
         let todo: Vec<u64> = options
             .seed_list(variant)
             .into_iter()
-            .filter(|s| !results.iter().any(|r| r.variant == variant.name() && r.seed == *s))
+            .filter(|s| !results.iter().any(|r| r.variant == variant && r.seed == *s))
             .collect();
         if todo.is_empty() {
             continue;
@@ -439,7 +439,7 @@ fn run_eval(
     // Aggregate in the requested variant order.
     let mut ordered = Vec::with_capacity(results.len());
     for v in &options.task_variants {
-        ordered.extend(results.iter().filter(|r| r.variant == v.name()).cloned());
+        ordered.extend(results.iter().filter(|r| r.variant == *v).cloned());
     }
     write_outcomes(out, info, &ordered)
 }
@@ -553,11 +553,11 @@ pub fn merge_evaluations(out: &Path, parts: &[PathBuf]) -> Result<EvalSummary, E
             None => seeds(variant, plan.episodes),
         };
         let mut of_variant: Vec<EpisodeResult> =
-            all.iter().filter(|r| r.variant == variant.name()).cloned().collect();
+            all.iter().filter(|r| r.variant == variant).cloned().collect();
         of_variant.sort_by_key(|r| r.seed);
         for (part, (shard, results)) in parts.iter().zip(shards.iter().zip(&part_results)) {
             let mut mine: Vec<u64> =
-                results.iter().filter(|r| r.variant == variant.name()).map(|r| r.seed).collect();
+                results.iter().filter(|r| r.variant == variant).map(|r| r.seed).collect();
             mine.sort_unstable();
             if mine != shard.select(&list) {
                 return Err(EvalError::Config(format!(

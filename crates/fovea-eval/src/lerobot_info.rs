@@ -96,7 +96,7 @@ pub fn lerobot_eval_info(results: &[EpisodeResult], video_paths: Vec<String>) ->
             max_reward: r.max_reward as f64,
             success: r.success,
             seed: r.seed,
-            task_variant: r.variant.clone(),
+            task_variant: r.variant.name().to_string(),
         }));
     }
     for (i, e) in per_episode.iter_mut().enumerate() {
@@ -106,7 +106,9 @@ pub fn lerobot_eval_info(results: &[EpisodeResult], video_paths: Vec<String>) ->
         .into_iter()
         .map(|v| LeRobotTaskVariant {
             task_variant: v.to_string(),
-            aggregated: aggregated(&per_episode.iter().filter(|e| e.task_variant == v).collect::<Vec<_>>()),
+            aggregated: aggregated(
+                &per_episode.iter().filter(|e| e.task_variant == v.name()).collect::<Vec<_>>(),
+            ),
         })
         .collect();
     LeRobotEvalInfo {
@@ -124,7 +126,7 @@ mod tests {
     #[test]
     fn lerobot_info_by_hand() {
         let r = |variant: &str, seed, success, max_reward: u8, sum_reward| EpisodeResult {
-            variant: variant.into(),
+            variant: variant.parse().unwrap(),
             seed,
             success,
             max_reward,

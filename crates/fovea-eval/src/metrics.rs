@@ -1,6 +1,7 @@
 //! Success statistics: the Wilson score interval and per-variant aggregates (SPEC §6).
 
 use fovea_sim::robot::{self, Arm};
+use fovea_sim::TaskVariant;
 use serde::{Deserialize, Serialize};
 
 /// The Wilson score interval of a binomial proportion: `successes` out of `n` at normal
@@ -23,7 +24,7 @@ pub fn wilson_interval(successes: u64, n: u64, z: f64) -> (f64, f64) {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeResult {
     /// Task variant (`in-distribution`, `distractors`, ...).
-    pub variant: String,
+    pub variant: TaskVariant,
     /// Reset seed.
     pub seed: u64,
     /// Reward 5 reached.
@@ -90,7 +91,7 @@ impl ActionStats {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Aggregate {
     /// Task variant.
-    pub variant: String,
+    pub variant: TaskVariant,
     /// Rollouts.
     pub episodes: u64,
     /// Successful rollouts.
@@ -113,11 +114,11 @@ pub struct Aggregate {
 }
 
 /// The task variants of `results`, in the order they first appear.
-pub fn variant_order(results: &[EpisodeResult]) -> Vec<&str> {
-    let mut order: Vec<&str> = Vec::new();
+pub fn variant_order(results: &[EpisodeResult]) -> Vec<TaskVariant> {
+    let mut order: Vec<TaskVariant> = Vec::new();
     for r in results {
-        if !order.contains(&r.variant.as_str()) {
-            order.push(&r.variant);
+        if !order.contains(&r.variant) {
+            order.push(r.variant);
         }
     }
     order
@@ -135,7 +136,7 @@ pub fn aggregate(results: &[EpisodeResult]) -> Vec<Aggregate> {
             let mean = |f: &dyn Fn(&EpisodeResult) -> f64| rs.iter().map(|r| f(r)).sum::<f64>() / n as f64;
             let gaze: Vec<f64> = rs.iter().filter_map(|r| r.gaze_error).collect();
             Aggregate {
-                variant: v.to_string(),
+                variant: v,
                 episodes: n,
                 successes,
                 success_rate: successes as f64 / n as f64,
@@ -193,7 +194,7 @@ mod tests {
     #[test]
     fn aggregation_by_variant() {
         let r = |variant: &str, seed, success, max_reward, gaze| EpisodeResult {
-            variant: variant.into(),
+            variant: variant.parse().unwrap(),
             seed,
             success,
             max_reward,
@@ -211,7 +212,7 @@ mod tests {
         ];
         let a = aggregate(&results);
         assert_eq!(a.len(), 2);
-        assert_eq!((a[0].variant.as_str(), a[0].episodes, a[0].successes), ("in-distribution", 2, 1));
+        assert_eq!((a[0].variant.name(), a[0].episodes, a[0].successes), ("in-distribution", 2, 1));
         assert_eq!(a[0].success_rate, 0.5);
         assert_eq!(a[0].mean_max_reward, 4.0);
         assert_eq!(a[0].mean_sum_reward, 40.0);

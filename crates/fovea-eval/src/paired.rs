@@ -3,6 +3,7 @@
 //! signed-rank test on the highest stage reached, episode by episode.
 
 use crate::metrics::{variant_order, EpisodeResult};
+use fovea_sim::TaskVariant;
 use serde::{Deserialize, Serialize};
 
 /// ln C(n, k).
@@ -135,11 +136,12 @@ pub fn compare(a: &[EpisodeResult], b: &[EpisodeResult], stage: u8) -> Vec<Paire
 pub fn compare_pooled(
     a: &[EpisodeResult],
     b: &[EpisodeResult],
-    variants: &[&str],
+    variants: &[TaskVariant],
     stage: u8,
 ) -> PairedComparison {
     let pairs = pairs_of(a, b, |v| variants.contains(&v));
-    statistics(format!("pooled ({})", variants.join(" + ")), &pairs, stage)
+    let names: Vec<&str> = variants.iter().map(|v| v.name()).collect();
+    statistics(format!("pooled ({})", names.join(" + ")), &pairs, stage)
 }
 
 /// The (A, B) episode pairs of the same (variant, seed), for the variants `keep` accepts, in
@@ -147,10 +149,10 @@ pub fn compare_pooled(
 fn pairs_of<'r>(
     a: &'r [EpisodeResult],
     b: &'r [EpisodeResult],
-    keep: impl Fn(&str) -> bool,
+    keep: impl Fn(TaskVariant) -> bool,
 ) -> Vec<(&'r EpisodeResult, &'r EpisodeResult)> {
     a.iter()
-        .filter(|ra| keep(&ra.variant))
+        .filter(|ra| keep(ra.variant))
         .filter_map(|ra| {
             b.iter().find(|rb| rb.variant == ra.variant && rb.seed == ra.seed).map(|rb| (ra, rb))
         })
@@ -259,7 +261,7 @@ mod tests {
     #[test]
     fn comparison_pairs_by_seed() {
         let r = |variant: &str, seed, success, max_reward| EpisodeResult {
-            variant: variant.into(),
+            variant: variant.parse().unwrap(),
             seed,
             success,
             max_reward,
@@ -289,7 +291,7 @@ mod tests {
         let mut b2 = b.clone();
         b2.push(r("adverse", 1, true, 5));
         b2.push(r("lighting", 4, false, 0));
-        let p = compare_pooled(&a2, &b2, &["distractors", "adverse"], 4);
+        let p = compare_pooled(&a2, &b2, &[TaskVariant::Distractors, TaskVariant::Adverse], 4);
         assert_eq!(p.variant, "pooled (distractors + adverse)");
         assert_eq!((p.pairs, p.successes, p.discordant), (4, (2, 2), (1, 1)), "adverse 4 is unpaired");
         assert_eq!(p.mcnemar_p, mcnemar_exact(1, 1));

@@ -40,7 +40,7 @@ pub fn replay_open_loop(
         .last()
         .ok_or_else(|| RolloutError::Other(format!("episode of seed {seed} has no actions")))?;
     let mut result = EpisodeResult {
-        variant: variant.name().to_string(),
+        variant,
         seed,
         success: false,
         max_reward: 0,

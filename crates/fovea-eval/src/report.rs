@@ -17,6 +17,7 @@
 use crate::evaluate::EvalSummary;
 use fovea_policy::train::{RunInfo, StepMetrics, Summary, Weights};
 use fovea_policy::ImageInput;
+use fovea_sim::TaskVariant;
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -148,7 +149,7 @@ fn protocol_key(s: &EvalSummary) -> String {
         ..s.info.clone()
     };
     let mut episodes: Vec<(&str, u64)> =
-        s.aggregates.iter().map(|a| (a.variant.as_str(), a.episodes)).collect();
+        s.aggregates.iter().map(|a| (a.variant.name(), a.episodes)).collect();
     episodes.sort(); // the order of --task-variants is not part of the protocol
     format!("{}{episodes:?}", serde_json::to_string(&info).unwrap_or_default())
 }
@@ -230,7 +231,12 @@ fn describe_protocol(s: &EvalSummary) -> String {
     format!("{seeds}, {weights} weights")
 }
 
-fn success_chart(path: &Path, title: &str, variants: &[String], lines: &[Line]) -> Result<(), ReportError> {
+fn success_chart(
+    path: &Path,
+    title: &str,
+    variants: &[TaskVariant],
+    lines: &[Line],
+) -> Result<(), ReportError> {
     register_font();
     let panels = variants.len().max(1);
     let root = BitMapBackend::new(path, (420 * panels as u32, 380)).into_drawing_area();
@@ -240,13 +246,13 @@ fn success_chart(path: &Path, title: &str, variants: &[String], lines: &[Line]) 
     let steps = lines.iter().flat_map(|l| l.curve.points.iter().chain(&l.curve.last).map(|p| p.0));
     let max_step = steps.max().unwrap_or(1).max(1) as f64;
     // (step, rate, low, high) in % of one task variant's aggregate of an evaluation.
-    let point = |variant: &String, (step, s): &(u64, &EvalSummary)| {
+    let point = |variant: &TaskVariant, (step, s): &(u64, &EvalSummary)| {
         let a = s.aggregates.iter().find(|a| &a.variant == variant)?;
         Some((*step as f64, 100.0 * a.success_rate, 100.0 * a.ci_low, 100.0 * a.ci_high))
     };
     for (area, variant) in root.split_evenly((1, panels)).iter().zip(variants) {
         let mut chart = ChartBuilder::on(area)
-            .caption(variant, ("sans-serif", 16))
+            .caption(variant.name(), ("sans-serif", 16))
             .margin(8)
             .x_label_area_size(36)
             .y_label_area_size(44)
@@ -572,12 +578,12 @@ pub fn write_report(
     }
 
     // Success, last evaluated checkpoint of each run.
-    let mut task_variants: Vec<String> = Vec::new();
+    let mut task_variants: Vec<TaskVariant> = Vec::new();
     for r in runs {
         for (_, s, _) in &r.evals {
             for a in &s.aggregates {
                 if !task_variants.contains(&a.variant) {
-                    task_variants.push(a.variant.clone());
+                    task_variants.push(a.variant);
                 }
             }
         }

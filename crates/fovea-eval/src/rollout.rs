@@ -233,7 +233,7 @@ pub fn run_rollouts(
             if step.done {
                 let r = running[slot].take().expect("running");
                 let result = EpisodeResult {
-                    variant: variant.name().to_string(),
+                    variant,
                     seed: r.seed,
                     success: step.success,
                     max_reward: r.max_reward,

@@ -22,7 +22,7 @@ pub struct CompareArgs {
     /// Also compare the pairs of these task variants together (comma-separated, e.g.
     /// `in-distribution,distractors,adverse`): one row `pooled (…)`, each pair still one
     /// (task variant, seed).
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', value_parser = super::common::task_variant_parser())]
     pub pool: Vec<fovea_sim::TaskVariant>,
     /// Write the comparison as JSON here.
     #[arg(long)]
@@ -56,7 +56,7 @@ pub fn run(a: &CompareArgs) -> Result<Vec<PairedComparison>> {
     let mut rows = compare(&eps_a, &eps_b, stage);
     if !a.pool.is_empty() {
         let names: Vec<&str> = a.pool.iter().map(|v| v.name()).collect();
-        let pooled = compare_pooled(&eps_a, &eps_b, &names, stage);
+        let pooled = compare_pooled(&eps_a, &eps_b, &a.pool, stage);
         if pooled.pairs == 0 {
             bail!("--pool {}: the two evaluations share no pair in these task variants", names.join(","));
         }
