@@ -1,5 +1,6 @@
 //! Opening, describing and validating LeRobot datasets (codebase v3.0 and v2.1).
 
+use crate::features;
 use crate::format::{
     vector_feature_key, video_file, BoxedError, DatasetError, DatasetFormat, DatasetSpec, EpisodeRecord,
     Frame, EPISODES_PATH, FOVEA_META_PATH,
@@ -30,6 +31,42 @@ pub struct Dataset {
     pub tasks: Vec<String>,
     /// fovea's own metadata (`meta/fovea.json`; all `None` when absent).
     pub fovea_meta: FoveaMeta,
+    /// What fovea reads of `info.json`, typed (checked when the dataset is opened).
+    fields: InfoFields,
+}
+
+/// The keys of `meta/info.json` the spec is made of, typed: a dataset without one of them (or
+/// with one of another type) fails to open with a message naming the file and the key.
+#[derive(Clone, Debug, serde::Deserialize)]
+struct InfoFields {
+    fps: u32,
+    /// LeRobot allows `null` here.
+    robot_type: Option<String>,
+    features: std::collections::BTreeMap<String, FeatureField>,
+}
+
+/// One entry of `info.json`'s `features`.
+#[derive(Clone, Debug, serde::Deserialize)]
+struct FeatureField {
+    dtype: String,
+    shape: Vec<u64>,
+}
+
+impl InfoFields {
+    /// Parses and checks `info` (images have a shape of at least (height, width)).
+    fn read(info: &Value, path: &Path) -> Result<InfoFields, DatasetError> {
+        let fields: InfoFields = serde_json::from_value(info.clone())
+            .map_err(|e| err(path, format!("{e}: not the info.json of a LeRobot dataset")))?;
+        for (key, f) in &fields.features {
+            if key.starts_with("observation.images.") && f.shape.len() < 2 {
+                return Err(err(
+                    path,
+                    format!("features.{key}.shape {:?} is not (height, width, channels)", f.shape),
+                ));
+            }
+        }
+        Ok(fields)
+    }
 }
 
 /// `meta/fovea.json` ([`FOVEA_META_PATH`]): what fovea records beside LeRobot's metadata.
@@ -80,8 +117,9 @@ impl Dataset {
         })?;
         let total =
             info["total_episodes"].as_u64().ok_or_else(|| err(&info_path, "no total_episodes"))? as usize;
+        let fields = InfoFields::read(&info, &info_path)?;
         if format == DatasetFormat::V2_1 {
-            return Self::open_v2_1(root, info, total);
+            return Self::open_v2_1(root, info, fields, total);
         }
 
         let tasks_path = root.join("meta/tasks.parquet");
@@ -142,10 +180,11 @@ impl Dataset {
             episodes,
             tasks: tasks.into_iter().map(|(_, t)| t).collect(),
             fovea_meta: read_fovea_meta(root)?,
+            fields,
         })
     }
 
-    fn open_v2_1(root: &Path, info: Value, total: usize) -> Result<Self, DatasetError> {
+    fn open_v2_1(root: &Path, info: Value, fields: InfoFields, total: usize) -> Result<Self, DatasetError> {
         let read_lines = |name: &str| -> Result<Vec<Value>, DatasetError> {
             let path = root.join("meta").join(name);
             let text = std::fs::read_to_string(&path).map_err(|e| err(&path, e.to_string()))?;
@@ -222,6 +261,7 @@ impl Dataset {
             episodes,
             tasks: tasks.into_iter().map(|(_, t)| t).collect(),
             fovea_meta: read_fovea_meta(root)?,
+            fields,
         })
     }
 
@@ -232,24 +272,16 @@ impl Dataset {
 
     /// The spec the dataset was written with.
     pub fn spec(&self) -> DatasetSpec {
-        let features = self.info["features"].as_object().cloned().unwrap_or_default();
-        let cameras: Vec<Camera> = Camera::ALL
-            .into_iter()
-            .filter(|c| features.contains_key(&format!("observation.images.{c}")))
-            .collect();
-        let video =
-            cameras.first().is_some_and(|c| features[&format!("observation.images.{c}")]["dtype"] == "video");
-        let (w, h) = cameras
-            .first()
-            .and_then(|c| {
-                let shape = features[&format!("observation.images.{c}")]["shape"].as_array()?.clone();
-                Some((shape.get(1)?.as_u64()? as u32, shape.first()?.as_u64()? as u32))
-            })
-            .unwrap_or((0, 0));
+        let image = |c: &Camera| self.fields.features.get(&features::image(c.name()));
+        let cameras: Vec<Camera> = Camera::ALL.into_iter().filter(|c| image(c).is_some()).collect();
+        let first = cameras.first().and_then(image);
+        let video = first.is_some_and(|f| f.dtype == "video");
+        // Checked at open: an image feature's shape is (height, width, channels).
+        let (w, h) = first.map_or((0, 0), |f| (f.shape[1] as u32, f.shape[0] as u32));
         DatasetSpec {
             format: self.format(),
-            fps: self.info["fps"].as_u64().unwrap_or(0) as u32,
-            robot_type: self.info["robot_type"].as_str().unwrap_or_default().to_string(),
+            fps: self.fields.fps,
+            robot_type: self.fields.robot_type.clone().unwrap_or_default(),
             cameras,
             image_size: (w, h),
             video,
@@ -268,11 +300,18 @@ impl Dataset {
     /// Names of the `observation.environment_state` components as info.json declares them
     /// (`s0`, `s1`, … where it gives only a shape, as the original's datasets do).
     pub fn env_state_names(&self) -> Vec<String> {
-        let f = &self.info["features"][crate::features::ENVIRONMENT_STATE];
+        let f = &self.info["features"][features::ENVIRONMENT_STATE];
         if let Some(names) = f["names"].as_array() {
             return names.iter().map(|n| n.as_str().unwrap_or_default().to_string()).collect();
         }
-        let dim = f["shape"][0].as_u64().unwrap_or(0);
+        // No feature, no components; one without a shape does not open.
+        let dim = self
+            .fields
+            .features
+            .get(features::ENVIRONMENT_STATE)
+            .and_then(|f| f.shape.first())
+            .copied()
+            .unwrap_or(0);
         (0..dim).map(|i| format!("s{i}")).collect()
     }
 

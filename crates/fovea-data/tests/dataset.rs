@@ -144,6 +144,29 @@ fn damaged_datasets_give_clear_errors() {
         problems.iter().any(|p| p.contains("file-001.parquet") && p.contains("not a readable parquet file")),
         "{problems:?}"
     );
+    // A key the spec is made of missing, or of the wrong type: the file and the key.
+    let info_path = root.join("meta/info.json");
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&info_path).unwrap()).unwrap();
+    let mut no_fps = info.clone();
+    no_fps.as_object_mut().unwrap().remove("fps");
+    std::fs::write(&info_path, no_fps.to_string()).unwrap();
+    let err = Dataset::open(&root).unwrap_err().to_string();
+    assert!(err.contains("meta/info.json") && err.contains("missing field `fps`"), "{err}");
+    let mut flat_image = info.clone();
+    flat_image["features"]["observation.images.zed_cam_left"]["shape"] = serde_json::json!([6]);
+    std::fs::write(&info_path, flat_image.to_string()).unwrap();
+    let err = Dataset::open(&root).unwrap_err().to_string();
+    assert!(err.contains("features.observation.images.zed_cam_left.shape [6]"), "{err}");
+    std::fs::write(&info_path, info.to_string()).unwrap();
+    // fovea's metadata naming a task fovea does not know: the file and the task.
+    let meta_path = root.join("meta/fovea.json");
+    let meta = std::fs::read_to_string(&meta_path).unwrap();
+    std::fs::write(&meta_path, meta.replace("thread-needle", "threadneedle")).unwrap();
+    let err = Dataset::open(&root).unwrap_err().to_string();
+    assert!(err.contains("meta/fovea.json") && err.contains("unknown task 'threadneedle'"), "{err}");
+    std::fs::write(&meta_path, meta).unwrap();
+    assert!(Dataset::open(&root).is_ok());
     // A corrupt info.json: opening says so.
     std::fs::write(root.join("meta/info.json"), b"{ truncated").unwrap();
     let err = Dataset::open(&root).unwrap_err().to_string();
