@@ -33,6 +33,7 @@
 //! the pixel-centre convention of `align_corners = false` (−1 is the left edge of the image).
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod config;
 pub mod dit;
 pub mod error;

@@ -22,6 +22,7 @@
 //! - Images are RGB, uint8, row-major, rows top-down (pixel (0, 0) is the top-left corner).
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod camera;
 pub mod env;
 pub mod error;

@@ -365,12 +365,6 @@ pub fn run_plan(plan: &fovea_eval::request::EvalPlan) -> Result<Vec<fovea_eval::
     Ok(summaries)
 }
 
-/// The median of `v` (the upper of the two middle values for an even count), for benchmarks.
-pub fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 /// Sets torch's thread count: `threads`, or the default (one per core) when not given. Set in
 /// either case, because libtorch's `set_num_threads` also fixes process-wide state — the count
 /// that threads started later begin with, MKL's dynamic threading off — which an evaluation's

@@ -1,14 +1,13 @@
 //! `fovea sim ...`: render a scene, benchmark the simulation, export the assembled MJCF.
 
-use super::common::{median, CameraArgs};
+use super::common::CameraArgs;
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
+use fovea_sim::bench::{BenchReport, SimBench};
 use fovea_sim::image::write_atomic;
-use fovea_sim::robot::{self, ACTION_DIM};
+use fovea_sim::robot;
 use fovea_sim::{Camera, Env, EnvConfig, Image, Task, TaskVariant, VisualProfile};
-use serde::Serialize;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 /// Subcommands of `fovea sim`.
 #[derive(Subcommand)]
@@ -102,15 +101,16 @@ pub struct BenchArgs {
 impl BenchArgs {
     /// A shorter run for the demo.
     pub fn quick() -> Self {
+        let q = SimBench::quick();
         BenchArgs {
-            env_steps: 50,
-            frames: 30,
-            width: 320,
-            height: 240,
-            task_variant: TaskVariant::InDistribution,
+            env_steps: q.env_steps,
+            frames: q.frames,
+            width: q.width,
+            height: q.height,
+            task_variant: q.task_variant,
             visual: "cpu".into(),
-            task: Task::THREAD_NEEDLE,
-            rounds: 1,
+            task: q.task,
+            rounds: q.rounds,
             json: false,
             actions_out: None,
         }
@@ -189,169 +189,26 @@ fn export(a: &ExportArgs) -> Result<()> {
     Ok(())
 }
 
-/// The benchmark's action sequence: every arm joint swings ±0.1 rad around the start pose at
-/// 0.5 Hz with its own phase; grippers open. `bench/sim_bench.py` uses the same sequence.
-pub fn bench_action(step: u32) -> [f32; ACTION_DIM] {
-    let mut a = robot::start_action();
-    let t = step as f64 * robot::CONTROL_DT_S * robot::POLICY_TICKS_PER_STEP as f64;
-    for (i, v) in a.iter_mut().enumerate() {
-        if i != 6 && i != 13 {
-            *v += (0.1 * (std::f64::consts::TAU * 0.5 * t + i as f64).sin()) as f32;
+impl BenchArgs {
+    /// The library's benchmark these arguments describe.
+    pub fn bench(&self) -> SimBench {
+        SimBench {
+            task: self.task,
+            task_variant: self.task_variant,
+            width: self.width,
+            height: self.height,
+            frames: self.frames,
+            env_steps: self.env_steps,
+            rounds: self.rounds,
+            actions_out: self.actions_out.clone(),
         }
     }
-    a
-}
-
-/// Results of `fovea sim bench` for one visual profile.
-#[derive(Serialize)]
-pub struct BenchReport {
-    /// The visual profile measured.
-    pub visual: String,
-    /// Mean absolute difference from the first profile's images, 0..=255 per channel, over
-    /// every camera's first frame of the benchmark's scene (`None` for the first profile).
-    pub mean_abs_pixel_diff: Option<f64>,
-    /// Rounds measured; every number below is the median over them.
-    pub rounds: u32,
-    /// Physics steps per second (no rendering).
-    pub physics_steps_per_s: f64,
-    /// Render frames per second, per camera, at the bench resolution.
-    pub render_fps: Vec<(String, f64)>,
-    /// Env steps per second at the policy rate with the left stereo camera.
-    pub env_steps_per_s: f64,
-    /// Per camera, the median over rounds of this profile's frames/s over the first profile's
-    /// in the same round (`None` for the first profile).
-    pub render_fps_ratio: Option<Vec<(String, f64)>>,
-    /// The same ratio of env steps per second.
-    pub env_steps_ratio: Option<f64>,
-    /// Image size used, width x height.
-    pub image_size: (u32, u32),
-}
-
-/// One round's numbers of one profile.
-struct RoundTimes {
-    physics_steps_per_s: f64,
-    render_fps: Vec<f64>,
-    env_steps_per_s: f64,
-}
-
-/// One visual profile's environments, kept across rounds so that a round times only the work.
-struct ProfileRig {
-    visual: VisualProfile,
-    variant: TaskVariant,
-    /// Renders every camera; no cameras of its own.
-    render_env: Env,
-    /// Steps at the policy rate, rendering `zed_cam_left`.
-    step_env: Env,
-    /// Every camera's first frame (the pixel comparison between profiles).
-    frames: Vec<Image>,
-}
-
-impl ProfileRig {
-    fn new(a: &BenchArgs, visual: VisualProfile) -> Result<ProfileRig> {
-        let (variant, task) = (a.task_variant, a.task);
-        let config = EnvConfig { task, visual, ..EnvConfig::policy() }.with_image_size(a.width, a.height);
-        let mut render_env = Env::new(config.clone().with_cameras(vec![]))?;
-        render_env.reset(0, variant)?;
-        // Also the warm-up: GL context and buffers.
-        let frames = Camera::ALL
-            .iter()
-            .map(|cam| render_env.render(*cam, a.width, a.height))
-            .collect::<Result<_, _>>()?;
-        let mut step_env = Env::new(config.with_cameras(vec![Camera::ZedLeft]).with_max_steps(u32::MAX))?;
-        step_env.reset(0, variant)?;
-        Ok(ProfileRig { visual, variant, render_env, step_env, frames })
-    }
-
-    /// Times the physics, every camera's frames and the env steps once, each from the same
-    /// start state (every round does the same work).
-    fn round(&mut self, a: &BenchArgs) -> Result<RoundTimes> {
-        let env = &mut self.render_env;
-        env.reset(0, self.variant)?;
-        let ticks = 250;
-        let t = Instant::now();
-        env.hold(&robot::start_action(), ticks)?;
-        let physics_steps_per_s =
-            (ticks * robot::physics_steps_per_tick()) as f64 / t.elapsed().as_secs_f64();
-        let mut render_fps = Vec::new();
-        for cam in Camera::ALL {
-            let t = Instant::now();
-            for _ in 0..a.frames {
-                std::hint::black_box(env.render(cam, a.width, a.height)?);
-            }
-            render_fps.push(a.frames as f64 / t.elapsed().as_secs_f64());
-        }
-        let env = &mut self.step_env;
-        env.reset(0, self.variant)?;
-        env.step(&bench_action(0))?;
-        let t = Instant::now();
-        for k in 0..a.env_steps {
-            std::hint::black_box(env.step(&bench_action(k + 1))?);
-        }
-        Ok(RoundTimes {
-            physics_steps_per_s,
-            render_fps,
-            env_steps_per_s: a.env_steps as f64 / t.elapsed().as_secs_f64(),
-        })
-    }
-}
-
-/// Measures every profile in `profiles` for `a.rounds` rounds, the profiles alternating within
-/// each round, so that a slow minute of a shared machine slows every profile alike; the first
-/// profile is the baseline of the others' ratios (medians of per-round ratios) and pixel
-/// differences.
-pub fn measure(a: &BenchArgs, profiles: &[VisualProfile]) -> Result<Vec<BenchReport>> {
-    if a.rounds == 0 || a.frames == 0 || a.env_steps == 0 {
-        anyhow::bail!("--rounds, --frames and --env-steps must be at least 1");
-    }
-    let mut rigs = profiles.iter().map(|v| ProfileRig::new(a, *v)).collect::<Result<Vec<_>>>()?;
-    if let (Some(path), Some(rig)) = (&a.actions_out, rigs.first()) {
-        // Every profile starts from the same state (same physics): one file describes them all.
-        let ctrl: Vec<Vec<f64>> =
-            (0..=a.env_steps).map(|k| fovea_sim::env::action_to_targets(&bench_action(k)).to_vec()).collect();
-        let replay = serde_json::json!({ "qpos0": rig.step_env.qpos()?, "ctrl0": fovea_sim::env::action_to_targets(&robot::start_action()), "ctrl": ctrl, "camera": Camera::ZedLeft.name() });
-        write_atomic(path, replay.to_string().as_bytes())?;
-    }
-    let mut times: Vec<Vec<RoundTimes>> = profiles.iter().map(|_| Vec::new()).collect();
-    for _ in 0..a.rounds {
-        for (rig, t) in rigs.iter_mut().zip(&mut times) {
-            t.push(rig.round(a)?);
-        }
-    }
-    let cams = || Camera::ALL.iter().map(|c| c.name().to_string());
-    let reports = rigs
-        .iter()
-        .zip(&times)
-        .enumerate()
-        .map(|(p, (rig, t))| {
-            let base = &times[0];
-            let ratio_of = |f: &dyn Fn(&RoundTimes) -> f64| {
-                median(t.iter().zip(base).map(|(x, b)| f(x) / f(b)).collect())
-            };
-            let compared = p > 0;
-            BenchReport {
-                visual: rig.visual.name().to_string(),
-                mean_abs_pixel_diff: compared.then(|| Image::mean_abs_diff(&rigs[0].frames, &rig.frames)),
-                rounds: a.rounds,
-                physics_steps_per_s: median(t.iter().map(|r| r.physics_steps_per_s).collect()),
-                render_fps: cams()
-                    .enumerate()
-                    .map(|(k, c)| (c, median(t.iter().map(|r| r.render_fps[k]).collect())))
-                    .collect(),
-                env_steps_per_s: median(t.iter().map(|r| r.env_steps_per_s).collect()),
-                render_fps_ratio: compared
-                    .then(|| cams().enumerate().map(|(k, c)| (c, ratio_of(&|r| r.render_fps[k]))).collect()),
-                env_steps_ratio: compared.then(|| ratio_of(&|r| r.env_steps_per_s)),
-                image_size: (a.width, a.height),
-            }
-        })
-        .collect();
-    Ok(reports)
 }
 
 fn bench(a: &BenchArgs) -> Result<()> {
     let profiles =
         a.visual.split(',').map(|v| VisualProfile::parse(v.trim())).collect::<Result<Vec<_>, _>>()?;
-    let reports = measure(a, &profiles)?;
+    let reports = a.bench().measure(&profiles)?;
     for r in &reports {
         if a.json {
             println!("{}", serde_json::to_string(r)?);
