@@ -17,6 +17,7 @@
 //! - [`windows`]: training windows (history, action chunk, padding) and the uint8 frame cache.
 #![warn(missing_docs)]
 
+pub mod bench;
 pub mod collect;
 pub mod features;
 pub mod format;

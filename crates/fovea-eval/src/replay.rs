@@ -7,8 +7,93 @@
 
 use crate::metrics::EpisodeResult;
 use crate::rollout::RolloutError;
+use fovea_data::features;
+use fovea_data::reader::Dataset;
 use fovea_sim::robot::ACTION_DIM;
 use fovea_sim::{ControlRate, Env, EnvConfig, Task, TaskVariant};
+use serde::Serialize;
+
+/// What replaying a dataset's recorded actions at one control rate and offset did.
+#[derive(Clone, Debug, Serialize)]
+pub struct ReplayOutcome {
+    /// The control rate the actions were executed at.
+    #[serde(skip)]
+    pub rate: ControlRate,
+    /// The first recorded action executed (policy rate; 0 at the recording rate).
+    pub offset: usize,
+    /// Episodes replayed.
+    pub episodes: usize,
+    /// Of those, the successful.
+    pub successes: usize,
+    /// Mean highest reward stage.
+    pub mean_max_reward: f64,
+}
+
+/// Replays the first `episodes` episodes of `dataset` (recorded by fovea, with their seeds)
+/// in `variant`: once at the recording rate, then at the policy rate from each of `offsets`.
+/// The task is the dataset's ([`Task::before_it_was_recorded`] where it does not say).
+pub fn replay_dataset(
+    dataset: &Dataset,
+    variant: TaskVariant,
+    episodes: usize,
+    offsets: &[usize],
+) -> Result<Vec<ReplayOutcome>, RolloutError> {
+    let task = dataset.task().unwrap_or_else(Task::before_it_was_recorded);
+    let mut recorded = Vec::new();
+    for record in dataset.episodes.iter().take(episodes) {
+        let Some(seed) = record.seed else {
+            return Err(RolloutError::Other(format!(
+                "episode {} records no seed: only datasets recorded by fovea can be replayed",
+                record.episode_index
+            )));
+        };
+        let frames = dataset.read_vectors(record.episode_index)?;
+        let actions = frames
+            .iter()
+            .enumerate()
+            .map(|(i, f)| {
+                let action = f
+                    .vectors
+                    .get(features::ACTION)
+                    .and_then(|a| <[f32; ACTION_DIM]>::try_from(a.as_slice()).ok());
+                action.ok_or_else(|| {
+                    RolloutError::Other(format!(
+                        "episode {} frame {i}: no {ACTION_DIM}-value {} (fovea dataset validate)",
+                        record.episode_index,
+                        features::ACTION
+                    ))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        recorded.push((seed, actions));
+    }
+    let settings =
+        std::iter::once((ControlRate::Recording, 0)).chain(offsets.iter().map(|&o| (ControlRate::Policy, o)));
+    let (mut recording_env, mut policy_env) =
+        (replay_env(task, ControlRate::Recording)?, replay_env(task, ControlRate::Policy)?);
+    let mut outcomes = Vec::new();
+    for (rate, offset) in settings {
+        let env = match rate {
+            ControlRate::Recording => &mut recording_env,
+            ControlRate::Policy => &mut policy_env,
+        };
+        let (mut successes, mut stages) = (0, 0u64);
+        for (seed, actions) in &recorded {
+            let r = replay_open_loop(env, variant, *seed, actions, offset)?;
+            successes += r.success as usize;
+            stages += r.max_reward as u64;
+        }
+        let n = recorded.len();
+        outcomes.push(ReplayOutcome {
+            rate,
+            offset,
+            episodes: n,
+            successes,
+            mean_max_reward: stages as f64 / n.max(1) as f64,
+        });
+    }
+    Ok(outcomes)
+}
 
 /// The recorded action indices executed at `rate`, one per env step: every one at the
 /// recording rate; at the policy rate `offset, offset + ticks, …` below `len`.

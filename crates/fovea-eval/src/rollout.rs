@@ -22,6 +22,9 @@ pub enum RolloutError {
     /// The simulation refused.
     #[error(transparent)]
     Sim(#[from] SimError),
+    /// A recorded dataset could not be read.
+    #[error(transparent)]
+    Dataset(#[from] fovea_data::format::DatasetError),
     /// The policy's prediction threads failed.
     #[error(transparent)]
     Predict(#[from] PredictError),

@@ -49,6 +49,30 @@ fn the_expert_through_the_rollout_path_succeeds_as_it_does_in_collection() {
 }
 
 #[test]
+fn a_recorded_dataset_replays_to_success_at_the_recording_rate() {
+    // The simulation is deterministic: the scripted expert's recorded actions, executed open
+    // loop from the same seed at the recording rate, succeed as the expert did.
+    use fovea_data::collect::ScriptedCollection;
+    use fovea_data::recorder::RecordingConfig;
+    let root = tmp("replay");
+    let recording = RecordingConfig {
+        task: fovea_sim::Task::PEG_INSERTION,
+        cameras: vec![],
+        image_size: (64, 48),
+        format: fovea_data::format::DatasetFormat::V3_0,
+        video: false,
+        action_noise: None,
+    };
+    ScriptedCollection::new(recording, 1).run(&root, |_| {}).unwrap();
+    let dataset = fovea_data::reader::Dataset::open(&root).unwrap();
+    let rows = fovea_eval::replay::replay_dataset(&dataset, TaskVariant::InDistribution, 5, &[0]).unwrap();
+    assert_eq!(rows.len(), 2, "the recording rate, then the policy rate at offset 0");
+    assert_eq!((rows[0].episodes, rows[0].successes, rows[0].mean_max_reward), (1, 1, 4.0), "{:?}", rows[0]);
+    assert_eq!((rows[1].rate, rows[1].offset), (fovea_sim::ControlRate::Policy, 0));
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
 fn the_decimated_profile_is_recorded_and_a_folder_keeps_its_profile() {
     let out = tmp("decimated");
     let options = |visual| EvalOptions {

@@ -6,21 +6,7 @@
 
 use tch::Device;
 
-fn status_field_kib(field: &str) -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with(field))?;
-    line.split_whitespace().nth(1)?.parse().ok()
-}
-
-/// The process's current resident set, bytes (0 where /proc is unavailable).
-pub fn current_rss_bytes() -> u64 {
-    status_field_kib("VmRSS:").unwrap_or(0) * 1024
-}
-
-/// The process's peak resident set since it started, bytes.
-pub fn peak_rss_bytes() -> u64 {
-    status_field_kib("VmHWM:").unwrap_or(0) * 1024
-}
+pub use fovea_sim::bench::{current_rss_bytes, peak_rss_bytes};
 
 /// Device memory this process holds on the GPU now, bytes (`nvidia-smi`; 0 if unavailable).
 pub fn cuda_process_bytes() -> u64 {

@@ -1,6 +1,7 @@
 //! The simulation's benchmark (`fovea sim bench`): physics steps, every camera's frames and
 //! env steps at the policy rate per visual profile, the profiles measured alternately in
-//! rounds, the first the baseline of the others' ratios and pixel differences.
+//! rounds, the first the baseline of the others' ratios and pixel differences. And what every
+//! benchmark of the workspace shares: medians, the process's resident memory.
 
 use crate::image::write_atomic;
 use crate::robot::{self, ACTION_DIM};
@@ -8,6 +9,22 @@ use crate::{Camera, Env, EnvConfig, Image, SimError, Task, TaskVariant, VisualPr
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
+
+fn status_field_kib(field: &str) -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with(field))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+/// The process's current resident set, bytes (0 where /proc is unavailable).
+pub fn current_rss_bytes() -> u64 {
+    status_field_kib("VmRSS:").unwrap_or(0) * 1024
+}
+
+/// The process's peak resident set since it started, bytes.
+pub fn peak_rss_bytes() -> u64 {
+    status_field_kib("VmHWM:").unwrap_or(0) * 1024
+}
 
 /// What one benchmark measures.
 #[derive(Clone, Debug)]

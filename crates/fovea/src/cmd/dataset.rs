@@ -2,8 +2,8 @@
 
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
+use fovea_data::bench::{LoaderBench, RecordingBench};
 use fovea_data::reader::Dataset;
-use fovea_sim::Camera;
 use std::path::PathBuf;
 
 /// Subcommands of `fovea dataset`.
@@ -241,142 +241,54 @@ pub fn run(cmd: DatasetCommand) -> Result<()> {
 }
 
 fn bench_recording(a: &BenchRecordingArgs) -> Result<()> {
-    use fovea_data::recorder::{Recorder, RecordingConfig};
-    use fovea_policy::memory::{current_rss_bytes, peak_rss_bytes};
-    use fovea_sim::{Env, EnvConfig, Task, TaskVariant};
-    let out = match &a.out {
-        Some(o) if o.exists() => {
-            bail!("--out {} exists: name a folder that does not (it is removed afterwards)", o.display())
-        }
-        Some(o) => o.clone(),
-        None => std::env::temp_dir().join(format!("fovea-bench-recording-{}", std::process::id())),
-    };
-    let cameras = vec![Camera::ZedLeft, Camera::ZedRight];
-    let mut env = Env::new(EnvConfig {
-        cameras: cameras.clone(),
-        image_width: a.width,
-        image_height: a.height,
-        ..Default::default()
-    })?;
-    let first = env.reset(0, TaskVariant::InDistribution)?;
-    let config = RecordingConfig {
-        task: Task::THREAD_NEEDLE,
-        cameras: cameras.clone(),
-        image_size: (a.width, a.height),
-        format: fovea_data::format::DatasetFormat::V3_0,
+    let bench = RecordingBench {
+        task: fovea_sim::Task::THREAD_NEEDLE,
+        frames: a.frames,
+        width: a.width,
+        height: a.height,
         video: a.video,
-        action_noise: None,
+        out: a.out.clone(),
     };
-    let mut recorder = Recorder::open(&out, &config, Some(0))?;
-    let mb = |b: u64| b as f64 / 1048576.0;
-    let before = current_rss_bytes();
-    let mut peak = before;
-    let t = std::time::Instant::now();
-    for i in 0..a.frames {
-        // The rendered scene, shifted a column a frame: realistic content, never twice the same.
-        let mut observation = first.clone();
-        for img in observation.images.values_mut() {
-            let row = (img.width * 3) as usize;
-            for line in img.rgb.chunks_mut(row) {
-                line.rotate_left((i * 3) % row);
-            }
-        }
-        let frame = fovea_data::format::Frame::recorded(
-            observation,
-            &first.state,
-            [0.0; 2],
-            [0.0; 2],
-            &[[0.0; 16]; 3],
-        );
-        recorder.add_frame(frame)?;
-        if i % 50 == 0 {
-            peak = peak.max(current_rss_bytes());
-        }
-    }
-    let recorded_s = t.elapsed().as_secs_f64();
-    peak = peak.max(current_rss_bytes());
-    recorder.finish_episode(0)?;
-    let after = current_rss_bytes();
-    // The kernel's high-water mark covers the commit too (it can only overstate the growth).
-    let peak = peak.max(peak_rss_bytes());
-    let total_s = t.elapsed().as_secs_f64();
-    let raw = (a.frames * cameras.len()) as u64 * (a.width * a.height * 3) as u64;
-    let problems = Dataset::open(&out)?.validate();
-    std::fs::remove_dir_all(&out)?;
-    if !problems.is_empty() {
-        bail!("the benchmark's dataset is invalid: {}", problems.join("; "));
-    }
+    let r = bench.run()?;
     if a.json {
-        println!(
-            "{}",
-            serde_json::json!({"frames": a.frames, "width": a.width, "height": a.height, "cameras": cameras.len(),
-                "video": a.video, "rss_before_mb": mb(before), "rss_peak_mb": mb(peak), "rss_after_mb": mb(after),
-                "growth_mb": mb(peak.saturating_sub(before)), "raw_frames_mb": mb(raw),
-                "record_s": recorded_s, "total_s": total_s})
-        );
+        println!("{}", serde_json::to_value(&r)?);
     } else {
         println!(
             "{} stereo frames at {}x{} ({}): RSS {:.0} MB before, {:.0} MB at the peak through the commit (+{:.1} MB), {:.0} MB after it",
-            a.frames,
-            a.width,
-            a.height,
-            if a.video { "AV1 video" } else { "PNG" },
-            mb(before),
-            mb(peak),
-            mb(peak.saturating_sub(before)),
-            mb(after)
+            r.frames,
+            r.width,
+            r.height,
+            if r.video { "AV1 video" } else { "PNG" },
+            r.rss_before_mb,
+            r.rss_peak_mb,
+            r.growth_mb,
+            r.rss_after_mb
         );
         println!(
-            "the episode's raw frames: {:.0} MB (what holding them until the commit would cost); recorded in {recorded_s:.1} s, committed after {total_s:.1} s",
-            mb(raw)
+            "the episode's raw frames: {:.0} MB (what holding them until the commit would cost); recorded in {:.1} s, committed after {:.1} s",
+            r.raw_frames_mb, r.record_s, r.total_s
         );
     }
     Ok(())
 }
 
 fn bench_loader(a: &BenchLoaderArgs) -> Result<()> {
-    use fovea_data::windows::{Batch, FrameCache, Sampler, WindowSpec};
-    let d = Dataset::open(&a.path)?;
-    let spec = d.spec();
-    let t = std::time::Instant::now();
-    let (cache, from_file) = if a.no_cache_file {
-        (FrameCache::build(&d, Camera::ZedLeft, spec.image_size)?, false)
-    } else {
-        FrameCache::load_or_build(
-            &d,
-            Camera::ZedLeft,
-            spec.image_size,
-            &fovea_data::windows::default_cache_dir(),
-        )?
-    };
-    let build_s = t.elapsed().as_secs_f64();
-    let windows = WindowSpec::paper(a.history);
-    let mut sampler = Sampler::new(&cache, 0);
-    let mut batch = Batch::default();
-    cache.fill_batch(&windows, &sampler.next_batch(a.batch), &mut batch); // warm-up: buffers grow once
-    let t = std::time::Instant::now();
-    let mut checksum = 0u64;
-    for _ in 0..a.batches {
-        cache.fill_batch(&windows, &sampler.next_batch(a.batch), &mut batch);
-        checksum = checksum.wrapping_add(batch.images[batch.images.len() / 2] as u64);
-    }
-    let secs = t.elapsed().as_secs_f64();
-    let samples_per_s = (a.batches * a.batch) as f64 / secs;
+    let bench =
+        LoaderBench { batch: a.batch, history: a.history, batches: a.batches, cache_file: !a.no_cache_file };
+    let r = bench.run(&Dataset::open(&a.path)?)?;
     if a.json {
-        println!(
-            "{}",
-            serde_json::json!({"frames": cache.len(), "cache_build_s": build_s, "cache_from_file": from_file, "samples_per_s": samples_per_s, "batch": a.batch, "history": a.history, "checksum": checksum})
-        );
+        println!("{}", serde_json::to_value(&r)?);
     } else {
         println!(
-            "cache: {} frames of zed_cam_left {} in {build_s:.1} s ({:.0} MB)",
-            cache.len(),
-            if from_file { "loaded from the cache file" } else { "decoded" },
-            cache.images.len() as f64 / 1e6
+            "cache: {} frames of zed_cam_left {} in {:.1} s ({:.0} MB)",
+            r.frames,
+            if r.cache_from_file { "loaded from the cache file" } else { "decoded" },
+            r.cache_build_s,
+            r.cache_mb
         );
         println!(
-            "loader: {samples_per_s:.0} samples/s (batch {}, history {} at stride 3, 16 actions at stride 3)",
-            a.batch, a.history
+            "loader: {:.0} samples/s (batch {}, history {} at stride 3, 16 actions at stride 3)",
+            r.samples_per_s, r.batch, r.history
         );
     }
     Ok(())
@@ -390,62 +302,27 @@ fn show(a: &ShowArgs) -> Result<()> {
 }
 
 fn replay(a: &ReplayArgs) -> Result<()> {
-    use fovea_data::windows::{default_cache_dir, FrameCache};
-    use fovea_eval::replay::{replay_env, replay_open_loop};
-    use fovea_sim::robot::ACTION_DIM;
-    use fovea_sim::{ControlRate, Task, TaskVariant};
+    use fovea_sim::{ControlRate, Task};
     let d = Dataset::open(&a.path)?;
     let task = d.task().unwrap_or_else(Task::before_it_was_recorded);
-    let variant: TaskVariant = a.task_variant;
-    // The actions come from the training frame cache (shared with `fovea train --preset cpu`).
-    let (w, h) = (160, 120);
-    let (cache, _) = FrameCache::load_or_build(&d, Camera::ZedLeft, (w, h), &default_cache_dir())?;
-    let n = a.episodes.min(cache.episodes.len());
-    let mut episodes = Vec::with_capacity(n);
-    for (record, &(start, len)) in d.episodes.iter().zip(&cache.episodes).take(n) {
-        let Some(seed) = record.seed else {
-            bail!(
-                "episode {} records no seed: only datasets recorded by fovea can be replayed",
-                record.episode_index
-            )
-        };
-        let actions: Vec<[f32; ACTION_DIM]> = (start..start + len)
-            .map(|i| cache.actions[i * ACTION_DIM..(i + 1) * ACTION_DIM].try_into().expect("21 values"))
-            .collect();
-        episodes.push((seed, actions));
-    }
-    let settings: Vec<(ControlRate, usize)> = std::iter::once((ControlRate::Recording, 0))
-        .chain(a.offsets.iter().map(|&o| (ControlRate::Policy, o)))
-        .collect();
-    let (mut recording_env, mut policy_env) =
-        (replay_env(task, ControlRate::Recording)?, replay_env(task, ControlRate::Policy)?);
-    for (rate, offset) in settings {
-        let env = match rate {
-            ControlRate::Recording => &mut recording_env,
-            ControlRate::Policy => &mut policy_env,
-        };
-        let mut successes = 0;
-        let mut stages = 0u64;
-        for (seed, actions) in &episodes {
-            let r = replay_open_loop(env, variant, *seed, actions, offset)?;
-            successes += r.success as usize;
-            stages += r.max_reward as u64;
-        }
-        let rate_name = match rate {
+    let variant = a.task_variant;
+    for r in fovea_eval::replay::replay_dataset(&d, variant, a.episodes, &a.offsets)? {
+        let rate_name = match r.rate {
             ControlRate::Recording => "recording (25 Hz)",
             ControlRate::Policy => "policy (8.33 Hz)",
         };
+        let (offset, n, successes) = (r.offset, r.episodes, r.successes);
         if a.json {
             println!(
                 "{}",
                 serde_json::json!({"task": task.name(), "variant": variant.name(), "rate": rate_name,
                     "offset": offset, "episodes": n, "successes": successes,
-                    "mean_max_reward": stages as f64 / n.max(1) as f64})
+                    "mean_max_reward": r.mean_max_reward})
             );
         } else {
             println!(
                 "{rate_name:>18}  offset {offset}: {successes}/{n} successes, mean highest stage {:.2}",
-                stages as f64 / n.max(1) as f64
+                r.mean_max_reward
             );
         }
     }
