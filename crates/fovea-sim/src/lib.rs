@@ -35,6 +35,7 @@ pub mod linalg;
 pub mod mesh;
 pub mod mjcf;
 pub mod robot;
+pub mod snapshot;
 pub mod task;
 
 pub use camera::Camera;

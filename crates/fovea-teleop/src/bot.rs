@@ -404,3 +404,39 @@ pub fn idle_control(engaged: bool, displayed: Option<u32>) -> Control {
         t_ms: None,
     }
 }
+
+/// The scripted bot records `episodes` episodes of `task` through a lockstep server on a free
+/// loopback port into `out` (the teleoperation path without a browser: `fovea demo`'s look at
+/// it). `on_saved` gets each saved episode's index and round trips; an error when fewer were
+/// saved.
+pub fn record_through_server(
+    task: Task,
+    out: &std::path::Path,
+    episodes: u64,
+    on_saved: impl FnMut(u64, &LatencyStats),
+) -> Result<BotSummary, TeleopError> {
+    use crate::server::{ServeConfig, Server};
+    use crate::session::SessionConfig;
+    let mut session = SessionConfig::new(out.to_path_buf());
+    session.task = task;
+    session.max_steps = Some(1500);
+    let server = Server::start(ServeConfig {
+        session,
+        addr: std::net::SocketAddr::from(([127, 0, 0, 1], 0)),
+        token: None,
+        fps: 25.0,
+        lockstep: true,
+        stop_after_episodes: Some(episodes),
+        webrtc: None,
+    })?;
+    let port = server.addr().port();
+    let summary = run_bot(&BotConfig::new("127.0.0.1", port, episodes), on_saved)?;
+    server.wait()?;
+    if summary.saved < episodes {
+        return Err(TeleopError::Config(format!(
+            "the bot saved only {} of {episodes} episodes",
+            summary.saved
+        )));
+    }
+    Ok(summary)
+}

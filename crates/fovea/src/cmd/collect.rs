@@ -87,27 +87,6 @@ impl Profile {
     }
 }
 
-impl ScriptedArgs {
-    /// `task` in distribution, both stereo cameras at 320x240 (the demo's settings).
-    pub fn stereo(task: Task, episodes: u64, out: PathBuf) -> Self {
-        ScriptedArgs {
-            task,
-            task_variant: TaskVariant::InDistribution,
-            episodes,
-            out,
-            images: CameraArgs { cameras: "zed_cam_left,zed_cam_right".into(), width: 320, height: 240 },
-            seed_start: None,
-            keep_failed: false,
-            format: "v3.0".into(),
-            video: false,
-            profile: None,
-            action_noise: None,
-            action_noise_tau: 0.3,
-            shard: None,
-        }
-    }
-}
-
 /// Runs a `fovea collect` subcommand.
 pub fn run(cmd: CollectCommand) -> Result<()> {
     match cmd {

@@ -101,8 +101,8 @@ impl CameraArgs {
     }
 }
 
-/// A subcommand's arguments from the flags given, every other one at its `#[arg]` default:
-/// how commands that run others (the demo) build them, so that the defaults live in one place.
+/// A subcommand's arguments from the flags given, every other one at its `#[arg]` default.
+#[cfg(test)]
 pub fn args_from<T: clap::Args + clap::FromArgMatches>(
     flags: impl IntoIterator<Item = impl Into<std::ffi::OsString> + Clone>,
 ) -> Result<T> {
@@ -363,6 +363,108 @@ pub fn run_plan(plan: &fovea_eval::request::EvalPlan) -> Result<Vec<fovea_eval::
         summaries.push(s);
     }
     Ok(summaries)
+}
+
+/// Draws the progress of collection, training and evaluation as the ablation grid and the
+/// demo report it: a bar per phase, each evaluation's table when it ends. A bar that cannot be
+/// drawn must not stop the work: the first such error is kept for the end ([`RunDrawer::finish`]).
+pub struct RunDrawer {
+    preset: String,
+    device: tch::Device,
+    collect: Option<Progress>,
+    train: Option<TrainProgress>,
+    eval: Option<RolloutProgress>,
+    failure: Option<anyhow::Error>,
+}
+
+impl RunDrawer {
+    /// A drawer for runs of `preset` on `device`.
+    pub fn new(preset: &str, device: tch::Device) -> Self {
+        RunDrawer { preset: preset.into(), device, collect: None, train: None, eval: None, failure: None }
+    }
+
+    /// Draws one event.
+    pub fn draw(&mut self, e: fovea_eval::ablation::AblationEvent<'_>) {
+        if let Err(err) = self.step(e) {
+            self.failure.get_or_insert(err);
+        }
+    }
+
+    fn step(&mut self, e: fovea_eval::ablation::AblationEvent<'_>) -> Result<()> {
+        use fovea_eval::ablation::AblationEvent;
+        match e {
+            AblationEvent::Collecting { episodes, dataset } => {
+                println!("collecting {episodes} scripted demonstrations into {}", dataset.display());
+                self.collect = Some(Progress::new("collect", episodes, "episodes")?);
+            }
+            AblationEvent::Collected(p) => {
+                if let (Some(bar), true) = (&self.collect, p.was_kept) {
+                    bar.update(
+                        p.kept,
+                        p.kept,
+                        &format!("seed {}, expert success {}/{}", p.seed, p.succeeded, p.tried),
+                    );
+                }
+            }
+            AblationEvent::Training { policy_variant, run } => {
+                if let Some(bar) = self.collect.take() {
+                    bar.finish();
+                }
+                println!("== {policy_variant}: training → {}", run.display());
+                self.train = Some(TrainProgress::new(
+                    &policy_variant.to_string(),
+                    &self.preset,
+                    self.device,
+                    run,
+                    false,
+                )?);
+            }
+            AblationEvent::Train(event) => {
+                if let Some(bar) = &self.train {
+                    bar.event(&event);
+                }
+            }
+            AblationEvent::Evaluating { job, rollouts } => {
+                if let Some(bar) = self.train.take() {
+                    bar.finish();
+                }
+                println!(
+                    "== evaluating {} → {}",
+                    job.checkpoint.as_deref().unwrap_or(job.out.as_path()).display(),
+                    job.out.display()
+                );
+                self.eval = Some(RolloutProgress::new(&job.label, rollouts)?);
+            }
+            AblationEvent::Rollout(r, done, _total) => {
+                if let Some(bar) = &mut self.eval {
+                    bar.episode(r, done);
+                }
+            }
+            AblationEvent::Evaluated(summary) => {
+                if let Some(bar) = self.eval.take() {
+                    bar.finish();
+                }
+                print_summary(summary);
+            }
+        }
+        Ok(())
+    }
+
+    /// Ends every bar; says the first drawing error, if any.
+    pub fn finish(&mut self) {
+        if let Some(bar) = self.collect.take() {
+            bar.finish();
+        }
+        if let Some(bar) = self.train.take() {
+            bar.finish();
+        }
+        if let Some(bar) = self.eval.take() {
+            bar.finish();
+        }
+        if let Some(err) = self.failure.take() {
+            eprintln!("warning: progress display: {err:#}");
+        }
+    }
 }
 
 /// Sets torch's thread count: `threads`, or the default (one per core) when not given. Set in

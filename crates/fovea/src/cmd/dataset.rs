@@ -138,13 +138,6 @@ pub struct ValidateArgs {
     repair: bool,
 }
 
-impl ValidateArgs {
-    /// Validate `path` without repairing.
-    pub fn new(path: PathBuf) -> Self {
-        ValidateArgs { path, repair: false }
-    }
-}
-
 impl ShowArgs {
     /// Eight frames of `episode` into `out`.
     pub fn new(path: PathBuf, episode: u64, out: PathBuf) -> Self {

@@ -1,22 +1,11 @@
-//! `fovea demo`: the README's main command. The whole loop at small scale on a laptop-class
-//! CPU (≤ 45 minutes on 2 cores): every task variant rendered from every camera; scripted
-//! demonstrations with synthetic gaze collected into a LeRobot dataset and validated; one
-//! episode teleoperated through the teleop server by the scripted bot; a
-//! `cpu`-preset crop+8obs policy trained on them; its rollouts evaluated over the task
-//! variants; the report with the paper's figures; and a few rollouts, with videos, of the
-//! published crop+8obs weights of the CPU protocol, a policy trained at full CPU scale.
+//! `fovea demo`: the README's main command, run by [`fovea_demo`] (every stage at small scale,
+//! ≤ 45 minutes on 2 cores). This command only draws its events.
 
-use super::collect::{self, ScriptedArgs};
-use super::common::args_from;
-use super::dataset::{self, DatasetCommand};
-use super::eval::{self, EvalArgs};
-use super::report::{self, ReportArgs};
-use super::sim::{self, BenchArgs};
-use super::teleop;
-use super::train::{self, TrainArgs};
+use super::common::RunDrawer;
 use anyhow::Result;
 use clap::Args;
-use fovea_sim::{Camera, Image, Task, VisualProfile};
+use fovea_demo::{DemoConfig, DemoEvent, DemoStep};
+use fovea_sim::Task;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
@@ -57,131 +46,84 @@ pub struct DemoArgs {
 /// the README runs the demo).
 const PUBLISHED_WEIGHTS: &str = "docs/results/cpu-protocol/weights/crop+8obs.safetensors";
 
+impl DemoArgs {
+    /// The library's demo these arguments describe.
+    pub fn config(&self) -> DemoConfig {
+        DemoConfig {
+            task: self.task,
+            seed: self.seed,
+            episodes: self.episodes,
+            policy_variant: self.policy_variant,
+            steps: self.steps,
+            eval_episodes: self.eval_episodes,
+            published_weights: self.published_weights.clone(),
+            published_episodes: self.published_episodes,
+            ..DemoConfig::readme(self.out.clone())
+        }
+    }
+}
+
 /// Runs the demo.
 pub fn run(a: DemoArgs) -> Result<()> {
-    let task = a.task;
-    let variants = task.variants();
-    let bar = ProgressBar::new(variants.len() as u64).with_style(
+    let config = a.config();
+    super::common::set_torch_threads(None);
+    let mut runs = RunDrawer::new(&config.preset, tch::Device::cuda_if_available());
+    let render = ProgressBar::new(config.task.variants().len() as u64).with_style(
         ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} {msg} ({elapsed}, eta {eta})")?
             .progress_chars("=> "),
     );
-    bar.set_prefix("render");
-    let mut rows = Vec::new();
-    for &variant in variants {
-        bar.set_message(variant.name());
-        let dir = a.out.join(variant.name());
-        let images = sim::render_scene(
-            task,
-            variant,
-            VisualProfile::Cpu,
-            a.seed,
-            &Camera::ALL,
-            (320, 240),
-            &dir,
-            true,
-        )?;
-        rows.extend(images.into_iter().map(|(_, i)| i));
-        bar.inc(1);
-    }
-    bar.finish_with_message("done");
-    let sheet = a.out.join("all_variants.png");
-    Image::tile(&rows, Camera::ALL.len(), 4).save_png(&sheet)?;
-    println!(
-        "contact sheet (rows: {}; columns: cameras): {}",
-        variants.iter().map(|v| v.name()).collect::<Vec<_>>().join(", "),
-        sheet.display()
-    );
-
-    let data = a.out.join("dataset");
-    // The demo runs from scratch: a previous demo's dataset, runs and report go.
-    for old in [data.clone(), a.out.join("runs"), a.out.join("report"), a.out.join("teleop")] {
-        if old.exists() {
-            std::fs::remove_dir_all(&old)?;
+    render.set_prefix("render");
+    let summary = config.run(|e| match e {
+        DemoEvent::Step(DemoStep::Render | DemoStep::Collect | DemoStep::Train) => {}
+        DemoEvent::Step(step) => tracing::info!("demo: {step:?}"),
+        DemoEvent::Rendered { variant, done, .. } => {
+            render.set_message(variant.name());
+            render.set_position(done as u64);
         }
-    }
-    collect::scripted(&ScriptedArgs::stereo(task, a.episodes, data.clone()))?;
-    dataset::run(DatasetCommand::Validate(dataset::ValidateArgs::new(data.clone())))?;
-    let strip = a.out.join("demonstration_with_gaze.png");
-    dataset::run(DatasetCommand::Show(dataset::ShowArgs::new(data.clone(), 0, strip)))?;
-
-    sim::run(sim::SimCommand::Bench(BenchArgs::quick()))?;
-    println!("dataset (LeRobot v3.0, loads in Python LeRobot): {}", data.display());
-    teleop::bot_through_server(task, &a.out.join("teleop"), 1)?;
-
-    let policy_variant = a.policy_variant.to_string();
-    let run = a.out.join("runs").join(&policy_variant);
-    let (steps, every, episodes) =
-        (a.steps.to_string(), (a.steps / 2).max(1).to_string(), a.eval_episodes.to_string());
-    train::run(args_from::<TrainArgs>([
-        "--dataset".as_ref(),
-        data.as_os_str(),
-        "--policy-variant".as_ref(),
-        policy_variant.as_ref(),
-        "--preset".as_ref(),
-        "cpu".as_ref(),
-        "--out".as_ref(),
-        run.as_os_str(),
-        "--steps".as_ref(),
-        steps.as_ref(),
-        "--checkpoint-every".as_ref(),
-        every.as_ref(),
-    ] as [&std::ffi::OsStr; 12])?)?;
-    for ckpt in fovea_policy::train::list_checkpoints(&run) {
-        let flags: [&std::ffi::OsStr; 4] =
-            ["--checkpoint".as_ref(), ckpt.as_os_str(), "--episodes".as_ref(), episodes.as_ref()];
-        eval::run(args_from::<EvalArgs>(flags)?)?;
-    }
-    let path = report::run(&ReportArgs {
-        runs: vec![run],
-        out: a.out.join("report"),
-        dataset: Some(data),
-        bench: None,
-    })?;
-    println!(
-        "At this scale ({} demonstrations, {} steps) expect little or no success: the point is the loop.",
-        a.episodes, a.steps
-    );
-    let published = evaluate_published(&a, task)?;
+        DemoEvent::ContactSheet { path, variants } => {
+            render.finish_with_message("done");
+            let names: Vec<&str> = variants.iter().map(|v| v.name()).collect();
+            println!("contact sheet (rows: {}; columns: cameras): {}", names.join(", "), path.display());
+        }
+        DemoEvent::Run(e) => runs.draw(e),
+        DemoEvent::Validated { dataset, strip } => {
+            runs.finish();
+            println!("{}: valid", dataset.display());
+            println!("8 frames of episode 0 with gaze: {}", strip.display());
+        }
+        DemoEvent::SimBench(reports) => {
+            if let Some(r) = reports.first() {
+                super::sim::print_report(r, r);
+            }
+        }
+        DemoEvent::TeleopSaved { index, latency } => println!(
+            "teleop: the bot's episode {index} saved through the server (round trip mean {:.1} ms, p95 {:.1} ms)",
+            latency.mean_ms, latency.p95_ms
+        ),
+        DemoEvent::Teleoperated(out) => println!(
+            "teleop dataset (what `fovea teleop serve` records from a person): {}; the browser page: `fovea teleop serve --out DIR`",
+            out.display()
+        ),
+        DemoEvent::Report(path) => {
+            runs.finish();
+            println!("report: {}", path.display());
+            println!(
+                "At this scale ({} demonstrations, {} steps) expect little or no success: the point is the loop.",
+                config.episodes, config.steps
+            );
+        }
+        DemoEvent::PublishedSkipped(why) => println!("{why}"),
+        DemoEvent::Published(..) => runs.finish(),
+    });
+    runs.finish();
+    let summary = summary?;
+    println!("dataset (LeRobot v3.0, loads in Python LeRobot): {}", summary.dataset.display());
     println!(
         "demo finished. The report (training cost, success with intervals, where the policy looks): {}",
-        path.display()
+        summary.report.display()
     );
-    if let Some(dir) = published {
+    if let Some(dir) = summary.published {
         println!("the published crop+8obs policy's rollouts (videos in media/): {}", dir.display());
     }
     Ok(())
-}
-
-/// A few rollouts of the published crop+8obs weights per task variant, with a video each; the
-/// folder, or `None` where there is nothing to evaluate (said why).
-fn evaluate_published(a: &DemoArgs, task: Task) -> Result<Option<PathBuf>> {
-    let file = &a.published_weights;
-    if !file.is_file() {
-        println!(
-            "no published weights at {} (run the demo from the repository's root, or name the file with --published-weights)",
-            file.display()
-        );
-        return Ok(None);
-    }
-    let trained = fovea_policy::weights_file::read_info(file)?.dataset.task;
-    if trained != task {
-        println!("the published weights are for {trained}, not {task}: not evaluated");
-        return Ok(None);
-    }
-    let out = a.out.join("published-crop+8obs");
-    let episodes = a.published_episodes.to_string();
-    let flags: [&std::ffi::OsStr; 10] = [
-        "--checkpoint".as_ref(),
-        file.as_os_str(),
-        "--task-variants".as_ref(),
-        "in-distribution,distractors,adverse,lighting".as_ref(),
-        "--episodes".as_ref(),
-        episodes.as_ref(),
-        "--videos".as_ref(),
-        episodes.as_ref(),
-        "--out".as_ref(),
-        out.as_os_str(),
-    ];
-    eval::run(args_from::<EvalArgs>(flags)?)?;
-    Ok(Some(out))
 }

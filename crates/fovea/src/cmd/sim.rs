@@ -1,13 +1,14 @@
 //! `fovea sim ...`: render a scene, benchmark the simulation, export the assembled MJCF.
 
 use super::common::CameraArgs;
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Args, Subcommand};
 use fovea_sim::bench::{BenchReport, SimBench};
 use fovea_sim::image::write_atomic;
 use fovea_sim::robot;
+use fovea_sim::snapshot::render_reset;
 use fovea_sim::{Camera, Env, EnvConfig, Image, Task, TaskVariant, VisualProfile};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Subcommands of `fovea sim`.
 #[derive(Subcommand)]
@@ -98,25 +99,6 @@ pub struct BenchArgs {
     actions_out: Option<PathBuf>,
 }
 
-impl BenchArgs {
-    /// A shorter run for the demo.
-    pub fn quick() -> Self {
-        let q = SimBench::quick();
-        BenchArgs {
-            env_steps: q.env_steps,
-            frames: q.frames,
-            width: q.width,
-            height: q.height,
-            task_variant: q.task_variant,
-            visual: "cpu".into(),
-            task: q.task,
-            rounds: q.rounds,
-            json: false,
-            actions_out: None,
-        }
-    }
-}
-
 /// Arguments of `fovea sim export-mjcf`.
 #[derive(Args)]
 pub struct ExportArgs {
@@ -140,41 +122,12 @@ pub fn run(cmd: SimCommand) -> Result<()> {
 pub fn render(a: &RenderArgs) -> Result<Vec<(Camera, Image)>> {
     let (task, variant, visual) = a.scene.parse()?;
     let cameras = a.images.camera_list()?;
-    render_scene(task, variant, visual, a.seed, &cameras, a.images.size(), &a.out, a.sheet)
-}
-
-/// Shared by `sim render` and `demo`.
-#[allow(clippy::too_many_arguments)]
-pub fn render_scene(
-    task: Task,
-    variant: TaskVariant,
-    visual: VisualProfile,
-    seed: u64,
-    cameras: &[Camera],
-    (width, height): (u32, u32),
-    out: &Path,
-    sheet: bool,
-) -> Result<Vec<(Camera, Image)>> {
-    let config = EnvConfig { task, visual, ..EnvConfig::policy() }
-        .with_cameras(cameras.to_vec())
-        .with_image_size(width, height);
-    let mut env = Env::new(config)?;
-    let obs = env.reset(seed, variant)?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let images: Vec<(Camera, Image)> = cameras.iter().map(|c| (*c, obs.images[c].clone())).collect();
-    for (cam, img) in &images {
-        img.save_png(&out.join(format!("{cam}.png")))?;
-    }
-    let layout = env.layout().context("layout after reset")?;
-    write_atomic(&out.join("layout.json"), serde_json::to_string_pretty(layout)?.as_bytes())?;
-    if sheet {
-        let tiles: Vec<Image> = images.iter().map(|(_, i)| i.clone()).collect();
-        Image::tile(&tiles, 3, 4).save_png(&out.join("contact_sheet.png"))?;
-    }
+    let images = render_reset(task, variant, visual, a.seed, &cameras, a.images.size(), &a.out, a.sheet)?;
     tracing::info!(
-        "{} camera(s) of {task} / {variant} / seed {seed} written to {}",
+        "{} camera(s) of {task} / {variant} / seed {} written to {}",
         images.len(),
-        out.display()
+        a.seed,
+        a.out.display()
     );
     Ok(images)
 }
@@ -213,27 +166,26 @@ fn bench(a: &BenchArgs) -> Result<()> {
         if a.json {
             println!("{}", serde_json::to_string(r)?);
         } else {
-            print_report(a, r, &reports[0]);
+            print_report(r, &reports[0]);
         }
     }
     Ok(())
 }
 
 /// The table of one profile's numbers, with its ratios to `base`'s.
-fn print_report(a: &BenchArgs, r: &BenchReport, base: &BenchReport) {
+pub fn print_report(r: &BenchReport, base: &BenchReport) {
+    let (width, height) = r.image_size;
     let ratio = |x: Option<f64>| x.map_or(String::new(), |x| format!("  {x:.2}x {}", base.visual));
     println!("visual profile {} (medians of {} rounds)", r.visual, r.rounds);
     println!("physics:        {:>9.0} steps/s  (dt {} s)", r.physics_steps_per_s, robot::PHYSICS_DT_S);
     for (k, (cam, fps)) in r.render_fps.iter().enumerate() {
         let x = r.render_fps_ratio.as_ref().map(|v| v[k].1);
-        println!("render {cam:<16} {fps:>7.1} frames/s at {}x{}{}", a.width, a.height, ratio(x));
+        println!("render {cam:<16} {fps:>7.1} frames/s at {width}x{height}{}", ratio(x));
     }
     println!(
-        "env, policy rate: {:>7.1} steps/s  (3 ticks x {} physics steps + zed_cam_left at {}x{}){}",
+        "env, policy rate: {:>7.1} steps/s  (3 ticks x {} physics steps + zed_cam_left at {width}x{height}){}",
         r.env_steps_per_s,
         robot::physics_steps_per_tick(),
-        a.width,
-        a.height,
         ratio(r.env_steps_ratio)
     );
     if let Some(d) = r.mean_abs_pixel_diff {

@@ -320,36 +320,3 @@ fn fuzz(a: &FuzzArgs) -> Result<()> {
     );
     Ok(())
 }
-
-/// The scripted bot records `episodes` episodes through a lockstep server on a free loopback
-/// port into `out` (the demo's look at the teleoperation path; no browser needed).
-pub fn bot_through_server(task: fovea_sim::Task, out: &std::path::Path, episodes: u64) -> Result<()> {
-    let mut session = SessionConfig::new(out.to_path_buf());
-    session.task = task;
-    session.max_steps = Some(1500);
-    let server = Server::start(ServeConfig {
-        session,
-        addr: SocketAddr::from(([127, 0, 0, 1], 0)),
-        token: None,
-        fps: 25.0,
-        lockstep: true,
-        stop_after_episodes: Some(episodes),
-        webrtc: None,
-    })?;
-    let port = server.addr().port();
-    let summary = run_bot(&BotConfig::new("127.0.0.1", port, episodes), |index, latency| {
-        println!(
-            "teleop: the bot's episode {index} saved through the server (round trip mean {:.1} ms, p95 {:.1} ms)",
-            latency.mean_ms, latency.p95_ms
-        );
-    })?;
-    server.wait()?;
-    if summary.saved < episodes {
-        anyhow::bail!("the bot saved only {} of {episodes} episodes", summary.saved);
-    }
-    println!(
-        "teleop dataset (what `fovea teleop serve` records from a person): {}; the browser page: `fovea teleop serve --out DIR`",
-        out.display()
-    );
-    Ok(())
-}
