@@ -7,11 +7,13 @@
 #   datasets/TASK       `fovea collect scripted`, 2 episodes of every task of the registry
 #                       (all six cameras at 64×48, PNG in parquet)
 #   train/VARIANT       50 steps of every policy variant at the tiny preset on the thread-needle
-#                       dataset (its metrics.jsonl: every loss of every step)
+#                       dataset: metrics.jsonl (the losses and gradient norm of every 10th
+#                       step) and the step-50 checkpoint (live and EMA weights, optimiser state),
+#                       byte for byte
 #   eval                the published crop+8obs weights on the first 10 published seeds of every
 #                       task variant (episodes.jsonl)
-# compare ignores only what cannot be equal between two builds: timings, library-version
-# strings and absolute paths.
+# compare ignores only what cannot be equal between two builds: timings, memory figures, the
+# CPU model, library-version strings, absolute paths and each record's own folder name.
 set -euo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$repo"
@@ -54,15 +56,21 @@ a_root, b_root = sys.argv[1:]
 IGNORED = {"elapsed_s", "training_time_s", "wall_s", "steps_per_s", "rollouts_per_min", "rate",
            "created", "created_at", "started_at", "finished_at", "time", "timestamp_unix",
            "fovea_version", "git_commit", "commit", "binary", "host", "cpu", "threads",
-           "peak_rss_mib", "peak_rss_bytes", "duration_s", "eta_s", "codebase_version_fovea"}
+           "peak_rss_mib", "peak_rss_bytes", "duration_s", "eta_s", "codebase_version_fovea",
+           "wall_time_s", "peak_memory_bytes", "baseline_rss_bytes", "paused_s", "cpus"}
 
-def strip(value, path=""):
+ROOTS = [os.path.normpath(a_root), os.path.normpath(b_root)]
+
+def strip(value):
     if isinstance(value, dict):
-        return {k: strip(v, f"{path}.{k}") for k, v in value.items() if k not in IGNORED}
+        return {k: strip(v) for k, v in value.items() if k not in IGNORED}
     if isinstance(value, list):
-        return [strip(v, path) for v in value]
-    if isinstance(value, str) and (value.startswith("/") or "fovea " in value):
-        return "<path or version>"
+        return [strip(v) for v in value]
+    if isinstance(value, str):
+        for root in ROOTS:  # each record names its own folder (a dataset's path)
+            value = value.replace(root, "<record>")
+        if value.startswith("/") or "fovea " in value:
+            return "<path or version>"
     return value
 
 def load_json_lines(path):
@@ -78,8 +86,8 @@ def files(root):
     for d, _, names in os.walk(root):
         for n in names:
             rel = os.path.relpath(os.path.join(d, n), root)
-            if n.endswith(".log") or "/checkpoints/" in f"/{rel}" or n.endswith(".safetensors"):
-                continue  # logs carry timings; checkpoints are compared through their losses
+            if n.endswith(".log") or n == "latest":
+                continue  # logs carry timings
             found.add(rel)
     return found
 
