@@ -188,7 +188,8 @@ impl SimBench {
 fn measure(a: &SimBench, profiles: &[VisualProfile]) -> Result<Vec<BenchReport>, SimError> {
     if a.rounds == 0 || a.frames == 0 || a.env_steps == 0 || profiles.is_empty() {
         return Err(SimError::InvalidConfig(
-            "a benchmark needs at least one profile, round, frame and env step".into(),
+            "a benchmark needs at least one visual profile, and --rounds, --frames and --env-steps of at least 1"
+                .into(),
         ));
     }
     let mut rigs = profiles.iter().map(|v| ProfileRig::new(a, *v)).collect::<Result<Vec<_>, _>>()?;

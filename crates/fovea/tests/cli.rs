@@ -55,18 +55,21 @@ fn render_is_byte_identical_across_processes() {
 fn bad_names_fail_with_the_valid_choices() {
     let tmp = tempdir("bad");
     let out_dir = tmp.to_str().unwrap();
-    for (flag, value, expected) in [
+    // Identities clap parses itself are usage errors (status 2, as clap's are); the rest fail
+    // in the command (status 1). Both name the valid choices.
+    for (flag, value, code, expected) in [
         (
             "--task-variant",
             "distractor",
-            "unknown task variant 'distractor'; known task variants: in-distribution",
+            2,
+            "invalid value 'distractor' for '--task-variant': unknown task variant 'distractor'; known task variants: in-distribution",
         ),
-        ("--task", "peg", "unknown task 'peg'; known tasks: thread-needle"),
-        ("--cameras", "zed_cam_left,nose_cam", "unknown camera 'nose_cam'"),
-        ("--visual", "ultra", "unknown visual profile 'ultra'"),
+        ("--task", "peg", 2, "unknown task 'peg'; known tasks: thread-needle"),
+        ("--cameras", "zed_cam_left,nose_cam", 1, "unknown camera 'nose_cam'"),
+        ("--visual", "ultra", 1, "unknown visual profile 'ultra'"),
     ] {
         let out = fovea(&["sim", "render", flag, value, "--out", out_dir]);
-        assert_eq!(out.status.code(), Some(1), "{flag} {value}");
+        assert_eq!(out.status.code(), Some(code), "{flag} {value}");
         assert!(stderr(&out).contains(expected), "{flag} {value}: {}", stderr(&out));
     }
 }
