@@ -20,7 +20,7 @@
 
 #![warn(missing_docs)]
 
-use fovea_data::collect::{CollectError, ScriptedCollection};
+use fovea_data::collect::{CollectError, CollectSummary, ScriptedCollection};
 use fovea_data::format::{DatasetError, DatasetFormat};
 use fovea_data::reader::Dataset;
 use fovea_data::recorder::RecordingConfig;
@@ -29,7 +29,7 @@ use fovea_eval::evaluate::{EvalError, EvalOptions, EvalSummary};
 use fovea_eval::report::{load_run, write_report, ReportError};
 use fovea_eval::request::{EvalAgent, EvalRequest};
 use fovea_policy::request::TrainRequest;
-use fovea_policy::run::TrainError;
+use fovea_policy::run::{Summary, TrainError};
 use fovea_policy::PolicyVariant;
 use fovea_sim::bench::{BenchReport, SimBench};
 use fovea_sim::snapshot::render_reset;
@@ -138,13 +138,39 @@ pub enum DemoEvent<'a> {
     },
     /// Collection, training and evaluation progress, as the ablation grid reports it.
     Run(AblationEvent<'a>),
+    /// The demonstrations are collected.
+    CollectDone {
+        /// Where.
+        dataset: &'a Path,
+        /// What the collection did.
+        summary: &'a CollectSummary,
+    },
     /// The dataset is valid; `strip` shows its first demonstration with the gaze.
     Validated {
         /// The dataset.
         dataset: &'a Path,
+        /// Its episodes.
+        episodes: usize,
+        /// Its frames.
+        frames: u64,
         /// Figure 6's strip.
         strip: &'a Path,
     },
+    /// Something the user should know (a task variant the task lacks, data of another scene).
+    Warning(&'a str),
+    /// The training data is loaded.
+    TrainingData {
+        /// Episodes and frames, and whether the frame cache came from its file.
+        episodes: usize,
+        /// Frames.
+        frames: usize,
+        /// Loaded from the cache file (else decoded).
+        from_cache: bool,
+        /// Seconds it took.
+        load_s: f64,
+    },
+    /// The training run is complete.
+    Trained(&'a Summary),
     /// The simulation's speed, one report per visual profile.
     SimBench(&'a [BenchReport]),
     /// The bot saved episode `index` through the teleop server.
@@ -206,6 +232,12 @@ pub enum DemoError {
     /// A folder of an earlier demo could not be removed.
     #[error("removing {0}")]
     Clear(PathBuf, #[source] std::io::Error),
+    /// A file or folder could not be written.
+    #[error("writing {0}")]
+    Write(PathBuf, #[source] std::io::Error),
+    /// The published weights' file could not be read.
+    #[error("reading the published weights")]
+    Published(#[source] TrainError),
     /// Something the demo checks is not as it should be.
     #[error("{0}")]
     Check(String),
@@ -246,9 +278,9 @@ impl DemoConfig {
 
         on_event(DemoEvent::Step(DemoStep::Report));
         let report_dir = self.out.join("report");
-        std::fs::create_dir_all(&report_dir).map_err(|e| DemoError::Clear(report_dir.clone(), e))?;
+        std::fs::create_dir_all(&report_dir).map_err(|e| DemoError::Write(report_dir.clone(), e))?;
         let report_strip = report_dir.join("demonstration_with_gaze.png");
-        std::fs::copy(&strip, &report_strip).map_err(|e| DemoError::Clear(report_strip.clone(), e))?;
+        std::fs::copy(&strip, &report_strip).map_err(|e| DemoError::Write(report_strip.clone(), e))?;
         let report = write_report(&[load_run(&run)?], &report_dir, Some(&report_strip), &[])?;
         on_event(DemoEvent::Report(&report));
 
@@ -294,8 +326,9 @@ impl DemoConfig {
             video: false,
             action_noise: None,
         };
-        ScriptedCollection::new(recording, self.episodes)
+        let summary = ScriptedCollection::new(recording, self.episodes)
             .run(dataset, |p| on_event(DemoEvent::Run(AblationEvent::Collected(p))))?;
+        on_event(DemoEvent::CollectDone { dataset, summary: &summary });
         Ok(())
     }
 
@@ -317,7 +350,12 @@ impl DemoConfig {
         }
         let strip = self.out.join("demonstration_with_gaze.png");
         fovea_eval::media::demonstration_strip(&d, 0, 8)?.save_png(&strip)?;
-        on_event(DemoEvent::Validated { dataset, strip: &strip });
+        on_event(DemoEvent::Validated {
+            dataset,
+            episodes: d.episodes.len(),
+            frames: d.total_frames(),
+            strip: &strip,
+        });
         Ok(strip)
     }
 
@@ -333,8 +371,23 @@ impl DemoConfig {
             TrainRequest::new(dataset.to_path_buf(), self.policy_variant, &self.preset, run.to_path_buf());
         request.steps = Some(self.steps);
         request.checkpoint_every = Some((self.steps / 2).max(1));
+        let (mut policy, cfg) = request.configs()?;
+        let data = request.load_data(&mut policy)?;
+        for warning in &data.warnings {
+            on_event(DemoEvent::Warning(warning));
+        }
+        on_event(DemoEvent::TrainingData {
+            episodes: data.dataset.episodes,
+            frames: data.dataset.frames,
+            from_cache: data.from_cache,
+            load_s: data.load_s,
+        });
         on_event(DemoEvent::Run(AblationEvent::Training { policy_variant: self.policy_variant, run }));
-        request.run(|e| on_event(DemoEvent::Run(AblationEvent::Train(e))))?;
+        let summary =
+            fovea_policy::train::train(run, &data.train_data(), policy, cfg, &request.options(), |e| {
+                on_event(DemoEvent::Run(AblationEvent::Train(e)))
+            })?;
+        on_event(DemoEvent::Trained(&summary));
         Ok(())
     }
 
@@ -355,6 +408,9 @@ impl DemoConfig {
         on_event: &mut impl FnMut(DemoEvent<'_>),
     ) -> Result<Option<EvalSummary>, DemoError> {
         let plan = request.plan()?;
+        for warning in &plan.warnings {
+            on_event(DemoEvent::Warning(warning));
+        }
         let mut last = None;
         for job in &plan.jobs {
             on_event(DemoEvent::Run(AblationEvent::Evaluating {
@@ -382,7 +438,7 @@ impl DemoConfig {
             )));
             return Ok(None);
         }
-        let trained = fovea_policy::weights_file::read_info(file)?.dataset.task;
+        let trained = fovea_policy::weights_file::read_info(file).map_err(DemoError::Published)?.dataset.task;
         if trained != self.task {
             on_event(DemoEvent::PublishedSkipped(format!(
                 "the published weights are for {trained}, not {}: not evaluated",

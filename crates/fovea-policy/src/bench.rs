@@ -122,7 +122,7 @@ fn bench(a: &PolicyBench) -> Result<Value, TrainError> {
         sync(device);
         let t0 = Instant::now();
         optimisation_step(&policy, &mut opt, &batch, None, 1e-4, &train)
-            .map_err(|value| TrainError::NonFinite { step: i as u64, value })?;
+            .map_err(|v| TrainError::Config(format!("non-finite loss {v}")))?;
         sync(device);
         if i > 0 {
             times.push(t0.elapsed().as_secs_f64());

@@ -89,7 +89,13 @@ pub fn export(
     dtype: StorageDtype,
     out: &Path,
 ) -> Result<WeightsFileInfo, TrainError> {
-    let (policy, checkpoint_info) = load_checkpoint(checkpoint, weights, Device::Cpu)?;
+    // A weights file loads too (and is then refused below: it is in no run folder).
+    let (policy, checkpoint_info) = if is_weights_file(checkpoint) {
+        let (policy, info) = load(checkpoint, Device::Cpu)?;
+        (policy, info.checkpoint)
+    } else {
+        load_checkpoint(checkpoint, weights, Device::Cpu)?
+    };
     let run = run_dir_of(checkpoint).ok_or_else(|| {
         TrainError::Config(format!(
             "{} is not inside a run folder (RUN/checkpoints/STEP with RUN/run.json): export needs the run's dataset record",

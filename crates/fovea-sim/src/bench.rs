@@ -198,8 +198,7 @@ fn measure(a: &SimBench, profiles: &[VisualProfile]) -> Result<Vec<BenchReport>,
         let ctrl: Vec<Vec<f64>> =
             (0..=a.env_steps).map(|k| crate::env::action_to_targets(&bench_action(k)).to_vec()).collect();
         let replay = serde_json::json!({ "qpos0": rig.step_env.qpos()?, "ctrl0": crate::env::action_to_targets(&robot::start_action()), "ctrl": ctrl, "camera": Camera::ZedLeft.name() });
-        write_atomic(path, replay.to_string().as_bytes())
-            .map_err(|e| SimError::InvalidConfig(format!("{}: {e}", path.display())))?;
+        write_atomic(path, replay.to_string().as_bytes())?;
     }
     let mut times: Vec<Vec<RoundTimes>> = profiles.iter().map(|_| Vec::new()).collect();
     for _ in 0..a.rounds {

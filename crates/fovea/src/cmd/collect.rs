@@ -136,18 +136,6 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
         }
     });
     bar.finish();
-    let s = result?;
-    let p = s.progress;
-    println!(
-        "expert success {}/{} ({:.1} %); kept {} episode(s), {} in the dataset ({} frames) at {}",
-        p.succeeded,
-        p.tried,
-        100.0 * p.succeeded as f64 / p.tried.max(1) as f64,
-        p.kept,
-        s.dataset_episodes,
-        s.dataset_frames,
-        a.out.display()
-    );
-    println!("{:.2} episodes/minute", 60.0 * p.tried as f64 / s.elapsed_s);
+    super::common::print_collected(&result?, &a.out);
     Ok(())
 }

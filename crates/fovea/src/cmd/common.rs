@@ -36,7 +36,9 @@ where
         arg: Option<&clap::Arg>,
         value: &std::ffi::OsStr,
     ) -> Result<T, clap::Error> {
+        // "a, b" splits into "a" and " b": spaces around a name are no part of it.
         let text = value.to_string_lossy();
+        let text = text.trim();
         text.parse::<T>().map_err(|e| {
             let arg = arg
                 .and_then(clap::Arg::get_long)
@@ -365,6 +367,36 @@ pub fn run_plan(plan: &fovea_eval::request::EvalPlan) -> Result<Vec<fovea_eval::
     Ok(summaries)
 }
 
+/// What a scripted collection did, in two lines.
+pub fn print_collected(s: &fovea_data::collect::CollectSummary, out: &std::path::Path) {
+    let p = s.progress;
+    println!(
+        "expert success {}/{} ({:.1} %); kept {} episode(s), {} in the dataset ({} frames) at {}",
+        p.succeeded,
+        p.tried,
+        100.0 * p.succeeded as f64 / p.tried.max(1) as f64,
+        p.kept,
+        s.dataset_episodes,
+        s.dataset_frames,
+        out.display()
+    );
+    println!("{:.2} episodes/minute", 60.0 * p.tried as f64 / s.elapsed_s);
+}
+
+/// What a training run cost, in one line.
+pub fn print_trained(summary: &fovea_policy::train::Summary, out: &std::path::Path) {
+    println!(
+        "trained {} steps in {:.0} s ({:.2} steps/s) on {}; peak memory {:.2} GiB ({}); run: {}",
+        summary.steps,
+        summary.wall_time_s,
+        summary.steps_per_s,
+        summary.device,
+        summary.peak_memory_bytes as f64 / (1u64 << 30) as f64,
+        summary.memory_kind,
+        out.display()
+    );
+}
+
 /// Draws the progress of collection, training and evaluation as the ablation grid and the
 /// demo report it: a bar per phase, each evaluation's table when it ends. A bar that cannot be
 /// drawn must not stop the work: the first such error is kept for the end ([`RunDrawer::finish`]).
@@ -374,13 +406,23 @@ pub struct RunDrawer {
     collect: Option<Progress>,
     train: Option<TrainProgress>,
     eval: Option<RolloutProgress>,
+    /// The folder of the evaluation running.
+    eval_out: Option<std::path::PathBuf>,
     failure: Option<anyhow::Error>,
 }
 
 impl RunDrawer {
     /// A drawer for runs of `preset` on `device`.
     pub fn new(preset: &str, device: tch::Device) -> Self {
-        RunDrawer { preset: preset.into(), device, collect: None, train: None, eval: None, failure: None }
+        RunDrawer {
+            preset: preset.into(),
+            device,
+            collect: None,
+            train: None,
+            eval: None,
+            eval_out: None,
+            failure: None,
+        }
     }
 
     /// Draws one event.
@@ -434,6 +476,7 @@ impl RunDrawer {
                     job.out.display()
                 );
                 self.eval = Some(RolloutProgress::new(&job.label, rollouts)?);
+                self.eval_out = Some(job.out.clone());
             }
             AblationEvent::Rollout(r, done, _total) => {
                 if let Some(bar) = &mut self.eval {
@@ -445,6 +488,9 @@ impl RunDrawer {
                     bar.finish();
                 }
                 print_summary(summary);
+                if let Some(out) = self.eval_out.take() {
+                    println!("episodes, summary and media: {}", out.display());
+                }
             }
         }
         Ok(())

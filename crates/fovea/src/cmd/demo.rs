@@ -74,6 +74,9 @@ pub fn run(a: DemoArgs) -> Result<()> {
     );
     render.set_prefix("render");
     let summary = config.run(|e| match e {
+        DemoEvent::Step(DemoStep::Teleop) => {
+            println!("dataset (LeRobot v3.0, loads in Python LeRobot): {}", config.out.join("dataset").display())
+        }
         DemoEvent::Step(DemoStep::Render | DemoStep::Collect | DemoStep::Train) => {}
         DemoEvent::Step(step) => tracing::info!("demo: {step:?}"),
         DemoEvent::Rendered { variant, done, .. } => {
@@ -86,10 +89,22 @@ pub fn run(a: DemoArgs) -> Result<()> {
             println!("contact sheet (rows: {}; columns: cameras): {}", names.join(", "), path.display());
         }
         DemoEvent::Run(e) => runs.draw(e),
-        DemoEvent::Validated { dataset, strip } => {
+        DemoEvent::CollectDone { dataset, summary } => {
             runs.finish();
-            println!("{}: valid", dataset.display());
+            super::common::print_collected(summary, dataset);
+        }
+        DemoEvent::Validated { dataset, episodes, frames, strip } => {
+            println!("{}: valid ({episodes} episodes, {frames} frames)", dataset.display());
             println!("8 frames of episode 0 with gaze: {}", strip.display());
+        }
+        DemoEvent::Warning(w) => eprintln!("warning: {w}"),
+        DemoEvent::TrainingData { episodes, frames, from_cache, load_s } => eprintln!(
+            "frames: {episodes} episodes, {frames} frames ({} in {load_s:.1} s)",
+            if from_cache { "cache loaded" } else { "decoded" }
+        ),
+        DemoEvent::Trained(summary) => {
+            runs.finish();
+            super::common::print_trained(summary, &config.out.join("runs").join(config.policy_variant.to_string()));
         }
         DemoEvent::SimBench(reports) => {
             if let Some(r) = reports.first() {
@@ -117,7 +132,6 @@ pub fn run(a: DemoArgs) -> Result<()> {
     });
     runs.finish();
     let summary = summary?;
-    println!("dataset (LeRobot v3.0, loads in Python LeRobot): {}", summary.dataset.display());
     println!(
         "demo finished. The report (training cost, success with intervals, where the policy looks): {}",
         summary.report.display()

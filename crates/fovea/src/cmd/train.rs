@@ -202,15 +202,6 @@ pub fn run(a: TrainArgs) -> Result<()> {
     if let Some(err) = eval_error {
         return Err(err.context("evaluating a checkpoint during training (the training itself finished)"));
     }
-    println!(
-        "trained {} steps in {:.0} s ({:.2} steps/s) on {}; peak memory {:.2} GiB ({}); run: {}",
-        summary.steps,
-        summary.wall_time_s,
-        summary.steps_per_s,
-        summary.device,
-        summary.peak_memory_bytes as f64 / (1u64 << 30) as f64,
-        summary.memory_kind,
-        a.out.display()
-    );
+    super::common::print_trained(&summary, &a.out);
     Ok(())
 }
