@@ -59,6 +59,29 @@ pub struct RecordingReport {
     pub total_s: f64,
 }
 
+/// Two lines: the memory, then the raw frames' size and the times.
+impl std::fmt::Display for RecordingReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "{} stereo frames at {}x{} ({}): RSS {:.0} MB before, {:.0} MB at the peak through the commit (+{:.1} MB), {:.0} MB after it",
+            self.frames,
+            self.width,
+            self.height,
+            if self.video { "AV1 video" } else { "PNG" },
+            self.rss_before_mb,
+            self.rss_peak_mb,
+            self.growth_mb,
+            self.rss_after_mb
+        )?;
+        write!(
+            f,
+            "the episode's raw frames: {:.0} MB (what holding them until the commit would cost); recorded in {:.1} s, committed after {:.1} s",
+            self.raw_frames_mb, self.record_s, self.total_s
+        )
+    }
+}
+
 /// Why a benchmark could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum BenchError {
@@ -191,6 +214,25 @@ pub struct LoaderReport {
     /// The cache's image bytes, MB.
     #[serde(skip)]
     pub cache_mb: f64,
+}
+
+/// Two lines: the cache, then the loader's rate.
+impl std::fmt::Display for LoaderReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "cache: {} frames of zed_cam_left {} in {:.1} s ({:.0} MB)",
+            self.frames,
+            if self.cache_from_file { "loaded from the cache file" } else { "decoded" },
+            self.cache_build_s,
+            self.cache_mb
+        )?;
+        write!(
+            f,
+            "loader: {:.0} samples/s (batch {}, history {} at stride 3, 16 actions at stride 3)",
+            self.samples_per_s, self.batch, self.history
+        )
+    }
 }
 
 impl LoaderBench {

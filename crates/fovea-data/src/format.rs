@@ -41,6 +41,9 @@ pub enum DatasetError {
     /// A frame does not fit the dataset's features.
     #[error("frame does not fit the dataset: {0}")]
     BadFrame(String),
+    /// A recording or loading option is invalid.
+    #[error("{0}")]
+    Config(String),
 }
 
 /// An error of any kind, kept as its cause.
@@ -71,6 +74,9 @@ impl DatasetFormat {
         }
     }
 
+    /// The names [`DatasetFormat::parse`] reads (`v3` is `v3.0` too).
+    pub const NAMES: [&'static str; 2] = ["v3.0", "v2.1"];
+
     /// Parses `v3.0` or `v2.1`.
     pub fn parse(s: &str) -> Option<Self> {
         match s {
@@ -86,6 +92,13 @@ impl DatasetFormat {
             DatasetFormat::V3_0 => format!("data/chunk-{chunk:03}/file-{file:03}.parquet"),
             DatasetFormat::V2_1 => format!("data/chunk-{chunk:03}/episode_{episode_index:06}.parquet"),
         }
+    }
+}
+
+impl std::str::FromStr for DatasetFormat {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::parse(s).ok_or_else(|| format!("unknown dataset format '{s}'; use v3.0 or v2.1"))
     }
 }
 

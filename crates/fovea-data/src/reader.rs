@@ -35,6 +35,41 @@ pub struct Dataset {
     fields: InfoFields,
 }
 
+/// What `fovea dataset info` prints: the root, then the format, robot, scene version, size,
+/// cameras, features and tasks, a line each.
+impl std::fmt::Display for Dataset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let spec = self.spec();
+        let frames = self.total_frames();
+        writeln!(f, "{}", self.root.display())?;
+        writeln!(f, "  format     LeRobot {}", self.info["codebase_version"].as_str().unwrap_or("?"))?;
+        writeln!(f, "  robot      {}", spec.robot_type)?;
+        let scene = self.scene_version().unwrap_or("not recorded");
+        writeln!(f, "  scene      {scene} (this fovea simulates {})", fovea_sim::SCENE_VERSION)?;
+        writeln!(f, "  episodes   {}", self.episodes.len())?;
+        writeln!(
+            f,
+            "  frames     {frames} at {} fps ({:.1} s)",
+            spec.fps,
+            frames as f64 / spec.fps.max(1) as f64
+        )?;
+        let cameras: Vec<&str> = spec.cameras.iter().map(|c| c.name()).collect();
+        let (width, height) = spec.image_size;
+        writeln!(f, "  cameras    {} at {width}x{height}", cameras.join(", "))?;
+        if let Some(features) = self.info["features"].as_object() {
+            writeln!(f, "  features")?;
+            for (k, v) in features {
+                writeln!(f, "    {k:<36} {} {}", v["dtype"].as_str().unwrap_or("?"), v["shape"])?;
+            }
+        }
+        write!(f, "  tasks")?;
+        for (i, t) in self.tasks.iter().enumerate() {
+            write!(f, "\n    {i}: {t}")?;
+        }
+        Ok(())
+    }
+}
+
 /// The keys of `meta/info.json` the spec is made of, typed: a dataset without one of them (or
 /// with one of another type) fails to open with a message naming the file and the key.
 #[derive(Clone, Debug, serde::Deserialize)]

@@ -27,6 +27,26 @@ pub struct RecordingConfig {
 }
 
 impl RecordingConfig {
+    /// The names of [`RecordingConfig::with_profile`]'s layouts.
+    pub const PROFILES: [&'static str; 1] = ["av-aloha"];
+
+    /// This recording with the cameras, image size and storage of the layout `profile`:
+    /// `av-aloha`, what the published AV-ALOHA datasets hold (docs/av-aloha.md §8.1: G's
+    /// recorder writes all six cameras at 640×480 as AV1 video).
+    pub fn with_profile(self, profile: &str) -> Result<Self, DatasetError> {
+        match profile {
+            "av-aloha" => Ok(RecordingConfig {
+                cameras: Camera::ALL.to_vec(),
+                image_size: (640, 480),
+                video: true,
+                ..self
+            }),
+            _ => Err(DatasetError::Config(format!(
+                "unknown profile '{profile}'; use av-aloha (or give --cameras/--width/--height/--video)"
+            ))),
+        }
+    }
+
     /// The dataset spec of this recording.
     pub fn spec(&self) -> DatasetSpec {
         DatasetSpec {

@@ -111,8 +111,9 @@ pub struct FrameCache {
     pub states: Vec<f32>,
     /// `(N, 21)` actions.
     pub actions: Vec<f32>,
-    /// `(N, 2)` left-eye gaze, [−1, 1].
-    pub gaze: Vec<f32>,
+    /// `(N, 2)` left-eye gaze, [−1, 1]; `None` where the dataset records none (no
+    /// `observation.left_eye` feature): nothing stands in for it.
+    pub gaze: Option<Vec<f32>>,
     /// Length of the task's `observation.environment_state`.
     pub env_state_dim: usize,
     /// `(N, E)` environment states (object poses).
@@ -136,34 +137,33 @@ impl FrameCache {
             images: Vec::with_capacity(total * (w * h * 3) as usize),
             states: Vec::with_capacity(total * 21),
             actions: Vec::with_capacity(total * 21),
-            gaze: Vec::with_capacity(total * 2),
+            gaze: dataset.has_feature(features::LEFT_EYE).then(|| Vec::with_capacity(total * 2)),
             env_state_dim,
             env_states: Vec::with_capacity(total * env_state_dim),
             episodes: Vec::with_capacity(dataset.episodes.len()),
         };
-        // State and action must be in every frame; gaze and the environment state only where the
-        // dataset has them (elsewhere zeros stand in: the variants that need them check the
-        // dataset first).
-        let optional = |k: &str| !dataset.has_feature(k);
-        let (gaze_optional, env_optional) =
-            (optional(features::LEFT_EYE), optional(features::ENVIRONMENT_STATE));
+        // State and action must be in every frame; gaze and the environment state in every
+        // frame of a dataset that has them as features.
         dataset.for_each_episode(|episode, frames| {
             c.episodes.push((c.states.len() / 21, frames.len()));
             for (i, f) in frames.iter().enumerate() {
                 c.images.extend_from_slice(&resize_bilinear(&f.images[&camera], w, h).rgb);
-                let get = |k: &str, n: usize, may_lack: bool| match f.vectors.get(k) {
+                let get = |k: &str, n: usize| match f.vectors.get(k) {
                     Some(v) if v.len() == n => Ok(v.clone()),
-                    None if may_lack => Ok(vec![0.0; n]),
                     found => Err(DatasetError::BadFrame(format!(
                         "episode {} frame {i}: {k} {}, where the dataset's features say {n} values: validate it (fovea dataset validate)",
                         episode.episode_index,
                         found.map_or("is missing".to_string(), |v| format!("has {} values", v.len()))
                     ))),
                 };
-                c.states.extend(get(features::STATE, 21, false)?);
-                c.actions.extend(get(features::ACTION, 21, false)?);
-                c.gaze.extend(get(features::LEFT_EYE, 2, gaze_optional)?);
-                c.env_states.extend(get(features::ENVIRONMENT_STATE, env_state_dim, env_optional)?);
+                c.states.extend(get(features::STATE, 21)?);
+                c.actions.extend(get(features::ACTION, 21)?);
+                if let Some(gaze) = &mut c.gaze {
+                    gaze.extend(get(features::LEFT_EYE, 2)?);
+                }
+                if env_state_dim > 0 {
+                    c.env_states.extend(get(features::ENVIRONMENT_STATE, env_state_dim)?);
+                }
             }
             Ok(())
         })?;
@@ -219,7 +219,7 @@ pub fn default_cache_dir() -> std::path::PathBuf {
 }
 
 /// First line of a cache file; the version changes whenever the layout does.
-const CACHE_MAGIC: &[u8] = b"FOVEA-FRAME-CACHE 2\n";
+const CACHE_MAGIC: &[u8] = b"FOVEA-FRAME-CACHE 3\n";
 
 /// FNV-1a, 64 bit: a stable fingerprint (std's hasher is not stable across releases).
 fn fnv1a(bytes: &[u8], mut h: u64) -> u64 {
@@ -267,20 +267,24 @@ impl FrameCache {
 
     fn encode(&self) -> Vec<u8> {
         let header = format!(
-            "{} {} {} {} {}\n",
+            "{} {} {} {} {} {}\n",
             self.image_size.0,
             self.image_size.1,
             self.len(),
             self.env_state_dim,
+            self.gaze.is_some() as u8,
             self.episodes.iter().map(|(s, l)| format!("{s}:{l}")).collect::<Vec<_>>().join(",")
         );
         let mut out = Vec::with_capacity(
-            CACHE_MAGIC.len() + header.len() + self.images.len() + 4 * (44 + self.env_state_dim) * self.len(),
+            CACHE_MAGIC.len()
+                + header.len()
+                + self.images.len()
+                + 4 * (42 + 2 * self.gaze.is_some() as usize + self.env_state_dim) * self.len(),
         );
         out.extend_from_slice(CACHE_MAGIC);
         out.extend_from_slice(header.as_bytes());
         out.extend_from_slice(&self.images);
-        for v in [&self.states, &self.actions, &self.gaze, &self.env_states] {
+        for v in [&self.states, &self.actions].into_iter().chain(&self.gaze).chain([&self.env_states]) {
             v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes()));
         }
         out
@@ -296,6 +300,12 @@ impl FrameCache {
         let h: u32 = parts.next()?.parse().ok()?;
         let n: usize = parts.next()?.parse().ok()?;
         let e: usize = parts.next()?.parse().ok()?;
+        let has_gaze = match parts.next()? {
+            "0" => false,
+            "1" => true,
+            _ => return None,
+        };
+        let g = if has_gaze { 2 } else { 0 };
         let episodes: Vec<(usize, usize)> = parts
             .next()?
             .split(',')
@@ -308,7 +318,7 @@ impl FrameCache {
             let b = body.get(from..from + 4 * count)?;
             Some(b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
         };
-        if body.len() != img_len + 4 * (44 + e) * n {
+        if body.len() != img_len + 4 * (42 + g + e) * n {
             return None;
         }
         Some(FrameCache {
@@ -317,9 +327,9 @@ impl FrameCache {
             images: body[..img_len].to_vec(),
             states: floats(img_len, 21 * n)?,
             actions: floats(img_len + 4 * 21 * n, 21 * n)?,
-            gaze: floats(img_len + 8 * 21 * n, 2 * n)?,
+            gaze: if has_gaze { Some(floats(img_len + 8 * 21 * n, 2 * n)?) } else { None },
             env_state_dim: e,
-            env_states: floats(img_len + 4 * 44 * n, e * n)?,
+            env_states: floats(img_len + 4 * (42 + g) * n, e * n)?,
             episodes,
         })
     }
@@ -341,7 +351,7 @@ pub struct Batch {
     pub frame_index: Vec<i64>,
     /// `(B, T, 21)` joint states.
     pub states: Vec<f32>,
-    /// `(B, T, 2)` left-eye gaze.
+    /// `(B, T, 2)` left-eye gaze; empty where the cache has none.
     pub gaze: Vec<f32>,
     /// `(B, T, E)` environment states.
     pub env_states: Vec<f32>,
@@ -364,7 +374,7 @@ impl FrameCache {
         out.images.clear();
         out.frame_index.resize(b * t, 0);
         out.states.resize(b * t * 21, 0.0);
-        out.gaze.resize(b * t * 2, 0.0);
+        out.gaze.resize(if self.gaze.is_some() { b * t * 2 } else { 0 }, 0.0);
         let e = self.env_state_dim;
         out.env_states.resize(b * t * e, 0.0);
         out.observation_pad.resize(b * t, false);
@@ -382,7 +392,9 @@ impl FrameCache {
                     out.frames as i64 - 1
                 });
                 out.states[slot * 21..(slot + 1) * 21].copy_from_slice(&self.states[i * 21..(i + 1) * 21]);
-                out.gaze[slot * 2..(slot + 1) * 2].copy_from_slice(&self.gaze[i * 2..(i + 1) * 2]);
+                if let Some(gaze) = &self.gaze {
+                    out.gaze[slot * 2..(slot + 1) * 2].copy_from_slice(&gaze[i * 2..(i + 1) * 2]);
+                }
                 out.env_states[slot * e..(slot + 1) * e]
                     .copy_from_slice(&self.env_states[i * e..(i + 1) * e]);
                 out.observation_pad[slot] = pad;

@@ -334,6 +334,30 @@ fn video_features_round_trip_through_ffmpeg() {
 }
 
 #[test]
+fn a_dataset_without_gaze_caches_and_batches_none() {
+    use fovea_data::windows::{Batch, FrameCache, WindowSpec};
+    let root = tempdir("no-gaze");
+    write(&root, &[5]);
+    // A dataset recorded without an eye tracker has no left_eye feature.
+    let info_path = root.join("meta/info.json");
+    let mut info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&info_path).unwrap()).unwrap();
+    info["features"].as_object_mut().unwrap().remove("left_eye");
+    std::fs::write(&info_path, info.to_string()).unwrap();
+    let d = Dataset::open(&root).unwrap();
+    let cache_dir = tempdir("no-gaze-cache");
+    let (built, loaded) = FrameCache::load_or_build(&d, Camera::ZedLeft, (8, 6), &cache_dir).unwrap();
+    assert!(!loaded && built.gaze.is_none(), "no zeros stand in for the gaze");
+    let (again, loaded) = FrameCache::load_or_build(&d, Camera::ZedLeft, (8, 6), &cache_dir).unwrap();
+    assert!(loaded && again.gaze.is_none());
+    assert_eq!((again.images, again.states), (built.images.clone(), built.states.clone()));
+    let spec = WindowSpec { history: 2, history_stride: 3, chunk: 3, action_stride: 3, action_offset: 0 };
+    let mut batch = Batch::default();
+    built.fill_batch(&spec, &[(0, 4)], &mut batch);
+    assert!(batch.gaze.is_empty() && batch.states.len() == 2 * 21, "{}", batch.gaze.len());
+}
+
+#[test]
 fn frame_cache_is_saved_and_reloaded_until_the_dataset_changes() {
     use fovea_data::windows::FrameCache;
     let root = tempdir("cachefile");

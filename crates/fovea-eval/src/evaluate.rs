@@ -228,6 +228,19 @@ impl EvalOptions {
     }
 }
 
+impl EvalInfo {
+    /// The `eval.json` of the evaluation folder `dir`.
+    pub fn read(dir: &Path) -> Result<EvalInfo, EvalError> {
+        let path = dir.join("eval.json");
+        if !path.is_file() {
+            let why = format!("{} is not an evaluation folder (run fovea eval into it)", dir.display());
+            return Err(EvalError::Config(why));
+        }
+        let text = std::fs::read_to_string(&path).map_err(|e| file_err(&path, e))?;
+        serde_json::from_str(&text).map_err(|e| file_err(&path, e))
+    }
+}
+
 /// `summary.json`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct EvalSummary {
@@ -235,6 +248,44 @@ pub struct EvalSummary {
     pub info: EvalInfo,
     /// Per task variant.
     pub aggregates: Vec<Aggregate>,
+}
+
+/// The aggregates as a table, a line per task variant under a heading line.
+impl std::fmt::Display for EvalSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} (step {}, {} weights): {:<16} {:>9} {:>16} {:>15}",
+            self.info.policy_variant,
+            self.info.step,
+            self.info.weights.map_or("-", Weights::name),
+            "variant",
+            "success",
+            "95 % interval",
+            "mean max reward"
+        )?;
+        for a in &self.aggregates {
+            write!(
+                f,
+                "\n    {:<16} {:>3}/{:<3} {:>5.1} %  [{:>5.1}, {:>5.1}] %  {:>10.2}",
+                a.variant,
+                a.successes,
+                a.episodes,
+                100.0 * a.success_rate,
+                100.0 * a.ci_low,
+                100.0 * a.ci_high,
+                a.mean_max_reward
+            )?;
+            if a.physics_resets > 0 {
+                write!(
+                    f,
+                    "\n    {:<16} {} rollout(s) ended by a physics reset (MuJoCo found the state diverging)",
+                    "", a.physics_resets
+                )?;
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Where `fovea eval` writes by default: `RUN/eval/STEP` for a checkpoint folder
@@ -353,8 +404,7 @@ fn run_eval(
     let info_path = out.join("eval.json");
     let mut earlier_producers = None;
     if info_path.is_file() {
-        let text = std::fs::read_to_string(&info_path).map_err(|e| file_err(&info_path, e))?;
-        let existing: EvalInfo = serde_json::from_str(&text).map_err(|e| file_err(&info_path, e))?;
+        let existing = EvalInfo::read(out)?;
         if existing.what_is_evaluated() != info.what_is_evaluated() {
             return Err(EvalError::Config(format!(
                 "{} holds an evaluation of {} (step {}, {} weights); choose another --out or remove it",
@@ -488,10 +538,7 @@ pub fn merge_evaluations(out: &Path, parts: &[PathBuf]) -> Result<EvalSummary, E
     }
     let mut infos = Vec::with_capacity(parts.len());
     for part in parts {
-        let path = part.join("eval.json");
-        let text = std::fs::read_to_string(&path).map_err(|e| file_err(&path, e))?;
-        let info: EvalInfo = serde_json::from_str(&text).map_err(|e| file_err(&path, e))?;
-        infos.push(info);
+        infos.push(EvalInfo::read(part)?);
     }
     let mut shards = Vec::with_capacity(parts.len());
     for (part, info) in parts.iter().zip(&infos) {

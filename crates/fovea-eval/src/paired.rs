@@ -203,6 +203,34 @@ pub fn holm_adjusted(p: &[f64]) -> Vec<f64> {
     adjusted
 }
 
+/// The comparisons as a Markdown table: success, reaching `stage`, and the mean stage, each
+/// with its paired test.
+pub fn comparison_table(rows: &[PairedComparison], stage: u8) -> String {
+    let mut lines = vec![
+        format!("| task variant | pairs | success A | success B | only A / only B | McNemar p | stage ≥ {stage} A | B | McNemar p | mean stage A | B | Wilcoxon p |"),
+        "|---|---|---|---|---|---|---|---|---|---|---|---|".to_string(),
+    ];
+    for r in rows {
+        lines.push(format!(
+            "| {} | {} | {} | {} | {} / {} | {:.4} | {} | {} | {:.4} | {:.2} | {:.2} | {:.4} |",
+            r.variant,
+            r.pairs,
+            r.successes.0,
+            r.successes.1,
+            r.discordant.0,
+            r.discordant.1,
+            r.mcnemar_p,
+            r.reached_stage.0,
+            r.reached_stage.1,
+            r.reached_stage_mcnemar_p,
+            r.mean_stage.0,
+            r.mean_stage.1,
+            r.stage_wilcoxon.p
+        ));
+    }
+    lines.join("\n")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -29,6 +29,30 @@ pub struct ReplayOutcome {
     pub mean_max_reward: f64,
 }
 
+impl ReplayOutcome {
+    /// The control rate, as the replay's lines name it.
+    pub fn rate_name(&self) -> &'static str {
+        match self.rate {
+            ControlRate::Recording => "recording (25 Hz)",
+            ControlRate::Policy => "policy (8.33 Hz)",
+        }
+    }
+}
+
+impl std::fmt::Display for ReplayOutcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{:>18}  offset {}: {}/{} successes, mean highest stage {:.2}",
+            self.rate_name(),
+            self.offset,
+            self.successes,
+            self.episodes,
+            self.mean_max_reward
+        )
+    }
+}
+
 /// Replays the first `episodes` episodes of `dataset` (recorded by fovea, with their seeds)
 /// in `variant`: once at the recording rate, then at the policy rate from each of `offsets`.
 /// The task is the dataset's ([`Task::before_it_was_recorded`] where it does not say).

@@ -37,6 +37,9 @@ pub enum ReportError {
         #[source]
         source: fovea_data::format::BoxedError,
     },
+    /// The dataset of Figure 6 is unusable.
+    #[error(transparent)]
+    Dataset(#[from] fovea_data::format::DatasetError),
 }
 
 pub(crate) fn file_err(path: &Path, e: impl Into<fovea_data::format::BoxedError>) -> ReportError {
@@ -434,6 +437,16 @@ fn training_time_s(s: &Summary) -> f64 {
 fn hms(seconds: f64) -> String {
     let s = seconds.max(0.0).round() as u64;
     format!("{}h {:02}m {:02}s", s / 3600, s / 60 % 60, s % 60)
+}
+
+/// Draws 8 frames of `dataset`'s first episode with both gaze points (Figure 6) into
+/// `out/demonstration_with_gaze.png` (the folder is created); returns the picture's path.
+pub fn draw_demonstration(dataset: &Path, out: &Path) -> Result<PathBuf, ReportError> {
+    std::fs::create_dir_all(out).map_err(|e| file_err(out, e))?;
+    let path = out.join("demonstration_with_gaze.png");
+    let strip = crate::media::demonstration_strip(&fovea_data::reader::Dataset::open(dataset)?, 0, 8)?;
+    strip.save_png(&path).map_err(|e| file_err(&path, e))?;
+    Ok(path)
 }
 
 /// Writes the report of `runs` into `out`; `demonstration` is an optional picture of a

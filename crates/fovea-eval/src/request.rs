@@ -214,6 +214,33 @@ fn default_out(checkpoint: &Path, options: &EvalOptions) -> PathBuf {
     dir.with_file_name(name)
 }
 
+/// Evaluations of a training's checkpoints as they are written (`fovea train --eval-every N`):
+/// each checkpoint whose step is a multiple of `every`, into its default folder.
+#[derive(Clone, Debug)]
+pub struct CheckpointEvaluations {
+    every: u64,
+    options: EvalOptions,
+}
+
+impl CheckpointEvaluations {
+    /// Every `every` steps (≥ 1), with `options`.
+    pub fn new(every: u64, options: EvalOptions) -> Result<Self, EvalError> {
+        if every == 0 {
+            return Err(EvalError::Config("--eval-every must be at least 1 step".into()));
+        }
+        Ok(CheckpointEvaluations { every, options })
+    }
+
+    /// The plan for the checkpoint folder just written (`RUN/checkpoints/STEP`), when its step
+    /// is one to evaluate.
+    pub fn plan_for(&self, checkpoint: &Path) -> Option<Result<EvalPlan, EvalError>> {
+        let step: u64 = checkpoint.file_name()?.to_str()?.parse().ok()?;
+        step.is_multiple_of(self.every).then(|| {
+            EvalRequest::new(EvalAgent::Checkpoint(checkpoint.to_path_buf()), self.options.clone()).plan()
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -105,7 +105,7 @@ fn tiny_checkpoint(dir: &Path) -> PathBuf {
         images: vec![],
         states: vec![],
         actions: vec![],
-        gaze: vec![],
+        gaze: Some(vec![]),
         env_state_dim: 0,
         env_states: vec![],
         episodes: vec![(0, 30)],
@@ -121,7 +121,7 @@ fn tiny_checkpoint(dir: &Path) -> PathBuf {
             .collect();
         cache.states.extend(&state[..21]);
         cache.actions.extend(&state[..21]);
-        cache.gaze.extend([0.1, -0.2]);
+        cache.gaze.as_mut().expect("built with gaze").extend([0.1, -0.2]);
     }
     let stats = NormStats {
         state_min: vec![-3.0; 21],

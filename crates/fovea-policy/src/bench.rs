@@ -8,6 +8,7 @@ use crate::model::{BatchTensors, FrameEncoding, NormStats, Policy};
 use crate::optim::{AdamW, AdamWConfig};
 use crate::run::TrainError;
 use crate::train::optimisation_step;
+use crate::PolicyError;
 use fovea_sim::bench::median;
 use fovea_sim::robot::ACTION_DIM;
 use fovea_sim::Task;
@@ -51,6 +52,37 @@ fn strip_frame_index(strips: i64, length: i64, history: i64) -> Vec<i64> {
     (0..strips)
         .flat_map(|s| (0..length).flat_map(move |j| (0..history).map(move |k| s * per_strip + j + k)))
         .collect()
+}
+
+/// `fovea policy info`: the parameters of each of the paper's variants at `preset` with
+/// `head`, a row per module (in data-flow order, those some variant has) and the total.
+pub fn parameter_table(preset: &str, head: DenoiserHead) -> Result<String, PolicyError> {
+    let mut columns = Vec::new();
+    for name in PolicyVariant::PAPER {
+        let cfg = PolicyConfig { head, ..PolicyConfig::preset(preset, PolicyVariant::parse(name)?)? };
+        let p = Policy::new(cfg, &unit_stats(0), Device::Cpu)?;
+        columns.push((name, p.parameter_breakdown(), p.parameter_count()));
+    }
+    let has = |m: &str| columns.iter().any(|c| c.1.iter().any(|(n, count)| *n == m && *count > 0));
+    let modules: Vec<&str> = columns[0].1.iter().map(|(m, _)| *m).filter(|m| has(m)).collect();
+    let mut table = format!("{:<22}", format!("{preset} preset"));
+    for (name, _, _) in &columns {
+        table += &format!(" {name:>16}");
+    }
+    for m in &modules {
+        table += &format!("\n{m:<22}");
+        for (_, breakdown, _) in &columns {
+            match breakdown.iter().find(|(n, _)| n == m) {
+                Some((_, count)) if *count > 0 => table += &format!(" {count:>16}"),
+                _ => table += &format!(" {:>16}", "—"),
+            }
+        }
+    }
+    table += &format!("\n{:<22}", "total");
+    for (_, _, total) in &columns {
+        table += &format!(" {total:>16}");
+    }
+    Ok(table)
 }
 
 /// Statistics that leave inputs in [−1, 1] as they are: what a benchmark or a probe of an
@@ -112,7 +144,7 @@ fn bench(a: &PolicyBench) -> Result<Value, TrainError> {
         frame_index: Tensor::from_slice(&index).view([b, t]).to_device(device),
         states: Tensor::rand([b, t, STATE_DIM], (Kind::Float, device)) * 2.0 - 1.0,
         env_states: Tensor::rand([b, t, cfg.env_state_dim], (Kind::Float, device)) * 2.0 - 1.0,
-        gaze: Tensor::rand([b, t, 2], (Kind::Float, device)) * 2.0 - 1.0,
+        gaze: Some(Tensor::rand([b, t, 2], (Kind::Float, device)) * 2.0 - 1.0),
         actions: Tensor::rand([b, cfg.chunk, ACTION_DIM as i64], (Kind::Float, device)) * 2.0 - 1.0,
         action_pad: Tensor::zeros([b, cfg.chunk], (Kind::Bool, device)),
     };

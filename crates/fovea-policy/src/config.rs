@@ -106,7 +106,24 @@ pub enum DenoiserHead {
     FinalAdaln,
 }
 
+impl std::str::FromStr for DenoiserHead {
+    type Err = PolicyError;
+    fn from_str(s: &str) -> Result<Self, PolicyError> {
+        Self::parse(s)
+    }
+}
+
+impl std::str::FromStr for Numerics {
+    type Err = PolicyError;
+    fn from_str(s: &str) -> Result<Self, PolicyError> {
+        Self::parse(s)
+    }
+}
+
 impl DenoiserHead {
+    /// The names [`DenoiserHead::parse`] reads.
+    pub const NAMES: [&'static str; 2] = ["linear", "final-adaln"];
+
     /// `linear` or `final-adaln`.
     pub fn parse(text: &str) -> Result<Self, PolicyError> {
         Self::parse_message(text).map_err(PolicyError::Config)
@@ -143,6 +160,9 @@ pub enum Numerics {
 }
 
 impl Numerics {
+    /// The names [`Numerics::parse`] reads.
+    pub const NAMES: [&'static str; 2] = ["fovea", "human-vision"];
+
     /// `fovea` or `human-vision`.
     pub fn parse(text: &str) -> Result<Self, PolicyError> {
         match text {

@@ -154,6 +154,36 @@ pub fn probe_inputs(policy: &Policy, windows: i64, seed: i64) -> (Tensor, Tensor
     (frames, states, noise)
 }
 
+/// `fovea policy invariance`'s measurement as a Markdown table under a heading line: each
+/// stage of `policy` alone against `batches` (sizes ≥ 1) and alone at the two thread counts,
+/// on probe inputs of `seed`.
+pub fn invariance_table(policy: &Policy, batches: &[i64], threads: (i32, i32), seed: i64) -> String {
+    let windows = batches.iter().copied().max().unwrap_or(1).max(2);
+    let (frames, states, noise) = probe_inputs(policy, windows, seed);
+    let row = |what: String, d: &StageDeviation| {
+        format!("| {what} | {} | {:.3e} | {} of {} |", d.stage, d.max_abs, d.differing, d.values)
+    };
+    let mut lines = vec![
+        format!(
+            "{} ({} preset), torch threads {}; probe seed {seed}",
+            policy.config.variant,
+            policy.config.preset,
+            tch::get_num_threads()
+        ),
+        "| compared | stage | max abs difference | values differing |".to_string(),
+        "|---|---|---|---|".to_string(),
+    ];
+    for d in batch_deviations(policy, &frames, &states, &noise, batches) {
+        let unit = if d.stage == "actions" { "histories" } else { "frames" };
+        lines.push(row(format!("alone vs {} {unit} together", d.batch), &d));
+    }
+    let (t0, t1) = threads;
+    for d in thread_deviations(policy, &frames, &states, &noise, windows, threads) {
+        lines.push(row(format!("alone, {t0} vs {t1} threads"), &d));
+    }
+    lines.join("\n")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

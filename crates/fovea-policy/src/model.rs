@@ -82,8 +82,8 @@ pub struct BatchTensors {
     pub states: Tensor,
     /// (B, T, E) raw environment states (E = 0 unless the variant sees them).
     pub env_states: Tensor,
-    /// (B, T, 2) gaze labels in [−1, 1] of the whole image.
-    pub gaze: Tensor,
+    /// (B, T, 2) gaze labels in [−1, 1] of the whole image (`None`: the data records none).
+    pub gaze: Option<Tensor>,
     /// (B, K, A) raw actions.
     pub actions: Tensor,
     /// (B, K) true where the action is padding.
@@ -590,8 +590,9 @@ impl Policy {
         let gaze = match slots.as_ref().and_then(|s| s.gaze.as_ref()) {
             Some(pred) => {
                 let (top, left) = offset.unwrap_or(((h - c.train_crop.0) / 2, (w - c.train_crop.1) / 2));
-                let label =
-                    gaze_to_crop_frame(&batch.gaze.reshape([-1, 2]), (h, w), c.train_crop, (top, left));
+                // `train` refuses a gaze variant on data without gaze before any batch exists.
+                let labels = batch.gaze.as_ref().expect("a gaze variant's batches carry gaze labels");
+                let label = gaze_to_crop_frame(&labels.reshape([-1, 2]), (h, w), c.train_crop, (top, left));
                 (pred - label).square().mean(Kind::Float)
             }
             None => Tensor::zeros([], (Kind::Float, x1.device())),

@@ -96,7 +96,8 @@ impl BatchTensors {
             env_states: Tensor::from_slice(&batch.env_states)
                 .view([b, history, (batch.env_states.len() as i64) / (b * history).max(1)])
                 .to_device(device),
-            gaze: Tensor::from_slice(&batch.gaze).view([b, history, 2]).to_device(device),
+            gaze: (!batch.gaze.is_empty())
+                .then(|| Tensor::from_slice(&batch.gaze).view([b, history, 2]).to_device(device)),
             actions: Tensor::from_slice(&batch.actions).view([b, chunk, -1]).to_device(device),
             action_pad: Tensor::from_slice(&batch.action_pad).view([b, chunk]).to_device(device),
         }
@@ -167,7 +168,7 @@ pub fn train(
             policy_cfg.variant, policy_cfg.env_state_dim, cache.env_state_dim
         )));
     }
-    if policy_cfg.variant.uses_gaze() && !dataset.has_gaze {
+    if policy_cfg.variant.uses_gaze() && (!dataset.has_gaze || cache.gaze.is_none()) {
         return Err(TrainError::Config(format!(
             "variant {} learns gaze but the dataset has no left_eye feature: collect with gaze, or train 1obs/8obs",
             policy_cfg.variant

@@ -10,8 +10,8 @@
 
 use crate::model::Policy;
 use crate::run::{
-    load_checkpoint, placeholder_stats, read_run_info, run_dir_of, CheckpointInfo, DatasetInfo, TrainError,
-    Weights,
+    latest_checkpoint, load_checkpoint, placeholder_stats, read_run_info, run_dir_of, CheckpointInfo,
+    DatasetInfo, TrainError, Weights,
 };
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
@@ -34,7 +34,17 @@ pub enum StorageDtype {
     F32,
 }
 
+impl std::str::FromStr for StorageDtype {
+    type Err = TrainError;
+    fn from_str(s: &str) -> Result<Self, TrainError> {
+        Self::parse(s)
+    }
+}
+
 impl StorageDtype {
+    /// The short names [`StorageDtype::parse`] reads (`float16`, `float32` too).
+    pub const NAMES: [&'static str; 2] = ["f16", "f32"];
+
     /// `f16` or `f32`.
     pub fn parse(name: &str) -> Result<Self, TrainError> {
         match name {
@@ -82,13 +92,24 @@ pub fn is_weights_file(path: &Path) -> bool {
     path.is_file() && path.extension().is_some_and(|e| e == "safetensors")
 }
 
-/// Writes `checkpoint`'s `weights` into the single file `out` (atomically).
+/// Writes `checkpoint`'s `weights` into the single file `out` (atomically). A run folder
+/// stands for its latest checkpoint; [`WeightsFileInfo::source`] names the one exported.
 pub fn export(
     checkpoint: &Path,
     weights: Weights,
     dtype: StorageDtype,
     out: &Path,
 ) -> Result<WeightsFileInfo, TrainError> {
+    let latest;
+    let checkpoint = match run_dir_of(checkpoint) {
+        Some(run) if run == checkpoint => {
+            latest = latest_checkpoint(&run).ok_or_else(|| {
+                TrainError::Config(format!("{} has no checkpoints yet: train it first", run.display()))
+            })?;
+            latest.as_path()
+        }
+        _ => checkpoint,
+    };
     // A weights file loads too (and is then refused below: it is in no run folder).
     let (policy, checkpoint_info) = if is_weights_file(checkpoint) {
         let (policy, info) = load(checkpoint, Device::Cpu)?;
@@ -117,6 +138,9 @@ pub fn export(
 /// Writes `policy` with `info` as a weights file `out` (atomically), its trainable parameters
 /// stored as `info.dtype`.
 pub fn write(policy: &Policy, info: &WeightsFileInfo, out: &Path) -> Result<(), TrainError> {
+    if out.extension().is_none_or(|e| e != "safetensors") {
+        return Err(TrainError::Config(format!("--out {}: name the file NAME.safetensors", out.display())));
+    }
     let dtype = info.dtype;
     // Sorted names: the same checkpoint gives the same bytes.
     let stored: BTreeMap<String, (Tensor, Vec<u8>)> = policy

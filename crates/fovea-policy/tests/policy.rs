@@ -33,7 +33,7 @@ fn synthetic_cache(episodes: usize, len: usize, (h, w): (usize, usize)) -> Frame
         images: vec![],
         states: vec![],
         actions: vec![],
-        gaze: vec![],
+        gaze: Some(vec![]),
         env_state_dim: 0,
         env_states: vec![],
         episodes: vec![],
@@ -54,7 +54,7 @@ fn synthetic_cache(episodes: usize, len: usize, (h, w): (usize, usize)) -> Frame
             let state = |k: f32| (0..21).map(move |j| 0.8 * (k * 0.07 + j as f32 * 0.3 + e as f32).sin());
             c.states.extend(state(f as f32));
             c.actions.extend(state(f as f32 + 1.0));
-            c.gaze.extend([gx, gy]);
+            c.gaze.as_mut().expect("built with gaze").extend([gx, gy]);
         }
     }
     c
@@ -464,7 +464,7 @@ fn shared_frames_give_the_per_window_loss_and_gradients() {
             frame_index: Tensor::arange(b * t, (Kind::Int64, Device::Cpu)).view([b, t]),
             states: shared.states.shallow_clone(),
             env_states: shared.env_states.shallow_clone(),
-            gaze: shared.gaze.shallow_clone(),
+            gaze: shared.gaze.as_ref().map(Tensor::shallow_clone),
             actions: shared.actions.shallow_clone(),
             action_pad: shared.action_pad.shallow_clone(),
         };

@@ -93,6 +93,39 @@ pub struct BenchReport {
     pub image_size: (u32, u32),
 }
 
+impl BenchReport {
+    /// The table of this profile's numbers, with its ratios to `base`'s (the first profile).
+    pub fn table(&self, base: &BenchReport) -> String {
+        let (width, height) = self.image_size;
+        let ratio = |x: Option<f64>| x.map_or(String::new(), |x| format!("  {x:.2}x {}", base.visual));
+        let mut lines = vec![
+            format!("visual profile {} (medians of {} rounds)", self.visual, self.rounds),
+            format!(
+                "physics:        {:>9.0} steps/s  (dt {} s)",
+                self.physics_steps_per_s,
+                robot::PHYSICS_DT_S
+            ),
+        ];
+        for (k, (cam, fps)) in self.render_fps.iter().enumerate() {
+            let x = self.render_fps_ratio.as_ref().map(|v| v[k].1);
+            lines.push(format!("render {cam:<16} {fps:>7.1} frames/s at {width}x{height}{}", ratio(x)));
+        }
+        lines.push(format!(
+            "env, policy rate: {:>7.1} steps/s  (3 ticks x {} physics steps + zed_cam_left at {width}x{height}){}",
+            self.env_steps_per_s,
+            robot::physics_steps_per_tick(),
+            ratio(self.env_steps_ratio)
+        ));
+        if let Some(d) = self.mean_abs_pixel_diff {
+            lines.push(format!(
+                "images: mean |difference| from {} {d:.2} of 255 per channel (every camera, the first frame)",
+                base.visual
+            ));
+        }
+        lines.join("\n")
+    }
+}
+
 /// One round's numbers of one profile.
 struct RoundTimes {
     physics_steps_per_s: f64,

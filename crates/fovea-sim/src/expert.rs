@@ -289,6 +289,17 @@ pub struct ActionNoise {
 }
 
 impl ActionNoise {
+    /// Noise of standard deviation `std_rad` (> 0) and correlation time `time_constant_s` (≥ 0).
+    pub fn new(std_rad: f64, time_constant_s: f64) -> Result<Self, SimError> {
+        if !(std_rad.is_finite() && std_rad > 0.0 && time_constant_s >= 0.0) {
+            return Err(SimError::InvalidConfig(
+                "--action-noise must be a positive number of radians and --action-noise-tau ≥ 0 seconds"
+                    .into(),
+            ));
+        }
+        Ok(ActionNoise { std_rad, time_constant_s })
+    }
+
     /// One step of the process over `dt_s`: `x ← a·x + σ·√(1 − a²)·n`, `a = exp(−dt/τ)`, for
     /// standard normal draws `n`.
     pub fn advance(&self, state: &mut [f64; 12], dt_s: f64, normal: &[f64; 12]) {

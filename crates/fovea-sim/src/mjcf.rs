@@ -79,6 +79,10 @@ impl VisualProfile {
         }
     }
 
+    /// Every profile.
+    pub const ALL: [VisualProfile; 3] =
+        [VisualProfile::Cpu, VisualProfile::Decimated, VisualProfile::Quality];
+
     /// Parses `cpu`, `quality` or `decimated`.
     pub fn parse(s: &str) -> Result<Self, SimError> {
         match s {
@@ -98,6 +102,13 @@ impl VisualProfile {
             VisualProfile::Quality => "quality",
             VisualProfile::Decimated => "decimated",
         }
+    }
+}
+
+impl std::str::FromStr for VisualProfile {
+    type Err = SimError;
+    fn from_str(s: &str) -> Result<Self, SimError> {
+        Self::parse(s)
     }
 }
 

@@ -57,12 +57,12 @@ impl BotConfig {
 
     /// `?token=…` when there is one.
     pub fn token_query(&self) -> String {
-        self.token.as_ref().map(|t| format!("?token={t}")).unwrap_or_default()
+        crate::protocol::token_query(self.token.as_deref())
     }
 
     /// `ws://HOST:PORT/ws`, with the token.
     pub fn ws_url(&self) -> String {
-        format!("ws://{}/ws{}", self.server, self.token_query())
+        crate::protocol::ws_url(&self.server, self.token.as_deref())
     }
 }
 
@@ -91,6 +91,35 @@ impl BotSummary {
     /// Stereo frames per second.
     pub fn frames_per_s(&self) -> f64 {
         self.frames as f64 / self.elapsed_s.max(1e-9)
+    }
+}
+
+/// The episodes and the image stream; the UDP rates over WebRTC; each error the server sent.
+impl std::fmt::Display for BotSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "bot: {} of {} episode(s) saved; {} stereo frames in {:.1} s = {:.1} frames/s, {:.1} KiB per frame",
+            self.saved,
+            self.attempts,
+            self.frames,
+            self.elapsed_s,
+            self.frames_per_s(),
+            self.bytes as f64 / self.frames.max(1) as f64 / 1024.0
+        )?;
+        if self.udp_bytes > 0 {
+            let kbit_per_s = |bytes: u64| bytes as f64 * 8.0 / 1000.0 / self.elapsed_s.max(1e-9);
+            write!(
+                f,
+                "\nbot: {:.0} kbit/s over UDP, {:.0} kbit/s of VP8 frames (both eyes)",
+                kbit_per_s(self.udp_bytes),
+                kbit_per_s(self.bytes)
+            )?;
+        }
+        for e in &self.errors {
+            write!(f, "\nserver said: {e}")?;
+        }
+        Ok(())
     }
 }
 

@@ -39,6 +39,21 @@ pub struct FuzzSummary {
     pub elapsed_s: f64,
 }
 
+impl std::fmt::Display for FuzzSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "fuzz: sent {} messages ({} valid controls) in {:.1} s = {:.0}/s; {} error replies; connection {}",
+            self.sent,
+            self.valid_controls,
+            self.elapsed_s,
+            self.sent as f64 / self.elapsed_s.max(1e-9),
+            self.errors_received,
+            if self.closed_by_server { "closed by the server" } else { "stayed open" }
+        )
+    }
+}
+
 /// The `i`-th message of a flood: one of nine kinds, each from `rng`. `valid` is a valid
 /// control message's JSON.
 pub fn fuzz_message(i: u64, rng: &mut impl Rng, valid: &str) -> Message {

@@ -21,6 +21,16 @@ pub const MAX_CLIENT_MESSAGE_BYTES: usize = 16 * 1024;
 /// Bytes before the JPEG in a binary frame message: frame id (u32 big-endian) + eye (u8).
 pub const FRAME_HEADER_BYTES: usize = 5;
 
+/// `?token=…` when there is a token: how a client presents it (page, WebSocket, signalling).
+pub fn token_query(token: Option<&str>) -> String {
+    token.map(|t| format!("?token={t}")).unwrap_or_default()
+}
+
+/// The WebSocket of the server at `server` (`HOST:PORT`): `ws://HOST:PORT/ws`, with the token.
+pub fn ws_url(server: &str, token: Option<&str>) -> String {
+    format!("ws://{server}/ws{}", token_query(token))
+}
+
 /// Which eye an image or a gaze point belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

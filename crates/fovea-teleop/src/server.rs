@@ -138,6 +138,35 @@ pub struct ServeSummary {
     pub vp8_bytes_sent: [u64; 2],
 }
 
+/// A line of counts, and one of WebRTC traffic when the link sent any.
+impl std::fmt::Display for ServeSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "saved {} episode(s); {} frame messages sent, {} dropped for slow clients, {} late ticks; {} message(s) rejected; {} connection(s), {} refused",
+            self.saved_episodes,
+            self.frames_sent,
+            self.frames_dropped,
+            self.late_ticks,
+            self.rejected_messages,
+            self.connections,
+            self.refused_connections
+        )?;
+        if self.udp_bytes_sent > 0 {
+            let mib = |bytes: u64| bytes as f64 / 1048576.0;
+            let [left, right] = self.vp8_bytes_sent;
+            write!(
+                f,
+                "\nWebRTC: {:.1} MiB over UDP; VP8 {:.1} MiB left eye, {:.1} MiB right eye",
+                mib(self.udp_bytes_sent),
+                mib(left),
+                mib(right)
+            )?;
+        }
+        Ok(())
+    }
+}
+
 /// Counters shared by the network tasks and the simulation thread.
 #[derive(Default)]
 struct Counters {

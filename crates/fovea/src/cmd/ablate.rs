@@ -2,10 +2,10 @@
 //! run by [`fovea_eval::ablation`] (collect if missing, train, evaluate, report; resumable).
 //! This command only draws its progress.
 
-use super::common::RunDrawer;
 use anyhow::Result;
 use clap::Args;
 use fovea_eval::ablation::AblationConfig;
+use fovea_eval::progress::RunDrawer;
 use std::path::PathBuf;
 
 /// Arguments of `fovea ablate`.

@@ -2,14 +2,14 @@
 //! as a LeRobot dataset.
 
 use super::common::CameraArgs;
-use anyhow::{bail, Context, Result};
+use anyhow::Result;
 use clap::{Args, Subcommand};
 use fovea_data::collect::ScriptedCollection;
 use fovea_data::format::DatasetFormat;
 use fovea_data::recorder::RecordingConfig;
 use fovea_data::shard::Shard;
 use fovea_sim::expert::ActionNoise;
-use fovea_sim::{Camera, Task, TaskVariant};
+use fovea_sim::{Task, TaskVariant};
 use std::path::PathBuf;
 
 /// Subcommands of `fovea collect`.
@@ -23,10 +23,10 @@ pub enum CollectCommand {
 #[derive(Args)]
 pub struct ScriptedArgs {
     /// Task.
-    #[arg(long, value_parser = super::common::task_parser(), default_value = "thread-needle")]
+    #[arg(long, value_parser = super::common::named::<fovea_sim::Task>(), default_value = "thread-needle")]
     task: Task,
     /// Task variant of every episode.
-    #[arg(long = "task-variant", alias = "variant", value_parser = super::common::task_variant_parser(), default_value = "in-distribution")]
+    #[arg(long = "task-variant", alias = "variant", value_parser = super::common::named::<fovea_sim::TaskVariant>(), default_value = "in-distribution")]
     task_variant: TaskVariant,
     /// Episodes to keep (failed ones are retried with the next seed unless --keep-failed).
     #[arg(long, default_value_t = 100)]
@@ -44,8 +44,8 @@ pub struct ScriptedArgs {
     #[arg(long)]
     keep_failed: bool,
     /// LeRobot format: v3.0 (current) or v2.1 (the reference's).
-    #[arg(long, default_value = "v3.0")]
-    format: String,
+    #[arg(long, value_parser = super::common::named::<DatasetFormat>(), default_value = "v3.0")]
+    format: DatasetFormat,
     /// Store images as AV1 video through ffmpeg (v3.0) instead of PNG in parquet.
     #[arg(long)]
     video: bool,
@@ -70,23 +70,6 @@ pub struct ScriptedArgs {
     shard: Option<String>,
 }
 
-/// The dataset layout of `--profile`.
-struct Profile {
-    cameras: Vec<Camera>,
-    size: (u32, u32),
-    video: bool,
-}
-
-impl Profile {
-    fn parse(name: &str) -> Result<Self> {
-        match name {
-            // docs/av-aloha.md §8.1: what G's recorder writes.
-            "av-aloha" => Ok(Profile { cameras: Camera::ALL.to_vec(), size: (640, 480), video: true }),
-            _ => bail!("unknown profile '{name}'; use av-aloha (or give --cameras/--width/--height/--video)"),
-        }
-    }
-}
-
 /// Runs a `fovea collect` subcommand.
 pub fn run(cmd: CollectCommand) -> Result<()> {
     match cmd {
@@ -96,27 +79,20 @@ pub fn run(cmd: CollectCommand) -> Result<()> {
 
 /// Collects scripted demonstrations into a dataset.
 pub fn scripted(a: &ScriptedArgs) -> Result<()> {
-    let task = a.task;
-    let profile = match &a.profile {
-        Some(name) => Profile::parse(name)?,
-        None => Profile { cameras: a.images.camera_list()?, size: a.images.size(), video: a.video },
-    };
-    let action_noise = match a.action_noise {
-        Some(std_rad) if !(std_rad.is_finite() && std_rad > 0.0 && a.action_noise_tau >= 0.0) => {
-            bail!("--action-noise must be a positive number of radians and --action-noise-tau ≥ 0 seconds")
-        }
-        Some(std_rad) => Some(ActionNoise { std_rad, time_constant_s: a.action_noise_tau }),
-        None => None,
-    };
-    let format = DatasetFormat::parse(&a.format)
-        .with_context(|| format!("unknown dataset format '{}'; use v3.0 or v2.1", a.format))?;
     let recording = RecordingConfig {
-        task,
-        cameras: profile.cameras,
-        image_size: profile.size,
-        format,
-        video: profile.video,
-        action_noise,
+        task: a.task,
+        cameras: a.images.camera_list()?,
+        image_size: a.images.size(),
+        format: a.format,
+        video: a.video,
+        action_noise: a
+            .action_noise
+            .map(|std_rad| ActionNoise::new(std_rad, a.action_noise_tau))
+            .transpose()?,
+    };
+    let recording = match &a.profile {
+        Some(profile) => recording.with_profile(profile)?,
+        None => recording,
     };
     let collection = ScriptedCollection {
         task_variant: a.task_variant,
@@ -125,16 +101,8 @@ pub fn scripted(a: &ScriptedArgs) -> Result<()> {
         shard: a.shard.as_deref().map(Shard::parse).transpose()?,
         ..ScriptedCollection::new(recording, a.episodes)
     };
-    let bar = super::common::Progress::new("collect", collection.wanted()?, "episodes")?;
-    let result = collection.run(&a.out, |p| {
-        if p.was_kept {
-            bar.update(
-                p.kept,
-                p.kept,
-                &format!("seed {}, expert success {}/{}", p.seed, p.succeeded, p.tried),
-            );
-        }
-    });
+    let bar = fovea_eval::progress::Progress::new("collect", collection.wanted()?, "episodes");
+    let result = collection.run(&a.out, |p| bar.collected(p));
     bar.finish();
     super::common::print_collected(&result?, &a.out);
     Ok(())

@@ -4,7 +4,7 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use fovea_eval::evaluate::{read_episodes, EvalInfo};
-use fovea_eval::paired::{compare, compare_pooled, PairedComparison};
+use fovea_eval::paired::{compare, compare_pooled, comparison_table, PairedComparison};
 use fovea_sim::Task;
 use std::path::{Path, PathBuf};
 
@@ -22,7 +22,7 @@ pub struct CompareArgs {
     /// Also compare the pairs of these task variants together (comma-separated, e.g.
     /// `in-distribution,distractors,adverse`): one row `pooled (…)`, each pair still one
     /// (task variant, seed).
-    #[arg(long, value_delimiter = ',', value_parser = super::common::task_variant_parser())]
+    #[arg(long, value_delimiter = ',', value_parser = super::common::named::<fovea_sim::TaskVariant>())]
     pub pool: Vec<fovea_sim::TaskVariant>,
     /// Write the comparison as JSON here.
     #[arg(long)]
@@ -30,12 +30,7 @@ pub struct CompareArgs {
 }
 
 fn load(dir: &Path) -> Result<(EvalInfo, Vec<fovea_eval::metrics::EpisodeResult>)> {
-    let path = dir.join("eval.json");
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("{} is not an evaluation folder (run fovea eval into it)", dir.display()))?;
-    let info: EvalInfo =
-        serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?;
-    Ok((info, read_episodes(&dir.join("episodes.jsonl"))))
+    Ok((EvalInfo::read(dir)?, read_episodes(&dir.join("episodes.jsonl"))))
 }
 
 /// Runs `fovea compare`; returns the per-variant comparisons.
@@ -85,26 +80,7 @@ pub fn run(a: &CompareArgs) -> Result<Vec<PairedComparison>> {
             info_a.batching, info_b.batching
         );
     }
-    println!("| task variant | pairs | success A | success B | only A / only B | McNemar p | stage ≥ {stage} A | B | McNemar p | mean stage A | B | Wilcoxon p |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for r in &rows {
-        println!(
-            "| {} | {} | {} | {} | {} / {} | {:.4} | {} | {} | {:.4} | {:.2} | {:.2} | {:.4} |",
-            r.variant,
-            r.pairs,
-            r.successes.0,
-            r.successes.1,
-            r.discordant.0,
-            r.discordant.1,
-            r.mcnemar_p,
-            r.reached_stage.0,
-            r.reached_stage.1,
-            r.reached_stage_mcnemar_p,
-            r.mean_stage.0,
-            r.mean_stage.1,
-            r.stage_wilcoxon.p
-        );
-    }
+    println!("{}", comparison_table(&rows, stage));
     if let Some(path) = &a.json {
         let value = serde_json::json!({"a": a.a, "b": a.b, "task": task.name(), "comparisons": rows});
         fovea_sim::image::write_atomic(path, serde_json::to_string_pretty(&value)?.as_bytes())

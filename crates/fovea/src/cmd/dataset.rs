@@ -92,7 +92,7 @@ pub struct ReplayArgs {
     /// Dataset root folder (episodes recorded with their seeds).
     path: PathBuf,
     /// Task variant the episodes were recorded in.
-    #[arg(long = "task-variant", alias = "variant", value_parser = super::common::task_variant_parser(), default_value = "in-distribution")]
+    #[arg(long = "task-variant", alias = "variant", value_parser = super::common::named::<fovea_sim::TaskVariant>(), default_value = "in-distribution")]
     task_variant: fovea_sim::TaskVariant,
     /// Episodes to replay (the first N).
     #[arg(long, default_value_t = 50)]
@@ -138,13 +138,6 @@ pub struct ValidateArgs {
     repair: bool,
 }
 
-impl ShowArgs {
-    /// Eight frames of `episode` into `out`.
-    pub fn new(path: PathBuf, episode: u64, out: PathBuf) -> Self {
-        ShowArgs { path, episode, frames: 8, out }
-    }
-}
-
 /// Runs a `fovea dataset` subcommand.
 pub fn run(cmd: DatasetCommand) -> Result<()> {
     match cmd {
@@ -164,39 +157,7 @@ pub fn run(cmd: DatasetCommand) -> Result<()> {
             Ok(())
         }
         DatasetCommand::Info(a) => {
-            let d = Dataset::open(&a.path)?;
-            let spec = d.spec();
-            println!("{}", a.path.display());
-            println!("  format     LeRobot {}", d.info["codebase_version"].as_str().unwrap_or("?"));
-            println!("  robot      {}", spec.robot_type);
-            println!(
-                "  scene      {} (this fovea simulates {})",
-                d.scene_version().unwrap_or("not recorded"),
-                fovea_sim::SCENE_VERSION
-            );
-            println!("  episodes   {}", d.episodes.len());
-            println!(
-                "  frames     {} at {} fps ({:.1} s)",
-                d.total_frames(),
-                spec.fps,
-                d.total_frames() as f64 / spec.fps.max(1) as f64
-            );
-            println!(
-                "  cameras    {} at {}x{}",
-                spec.cameras.iter().map(|c| c.name()).collect::<Vec<_>>().join(", "),
-                spec.image_size.0,
-                spec.image_size.1
-            );
-            if let Some(features) = d.info["features"].as_object() {
-                println!("  features");
-                for (k, v) in features {
-                    println!("    {k:<36} {} {}", v["dtype"].as_str().unwrap_or("?"), v["shape"]);
-                }
-            }
-            println!("  tasks");
-            for (i, t) in d.tasks.iter().enumerate() {
-                println!("    {i}: {t}");
-            }
+            println!("{}", Dataset::open(&a.path)?);
             Ok(())
         }
         DatasetCommand::Show(a) => show(&a),
@@ -243,25 +204,7 @@ fn bench_recording(a: &BenchRecordingArgs) -> Result<()> {
         out: a.out.clone(),
     };
     let r = bench.run()?;
-    if a.json {
-        println!("{}", serde_json::to_value(&r)?);
-    } else {
-        println!(
-            "{} stereo frames at {}x{} ({}): RSS {:.0} MB before, {:.0} MB at the peak through the commit (+{:.1} MB), {:.0} MB after it",
-            r.frames,
-            r.width,
-            r.height,
-            if r.video { "AV1 video" } else { "PNG" },
-            r.rss_before_mb,
-            r.rss_peak_mb,
-            r.growth_mb,
-            r.rss_after_mb
-        );
-        println!(
-            "the episode's raw frames: {:.0} MB (what holding them until the commit would cost); recorded in {:.1} s, committed after {:.1} s",
-            r.raw_frames_mb, r.record_s, r.total_s
-        );
-    }
+    println!("{}", if a.json { serde_json::to_string(&r)? } else { r.to_string() });
     Ok(())
 }
 
@@ -269,21 +212,7 @@ fn bench_loader(a: &BenchLoaderArgs) -> Result<()> {
     let bench =
         LoaderBench { batch: a.batch, history: a.history, batches: a.batches, cache_file: !a.no_cache_file };
     let r = bench.run(&Dataset::open(&a.path)?)?;
-    if a.json {
-        println!("{}", serde_json::to_value(&r)?);
-    } else {
-        println!(
-            "cache: {} frames of zed_cam_left {} in {:.1} s ({:.0} MB)",
-            r.frames,
-            if r.cache_from_file { "loaded from the cache file" } else { "decoded" },
-            r.cache_build_s,
-            r.cache_mb
-        );
-        println!(
-            "loader: {:.0} samples/s (batch {}, history {} at stride 3, 16 actions at stride 3)",
-            r.samples_per_s, r.batch, r.history
-        );
-    }
+    println!("{}", if a.json { serde_json::to_string(&r)? } else { r.to_string() });
     Ok(())
 }
 
@@ -295,28 +224,17 @@ fn show(a: &ShowArgs) -> Result<()> {
 }
 
 fn replay(a: &ReplayArgs) -> Result<()> {
-    use fovea_sim::{ControlRate, Task};
     let d = Dataset::open(&a.path)?;
-    let task = d.task().unwrap_or_else(Task::before_it_was_recorded);
-    let variant = a.task_variant;
-    for r in fovea_eval::replay::replay_dataset(&d, variant, a.episodes, &a.offsets)? {
-        let rate_name = match r.rate {
-            ControlRate::Recording => "recording (25 Hz)",
-            ControlRate::Policy => "policy (8.33 Hz)",
-        };
-        let (offset, n, successes) = (r.offset, r.episodes, r.successes);
+    let task = d.task().unwrap_or_else(fovea_sim::Task::before_it_was_recorded);
+    for r in fovea_eval::replay::replay_dataset(&d, a.task_variant, a.episodes, &a.offsets)? {
         if a.json {
-            println!(
-                "{}",
-                serde_json::json!({"task": task.name(), "variant": variant.name(), "rate": rate_name,
-                    "offset": offset, "episodes": n, "successes": successes,
-                    "mean_max_reward": r.mean_max_reward})
-            );
+            let mut line = serde_json::to_value(&r)?;
+            line["task"] = task.name().into();
+            line["variant"] = a.task_variant.name().into();
+            line["rate"] = r.rate_name().into();
+            println!("{line}");
         } else {
-            println!(
-                "{rate_name:>18}  offset {offset}: {successes}/{n} successes, mean highest stage {:.2}",
-                r.mean_max_reward
-            );
+            println!("{r}");
         }
     }
     Ok(())

@@ -1,12 +1,11 @@
 //! `fovea demo`: the README's main command, run by [`fovea_demo`] (every stage at small scale,
 //! ≤ 45 minutes on 2 cores). This command only draws its events.
 
-use super::common::RunDrawer;
 use anyhow::Result;
 use clap::Args;
 use fovea_demo::{DemoConfig, DemoEvent, DemoStep};
+use fovea_eval::progress::{Progress, RunDrawer};
 use fovea_sim::Task;
-use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
 /// Arguments of `fovea demo`.
@@ -16,7 +15,7 @@ pub struct DemoArgs {
     #[arg(long, default_value = "out/demo")]
     out: PathBuf,
     /// Task.
-    #[arg(long, value_parser = super::common::task_parser(), default_value = "thread-needle")]
+    #[arg(long, value_parser = super::common::named::<fovea_sim::Task>(), default_value = "thread-needle")]
     task: Task,
     /// Reset seed of the rendered scenes.
     #[arg(long, default_value_t = 7)]
@@ -25,7 +24,7 @@ pub struct DemoArgs {
     #[arg(long, default_value_t = 10)]
     episodes: u64,
     /// Policy variant to train (the paper's ablation names).
-    #[arg(long = "policy-variant", alias = "variant", value_parser = super::common::policy_variant_parser(), default_value = "crop+8obs")]
+    #[arg(long = "policy-variant", alias = "variant", value_parser = super::common::named::<fovea_policy::PolicyVariant>(), default_value = "crop+8obs")]
     policy_variant: fovea_policy::PolicyVariant,
     /// Training steps (`cpu` preset, batch 16).
     #[arg(long, default_value_t = 2000)]
@@ -68,23 +67,16 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let config = a.config();
     super::common::set_torch_threads(None);
     let mut runs = RunDrawer::new(&config.preset, tch::Device::cuda_if_available());
-    let render = ProgressBar::new(config.task.variants().len() as u64).with_style(
-        ProgressStyle::with_template("{prefix:>10} [{bar:30}] {pos}/{len} {msg} ({elapsed}, eta {eta})")?
-            .progress_chars("=> "),
-    );
-    render.set_prefix("render");
+    let render = Progress::new("render", config.task.variants().len() as u64, "task variants");
     let summary = config.run(|e| match e {
         DemoEvent::Step(DemoStep::Teleop) => {
             println!("dataset (LeRobot v3.0, loads in Python LeRobot): {}", config.out.join("dataset").display())
         }
         DemoEvent::Step(DemoStep::Render | DemoStep::Collect | DemoStep::Train) => {}
         DemoEvent::Step(step) => tracing::info!("demo: {step:?}"),
-        DemoEvent::Rendered { variant, done, .. } => {
-            render.set_message(variant.name());
-            render.set_position(done as u64);
-        }
+        DemoEvent::Rendered { variant, done, .. } => render.update(done as u64, done as u64, variant.name()),
         DemoEvent::ContactSheet { path, variants } => {
-            render.finish_with_message("done");
+            render.finish();
             let names: Vec<&str> = variants.iter().map(|v| v.name()).collect();
             println!("contact sheet (rows: {}; columns: cameras): {}", names.join(", "), path.display());
         }
@@ -108,7 +100,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
         }
         DemoEvent::SimBench(reports) => {
             if let Some(r) = reports.first() {
-                super::sim::print_report(r, r);
+                println!("{}", r.table(r));
             }
         }
         DemoEvent::TeleopSaved { index, latency } => println!(

@@ -2,10 +2,10 @@
 //! expert) over task variants, with success rates and Wilson intervals (SPEC §6); `--shard K/N`
 //! runs one part of the seed lists and `fovea eval merge` joins the parts.
 
-use super::common::{print_summary, run_plan};
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
 use fovea_eval::evaluate::{merge_evaluations, EvalOptions, EvalSummary};
+use fovea_eval::progress::run_plan;
 use fovea_eval::request::{EvalAgent, EvalRequest};
 use fovea_eval::rollout::RolloutConfig;
 use fovea_eval::seeds::Shard;
@@ -28,10 +28,10 @@ pub struct EvalArgs {
     pub expert: bool,
     /// Task. Default: the task of the checkpoint's training data (thread-needle for the
     /// expert); another task than that is refused.
-    #[arg(long, value_parser = super::common::task_parser())]
+    #[arg(long, value_parser = super::common::named::<fovea_sim::Task>())]
     pub task: Option<Task>,
     /// Task variants, comma-separated.
-    #[arg(long = "task-variants", alias = "variants", value_delimiter = ',', value_parser = super::common::task_variant_parser(), default_value = "in-distribution,distractors,adverse")]
+    #[arg(long = "task-variants", alias = "variants", value_delimiter = ',', value_parser = super::common::named::<fovea_sim::TaskVariant>(), default_value = "in-distribution,distractors,adverse")]
     pub task_variants: Vec<fovea_sim::TaskVariant>,
     /// Rollouts per task variant: the first N seeds of its published list (docs/eval.md).
     #[arg(long, default_value_t = 50)]
@@ -63,7 +63,7 @@ pub struct EvalArgs {
     #[arg(long)]
     pub all_checkpoints: bool,
     /// Which weights of a checkpoint (default: ema; a weights file holds one of them, its own).
-    #[arg(long, value_parser = super::common::weights_parser())]
+    #[arg(long, value_parser = super::common::named::<fovea_policy::train::Weights>())]
     pub weights: Option<fovea_policy::train::Weights>,
     /// Episodes per variant saved as pictures (the first seeds of each list).
     #[arg(long, default_value_t = 2)]
@@ -93,8 +93,8 @@ pub struct EvalArgs {
     /// Visual profile of the rollouts: cpu (what datasets are rendered with) or decimated
     /// (cpu with decimated robot meshes: faster on a CPU renderer, images 0.4 of 255 apart;
     /// docs/sim.md § Decimated visual meshes).
-    #[arg(long, default_value = "cpu")]
-    pub visual: String,
+    #[arg(long, value_parser = super::common::named::<fovea_sim::VisualProfile>(), default_value = "cpu")]
+    pub visual: fovea_sim::VisualProfile,
     /// Threads the environments' physics runs on at once (0: one per core). The rollouts are
     /// the same for any number.
     #[arg(long, default_value_t = 0)]
@@ -140,7 +140,7 @@ impl EvalArgs {
                 envs: self.envs,
                 media_episodes: self.media,
                 max_steps: self.max_steps,
-                visual: fovea_sim::VisualProfile::parse(&self.visual)?,
+                visual: self.visual,
                 sim_threads: self.sim_threads,
                 ..Default::default()
             },
@@ -167,10 +167,10 @@ impl EvalArgs {
 pub fn run(a: EvalArgs) -> Result<Vec<EvalSummary>> {
     if let Some(EvalCommand::Merge { out, parts }) = &a.command {
         let s = merge_evaluations(out, parts)?;
-        print_summary(&s);
+        println!("{s}");
         println!("merged {} shards: {}", parts.len(), out.display());
         return Ok(vec![s]);
     }
     super::common::set_torch_threads(a.threads);
-    run_plan(&a.request()?.plan()?)
+    Ok(run_plan(&a.request()?.plan()?)?)
 }

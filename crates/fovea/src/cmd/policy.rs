@@ -4,11 +4,11 @@
 
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};
-use fovea_policy::bench::{unit_stats, PolicyBench};
-use fovea_policy::model::Policy;
+use fovea_policy::bench::{parameter_table, PolicyBench};
 use fovea_policy::train::Weights;
 use fovea_policy::weights_file;
-use fovea_policy::{PolicyConfig, PolicyVariant};
+use fovea_policy::weights_file::StorageDtype;
+use fovea_policy::{DenoiserHead, PolicyVariant};
 use std::path::PathBuf;
 use tch::Device;
 
@@ -22,8 +22,8 @@ pub enum PolicyCommand {
         #[arg(long, default_value = "paper")]
         preset: String,
         /// Denoiser head: linear (the paper's) or final-adaln.
-        #[arg(long, default_value = "linear")]
-        head: String,
+        #[arg(long, value_parser = super::common::named::<DenoiserHead>(), default_value = "linear")]
+        head: DenoiserHead,
     },
     /// Times training steps (forward, backward, clip, AdamW) on random data; prints one JSON line.
     Bench(BenchArgs),
@@ -54,11 +54,11 @@ pub struct InvarianceArgs {
     #[arg(long)]
     checkpoint: PathBuf,
     /// Batch sizes (observation histories) to compare with batch 1, comma-separated.
-    #[arg(long, default_value = "2,3,10")]
-    batches: String,
+    #[arg(long, value_delimiter = ',', default_value = "2,3,10")]
+    batches: Vec<i64>,
     /// Two torch thread counts to compare samples computed alone at, `A,B`.
-    #[arg(long, default_value = "1,2")]
-    threads: String,
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    threads: Vec<i32>,
     /// Seed of the probe inputs.
     #[arg(long, default_value_t = 0)]
     seed: i64,
@@ -74,7 +74,7 @@ pub struct ImportArgs {
     out: PathBuf,
     /// The task `fovea eval` runs it on (default: the folder's train_config.json's, else
     /// thread-needle).
-    #[arg(long, value_parser = super::common::task_parser())]
+    #[arg(long, value_parser = super::common::named::<fovea_sim::Task>())]
     task: Option<fovea_sim::Task>,
 }
 
@@ -91,7 +91,7 @@ pub struct PredictArgs {
     #[arg(long)]
     out: PathBuf,
     /// Which weights of a checkpoint folder.
-    #[arg(long, value_parser = super::common::weights_parser(), default_value = "ema")]
+    #[arg(long, value_parser = super::common::named::<fovea_policy::train::Weights>(), default_value = "ema")]
     weights: Weights,
 }
 
@@ -114,10 +114,10 @@ pub struct ExportArgs {
     n_action_steps: usize,
     /// Storage of the trainable parameters: f16 (half the size) or f32 (lossless); the
     /// normalisation buffers stay f32.
-    #[arg(long, default_value = "f16")]
-    dtype: String,
+    #[arg(long, value_parser = super::common::named::<StorageDtype>(), default_value = "f16")]
+    dtype: StorageDtype,
     /// Which weights.
-    #[arg(long, value_parser = super::common::weights_parser(), default_value = "ema")]
+    #[arg(long, value_parser = super::common::named::<fovea_policy::train::Weights>(), default_value = "ema")]
     weights: Weights,
 }
 
@@ -128,7 +128,7 @@ pub struct BenchArgs {
     #[arg(long, default_value = "cpu")]
     preset: String,
     /// Policy variant (the paper's ablation names).
-    #[arg(long = "policy-variant", alias = "variant", value_parser = super::common::policy_variant_parser(), default_value = "crop+8obs")]
+    #[arg(long = "policy-variant", alias = "variant", value_parser = super::common::named::<fovea_policy::PolicyVariant>(), default_value = "crop+8obs")]
     policy_variant: PolicyVariant,
     /// Batch size (default: the preset's).
     #[arg(long)]
@@ -153,10 +153,10 @@ pub struct BenchArgs {
     #[arg(long)]
     unet_batch_over_frames: bool,
     /// Denoiser head: linear (the paper's) or final-adaln (bench/policy_torch.py --head too).
-    #[arg(long, default_value = "linear")]
-    head: String,
+    #[arg(long, value_parser = super::common::named::<DenoiserHead>(), default_value = "linear")]
+    head: DenoiserHead,
     /// The task whose environment state the `state+Nobs` variants see.
-    #[arg(long, value_parser = super::common::task_parser(), default_value = "thread-needle")]
+    #[arg(long, value_parser = super::common::named::<fovea_sim::Task>(), default_value = "thread-needle")]
     task: fovea_sim::Task,
 }
 
@@ -164,41 +164,7 @@ pub struct BenchArgs {
 pub fn run(c: PolicyCommand) -> Result<()> {
     match c {
         PolicyCommand::Info { preset, head } => {
-            let head = fovea_policy::DenoiserHead::parse(&head)?;
-            let mut columns = Vec::new();
-            for name in PolicyVariant::PAPER {
-                let cfg =
-                    PolicyConfig { head, ..PolicyConfig::preset(&preset, PolicyVariant::parse(name)?)? };
-                let p = Policy::new(cfg, &unit_stats(0), Device::Cpu)?;
-                columns.push((name, p.parameter_breakdown(), p.parameter_count()));
-            }
-            // Rows: the modules in data-flow order that some variant has.
-            let modules: Vec<&str> = columns[0]
-                .1
-                .iter()
-                .map(|(m, _)| *m)
-                .filter(|m| columns.iter().any(|c| c.1.iter().any(|(n, count)| n == m && *count > 0)))
-                .collect();
-            print!("{:<22}", format!("{preset} preset"));
-            for (name, _, _) in &columns {
-                print!(" {name:>16}");
-            }
-            println!();
-            for m in &modules {
-                print!("{m:<22}");
-                for (_, breakdown, _) in &columns {
-                    match breakdown.iter().find(|(n, _)| n == m) {
-                        Some((_, count)) if *count > 0 => print!(" {count:>16}"),
-                        _ => print!(" {:>16}", "—"),
-                    }
-                }
-                println!();
-            }
-            print!("{:<22}", "total");
-            for (_, _, total) in &columns {
-                print!(" {total:>16}");
-            }
-            println!();
+            println!("{}", parameter_table(&preset, head)?);
             Ok(())
         }
         PolicyCommand::Bench(a) => bench(&a),
@@ -210,14 +176,7 @@ pub fn run(c: PolicyCommand) -> Result<()> {
 }
 
 fn invariance(a: &InvarianceArgs) -> Result<()> {
-    use fovea_policy::invariance::{batch_deviations, probe_inputs, thread_deviations, StageDeviation};
-    let list = |s: &str| -> Result<Vec<i64>> {
-        s.split(',')
-            .map(|x| x.trim().parse::<i64>().map_err(|_| anyhow::anyhow!("'{x}' is not a whole number")))
-            .collect()
-    };
-    let batches = list(&a.batches)?;
-    let threads = list(&a.threads)?;
+    let (batches, threads) = (&a.batches, &a.threads);
     if batches.iter().any(|&b| b < 1) || threads.len() != 2 || threads.iter().any(|&n| n < 1) {
         bail!("--batches takes sizes ≥ 1 (e.g. 2,3,10), --threads two counts ≥ 1 (e.g. 1,2)");
     }
@@ -225,35 +184,12 @@ fn invariance(a: &InvarianceArgs) -> Result<()> {
     if !policy.config.variant.uses_images() {
         bail!("{} sees no images: the measurement covers the image variants", policy.config.variant);
     }
-    let windows = batches.iter().copied().max().unwrap_or(1).max(2);
-    let (frames, states, noise) = probe_inputs(&policy, windows, a.seed);
-    let row = |what: String, d: &StageDeviation| {
-        println!("| {what} | {} | {:.3e} | {} of {} |", d.stage, d.max_abs, d.differing, d.values)
-    };
-    println!(
-        "{} ({} preset), torch threads {}; probe seed {}",
-        policy.config.variant,
-        policy.config.preset,
-        tch::get_num_threads(),
-        a.seed
-    );
-    println!("| compared | stage | max abs difference | values differing |");
-    println!("|---|---|---|---|");
-    for d in batch_deviations(&policy, &frames, &states, &noise, &batches) {
-        let unit = if d.stage == "actions" { "histories" } else { "frames" };
-        row(format!("alone vs {} {unit} together", d.batch), &d);
-    }
-    let (t0, t1) = (threads[0] as i32, threads[1] as i32);
-    for d in thread_deviations(&policy, &frames, &states, &noise, windows, (t0, t1)) {
-        row(format!("alone, {t0} vs {t1} threads"), &d);
-    }
+    let threads = (threads[0], threads[1]);
+    println!("{}", fovea_policy::invariance::invariance_table(&policy, batches, threads, a.seed));
     Ok(())
 }
 
 fn import(a: &ImportArgs) -> Result<()> {
-    if a.out.extension().is_none_or(|e| e != "safetensors") {
-        bail!("--out {}: name the file NAME.safetensors", a.out.display());
-    }
     let imported = fovea_policy::human_vision::import(&a.dir, a.task)?;
     weights_file::write(&imported.policy, &imported.info, &a.out)?;
     let c = &imported.policy.config;
@@ -304,23 +240,14 @@ fn export(a: &ExportArgs) -> Result<()> {
         }
         other => bail!("unknown --format '{other}': use fovea or human-vision"),
     }
-    if a.out.extension().is_none_or(|e| e != "safetensors") {
-        bail!("--out {}: name the file NAME.safetensors", a.out.display());
-    }
-    let checkpoint = match fovea_policy::train::run_dir_of(&a.checkpoint) {
-        Some(run) if run == a.checkpoint => fovea_policy::train::latest_checkpoint(&run)
-            .ok_or_else(|| anyhow::anyhow!("{} has no checkpoints yet: train it first", run.display()))?,
-        _ => a.checkpoint.clone(),
-    };
-    let dtype = weights_file::StorageDtype::parse(&a.dtype)?;
-    let info = weights_file::export(&checkpoint, weights, dtype, &a.out)?;
+    let info = weights_file::export(&a.checkpoint, weights, a.dtype, &a.out)?;
     let bytes = std::fs::metadata(&a.out)?.len();
     println!(
         "{}: {} {} weights of {} (step {}, {} preset), {}, {:.1} MB",
         a.out.display(),
         info.checkpoint.policy.variant,
         info.weights,
-        checkpoint.display(),
+        info.source,
         info.checkpoint.step,
         info.checkpoint.policy.preset,
         info.dtype.name(),
@@ -344,7 +271,7 @@ fn bench(a: &BenchArgs) -> Result<()> {
         device: fovea_policy::parse_device(&a.device)?,
         share_frames: a.share_frames,
         unet_batch_over_frames: a.unet_batch_over_frames,
-        head: fovea_policy::DenoiserHead::parse(&a.head)?,
+        head: a.head,
     };
     println!("{}", bench.run()?);
     Ok(())

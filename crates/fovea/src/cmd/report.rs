@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 use clap::Args;
-use fovea_eval::report::{load_run, read_bench, write_report};
+use fovea_eval::report::{draw_demonstration, load_run, read_bench, write_report};
 use std::path::PathBuf;
 
 /// Arguments of `fovea report`.
@@ -26,16 +26,9 @@ pub struct ReportArgs {
 /// Runs `fovea report`; returns the path of report.md.
 pub fn run(a: &ReportArgs) -> Result<PathBuf> {
     let runs = a.runs.iter().map(|r| load_run(r)).collect::<Result<Vec<_>, _>>()?;
-    let mut demonstration = None;
-    if let Some(d) = &a.dataset {
-        std::fs::create_dir_all(&a.out)?;
-        let strip = a.out.join("demonstration_with_gaze.png");
-        super::dataset::run(super::dataset::DatasetCommand::Show(super::dataset::ShowArgs::new(
-            d.clone(),
-            0,
-            strip.clone(),
-        )))?;
-        demonstration = Some(strip);
+    let demonstration = a.dataset.as_deref().map(|d| draw_demonstration(d, &a.out)).transpose()?;
+    if let Some(strip) = &demonstration {
+        println!("8 frames of episode 0 with gaze: {}", strip.display());
     }
     let bench = a.bench.as_deref().map(read_bench).transpose()?.unwrap_or_default();
     let path = write_report(&runs, &a.out, demonstration.as_deref(), &bench)?;

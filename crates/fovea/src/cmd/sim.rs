@@ -3,9 +3,8 @@
 use super::common::CameraArgs;
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use fovea_sim::bench::{BenchReport, SimBench};
+use fovea_sim::bench::SimBench;
 use fovea_sim::image::write_atomic;
-use fovea_sim::robot;
 use fovea_sim::snapshot::render_reset;
 use fovea_sim::{Camera, Env, EnvConfig, Image, Task, TaskVariant, VisualProfile};
 use std::path::PathBuf;
@@ -25,21 +24,15 @@ pub enum SimCommand {
 #[derive(Args, Clone)]
 pub struct SceneArgs {
     /// Task.
-    #[arg(long, value_parser = super::common::task_parser(), default_value = "thread-needle")]
+    #[arg(long, value_parser = super::common::named::<fovea_sim::Task>(), default_value = "thread-needle")]
     pub task: Task,
     /// Task variant.
-    #[arg(long = "task-variant", alias = "variant", value_parser = super::common::task_variant_parser(), default_value = "in-distribution")]
+    #[arg(long = "task-variant", alias = "variant", value_parser = super::common::named::<fovea_sim::TaskVariant>(), default_value = "in-distribution")]
     pub task_variant: TaskVariant,
     /// Visual profile: cpu (no shadows, no multisampling), decimated (cpu with decimated
     /// visual meshes) or quality.
-    #[arg(long, default_value = "cpu")]
-    pub visual: String,
-}
-
-impl SceneArgs {
-    fn parse(&self) -> Result<(Task, TaskVariant, VisualProfile)> {
-        Ok((self.task, self.task_variant, VisualProfile::parse(&self.visual)?))
-    }
+    #[arg(long, value_parser = super::common::named::<VisualProfile>(), default_value = "cpu")]
+    pub visual: VisualProfile,
 }
 
 /// Arguments of `fovea sim render`.
@@ -76,15 +69,15 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 240)]
     height: u32,
     /// Task variant to benchmark.
-    #[arg(long = "task-variant", alias = "variant", value_parser = super::common::task_variant_parser(), default_value = "in-distribution")]
+    #[arg(long = "task-variant", alias = "variant", value_parser = super::common::named::<fovea_sim::TaskVariant>(), default_value = "in-distribution")]
     task_variant: TaskVariant,
     /// Visual profiles to measure, comma-separated: cpu (no shadows, no multisampling),
     /// decimated (cpu with decimated visual meshes) or quality (the original's). The first is
     /// the baseline of the others' speed ratios and mean absolute pixel differences.
-    #[arg(long, default_value = "cpu,decimated")]
-    visual: String,
+    #[arg(long, value_delimiter = ',', value_parser = super::common::named::<VisualProfile>(), default_value = "cpu,decimated")]
+    visual: Vec<VisualProfile>,
     /// Task.
-    #[arg(long, value_parser = super::common::task_parser(), default_value = "thread-needle")]
+    #[arg(long, value_parser = super::common::named::<fovea_sim::Task>(), default_value = "thread-needle")]
     task: Task,
     /// Rounds: every profile is measured once per round, the profiles alternating; the
     /// numbers printed are medians over the rounds, the ratios medians of per-round ratios.
@@ -120,7 +113,7 @@ pub fn run(cmd: SimCommand) -> Result<()> {
 
 /// Renders the cameras of one reset into `out`; returns the images in camera order.
 pub fn render(a: &RenderArgs) -> Result<Vec<(Camera, Image)>> {
-    let (task, variant, visual) = a.scene.parse()?;
+    let SceneArgs { task, task_variant: variant, visual } = a.scene.clone();
     let cameras = a.images.camera_list()?;
     let images = render_reset(task, variant, visual, a.seed, &cameras, a.images.size(), &a.out, a.sheet)?;
     tracing::info!(
@@ -135,7 +128,7 @@ pub fn render(a: &RenderArgs) -> Result<Vec<(Camera, Image)>> {
 fn export(a: &ExportArgs) -> Result<()> {
     // Every variant of a task shares one model (the variant only places, enables and lights
     // its bodies at reset); the variant is parsed so that a wrong one is still an error.
-    let (task, _variant, visual) = a.scene.parse()?;
+    let SceneArgs { task, visual, .. } = a.scene.clone();
     let env = Env::new(EnvConfig { task, visual, ..EnvConfig::policy() })?;
     write_atomic(&a.out, env.mjcf()?.as_bytes())?;
     println!("{}", a.out.display());
@@ -159,39 +152,13 @@ impl BenchArgs {
 }
 
 fn bench(a: &BenchArgs) -> Result<()> {
-    let profiles =
-        a.visual.split(',').map(|v| VisualProfile::parse(v.trim())).collect::<Result<Vec<_>, _>>()?;
-    let reports = a.bench().measure(&profiles)?;
+    let reports = a.bench().measure(&a.visual)?;
     for r in &reports {
         if a.json {
             println!("{}", serde_json::to_string(r)?);
         } else {
-            print_report(r, &reports[0]);
+            println!("{}", r.table(&reports[0]));
         }
     }
     Ok(())
-}
-
-/// The table of one profile's numbers, with its ratios to `base`'s.
-pub fn print_report(r: &BenchReport, base: &BenchReport) {
-    let (width, height) = r.image_size;
-    let ratio = |x: Option<f64>| x.map_or(String::new(), |x| format!("  {x:.2}x {}", base.visual));
-    println!("visual profile {} (medians of {} rounds)", r.visual, r.rounds);
-    println!("physics:        {:>9.0} steps/s  (dt {} s)", r.physics_steps_per_s, robot::PHYSICS_DT_S);
-    for (k, (cam, fps)) in r.render_fps.iter().enumerate() {
-        let x = r.render_fps_ratio.as_ref().map(|v| v[k].1);
-        println!("render {cam:<16} {fps:>7.1} frames/s at {width}x{height}{}", ratio(x));
-    }
-    println!(
-        "env, policy rate: {:>7.1} steps/s  (3 ticks x {} physics steps + zed_cam_left at {width}x{height}){}",
-        r.env_steps_per_s,
-        robot::physics_steps_per_tick(),
-        ratio(r.env_steps_ratio)
-    );
-    if let Some(d) = r.mean_abs_pixel_diff {
-        println!(
-            "images: mean |difference| from {} {d:.2} of 255 per channel (every camera, the first frame)",
-            base.visual
-        );
-    }
 }

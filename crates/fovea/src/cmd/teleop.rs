@@ -5,7 +5,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use fovea_data::format::DatasetFormat;
 use fovea_teleop::bot::{run_bot, BotConfig};
-use fovea_teleop::protocol::Transport;
+use fovea_teleop::protocol::{token_query, ws_url, Transport};
 use fovea_teleop::server::{ServeConfig, Server};
 use fovea_teleop::session::SessionConfig;
 use fovea_teleop::webrtc::firestore::FirestoreConfig;
@@ -41,14 +41,6 @@ pub struct ServerAddressArgs {
     token: Option<String>,
 }
 
-impl ServerAddressArgs {
-    /// `ws://HOST:PORT/ws`, with `?token=…` when there is one.
-    fn url(&self) -> String {
-        let query = self.token.as_ref().map(|t| format!("?token={t}")).unwrap_or_default();
-        format!("ws://{}:{}/ws{query}", self.host, self.port)
-    }
-}
-
 /// Arguments of `fovea teleop fuzz`.
 #[derive(Args)]
 pub struct FuzzArgs {
@@ -69,10 +61,10 @@ pub struct FuzzArgs {
 #[derive(Args)]
 pub struct ServeArgs {
     /// Task.
-    #[arg(long, value_parser = super::common::task_parser(), default_value = "thread-needle")]
+    #[arg(long, value_parser = super::common::named::<fovea_sim::Task>(), default_value = "thread-needle")]
     task: fovea_sim::Task,
     /// Task variant of every episode.
-    #[arg(long = "task-variant", alias = "variant", value_parser = super::common::task_variant_parser(), default_value = "in-distribution")]
+    #[arg(long = "task-variant", alias = "variant", value_parser = super::common::named::<fovea_sim::TaskVariant>(), default_value = "in-distribution")]
     task_variant: fovea_sim::TaskVariant,
     /// Dataset folder (created, or appended to).
     #[arg(long)]
@@ -117,8 +109,8 @@ pub struct ServeArgs {
     #[arg(long, default_value_t = 1.0)]
     position_scale: f64,
     /// LeRobot format: v3.0 or v2.1.
-    #[arg(long, default_value = "v3.0")]
-    format: String,
+    #[arg(long, value_parser = super::common::named::<DatasetFormat>(), default_value = "v3.0")]
+    format: DatasetFormat,
     /// websocket: fovea's page and bot (JPEG over the WebSocket); webrtc: also the original
     /// headset app's link (VP8 tracks with frame-id trailers, the `control` data channel;
     /// signalling at GET /webrtc/offer and POST /webrtc/answer).
@@ -194,8 +186,6 @@ fn serve(a: &ServeArgs) -> Result<()> {
     if firestore.is_some() && a.transport != Transport::WebRtc {
         anyhow::bail!("--firestore signals for the WebRTC link: add --transport webrtc");
     }
-    let format = DatasetFormat::parse(&a.format)
-        .with_context(|| format!("unknown dataset format '{}'; use v3.0 or v2.1", a.format))?;
     let session = SessionConfig {
         task: a.task,
         variant: a.task_variant,
@@ -205,7 +195,7 @@ fn serve(a: &ServeArgs) -> Result<()> {
         keep_failed: a.keep_failed,
         seed_start: a.seed_start,
         max_steps: Some(a.max_steps),
-        format,
+        format: a.format,
         mapping: fovea_teleop::mapping::MappingConfig { position_scale: a.position_scale },
     };
     let config = ServeConfig {
@@ -226,7 +216,7 @@ fn serve(a: &ServeArgs) -> Result<()> {
     let server = Server::start(config)
         .with_context(|| format!("starting the teleop server for {}", a.out.display()))?;
     let addr = server.addr();
-    let query = a.token.as_ref().map(|t| format!("?token={t}")).unwrap_or_default();
+    let query = token_query(a.token.as_deref());
     // Scripts and tests read this line for the port.
     println!("listening on {addr}");
     println!("open http://{addr}/{query} in a browser (desktop, or a headset's browser for WebXR)");
@@ -237,26 +227,7 @@ fn serve(a: &ServeArgs) -> Result<()> {
         println!("WebRTC: the headset gets its offer at http://{addr}/webrtc/offer{query} and posts its answer to /webrtc/answer; in a browser: http://{addr}/webrtc.html{query}");
     }
     println!("recording into {} (Ctrl-C stops; only saved episodes are written)", a.out.display());
-    let summary = server.wait()?;
-    println!(
-        "saved {} episode(s); {} frame messages sent, {} dropped for slow clients, {} late ticks; {} message(s) rejected; {} connection(s), {} refused",
-        summary.saved_episodes,
-        summary.frames_sent,
-        summary.frames_dropped,
-        summary.late_ticks,
-        summary.rejected_messages,
-        summary.connections,
-        summary.refused_connections
-    );
-    if a.transport == Transport::WebRtc {
-        let [l, r] = summary.vp8_bytes_sent;
-        println!(
-            "WebRTC: {:.1} MiB over UDP; VP8 {:.1} MiB left eye, {:.1} MiB right eye",
-            summary.udp_bytes_sent as f64 / 1048576.0,
-            l as f64 / 1048576.0,
-            r as f64 / 1048576.0
-        );
-    }
+    println!("{}", server.wait()?);
     Ok(())
 }
 
@@ -273,25 +244,7 @@ fn bot(a: &BotArgs) -> Result<()> {
             latency.mean_ms, latency.p95_ms, latency.max_ms, latency.count
         );
     })?;
-    println!(
-        "bot: {} of {} episode(s) saved; {} stereo frames in {:.1} s = {:.1} frames/s, {:.1} KiB per frame",
-        summary.saved,
-        summary.attempts,
-        summary.frames,
-        summary.elapsed_s,
-        summary.frames_per_s(),
-        summary.bytes as f64 / summary.frames.max(1) as f64 / 1024.0
-    );
-    if a.transport == Transport::WebRtc {
-        println!(
-            "bot: {:.0} kbit/s over UDP, {:.0} kbit/s of VP8 frames (both eyes)",
-            summary.udp_bytes as f64 * 8.0 / 1000.0 / summary.elapsed_s.max(1e-9),
-            summary.bytes as f64 * 8.0 / 1000.0 / summary.elapsed_s.max(1e-9)
-        );
-    }
-    for e in &summary.errors {
-        println!("server said: {e}");
-    }
+    println!("{summary}");
     if summary.saved < a.episodes {
         anyhow::bail!("only {} of {} episodes were saved", summary.saved, a.episodes);
     }
@@ -303,20 +256,11 @@ fn fuzz(a: &FuzzArgs) -> Result<()> {
         anyhow::bail!("--seconds must be a positive number");
     }
     let config = fovea_teleop::fuzz::FuzzConfig {
-        url: a.server.url(),
+        url: ws_url(&format!("{}:{}", a.server.host, a.server.port), a.server.token.as_deref()),
         messages: a.messages,
         max_duration: std::time::Duration::from_secs_f64(a.seconds),
         seed: a.seed,
     };
-    let s = fovea_teleop::fuzz::run_fuzz(&config)?;
-    println!(
-        "fuzz: sent {} messages ({} valid controls) in {:.1} s = {:.0}/s; {} error replies; connection {}",
-        s.sent,
-        s.valid_controls,
-        s.elapsed_s,
-        s.sent as f64 / s.elapsed_s.max(1e-9),
-        s.errors_received,
-        if s.closed_by_server { "closed by the server" } else { "stayed open" }
-    );
+    println!("{}", fovea_teleop::fuzz::run_fuzz(&config)?);
     Ok(())
 }

@@ -1,9 +1,10 @@
 //! `fovea train`: trains one policy variant on a dataset into a run folder (SPEC §5).
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clap::Args;
 use fovea_eval::evaluate::EvalOptions;
-use fovea_eval::request::{EvalAgent, EvalRequest};
+use fovea_eval::progress::{run_plan, TrainProgress};
+use fovea_eval::request::CheckpointEvaluations;
 use fovea_policy::request::TrainRequest;
 use fovea_policy::train::{self, Event};
 use fovea_policy::{DenoiserHead, PolicyVariant};
@@ -17,7 +18,7 @@ pub struct TrainArgs {
     pub dataset: PathBuf,
     /// Policy variant (the paper's ablations; any history N as `Nobs`, `state+Nobs` for the
     /// state-only bound).
-    #[arg(long = "policy-variant", alias = "variant", value_parser = super::common::policy_variant_parser(), default_value = "crop+8obs")]
+    #[arg(long = "policy-variant", alias = "variant", value_parser = super::common::named::<fovea_policy::PolicyVariant>(), default_value = "crop+8obs")]
     pub policy_variant: PolicyVariant,
     /// Size preset: `paper` (SPEC §5 exactly, for a GPU), `cpu` (trains on 2 cores in hours),
     /// `tiny` (smoke tests).
@@ -64,8 +65,8 @@ pub struct TrainArgs {
     /// Denoiser head: `linear` (the paper's output Linear) or `final-adaln` (DiT's final
     /// layer, fovea's first head). Default: the paper's for a new run, the recorded one with
     /// --resume.
-    #[arg(long)]
-    pub head: Option<String>,
+    #[arg(long, value_parser = super::common::named::<DenoiserHead>())]
+    pub head: Option<DenoiserHead>,
     /// The flow time's factor before the sinusoidal embedding (1: the reference's raw t;
     /// fovea's first model used 1000). Default: 1 for a new run, the recorded one with
     /// --resume.
@@ -75,8 +76,8 @@ pub struct TrainArgs {
     /// implementation's, so that `fovea policy export --format human-vision` gives a folder
     /// that computes what fovea computes). Default: fovea's for a new run, the recorded one
     /// with --resume.
-    #[arg(long)]
-    pub numerics: Option<String>,
+    #[arg(long, value_parser = super::common::named::<fovea_policy::Numerics>())]
+    pub numerics: Option<fovea_policy::Numerics>,
     /// Frames from the newest observation to the first action label (0: the reference's;
     /// 2 compensates the environment's 3-tick target ramp at the policy rate).
     #[arg(long, default_value_t = 0)]
@@ -115,7 +116,7 @@ pub struct TrainArgs {
         long = "eval-task-variants",
         alias = "eval-variants",
         value_delimiter = ',',
-        value_parser = super::common::task_variant_parser(),
+        value_parser = super::common::named::<fovea_sim::TaskVariant>(),
         default_value = "in-distribution,distractors,adverse"
     )]
     pub eval_task_variants: Vec<fovea_sim::TaskVariant>,
@@ -138,9 +139,9 @@ impl TrainArgs {
         r.resnet18_weights = self.resnet18_weights.clone();
         r.crop_gradient = self.crop_gradient;
         r.unet_batch_over_frames = self.unet_batch_over_frames;
-        r.head = self.head.as_deref().map(DenoiserHead::parse).transpose()?;
+        r.head = self.head;
         r.time_scale = self.time_scale;
-        r.numerics = self.numerics.as_deref().map(fovea_policy::Numerics::parse).transpose()?;
+        r.numerics = self.numerics;
         r.action_offset = self.action_offset;
         r.strip_length = self.strip_length;
         r.validation_fraction = self.validation_fraction;
@@ -171,36 +172,28 @@ pub fn run(a: TrainArgs) -> Result<()> {
         data.load_s
     );
 
-    if a.eval_every == Some(0) {
-        bail!("--eval-every must be at least 1 step");
-    }
-    let progress =
-        super::common::TrainProgress::new(&variant.to_string(), &a.preset, device, &a.out, a.quiet)?;
+    let options = EvalOptions {
+        task_variants: a.eval_task_variants.clone(),
+        episodes: a.eval_episodes,
+        device,
+        ..Default::default()
+    };
+    let evaluations = a.eval_every.map(|every| CheckpointEvaluations::new(every, options)).transpose()?;
+    let progress = TrainProgress::new(&variant.to_string(), &a.preset, device, &a.out, a.quiet);
     let mut eval_error = None;
     let summary = train::train(&a.out, &data.train_data(), policy, cfg, &request.options(), |e| {
         progress.event(&e);
-        let (Event::Checkpoint(path), Some(every), None) = (&e, a.eval_every, &eval_error) else { return };
-        let step: u64 = path.file_name().and_then(|n| n.to_str()?.parse().ok()).unwrap_or(0);
-        if step.is_multiple_of(every) {
-            let evaluate = || -> Result<()> {
-                let options = EvalOptions {
-                    task_variants: a.eval_task_variants.clone(),
-                    episodes: a.eval_episodes,
-                    device,
-                    ..Default::default()
-                };
-                let request = EvalRequest::new(EvalAgent::Checkpoint(path.to_path_buf()), options);
-                super::common::run_plan(&request.plan()?)?;
-                Ok(())
-            };
-            if let Err(err) = progress.suspend(evaluate) {
-                eval_error = Some(err);
-            }
+        let (Event::Checkpoint(path), Some(evaluations), None) = (&e, &evaluations, &eval_error) else {
+            return;
+        };
+        if let Some(plan) = evaluations.plan_for(path) {
+            eval_error = progress.suspend(|| run_plan(&plan?)).err();
         }
     })?;
     progress.finish();
     if let Some(err) = eval_error {
-        return Err(err.context("evaluating a checkpoint during training (the training itself finished)"));
+        let why = "evaluating a checkpoint during training (the training itself finished)";
+        return Err(anyhow::Error::new(err).context(why));
     }
     super::common::print_trained(&summary, &a.out);
     Ok(())
