@@ -34,8 +34,41 @@ def module_files(src):
 
 
 def strip_comments(text):
-    text = re.sub(r"//[^\n]*", "", text)
-    return re.sub(r'"(?:\\.|[^"\\])*"', '""', text)
+    """The code of a Rust file without its comments and with every string literal emptied, in one
+    left-to-right scan (a `//` inside a string such as "ws://…" starts no comment, a quote
+    inside a comment or a char literal starts no string)."""
+    out, i, n = [], 0, len(text)
+    while i < n:
+        c = text[i]
+        if text.startswith("//", i):
+            i = text.find("\n", i)
+            i = n if i < 0 else i
+        elif text.startswith("/*", i):
+            depth, i = 1, i + 2
+            while i < n and depth:
+                if text.startswith("/*", i):
+                    depth, i = depth + 1, i + 2
+                elif text.startswith("*/", i):
+                    depth, i = depth - 1, i + 2
+                else:
+                    i += 1
+        elif (m := re.match(r'b?r(#*)"', text[i:])) and (i == 0 or not (text[i - 1].isalnum() or text[i - 1] == "_")):
+            end = text.find('"' + m.group(1), i + m.end())
+            out.append('""')
+            i = n if end < 0 else end + 1 + len(m.group(1))
+        elif c == '"':
+            i += 1
+            while i < n and text[i] != '"':
+                i += 2 if text[i] == "\\" else 1
+            out.append('""')
+            i += 1
+        elif c == "'" and (m := re.match(r"'(?:\\.[^']*|[^\\'])'", text[i:])):
+            out.append("' '")
+            i += m.end()
+        else:
+            out.append(c)
+            i += 1
+    return "".join(out)
 
 
 def use_paths(text):
@@ -160,13 +193,17 @@ def circles(crate_src):
 
 
 def self_test():
-    """A crate whose a.rs and b.rs import each other (once through a lib.rs re-export), and
-    whose task/mod.rs and its child import each other (the tree: no circle)."""
+    """A crate whose a.rs and b.rs import each other (once through a lib.rs re-export), whose
+    c.rs and d.rs do so after a string with `//` and a quote char, and whose task/mod.rs and its
+    child import each other (the tree: no circle)."""
     import tempfile
 
     files = {
-        "lib.rs": "pub mod a;\npub mod b;\npub mod task;\npub use b::Thing;\n",
+        "lib.rs": "pub mod a;\npub mod b;\npub mod c;\npub mod d;\npub mod task;\npub use b::Thing;\n",
         "a.rs": "use crate::Thing; // crate::task::Nothing in a comment\npub struct A;\n",
+        # Paths after a string holding `//` and after a quote char literal still count.
+        "c.rs": 'pub struct C;\nconst URL: &str = "ws://x/ws"; fn g() -> crate::d::D { crate::d::D }\n',
+        "d.rs": "pub struct D;\nconst Q: char = '\"'; fn h(_: crate::c::C) {}\n",
         "b.rs": "pub struct Thing;\nfn f() -> crate::a::A { crate::a::A }\n",
         "task/mod.rs": "pub mod child;\nuse child::X;\n",
         "task/child.rs": "use super::super::b::Thing;\nuse super::Y;\npub struct X;\n",
@@ -176,8 +213,8 @@ def self_test():
             os.makedirs(os.path.dirname(os.path.join(d, name)), exist_ok=True)
             open(os.path.join(d, name), "w").write(text)
         found = circles(d)
-    assert found == [["a.rs", "b.rs"]], found
-    print("self-test: ok (a.rs ↔ b.rs found, task/mod.rs → task/child.rs is the tree)")
+    assert sorted(found) == [["a.rs", "b.rs"], ["c.rs", "d.rs"]], found
+    print("self-test: ok (a.rs ↔ b.rs and c.rs ↔ d.rs found, task/mod.rs → task/child.rs is the tree)")
 
 
 if SELF_TEST:

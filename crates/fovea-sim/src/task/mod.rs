@@ -16,6 +16,7 @@ pub mod peg_insertion;
 pub mod placement;
 pub mod plan;
 pub mod pour_test_tube;
+pub mod reward;
 pub mod slot_insertion;
 pub mod thread_needle;
 
@@ -62,6 +63,9 @@ pub struct TaskDescriptor {
     pub optional_bodies: &'static [&'static str],
     /// Pairs of sensor geoms (by name) whose overlap [`Contacts::overlap`] reports, by index.
     pub sensor_pairs: &'static [(&'static str, &'static str)],
+    /// The reward's geom groups by name, as the original's rules give them (the grippers'
+    /// are every task's: [`reward::geom_groups`]).
+    pub geom_rules: &'static [reward::GeomRule],
 }
 
 /// What a task does: the logic that differs from task to task. Implemented once per task
@@ -73,8 +77,10 @@ pub trait TaskDef: Sync + 'static {
     /// descriptor's variants.
     fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout;
     /// The groups (bits of the returned mask, at most 64) a geom called `name` belongs to, for
-    /// [`Contacts::touch`].
-    fn geom_groups(&self, name: &str) -> u64;
+    /// [`Contacts::touch`]: by the descriptor's rules.
+    fn geom_groups(&self, name: &str) -> u64 {
+        reward::geom_groups(self.descriptor().geom_rules, name)
+    }
     /// The reward of one state of the episode reset to `layout`. `latches` holds the task's
     /// latched conditions (cleared at reset); the reward may set them.
     fn reward(&self, layout: &Layout, contacts: &Contacts, latches: &mut u64) -> u8;

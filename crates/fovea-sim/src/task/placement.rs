@@ -141,20 +141,46 @@ pub fn place_adverse_where(
     }
 }
 
+/// Where a task's variants put what they add: the distractors' box, and the adverse object's.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VariantBoxes {
+    /// The distractors' box.
+    pub distractors: PlacementBox,
+    /// The adverse object's box.
+    pub adverse: PlacementBox,
+}
+
+impl VariantBoxes {
+    /// The distractors and the adverse object in one box, as most of the original's tasks do.
+    pub const fn shared(placement: PlacementBox) -> Self {
+        VariantBoxes { distractors: placement, adverse: placement }
+    }
+}
+
+/// A free object at `pos_m` (world frame), upright: the identity orientation.
+pub fn upright(name: &str, pos_m: [f64; 3]) -> ObjectPose {
+    ObjectPose { name: name.into(), pos: pos_m, quat: [1.0, 0.0, 0.0, 0.0] }
+}
+
+/// A point on the table's plane `z_m`, x and y uniform in their ranges (x drawn first).
+pub fn draw_xy(rng: &mut ChaCha8Rng, x_m: (f64, f64), y_m: (f64, f64), z_m: f64) -> [f64; 3] {
+    let x = uniform(rng, x_m);
+    [x, uniform(rng, y_m), z_m]
+}
+
 /// The layout of a reset of `task` in `variant`: the task's `objects` (placed from the objects
-/// stream), then what the variant adds — the distractors or the adverse object, kept away from
-/// the positions in `avoid` — and the light (the paper's randomisation, or the default).
-#[allow(clippy::too_many_arguments)]
+/// stream), then what the variant adds — the distractors or the adverse object in their
+/// `boxes`, kept away from the positions in `avoid` — and the light (the paper's
+/// randomisation, or the default).
 pub fn layout_with_variant(
     task: Task,
     variant: TaskVariant,
     seed: u64,
     objects: Vec<ObjectPose>,
     avoid: &[[f64; 3]],
-    distractors: &PlacementBox,
-    adverse: &PlacementBox,
+    boxes: &VariantBoxes,
 ) -> Layout {
-    layout_with_variant_where(task, variant, seed, objects, avoid, distractors, adverse, &|_| true)
+    layout_with_variant_where(task, variant, seed, objects, avoid, boxes, &|_| true)
 }
 
 /// [`layout_with_variant`] whose distractors and adverse object also keep the rule `keep`.
@@ -165,16 +191,15 @@ pub fn layout_with_variant_where(
     seed: u64,
     mut objects: Vec<ObjectPose>,
     avoid: &[[f64; 3]],
-    distractors: &PlacementBox,
-    adverse: &PlacementBox,
+    boxes: &VariantBoxes,
     keep: &dyn Fn([f64; 3]) -> bool,
 ) -> Layout {
     let mut rng = rng_for(seed, STREAM_DISTRACTORS);
     match variant {
         TaskVariant::Distractors => {
-            objects.extend(place_together_where(&mut rng, distractors, &DISTRACTORS, avoid, keep))
+            objects.extend(place_together_where(&mut rng, &boxes.distractors, &DISTRACTORS, avoid, keep))
         }
-        TaskVariant::Adverse => objects.push(place_adverse_where(&mut rng, adverse, avoid, keep)),
+        TaskVariant::Adverse => objects.push(place_adverse_where(&mut rng, &boxes.adverse, avoid, keep)),
         TaskVariant::InDistribution | TaskVariant::Lighting => {}
     }
     let light = if variant == TaskVariant::Lighting { paper_light(seed) } else { LightSetting::DEFAULT };

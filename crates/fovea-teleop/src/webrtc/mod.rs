@@ -7,13 +7,13 @@
 //! - [`headset`]: the headset app's control-channel JSON, and its mapping onto fovea's controls;
 //! - [`peer`]: the robot's side of one connection (str0m, Sans-IO): offer, answer, media, channel;
 //! - [`link`]: that connection on a UDP socket, in a thread of its own, with the encoders;
-//! - [`answerer`]: the headset's side, as the original app speaks it (fovea's bot runs on it);
 //! - [`stun`]: the media socket's public address, for `--stun`;
 //! - [`firestore`]: the original's signalling through a Firestore document, for `--firestore`;
 //! - [`signal`]: the offer and answer over fovea's HTTP server (`GET /webrtc/offer`,
 //!   `POST /webrtc/answer`).
+//!
+//! The headset's side, as the original app speaks it, is the bot's (`bot/webrtc_client.rs`).
 
-pub mod answerer;
 pub mod firestore;
 pub mod headset;
 pub mod link;

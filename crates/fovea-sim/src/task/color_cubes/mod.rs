@@ -5,9 +5,10 @@
 //! none); its distractors are placed together with the cubes, in their own colours.
 
 use super::cube_transfer::expert::{self, HandedCube};
-use super::cube_transfer::{reward_from_contacts, TransferGroups};
+use super::cube_transfer::reward_from_contacts;
 use super::placement::{self, paper_light, place_together, rng_for, PlacementBox, STREAM_OBJECTS};
 use super::plan::ExpertPlan;
+use super::reward::{GeomRule, GeomRule::*};
 use super::{Contacts, Layout, LightSetting, Task, TaskDef, TaskVariant};
 use super::{SceneView, TaskDescriptor};
 use crate::SimError;
@@ -41,6 +42,7 @@ pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
     state_bodies: &CUBES,
     optional_bodies: &placement::DISTRACTORS,
     sensor_pairs: &[],
+    geom_rules: &GEOM_RULES,
 };
 
 /// The task, as the registry holds it.
@@ -65,27 +67,8 @@ impl TaskDef for ColorCubes {
         let prompt = Task::COLOR_CUBES.prompt(seed).into();
         Layout { task: Task::COLOR_CUBES, variant, seed, objects, light, prompt }
     }
-    /// The groups of a geom called `name` (a bit mask), by the original's name rules.
-    fn geom_groups(&self, name: &str) -> u64 {
-        let group = match name {
-            "table" => TABLE,
-            n if n.starts_with("right") => RIGHT_GRIPPER,
-            n if n.starts_with("left") => LEFT_GRIPPER,
-            n => match CUBES.iter().position(|c| *c == n) {
-                Some(k) => k as u32,
-                None => return 0,
-            },
-        };
-        1 << group
-    }
     fn reward(&self, layout: &Layout, contacts: &Contacts, latches: &mut u64) -> u8 {
-        let groups = TransferGroups {
-            cube: target(layout) as u32,
-            table: TABLE,
-            right: RIGHT_GRIPPER,
-            left: LEFT_GRIPPER,
-        };
-        reward_from_contacts(contacts, groups, latches)
+        reward_from_contacts(contacts, target(layout) as u32, TABLE, latches)
     }
     fn expert_plan(&self, scene: &dyn SceneView) -> Result<ExpertPlan, SimError> {
         expert::plan::<PromptedCube>(scene)
@@ -111,10 +94,11 @@ impl HandedCube for PromptedCube {
     const HOVER_M: f64 = 0.12;
 }
 
-/// Geom groups of the reward: one per cube (its index in [`CUBES`]), then these.
+/// Geom groups of the reward: one per cube (its index in [`CUBES`]), then the table's.
 const TABLE: u32 = 3;
-const RIGHT_GRIPPER: u32 = 4;
-const LEFT_GRIPPER: u32 = 5;
+/// See [`TABLE`], by the original's name rules.
+const GEOM_RULES: [GeomRule; 4] =
+    [Named("table", TABLE), Named(CUBES[0], 0), Named(CUBES[1], 1), Named(CUBES[2], 2)];
 
 #[cfg(test)]
 mod tests {

@@ -5,9 +5,12 @@
 
 pub mod expert;
 
-use super::placement::{layout_with_variant, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
+use super::placement::{
+    draw_xy, layout_with_variant, rng_for, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
+};
 use super::plan::ExpertPlan;
-use super::{Contacts, Layout, ObjectPose, Task, TaskDef, TaskVariant};
+use super::reward::{stage_reached, GeomRule, GeomRule::*, LEFT_GRIPPER, RIGHT_GRIPPER};
+use super::{Contacts, Layout, Task, TaskDef, TaskVariant};
 use super::{SceneView, TaskDescriptor};
 use crate::SimError;
 
@@ -43,6 +46,7 @@ pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
     state_bodies: &["cube"],
     optional_bodies: &OPTIONAL_OBJECTS,
     sensor_pairs: &[],
+    geom_rules: &GEOM_RULES,
 };
 
 /// The task, as the registry holds it.
@@ -55,32 +59,13 @@ impl TaskDef for CubeTransfer {
     /// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`.
     fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout {
         let mut rng = rng_for(seed, STREAM_OBJECTS);
-        let cube = [uniform(&mut rng, CUBE_X_RANGE_M), uniform(&mut rng, CUBE_Y_RANGE_M), 0.0];
-        let objects = vec![ObjectPose { name: "cube".into(), pos: cube, quat: [1.0, 0.0, 0.0, 0.0] }];
+        let cube = draw_xy(&mut rng, CUBE_X_RANGE_M, CUBE_Y_RANGE_M, 0.0);
         // The original places the adverse object in the distractors' box.
-        layout_with_variant(
-            Task::CUBE_TRANSFER,
-            variant,
-            seed,
-            objects,
-            &[cube],
-            &DISTRACTOR_BOX,
-            &DISTRACTOR_BOX,
-        )
-    }
-    /// The groups of a geom called `name` (a bit mask).
-    fn geom_groups(&self, name: &str) -> u64 {
-        let group = match name {
-            "cube" => CUBE,
-            "table" => TABLE,
-            n if n.starts_with("right") => RIGHT_GRIPPER,
-            n if n.starts_with("left") => LEFT_GRIPPER,
-            _ => return 0,
-        };
-        1 << group
+        let boxes = VariantBoxes::shared(DISTRACTOR_BOX);
+        layout_with_variant(Task::CUBE_TRANSFER, variant, seed, vec![upright("cube", cube)], &[cube], &boxes)
     }
     fn reward(&self, _layout: &Layout, contacts: &Contacts, latches: &mut u64) -> u8 {
-        reward_from_contacts(contacts, GROUPS, latches)
+        reward_from_contacts(contacts, CUBE, TABLE, latches)
     }
     fn expert_plan(&self, scene: &dyn SceneView) -> Result<ExpertPlan, SimError> {
         expert::plan::<expert::OneCube>(scene)
@@ -90,26 +75,14 @@ impl TaskDef for CubeTransfer {
 /// Latch bit: the right gripper has held the cube up alone (`_grasp_right`, until reset).
 const GRASPED_RIGHT: u64 = 1;
 
-/// The geom groups the hand-over reward reads (bits of a task's `geom_groups`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct TransferGroups {
-    /// The cube handed over.
-    pub cube: u32,
-    /// The table.
-    pub table: u32,
-    /// The right gripper's geoms.
-    pub right: u32,
-    /// The left gripper's geoms.
-    pub left: u32,
-}
-
-/// The hand-over reward of one state from the contacts of the groups `g` (cube-transfer's, and
-/// color-cubes' on the named cube), with the grasp latch kept in `latches`.
-pub fn reward_from_contacts(contacts: &Contacts, g: TransferGroups, latches: &mut u64) -> u8 {
+/// The hand-over reward of one state from the contacts of the groups `cube` and `table`
+/// (cube-transfer's, and color-cubes' on the named cube) with the grippers', the grasp latch
+/// kept in `latches`.
+pub fn reward_from_contacts(contacts: &Contacts, cube: u32, table: u32, latches: &mut u64) -> u8 {
     let t = Touches {
-        right: contacts.touch(g.cube, g.right),
-        left: contacts.touch(g.cube, g.left),
-        table: contacts.touch(g.cube, g.table),
+        right: contacts.touch(cube, RIGHT_GRIPPER),
+        left: contacts.touch(cube, LEFT_GRIPPER),
+        table: contacts.touch(cube, table),
     };
     let mut grasped = *latches & GRASPED_RIGHT != 0;
     let r = reward(&t, &mut grasped);
@@ -119,13 +92,11 @@ pub fn reward_from_contacts(contacts: &Contacts, g: TransferGroups, latches: &mu
     r
 }
 
-/// Geom groups of the reward (bits of [`geom_groups`]), by the original's name rules.
+/// Geom groups of the reward (bits of [`Contacts`]), by the original's name rules.
 const CUBE: u32 = 0;
 const TABLE: u32 = 1;
-const RIGHT_GRIPPER: u32 = 2;
-const LEFT_GRIPPER: u32 = 3;
-const GROUPS: TransferGroups =
-    TransferGroups { cube: CUBE, table: TABLE, right: RIGHT_GRIPPER, left: LEFT_GRIPPER };
+/// See [`CUBE`].
+const GEOM_RULES: [GeomRule; 2] = [Named("cube", CUBE), Named("table", TABLE)];
 
 /// What the reward reads from one state of the scene.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -143,21 +114,11 @@ pub struct Touches {
 /// the latch `grasped`); 3 both hold it off the table, after the latch; 4 the left alone holds
 /// it off the table, after the latch.
 pub fn reward(t: &Touches, grasped: &mut bool) -> u8 {
-    let mut reward = 0;
-    if t.right {
-        reward = 1;
-    }
-    if t.right && !t.table && !t.left {
-        reward = 2;
-        *grasped = true;
-    }
-    if t.right && t.left && !t.table && *grasped {
-        reward = 3;
-    }
-    if t.left && !t.table && !t.right && *grasped {
-        reward = 4;
-    }
-    reward
+    let right_alone = t.right && !t.table && !t.left;
+    // The latch is set by the check of stage 2, before stages 3 and 4 read it.
+    *grasped |= right_alone;
+    let both = t.right && t.left && !t.table && *grasped;
+    stage_reached(&[t.right, right_alone, both, t.left && !t.table && !t.right && *grasped])
 }
 
 #[cfg(test)]

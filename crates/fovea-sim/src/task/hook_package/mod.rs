@@ -8,9 +8,12 @@
 
 pub mod expert;
 
-use super::placement::{layout_with_variant, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
+use super::placement::{
+    draw_xy, layout_with_variant, rng_for, uniform, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
+};
 use super::plan::ExpertPlan;
-use super::{Contacts, Layout, ObjectPose, Task, TaskDef, TaskVariant};
+use super::reward::{both_hands_to_target, GeomRule, GeomRule::*};
+use super::{Contacts, Layout, Task, TaskDef, TaskVariant};
 use super::{SceneView, TaskDescriptor};
 use crate::SimError;
 
@@ -61,6 +64,7 @@ pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
     state_bodies: &["package", "hook"],
     optional_bodies: &OPTIONAL_OBJECTS,
     sensor_pairs: &[("pin-package", "pin-hook")],
+    geom_rules: &GEOM_RULES,
 };
 
 /// The task, as the registry holds it.
@@ -76,117 +80,45 @@ impl TaskDef for HookPackage {
     fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout {
         let mut rng = rng_for(seed, STREAM_OBJECTS);
         let hook = [uniform(&mut rng, HOOK_X_RANGE_M), HOOK_Y_M, uniform(&mut rng, HOOK_Z_RANGE_M)];
-        let package = [uniform(&mut rng, PACKAGE_X_RANGE_M), uniform(&mut rng, PACKAGE_Y_RANGE_M), 0.0];
-        let identity = [1.0, 0.0, 0.0, 0.0];
-        let objects = vec![
-            ObjectPose { name: "hook".into(), pos: hook, quat: identity },
-            ObjectPose { name: "package".into(), pos: package, quat: identity },
-        ];
-        layout_with_variant(
-            Task::HOOK_PACKAGE,
-            variant,
-            seed,
-            objects,
-            &[package],
-            &DISTRACTOR_BOX,
-            &DISTRACTOR_BOX,
-        )
-    }
-    /// The groups of a geom called `name` (a bit mask).
-    fn geom_groups(&self, name: &str) -> u64 {
-        let group = match name {
-            "hook" => HOOK,
-            "table" => TABLE,
-            n if n.starts_with("package-") => PACKAGE,
-            n if n.starts_with("right") => RIGHT_GRIPPER,
-            n if n.starts_with("left") => LEFT_GRIPPER,
-            _ => return 0,
-        };
-        1 << group
+        let package = draw_xy(&mut rng, PACKAGE_X_RANGE_M, PACKAGE_Y_RANGE_M, 0.0);
+        let objects = vec![upright("hook", hook), upright("package", package)];
+        let boxes = VariantBoxes::shared(DISTRACTOR_BOX);
+        layout_with_variant(Task::HOOK_PACKAGE, variant, seed, objects, &[package], &boxes)
     }
     fn reward(&self, _layout: &Layout, contacts: &Contacts, _latches: &mut u64) -> u8 {
-        reward(&Touches::from_contacts(contacts))
+        both_hands_to_target(contacts, PACKAGE, HOOK, TABLE)
     }
     fn expert_plan(&self, _scene: &dyn SceneView) -> Result<ExpertPlan, SimError> {
         Ok(expert::plan())
     }
 }
 
-/// Geom groups of the reward (bits of [`geom_groups`]), by the original's name rules.
+/// Geom groups of the reward (bits of [`Contacts`]), by the original's name rules.
 const PACKAGE: u32 = 0;
 const HOOK: u32 = 1;
 const TABLE: u32 = 2;
-const RIGHT_GRIPPER: u32 = 3;
-const LEFT_GRIPPER: u32 = 4;
-
-/// What the reward reads from one state of the scene.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Touches {
-    /// The right gripper touches the package.
-    pub right: bool,
-    /// The left gripper touches the package.
-    pub left: bool,
-    /// The package touches the table.
-    pub table: bool,
-    /// The package touches the hook.
-    pub hook: bool,
-    /// The loop's sensor overlaps the hook's.
-    pub pins: bool,
-}
-
-impl Touches {
-    /// What the reward reads from the scene's contacts and the pins' overlap.
-    pub fn from_contacts(c: &Contacts) -> Touches {
-        Touches {
-            right: c.touch(PACKAGE, RIGHT_GRIPPER),
-            left: c.touch(PACKAGE, LEFT_GRIPPER),
-            table: c.touch(PACKAGE, TABLE),
-            hook: c.touch(PACKAGE, HOOK),
-            pins: c.overlap(0),
-        }
-    }
-}
-
-/// The reward, 0..=4, as the original computes it (later true conditions overwrite earlier
-/// ones): 1 both grippers touch the package; 2 … and it is off the table; 3 the package
-/// touches the hook, off the table; 4 the pins meet.
-pub fn reward(t: &Touches) -> u8 {
-    let mut reward = 0;
-    if t.left && t.right {
-        reward = 1;
-    }
-    if t.left && t.right && !t.table {
-        reward = 2;
-    }
-    if t.hook && !t.table {
-        reward = 3;
-    }
-    if t.pins {
-        reward = 4;
-    }
-    reward
-}
+/// See [`PACKAGE`]: the hook's one geom, the package's `package-*` boxes.
+const GEOM_RULES: [GeomRule; 3] = [Named("hook", HOOK), Named("table", TABLE), Prefixed("package-", PACKAGE)];
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::task::placement::dist;
+    use crate::task::reward::{reward_of, GRIPPERS};
 
     #[test]
     fn reward_on_hand_made_touch_sets() {
-        let none = Touches::default();
-        assert_eq!(reward(&none), 0);
-        assert_eq!(reward(&Touches { left: true, ..none }), 0, "one gripper is not enough");
-        assert_eq!(reward(&Touches { left: true, right: true, table: true, ..none }), 1);
-        assert_eq!(reward(&Touches { left: true, right: true, ..none }), 2);
-        assert_eq!(reward(&Touches { hook: true, ..none }), 3);
-        assert_eq!(reward(&Touches { hook: true, table: true, left: true, right: true, ..none }), 1);
-        assert_eq!(reward(&Touches { pins: true, table: true, ..none }), 4, "the pins alone decide");
-        let mut c = Contacts::default();
-        c.add(HookPackage.geom_groups("package-4"), HookPackage.geom_groups("hook"));
-        c.add(HookPackage.geom_groups("right_left_finger"), HookPackage.geom_groups("package-1"));
-        let t = Touches::from_contacts(&c);
-        assert!(t.hook && t.right && !t.left && !t.pins, "{t:?}");
+        let r = |touching: &[(&str, &str)], pins: &[usize]| reward_of(&HookPackage, touching, pins, &mut 0);
+        let (right, left) = (("package-1", GRIPPERS.0), ("package-2", GRIPPERS.1));
+        let (table, hook) = (("package-3", "table"), ("package-4", "hook"));
+        assert_eq!(r(&[], &[]), 0);
+        assert_eq!(r(&[left], &[]), 0, "one gripper is not enough");
+        assert_eq!(r(&[left, right, table], &[]), 1);
+        assert_eq!(r(&[left, right], &[]), 2);
+        assert_eq!(r(&[hook], &[]), 3);
+        assert_eq!(r(&[hook, table, left, right], &[]), 1);
+        assert_eq!(r(&[table], &[0]), 4, "the pins alone decide");
+        assert_eq!(r(&[("hook", GRIPPERS.0), ("hook", GRIPPERS.1)], &[]), 0, "the package is held");
         assert_eq!(HookPackage.geom_groups("wall"), 0, "the wall takes no part in the reward");
     }
 

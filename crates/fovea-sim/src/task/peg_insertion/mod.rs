@@ -8,9 +8,12 @@
 
 pub mod expert;
 
-use super::placement::{layout_with_variant, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
+use super::placement::{
+    draw_xy, layout_with_variant, rng_for, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
+};
 use super::plan::ExpertPlan;
-use super::{Contacts, Layout, ObjectPose, Task, TaskDef, TaskVariant};
+use super::reward::{staged_reward, Fact, Fact::*, GeomRule, GeomRule::*, LEFT_GRIPPER, RIGHT_GRIPPER};
+use super::{Contacts, Layout, Task, TaskDef, TaskVariant};
 use super::{SceneView, TaskDescriptor};
 use crate::SimError;
 
@@ -61,6 +64,7 @@ pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
     state_bodies: &["peg", "hole"],
     optional_bodies: &OPTIONAL_OBJECTS,
     sensor_pairs: &[("peg", "pin")],
+    geom_rules: &GEOM_RULES,
 };
 
 /// The task, as the registry holds it.
@@ -73,127 +77,58 @@ impl TaskDef for PegInsertion {
     /// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`.
     fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout {
         let mut rng = rng_for(seed, STREAM_OBJECTS);
-        let peg = [uniform(&mut rng, PEG_X_RANGE_M), uniform(&mut rng, PEG_Y_RANGE_M), PEG_Z_M];
-        let socket = [uniform(&mut rng, SOCKET_X_RANGE_M), uniform(&mut rng, SOCKET_Y_RANGE_M), SOCKET_Z_M];
-        let identity = [1.0, 0.0, 0.0, 0.0];
-        let objects = vec![
-            ObjectPose { name: "peg".into(), pos: peg, quat: identity },
-            ObjectPose { name: "hole".into(), pos: socket, quat: identity },
-        ];
+        let peg = draw_xy(&mut rng, PEG_X_RANGE_M, PEG_Y_RANGE_M, PEG_Z_M);
+        let socket = draw_xy(&mut rng, SOCKET_X_RANGE_M, SOCKET_Y_RANGE_M, SOCKET_Z_M);
+        let objects = vec![upright("peg", peg), upright("hole", socket)];
         // Distances in 3-D, the placements' z included, as the original compares them.
-        layout_with_variant(
-            Task::PEG_INSERTION,
-            variant,
-            seed,
-            objects,
-            &[peg, socket],
-            &DISTRACTOR_BOX,
-            &DISTRACTOR_BOX,
-        )
+        let boxes = VariantBoxes::shared(DISTRACTOR_BOX);
+        layout_with_variant(Task::PEG_INSERTION, variant, seed, objects, &[peg, socket], &boxes)
     }
-    /// The groups of a geom called `name` (a bit mask).
-    fn geom_groups(&self, name: &str) -> u64 {
-        let group = match name {
-            "peg" => PEG,
-            "table" => TABLE,
-            n if n.starts_with("hole-") => SOCKET,
-            n if n.starts_with("right") => RIGHT_GRIPPER,
-            n if n.starts_with("left") => LEFT_GRIPPER,
-            _ => return 0,
-        };
-        1 << group
-    }
-    fn reward(&self, _layout: &Layout, contacts: &Contacts, _latches: &mut u64) -> u8 {
-        reward(&Touches::from_contacts(contacts))
+    fn reward(&self, _layout: &Layout, contacts: &Contacts, latches: &mut u64) -> u8 {
+        staged_reward(&STAGES, contacts, *latches)
     }
     fn expert_plan(&self, _scene: &dyn SceneView) -> Result<ExpertPlan, SimError> {
         Ok(expert::plan())
     }
 }
 
-/// Geom groups of the reward (bits of [`geom_groups`]), by the original's name rules.
+/// Geom groups of the reward (bits of [`Contacts`]), by the original's name rules.
 const PEG: u32 = 0;
 const SOCKET: u32 = 1;
 const TABLE: u32 = 2;
-const RIGHT_GRIPPER: u32 = 3;
-const LEFT_GRIPPER: u32 = 4;
+/// See [`PEG`]: the socket's `hole-*` plates.
+const GEOM_RULES: [GeomRule; 3] = [Named("peg", PEG), Named("table", TABLE), Prefixed("hole-", SOCKET)];
 
-/// What the reward reads from one state of the scene.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Touches {
-    /// The right gripper touches the peg.
-    pub right_peg: bool,
-    /// The left gripper touches a plate of the socket.
-    pub left_socket: bool,
-    /// The peg touches the table.
-    pub peg_table: bool,
-    /// A plate of the socket touches the table.
-    pub socket_table: bool,
-    /// The peg touches a plate of the socket.
-    pub peg_socket: bool,
-    /// The peg overlaps the pin.
-    pub peg_pin: bool,
-}
-
-impl Touches {
-    /// What the reward reads from the scene's contacts and the pin's overlap.
-    pub fn from_contacts(c: &Contacts) -> Touches {
-        Touches {
-            right_peg: c.touch(PEG, RIGHT_GRIPPER),
-            left_socket: c.touch(SOCKET, LEFT_GRIPPER),
-            peg_table: c.touch(PEG, TABLE),
-            socket_table: c.touch(SOCKET, TABLE),
-            peg_socket: c.touch(PEG, SOCKET),
-            peg_pin: c.overlap(0),
-        }
-    }
-}
-
-/// The reward, 0..=4, as the original computes it (later true conditions overwrite earlier
-/// ones): 1 the left gripper touches the socket and the right the peg; 2 … with both off the
-/// table; 3 the peg touches the socket, both off the table; 4 the peg touches the pin.
-pub fn reward(t: &Touches) -> u8 {
-    let mut reward = 0;
-    if t.left_socket && t.right_peg {
-        reward = 1;
-    }
-    if t.left_socket && t.right_peg && !t.peg_table && !t.socket_table {
-        reward = 2;
-    }
-    if t.peg_socket && !t.peg_table && !t.socket_table {
-        reward = 3;
-    }
-    if t.peg_pin {
-        reward = 4;
-    }
-    reward
-}
+/// The reward, 0..=4, as the original computes it: 1 the left gripper touches the socket and
+/// the right the peg; 2 … with both off the table; 3 the peg touches the socket, both off the
+/// table; 4 the peg touches the pin.
+const STAGES: [&[Fact]; 4] = [
+    &[Touch(SOCKET, LEFT_GRIPPER), Touch(PEG, RIGHT_GRIPPER)],
+    &[Touch(SOCKET, LEFT_GRIPPER), Touch(PEG, RIGHT_GRIPPER), Apart(PEG, TABLE), Apart(SOCKET, TABLE)],
+    &[Touch(PEG, SOCKET), Apart(PEG, TABLE), Apart(SOCKET, TABLE)],
+    &[Overlap(0)],
+];
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::task::placement::dist;
+    use crate::task::reward::{reward_of, GRIPPERS};
 
     #[test]
     fn reward_on_hand_made_touch_sets() {
-        let none = Touches::default();
-        assert_eq!(reward(&none), 0);
-        let held = Touches { left_socket: true, right_peg: true, peg_table: true, ..none };
-        assert_eq!(reward(&held), 1);
-        assert_eq!(reward(&Touches { peg_table: false, ..held }), 2);
-        assert_eq!(
-            reward(&Touches { socket_table: true, peg_table: false, ..held }),
-            1,
-            "the socket on the table"
-        );
-        assert_eq!(reward(&Touches { peg_socket: true, ..none }), 3, "no grip needed, off the table");
-        assert_eq!(reward(&Touches { peg_socket: true, socket_table: true, ..none }), 0);
-        assert_eq!(reward(&Touches { peg_pin: true, peg_table: true, ..none }), 4, "the pin alone decides");
-        let mut c = Contacts::default();
-        c.add(PegInsertion.geom_groups("peg"), PegInsertion.geom_groups("hole-3"));
-        c.set_overlap(0, true);
-        let t = Touches::from_contacts(&c);
-        assert!(t.peg_socket && t.peg_pin && !t.right_peg, "{t:?}");
+        let r = |touching: &[(&str, &str)], pin: &[usize]| reward_of(&PegInsertion, touching, pin, &mut 0);
+        let held = [("peg", GRIPPERS.0), ("hole-1", GRIPPERS.1)];
+        let (peg_table, socket_table, peg_socket) =
+            (("peg", "table"), ("hole-2", "table"), ("peg", "hole-3"));
+        assert_eq!(r(&[], &[]), 0);
+        assert_eq!(r(&[held[0], held[1], peg_table], &[]), 1);
+        assert_eq!(r(&held, &[]), 2);
+        assert_eq!(r(&[held[0], held[1], socket_table], &[]), 1, "the socket on the table");
+        assert_eq!(r(&[("hole-1", GRIPPERS.0), ("peg", GRIPPERS.1)], &[]), 0, "each hand its own object");
+        assert_eq!(r(&[peg_socket], &[]), 3, "no grip needed, off the table");
+        assert_eq!(r(&[peg_socket, socket_table], &[]), 0);
+        assert_eq!(r(&[peg_table], &[0]), 4, "the pin alone decides");
     }
 
     #[test]

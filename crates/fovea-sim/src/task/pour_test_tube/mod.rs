@@ -9,9 +9,12 @@
 
 pub mod expert;
 
-use super::placement::{layout_with_variant, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
+use super::placement::{
+    draw_xy, layout_with_variant, rng_for, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
+};
 use super::plan::ExpertPlan;
-use super::{Contacts, Layout, ObjectPose, Task, TaskDef, TaskVariant};
+use super::reward::{staged_reward, Fact, Fact::*, GeomRule, GeomRule::*, LEFT_GRIPPER, RIGHT_GRIPPER};
+use super::{Contacts, Layout, Task, TaskDef, TaskVariant};
 use super::{SceneView, TaskDescriptor};
 use crate::SimError;
 
@@ -54,6 +57,7 @@ pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
     state_bodies: &["ball", "tube1", "tube2"],
     optional_bodies: &OPTIONAL_OBJECTS,
     sensor_pairs: &[("ball", "pin")],
+    geom_rules: &GEOM_RULES,
 };
 
 /// The task, as the registry holds it.
@@ -68,121 +72,55 @@ impl TaskDef for PourTestTube {
     /// the tube's floor as the episode starts).
     fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout {
         let mut rng = rng_for(seed, STREAM_OBJECTS);
-        let tube1 = [uniform(&mut rng, TUBE1_X_RANGE_M), uniform(&mut rng, TUBE1_Y_RANGE_M), 0.0];
-        let tube2 = [uniform(&mut rng, TUBE2_X_RANGE_M), uniform(&mut rng, TUBE2_Y_RANGE_M), 0.0];
-        let identity = [1.0, 0.0, 0.0, 0.0];
-        let objects = vec![
-            ObjectPose { name: "ball".into(), pos: tube1, quat: identity },
-            ObjectPose { name: "tube1".into(), pos: tube1, quat: identity },
-            ObjectPose { name: "tube2".into(), pos: tube2, quat: identity },
-        ];
-        layout_with_variant(
-            Task::POUR_TEST_TUBE,
-            variant,
-            seed,
-            objects,
-            &[tube1, tube2],
-            &DISTRACTOR_BOX,
-            &DISTRACTOR_BOX,
-        )
+        let tube1 = draw_xy(&mut rng, TUBE1_X_RANGE_M, TUBE1_Y_RANGE_M, 0.0);
+        let tube2 = draw_xy(&mut rng, TUBE2_X_RANGE_M, TUBE2_Y_RANGE_M, 0.0);
+        let objects = vec![upright("ball", tube1), upright("tube1", tube1), upright("tube2", tube2)];
+        let boxes = VariantBoxes::shared(DISTRACTOR_BOX);
+        layout_with_variant(Task::POUR_TEST_TUBE, variant, seed, objects, &[tube1, tube2], &boxes)
     }
-    /// The groups of a geom called `name` (a bit mask).
-    fn geom_groups(&self, name: &str) -> u64 {
-        let group = match name {
-            "table" => TABLE,
-            n if n.starts_with("tube1-") => TUBE1,
-            n if n.starts_with("tube2-") => TUBE2,
-            n if n.starts_with("right") => RIGHT_GRIPPER,
-            n if n.starts_with("left") => LEFT_GRIPPER,
-            _ => return 0,
-        };
-        1 << group
-    }
-    fn reward(&self, _layout: &Layout, contacts: &Contacts, _latches: &mut u64) -> u8 {
-        reward(&Touches::from_contacts(contacts))
+    fn reward(&self, _layout: &Layout, contacts: &Contacts, latches: &mut u64) -> u8 {
+        staged_reward(&STAGES, contacts, *latches)
     }
     fn expert_plan(&self, _scene: &dyn SceneView) -> Result<ExpertPlan, SimError> {
         Ok(expert::plan())
     }
 }
 
-/// Geom groups of the reward (bits of [`geom_groups`]), by the original's name rules.
+/// Geom groups of the reward (bits of [`Contacts`]), by the original's name rules; the ball
+/// counts only through the pin.
 const TUBE1: u32 = 0;
 const TUBE2: u32 = 1;
 const TABLE: u32 = 2;
-const RIGHT_GRIPPER: u32 = 3;
-const LEFT_GRIPPER: u32 = 4;
+/// See [`TUBE1`]: each tube's `tube1-*` / `tube2-*` walls.
+const GEOM_RULES: [GeomRule; 3] =
+    [Named("table", TABLE), Prefixed("tube1-", TUBE1), Prefixed("tube2-", TUBE2)];
 
-/// What the reward reads from one state of the scene.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Touches {
-    /// The right gripper touches the source tube.
-    pub right_tube1: bool,
-    /// The left gripper touches the target tube.
-    pub left_tube2: bool,
-    /// The source tube touches the table.
-    pub tube1_table: bool,
-    /// The target tube touches the table.
-    pub tube2_table: bool,
-    /// The ball overlaps the pin.
-    pub ball_pin: bool,
-}
-
-impl Touches {
-    /// What the reward reads from the scene's contacts and the pin's overlap.
-    pub fn from_contacts(c: &Contacts) -> Touches {
-        Touches {
-            right_tube1: c.touch(TUBE1, RIGHT_GRIPPER),
-            left_tube2: c.touch(TUBE2, LEFT_GRIPPER),
-            tube1_table: c.touch(TUBE1, TABLE),
-            tube2_table: c.touch(TUBE2, TABLE),
-            ball_pin: c.overlap(0),
-        }
-    }
-}
-
-/// The reward, 0..=3, as the original computes it (later true conditions overwrite earlier
-/// ones): 1 the right gripper touches the source tube and the left the target; 2 … with both
-/// off the table; 3 the ball touches the pin.
-pub fn reward(t: &Touches) -> u8 {
-    let mut reward = 0;
-    if t.left_tube2 && t.right_tube1 {
-        reward = 1;
-    }
-    if t.left_tube2 && t.right_tube1 && !t.tube1_table && !t.tube2_table {
-        reward = 2;
-    }
-    if t.ball_pin {
-        reward = 3;
-    }
-    reward
-}
+/// The reward, 0..=3, as the original computes it: 1 the right gripper touches the source tube
+/// and the left the target; 2 … with both off the table; 3 the ball touches the pin.
+const STAGES: [&[Fact]; 3] = [
+    &[Touch(TUBE2, LEFT_GRIPPER), Touch(TUBE1, RIGHT_GRIPPER)],
+    &[Touch(TUBE2, LEFT_GRIPPER), Touch(TUBE1, RIGHT_GRIPPER), Apart(TUBE1, TABLE), Apart(TUBE2, TABLE)],
+    &[Overlap(0)],
+];
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::task::placement::dist;
+    use crate::task::reward::{reward_of, GRIPPERS};
 
     #[test]
     fn reward_on_hand_made_touch_sets() {
-        let none = Touches::default();
-        assert_eq!(reward(&none), 0);
-        assert_eq!(reward(&Touches { right_tube1: true, ..none }), 0, "one gripper is not enough");
-        let held = Touches { right_tube1: true, left_tube2: true, tube1_table: true, ..none };
-        assert_eq!(reward(&held), 1);
-        assert_eq!(reward(&Touches { tube1_table: false, ..held }), 2);
-        assert_eq!(reward(&Touches { tube1_table: false, tube2_table: true, ..held }), 1);
-        assert_eq!(
-            reward(&Touches { ball_pin: true, tube2_table: true, ..none }),
-            3,
-            "the pin alone decides"
-        );
-        let mut c = Contacts::default();
-        c.add(PourTestTube.geom_groups("right_left_finger"), PourTestTube.geom_groups("tube1-3"));
-        c.add(PourTestTube.geom_groups("tube2-5"), PourTestTube.geom_groups("table"));
-        c.add(PourTestTube.geom_groups("left_right_finger"), PourTestTube.geom_groups("tube1-2"));
-        let t = Touches::from_contacts(&c);
-        assert!(t.right_tube1 && t.tube2_table && !t.left_tube2 && !t.tube1_table, "{t:?}");
+        let r = |touching: &[(&str, &str)], pin: &[usize]| reward_of(&PourTestTube, touching, pin, &mut 0);
+        let (right_tube1, left_tube2) = (("tube1-3", GRIPPERS.0), ("tube2-1", GRIPPERS.1));
+        let (tube1_table, tube2_table) = (("tube1-2", "table"), ("tube2-5", "table"));
+        assert_eq!(r(&[], &[]), 0);
+        assert_eq!(r(&[right_tube1], &[]), 0, "one gripper is not enough");
+        assert_eq!(r(&[right_tube1, left_tube2, tube1_table], &[]), 1);
+        assert_eq!(r(&[right_tube1, left_tube2], &[]), 2);
+        assert_eq!(r(&[right_tube1, left_tube2, tube2_table], &[]), 1);
+        assert_eq!(r(&[("tube1-2", GRIPPERS.1), ("tube2-1", GRIPPERS.0)], &[]), 0, "the hands swapped");
+        assert_eq!(r(&[tube2_table], &[0]), 3, "the pin alone decides");
         assert_eq!(PourTestTube.geom_groups("ball"), 0, "the ball counts only through the pin");
     }
 

@@ -8,9 +8,12 @@
 
 pub mod expert;
 
-use super::placement::{layout_with_variant_where, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
+use super::placement::{
+    draw_xy, layout_with_variant_where, rng_for, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
+};
 use super::plan::ExpertPlan;
-use super::{Contacts, Layout, ObjectPose, Task, TaskDef, TaskVariant};
+use super::reward::{both_hands_to_target, GeomRule, GeomRule::*};
+use super::{Contacts, Layout, Task, TaskDef, TaskVariant};
 use super::{SceneView, TaskDescriptor};
 use crate::SimError;
 
@@ -58,6 +61,7 @@ pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
     state_bodies: &["stick", "slot"],
     optional_bodies: &OPTIONAL_OBJECTS,
     sensor_pairs: &[("pin-stick", "pin-slot")],
+    geom_rules: &GEOM_RULES,
 };
 
 /// The task, as the registry holds it.
@@ -71,120 +75,49 @@ impl TaskDef for SlotInsertion {
     /// unused sample between the slot and the stick; G, followed here, does not.)
     fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout {
         let mut rng = rng_for(seed, STREAM_OBJECTS);
-        let slot = [uniform(&mut rng, SLOT_X_RANGE_M), uniform(&mut rng, SLOT_Y_RANGE_M), 0.0];
-        let stick = [uniform(&mut rng, STICK_X_RANGE_M), uniform(&mut rng, STICK_Y_RANGE_M), 0.0];
-        let identity = [1.0, 0.0, 0.0, 0.0];
-        let objects = vec![
-            ObjectPose { name: "slot".into(), pos: slot, quat: identity },
-            ObjectPose { name: "stick".into(), pos: stick, quat: identity },
-        ];
+        let slot = draw_xy(&mut rng, SLOT_X_RANGE_M, SLOT_Y_RANGE_M, 0.0);
+        let stick = draw_xy(&mut rng, STICK_X_RANGE_M, STICK_Y_RANGE_M, 0.0);
+        let objects = vec![upright("slot", slot), upright("stick", stick)];
         let clear_of_stick = move |p: [f64; 3]| (p[1] - stick[1]).abs() > DISTRACTOR_MIN_DY_M;
-        layout_with_variant_where(
-            Task::SLOT_INSERTION,
-            variant,
-            seed,
-            objects,
-            &[stick, slot],
-            &DISTRACTOR_BOX,
-            &DISTRACTOR_BOX,
-            &clear_of_stick,
-        )
-    }
-    /// The groups of a geom called `name` (a bit mask).
-    fn geom_groups(&self, name: &str) -> u64 {
-        let group = match name {
-            "stick" => STICK,
-            "table" => TABLE,
-            "slot-1" | "slot-2" => SLOT,
-            n if n.starts_with("right") => RIGHT_GRIPPER,
-            n if n.starts_with("left") => LEFT_GRIPPER,
-            _ => return 0,
-        };
-        1 << group
+        let boxes = VariantBoxes::shared(DISTRACTOR_BOX);
+        let (task, avoid) = (Task::SLOT_INSERTION, [stick, slot]);
+        layout_with_variant_where(task, variant, seed, objects, &avoid, &boxes, &clear_of_stick)
     }
     fn reward(&self, _layout: &Layout, contacts: &Contacts, _latches: &mut u64) -> u8 {
-        reward(&Touches::from_contacts(contacts))
+        both_hands_to_target(contacts, STICK, SLOT, TABLE)
     }
     fn expert_plan(&self, _scene: &dyn SceneView) -> Result<ExpertPlan, SimError> {
         Ok(expert::plan())
     }
 }
 
-/// Geom groups of the reward (bits of [`geom_groups`]), by the original's name rules.
+/// Geom groups of the reward (bits of [`Contacts`]), by the original's name rules.
 const STICK: u32 = 0;
 const SLOT: u32 = 1;
 const TABLE: u32 = 2;
-const RIGHT_GRIPPER: u32 = 3;
-const LEFT_GRIPPER: u32 = 4;
-
-/// What the reward reads from one state of the scene.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Touches {
-    /// The right gripper touches the stick.
-    pub right: bool,
-    /// The left gripper touches the stick.
-    pub left: bool,
-    /// The stick touches the table.
-    pub table: bool,
-    /// The stick touches a wall of the slot.
-    pub slot: bool,
-    /// The stick's sensor overlaps the slot's.
-    pub pins: bool,
-}
-
-impl Touches {
-    /// What the reward reads from the scene's contacts and the pins' overlap.
-    pub fn from_contacts(c: &Contacts) -> Touches {
-        Touches {
-            right: c.touch(STICK, RIGHT_GRIPPER),
-            left: c.touch(STICK, LEFT_GRIPPER),
-            table: c.touch(STICK, TABLE),
-            slot: c.touch(STICK, SLOT),
-            pins: c.overlap(0),
-        }
-    }
-}
-
-/// The reward, 0..=4, as the original computes it (later true conditions overwrite earlier
-/// ones): 1 both grippers touch the stick; 2 … and it is off the table; 3 the stick touches
-/// the slot, off the table; 4 the pins meet.
-pub fn reward(t: &Touches) -> u8 {
-    let mut reward = 0;
-    if t.left && t.right {
-        reward = 1;
-    }
-    if t.left && t.right && !t.table {
-        reward = 2;
-    }
-    if t.slot && !t.table {
-        reward = 3;
-    }
-    if t.pins {
-        reward = 4;
-    }
-    reward
-}
+/// See [`STICK`]: the slot's two walls.
+const GEOM_RULES: [GeomRule; 4] =
+    [Named("stick", STICK), Named("table", TABLE), Named("slot-1", SLOT), Named("slot-2", SLOT)];
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::task::placement::dist;
+    use crate::task::reward::{reward_of, GRIPPERS};
 
     #[test]
     fn reward_on_hand_made_touch_sets() {
-        let none = Touches::default();
-        assert_eq!(reward(&none), 0);
-        assert_eq!(reward(&Touches { left: true, ..none }), 0, "one gripper is not enough");
-        assert_eq!(reward(&Touches { left: true, right: true, table: true, ..none }), 1);
-        assert_eq!(reward(&Touches { left: true, right: true, ..none }), 2);
-        assert_eq!(reward(&Touches { slot: true, ..none }), 3);
-        assert_eq!(reward(&Touches { slot: true, table: true, left: true, right: true, ..none }), 1);
-        assert_eq!(reward(&Touches { pins: true, table: true, ..none }), 4, "in the slot, on the table");
-        let mut c = Contacts::default();
-        c.add(SlotInsertion.geom_groups("stick"), SlotInsertion.geom_groups("slot-2"));
-        c.add(SlotInsertion.geom_groups("left_right_finger"), SlotInsertion.geom_groups("stick"));
-        let t = Touches::from_contacts(&c);
-        assert!(t.slot && t.left && !t.right && !t.pins, "{t:?}");
+        let r = |touching: &[(&str, &str)], pins: &[usize]| reward_of(&SlotInsertion, touching, pins, &mut 0);
+        let (right, left) = (("stick", GRIPPERS.0), ("stick", GRIPPERS.1));
+        let (table, slot) = (("stick", "table"), ("stick", "slot-2"));
+        assert_eq!(r(&[], &[]), 0);
+        assert_eq!(r(&[left], &[]), 0, "one gripper is not enough");
+        assert_eq!(r(&[left, right, table], &[]), 1);
+        assert_eq!(r(&[left, right], &[]), 2);
+        assert_eq!(r(&[slot], &[]), 3);
+        assert_eq!(r(&[("stick", "slot-1")], &[]), 3, "either wall of the slot");
+        assert_eq!(r(&[slot, table, left, right], &[]), 1);
+        assert_eq!(r(&[table], &[0]), 4, "in the slot, on the table");
     }
 
     #[test]

@@ -7,9 +7,12 @@
 
 pub mod expert;
 
-use super::placement::{layout_with_variant, rng_for, uniform, PlacementBox, STREAM_OBJECTS};
+use super::placement::{
+    draw_xy, layout_with_variant, rng_for, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
+};
 use super::plan::ExpertPlan;
-use super::{Contacts, Layout, ObjectPose, Task, TaskDef, TaskVariant};
+use super::reward::{staged_reward, Fact, Fact::*, GeomRule, GeomRule::*, LEFT_GRIPPER, RIGHT_GRIPPER};
+use super::{Contacts, Layout, Task, TaskDef, TaskVariant};
 use super::{SceneView, TaskDescriptor};
 use crate::SimError;
 
@@ -68,6 +71,7 @@ pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
     state_bodies: &["needle", "wall"],
     optional_bodies: &OPTIONAL_OBJECTS,
     sensor_pairs: &SENSOR_PAIRS,
+    geom_rules: &GEOM_RULES,
 };
 
 /// The task, as the registry holds it.
@@ -80,58 +84,34 @@ impl TaskDef for ThreadNeedle {
     /// Samples a reset layout. Deterministic: a pure function of `(variant, seed)`.
     fn sample_layout(&self, variant: TaskVariant, seed: u64) -> Layout {
         let mut rng = rng_for(seed, STREAM_OBJECTS);
-        let needle = [uniform(&mut rng, NEEDLE_X_RANGE_M), uniform(&mut rng, NEEDLE_Y_RANGE_M), 0.0];
-        let wall = [uniform(&mut rng, WALL_X_RANGE_M), uniform(&mut rng, WALL_Y_RANGE_M), 0.0];
-        let identity = [1.0, 0.0, 0.0, 0.0];
-        let objects = vec![
-            ObjectPose { name: "wall".into(), pos: wall, quat: identity },
-            ObjectPose { name: "needle".into(), pos: needle, quat: identity },
-        ];
-        layout_with_variant(
-            Task::THREAD_NEEDLE,
-            variant,
-            seed,
-            objects,
-            &[needle],
-            &DISTRACTOR_BOX,
-            &ADVERSE_BOX,
-        )
-    }
-    /// The groups of a geom called `name` (a bit mask).
-    fn geom_groups(&self, name: &str) -> u64 {
-        let group = match name {
-            "needle" => NEEDLE,
-            "table" => TABLE,
-            n if n.starts_with("wall-") => WALL,
-            n if n.starts_with("right") => RIGHT_GRIPPER,
-            n if n.starts_with("left") => LEFT_GRIPPER,
-            _ => return 0,
-        };
-        1 << group
+        let needle = draw_xy(&mut rng, NEEDLE_X_RANGE_M, NEEDLE_Y_RANGE_M, 0.0);
+        let wall = draw_xy(&mut rng, WALL_X_RANGE_M, WALL_Y_RANGE_M, 0.0);
+        let objects = vec![upright("wall", wall), upright("needle", needle)];
+        let boxes = VariantBoxes { distractors: DISTRACTOR_BOX, adverse: ADVERSE_BOX };
+        layout_with_variant(Task::THREAD_NEEDLE, variant, seed, objects, &[needle], &boxes)
     }
     fn reward(&self, _layout: &Layout, contacts: &Contacts, latches: &mut u64) -> u8 {
-        let t = Touches::from_contacts(contacts);
-        if t.pins {
+        if contacts.overlap(0) {
             *latches |= THREADED;
         }
-        reward(&t, *latches & THREADED != 0)
+        staged_reward(&STAGES, contacts, *latches)
     }
     fn expert_plan(&self, _scene: &dyn SceneView) -> Result<ExpertPlan, SimError> {
         Ok(expert::plan())
     }
 }
 
-/// Latch bit: the needle has been threaded (stage 4, until reset).
+/// Latch bit: the needle has been threaded (stage 4, until reset): its centre slice met the
+/// hole's sensor cube (sensor pair 0).
 const THREADED: u64 = 1;
 
-/// Geom groups of the reward (bits of [`geom_groups`]), decided once per compiled scene from
-/// the geom names by the original's rules: any geom whose name starts with "right"/"left" is
-/// that gripper's (its finger meshes and fingertip spheres; other robot geoms are unnamed).
+/// Geom groups of the reward (bits of [`Contacts`]), decided once per compiled scene from the
+/// geom names by the original's rules.
 const NEEDLE: u32 = 0;
 const TABLE: u32 = 1;
 const WALL: u32 = 2;
-const RIGHT_GRIPPER: u32 = 3;
-const LEFT_GRIPPER: u32 = 4;
+/// See [`NEEDLE`]: the wall's `wall-*` parts.
+const GEOM_RULES: [GeomRule; 3] = [Named("needle", NEEDLE), Named("table", TABLE), Prefixed("wall-", WALL)];
 
 /// The sensor geoms: the needle's centre slice and the cube in the wall's hole.
 pub const PIN_NEEDLE: &str = "pin-needle";
@@ -141,93 +121,59 @@ pub const PIN_WALL: &str = "pin-wall";
 /// The sensor pairs: the latch (centre slice in the hole's cube), and the needle box in it.
 const SENSOR_PAIRS: [(&str, &str); 2] = [(PIN_NEEDLE, PIN_WALL), ("needle", PIN_WALL)];
 
-/// What the reward reads from one state of the scene.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct Touches {
-    /// The needle touches a right-gripper geom.
-    pub right: bool,
-    /// The needle touches a left-gripper geom.
-    pub left: bool,
-    /// The needle touches the table.
-    pub table: bool,
-    /// The needle touches a part of the wall.
-    pub wall: bool,
-    /// The needle box overlaps the hole's sensor cube.
-    pub needle_in_pin: bool,
-    /// The needle's centre slice overlaps the hole's sensor cube (sets the latch).
-    pub pins: bool,
-}
-
-impl Touches {
-    /// What the reward reads from the scene's contacts (groups of [`geom_groups`], sensor
-    /// pairs in [`SENSOR_PAIRS`] order).
-    pub fn from_contacts(c: &Contacts) -> Touches {
-        Touches {
-            right: c.touch(NEEDLE, RIGHT_GRIPPER),
-            left: c.touch(NEEDLE, LEFT_GRIPPER),
-            table: c.touch(NEEDLE, TABLE),
-            wall: c.touch(NEEDLE, WALL),
-            pins: c.overlap(0),
-            needle_in_pin: c.overlap(1),
-        }
-    }
-}
-
-/// The reward, 0..=5, as the original computes it: a sequence of checks where a later true
-/// condition overwrites an earlier one. `threaded` is the latch, already updated with
-/// `t.pins` by the caller.
-/// 1 the right gripper touches the needle; 2 … and the needle is off the table; 3 the needle
-/// touches the wall, off the table; 4 threaded; 5 threaded, the left gripper alone touches it,
-/// off the table and clear of the hole's sensor.
-pub fn reward(t: &Touches, threaded: bool) -> u8 {
-    let mut reward = 0;
-    if t.right {
-        reward = 1;
-    }
-    if t.right && !t.table {
-        reward = 2;
-    }
-    if t.wall && !t.table {
-        reward = 3;
-    }
-    if threaded {
-        reward = 4;
-    }
-    if t.left && !t.right && !t.table && !t.needle_in_pin && threaded {
-        reward = 5;
-    }
-    reward
-}
+/// The reward, 0..=5, as the original computes it: 1 the right gripper touches the needle;
+/// 2 … and the needle is off the table; 3 the needle touches the wall, off the table;
+/// 4 threaded; 5 threaded, the left gripper alone touches it, off the table and clear of the
+/// hole's sensor (the needle box out of pair 1).
+const STAGES: [&[Fact]; 5] = [
+    &[Touch(NEEDLE, RIGHT_GRIPPER)],
+    &[Touch(NEEDLE, RIGHT_GRIPPER), Apart(NEEDLE, TABLE)],
+    &[Touch(NEEDLE, WALL), Apart(NEEDLE, TABLE)],
+    &[Latched(THREADED)],
+    &[
+        Touch(NEEDLE, LEFT_GRIPPER),
+        Apart(NEEDLE, RIGHT_GRIPPER),
+        Apart(NEEDLE, TABLE),
+        Clear(1),
+        Latched(THREADED),
+    ],
+];
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::task::placement::{dist, DISTRACTORS};
+    use crate::task::reward::{reward_of, GRIPPERS};
     use crate::task::LightSetting;
 
     #[test]
     fn reward_on_hand_made_touch_sets() {
-        let none = Touches::default();
-        assert_eq!(reward(&none, false), 0);
-        let touch = Touches { right: true, table: true, ..none };
-        assert_eq!(reward(&touch, false), 1);
-        let lifted = Touches { right: true, ..none };
-        assert_eq!(reward(&lifted, false), 2);
+        let r = |touching: &[(&str, &str)], overlapping: &[usize], threaded: bool| {
+            reward_of(&ThreadNeedle, touching, overlapping, &mut if threaded { THREADED } else { 0 })
+        };
+        let (right, left) = (("needle", GRIPPERS.0), ("needle", GRIPPERS.1));
+        let (table, wall) = (("needle", "table"), ("needle", "wall-2"));
+        assert_eq!(r(&[], &[], false), 0);
+        assert_eq!(r(&[right, table], &[], false), 1);
+        assert_eq!(r(&[right], &[], false), 2);
         // Touching the wall off the table is stage 3 whoever holds the needle ...
-        assert_eq!(reward(&Touches { wall: true, ..none }, false), 3);
+        assert_eq!(r(&[wall], &[], false), 3);
         // ... and not while the needle touches the table.
-        assert_eq!(reward(&Touches { wall: true, table: true, right: true, ..none }, false), 1);
-        // The latch overwrites everything before it, even a needle lying on the table.
-        assert_eq!(reward(&Touches { table: true, ..none }, true), 4);
-        let handed = Touches { left: true, ..none };
-        assert_eq!(reward(&handed, true), 5);
+        assert_eq!(r(&[wall, table, right], &[], false), 1);
+        // The latch overwrites everything before it, even a needle lying on the table; the
+        // centre slice in the hole's sensor sets it.
+        assert_eq!(r(&[table], &[], true), 4);
+        let mut latches = 0;
+        assert_eq!(reward_of(&ThreadNeedle, &[table], &[0], &mut latches), 4);
+        assert_eq!(latches, THREADED, "threading latches");
+        assert_eq!(r(&[left], &[], true), 5);
         // Without the latch a left-hand hold is worth nothing.
-        assert_eq!(reward(&handed, false), 0);
+        assert_eq!(r(&[left], &[], false), 0);
         // Both hands on it, or the needle still in the hole's sensor: not yet handed over.
-        assert_eq!(reward(&Touches { right: true, ..handed }, true), 4);
-        assert_eq!(reward(&Touches { needle_in_pin: true, ..handed }, true), 4);
+        assert_eq!(r(&[left, right], &[], true), 4);
+        assert_eq!(r(&[left], &[1], true), 4);
         // Touching the wall does not stop the hand-over (the original does not test it).
-        assert_eq!(reward(&Touches { wall: true, ..handed }, true), 5);
+        assert_eq!(r(&[left, wall], &[], true), 5);
     }
 
     #[test]
@@ -240,16 +186,11 @@ mod tests {
         assert_eq!(ThreadNeedle.geom_groups(""), 0);
         let mut c = Contacts::default();
         c.add(ThreadNeedle.geom_groups("wall-2"), ThreadNeedle.geom_groups("right_right_finger"));
-        assert_eq!(
-            Touches::from_contacts(&c),
-            Touches::default(),
-            "contacts without the needle do not count"
-        );
+        let layout = ThreadNeedle.sample_layout(TaskVariant::InDistribution, 0);
+        assert_eq!(ThreadNeedle.reward(&layout, &c, &mut 0), 0, "contacts without the needle do not count");
         c.add(ThreadNeedle.geom_groups("right_left_g1"), ThreadNeedle.geom_groups("needle"));
         c.add(ThreadNeedle.geom_groups("needle"), ThreadNeedle.geom_groups("table"));
-        c.set_overlap(1, true);
-        let t = Touches::from_contacts(&c);
-        assert!(t.right && t.table && !t.left && !t.wall && t.needle_in_pin && !t.pins, "{t:?}");
+        assert_eq!(ThreadNeedle.reward(&layout, &c, &mut 0), 1, "held by the right, on the table");
     }
 
     #[test]

@@ -4,12 +4,12 @@
 //! [`HeadsetData`] as binary messages on the `control` channel and reads fovea's
 //! [`RobotMessage`]s. fovea's bot runs on it (`fovea teleop bot --transport webrtc`).
 
-use super::headset::{HeadsetData, RobotMessage};
-use super::peer::{rtc_error, ICE_GRACE};
-use super::rtp_vp8::split_frame_id;
-use super::signal::{fetch_offer, local_ip_towards, send_answer, video_mids};
-use crate::bot::{BotConfig, BotSummary, Brain, Reaction};
+use super::{BotConfig, BotSummary, Brain, Reaction};
 use crate::protocol::{Command, Control};
+use crate::webrtc::headset::{HeadsetData, RobotMessage};
+use crate::webrtc::peer::{rtc_error, ICE_GRACE};
+use crate::webrtc::rtp_vp8::split_frame_id;
+use crate::webrtc::signal::{fetch_offer, local_ip_towards, send_answer, video_mids};
 use crate::TeleopError;
 use std::net::{ToSocketAddrs, UdpSocket};
 use std::time::{Duration, Instant};

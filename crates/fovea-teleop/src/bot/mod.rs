@@ -3,7 +3,10 @@
 //! synthetic gaze, tagged with that frame's id. It runs the expert in its own copy of the scene
 //! (reset with the seed each `episode` message announces), so the server reproduces the
 //! expert's motion through the relative pose mapping and its own IK — a test of the whole
-//! teleoperation path, and the load for the latency benchmark.
+//! teleoperation path, and the load for the latency benchmark. Over WebSocket here; over the
+//! original's WebRTC link as the headset app speaks it in [`webrtc_client`].
+
+mod webrtc_client;
 
 use crate::mapping::world_to_xr_pose;
 use crate::protocol::{
@@ -354,7 +357,7 @@ pub fn run_bot(
                 .map_err(|e| TeleopError::Network(e.to_string()))?;
             runtime.block_on(bot(config, &mut on_saved))
         }
-        Transport::WebRtc => crate::webrtc::answerer::run_bot(config, Brain::new(config, &mut on_saved)),
+        Transport::WebRtc => webrtc_client::run_bot(config, Brain::new(config, &mut on_saved)),
     }
 }
 
