@@ -55,7 +55,7 @@ fn render_is_byte_identical_across_processes() {
 fn bad_names_fail_with_the_valid_choices() {
     let tmp = tempdir("bad");
     let out_dir = tmp.to_str().unwrap();
-    // Identities clap parses itself are usage errors (status 2, as clap's are); the rest fail
+    // Names clap parses itself are usage errors (status 2, as clap's are); the camera list fails
     // in the command (status 1). Both name the valid choices.
     for (flag, value, code, expected) in [
         (
@@ -66,7 +66,12 @@ fn bad_names_fail_with_the_valid_choices() {
         ),
         ("--task", "peg", 2, "unknown task 'peg'; known tasks: thread-needle"),
         ("--cameras", "zed_cam_left,nose_cam", 1, "unknown camera 'nose_cam'"),
-        ("--visual", "ultra", 1, "unknown visual profile 'ultra'"),
+        (
+            "--visual",
+            "ultra",
+            2,
+            "invalid value 'ultra' for '--visual': invalid configuration: unknown visual profile 'ultra'; use 'cpu'",
+        ),
     ] {
         let out = fovea(&["sim", "render", flag, value, "--out", out_dir]);
         assert_eq!(out.status.code(), Some(code), "{flag} {value}");
