@@ -53,6 +53,9 @@ pub fn random_yaw(rng: &mut ChaCha8Rng) -> [f64; 4] {
 pub const DISTRACTORS: [&str; 3] = ["distractor1", "distractor2", "distractor3"];
 /// The adverse body of the task files that have one.
 pub const ADVERSE: &str = "adverse";
+/// The bodies the variants switch on in a task file with distractors and an adverse object,
+/// in the file's order.
+pub const OPTIONAL_OBJECTS: [&str; 4] = [DISTRACTORS[0], DISTRACTORS[1], DISTRACTORS[2], ADVERSE];
 /// Tries per distractor before the whole set is drawn again (the original's).
 const DISTRACTOR_TRIES: usize = 50;
 

@@ -6,7 +6,7 @@
 pub mod expert;
 
 use super::placement::{
-    draw_xy, layout_with_variant, rng_for, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
+    self, draw_xy, layout_with_variant, rng_for, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
 };
 use super::plan::ExpertPlan;
 use super::reward::{stage_reached, GeomRule, GeomRule::*, LEFT_GRIPPER, RIGHT_GRIPPER};
@@ -28,8 +28,6 @@ pub const CUBE_X_RANGE_M: (f64, f64) = (-0.05, 0.05);
 /// See [`CUBE_X_RANGE_M`].
 pub const CUBE_Y_RANGE_M: (f64, f64) = (0.05, 0.15);
 
-/// Bodies the variants switch on, in the task file's order.
-pub const OPTIONAL_OBJECTS: [&str; 4] = ["distractor1", "distractor2", "distractor3", "adverse"];
 /// Where distractors and the adverse object go: the cube's box scaled ×2, 8 cm from the cube
 /// and from each other.
 pub const DISTRACTOR_BOX: PlacementBox = PlacementBox { x_m: (-0.1, 0.1), y_m: (0.0, 0.2), min_dist_m: 0.08 };
@@ -44,7 +42,7 @@ pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
     // The follow-up's evaluation: 50 steps at 8.333 Hz.
     episode_duration_s: 6.0,
     state_bodies: &["cube"],
-    optional_bodies: &OPTIONAL_OBJECTS,
+    optional_bodies: &placement::OPTIONAL_OBJECTS,
     sensor_pairs: &[],
     geom_rules: &GEOM_RULES,
 };

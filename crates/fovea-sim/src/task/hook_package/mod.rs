@@ -9,7 +9,7 @@
 pub mod expert;
 
 use super::placement::{
-    draw_xy, layout_with_variant, rng_for, uniform, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
+    self, draw_xy, layout_with_variant, rng_for, uniform, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
 };
 use super::plan::ExpertPlan;
 use super::reward::{both_hands_to_target, GeomRule, GeomRule::*};
@@ -46,8 +46,6 @@ pub const PACKAGE_X_RANGE_M: (f64, f64) = (-0.1, 0.1);
 /// See [`PACKAGE_X_RANGE_M`].
 pub const PACKAGE_Y_RANGE_M: (f64, f64) = (0.0, 0.15);
 
-/// Bodies the variants switch on, in the task file's order.
-pub const OPTIONAL_OBJECTS: [&str; 4] = ["distractor1", "distractor2", "distractor3", "adverse"];
 /// Where the distractors and the adverse object go: 8 cm from the package (and each other).
 pub const DISTRACTOR_BOX: PlacementBox =
     PlacementBox { x_m: (-0.15, 0.15), y_m: (-0.05, 0.2), min_dist_m: 0.08 };
@@ -62,7 +60,7 @@ pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
     // F's evaluation: 100 steps at 8.333 Hz.
     episode_duration_s: 12.0,
     state_bodies: &["package", "hook"],
-    optional_bodies: &OPTIONAL_OBJECTS,
+    optional_bodies: &placement::OPTIONAL_OBJECTS,
     sensor_pairs: &[("pin-package", "pin-hook")],
     geom_rules: &GEOM_RULES,
 };

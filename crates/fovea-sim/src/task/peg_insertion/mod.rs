@@ -9,7 +9,7 @@
 pub mod expert;
 
 use super::placement::{
-    draw_xy, layout_with_variant, rng_for, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
+    self, draw_xy, layout_with_variant, rng_for, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
 };
 use super::plan::ExpertPlan;
 use super::reward::{staged_reward, Fact, Fact::*, GeomRule, GeomRule::*, LEFT_GRIPPER, RIGHT_GRIPPER};
@@ -45,8 +45,6 @@ pub const SOCKET_Y_RANGE_M: (f64, f64) = (-0.10, 0.10);
 /// the table, which pushes it up as the episode starts).
 pub const SOCKET_Z_M: f64 = 0.021;
 
-/// Bodies the variants switch on, in the task file's order.
-pub const OPTIONAL_OBJECTS: [&str; 4] = ["distractor1", "distractor2", "distractor3", "adverse"];
 /// Where the distractors and the adverse object go: 8 cm from the peg, the socket and each
 /// other.
 pub const DISTRACTOR_BOX: PlacementBox =
@@ -62,7 +60,7 @@ pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
     // F's evaluation: 100 steps at 8.333 Hz.
     episode_duration_s: 12.0,
     state_bodies: &["peg", "hole"],
-    optional_bodies: &OPTIONAL_OBJECTS,
+    optional_bodies: &placement::OPTIONAL_OBJECTS,
     sensor_pairs: &[("peg", "pin")],
     geom_rules: &GEOM_RULES,
 };

@@ -10,7 +10,7 @@
 pub mod expert;
 
 use super::placement::{
-    draw_xy, layout_with_variant, rng_for, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
+    self, draw_xy, layout_with_variant, rng_for, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
 };
 use super::plan::ExpertPlan;
 use super::reward::{staged_reward, Fact, Fact::*, GeomRule, GeomRule::*, LEFT_GRIPPER, RIGHT_GRIPPER};
@@ -39,8 +39,6 @@ pub const TUBE2_X_RANGE_M: (f64, f64) = (-0.10, -0.05);
 /// See [`TUBE2_X_RANGE_M`].
 pub const TUBE2_Y_RANGE_M: (f64, f64) = (-0.05, 0.05);
 
-/// Bodies the variants switch on, in the task file's order.
-pub const OPTIONAL_OBJECTS: [&str; 4] = ["distractor1", "distractor2", "distractor3", "adverse"];
 /// Where the distractors and the adverse object go: 8 cm from both tubes (and each other).
 pub const DISTRACTOR_BOX: PlacementBox =
     PlacementBox { x_m: (-0.15, 0.15), y_m: (-0.1, 0.1), min_dist_m: 0.08 };
@@ -55,7 +53,7 @@ pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
     // F's evaluation: 125 steps at 8.333 Hz.
     episode_duration_s: 15.0,
     state_bodies: &["ball", "tube1", "tube2"],
-    optional_bodies: &OPTIONAL_OBJECTS,
+    optional_bodies: &placement::OPTIONAL_OBJECTS,
     sensor_pairs: &[("ball", "pin")],
     geom_rules: &GEOM_RULES,
 };

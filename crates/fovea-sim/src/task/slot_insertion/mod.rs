@@ -9,7 +9,7 @@
 pub mod expert;
 
 use super::placement::{
-    draw_xy, layout_with_variant_where, rng_for, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
+    self, draw_xy, layout_with_variant_where, rng_for, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
 };
 use super::plan::ExpertPlan;
 use super::reward::{both_hands_to_target, GeomRule, GeomRule::*};
@@ -40,8 +40,6 @@ pub const STICK_X_RANGE_M: (f64, f64) = (-0.08, 0.08);
 /// See [`STICK_X_RANGE_M`].
 pub const STICK_Y_RANGE_M: (f64, f64) = (-0.10, 0.0);
 
-/// Bodies the variants switch on, in the task file's order.
-pub const OPTIONAL_OBJECTS: [&str; 4] = ["distractor1", "distractor2", "distractor3", "adverse"];
 /// Where the distractors and the adverse object go: 8 cm from the stick, the slot and each
 /// other, and more than [`DISTRACTOR_MIN_DY_M`] from the stick in y.
 pub const DISTRACTOR_BOX: PlacementBox =
@@ -59,7 +57,7 @@ pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
     // F's evaluation: 100 steps at 8.333 Hz (75 in its multi-task configuration).
     episode_duration_s: 12.0,
     state_bodies: &["stick", "slot"],
-    optional_bodies: &OPTIONAL_OBJECTS,
+    optional_bodies: &placement::OPTIONAL_OBJECTS,
     sensor_pairs: &[("pin-stick", "pin-slot")],
     geom_rules: &GEOM_RULES,
 };

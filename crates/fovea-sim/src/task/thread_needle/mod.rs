@@ -8,7 +8,7 @@
 pub mod expert;
 
 use super::placement::{
-    draw_xy, layout_with_variant, rng_for, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
+    self, draw_xy, layout_with_variant, rng_for, upright, PlacementBox, VariantBoxes, STREAM_OBJECTS,
 };
 use super::plan::ExpertPlan;
 use super::reward::{staged_reward, Fact, Fact::*, GeomRule, GeomRule::*, LEFT_GRIPPER, RIGHT_GRIPPER};
@@ -49,9 +49,6 @@ pub struct Hole {
 /// The hole of `assets/tasks/thread_needle.xml`: 3 × 3 cm, z 0.035..0.065, through 2 cm.
 pub const HOLE: Hole = Hole { half_width_m: 0.015, z_range_m: (0.035, 0.065), half_depth_m: 0.01 };
 
-/// Bodies the variants switch on, in the task file's order.
-pub const OPTIONAL_OBJECTS: [&str; 4] = ["distractor1", "distractor2", "distractor3", "adverse"];
-
 /// Where the distractors go: right of the wall, at least 10 cm from the needle and each other.
 pub const DISTRACTOR_BOX: PlacementBox =
     PlacementBox { x_m: (0.15, 0.30), y_m: (-0.075, 0.15), min_dist_m: 0.10 };
@@ -69,7 +66,7 @@ pub const DESCRIPTOR: TaskDescriptor = TaskDescriptor {
     // The paper's evaluation: 11 s, 91 policy steps at 8.333 Hz.
     episode_duration_s: 11.0,
     state_bodies: &["needle", "wall"],
-    optional_bodies: &OPTIONAL_OBJECTS,
+    optional_bodies: &placement::OPTIONAL_OBJECTS,
     sensor_pairs: &SENSOR_PAIRS,
     geom_rules: &GEOM_RULES,
 };
@@ -218,8 +215,11 @@ mod tests {
                 assert!(within(needle[0], NEEDLE_X_RANGE_M) && within(needle[1], NEEDLE_Y_RANGE_M));
                 assert!(within(wall[0], WALL_X_RANGE_M) && within(wall[1], WALL_Y_RANGE_M));
                 assert_eq!((needle[2], wall[2]), (0.0, 0.0));
-                let extra: Vec<_> =
-                    l.objects.iter().filter(|o| OPTIONAL_OBJECTS.contains(&o.name.as_str())).collect();
+                let extra: Vec<_> = l
+                    .objects
+                    .iter()
+                    .filter(|o| placement::OPTIONAL_OBJECTS.contains(&o.name.as_str()))
+                    .collect();
                 match variant {
                     TaskVariant::Distractors => {
                         assert_eq!(extra.len(), 3);
