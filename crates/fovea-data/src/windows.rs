@@ -151,7 +151,8 @@ impl FrameCache {
                 let get = |k: &str, n: usize| match f.vectors.get(k) {
                     Some(v) if v.len() == n => Ok(v.clone()),
                     found => Err(DatasetError::BadFrame(format!(
-                        "episode {} frame {i}: {k} {}, where the dataset's features say {n} values: validate it (fovea dataset validate)",
+                        "{}: episode {} frame {i}: {k} {}, where the dataset's features say {n} values: validate it (fovea dataset validate)",
+                        dataset.root.display(),
                         episode.episode_index,
                         found.map_or("is missing".to_string(), |v| format!("has {} values", v.len()))
                     ))),

@@ -355,6 +355,20 @@ fn a_dataset_without_gaze_caches_and_batches_none() {
     let mut batch = Batch::default();
     built.fill_batch(&spec, &[(0, 4)], &mut batch);
     assert!(batch.gaze.is_empty() && batch.states.len() == 2 * 21, "{}", batch.gaze.len());
+    // A feature the frames do not match: the dataset, the episode, the frame and the key.
+    let state = &mut info["features"]["observation.environment_state"];
+    state["names"].as_array_mut().unwrap().push("extra".into());
+    state["shape"] = serde_json::json!([15]);
+    std::fs::write(&info_path, info.to_string()).unwrap();
+    let err =
+        FrameCache::build(&Dataset::open(&root).unwrap(), Camera::ZedLeft, (8, 6)).unwrap_err().to_string();
+    assert!(
+        err.contains(&format!(
+            "{}: episode 0 frame 0: observation.environment_state has 14 values",
+            root.display()
+        )) && err.contains("say 15 values"),
+        "{err}"
+    );
 }
 
 #[test]
