@@ -33,6 +33,10 @@ def module_files(src):
     return modules
 
 
+RAW_STRING = re.compile(r'b?r(#*)"')
+CHAR = re.compile(r"'(?:\\.[^']*|[^\\'])'")
+
+
 def strip_comments(text):
     """The code of a Rust file without its comments and with every string literal emptied, in one
     left-to-right scan (a `//` inside a string such as "ws://…" starts no comment, a quote
@@ -52,8 +56,9 @@ def strip_comments(text):
                     depth, i = depth - 1, i + 2
                 else:
                     i += 1
-        elif (m := re.match(r'b?r(#*)"', text[i:])) and (i == 0 or not (text[i - 1].isalnum() or text[i - 1] == "_")):
-            end = text.find('"' + m.group(1), i + m.end())
+            out.append(" ")
+        elif (m := RAW_STRING.match(text, i)) and (i == 0 or not (text[i - 1].isalnum() or text[i - 1] == "_")):
+            end = text.find('"' + m.group(1), m.end())
             out.append('""')
             i = n if end < 0 else end + 1 + len(m.group(1))
         elif c == '"':
@@ -62,9 +67,9 @@ def strip_comments(text):
                 i += 2 if text[i] == "\\" else 1
             out.append('""')
             i += 1
-        elif c == "'" and (m := re.match(r"'(?:\\.[^']*|[^\\'])'", text[i:])):
+        elif c == "'" and (m := CHAR.match(text, i)):
             out.append("' '")
-            i += m.end()
+            i = m.end()
         else:
             out.append(c)
             i += 1

@@ -551,6 +551,10 @@ impl Policy {
 
     /// The training loss of a batch. Noise, flow times and dropout come from torch's global
     /// generator; `offset` is the batch's training crop (`None`: centre).
+    ///
+    /// # Panics
+    /// For a gaze variant, when the batch carries no gaze labels (`BatchTensors::gaze` `None`):
+    /// `train` refuses such data before the first batch.
     pub fn loss(&self, batch: &BatchTensors, offset: CropOffset, mask_padded_actions: bool) -> Losses {
         self.loss_in_mode(batch, offset, mask_padded_actions, true)
     }

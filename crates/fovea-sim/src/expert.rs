@@ -292,10 +292,9 @@ impl ActionNoise {
     /// Noise of standard deviation `std_rad` (> 0) and correlation time `time_constant_s` (≥ 0).
     pub fn new(std_rad: f64, time_constant_s: f64) -> Result<Self, SimError> {
         if !(std_rad.is_finite() && std_rad > 0.0 && time_constant_s >= 0.0) {
-            return Err(SimError::InvalidConfig(
-                "--action-noise must be a positive number of radians and --action-noise-tau ≥ 0 seconds"
-                    .into(),
-            ));
+            return Err(SimError::InvalidConfig(format!(
+                "action noise needs a positive standard deviation in radians and a time constant ≥ 0 s (got {std_rad} rad, {time_constant_s} s): --action-noise, --action-noise-tau"
+            )));
         }
         Ok(ActionNoise { std_rad, time_constant_s })
     }

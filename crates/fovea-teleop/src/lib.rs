@@ -10,7 +10,8 @@
 //! - [`latency`]: the frame-id round trip;
 //! - [`session`]: the episode state machine and the recording (no networking);
 //! - [`server`]: axum + tokio, one operator at a time, the web pages of `web/`;
-//! - [`bot`]: a scripted client that replays the scripted expert's poses and gaze;
+//! - [`bot`]: a scripted client that replays the scripted expert's poses and gaze, over the
+//!   WebSocket or, as the headset app, over the WebRTC link;
 //! - [`fuzz`]: a hostile client that floods the server (robustness checks);
 //! - [`webrtc`]: the original's WebRTC link (VP8 tracks with frame-id trailers; in progress).
 #![warn(missing_docs)]

@@ -136,9 +136,11 @@ pub struct ServeSummary {
     pub udp_bytes_sent: u64,
     /// WebRTC: VP8 bitstream bytes sent, per eye.
     pub vp8_bytes_sent: [u64; 2],
+    /// The WebRTC link was served beside the WebSocket.
+    pub webrtc: bool,
 }
 
-/// A line of counts, and one of WebRTC traffic when the link sent any.
+/// A line of counts, and one of WebRTC traffic when the link was served.
 impl std::fmt::Display for ServeSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
@@ -152,7 +154,7 @@ impl std::fmt::Display for ServeSummary {
             self.connections,
             self.refused_connections
         )?;
-        if self.udp_bytes_sent > 0 {
+        if self.webrtc {
             let mib = |bytes: u64| bytes as f64 / 1048576.0;
             let [left, right] = self.vp8_bytes_sent;
             write!(
@@ -458,6 +460,7 @@ impl Server {
         summary.connections = self.counters.connections.load(Ordering::Relaxed);
         summary.refused_connections = self.counters.refused.load(Ordering::Relaxed);
         if let Some(w) = &self.webrtc {
+            summary.webrtc = true;
             summary.udp_bytes_sent = w.counters.udp_bytes.load(Ordering::Relaxed);
             summary.vp8_bytes_sent = [0, 1].map(|k| w.counters.vp8_bytes[k].load(Ordering::Relaxed));
         }

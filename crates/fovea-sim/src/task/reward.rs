@@ -14,7 +14,8 @@ pub enum GeomRule {
 }
 
 /// The right gripper's group, the same in every task: any geom whose name starts with "right"
-/// (its finger meshes and fingertip spheres; the robot's other geoms are unnamed).
+/// (its finger meshes and fingertip spheres; the robot's other geoms are unnamed). A task's own
+/// groups are the ones below it.
 pub const RIGHT_GRIPPER: u32 = 62;
 /// The left gripper's group: names starting with "left".
 pub const LEFT_GRIPPER: u32 = 63;
@@ -140,6 +141,16 @@ mod tests {
         assert_eq!(geom_groups(&rules, "left_right_finger"), 1 << LEFT_GRIPPER);
         assert_eq!(geom_groups(&rules, "wall"), 0);
         assert_eq!(geom_groups(&rules, ""), 0, "an unnamed geom");
+    }
+
+    #[test]
+    fn no_task_rule_takes_a_grippers_group() {
+        for task in super::super::REGISTRY {
+            for rule in task.descriptor().geom_rules {
+                let (GeomRule::Named(name, group) | GeomRule::Prefixed(name, group)) = *rule;
+                assert!(group < RIGHT_GRIPPER, "{}: '{name}' in group {group}", task.descriptor().name);
+            }
+        }
     }
 
     #[test]

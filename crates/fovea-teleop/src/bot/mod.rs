@@ -88,6 +88,8 @@ pub struct BotSummary {
     pub latency: Vec<LatencyStats>,
     /// Error messages received from the server.
     pub errors: Vec<String>,
+    /// The bot spoke the headset app's WebRTC link, not the WebSocket.
+    pub over_webrtc: bool,
 }
 
 impl BotSummary {
@@ -110,7 +112,7 @@ impl std::fmt::Display for BotSummary {
             self.frames_per_s(),
             self.bytes as f64 / self.frames.max(1) as f64 / 1024.0
         )?;
-        if self.udp_bytes > 0 {
+        if self.over_webrtc {
             let kbit_per_s = |bytes: u64| bytes as f64 * 8.0 / 1000.0 / self.elapsed_s.max(1e-9);
             write!(
                 f,
@@ -340,6 +342,7 @@ impl<'a> Brain<'a> {
 
     pub(crate) fn finish(mut self) -> BotSummary {
         self.summary.elapsed_s = self.started.elapsed().as_secs_f64();
+        self.summary.over_webrtc = self.config.transport == Transport::WebRtc;
         self.summary
     }
 }

@@ -204,7 +204,7 @@ fn bench_recording(a: &BenchRecordingArgs) -> Result<()> {
         out: a.out.clone(),
     };
     let r = bench.run()?;
-    println!("{}", if a.json { serde_json::to_string(&r)? } else { r.to_string() });
+    println!("{}", if a.json { serde_json::to_value(&r)?.to_string() } else { r.to_string() });
     Ok(())
 }
 
@@ -212,7 +212,7 @@ fn bench_loader(a: &BenchLoaderArgs) -> Result<()> {
     let bench =
         LoaderBench { batch: a.batch, history: a.history, batches: a.batches, cache_file: !a.no_cache_file };
     let r = bench.run(&Dataset::open(&a.path)?)?;
-    println!("{}", if a.json { serde_json::to_string(&r)? } else { r.to_string() });
+    println!("{}", if a.json { serde_json::to_value(&r)?.to_string() } else { r.to_string() });
     Ok(())
 }
 
