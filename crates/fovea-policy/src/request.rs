@@ -44,6 +44,8 @@ pub struct TrainRequest {
     pub resume: bool,
     /// Stop (with a checkpoint) after this many steps of this invocation.
     pub stop_after: Option<u64>,
+    /// Keep only the checkpoints at multiples of this many steps, and the newest.
+    pub keep_every: Option<u64>,
     /// torchvision ResNet18 ImageNet weights (safetensors) for a new run.
     pub resnet18_weights: Option<PathBuf>,
     /// Let the action loss's gradient reach the crop position.
@@ -110,6 +112,7 @@ impl TrainRequest {
             episodes: None,
             resume: false,
             stop_after: None,
+            keep_every: None,
             resnet18_weights: None,
             crop_gradient: false,
             unet_batch_over_frames: false,
@@ -223,6 +226,7 @@ impl TrainRequest {
             stop_after: self.stop_after,
             resnet18_weights: self.resnet18_weights.clone(),
             device: Some(self.device),
+            keep_every: self.keep_every,
         }
     }
 

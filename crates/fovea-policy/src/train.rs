@@ -63,6 +63,10 @@ pub struct TrainOptions {
     pub resnet18_weights: Option<PathBuf>,
     /// Device; `None` = CUDA if available.
     pub device: Option<Device>,
+    /// Keep only the checkpoints at multiples of this many steps, and the newest: each new
+    /// checkpoint removes the older ones that are neither (`None`: keep every checkpoint).
+    /// Not part of the run's configuration: a resumption may choose otherwise.
+    pub keep_every: Option<u64>,
 }
 
 /// Min–max statistics of state and action from a dataset's `meta/stats.json`.
@@ -376,6 +380,9 @@ pub fn train(
         if step.is_multiple_of(train_cfg.checkpoint_every.max(1)) || step == stop_at {
             peak = peak.max(memory::peak_bytes(device));
             let dir = save_checkpoint(run_dir, step, &policy, &opt, &ema, &train_cfg, time, peak)?;
+            if let Some(every) = options.keep_every {
+                remove_checkpoints(run_dir, &checkpoints_to_remove(&checkpoint_steps(run_dir), step, every))?;
+            }
             summary_of(run_dir, &policy, step, time, peak, baseline_rss)?;
             on_event(Event::Checkpoint(&dir));
         }
@@ -534,6 +541,33 @@ fn truncate_metrics(path: &Path, step: u64) -> Result<(), TrainError> {
     fovea_sim::image::write_atomic(path, kept.as_bytes()).map_err(|e| file_err(path, e))
 }
 
+/// The steps of a run's whole checkpoints, ascending.
+fn checkpoint_steps(run_dir: &Path) -> Vec<u64> {
+    list_checkpoints(run_dir).iter().filter_map(|p| p.file_name()?.to_str()?.parse().ok()).collect()
+}
+
+/// Of the checkpoints at `steps`, those that `keep_every` lets go once the checkpoint of
+/// `newest` has landed: every one that is neither the newest nor at a multiple of
+/// `keep_every` (0 keeps all).
+fn checkpoints_to_remove(steps: &[u64], newest: u64, keep_every: u64) -> Vec<u64> {
+    if keep_every == 0 {
+        return vec![];
+    }
+    steps.iter().copied().filter(|&s| s != newest && !s.is_multiple_of(keep_every)).collect()
+}
+
+/// Removes the checkpoints of `steps`, each by a rename first, so that a checkpoint is either
+/// whole or gone (its `.tmp-` leftover is cleared at the next start).
+fn remove_checkpoints(run_dir: &Path, steps: &[u64]) -> Result<(), TrainError> {
+    let dir = run_dir.join("checkpoints");
+    for step in steps {
+        let (from, to) = (dir.join(format!("{step:06}")), dir.join(format!(".tmp-removed-{step:06}")));
+        std::fs::rename(&from, &to).map_err(|e| file_err(&from, e))?;
+        std::fs::remove_dir_all(&to).map_err(|e| file_err(&to, e))?;
+    }
+    Ok(())
+}
+
 #[allow(clippy::too_many_arguments)]
 fn save_checkpoint(
     run_dir: &Path,
@@ -584,4 +618,22 @@ pub fn probe_loss(policy: &Policy, batch: &BatchTensors, repeats: usize, seed: i
             .sum::<f64>()
             / repeats as f64
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keep_every_lets_go_of_all_but_its_multiples_and_the_newest() {
+        let steps = [1000, 2000, 5000, 6000, 7000];
+        assert_eq!(checkpoints_to_remove(&steps, 7000, 5000), [1000, 2000, 6000]);
+        assert_eq!(checkpoints_to_remove(&steps, 7000, 1000), Vec::<u64>::new());
+        assert_eq!(
+            checkpoints_to_remove(&[4000, 7500], 7500, 5000),
+            [4000],
+            "a stop-after checkpoint stays newest"
+        );
+        assert_eq!(checkpoints_to_remove(&steps, 7000, 0), Vec::<u64>::new(), "0 keeps all");
+    }
 }

@@ -305,9 +305,14 @@ fn resume_continues_the_same_loss_curve_and_checkpoints_reload() {
     let cpu = TrainOptions { device: Some(Device::Cpu), ..Default::default() };
     let cfg = tiny("crop+8obs");
 
+    // The uninterrupted run keeps only multiples of 4 and the newest: checkpoints at 5, 10, 12
+    // leave 12 alone, and its losses are those of a run that keeps everything (below).
     let whole = tmp.join("whole");
-    let s = train::train(&whole, &data(&cache, true), cfg.clone(), train_cfg(12), &cpu, |_| {}).unwrap();
+    let keep_few = TrainOptions { keep_every: Some(4), ..cpu.clone() };
+    let s = train::train(&whole, &data(&cache, true), cfg.clone(), train_cfg(12), &keep_few, |_| {}).unwrap();
     assert_eq!(s.steps, 12);
+    assert_eq!(train::list_checkpoints(&whole), [whole.join("checkpoints/000012")]);
+    assert_eq!(std::fs::read_dir(whole.join("checkpoints")).unwrap().count(), 2, "000012 and latest only");
     let part = tmp.join("part");
     let first = TrainOptions { stop_after: Some(7), ..cpu.clone() };
     train::train(&part, &data(&cache, true), cfg.clone(), train_cfg(12), &first, |_| {}).unwrap();

@@ -30,6 +30,9 @@ enum Command {
     /// Compares two evaluations on paired seeds: exact McNemar on success, Wilcoxon
     /// signed-rank on the highest stage reached.
     Compare(cmd::compare::CompareArgs),
+    /// Tests a family of pre-registered primary endpoints (a TOML file): exact McNemar each,
+    /// Holm's correction over the family.
+    Endpoints(cmd::endpoints::EndpointsArgs),
     /// Writes the paper's tables and figures (report.md + PNGs) from run folders.
     Report(cmd::report::ReportArgs),
     /// Trains and evaluates a grid of variants from one TOML file, then writes the report.
@@ -74,6 +77,7 @@ fn main() -> ExitCode {
         Command::Dataset(c) => cmd::dataset::run(c),
         Command::Eval(a) => cmd::eval::run(*a).map(|_| ()),
         Command::Compare(a) => cmd::compare::run(&a).map(|_| ()),
+        Command::Endpoints(a) => cmd::endpoints::run(&a).map(|_| ()),
         Command::Report(a) => cmd::report::run(&a).map(|_| ()),
         Command::Ablate(a) => cmd::ablate::run(&a).map(|_| ()),
         Command::Policy(c) => cmd::policy::run(c),

@@ -131,6 +131,66 @@ fn sim_bench_compares_the_profiles_over_alternating_rounds() {
     assert!(stderr(&out).contains("--rounds"), "{}", stderr(&out));
 }
 
+#[test]
+fn endpoints_are_tested_as_a_family_from_their_file() {
+    let tmp = tempdir("endpoints");
+    // Two evaluation folders on the same 12 distractor seeds: A succeeds on 10, B on 2, and
+    // every seed B succeeds on A does too (8 discordant pairs, all A's).
+    for (name, variant, wins) in [("a", "crop+8obs", 10), ("b", "8obs", 2)] {
+        let dir = tmp.join(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        let info = serde_json::json!({"task": "thread-needle", "agent": name, "step": 30000,
+            "policy_variant": variant, "preset": "cpu", "weights": "ema", "execute": 8, "batching": "per-rollout"});
+        std::fs::write(dir.join("eval.json"), info.to_string()).unwrap();
+        let episodes: String = (0..12)
+            .map(|seed| {
+                let success = seed < wins;
+                serde_json::json!({"variant": "distractors", "seed": seed, "success": success,
+                    "max_reward": if success { 5 } else { 1 }, "sum_reward": 0, "steps": 100, "gaze_error": null})
+                .to_string()
+                    + "\n"
+            })
+            .collect();
+        std::fs::write(dir.join("episodes.jsonl"), episodes).unwrap();
+    }
+    let file = tmp.join("endpoints.toml");
+    std::fs::write(
+        &file,
+        "[[endpoint]]\nname = \"A\"\na = \"a\"\nb = \"b\"\ntask_variants = [\"distractors\"]\npairs = 12\n\n\
+         [[endpoint]]\nname = \"A2\"\na = \"b\"\nb = \"a\"\ntask_variants = [\"distractors\", \"adverse\"]\n",
+    )
+    .unwrap();
+    let json = tmp.join("out.json");
+    let out = fovea(&["endpoints", file.to_str().unwrap(), "--json", json.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let table = String::from_utf8_lossy(&out.stdout);
+    // p = 2 · (1/2)^8 = 0.0078125 for both; Holm: 2p for the first of the sorted pair, then the
+    // running maximum.
+    assert!(table.contains("| A | crop+8obs @ 30000 | 8obs @ 30000 | distractors | 12 | 10 / 2 | 8 / 0 | 7.81e-3 | 1.56e-2 | A ahead, significant |"), "{table}");
+    assert!(
+        table.contains(
+            "| A2 | 8obs @ 30000 | crop+8obs @ 30000 | distractors + adverse | 12 | 2 / 10 | 0 / 8 |"
+        ),
+        "{table}"
+    );
+    let written: serde_json::Value = serde_json::from_slice(&read(&json)).unwrap();
+    assert_eq!(written["outcomes"][1]["significant"], true);
+    assert_eq!(written["outcomes"][0]["comparison"]["discordant"], serde_json::json!([8, 0]));
+    // A registered pair count the folders do not have fails, naming the endpoint.
+    std::fs::write(&file, std::fs::read_to_string(&file).unwrap().replace("pairs = 12", "pairs = 200"))
+        .unwrap();
+    let out = fovea(&["endpoints", file.to_str().unwrap()]);
+    assert!(
+        !out.status.success() && stderr(&out).contains("endpoint A: registered with 200 paired seeds"),
+        "{}",
+        stderr(&out)
+    );
+    // The protocol's own file parses: it is tested, or waits only for evaluations to exist.
+    let protocol = concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/results/cpu-protocol/endpoints.toml");
+    let out = fovea(&["endpoints", protocol]);
+    assert!(out.status.success() || stderr(&out).contains("is not an evaluation folder"), "{}", stderr(&out));
+}
+
 fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }

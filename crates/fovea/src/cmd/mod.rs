@@ -6,6 +6,7 @@ pub mod common;
 pub mod compare;
 pub mod dataset;
 pub mod demo;
+pub mod endpoints;
 pub mod eval;
 pub mod policy;
 pub mod report;

@@ -51,6 +51,10 @@ pub struct TrainArgs {
     /// Stop after N steps of this invocation (with a checkpoint); --resume continues.
     #[arg(long)]
     pub stop_after: Option<u64>,
+    /// Keep only the checkpoints at multiples of N steps, and the newest (default: keep every
+    /// checkpoint); a long run's disk stays bounded.
+    #[arg(long, value_name = "N")]
+    pub keep_every: Option<u64>,
     /// torchvision ResNet18 ImageNet weights as safetensors (scripts/convert-resnet18.py);
     /// random initialisation without it. Fits the `paper` preset's widths only.
     #[arg(long)]
@@ -136,6 +140,7 @@ impl TrainArgs {
         r.episodes = self.episodes;
         r.resume = self.resume;
         r.stop_after = self.stop_after;
+        r.keep_every = self.keep_every;
         r.resnet18_weights = self.resnet18_weights.clone();
         r.crop_gradient = self.crop_gradient;
         r.unet_batch_over_frames = self.unet_batch_over_frames;
