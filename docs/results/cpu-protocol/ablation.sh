@@ -9,6 +9,8 @@
 #   docs/results/cpu-protocol/ablation.sh check NAME [WORK] the reproducibility check alone
 #   docs/results/cpu-protocol/ablation.sh evaluate NAME [WORK] the binary check, the curves and
 #       the published evaluation of a trained run (done after each training; resumable)
+# Once all six are evaluated: the primary endpoints (fovea endpoints endpoints.toml) and the
+# report (Figures 8 and 9, Table 1) into report/.
 # Runs live in WORK/ablation/NAME (log WORK/ablation/NAME.log; the script's PID in
 # WORK/ablation/run.pid for hold.sh). The earlier runs' committed files are read from git
 # at REF, the tree before the amendment, so that nothing here overwrites what they published
@@ -267,7 +269,8 @@ for run in "${RUNS[@]}"; do
   restore "$name"
   args=(train --dataset "$data" --variant "$variant" --preset cpu --batch-size 32 --steps 30000
     --checkpoint-every 1000 --strip-length 8 --unet-batch-over-frames --validation-fraction 0.1
-    --validate-every 1000 --seed 0 --threads 2 --head final-adaln --time-scale 1000 --out "$out")
+    --validate-every 1000 --seed 0 --threads 2 --head final-adaln --time-scale 1000 --out "$out"
+    --keep-every 5000) # the curve's checkpoints (and 15 000, 25 000) stay, with the newest
   [ -f "$out/run.json" ] && args+=(--resume)
   "$fovea" "${args[@]}" 2>&1 | tee -a "$A/$name.log"
   check "$name"
@@ -283,4 +286,14 @@ for run in "${RUNS[@]}"; do
   esac
   evaluate "$name"
 done
-echo "every run of amendment 6 is trained"
+echo "every run of amendment 6 is trained and evaluated"
+# The primary endpoints (endpoints.toml, registered before these results) and the report:
+# Figures 8 and 9 and Table 1 from the six run folders (Table 1's time per step from
+# table1.sh's measurements on the idle machine, when they exist).
+"$fovea" endpoints "$here/endpoints.toml" --json "$here/comparisons/endpoints.json" |
+  tee "$here/comparisons/endpoints.txt"
+bench=$here/report/table1-bench.jsonl
+[ -f "$bench" ] || echo "ablation.sh: $bench is missing: run table1.sh with nothing else on the machine" >&2
+"$fovea" report "$here"/runs/{crop8obs,8obs,downscaled8obs,downscaled1obs,1obs,crop1obs} \
+  $([ -f "$bench" ] && echo --bench "$bench") --out "$here/report"
+echo "amendment 6 is done: commit $here"
