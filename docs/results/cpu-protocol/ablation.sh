@@ -104,6 +104,12 @@ PY
 check_ema() {
   local name=$1 kept=${KEPT_EMA[$1]:-}
   [ -n "$kept" ] || return 0
+  # Amendment 6a: a run of another CPU model than the committed one's differs from its first
+  # step, so its EMA cannot equal the kept file.
+  if [ -f "$A/$name.reproduction" ]; then
+    echo "check $name: a new run of the same configuration (amendment 6a): its EMA is not the kept file's"
+    return 0
+  fi
   git show "$kept" > "$A/$name.kept-ema.safetensors"
   "$fovea" policy export "$A/$name/checkpoints/030000" --dtype f32 --out "$A/$name.retrained-ema.safetensors"
   cmp "$A/$name.kept-ema.safetensors" "$A/$name.retrained-ema.safetensors" || {
@@ -249,15 +255,37 @@ echo $$ > "$A/run.pid"
 # trained NAME: its 30 000 steps are done on this machine, or its training is committed (the
 # run folder holds the amendment's summary, which records training_time_s).
 trained() {
-  [ -d "$A/$1/checkpoints/030000" ] ||
-    python3 -c "import json,sys; sys.exit(0 if 'training_time_s' in json.load(open(sys.argv[1])) else 1)" \
-      "$here/runs/$1/summary.json" 2>/dev/null
+  [ -d "$A/$1/checkpoints/030000" ] || published "$1"
+}
+
+# publish NAME VARIANT: after the training, the checks, and the run's published files: its
+# configuration, every logged step and the summary (with training_time_s); the resume
+# checkpoint of earlier sessions leaves the tree; float16 weights of the new variants. Done
+# again by a rerun that finds the run trained but its summary not yet published.
+publish() {
+  local name=$1 variant=$2 out=$A/$1
+  check "$name"
+  check_ema "$name"
+  mkdir -p "$here/runs/$name"
+  cp "$out"/{run.json,metrics.jsonl,summary.json} "$here/runs/$name/"
+  if [ -d "$here/runs/$name/resume" ]; then git rm -rq "$here/runs/$name/resume"; fi
+  case $name in 8obs | downscaled8obs)
+    "$fovea" policy export "$out/checkpoints/030000" --dtype f16 --out "$here/weights/$variant.safetensors" ;;
+  esac
+  echo "trained $name: $out"
+}
+
+# published NAME: the run's committed summary is its amendment-6 training's.
+published() {
+  python3 -c "import json,sys; sys.exit(0 if 'training_time_s' in json.load(open(sys.argv[1])) else 1)" \
+    "$here/runs/$1/summary.json" 2>/dev/null
 }
 
 for run in "${RUNS[@]}"; do
   set -- $run
   name=$1 variant=$2 out=$A/$1
   if trained "$name"; then
+    published "$name" || publish "$name" "$variant"
     # Trained here or committed: evaluated unless its published evaluation is this amendment's.
     grep -qF '"batching": "per-rollout"' "$here/runs/$name/eval/published/eval.json" 2>/dev/null &&
       [ -f "$here/runs/$name/eval/published/summary.json" ] || evaluate "$name"
@@ -273,17 +301,7 @@ for run in "${RUNS[@]}"; do
     --keep-every 5000) # the curve's checkpoints (and 15 000, 25 000) stay, with the newest
   [ -f "$out/run.json" ] && args+=(--resume)
   "$fovea" "${args[@]}" 2>&1 | tee -a "$A/$name.log"
-  check "$name"
-  check_ema "$name"
-  # The run's published files: its configuration, every logged step and the summary (with
-  # training_time_s); the resume checkpoint of earlier sessions leaves the tree.
-  cp "$out"/{run.json,metrics.jsonl,summary.json} "$here/runs/$name/"
-  [ -d "$here/runs/$name/resume" ] && git rm -rq "$here/runs/$name/resume"
-  echo "trained $name: $out"
-  # Published float16 weights of the new variants, as weights/ holds the others'.
-  case $name in 8obs | downscaled8obs)
-    "$fovea" policy export "$out/checkpoints/030000" --dtype f16 --out "$here/weights/$variant.safetensors" ;;
-  esac
+  publish "$name" "$variant"
   evaluate "$name"
 done
 echo "every run of amendment 6 is trained and evaluated"
