@@ -33,7 +33,7 @@ pub struct EndpointFamily {
     #[serde(default = "default_alpha")]
     pub alpha: f64,
     /// The endpoints, in the file's order.
-    #[serde(rename = "endpoint")]
+    #[serde(rename = "endpoint", default)]
     pub endpoints: Vec<Endpoint>,
 }
 
@@ -178,7 +178,15 @@ fn load(endpoint: &Endpoint, dir: &Path) -> Result<(EvalInfo, Vec<EpisodeResult>
         EvalError::Config(why) => EvalError::Config(format!("endpoint {}: {why}", endpoint.name)),
         other => other,
     })?;
-    Ok((info, read_episodes(&dir.join("episodes.jsonl"))))
+    let episodes = dir.join("episodes.jsonl");
+    if !episodes.is_file() {
+        return Err(EvalError::Config(format!(
+            "endpoint {}: {} has no episodes.jsonl: its evaluation has not run (resume it with fovea eval)",
+            endpoint.name,
+            dir.display()
+        )));
+    }
+    Ok((info, read_episodes(&episodes)))
 }
 
 fn names(variants: &[TaskVariant]) -> String {
@@ -208,6 +216,16 @@ fn comparability_notes(a: &EvalInfo, b: &EvalInfo) -> Vec<String> {
     }
     if a.batching != b.batching {
         notes.push(format!("A's policy calls were batched {} and B's {}", a.batching, b.batching));
+    }
+    let weights = |i: &EvalInfo| i.weights.map_or("-", |w| w.name());
+    if a.weights != b.weights {
+        notes.push(format!("A ran its {} weights and B its {}", weights(a), weights(b)));
+    }
+    if a.execute != b.execute {
+        notes.push(format!("A executed {} actions per chunk and B {}", a.execute, b.execute));
+    }
+    if (a.ensemble, a.flow_steps, a.noise_scale) != (b.ensemble, b.flow_steps, b.noise_scale) {
+        notes.push("A and B sampled their actions otherwise (ensembling, flow steps or noise scale)".into());
     }
     notes
 }
@@ -325,7 +343,9 @@ mod tests {
 
     #[test]
     fn holm_over_the_family_by_hand() {
-        // Raw p 0.01, 0.04, 0.03 → Holm 0.03, 0.06, 0.06: at α = 0.05 only the first holds.
+        // Raw p 0.04, 0.01, 0.03 (file order) → Holm, sorted 0.01 · 3 = 0.03, max(0.03,
+        // 0.03 · 2) = 0.06, max(0.06, 0.04) = 0.06, back in file order 0.06, 0.03, 0.06: at
+        // α = 0.05 only B holds.
         let comparison = |p: f64| PairedComparison {
             variant: "distractors".into(),
             pairs: 10,
@@ -349,7 +369,7 @@ mod tests {
         let agents = || [("crop+8obs".to_string(), 30_000), ("8obs".to_string(), 30_000)];
         let family = family_outcome(
             0.05,
-            [("A", 0.01), ("B", 0.04), ("C", 0.03)]
+            [("A", 0.04), ("B", 0.01), ("C", 0.03)]
                 .map(|(n, p)| EndpointOutcome {
                     endpoint: endpoint(n),
                     agents: agents(),
@@ -361,11 +381,13 @@ mod tests {
                 .into(),
         );
         let holm: Vec<f64> = family.outcomes.iter().map(|o| o.holm_p).collect();
-        assert!(holm.iter().zip([0.03, 0.06, 0.06]).all(|(h, w)| (h - w).abs() < 1e-12), "{holm:?}");
+        assert!(holm.iter().zip([0.06, 0.03, 0.06]).all(|(h, w)| (h - w).abs() < 1e-12), "{holm:?}");
+        let names: Vec<&str> = family.outcomes.iter().map(|o| o.endpoint.name.as_str()).collect();
+        assert_eq!(names, ["A", "B", "C"], "the file's order");
         let verdicts: Vec<String> = family.outcomes.iter().map(EndpointOutcome::verdict).collect();
         assert_eq!(
             verdicts,
-            ["A ahead, significant", "A ahead, not significant", "A ahead, not significant"]
+            ["A ahead, not significant", "A ahead, significant", "A ahead, not significant"]
         );
     }
 
@@ -445,6 +467,13 @@ mod tests {
         assert!(EndpointFamily::read(&file).unwrap_err().to_string().contains("pair"));
         std::fs::write(&file, format!("alpha = 1.5\n{text}")).unwrap();
         assert!(EndpointFamily::read(&file).unwrap_err().to_string().contains("alpha = 1.5 is not a level"));
+        std::fs::write(&file, "alpha = 0.05\n").unwrap();
+        assert!(EndpointFamily::read(&file).unwrap_err().to_string().contains("no [[endpoint]]"));
+        // An evaluation folder whose rollouts have not run is an error, not an empty side.
+        std::fs::write(&file, text).unwrap();
+        std::fs::remove_file(root.join("runs/b/episodes.jsonl")).unwrap();
+        let err = EndpointFamily::read(&file).unwrap().test(&root).unwrap_err().to_string();
+        assert!(err.contains("endpoint A") && err.contains("has no episodes.jsonl"), "{err}");
         let _ = std::fs::remove_dir_all(&root);
     }
 }

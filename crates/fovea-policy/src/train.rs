@@ -381,7 +381,7 @@ pub fn train(
             peak = peak.max(memory::peak_bytes(device));
             let dir = save_checkpoint(run_dir, step, &policy, &opt, &ema, &train_cfg, time, peak)?;
             if let Some(every) = options.keep_every {
-                remove_checkpoints(run_dir, &checkpoints_to_remove(&checkpoint_steps(run_dir), step, every))?;
+                keep_every_checkpoint(run_dir, step, every)?;
             }
             summary_of(run_dir, &policy, step, time, peak, baseline_rss)?;
             on_event(Event::Checkpoint(&dir));
@@ -541,28 +541,34 @@ fn truncate_metrics(path: &Path, step: u64) -> Result<(), TrainError> {
     fovea_sim::image::write_atomic(path, kept.as_bytes()).map_err(|e| file_err(path, e))
 }
 
-/// The steps of a run's whole checkpoints, ascending.
-fn checkpoint_steps(run_dir: &Path) -> Vec<u64> {
-    list_checkpoints(run_dir).iter().filter_map(|p| p.file_name()?.to_str()?.parse().ok()).collect()
+/// A run's whole checkpoints with their steps, ascending.
+fn checkpoints_by_step(run_dir: &Path) -> Vec<(u64, PathBuf)> {
+    list_checkpoints(run_dir)
+        .into_iter()
+        .filter_map(|p| Some((p.file_name()?.to_str()?.parse().ok()?, p)))
+        .collect()
 }
 
 /// Of the checkpoints at `steps`, those that `keep_every` lets go once the checkpoint of
-/// `newest` has landed: every one that is neither the newest nor at a multiple of
-/// `keep_every` (0 keeps all).
+/// `newest` has landed: every older one not at a multiple of `keep_every` (0 keeps all).
+/// Newer ones (of an earlier invocation that went further) are never removed.
 fn checkpoints_to_remove(steps: &[u64], newest: u64, keep_every: u64) -> Vec<u64> {
     if keep_every == 0 {
         return vec![];
     }
-    steps.iter().copied().filter(|&s| s != newest && !s.is_multiple_of(keep_every)).collect()
+    steps.iter().copied().filter(|&s| s < newest && !s.is_multiple_of(keep_every)).collect()
 }
 
-/// Removes the checkpoints of `steps`, each by a rename first, so that a checkpoint is either
-/// whole or gone (its `.tmp-` leftover is cleared at the next start).
-fn remove_checkpoints(run_dir: &Path, steps: &[u64]) -> Result<(), TrainError> {
-    let dir = run_dir.join("checkpoints");
-    for step in steps {
-        let (from, to) = (dir.join(format!("{step:06}")), dir.join(format!(".tmp-removed-{step:06}")));
-        std::fs::rename(&from, &to).map_err(|e| file_err(&from, e))?;
+/// Removes the checkpoints that `--keep-every` lets go once `newest` has landed, each by a
+/// rename first, so that a checkpoint is either whole or gone (a `.tmp-` leftover is cleared
+/// at the next start).
+fn keep_every_checkpoint(run_dir: &Path, newest: u64, keep_every: u64) -> Result<(), TrainError> {
+    let found = checkpoints_by_step(run_dir);
+    let steps: Vec<u64> = found.iter().map(|(s, _)| *s).collect();
+    let remove = checkpoints_to_remove(&steps, newest, keep_every);
+    for (step, from) in found.iter().filter(|(s, _)| remove.contains(s)) {
+        let to = run_dir.join("checkpoints").join(format!(".tmp-removed-{step}"));
+        std::fs::rename(from, &to).map_err(|e| file_err(from, e))?;
         std::fs::remove_dir_all(&to).map_err(|e| file_err(&to, e))?;
     }
     Ok(())
@@ -635,5 +641,6 @@ mod tests {
             "a stop-after checkpoint stays newest"
         );
         assert_eq!(checkpoints_to_remove(&steps, 7000, 0), Vec::<u64>::new(), "0 keeps all");
+        assert_eq!(checkpoints_to_remove(&steps, 5000, 5000), [1000, 2000], "newer ones stay");
     }
 }

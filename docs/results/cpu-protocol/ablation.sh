@@ -259,19 +259,24 @@ trained() {
 }
 
 # publish NAME VARIANT: after the training, the checks, and the run's published files: its
-# configuration, every logged step and the summary (with training_time_s); the resume
-# checkpoint of earlier sessions leaves the tree; float16 weights of the new variants. Done
-# again by a rerun that finds the run trained but its summary not yet published.
+# configuration, every logged step, amendment 6a's note where it is a new run of the
+# configuration, float16 weights of the new variants; the resume checkpoint of earlier
+# sessions leaves the tree; the summary (with training_time_s, which `published` looks for)
+# comes last, so that a rerun after an interruption publishes again.
 publish() {
   local name=$1 variant=$2 out=$A/$1
   check "$name"
   check_ema "$name"
   mkdir -p "$here/runs/$name"
-  cp "$out"/{run.json,metrics.jsonl,summary.json} "$here/runs/$name/"
-  if [ -d "$here/runs/$name/resume" ]; then git rm -rq "$here/runs/$name/resume"; fi
+  cp "$out"/{run.json,metrics.jsonl} "$here/runs/$name/"
+  if [ -f "$A/$name.reproduction" ]; then cp "$A/$name.reproduction" "$here/runs/$name/reproduction.txt"; fi
   case $name in 8obs | downscaled8obs)
     "$fovea" policy export "$out/checkpoints/030000" --dtype f16 --out "$here/weights/$variant.safetensors" ;;
   esac
+  git rm -rqf --ignore-unmatch "$here/runs/$name/resume"
+  rm -rf "$here/runs/$name/resume"
+  cp "$out/summary.json" "$here/runs/$name/summary.json.tmp"
+  mv "$here/runs/$name/summary.json.tmp" "$here/runs/$name/summary.json"
   echo "trained $name: $out"
 }
 

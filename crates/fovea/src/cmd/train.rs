@@ -51,8 +51,8 @@ pub struct TrainArgs {
     /// Stop after N steps of this invocation (with a checkpoint); --resume continues.
     #[arg(long)]
     pub stop_after: Option<u64>,
-    /// Keep only the checkpoints at multiples of N steps, and the newest (default: keep every
-    /// checkpoint); a long run's disk stays bounded.
+    /// Keep only the checkpoints at multiples of N steps, and the newest (default, or 0: keep
+    /// every checkpoint); a long run's disk stays bounded.
     #[arg(long, value_name = "N")]
     pub keep_every: Option<u64>,
     /// torchvision ResNet18 ImageNet weights as safetensors (scripts/convert-resnet18.py);
