@@ -7,7 +7,8 @@
 //!   Wilson 95 % intervals (the paper's Figure 8): one line per run through the evaluations
 //!   that share one protocol (seeds, rollouts, execution), beside each run's largest
 //!   evaluation of its last step;
-//! - `figure9.png` — the same for the crop and downscaled variants only (Figure 9);
+//! - `figure9.png` — the same for the paper's method (crop+8obs: the crop runs of the longest
+//!   history) against the downscaled variants (Figure 9);
 //! - `training_loss.png` — training loss curves;
 //! - `heatmaps-RUN.png`, `crops-RUN.png` — predicted heatmaps and the history of foveal crops
 //!   from the latest evaluation of each crop run (Figures 4 and 5);
@@ -16,7 +17,7 @@
 
 use crate::evaluate::EvalSummary;
 use fovea_policy::train::{RunInfo, StepMetrics, Summary, Weights};
-use fovea_policy::ImageInput;
+use fovea_policy::{ImageInput, PolicyVariant};
 use fovea_sim::TaskVariant;
 use plotters::prelude::*;
 use std::fmt::Write as _;
@@ -171,7 +172,21 @@ struct Line<'a> {
     label: String,
     color: RGBColor,
     curve: Curve<'a>,
-    image: ImageInput,
+    variant: PolicyVariant,
+}
+
+/// The lines of Figure 9, by index: the paper's method (the crop runs of the longest history
+/// among them: crop+8obs) against every downscaled run; none without both.
+fn figure9_lines(variants: &[PolicyVariant]) -> Vec<usize> {
+    let crop_history = variants.iter().filter(|v| v.image == ImageInput::Fovea).map(|v| v.history).max();
+    let downscaled = variants.iter().any(|v| v.image == ImageInput::Downscaled);
+    let (Some(history), true) = (crop_history, downscaled) else { return vec![] };
+    (0..variants.len())
+        .filter(|&i| {
+            let v = variants[i];
+            v.image == ImageInput::Downscaled || (v.image == ImageInput::Fovea && v.history == history)
+        })
+        .collect()
 }
 
 /// The learning curves of runs (each run's evaluations, sorted as [`load_run`] sorts them):
@@ -656,7 +671,7 @@ pub fn write_report(
                 label: r.label(),
                 color: PALETTE[k % PALETTE.len()],
                 curve,
-                image: r.info.policy.variant.image,
+                variant: r.info.policy.variant,
             })
             .collect();
         success_chart(
@@ -691,13 +706,10 @@ pub fn write_report(
             "## Success against training step (Figure 8)\n\n![](figure8.png)\n\n{}\n",
             legend(&lines)
         );
-        let crop_or_downscaled: Vec<Line> = lines
-            .into_iter()
-            .filter(|l| matches!(l.image, ImageInput::Fovea | ImageInput::Downscaled))
-            .collect();
-        if crop_or_downscaled.iter().any(|l| l.image == ImageInput::Downscaled)
-            && crop_or_downscaled.iter().any(|l| l.image == ImageInput::Fovea)
-        {
+        let members = figure9_lines(&lines.iter().map(|l| l.variant).collect::<Vec<_>>());
+        let crop_or_downscaled: Vec<Line> =
+            lines.into_iter().enumerate().filter(|(i, _)| members.contains(i)).map(|(_, l)| l).collect();
+        if !crop_or_downscaled.is_empty() {
             success_chart(
                 &out.join("figure9.png"),
                 "crop against downscaled (Figure 9)",
@@ -807,6 +819,20 @@ mod tests {
         // Two evaluations of one protocol at one step: the curve keeps one point.
         let twice = vec![eval(5000, curve, 50, "1obs"), eval(5000, curve, 50, "1obs")];
         assert_eq!(learning_curves(&[&twice]).0[0].points.len(), 1);
+    }
+
+    #[test]
+    fn figure9_is_crop8obs_against_the_downscaled_pair() {
+        let v = |names: &[&str]| names.iter().map(|n| PolicyVariant::parse(n).unwrap()).collect::<Vec<_>>();
+        let six = v(&["crop+8obs", "8obs", "downscaled+8obs", "downscaled+1obs", "1obs", "crop+1obs"]);
+        assert_eq!(figure9_lines(&six), [0, 2, 3], "crop+1obs is not the paper's method");
+        assert_eq!(
+            figure9_lines(&v(&["downscaled+1obs", "crop+1obs"])),
+            [0, 1],
+            "the longest crop history here"
+        );
+        assert!(figure9_lines(&v(&["crop+8obs", "1obs"])).is_empty(), "no downscaled run");
+        assert!(figure9_lines(&v(&["downscaled+8obs", "8obs"])).is_empty(), "no crop run");
     }
 
     #[test]
