@@ -3,7 +3,8 @@
 //! From each run it reads `run.json`, `summary.json`, `metrics.jsonl` and every
 //! `eval/STEP/summary.json`, and writes into the report folder:
 //!
-//! - `figure8.png` — success against training step per task variant and policy variant, with
+//! - `figure8.png` — success against training step per task variant and policy variant (the
+//!   paper's grid of crop or whole frame by history; the downscaled runs are Figure 9's), with
 //!   Wilson 95 % intervals (the paper's Figure 8): one line per run through the evaluations
 //!   that share one protocol (seeds, rollouts, execution), beside each run's largest
 //!   evaluation of its last step;
@@ -161,18 +162,31 @@ fn protocol_key(s: &EvalSummary) -> String {
 /// A run's points in a success chart: its evaluations under the chart's protocol, one per
 /// step, and its largest evaluation of its last step where that is another protocol (the
 /// published seeds, say).
-#[derive(Default)]
+#[derive(Clone, Default)]
 struct Curve<'a> {
     points: Vec<(u64, &'a EvalSummary)>,
     last: Option<(u64, &'a EvalSummary)>,
 }
 
 /// A run's line: label, colour, curve.
+#[derive(Clone)]
 struct Line<'a> {
     label: String,
     color: RGBColor,
     curve: Curve<'a>,
     variant: PolicyVariant,
+}
+
+/// The lines of Figure 8, by index: the paper's grid of crop or whole frame by history (every
+/// run but the downscaled ones, which Figure 9 shows), or every run where all are downscaled.
+fn figure8_lines(variants: &[PolicyVariant]) -> Vec<usize> {
+    let grid: Vec<usize> =
+        (0..variants.len()).filter(|&i| variants[i].image != ImageInput::Downscaled).collect();
+    if grid.is_empty() {
+        (0..variants.len()).collect()
+    } else {
+        grid
+    }
 }
 
 /// The lines of Figure 9, by index: the paper's method (the crop runs of the longest history
@@ -674,11 +688,15 @@ pub fn write_report(
                 variant: r.info.policy.variant,
             })
             .collect();
+        let variants: Vec<PolicyVariant> = lines.iter().map(|l| l.variant).collect();
+        let pick = |members: Vec<usize>| members.into_iter().map(|i| lines[i].clone()).collect::<Vec<Line>>();
+        let grid = pick(figure8_lines(&variants));
+        let crop_or_downscaled = pick(figure9_lines(&variants));
         success_chart(
             &out.join("figure8.png"),
             "success against training step (Figure 8)",
             &task_variants,
-            &lines,
+            &grid,
         )?;
         let legend = |lines: &[Line]| {
             let mut text = format!(
@@ -704,11 +722,8 @@ pub fn write_report(
         let _ = writeln!(
             md,
             "## Success against training step (Figure 8)\n\n![](figure8.png)\n\n{}\n",
-            legend(&lines)
+            legend(&grid)
         );
-        let members = figure9_lines(&lines.iter().map(|l| l.variant).collect::<Vec<_>>());
-        let crop_or_downscaled: Vec<Line> =
-            lines.into_iter().enumerate().filter(|(i, _)| members.contains(i)).map(|(_, l)| l).collect();
         if !crop_or_downscaled.is_empty() {
             success_chart(
                 &out.join("figure9.png"),
@@ -822,9 +837,15 @@ mod tests {
     }
 
     #[test]
-    fn figure9_is_crop8obs_against_the_downscaled_pair() {
+    fn figure8_is_the_crop_by_history_grid_and_figure9_crop8obs_against_the_downscaled_pair() {
         let v = |names: &[&str]| names.iter().map(|n| PolicyVariant::parse(n).unwrap()).collect::<Vec<_>>();
         let six = v(&["crop+8obs", "8obs", "downscaled+8obs", "downscaled+1obs", "1obs", "crop+1obs"]);
+        assert_eq!(figure8_lines(&six), [0, 1, 4, 5], "the paper's four");
+        assert_eq!(
+            figure8_lines(&v(&["downscaled+8obs", "downscaled+1obs"])),
+            [0, 1],
+            "all, where all are downscaled"
+        );
         assert_eq!(figure9_lines(&six), [0, 2, 3], "crop+1obs is not the paper's method");
         assert_eq!(
             figure9_lines(&v(&["downscaled+1obs", "crop+1obs"])),
