@@ -9,8 +9,9 @@
 #   docs/results/cpu-protocol/ablation.sh check NAME [WORK] the reproducibility check alone
 #   docs/results/cpu-protocol/ablation.sh evaluate NAME [WORK] the binary check, the curves and
 #       the published evaluation of a trained run (done after each training; resumable)
-# Once all six are evaluated: the primary endpoints (fovea endpoints endpoints.toml) and the
-# report (Figures 8 and 9, Table 1) into report/.
+# Once all six are evaluated: the primary endpoints (fovea endpoints endpoints.toml) and every
+# pair of the six (fovea compare) into comparisons/amendment6/, the report (Figures 8 and 9,
+# Table 1) into report/.
 # Runs live in WORK/ablation/NAME (log WORK/ablation/NAME.log; the script's PID in
 # WORK/ablation/run.pid for hold.sh). The earlier runs' committed files are read from git
 # at REF, the tree before the amendment, so that nothing here overwrites what they published
@@ -310,13 +311,24 @@ for run in "${RUNS[@]}"; do
   evaluate "$name"
 done
 echo "every run of amendment 6 is trained and evaluated"
-# The primary endpoints (endpoints.toml, registered before these results) and the report:
-# Figures 8 and 9 and Table 1 from the six run folders (Table 1's time per step from
-# table1.sh's measurements on the idle machine, when they exist).
-"$fovea" endpoints "$here/endpoints.toml" --json "$here/comparisons/endpoints.json" |
-  tee "$here/comparisons/endpoints.txt"
+# The primary endpoints (endpoints.toml, registered before these results), the secondary
+# comparisons (every pair of the six on the published seeds; §5's stay in comparisons/), and
+# the report: Figures 8 and 9 and Table 1 from the six run folders (Table 1's time per step
+# from table1.sh's measurements on the idle machine, when they exist).
+cmp_dir=$here/comparisons/amendment6
+mkdir -p "$cmp_dir"
+"$fovea" endpoints "$here/endpoints.toml" --json "$cmp_dir/endpoints.json" | tee "$cmp_dir/endpoints.txt"
+names=()
+for run in "${RUNS[@]}"; do names+=("${run%% *}"); done
+for i in "${!names[@]}"; do
+  for j in "${!names[@]}"; do
+    [ "$i" -lt "$j" ] || continue
+    a=${names[$i]} b=${names[$j]}
+    "$fovea" compare "$here/runs/$a/eval/published" "$here/runs/$b/eval/published" \
+      --json "$cmp_dir/$a-vs-$b.json" > "$cmp_dir/$a-vs-$b.txt"
+  done
+done
 bench=$here/report/table1-bench.jsonl
 [ -f "$bench" ] || echo "ablation.sh: $bench is missing: run table1.sh with nothing else on the machine" >&2
-"$fovea" report "$here"/runs/{crop8obs,8obs,downscaled8obs,downscaled1obs,1obs,crop1obs} \
-  $([ -f "$bench" ] && echo --bench "$bench") --out "$here/report"
+"$fovea" report "${names[@]/#/$here/runs/}" $([ -f "$bench" ] && echo --bench "$bench") --out "$here/report"
 echo "amendment 6 is done: commit $here"
