@@ -157,7 +157,7 @@ impl EndpointFamily {
                 }
                 _ => {}
             }
-            let notes = comparability_notes(&info_a, &info_b);
+            let notes = info_a.comparability_notes(&info_b);
             let agents = [(info_a.policy_variant, info_a.step), (info_b.policy_variant, info_b.step)];
             tested.push(EndpointOutcome {
                 endpoint,
@@ -206,28 +206,6 @@ fn single_or_pooled(
         c.variant = one.name().to_string();
     }
     c
-}
-
-/// Why two evaluations' rollouts may not be comparable.
-fn comparability_notes(a: &EvalInfo, b: &EvalInfo) -> Vec<String> {
-    let mut notes = Vec::new();
-    if let Some(why) = crate::provenance::producers_differ(&a.produced_by, &b.produced_by) {
-        notes.push(format!("not one binary: {why}"));
-    }
-    if a.batching != b.batching {
-        notes.push(format!("A's policy calls were batched {} and B's {}", a.batching, b.batching));
-    }
-    let weights = |i: &EvalInfo| i.weights.map_or("-", |w| w.name());
-    if a.weights != b.weights {
-        notes.push(format!("A ran its {} weights and B its {}", weights(a), weights(b)));
-    }
-    if a.execute != b.execute {
-        notes.push(format!("A executed {} actions per chunk and B {}", a.execute, b.execute));
-    }
-    if (a.ensemble, a.flow_steps, a.noise_scale) != (b.ensemble, b.flow_steps, b.noise_scale) {
-        notes.push("A and B sampled their actions otherwise (ensembling, flow steps or noise scale)".into());
-    }
-    notes
 }
 
 /// Holm's correction over the tested endpoints, in their order: sets each one's `holm_p`

@@ -183,6 +183,44 @@ impl EvalInfo {
     fn what_is_evaluated(&self) -> EvalInfo {
         EvalInfo { produced_by: vec![], ..self.clone() }
     }
+
+    /// Why this evaluation (A) and `b` may not be comparable rollout by rollout although
+    /// they share seeds: another binary, batching, weights, execution, sampling or visual
+    /// profile. Empty when a paired test compares the agents alone (docs/eval.md §
+    /// Reproducibility); `fovea compare` and `fovea endpoints` print each one as a note.
+    pub fn comparability_notes(&self, b: &EvalInfo) -> Vec<String> {
+        let a = self;
+        let mut notes = Vec::new();
+        if let Some(why) = crate::provenance::producers_differ(&a.produced_by, &b.produced_by) {
+            notes.push(format!("not one binary: {why}"));
+        }
+        if a.batching != b.batching {
+            notes.push(format!(
+                "A's policy calls were batched {} and B's {}: their rollouts follow different numerics",
+                a.batching, b.batching
+            ));
+        }
+        let weights = |i: &EvalInfo| i.weights.map_or("-", |w| w.name());
+        if a.weights != b.weights {
+            notes.push(format!("A ran its {} weights and B its {}", weights(a), weights(b)));
+        }
+        if a.execute != b.execute {
+            notes.push(format!("A executed {} actions per chunk and B {}", a.execute, b.execute));
+        }
+        if (a.ensemble, a.flow_steps, a.noise_scale) != (b.ensemble, b.flow_steps, b.noise_scale) {
+            notes.push(
+                "A and B sampled their actions otherwise (ensembling, flow steps or noise scale)".into(),
+            );
+        }
+        if a.visual != b.visual {
+            notes.push(format!(
+                "A rendered the {} visual profile and B the {}",
+                a.visual.name(),
+                b.visual.name()
+            ));
+        }
+        notes
+    }
 }
 
 /// eval.json's `weights`: `ema` or `live`, `-` for the scripted expert (which has none).
@@ -632,4 +670,39 @@ pub fn merge_evaluations(out: &Path, parts: &[PathBuf]) -> Result<EvalSummary, E
     fovea_sim::image::write_atomic(&episodes_path, text.as_bytes())
         .map_err(|e| file_err(&episodes_path, e))?;
     write_outcomes(out, merged_info, &ordered)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn info(json: serde_json::Value) -> EvalInfo {
+        let mut base = serde_json::json!({
+            "task": "thread-needle", "agent": "run", "step": 30000, "policy_variant": "crop+8obs",
+            "preset": "cpu", "weights": "ema", "execute": 8, "batching": "per-rollout",
+        });
+        base.as_object_mut().unwrap().extend(json.as_object().unwrap().clone());
+        serde_json::from_value(base).unwrap()
+    }
+
+    #[test]
+    fn comparability_notes_name_each_difference_but_the_agent() {
+        let a = info(serde_json::json!({}));
+        // Another agent alone: nothing to note but the missing binaries of both.
+        let other_agent = info(serde_json::json!({"agent": "other", "policy_variant": "8obs", "step": 5000}));
+        assert_eq!(
+            a.comparability_notes(&other_agent),
+            vec!["not one binary: neither records the binary that produced it (written before fovea recorded it)"]
+        );
+        let b = info(serde_json::json!({
+            "batching": "across-envs", "weights": "live", "execute": 4, "flow_steps": 10, "visual": "quality",
+        }));
+        let notes = a.comparability_notes(&b);
+        assert_eq!(notes.len(), 6, "{notes:?}");
+        assert!(notes[1].starts_with("A's policy calls were batched per-rollout and B's across-envs"));
+        assert_eq!(notes[2], "A ran its ema weights and B its live");
+        assert_eq!(notes[3], "A executed 8 actions per chunk and B 4");
+        assert!(notes[4].contains("sampled their actions otherwise"));
+        assert_eq!(notes[5], "A rendered the cpu visual profile and B the quality");
+    }
 }

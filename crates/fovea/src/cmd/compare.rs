@@ -69,20 +69,16 @@ pub fn run(a: &CompareArgs) -> Result<Vec<PairedComparison>> {
         info_b.policy_variant,
         info_b.step
     );
-    // A paired test of two agents wants their rollouts from one binary (docs/eval.md §
-    // Reproducibility): say so when they are not.
-    if let Some(why) = fovea_eval::provenance::producers_differ(&info_a.produced_by, &info_b.produced_by) {
-        println!("note: the two evaluations may not come from one binary: {why}");
-    }
-    if info_a.batching != info_b.batching {
-        println!(
-            "note: A's policy calls were batched {} and B's {}: their rollouts follow different numerics",
-            info_a.batching, info_b.batching
-        );
+    // A paired test of two agents wants everything but the agents alike (docs/eval.md §
+    // Reproducibility): say so where it is not.
+    let notes = info_a.comparability_notes(&info_b);
+    for note in &notes {
+        println!("note: {note}");
     }
     println!("{}", comparison_table(&rows, stage));
     if let Some(path) = &a.json {
-        let value = serde_json::json!({"a": a.a, "b": a.b, "task": task.name(), "comparisons": rows});
+        let value =
+            serde_json::json!({"a": a.a, "b": a.b, "task": task.name(), "comparisons": rows, "notes": notes});
         fovea_sim::image::write_atomic(path, serde_json::to_string_pretty(&value)?.as_bytes())
             .with_context(|| format!("writing {}", path.display()))?;
     }
