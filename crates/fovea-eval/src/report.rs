@@ -414,6 +414,23 @@ pub struct BenchLine {
     pub batch: i64,
     /// Torch threads.
     pub threads: i64,
+    /// Peak resident set of the bench process (MiB; lines before it was written lack it).
+    #[serde(default)]
+    pub peak_rss_mib: Option<f64>,
+    /// The CUDA memory of the process on a GPU (bytes).
+    #[serde(default)]
+    pub cuda_process_bytes: Option<u64>,
+}
+
+impl BenchLine {
+    /// The bench's peak memory in MiB: the CUDA process memory on a GPU, the resident set on the
+    /// CPU (libtorch and MuJoCo included, no frame cache).
+    fn peak_memory_mib(&self) -> Option<f64> {
+        match self.cuda_process_bytes {
+            Some(bytes) => Some(bytes as f64 / (1u64 << 20) as f64),
+            None => self.peak_rss_mib,
+        }
+    }
 }
 
 /// The bench lines of a file of `fovea policy bench` output (one JSON object per line; other
@@ -434,17 +451,29 @@ pub fn read_bench(path: &Path) -> Result<Vec<BenchLine>, ReportError> {
 /// The median time per step of the bench lines of `variant` at `preset`, per window (`strips`
 /// false) or with frames shared by strips, and how many lines it is the median of.
 fn bench_ms(bench: &[BenchLine], preset: &str, variant: &str, strips: bool) -> Option<(f64, usize)> {
-    let mut ms: Vec<f64> = bench
+    bench_median(bench, preset, variant, strips, |b| Some(b.ms_per_step))
+}
+
+/// The median of `field` over the bench lines of `variant` at `preset` (per window or with
+/// strips) that have it, and how many lines it is the median of.
+fn bench_median(
+    bench: &[BenchLine],
+    preset: &str,
+    variant: &str,
+    strips: bool,
+    field: impl Fn(&BenchLine) -> Option<f64>,
+) -> Option<(f64, usize)> {
+    let mut values: Vec<f64> = bench
         .iter()
         .filter(|b| b.preset == preset && b.variant == variant && (b.share_frames > 1) == strips)
-        .map(|b| b.ms_per_step)
+        .filter_map(field)
         .collect();
-    if ms.is_empty() {
+    if values.is_empty() {
         return None;
     }
-    ms.sort_by(f64::total_cmp);
-    let n = ms.len();
-    let median = if n % 2 == 1 { ms[n / 2] } else { (ms[n / 2 - 1] + ms[n / 2]) / 2.0 };
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    let median = if n % 2 == 1 { values[n / 2] } else { (values[n / 2 - 1] + values[n / 2]) / 2.0 };
     Some((median, n))
 }
 
@@ -453,6 +482,33 @@ const PAPER_8OBS_MIB: f64 = 30_720.0;
 const PAPER_CROP_8OBS_MIB: f64 = 5_762.0;
 const PAPER_8OBS_S: f64 = (12 * 3600 + 15 * 60) as f64;
 const PAPER_CROP_8OBS_S: f64 = (8 * 3600 + 5 * 60) as f64;
+
+/// The bench's 8obs / crop+8obs ratios of time per step and peak memory, per window and with
+/// strips, at `preset`; `None` without bench lines of both.
+fn bench_ratio_line(bench: &[BenchLine], preset: &str) -> Option<String> {
+    let ratio = |strips, field: fn(&BenchLine) -> Option<f64>| {
+        let full = bench_median(bench, preset, "8obs", strips, field)?.0;
+        let crop = bench_median(bench, preset, "crop+8obs", strips, field)?.0;
+        Some(full / crop.max(1e-12))
+    };
+    let mode = |strips| {
+        let time = ratio(strips, |b| Some(b.ms_per_step))?;
+        Some(match ratio(strips, BenchLine::peak_memory_mib) {
+            Some(memory) => format!("{time:.2}× the time per step and {memory:.2}× the peak memory"),
+            None => format!("{time:.2}× the time per step"),
+        })
+    };
+    let parts: Vec<String> = [(false, "per window"), (true, "with strips")]
+        .into_iter()
+        .filter_map(|(strips, name)| mode(strips).map(|m| format!("{name} {m}")))
+        .collect();
+    (!parts.is_empty()).then(|| {
+        format!(
+            "By the bench (the optimisation step alone, no frame cache), 8obs against crop+8obs: {}.",
+            parts.join("; ")
+        )
+    })
+}
 
 /// A run's training time without pauses; its wall time where the summary predates the count.
 fn training_time_s(s: &Summary) -> f64 {
@@ -501,7 +557,11 @@ pub fn write_report(
 
     // Table 1.
     let _ = writeln!(md, "## Training cost (the paper's Table 1)\n");
-    let bench_columns = if bench.is_empty() { "" } else { " ms/step per window | ms/step with strips |" };
+    let bench_columns = if bench.is_empty() {
+        ""
+    } else {
+        " ms/step per window | ms/step with strips | bench peak memory per window / with strips |"
+    };
     let _ = writeln!(
         md,
         "| method | preset | parameters | steps | training time | s/step | time for 100 k steps | peak memory | device |{bench_columns}"
@@ -509,7 +569,7 @@ pub fn write_report(
     let _ = writeln!(
         md,
         "|---|---|---|---|---|---|---|---|---|{}",
-        if bench.is_empty() { "" } else { "---|---|" }
+        if bench.is_empty() { "" } else { "---|---|---|" }
     );
     let bench_cells = |r: &RunReport| {
         if bench.is_empty() {
@@ -519,7 +579,11 @@ pub fn write_report(
         let cell = |strips| {
             bench_ms(bench, preset, &variant, strips).map_or("–".to_string(), |(ms, _)| format!("{ms:.0}"))
         };
-        format!(" {} | {} |", cell(false), cell(true))
+        let memory = |strips| {
+            bench_median(bench, preset, &variant, strips, BenchLine::peak_memory_mib)
+                .map_or("–".to_string(), |(mib, _)| format!("{mib:.0}"))
+        };
+        format!(" {} | {} | {} / {} MiB |", cell(false), cell(true), memory(false), memory(true))
     };
     let mut older = false;
     for r in runs {
@@ -589,8 +653,9 @@ pub fn write_report(
             .unwrap_or(0);
         let _ = writeln!(
             md,
-            "The time per step per window and with strips (each distinct frame encoded once) is `fovea policy \
-             bench`'s at the run's preset, the median of up to {repeats} repeats ({}){}.\n",
+            "The time per step per window and with strips (each distinct frame encoded once) and the bench's \
+             peak memory (the resident set of a process that holds no frame cache; the CUDA process memory on \
+             a GPU) are `fovea policy bench`'s at the run's preset, the median of up to {repeats} repeats ({}){}.\n",
             settings.join("; "),
             if settings.len() > 1 { ": the lines mix settings, compare within one" } else { "" }
         );
@@ -610,12 +675,20 @@ pub fn write_report(
         if comparable {
             let _ = writeln!(
                 md,
-                "8obs against crop+8obs: peak memory {memory:.2}×, training time per step {time:.2}× (the paper's Table 1, 100 k \
+                "8obs against crop+8obs, by the runs (frame cache included): peak memory {memory:.2}×, training time per step {time:.2}× (the paper's Table 1, 100 k \
                  steps at batch 64 on one GPU: {:.2}× and {:.2}×, {PAPER_8OBS_MIB} against {PAPER_CROP_8OBS_MIB} MiB, \
                  12 h 15 m against 8 h 5 m).\n",
                 PAPER_8OBS_MIB / PAPER_CROP_8OBS_MIB,
                 PAPER_8OBS_S / PAPER_CROP_8OBS_S
             );
+        }
+    }
+    let preset_of = |name: &str| {
+        runs.iter().find(|r| r.info.policy.variant.to_string() == name).map(|r| r.info.policy.preset.as_str())
+    };
+    if let Some(preset) = preset_of("8obs").filter(|&p| preset_of("crop+8obs") == Some(p)) {
+        if let Some(line) = bench_ratio_line(bench, preset) {
+            let _ = writeln!(md, "{line}\n");
         }
     }
 
@@ -865,6 +938,8 @@ mod tests {
             ms_per_step,
             batch: 32,
             threads: 2,
+            peak_rss_mib: Some(ms_per_step / 2.0),
+            cuda_process_bytes: None,
         };
         let bench = [
             line("8obs", 1, 900.0),
@@ -883,6 +958,43 @@ mod tests {
             None,
             "another preset's lines are not this one's"
         );
+        assert_eq!(bench_median(&bench, "cpu", "8obs", true, BenchLine::peak_memory_mib), Some((125.0, 2)));
+        let gpu = BenchLine { cuda_process_bytes: Some(3 << 20), ..bench[0].clone() };
+        assert_eq!(gpu.peak_memory_mib(), Some(3.0), "on a GPU the CUDA memory, not the resident set");
+        let old_line = BenchLine { peak_rss_mib: None, ..bench[0].clone() };
+        assert_eq!(
+            bench_median(&[old_line], "cpu", "8obs", false, BenchLine::peak_memory_mib),
+            None,
+            "a line without memory gives none"
+        );
+    }
+
+    #[test]
+    fn bench_ratios_of_8obs_to_crop8obs_per_mode() {
+        let line = |variant: &str, share_frames, ms_per_step, peak_rss_mib| BenchLine {
+            preset: "cpu".into(),
+            variant: variant.into(),
+            share_frames,
+            ms_per_step,
+            batch: 32,
+            threads: 2,
+            peak_rss_mib,
+            cuda_process_bytes: None,
+        };
+        let bench = [
+            line("8obs", 1, 1000.0, Some(600.0)),
+            line("crop+8obs", 1, 250.0, Some(400.0)),
+            line("8obs", 8, 300.0, None),
+            line("crop+8obs", 8, 200.0, None),
+        ];
+        assert_eq!(
+            bench_ratio_line(&bench, "cpu").unwrap(),
+            "By the bench (the optimisation step alone, no frame cache), 8obs against crop+8obs: per window \
+             4.00× the time per step and 1.50× the peak memory; with strips 1.50× the time per step."
+        );
+        assert_eq!(bench_ratio_line(&bench[..2], "cpu").unwrap().matches("with strips").count(), 0);
+        assert_eq!(bench_ratio_line(&bench[1..], "cpu").unwrap().matches("per window").count(), 0);
+        assert_eq!(bench_ratio_line(&bench, "paper"), None, "no lines at that preset");
     }
 
     #[test]
