@@ -177,6 +177,49 @@ struct Line<'a> {
     variant: PolicyVariant,
 }
 
+/// The numbers behind the figures: per task variant a table of success by step (rows) and run
+/// (columns: the lines with a curve point), "k/n = % [Wilson 95 %]"; empty without points.
+fn curve_tables(lines: &[Line], task_variants: &[TaskVariant]) -> String {
+    let lines: Vec<&Line> = lines.iter().filter(|l| !l.curve.points.is_empty()).collect();
+    let steps: std::collections::BTreeSet<u64> =
+        lines.iter().flat_map(|l| l.curve.points.iter().map(|p| p.0)).collect();
+    let mut md = String::new();
+    for v in task_variants {
+        let cell = |l: &Line, step: u64| {
+            l.curve
+                .points
+                .iter()
+                .find(|p| p.0 == step)
+                .and_then(|(_, s)| s.aggregates.iter().find(|a| &a.variant == v))
+                .map_or("–".to_string(), |a| {
+                    format!(
+                        "{}/{} = {:.0} % [{:.0}, {:.0}]",
+                        a.successes,
+                        a.episodes,
+                        100.0 * a.success_rate,
+                        100.0 * a.ci_low,
+                        100.0 * a.ci_high
+                    )
+                })
+        };
+        let rows: Vec<String> = steps
+            .iter()
+            .map(|&step| (step, lines.iter().map(|l| cell(l, step)).collect::<Vec<_>>()))
+            .filter(|(_, cells)| cells.iter().any(|c| c != "–"))
+            .map(|(step, cells)| format!("| {step} | {} |", cells.join(" | ")))
+            .collect();
+        if rows.is_empty() {
+            continue;
+        }
+        let _ = writeln!(md, "**{v}**\n");
+        let labels: Vec<&str> = lines.iter().map(|l| l.label.as_str()).collect();
+        let _ = writeln!(md, "| step | {} |", labels.join(" | "));
+        let _ = writeln!(md, "|---|{}", "---|".repeat(lines.len()));
+        let _ = writeln!(md, "{}\n", rows.join("\n"));
+    }
+    md
+}
+
 /// The lines of Figure 8, by index: the paper's grid of crop or whole frame by history (every
 /// run but the downscaled ones, which Figure 9 shows), or every run where all are downscaled.
 fn figure8_lines(variants: &[PolicyVariant]) -> Vec<usize> {
@@ -810,6 +853,13 @@ pub fn write_report(
                 legend(&crop_or_downscaled)
             );
         }
+        let tables = curve_tables(&lines, &task_variants);
+        if !tables.is_empty() {
+            let _ = writeln!(
+                md,
+                "## The learning curves in numbers\n\nThe curve points of every run (successes of the rollouts, Wilson 95 % interval).\n\n{tables}"
+            );
+        }
     }
     if runs.iter().any(|r| !r.metrics.is_empty()) {
         loss_chart(&out.join("training_loss.png"), &all)?;
@@ -907,6 +957,28 @@ mod tests {
         // Two evaluations of one protocol at one step: the curve keeps one point.
         let twice = vec![eval(5000, curve, 50, "1obs"), eval(5000, curve, 50, "1obs")];
         assert_eq!(learning_curves(&[&twice]).0[0].points.len(), 1);
+    }
+
+    #[test]
+    fn the_curve_tables_hold_every_curve_point_by_step_and_run() {
+        let curve = Some("600000..600049");
+        let a = [eval(5000, curve, 50, "crop+8obs"), eval(10000, curve, 50, "crop+8obs")];
+        let b = [eval(10000, curve, 50, "8obs")];
+        let (curves, _) = learning_curves(&[&a, &b, &[]]);
+        fn line<'a>(label: &str, curve: &Curve<'a>) -> Line<'a> {
+            let variant = PolicyVariant::parse("1obs").unwrap();
+            Line { label: label.into(), color: PALETTE[0], curve: curve.clone(), variant }
+        }
+        let lines = [line("crop+8obs", &curves[0]), line("8obs", &curves[1]), line("1obs", &curves[2])];
+        let in_distribution = TaskVariant::InDistribution;
+        assert_eq!(
+            curve_tables(&lines, &[in_distribution, TaskVariant::Distractors]),
+            "**in-distribution**\n\n| step | crop+8obs | 8obs |\n|---|---|---|\n\
+             | 5000 | 25/50 = 50 % [40, 60] | – |\n\
+             | 10000 | 25/50 = 50 % [40, 60] | 25/50 = 50 % [40, 60] |\n\n",
+            "a run without curve points has no column, a task variant without rollouts no table"
+        );
+        assert_eq!(curve_tables(&lines[2..], &[in_distribution]), "");
     }
 
     #[test]
