@@ -191,10 +191,21 @@ fn files_of_uncommitted_episodes_are_reported_and_rolled_back() {
     // What a run killed between the data file's rename and the commit of info.json leaves.
     std::fs::copy(root.join("data/chunk-000/file-000.parquet"), root.join("data/chunk-000/file-001.parquet"))
         .unwrap();
+    // And the video of the same episode, already encoded (no episode names it).
+    let video_dir = root.join("videos/observation.images.zed_cam_left/chunk-000");
+    std::fs::create_dir_all(&video_dir).unwrap();
+    std::fs::write(video_dir.join("file-001.mp4"), b"an encoded episode").unwrap();
     let d = Dataset::open(&root).unwrap();
-    assert!(d.validate().iter().any(|p| p.contains("file-001.parquet") && p.contains("--repair")));
+    for name in ["file-001.parquet", "file-001.mp4"] {
+        assert!(
+            d.validate().iter().any(|p| p.contains(name) && p.contains("--repair")),
+            "{:?}",
+            d.validate()
+        );
+    }
     // Reopening for append rolls it back, and the next episode takes its place.
     write(&root, &[2]);
+    assert!(!video_dir.join("file-001.mp4").exists(), "the orphaned video is removed");
     let d = Dataset::open(&root).unwrap();
     assert!(d.validate().is_empty(), "{:?}", d.validate());
     assert_eq!(d.episodes.len(), 2);
