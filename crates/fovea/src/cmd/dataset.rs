@@ -1,4 +1,5 @@
-//! `fovea dataset info|validate`: describe and check a LeRobot dataset.
+//! `fovea dataset info|validate|show|merge|replay|bench-loader|bench-recording`: describe,
+//! check, join, replay and benchmark LeRobot datasets.
 
 use anyhow::{bail, Result};
 use clap::{Args, Subcommand};

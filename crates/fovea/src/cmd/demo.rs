@@ -1,5 +1,5 @@
 //! `fovea demo`: the README's main command, run by [`fovea_demo`] (every stage at small scale,
-//! ≤ 45 minutes on 2 cores). This command only draws its events.
+//! 11–15 minutes on 2 cores, README). This command only draws its events.
 
 use anyhow::Result;
 use clap::Args;

@@ -87,11 +87,11 @@ pub struct EvalArgs {
     /// sample).
     #[arg(long)]
     pub noise_scale: Option<f32>,
-    /// Steps per episode (default: the task's 91).
+    /// Steps per episode (default: the task's own length; thread-needle's is 91).
     #[arg(long)]
     pub max_steps: Option<u32>,
     /// Visual profile of the rollouts: cpu (what datasets are rendered with) or decimated
-    /// (cpu with decimated robot meshes: faster on a CPU renderer, images 0.4 of 255 apart;
+    /// (cpu with decimated robot meshes: faster on a CPU renderer, images 0.72 of 255 apart;
     /// docs/sim.md § Decimated visual meshes).
     #[arg(long, value_parser = super::common::named::<fovea_sim::VisualProfile>(), default_value = "cpu")]
     pub visual: fovea_sim::VisualProfile,
