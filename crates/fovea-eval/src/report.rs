@@ -177,8 +177,20 @@ struct Line<'a> {
     variant: PolicyVariant,
 }
 
+/// "k/n = % [Wilson 95 %]", rounded to whole percent: a table cell.
+fn success_cell(a: &crate::metrics::Aggregate) -> String {
+    format!(
+        "{}/{} = {:.0} [{:.0}, {:.0}]",
+        a.successes,
+        a.episodes,
+        100.0 * a.success_rate,
+        100.0 * a.ci_low,
+        100.0 * a.ci_high
+    )
+}
+
 /// The numbers behind the figures: per task variant a table of success by step (rows) and run
-/// (columns: the lines with a curve point), "k/n = % [Wilson 95 %]"; empty without points.
+/// (columns: the lines with a curve point), [`success_cell`]s; empty without points.
 fn curve_tables(lines: &[Line], task_variants: &[TaskVariant]) -> String {
     let lines: Vec<&Line> = lines.iter().filter(|l| !l.curve.points.is_empty()).collect();
     let steps: std::collections::BTreeSet<u64> =
@@ -191,16 +203,7 @@ fn curve_tables(lines: &[Line], task_variants: &[TaskVariant]) -> String {
                 .iter()
                 .find(|p| p.0 == step)
                 .and_then(|(_, s)| s.aggregates.iter().find(|a| &a.variant == v))
-                .map_or("–".to_string(), |a| {
-                    format!(
-                        "{}/{} = {:.0} % [{:.0}, {:.0}]",
-                        a.successes,
-                        a.episodes,
-                        100.0 * a.success_rate,
-                        100.0 * a.ci_low,
-                        100.0 * a.ci_high
-                    )
-                })
+                .map_or("–".to_string(), success_cell)
         };
         let rows: Vec<String> = steps
             .iter()
@@ -769,17 +772,10 @@ pub fn write_report(
             let cells: Vec<String> = task_variants
                 .iter()
                 .map(|v| {
-                    s.aggregates.iter().find(|a| &a.variant == v).map_or("–".into(), |a| {
-                        format!(
-                            "{}/{} = {:.0} [{:.0}, {:.0}] ({:.2})",
-                            a.successes,
-                            a.episodes,
-                            100.0 * a.success_rate,
-                            100.0 * a.ci_low,
-                            100.0 * a.ci_high,
-                            a.mean_max_reward
-                        )
-                    })
+                    s.aggregates
+                        .iter()
+                        .find(|a| &a.variant == v)
+                        .map_or("–".into(), |a| format!("{} ({:.2})", success_cell(a), a.mean_max_reward))
                 })
                 .collect();
             let _ =
@@ -857,7 +853,7 @@ pub fn write_report(
         if !tables.is_empty() {
             let _ = writeln!(
                 md,
-                "## The learning curves in numbers\n\nThe curve points of every run (successes of the rollouts, Wilson 95 % interval).\n\n{tables}"
+                "## The learning curves in numbers\n\nThe curve points of every run: successes / rollouts = success % [Wilson 95 % interval].\n\n{tables}"
             );
         }
     }
@@ -974,8 +970,8 @@ mod tests {
         assert_eq!(
             curve_tables(&lines, &[in_distribution, TaskVariant::Distractors]),
             "**in-distribution**\n\n| step | crop+8obs | 8obs |\n|---|---|---|\n\
-             | 5000 | 25/50 = 50 % [40, 60] | – |\n\
-             | 10000 | 25/50 = 50 % [40, 60] | 25/50 = 50 % [40, 60] |\n\n",
+             | 5000 | 25/50 = 50 [40, 60] | – |\n\
+             | 10000 | 25/50 = 50 [40, 60] | 25/50 = 50 [40, 60] |\n\n",
             "a run without curve points has no column, a task variant without rollouts no table"
         );
         assert_eq!(curve_tables(&lines[2..], &[in_distribution]), "");
@@ -1001,17 +997,29 @@ mod tests {
         assert!(figure9_lines(&v(&["downscaled+8obs", "8obs"])).is_empty(), "no crop run");
     }
 
-    #[test]
-    fn bench_medians_per_variant_and_mode() {
-        let line = |variant: &str, share_frames, ms_per_step| BenchLine {
+    /// A CPU bench line of the `cpu` preset at batch 32 on 2 threads.
+    fn bench_line(
+        variant: &str,
+        share_frames: usize,
+        ms_per_step: f64,
+        peak_rss_mib: Option<f64>,
+    ) -> BenchLine {
+        BenchLine {
             preset: "cpu".into(),
             variant: variant.into(),
             share_frames,
             ms_per_step,
             batch: 32,
             threads: 2,
-            peak_rss_mib: Some(ms_per_step / 2.0),
+            peak_rss_mib,
             cuda_process_bytes: None,
+        }
+    }
+
+    #[test]
+    fn bench_medians_per_variant_and_mode() {
+        let line = |variant: &str, share_frames, ms_per_step: f64| {
+            bench_line(variant, share_frames, ms_per_step, Some(ms_per_step / 2.0))
         };
         let bench = [
             line("8obs", 1, 900.0),
@@ -1043,16 +1051,7 @@ mod tests {
 
     #[test]
     fn bench_ratios_of_8obs_to_crop8obs_per_mode() {
-        let line = |variant: &str, share_frames, ms_per_step, peak_rss_mib| BenchLine {
-            preset: "cpu".into(),
-            variant: variant.into(),
-            share_frames,
-            ms_per_step,
-            batch: 32,
-            threads: 2,
-            peak_rss_mib,
-            cuda_process_bytes: None,
-        };
+        let line = bench_line;
         let bench = [
             line("8obs", 1, 1000.0, Some(600.0)),
             line("crop+8obs", 1, 250.0, Some(400.0)),
