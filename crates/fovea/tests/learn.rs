@@ -202,9 +202,14 @@ fn train_evaluate_and_report_from_the_command_line() {
     let report = dir.join("report");
     ok(&fovea(&["report", r, "--out", report.to_str().unwrap(), "--dataset", d]));
     let md = std::fs::read_to_string(report.join("report.md")).unwrap();
-    for needle in
-        ["Table 1", "figure8.png", "training_loss.png", "heatmaps-run.png", "demonstration_with_gaze.png"]
-    {
+    for needle in [
+        "Table 1",
+        "figure8.png",
+        "learning curves in numbers",
+        "training_loss.png",
+        "heatmaps-run.png",
+        "demonstration_with_gaze.png",
+    ] {
         assert!(md.contains(needle), "report.md lacks {needle}:\n{md}");
     }
     for f in ["figure8.png", "training_loss.png", "crops-run.png", "demonstration_with_gaze.png"] {
