@@ -5,7 +5,8 @@
 #   docs/results/cpu-protocol/ablation.sh [WORK]          train the next run (WORK: work/)
 #   docs/results/cpu-protocol/ablation.sh save NAME [WORK] before a session ends: commit
 #       runs/NAME/resume/ (the newest checkpoint, the run folder, the dataset's checksums, and
-#       the EMA of the curve checkpoints reached: resume/curve/STEP, restored to NAME/curve/)
+#       the EMA of the evaluation's checkpoints reached: resume/curve/STEP, restored to
+#       NAME/curve/; of a published run, the EMAs only, which its evaluation reads)
 #   docs/results/cpu-protocol/ablation.sh check NAME [WORK] the reproducibility check alone
 #   docs/results/cpu-protocol/ablation.sh evaluate NAME [WORK] the binary check, the curves and
 #       the published evaluation of a trained run (done after each training; resumable)
@@ -33,6 +34,8 @@ RUNS=("crop8obs crop+8obs" "8obs 8obs" "downscaled8obs downscaled+8obs" "downsca
   "1obs 1obs" "crop1obs crop+1obs")
 # The checkpoints of the learning curves besides the last (amendment 6).
 CURVE_CHECKPOINTS=(005000 010000 020000)
+# Every checkpoint an evaluation reads: the curve's and the last.
+EVAL_CHECKPOINTS=("${CURVE_CHECKPOINTS[@]}" 030000)
 # The allocator of the earlier runs (their peak RSS is comparable only so).
 export FOVEA_KEEP_FREED_MEMORY=0
 
@@ -54,22 +57,24 @@ check_dataset() {
   }
 }
 
-# check NAME: every logged loss of the run so far equals the committed run's at REF, bit for
-# bit; nothing to compare for a new variant. Prints how many lines agree. Amendment 6a: where
+# check NAME [REV [strict]]: every logged loss of the run so far equals the committed run's at
+# REV (REF: the tree before the amendment), bit for bit; nothing to compare for a new variant.
+# Prints how many lines agree. Amendment 6a: where
 # the first logged step already differs, the machine is another CPU model than the committed
 # run's (libtorch's kernels differ), and the retrained run is a new run of the same
 # configuration: said, written to NAME.reproduction, not an error; a difference after an
 # agreeing start is one.
 check() {
-  local name=$1 out=$A/$1
-  git cat-file -e "$REF:$here/runs/$name/metrics.jsonl" 2>/dev/null || {
+  local name=$1 out=$A/$1 rev=${2:-$REF}
+  git cat-file -e "$rev:$here/runs/$name/metrics.jsonl" 2>/dev/null || {
     echo "check $name: a new run, nothing to reproduce"
     return 0
   }
-  git show "$REF:$here/runs/$name/metrics.jsonl" > "$A/$name.reference-metrics.jsonl"
-  python3 - "$A/$name.reference-metrics.jsonl" "$out/metrics.jsonl" "$name" <<'PY'
+  git show "$rev:$here/runs/$name/metrics.jsonl" > "$A/$name.reference-metrics.jsonl"
+  python3 - "$A/$name.reference-metrics.jsonl" "$out/metrics.jsonl" "$name" ${3:-} <<'PY'
 import json, sys
-ref_path, new_path, name = sys.argv[1:]
+ref_path, new_path, name = sys.argv[1:4]
+strict = sys.argv[4:] == ["strict"]
 fields = ["loss", "flow_loss", "gaze_loss", "grad_norm", "lr", "val_loss", "val_flow_loss"]
 def read(path):
     rows = {}
@@ -84,7 +89,7 @@ ref, new = read(ref_path), read(new_path)
 steps = sorted(set(ref) & set(new))
 bad = [(s, f, ref[s].get(f), new[s].get(f)) for s in steps for f in fields if ref[s].get(f) != new[s].get(f)]
 cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "unknown")
-if bad and bad[0][0] == steps[0]:
+if bad and bad[0][0] == steps[0] and not strict:
     s, f, a, b = bad[0]
     note = (f"check {name}: another CPU model than the committed run's ({cpu} here): step {s} {f} "
             f"{b!r} against {a!r}; a new run of the same configuration (amendment 6a)")
@@ -120,9 +125,20 @@ check_ema() {
   echo "check $name: the 30 000-step EMA equals the kept float32 file, byte for byte"
 }
 
+# restore_curve NAME: the saved EMAs of the evaluation's checkpoints, where this machine lacks
+# them (no dataset needed).
+restore_curve() {
+  local out=$A/$1 saved=$here/runs/$1/resume/curve
+  [ -d "$saved" ] && [ ! -d "$out/curve" ] || return 0
+  mkdir -p "$out"
+  cp -r "$saved" "$out/curve"
+  echo "restored $1's evaluation EMAs from $saved"
+}
+
 # restore NAME: where this machine lacks the run but a session committed its checkpoint.
 restore() {
   local out=$A/$1 saved=$here/runs/$1/resume
+  restore_curve "$1"
   [ -f "$saved/run/run.json" ] && [ ! -f "$out/run.json" ] || return 0
   (cd "$data" && sha256sum --quiet -c "$repo/$saved/dataset.sha256") || {
     echo "ablation.sh: $data differs from the dataset $1 trained on ($saved/dataset.sha256)" >&2
@@ -131,28 +147,31 @@ restore() {
   mkdir -p "$out/checkpoints"
   cp -r "$saved/run/." "$out/"
   for c in "$saved"/0*/; do cp -r "$c" "$out/checkpoints/"; done
-  [ -d "$saved/curve" ] && cp -r "$saved/curve" "$out/curve"
   basename "$(ls -d "$saved"/0*/ | tail -1)" > "$out/checkpoints/latest"
   echo "restored $1 from $saved"
 }
 
 # save NAME: the newest checkpoint, the run folder and the dataset's checksums under
-# runs/NAME/resume/ (the run's published files stay as they are until it is trained).
+# runs/NAME/resume/ (the run's published files stay as they are until it is trained); of a
+# trained run (its evaluation not done), the evaluation's EMAs only.
 save() {
   local out=$A/$1 dest=$here/runs/$1/resume latest ckpt step
-  latest=$(cat "$out/checkpoints/latest" 2>/dev/null) || { echo "save: $out has no checkpoint yet" >&2; exit 1; }
-  ckpt=$out/checkpoints/$latest
-  [ -f "$ckpt/checkpoint.json" ] || { echo "save: $ckpt is not a whole checkpoint" >&2; exit 1; }
-  step=$((10#$latest))
   rm -rf "$dest.tmp"
-  mkdir -p "$dest.tmp/run"
-  cp -r "$ckpt" "$dest.tmp/$latest"
-  (cd "$data" && find . -type f | LC_ALL=C sort | xargs -d '\n' sha256sum) > "$dest.tmp/dataset.sha256"
-  tar -C "$out" --exclude=./checkpoints -cf - . | tar -C "$dest.tmp/run" -xf -
-  # The EMA of the learning curve's checkpoints so far (checkpoint.json + ema.safetensors, all
+  mkdir -p "$dest.tmp"
+  if [ ! -f "$out/checkpoints/030000/checkpoint.json" ]; then
+    latest=$(cat "$out/checkpoints/latest" 2>/dev/null) || { echo "save: $out has no checkpoint yet" >&2; exit 1; }
+    ckpt=$out/checkpoints/$latest
+    [ -f "$ckpt/checkpoint.json" ] || { echo "save: $ckpt is not a whole checkpoint" >&2; exit 1; }
+    step=$((10#$latest))
+    mkdir -p "$dest.tmp/run"
+    cp -r "$ckpt" "$dest.tmp/$latest"
+    (cd "$data" && find . -type f | LC_ALL=C sort | xargs -d '\n' sha256sum) > "$dest.tmp/dataset.sha256"
+    tar -C "$out" --exclude=./checkpoints --exclude=./curve -cf - . | tar -C "$dest.tmp/run" -xf -
+  fi
+  # The EMA of the evaluation's checkpoints so far (checkpoint.json + ema.safetensors, all
   # an evaluation reads), from this machine or from an earlier save, so that a later machine
   # evaluates them.
-  for c in "${CURVE_CHECKPOINTS[@]}"; do
+  for c in "${EVAL_CHECKPOINTS[@]}"; do
     mkdir -p "$dest.tmp/curve"
     if [ -f "$out/checkpoints/$c/ema.safetensors" ]; then
       mkdir -p "$dest.tmp/curve/$c"
@@ -162,7 +181,7 @@ save() {
     fi
   done
   # The metrics up to the checkpoint only: a resumed run rewrites what comes after.
-  python3 - "$dest.tmp/run/metrics.jsonl" "$step" <<'PY'
+  [ -z "${step:-}" ] || python3 - "$dest.tmp/run/metrics.jsonl" "$step" <<'PY'
 import json, os, sys
 path, step = sys.argv[1], int(sys.argv[2])
 kept = []
@@ -177,7 +196,7 @@ os.replace(path + ".tmp", path)
 PY
   rm -rf "$dest"
   mv "$dest.tmp" "$dest"
-  echo "saved $1 at step $step: $dest ($(du -sh "$dest" | cut -f1)); commit it"
+  echo "saved $1 at step ${step:-30000, its evaluation EMAs}: $dest ($(du -sh "$dest" | cut -f1)); commit it"
 }
 
 # binary_check: this binary's rollouts of the fixed evaluation equal the first binary's
@@ -209,24 +228,42 @@ binary_check() {
 # evaluate NAME: after the binary check, the learning curve (the EMA at each curve step on the
 # curve seeds: eval/curve-STEP) and the published evaluation of the last checkpoint
 # (eval/published); earlier evaluations of those names move to eval/superseded-NAME. Resumes
-# by rerunning; needs the run's checkpoints on this machine (or its saved curve EMAs).
+# by rerunning; needs the run's checkpoints on this machine (or its saved curve EMAs); once
+# done, the saved EMAs leave the tree.
 evaluate() {
-  local name=$1 out=$A/$1 evals=$here/runs/$1/eval step ckpt dest
+  local name=$1 out=$A/$1 evals=$here/runs/$1/eval step dest
   binary_check
+  for step in "${EVAL_CHECKPOINTS[@]}"; do
+    ema_of "$name" "$step" > /dev/null ||
+      { echo "ablation.sh: $name has no step-$step checkpoint here (rerun ablation.sh: it retrains the run)" >&2; exit 1; }
+  done
   for step in "${CURVE_CHECKPOINTS[@]}" 030000; do
-    ckpt=$out/checkpoints/$step
-    [ -f "$ckpt/ema.safetensors" ] || ckpt=$out/curve/$step
-    [ -f "$ckpt/ema.safetensors" ] || { echo "ablation.sh: $name has no step-$step checkpoint here" >&2; exit 1; }
     dest=$evals/curve-$step
     supersede "$dest" '"seeds": "600000..600049"'
-    "$fovea" eval --checkpoint "$ckpt" --seeds 600000..600049 --task-variants in-distribution,distractors,adverse \
-      --media 2 --videos 0 --out "$dest"
+    "$fovea" eval --checkpoint "$(ema_of "$name" "$step")" --seeds 600000..600049 \
+      --task-variants in-distribution,distractors,adverse --media 2 --videos 0 --out "$dest"
   done
   dest=$evals/published
   supersede "$dest" '"batching": "per-rollout"'
-  "$fovea" eval --checkpoint "$out/checkpoints/030000" --episodes 200 \
+  "$fovea" eval --checkpoint "$(ema_of "$name" 030000)" --episodes 200 \
     --task-variants in-distribution,distractors,adverse,lighting --media 2 --videos 2 --out "$dest"
+  git rm -rqf --ignore-unmatch "$here/runs/$name/resume"
+  rm -rf "$here/runs/$name/resume"
   echo "evaluated $name: $evals (commit it)"
+}
+
+# ema_of NAME STEP: the folder holding the run's EMA at STEP on this machine (its checkpoint,
+# or the EMA a session saved); fails where there is none.
+ema_of() {
+  local ckpt=$A/$1/checkpoints/$2
+  [ -f "$ckpt/ema.safetensors" ] || ckpt=$A/$1/curve/$2
+  [ -f "$ckpt/ema.safetensors" ] && echo "$ckpt"
+}
+
+# evaluable NAME: every checkpoint the evaluation reads is on this machine.
+evaluable() {
+  local step
+  for step in "${EVAL_CHECKPOINTS[@]}"; do ema_of "$1" "$step" > /dev/null || return 1; done
 }
 
 # supersede DIR MARK: DIR, if it holds an evaluation made before this amendment (its eval.json
@@ -281,6 +318,33 @@ publish() {
   echo "trained $name: $out"
 }
 
+# reproduce NAME VARIANT: after retraining a published run (its checkpoints lost with a
+# machine): every logged loss equals the published run's bit for bit (on any CPU model: a
+# different run would not be the one published), its float16 export equals the published
+# weights byte for byte, and retraining.txt records it beside the run's published files.
+reproduce() {
+  local name=$1 variant=$2 out=$A/$1 report
+  report=$(check "$name" HEAD strict)
+  case $name in 8obs | downscaled8obs)
+    "$fovea" policy export "$out/checkpoints/030000" --dtype f16 --out "$A/$name.retrained-f16.safetensors"
+    cmp "$A/$name.retrained-f16.safetensors" "$here/weights/$variant.safetensors" || {
+      echo "ablation.sh: $name's retrained weights differ from weights/$variant.safetensors" >&2
+      exit 1
+    }
+    report+="; its float16 export equals weights/$variant.safetensors byte for byte" ;;
+  esac
+  python3 - "$out/summary.json" "$report" > "$here/runs/$name/retraining.txt.tmp" <<'PY'
+import json, sys
+s, report = json.load(open(sys.argv[1])), sys.argv[2]
+cpus = ", ".join(f"{c['cpu']} ({c.get('isa', '?')}) from step {c['from_step']}" for c in s["cpus"])
+print(f"Retrained from step 0 on a new machine (the published run's checkpoints were lost with the"
+      f" old one): {report}. Training time {s['training_time_s']:.0f} s ({s['steps_per_s']:.2f} steps/s),"
+      f" paused {s['paused_s']:.0f} s, peak {s['peak_memory_bytes'] / 2**30:.2f} GiB; CPUs: {cpus}.")
+PY
+  mv "$here/runs/$name/retraining.txt.tmp" "$here/runs/$name/retraining.txt"
+  echo "reproduced $name: $(cat "$here/runs/$name/retraining.txt")"
+}
+
 # published NAME: the run's committed summary is its amendment-6 training's.
 published() {
   python3 -c "import json,sys; sys.exit(0 if 'training_time_s' in json.load(open(sys.argv[1])) else 1)" \
@@ -294,8 +358,12 @@ for run in "${RUNS[@]}"; do
     published "$name" || publish "$name" "$variant"
     # Trained here or committed: evaluated unless its published evaluation is this amendment's.
     grep -qF '"batching": "per-rollout"' "$here/runs/$name/eval/published/eval.json" 2>/dev/null &&
-      [ -f "$here/runs/$name/eval/published/summary.json" ] || evaluate "$name"
-    continue
+      [ -f "$here/runs/$name/eval/published/summary.json" ] && continue
+    restore_curve "$name"
+    evaluable "$name" && { evaluate "$name"; continue; }
+    # Published, not evaluated, and the checkpoints it needs are neither here nor saved (a new
+    # machine): retrained, as the issue has runs whose checkpoints are gone retrained.
+    echo "$name: published, but its evaluation's checkpoints are not on this machine: retraining it"
   fi
   [ -f "$data/meta/info.json" ] ||
     "$fovea" collect scripted --episodes 200 --cameras zed_cam_left --out "$data"
@@ -307,7 +375,7 @@ for run in "${RUNS[@]}"; do
     --keep-every 5000) # the curve's checkpoints (and 15 000, 25 000) stay, with the newest
   [ -f "$out/run.json" ] && args+=(--resume)
   "$fovea" "${args[@]}" 2>&1 | tee -a "$A/$name.log"
-  publish "$name" "$variant"
+  if published "$name"; then reproduce "$name" "$variant"; else publish "$name" "$variant"; fi
   evaluate "$name"
 done
 echo "every run of amendment 6 is trained and evaluated"
