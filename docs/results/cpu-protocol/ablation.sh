@@ -38,6 +38,10 @@ CURVE_CHECKPOINTS=(005000 010000 020000)
 EVAL_CHECKPOINTS=("${CURVE_CHECKPOINTS[@]}" 030000)
 # The allocator of the earlier runs (their peak RSS is comparable only so).
 export FOVEA_KEEP_FREED_MEMORY=0
+# Amendment 6b: AVX2 kernels on every machine, the instruction set the amendment's runs and
+# evaluations began on, so that an AVX-512 host trains and rolls out bit for bit what an AVX2
+# one does (ATen's, MKL's and oneDNN's dispatch capped; MKL_CBWR pins MKL's code path).
+export ATEN_CPU_CAPABILITY=avx2 MKL_ENABLE_INSTRUCTIONS=AVX2 MKL_CBWR=AVX2 ONEDNN_MAX_CPU_ISA=AVX2
 
 mode=train
 case ${1:-} in save | check | evaluate) mode=$1; name=${2:?usage: ablation.sh $1 NAME [WORK]}; shift 2 ;; esac
@@ -59,7 +63,7 @@ check_dataset() {
 
 # check NAME [REV [strict]]: every logged loss of the run so far equals the committed run's at
 # REV (REF: the tree before the amendment), bit for bit; nothing to compare for a new variant.
-# Prints how many lines agree. Amendment 6a: where
+# Prints how many lines agree. Strict: a difference from the first logged step exits 2. Amendment 6a: where
 # the first logged step already differs, the machine is another CPU model than the committed
 # run's (libtorch's kernels differ), and the retrained run is a new run of the same
 # configuration: said, written to NAME.reproduction, not an error; a difference after an
@@ -89,7 +93,12 @@ ref, new = read(ref_path), read(new_path)
 steps = sorted(set(ref) & set(new))
 bad = [(s, f, ref[s].get(f), new[s].get(f)) for s in steps for f in fields if ref[s].get(f) != new[s].get(f)]
 cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "unknown")
-if bad and bad[0][0] == steps[0] and not strict:
+if bad and bad[0][0] == steps[0] and strict:
+    s, f, a, b = bad[0]
+    print(f"check {name}: differs from the published run from its first logged step: step {s} {f} "
+          f"{b!r} against {a!r}")
+    sys.exit(2)
+if bad and bad[0][0] == steps[0]:
     s, f, a, b = bad[0]
     note = (f"check {name}: another CPU model than the committed run's ({cpu} here): step {s} {f} "
             f"{b!r} against {a!r}; a new run of the same configuration (amendment 6a)")
@@ -203,20 +212,22 @@ PY
 # (binary-check/, committed by the first binary that ran it), byte for byte.
 binary_check() {
   local out cpu ref
-  # One reference per CPU model (amendment 6a): the kernels, so the rollouts, depend on it.
-  cpu=$(grep -m1 '^model name' /proc/cpuinfo | cut -d: -f2 | xargs | tr -c 'A-Za-z0-9\n' - | tr A-Z a-z)
-  ref=$here/binary-check/${cpu:-unknown}
   out=$A/binary-check/$commit
   mkdir -p "$A/binary-check"
   "$fovea" eval --checkpoint "$here/weights/crop+8obs.safetensors" --seeds 700000..700009 \
     --task-variants in-distribution,distractors,adverse --media 0 --videos 0 --out "$out" > "$out.log" 2>&1 ||
     { echo "ablation.sh: the binary check failed to run (log $out.log)" >&2; exit 1; }
+  # One reference per CPU model and instruction set libtorch dispatches on (amendments 6a, 6b):
+  # the kernels, so the rollouts, depend on both; the evaluation records them.
+  cpu=$(python3 -c "import json,sys; p=json.load(open(sys.argv[1]))['produced_by'][-1]; print(p['cpu'] + '-' + p['isa'])" \
+    "$out/eval.json" | tr -c 'A-Za-z0-9\n' - | tr A-Z a-z)
+  ref=$here/binary-check/$cpu
   if [ ! -f "$ref/episodes.jsonl" ]; then
     mkdir -p "$ref"
     cp "$out"/{eval.json,episodes.jsonl,summary.json} "$ref/"
     echo "binary check: the first binary ($commit) on this CPU model; commit $ref"
   elif cmp -s <(LC_ALL=C sort "$ref/episodes.jsonl") <(LC_ALL=C sort "$out/episodes.jsonl"); then
-    echo "binary check: $commit rolls out what the first binary did, byte for byte"
+    echo "binary check: $commit rolls out what the first binary did on $cpu, byte for byte"
   else
     echo "ablation.sh: binary $commit rolls out otherwise than the first binary on this CPU model" \
       "($ref): redo every evaluation of amendment 6 made before it with this binary, or evaluate" \
@@ -319,12 +330,39 @@ publish() {
 }
 
 # reproduce NAME VARIANT: after retraining a published run (its checkpoints lost with a
-# machine): every logged loss equals the published run's bit for bit (on any CPU model: a
-# different run would not be the one published), its float16 export equals the published
-# weights byte for byte, and retraining.txt records it beside the run's published files.
+# machine). Where every logged loss equals the published run's bit for bit (and, for the new
+# variants, its float16 export the published weights byte for byte), the retraining is the
+# published run: retraining.txt records it, the published files stay. Where the two differ
+# from the first logged step, the machine dispatches another instruction set (amendment 6b):
+# the retraining is a new run of the configuration and replaces the published one, whose
+# evaluations move to eval/superseded-NAME (its files stay in git's history). A difference
+# after an agreeing start stops the script.
 reproduce() {
-  local name=$1 variant=$2 out=$A/$1 report
-  report=$(check "$name" HEAD strict)
+  local name=$1 variant=$2 out=$A/$1 report rc=0 dir
+  report=$(check "$name" HEAD strict) || rc=$?
+  case $rc in
+    0) ;;
+    2)
+      python3 - "$here/runs/$name/summary.json" "$out/summary.json" "$report" > "$A/$name.reproduction" <<'PY'
+import json, sys
+def isa(path):
+    return ", ".join(f"{c['cpu']} {c.get('isa', '?')}" for c in json.load(open(path))["cpus"])
+print(f"{sys.argv[3]}: the published run trained on {isa(sys.argv[1])}, this one on {isa(sys.argv[2])}; "
+      "a new run of the same configuration, which replaces the published one (amendment 6b)")
+PY
+      cat "$A/$name.reproduction"
+      for dir in "$here/runs/$name"/eval/curve-* "$here/runs/$name/eval/published"; do
+        [ -d "$dir" ] || continue
+        git mv "$dir" "$(dirname "$dir")/superseded-$(basename "$dir")"
+        echo "moved $dir to superseded-$(basename "$dir")"
+      done
+      git rm -qf --ignore-unmatch "$here/runs/$name/summary.json"
+      rm -f "$here/runs/$name/summary.json"
+      publish "$name" "$variant"
+      touch "$A/$name.reproduced"
+      return 0 ;;
+    *) exit 1 ;;
+  esac
   case $name in 8obs | downscaled8obs)
     "$fovea" policy export "$out/checkpoints/030000" --dtype f16 --out "$A/$name.retrained-f16.safetensors"
     cmp "$A/$name.retrained-f16.safetensors" "$here/weights/$variant.safetensors" || {
@@ -342,6 +380,7 @@ print(f"Retrained from step 0 on a new machine (the published run's checkpoints 
       f" paused {s['paused_s']:.0f} s, peak {s['peak_memory_bytes'] / 2**30:.2f} GiB; CPUs: {cpus}.")
 PY
   mv "$here/runs/$name/retraining.txt.tmp" "$here/runs/$name/retraining.txt"
+  touch "$A/$name.reproduced"
   echo "reproduced $name: $(cat "$here/runs/$name/retraining.txt")"
 }
 
@@ -355,7 +394,12 @@ for run in "${RUNS[@]}"; do
   set -- $run
   name=$1 variant=$2 out=$A/$1
   if trained "$name"; then
-    published "$name" || publish "$name" "$variant"
+    if ! published "$name"; then
+      publish "$name" "$variant"
+    elif [ -f "$out/summary.json" ] && [ ! -f "$A/$name.reproduced" ] &&
+      ! cmp -s "$out/summary.json" "$here/runs/$name/summary.json"; then
+      reproduce "$name" "$variant" # a published run retrained on this machine
+    fi
     # Trained here or committed: evaluated unless its published evaluation is this amendment's.
     grep -qF '"batching": "per-rollout"' "$here/runs/$name/eval/published/eval.json" 2>/dev/null &&
       [ -f "$here/runs/$name/eval/published/summary.json" ] && continue
