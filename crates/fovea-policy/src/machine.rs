@@ -5,6 +5,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::PolicyError;
+
 /// The processor's model name (`/proc/cpuinfo`'s first `model name`), or `unknown` where the
 /// file does not say.
 pub fn cpu_model() -> String {
@@ -22,6 +24,47 @@ pub fn cpu_model() -> String {
 pub fn kernel_isa() -> String {
     let flags = std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|t| cpu_flags(&t)).unwrap_or_default();
     isa_of(&flags, std::env::var("ATEN_CPU_CAPABILITY").ok().as_deref()).to_string()
+}
+
+/// The environment variable that caps the instruction set of the process's CPU kernels:
+/// `avx2` or `avx512` (or `native`, the processor's own choice, as when it is unset).
+pub const CPU_KERNELS_VAR: &str = "FOVEA_CPU_KERNELS";
+
+/// The variables with which ATen, oneDNN and MKL dispatch at most `level` (`avx2`, `avx512`),
+/// none for `native`. All three are needed: on an AVX-512 host, ATen's cap alone or oneDNN's
+/// alone still gives other last bits than an AVX2 host's run; with these, the host trains an
+/// AVX2 host's run bit for bit (docs/results/cpu-protocol/README.md, amendment 6b). MKL_CBWR
+/// pins MKL's code path, which otherwise varies within a level from processor to processor.
+pub fn kernel_caps(level: &str) -> Result<&'static [(&'static str, &'static str)], PolicyError> {
+    match level.trim().to_lowercase().as_str() {
+        "" | "native" => Ok(&[]),
+        "avx2" => Ok(&[
+            ("ATEN_CPU_CAPABILITY", "avx2"),
+            ("ONEDNN_MAX_CPU_ISA", "AVX2"),
+            ("MKL_ENABLE_INSTRUCTIONS", "AVX2"),
+            ("MKL_CBWR", "AVX2"),
+        ]),
+        "avx512" => Ok(&[
+            ("ATEN_CPU_CAPABILITY", "avx512"),
+            ("ONEDNN_MAX_CPU_ISA", "AVX512_CORE"),
+            ("MKL_ENABLE_INSTRUCTIONS", "AVX512"),
+            ("MKL_CBWR", "AVX512"),
+        ]),
+        other => Err(PolicyError::config(format!(
+            "{CPU_KERNELS_VAR}={other}: expected avx2, avx512 or native (unset: the processor's own kernels)"
+        ))),
+    }
+}
+
+/// Caps the process's CPU kernels as `level` (the value of [`CPU_KERNELS_VAR`]) says, by
+/// setting [`kernel_caps`]' variables, which the libraries read when first used: call it first
+/// thing in `main`, before any thread or tensor exists. Returns the variables it set.
+pub fn cap_kernels(level: Option<&str>) -> Result<&'static [(&'static str, &'static str)], PolicyError> {
+    let caps = kernel_caps(level.unwrap_or(""))?;
+    for (name, value) in caps {
+        std::env::set_var(name, value);
+    }
+    Ok(caps)
 }
 
 /// The first `flags` line of a `/proc/cpuinfo` text.
@@ -115,6 +158,25 @@ mod tests {
         assert_eq!(three.last(), Some(&seg(25000, "B", Some("avx512"))));
         let old = vec![seg(0, "A", None)];
         assert_eq!(with_segment(old.clone(), 500, "A".into(), "avx2".into()), old);
+    }
+
+    #[test]
+    fn kernel_caps_name_every_library_or_none() {
+        let names = |level| kernel_caps(level).unwrap().iter().map(|(n, _)| *n).collect::<Vec<_>>();
+        let all = ["ATEN_CPU_CAPABILITY", "ONEDNN_MAX_CPU_ISA", "MKL_ENABLE_INSTRUCTIONS", "MKL_CBWR"];
+        assert_eq!(names("avx2"), all);
+        assert_eq!(names(" AVX512 "), all, "case and spaces do not matter");
+        assert_eq!(kernel_caps("avx2").unwrap()[1], ("ONEDNN_MAX_CPU_ISA", "AVX2"));
+        assert_eq!(kernel_caps("avx512").unwrap()[3], ("MKL_CBWR", "AVX512"));
+        assert!(kernel_caps("native").unwrap().is_empty());
+        assert!(kernel_caps("").unwrap().is_empty(), "unset or empty: the processor's own");
+        let err = kernel_caps("sse").unwrap_err().to_string();
+        assert!(err.contains("FOVEA_CPU_KERNELS=sse") && err.contains("avx2, avx512 or native"), "{err}");
+        // The level the caps give is the one recorded as the run's instruction set.
+        let avx512 = ["avx2", "fma", "avx512f", "avx512bw", "avx512vl", "avx512dq"].map(String::from);
+        let aten = |level| kernel_caps(level).unwrap()[0].1;
+        assert_eq!(isa_of(&avx512, Some(aten("avx2"))), "avx2");
+        assert_eq!(isa_of(&avx512, Some(aten("avx512"))), "avx512");
     }
 
     #[test]

@@ -56,6 +56,14 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // First, before any thread or tensor: the CPU kernels' instruction set, where the user
+    // caps it (a run reproducible across hosts: FOVEA_CPU_KERNELS=avx2).
+    if let Err(err) = fovea_policy::machine::cap_kernels(
+        std::env::var(fovea_policy::machine::CPU_KERNELS_VAR).ok().as_deref(),
+    ) {
+        eprintln!("error: {err}");
+        return ExitCode::FAILURE;
+    }
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),

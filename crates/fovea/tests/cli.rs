@@ -93,6 +93,24 @@ fn missing_meshes_tell_the_user_to_run_the_setup() {
 }
 
 #[test]
+fn an_unknown_cpu_kernel_level_is_refused_before_anything_runs() {
+    let out = Command::new(env!("CARGO_BIN_EXE_fovea"))
+        .args(["sim", "--help"])
+        .env("FOVEA_CPU_KERNELS", "sse")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = stderr(&out);
+    assert!(err.contains("FOVEA_CPU_KERNELS=sse: expected avx2, avx512 or native"), "{err}");
+    let out = Command::new(env!("CARGO_BIN_EXE_fovea"))
+        .args(["sim", "--help"])
+        .env("FOVEA_CPU_KERNELS", "avx2")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+}
+
+#[test]
 fn exported_mjcf_is_self_contained() {
     let tmp = tempdir("export");
     let file = tmp.join("scene.xml");

@@ -173,6 +173,16 @@ fn a_rollout_is_the_same_whatever_runs_beside_it() {
     let resumed = ok(eval(&cut, &["--envs", "3"]).output().unwrap());
     assert_eq!(records(&cut), reference, "killed after {before} episodes and resumed:\n{resumed}");
 
+    // With the kernels capped (FOVEA_CPU_KERNELS), the evaluation records the capped level as
+    // its instruction set: an AVX-512 host's rollouts are then an AVX2 host's.
+    let capped = dir.join("avx2");
+    ok(eval(&capped, &["--envs", "10"]).env("FOVEA_CPU_KERNELS", "avx2").output().unwrap());
+    let text = std::fs::read_to_string(capped.join("eval.json")).unwrap();
+    let native_isa = producer["isa"].as_str().unwrap();
+    if native_isa != "default" {
+        assert!(text.contains("\"isa\": \"avx2\""), "{native_isa} host capped at avx2:\n{text}");
+    }
+
     // The mode of evaluations written before it existed is recorded as such and still runs.
     let batched = dir.join("across");
     ok(eval(&batched, &["--envs", "10", "--batching", "across-envs"]).output().unwrap());

@@ -40,8 +40,10 @@ EVAL_CHECKPOINTS=("${CURVE_CHECKPOINTS[@]}" 030000)
 export FOVEA_KEEP_FREED_MEMORY=0
 # Amendment 6b: AVX2 kernels on every machine, the instruction set the amendment's runs and
 # evaluations began on, so that an AVX-512 host trains and rolls out bit for bit what an AVX2
-# one does (ATen's, MKL's and oneDNN's dispatch capped; MKL_CBWR pins MKL's code path).
-export ATEN_CPU_CAPABILITY=avx2 MKL_ENABLE_INSTRUCTIONS=AVX2 MKL_CBWR=AVX2 ONEDNN_MAX_CPU_ISA=AVX2
+# one does (fovea caps ATen's, oneDNN's and MKL's dispatch: fovea_policy::machine::kernel_caps;
+# binaries before it: ATEN_CPU_CAPABILITY=avx2 MKL_ENABLE_INSTRUCTIONS=AVX2 MKL_CBWR=AVX2
+# ONEDNN_MAX_CPU_ISA=AVX2, its caps, exported by hand).
+export FOVEA_CPU_KERNELS=avx2
 
 mode=train
 case ${1:-} in save | check | evaluate) mode=$1; name=${2:?usage: ablation.sh $1 NAME [WORK]}; shift 2 ;; esac
@@ -396,7 +398,7 @@ for run in "${RUNS[@]}"; do
   if trained "$name"; then
     if ! published "$name"; then
       publish "$name" "$variant"
-    elif [ -f "$out/summary.json" ] && [ ! -f "$A/$name.reproduced" ] &&
+    elif [ -f "$out/checkpoints/030000/checkpoint.json" ] && [ ! -f "$A/$name.reproduced" ] &&
       ! cmp -s "$out/summary.json" "$here/runs/$name/summary.json"; then
       reproduce "$name" "$variant" # a published run retrained on this machine
     fi
