@@ -181,8 +181,12 @@ save() {
   fi
   # The EMA of the evaluation's checkpoints so far (checkpoint.json + ema.safetensors, all
   # an evaluation reads), from this machine or from an earlier save, so that a later machine
-  # evaluates them.
+  # evaluates them: those that an evaluation still to do reads, or all where a published run's
+  # retraining is not the published run (amendment 6b: its evaluations will be redone).
+  local every=
+  if published "$1" && [ -f "$out/metrics.jsonl" ] && ! check "$1" HEAD strict > /dev/null 2>&1; then every=1; fi
   for c in "${EVAL_CHECKPOINTS[@]}"; do
+    [ -n "$every" ] || needs_ema "$1" "$c" || continue
     mkdir -p "$dest.tmp/curve"
     if [ -f "$out/checkpoints/$c/ema.safetensors" ]; then
       mkdir -p "$dest.tmp/curve/$c"
@@ -241,18 +245,17 @@ binary_check() {
 # evaluate NAME: after the binary check, the learning curve (the EMA at each curve step on the
 # curve seeds: eval/curve-STEP) and the published evaluation of the last checkpoint
 # (eval/published); earlier evaluations of those names move to eval/superseded-NAME. Resumes
-# by rerunning; needs the run's checkpoints on this machine (or its saved curve EMAs); once
-# done, the saved EMAs leave the tree.
+# by rerunning; needs the run's checkpoints on this machine (or its saved EMAs) for the
+# evaluations not yet done; once all are, the saved EMAs leave the tree.
 evaluate() {
   local name=$1 out=$A/$1 evals=$here/runs/$1/eval step dest
   binary_check
+  evaluable "$name" ||
+    { echo "ablation.sh: $name lacks a checkpoint its evaluation needs (rerun ablation.sh: it retrains the run)" >&2; exit 1; }
   for step in "${EVAL_CHECKPOINTS[@]}"; do
-    ema_of "$name" "$step" > /dev/null ||
-      { echo "ablation.sh: $name has no step-$step checkpoint here (rerun ablation.sh: it retrains the run)" >&2; exit 1; }
-  done
-  for step in "${CURVE_CHECKPOINTS[@]}" 030000; do
     dest=$evals/curve-$step
     supersede "$dest" '"seeds": "600000..600049"'
+    curve_done "$name" "$step" && continue
     "$fovea" eval --checkpoint "$(ema_of "$name" "$step")" --seeds 600000..600049 \
       --task-variants in-distribution,distractors,adverse --media 2 --videos 0 --out "$dest"
   done
@@ -273,10 +276,32 @@ ema_of() {
   [ -f "$ckpt/ema.safetensors" ] && echo "$ckpt"
 }
 
-# evaluable NAME: every checkpoint the evaluation reads is on this machine.
+# curve_done NAME STEP: the run's learning-curve evaluation at STEP is complete and this
+# amendment's (a whole folder has its summary.json; the curve seeds).
+curve_done() {
+  local dir=$here/runs/$1/eval/curve-$2
+  [ -f "$dir/summary.json" ] && grep -qF '"seeds": "600000..600049"' "$dir/eval.json"
+}
+
+# needs_ema NAME STEP: an evaluation still to do reads the EMA at STEP (the last step's also
+# feeds the published evaluation).
+needs_ema() {
+  ! curve_done "$1" "$2" || { [ "$2" = 030000 ] && ! evaluated "$1"; }
+}
+
+# evaluable NAME: every checkpoint the evaluations still to do read is on this machine.
 evaluable() {
   local step
-  for step in "${EVAL_CHECKPOINTS[@]}"; do ema_of "$1" "$step" > /dev/null || return 1; done
+  for step in "${EVAL_CHECKPOINTS[@]}"; do
+    needs_ema "$1" "$step" || continue
+    ema_of "$1" "$step" > /dev/null || return 1
+  done
+}
+
+# evaluated NAME: the run's published evaluation is this amendment's and complete.
+evaluated() {
+  grep -qF '"batching": "per-rollout"' "$here/runs/$1/eval/published/eval.json" 2>/dev/null &&
+    [ -f "$here/runs/$1/eval/published/summary.json" ]
 }
 
 # supersede DIR MARK: DIR, if it holds an evaluation made before this amendment (its eval.json
@@ -296,12 +321,6 @@ commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- crates build Carg
 mkdir -p "$A/bin/$commit"
 fovea=$A/bin/$commit/fovea
 [ -x "$fovea" ] && [ "${commit%-dirty}" = "$commit" ] || { cp "$built" "$fovea.tmp" && mv "$fovea.tmp" "$fovea"; }
-case $mode in
-  save) save "$name"; exit 0 ;;
-  check) check "$name"; exit 0 ;;
-  evaluate) evaluate "$name"; exit 0 ;;
-esac
-echo $$ > "$A/run.pid"
 
 # trained NAME: its 30 000 steps are done on this machine, or its training is committed (the
 # run folder holds the amendment's summary, which records training_time_s).
@@ -392,6 +411,13 @@ published() {
     "$here/runs/$1/summary.json" 2>/dev/null
 }
 
+case $mode in
+  save) save "$name"; exit 0 ;;
+  check) check "$name"; exit 0 ;;
+  evaluate) evaluate "$name"; exit 0 ;;
+esac
+echo $$ > "$A/run.pid"
+
 for run in "${RUNS[@]}"; do
   set -- $run
   name=$1 variant=$2 out=$A/$1
@@ -403,8 +429,7 @@ for run in "${RUNS[@]}"; do
       reproduce "$name" "$variant" # a published run retrained on this machine
     fi
     # Trained here or committed: evaluated unless its published evaluation is this amendment's.
-    grep -qF '"batching": "per-rollout"' "$here/runs/$name/eval/published/eval.json" 2>/dev/null &&
-      [ -f "$here/runs/$name/eval/published/summary.json" ] && continue
+    evaluated "$name" && continue
     restore_curve "$name"
     evaluable "$name" && { evaluate "$name"; continue; }
     # Published, not evaluated, and the checkpoints it needs are neither here nor saved (a new
