@@ -174,7 +174,7 @@ fn a_rollout_is_the_same_whatever_runs_beside_it() {
     assert_eq!(records(&cut), reference, "killed after {before} episodes and resumed:\n{resumed}");
 
     // With the kernels capped (FOVEA_CPU_KERNELS), the evaluation records the capped level as
-    // its instruction set: an AVX-512 host's rollouts are then an AVX2 host's.
+    // its instruction set (the kernels an AVX2 host runs; docs/eval.md#reproducibility).
     let capped = dir.join("avx2");
     ok(eval(&capped, &["--envs", "10"]).env("FOVEA_CPU_KERNELS", "avx2").output().unwrap());
     let text = std::fs::read_to_string(capped.join("eval.json")).unwrap();
