@@ -58,7 +58,7 @@ check_dataset() {
   (cd "$data" && sha256sum --quiet -c "$repo/$A/dataset.sha256") || {
     echo "ablation.sh: $data differs from the dataset of the earlier runs ($DATASET_SUMS);" \
       "recollect it with this commit's fovea (fovea collect scripted --episodes 200" \
-      "--cameras zed_cam_left --out $data)" >&2
+      "--cameras zed_cam_left --out $data, after removing it: ablation.sh does so when $data is absent)" >&2
     exit 1
   }
 }
@@ -142,7 +142,9 @@ restore_curve() {
   local out=$A/$1 saved=$here/runs/$1/resume/curve
   [ -d "$saved" ] && [ ! -d "$out/curve" ] || return 0
   mkdir -p "$out"
-  cp -r "$saved" "$out/curve"
+  rm -rf "$out/curve.tmp"
+  cp -r "$saved" "$out/curve.tmp"
+  mv "$out/curve.tmp" "$out/curve"
   echo "restored $1's evaluation EMAs from $saved"
 }
 
@@ -155,21 +157,29 @@ restore() {
     echo "ablation.sh: $data differs from the dataset $1 trained on ($saved/dataset.sha256)" >&2
     exit 1
   }
-  mkdir -p "$out/checkpoints"
-  cp -r "$saved/run/." "$out/"
-  for c in "$saved"/0*/; do cp -r "$c" "$out/checkpoints/"; done
-  basename "$(ls -d "$saved"/0*/ | tail -1)" > "$out/checkpoints/latest"
+  # Into a folder beside it, renamed when whole: an interrupted copy leaves no run.json that
+  # a rerun would take for a restored run.
+  local c tmp=$out.restoring
+  rm -rf "$tmp"
+  mkdir -p "$tmp/checkpoints"
+  for c in "$saved"/0*/; do cp -r "$c" "$tmp/checkpoints/"; done
+  basename "$(ls -d "$saved"/0*/ | tail -1)" > "$tmp/checkpoints/latest"
+  cp -r "$saved/run/." "$tmp/"
+  [ -d "$out/curve" ] && mv "$out/curve" "$tmp/curve"
+  rm -rf "$out"
+  mv "$tmp" "$out"
   echo "restored $1 from $saved"
 }
 
 # save NAME: the newest checkpoint, the run folder and the dataset's checksums under
 # runs/NAME/resume/ (the run's published files stay as they are until it is trained); of a
-# trained run (its evaluation not done), the evaluation's EMAs only.
+# trained and settled run (published from this training, or reproduced), the evaluation's
+# EMAs only.
 save() {
   local out=$A/$1 dest=$here/runs/$1/resume latest ckpt step
   rm -rf "$dest.tmp"
   mkdir -p "$dest.tmp"
-  if [ ! -f "$out/checkpoints/030000/checkpoint.json" ]; then
+  if [ ! -f "$out/checkpoints/030000/checkpoint.json" ] || ! settled "$1"; then
     latest=$(cat "$out/checkpoints/latest" 2>/dev/null) || { echo "save: $out has no checkpoint yet" >&2; exit 1; }
     ckpt=$out/checkpoints/$latest
     [ -f "$ckpt/checkpoint.json" ] || { echo "save: $ckpt is not a whole checkpoint" >&2; exit 1; }
@@ -191,6 +201,8 @@ save() {
     if [ -f "$out/checkpoints/$c/ema.safetensors" ]; then
       mkdir -p "$dest.tmp/curve/$c"
       cp "$out/checkpoints/$c/checkpoint.json" "$out/checkpoints/$c/ema.safetensors" "$dest.tmp/curve/$c/"
+    elif [ -f "$out/curve/$c/ema.safetensors" ]; then # restored from an earlier save
+      cp -r "$out/curve/$c" "$dest.tmp/curve/"
     elif [ -d "$dest/curve/$c" ]; then
       cp -r "$dest/curve/$c" "$dest.tmp/curve/"
     fi
@@ -309,18 +321,19 @@ evaluated() {
 supersede() {
   local dir=$1 mark=$2
   [ -f "$dir/eval.json" ] && ! grep -qF "$mark" "$dir/eval.json" || return 0
-  git mv "$dir" "$(dirname "$dir")/superseded-$(basename "$dir")"
-  echo "moved $dir to superseded-$(basename "$dir")"
+  retire "$dir"
 }
 
-# One binary for the whole invocation: a copy in a folder named by its commit (still called
-# fovea, which hold.sh looks for), so that a build made while this runs cannot change what the
-# later steps train or evaluate with.
-built=$(scripts/build-release.sh)
-commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- crates build Cargo.toml Cargo.lock || echo -dirty)
-mkdir -p "$A/bin/$commit"
-fovea=$A/bin/$commit/fovea
-[ -x "$fovea" ] && [ "${commit%-dirty}" = "$commit" ] || { cp "$built" "$fovea.tmp" && mv "$fovea.tmp" "$fovea"; }
+# retire DIR: DIR (an evaluation folder, committed or not) moves to eval/superseded-NAME, or
+# superseded-NAME-2, -3, … where that is taken.
+retire() {
+  local dir=$1 to k=2
+  to=$(dirname "$dir")/superseded-$(basename "$dir")
+  while [ -e "$to" ]; do to=$(dirname "$dir")/superseded-$(basename "$dir")-$k; k=$((k + 1)); done
+  git mv "$dir" "$to" 2>/dev/null || mv "$dir" "$to"
+  echo "moved $dir to $to"
+}
+
 
 # trained NAME: its 30 000 steps are done on this machine, or its training is committed (the
 # run folder holds the amendment's summary, which records training_time_s).
@@ -373,9 +386,7 @@ print(f"{sys.argv[3]}: the published run trained on {isa(sys.argv[1])}, this one
 PY
       cat "$A/$name.reproduction"
       for dir in "$here/runs/$name"/eval/curve-* "$here/runs/$name/eval/published"; do
-        [ -d "$dir" ] || continue
-        git mv "$dir" "$(dirname "$dir")/superseded-$(basename "$dir")"
-        echo "moved $dir to superseded-$(basename "$dir")"
+        [ -d "$dir" ] && retire "$dir"
       done
       git rm -qf --ignore-unmatch "$here/runs/$name/summary.json"
       rm -f "$here/runs/$name/summary.json"
@@ -411,11 +422,26 @@ published() {
     "$here/runs/$1/summary.json" 2>/dev/null
 }
 
+# settled NAME: the run trained here is the one its folder publishes (published from this
+# training, or a retraining that reproduce found to be the published run).
+settled() {
+  published "$1" && { [ -f "$A/$1.reproduced" ] || cmp -s "$A/$1/summary.json" "$here/runs/$1/summary.json"; }
+}
+
+# save and check need no binary (and save must not wait for a build at a session's end).
 case $mode in
   save) save "$name"; exit 0 ;;
   check) check "$name"; exit 0 ;;
-  evaluate) evaluate "$name"; exit 0 ;;
 esac
+# One binary for the whole invocation: a copy in a folder named by its commit (still called
+# fovea, which hold.sh looks for), so that a build made while this runs cannot change what the
+# later steps train or evaluate with.
+built=$(scripts/build-release.sh)
+commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- crates build Cargo.toml Cargo.lock || echo -dirty)
+mkdir -p "$A/bin/$commit"
+fovea=$A/bin/$commit/fovea
+[ -x "$fovea" ] && [ "${commit%-dirty}" = "$commit" ] || { cp "$built" "$fovea.tmp" && mv "$fovea.tmp" "$fovea"; }
+case $mode in evaluate) evaluate "$name"; exit 0 ;; esac
 echo $$ > "$A/run.pid"
 
 for run in "${RUNS[@]}"; do
@@ -424,8 +450,7 @@ for run in "${RUNS[@]}"; do
   if trained "$name"; then
     if ! published "$name"; then
       publish "$name" "$variant"
-    elif [ -f "$out/checkpoints/030000/checkpoint.json" ] && [ ! -f "$A/$name.reproduced" ] &&
-      ! cmp -s "$out/summary.json" "$here/runs/$name/summary.json"; then
+    elif [ -f "$out/checkpoints/030000/checkpoint.json" ] && ! settled "$name"; then
       reproduce "$name" "$variant" # a published run retrained on this machine
     fi
     # Trained here or committed: evaluated unless its published evaluation is this amendment's.
@@ -436,8 +461,12 @@ for run in "${RUNS[@]}"; do
     # machine): retrained, as the issue has runs whose checkpoints are gone retrained.
     echo "$name: published, but its evaluation's checkpoints are not on this machine: retraining it"
   fi
-  [ -f "$data/meta/info.json" ] ||
-    "$fovea" collect scripted --episodes 200 --cameras zed_cam_left --out "$data"
+  # Collected beside and renamed when whole: an interrupted collection leaves no dataset.
+  if [ ! -f "$data/meta/info.json" ]; then
+    rm -rf "$data.collecting"
+    "$fovea" collect scripted --episodes 200 --cameras zed_cam_left --out "$data.collecting"
+    mv "$data.collecting" "$data"
+  fi
   check_dataset
   restore "$name"
   args=(train --dataset "$data" --variant "$variant" --preset cpu --batch-size 32 --steps 30000
