@@ -22,45 +22,56 @@ pub fn cpu_model() -> String {
 /// caps it. Two machines that report the same model name can differ here (amendment 6a of
 /// docs/results/cpu-protocol/README.md), and with it the last bits of every result.
 pub fn kernel_isa() -> String {
-    let flags = std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|t| cpu_flags(&t)).unwrap_or_default();
-    isa_of(&flags, std::env::var("ATEN_CPU_CAPABILITY").ok().as_deref()).to_string()
+    isa_of(&host_flags(), std::env::var("ATEN_CPU_CAPABILITY").ok().as_deref()).to_string()
 }
 
 /// The environment variable that caps the instruction set of the process's CPU kernels:
 /// `avx2` or `avx512` (or `native`, the processor's own choice, as when it is unset).
 pub const CPU_KERNELS_VAR: &str = "FOVEA_CPU_KERNELS";
 
-/// The variables with which ATen, oneDNN and MKL dispatch at most `level` (`avx2`, `avx512`),
-/// none for `native`. All three are needed: on an AVX-512 host, ATen's cap alone or oneDNN's
-/// alone still gives other last bits than an AVX2 host's run; with these, the host trains an
-/// AVX2 host's run bit for bit (docs/results/cpu-protocol/README.md, amendment 6b). MKL_CBWR
-/// pins MKL's code path, which otherwise varies within a level from processor to processor.
-pub fn kernel_caps(level: &str) -> Result<&'static [(&'static str, &'static str)], PolicyError> {
+/// The instruction set ATen would choose on this processor by itself ([`kernel_isa`] without
+/// `ATEN_CPU_CAPABILITY`'s cap).
+pub fn host_isa() -> String {
+    isa_of(&host_flags(), None).to_string()
+}
+
+/// This processor's CPU flags (none where `/proc/cpuinfo` does not say).
+fn host_flags() -> Vec<String> {
+    std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|t| cpu_flags(&t)).unwrap_or_default()
+}
+
+/// The variables with which ATen, oneDNN and MKL dispatch at most `level` (`avx2`, `avx512`)
+/// on a processor whose own level ([`host_isa`]) is `host`: none for `native`, and none where
+/// the host's own is not above `level` — there its kernels already are the level's, and
+/// setting the caps would only move MKL onto its reproducibility path (`MKL_CBWR`), which on an
+/// AVX2 host rolls a policy out otherwise than MKL's own kernels (amendment 6c of
+/// docs/results/cpu-protocol/README.md). On an AVX-512 host capped at `avx2` all four are set:
+/// ATen's cap alone or oneDNN's alone still gives other last bits than an AVX2 host's
+/// training; with the four, the host trains an AVX2 host's run bit for bit (amendment 6b).
+pub fn kernel_caps(level: &str, host: &str) -> Result<&'static [(&'static str, &'static str)], PolicyError> {
+    const AVX2: &[(&str, &str)] = &[
+        ("ATEN_CPU_CAPABILITY", "avx2"),
+        ("ONEDNN_MAX_CPU_ISA", "AVX2"),
+        ("MKL_ENABLE_INSTRUCTIONS", "AVX2"),
+        ("MKL_CBWR", "AVX2"),
+    ];
     match level.trim().to_lowercase().as_str() {
         "" | "native" => Ok(&[]),
-        "avx2" => Ok(&[
-            ("ATEN_CPU_CAPABILITY", "avx2"),
-            ("ONEDNN_MAX_CPU_ISA", "AVX2"),
-            ("MKL_ENABLE_INSTRUCTIONS", "AVX2"),
-            ("MKL_CBWR", "AVX2"),
-        ]),
-        "avx512" => Ok(&[
-            ("ATEN_CPU_CAPABILITY", "avx512"),
-            ("ONEDNN_MAX_CPU_ISA", "AVX512_CORE"),
-            ("MKL_ENABLE_INSTRUCTIONS", "AVX512"),
-            ("MKL_CBWR", "AVX512"),
-        ]),
+        "avx2" if host == "avx512" => Ok(AVX2),
+        // AVX-512 is ATen's highest x86 level: no host fovea knows dispatches above it.
+        "avx2" | "avx512" => Ok(&[]),
         other => Err(PolicyError::config(format!(
             "{CPU_KERNELS_VAR}={other}: expected avx2, avx512 or native (unset: the processor's own kernels)"
         ))),
     }
 }
 
-/// Caps the process's CPU kernels as `level` (the value of [`CPU_KERNELS_VAR`]) says, by
-/// setting [`kernel_caps`]' variables, which the libraries read when first used: call it first
-/// thing in `main`, before any thread or tensor exists. Returns the variables it set.
+/// Caps the process's CPU kernels as `level` (the value of [`CPU_KERNELS_VAR`]) says on this
+/// processor, by setting [`kernel_caps`]' variables, which the libraries read when first used:
+/// call it first thing in `main`, before any thread or tensor exists. Returns the variables it
+/// set.
 pub fn cap_kernels(level: Option<&str>) -> Result<&'static [(&'static str, &'static str)], PolicyError> {
-    let caps = kernel_caps(level.unwrap_or(""))?;
+    let caps = kernel_caps(level.unwrap_or(""), &host_isa())?;
     for (name, value) in caps {
         std::env::set_var(name, value);
     }
@@ -161,22 +172,28 @@ mod tests {
     }
 
     #[test]
-    fn kernel_caps_name_every_library_or_none() {
-        let names = |level| kernel_caps(level).unwrap().iter().map(|(n, _)| *n).collect::<Vec<_>>();
+    fn kernel_caps_name_every_library_only_where_the_host_is_above_the_level() {
+        let names =
+            |level, host| kernel_caps(level, host).unwrap().iter().map(|(n, _)| *n).collect::<Vec<_>>();
         let all = ["ATEN_CPU_CAPABILITY", "ONEDNN_MAX_CPU_ISA", "MKL_ENABLE_INSTRUCTIONS", "MKL_CBWR"];
-        assert_eq!(names("avx2"), all);
-        assert_eq!(names(" AVX512 "), all, "case and spaces do not matter");
-        assert_eq!(kernel_caps("avx2").unwrap()[1], ("ONEDNN_MAX_CPU_ISA", "AVX2"));
-        assert_eq!(kernel_caps("avx512").unwrap()[3], ("MKL_CBWR", "AVX512"));
-        assert!(kernel_caps("native").unwrap().is_empty());
-        assert!(kernel_caps("").unwrap().is_empty(), "unset or empty: the processor's own");
-        let err = kernel_caps("sse").unwrap_err().to_string();
+        assert_eq!(names("avx2", "avx512"), all);
+        assert_eq!(names(" AVX2 ", "avx512"), all, "case and spaces do not matter");
+        assert_eq!(kernel_caps("avx2", "avx512").unwrap()[1], ("ONEDNN_MAX_CPU_ISA", "AVX2"));
+        assert_eq!(kernel_caps("avx2", "avx512").unwrap()[3], ("MKL_CBWR", "AVX2"));
+        // At or above the host's own level: nothing, so MKL keeps its own kernels.
+        assert!(names("avx2", "avx2").is_empty(), "an AVX2 host already dispatches AVX2");
+        assert!(names("avx2", "default").is_empty(), "a cap never raises the level");
+        assert!(names("avx512", "avx512").is_empty());
+        assert!(names("avx512", "avx2").is_empty());
+        assert!(names("native", "avx512").is_empty());
+        assert!(names("", "avx512").is_empty(), "unset or empty: the processor's own");
+        let err = kernel_caps("sse", "avx2").unwrap_err().to_string();
         assert!(err.contains("FOVEA_CPU_KERNELS=sse") && err.contains("avx2, avx512 or native"), "{err}");
         // The level the caps give is the one recorded as the run's instruction set.
         let avx512 = ["avx2", "fma", "avx512f", "avx512bw", "avx512vl", "avx512dq"].map(String::from);
-        let aten = |level| kernel_caps(level).unwrap()[0].1;
-        assert_eq!(isa_of(&avx512, Some(aten("avx2"))), "avx2");
-        assert_eq!(isa_of(&avx512, Some(aten("avx512"))), "avx512");
+        let aten = kernel_caps("avx2", isa_of(&avx512, None)).unwrap()[0].1;
+        assert_eq!(isa_of(&avx512, Some(aten)), "avx2");
+        assert_eq!(isa_of(&avx512, None), "avx512");
     }
 
     #[test]

@@ -174,13 +174,18 @@ fn a_rollout_is_the_same_whatever_runs_beside_it() {
     assert_eq!(records(&cut), reference, "killed after {before} episodes and resumed:\n{resumed}");
 
     // With the kernels capped (FOVEA_CPU_KERNELS), the evaluation records the capped level as
-    // its instruction set (the kernels an AVX2 host runs; docs/eval.md#reproducibility).
+    // its instruction set (the kernels an AVX2 host runs; docs/eval.md#reproducibility), and
+    // an AVX2 host, capped at its own level, rolls out what its own kernels do (amendment 6c:
+    // MKL's reproducibility mode would not).
     let capped = dir.join("avx2");
     ok(eval(&capped, &["--envs", "10"]).env("FOVEA_CPU_KERNELS", "avx2").output().unwrap());
     let text = std::fs::read_to_string(capped.join("eval.json")).unwrap();
     let native_isa = producer["isa"].as_str().unwrap();
     if native_isa != "default" {
         assert!(text.contains("\"isa\": \"avx2\""), "{native_isa} host capped at avx2:\n{text}");
+    }
+    if native_isa == "avx2" {
+        assert_eq!(records(&capped), reference, "an AVX2 host capped at avx2 rolls out its own episodes");
     }
 
     // The mode of evaluations written before it existed is recorded as such and still runs.

@@ -39,10 +39,9 @@ EVAL_CHECKPOINTS=("${CURVE_CHECKPOINTS[@]}" 030000)
 # The allocator of the earlier runs (their peak RSS is comparable only so).
 export FOVEA_KEEP_FREED_MEMORY=0
 # Amendment 6b: AVX2 kernels on every machine, the instruction set the amendment's runs and
-# evaluations began on, so that an AVX-512 host trains and rolls out bit for bit what an AVX2
-# one does (fovea caps ATen's, oneDNN's and MKL's dispatch: fovea_policy::machine::kernel_caps;
-# binaries before it: ATEN_CPU_CAPABILITY=avx2 MKL_ENABLE_INSTRUCTIONS=AVX2 MKL_CBWR=AVX2
-# ONEDNN_MAX_CPU_ISA=AVX2, its caps, exported by hand).
+# evaluations began on, so that an AVX-512 host trains bit for bit what an AVX2 one does (fovea
+# caps ATen's, oneDNN's and MKL's dispatch there: fovea_policy::machine::kernel_caps); on an
+# AVX2 host it sets nothing (amendment 6c: MKL_CBWR would change the rollouts).
 export FOVEA_CPU_KERNELS=avx2
 
 mode=train
@@ -273,7 +272,8 @@ evaluate() {
   done
   dest=$evals/published
   supersede "$dest" '"batching": "per-rollout"'
-  "$fovea" eval --checkpoint "$(ema_of "$name" 030000)" --episodes 200 \
+  # (A run evaluated already needs, and may have, no EMA: its evaluation is not redone.)
+  evaluated "$name" || "$fovea" eval --checkpoint "$(ema_of "$name" 030000)" --episodes 200 \
     --task-variants in-distribution,distractors,adverse,lighting --media 2 --videos 2 --out "$dest"
   git rm -rqf --ignore-unmatch "$here/runs/$name/resume"
   rm -rf "$here/runs/$name/resume"
