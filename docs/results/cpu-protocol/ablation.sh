@@ -9,7 +9,8 @@
 #       NAME/curve/; of a published run, the EMAs only, which its evaluation reads)
 #   docs/results/cpu-protocol/ablation.sh check NAME [WORK] the reproducibility check alone
 #   docs/results/cpu-protocol/ablation.sh evaluate NAME [WORK] the binary check, the curves and
-#       the published evaluation of a trained run (done after each training; resumable)
+#       the published evaluation of a trained run (done after each training; resumable; where
+#       the binary check does not match, the training goes on and the evaluation waits)
 # Once all six are evaluated: the primary endpoints (fovea endpoints endpoints.toml) and every
 # pair of the six (fovea compare) into comparisons/amendment6/, the report (Figures 8 and 9,
 # Table 1) into report/.
@@ -225,55 +226,94 @@ PY
   echo "saved $1 at step ${step:-30000, its evaluation EMAs}: $dest ($(du -sh "$dest" | cut -f1)); commit it"
 }
 
+# check_rollouts OUT [VAR=VALUE...]: the binary check's evaluation into OUT, with VARs set.
+check_rollouts() {
+  local out=$1
+  shift
+  env "$@" "$fovea" eval --checkpoint "$here/weights/crop+8obs.safetensors" --seeds 700000..700009 \
+    --task-variants in-distribution,distractors,adverse --media 0 --videos 0 --out "$out" > "$out.log" 2>&1 ||
+    { echo "ablation.sh: the binary check failed to run (log $out.log)" >&2; exit 1; }
+}
+
+# same_rollouts DIR DIR: the two evaluations' records are equal byte for byte.
+same_rollouts() {
+  cmp -s <(LC_ALL=C sort "$1/episodes.jsonl") <(LC_ALL=C sort "$2/episodes.jsonl")
+}
+
 # binary_check: this binary's rollouts of the fixed evaluation equal the first binary's
-# (binary-check/, committed by the first binary that ran it), byte for byte.
+# (binary-check/, committed by the first binary that ran it), byte for byte; once per
+# invocation. Sets EVAL_ENV, what the evaluations run with besides the script's environment:
+# nothing, or on an AVX-512 host whose capped rollouts differ, ATen's, oneDNN's and MKL's caps
+# without MKL_CBWR where those match (amendment 6c: MKL_CBWR changes an AVX2 host's
+# rollouts). Returns 1 where nothing matches: no evaluation by this binary on this host would
+# be comparable with the earlier ones, and they wait for a host where it does.
+EVAL_ENV=()
+binary_checked=
 binary_check() {
+  case $binary_checked in ok) return 0 ;; differs) return 1 ;; esac
   local out cpu ref
   out=$A/binary-check/$commit
   mkdir -p "$A/binary-check"
-  "$fovea" eval --checkpoint "$here/weights/crop+8obs.safetensors" --seeds 700000..700009 \
-    --task-variants in-distribution,distractors,adverse --media 0 --videos 0 --out "$out" > "$out.log" 2>&1 ||
-    { echo "ablation.sh: the binary check failed to run (log $out.log)" >&2; exit 1; }
+  check_rollouts "$out"
   # One reference per CPU model and instruction set libtorch dispatches on (amendments 6a, 6b):
   # the kernels, so the rollouts, depend on both; the evaluation records them.
   cpu=$(python3 -c "import json,sys; p=json.load(open(sys.argv[1]))['produced_by'][-1]; print(p['cpu'] + '-' + p['isa'])" \
-    "$out/eval.json" | tr -c 'A-Za-z0-9\n' - | tr A-Z a-z)
+    "$out/eval.json" | tr -c 'A-Za-z0-9\n' - | tr A-Z a-z) || exit 1
   ref=$here/binary-check/$cpu
   if [ ! -f "$ref/episodes.jsonl" ]; then
     mkdir -p "$ref"
     cp "$out"/{eval.json,episodes.jsonl,summary.json} "$ref/"
     echo "binary check: the first binary ($commit) on this CPU model; commit $ref"
-  elif cmp -s <(LC_ALL=C sort "$ref/episodes.jsonl") <(LC_ALL=C sort "$out/episodes.jsonl"); then
-    echo "binary check: $commit rolls out what the first binary did on $cpu, byte for byte"
-  else
-    echo "ablation.sh: binary $commit rolls out otherwise than the first binary on this CPU model" \
-      "($ref): redo every evaluation of amendment 6 made before it with this binary, or evaluate" \
-      "with the first" >&2
-    exit 1
+    binary_checked=ok
+    return 0
   fi
+  if same_rollouts "$ref" "$out"; then
+    echo "binary check: $commit rolls out what the first binary did on $cpu, byte for byte"
+    binary_checked=ok
+    return 0
+  fi
+  echo "binary check: $commit rolls out otherwise than the first binary on $cpu ($ref)" >&2
+  local flags loose=(-u MKL_CBWR FOVEA_CPU_KERNELS=native ATEN_CPU_CAPABILITY=avx2
+    ONEDNN_MAX_CPU_ISA=AVX2 MKL_ENABLE_INSTRUCTIONS=AVX2)
+  flags=$(grep -m1 '^flags' /proc/cpuinfo)
+  if [ "${FOVEA_CPU_KERNELS:-}" = avx2 ] && [[ " $flags " == *" avx512f "* ]]; then
+    check_rollouts "$out-without-cbwr" "${loose[@]}"
+    if same_rollouts "$ref" "$out-without-cbwr"; then
+      echo "binary check: with the AVX2 caps other than MKL_CBWR, $commit rolls out what the first binary" \
+        "did on $cpu, byte for byte: the evaluations run so (${loose[*]}; amendment 6c)"
+      EVAL_ENV=("${loose[@]}")
+      binary_checked=ok
+      return 0
+    fi
+    echo "binary check: without MKL_CBWR too ($out-without-cbwr)" >&2
+  fi
+  echo "ablation.sh: no evaluation by $commit on this host would be comparable with the earlier" \
+    "ones: they wait for a host whose binary check matches (or redo every evaluation of" \
+    "amendment 6 with this binary); trainings go on" >&2
+  binary_checked=differs
+  return 1
 }
 
-# evaluate NAME: after the binary check, the learning curve (the EMA at each curve step on the
+# evaluate NAME: after the binary check (the caller's), the learning curve (the EMA at each curve step on the
 # curve seeds: eval/curve-STEP) and the published evaluation of the last checkpoint
 # (eval/published); earlier evaluations of those names move to eval/superseded-NAME. Resumes
 # by rerunning; needs the run's checkpoints on this machine (or its saved EMAs) for the
 # evaluations not yet done; once all are, the saved EMAs leave the tree.
 evaluate() {
   local name=$1 out=$A/$1 evals=$here/runs/$1/eval step dest
-  binary_check
   evaluable "$name" ||
     { echo "ablation.sh: $name lacks a checkpoint its evaluation needs (rerun ablation.sh: it retrains the run)" >&2; exit 1; }
   for step in "${EVAL_CHECKPOINTS[@]}"; do
     dest=$evals/curve-$step
     supersede "$dest" '"seeds": "600000..600049"'
     curve_done "$name" "$step" && continue
-    "$fovea" eval --checkpoint "$(ema_of "$name" "$step")" --seeds 600000..600049 \
+    env "${EVAL_ENV[@]}" "$fovea" eval --checkpoint "$(ema_of "$name" "$step")" --seeds 600000..600049 \
       --task-variants in-distribution,distractors,adverse --media 2 --videos 0 --out "$dest"
   done
   dest=$evals/published
   supersede "$dest" '"batching": "per-rollout"'
   # (A run evaluated already needs, and may have, no EMA: its evaluation is not redone.)
-  evaluated "$name" || "$fovea" eval --checkpoint "$(ema_of "$name" 030000)" --episodes 200 \
+  evaluated "$name" || env "${EVAL_ENV[@]}" "$fovea" eval --checkpoint "$(ema_of "$name" 030000)" --episodes 200 \
     --task-variants in-distribution,distractors,adverse,lighting --media 2 --videos 2 --out "$dest"
   git rm -rqf --ignore-unmatch "$here/runs/$name/resume"
   rm -rf "$here/runs/$name/resume"
@@ -441,8 +481,11 @@ commit=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- crates build Carg
 mkdir -p "$A/bin/$commit"
 fovea=$A/bin/$commit/fovea
 [ -x "$fovea" ] && [ "${commit%-dirty}" = "$commit" ] || { cp "$built" "$fovea.tmp" && mv "$fovea.tmp" "$fovea"; }
-case $mode in evaluate) evaluate "$name"; exit 0 ;; esac
+case $mode in evaluate) binary_check || exit 1; evaluate "$name"; exit 0 ;; esac
 echo $$ > "$A/run.pid"
+
+# Runs trained but not evaluated by this invocation (its binary check did not match).
+deferred=()
 
 for run in "${RUNS[@]}"; do
   set -- $run
@@ -456,7 +499,10 @@ for run in "${RUNS[@]}"; do
     # Trained here or committed: evaluated unless its published evaluation is this amendment's.
     evaluated "$name" && continue
     restore_curve "$name"
-    evaluable "$name" && { evaluate "$name"; continue; }
+    if evaluable "$name"; then
+      if binary_check; then evaluate "$name"; else deferred+=("$name"); fi
+      continue
+    fi
     # Published, not evaluated, and the checkpoints it needs are neither here nor saved (a new
     # machine): retrained, as the issue has runs whose checkpoints are gone retrained.
     echo "$name: published, but its evaluation's checkpoints are not on this machine: retraining it"
@@ -476,8 +522,13 @@ for run in "${RUNS[@]}"; do
   [ -f "$out/run.json" ] && args+=(--resume)
   "$fovea" "${args[@]}" 2>&1 | tee -a "$A/$name.log"
   if published "$name"; then reproduce "$name" "$variant"; else publish "$name" "$variant"; fi
-  evaluate "$name"
+  if binary_check; then evaluate "$name"; else deferred+=("$name"); fi
 done
+if [ ${#deferred[@]} -gt 0 ]; then
+  echo "ablation.sh: trained, not evaluated on this host: ${deferred[*]}; save each" \
+    "(ablation.sh save NAME) for a host whose binary check matches"
+  exit 0
+fi
 echo "every run of amendment 6 is trained and evaluated"
 # The primary endpoints (endpoints.toml, registered before these results), the secondary
 # comparisons (every pair of the six on the published seeds; §5's stay in comparisons/), and
