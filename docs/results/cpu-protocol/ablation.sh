@@ -44,6 +44,9 @@ export FOVEA_KEEP_FREED_MEMORY=0
 # caps ATen's, oneDNN's and MKL's dispatch there: fovea_policy::machine::kernel_caps); on an
 # AVX2 host it sets nothing (amendment 6c: MKL_CBWR would change the rollouts).
 export FOVEA_CPU_KERNELS=avx2
+# Caps exported by hand (as before fovea set them) would stay beside fovea's: on an AVX2 host,
+# MKL_CBWR would change the rollouts (amendment 6c).
+unset ATEN_CPU_CAPABILITY ONEDNN_MAX_CPU_ISA MKL_ENABLE_INSTRUCTIONS MKL_CBWR
 
 mode=train
 case ${1:-} in save | check | evaluate) mode=$1; name=${2:?usage: ablation.sh $1 NAME [WORK]}; shift 2 ;; esac
@@ -254,6 +257,9 @@ binary_check() {
   local out cpu ref
   out=$A/binary-check/$commit
   mkdir -p "$A/binary-check"
+  # Afresh: fovea eval would resume a folder of an earlier invocation (of a -dirty binary of the
+  # same name, or on another host) and keep its records.
+  rm -rf "$out" "$out.log" "$out-without-cbwr" "$out-without-cbwr.log"
   check_rollouts "$out"
   # One reference per CPU model and instruction set libtorch dispatches on (amendments 6a, 6b):
   # the kernels, so the rollouts, depend on both; the evaluation records them.
@@ -261,8 +267,8 @@ binary_check() {
     "$out/eval.json" | tr -c 'A-Za-z0-9\n' - | tr A-Z a-z) || exit 1
   ref=$here/binary-check/$cpu
   if [ ! -f "$ref/episodes.jsonl" ]; then
-    mkdir -p "$ref"
-    cp "$out"/{eval.json,episodes.jsonl,summary.json} "$ref/"
+    mkdir -p "$ref" || exit 1
+    cp "$out"/{eval.json,episodes.jsonl,summary.json} "$ref/" || exit 1
     echo "binary check: the first binary ($commit) on this CPU model; commit $ref"
     binary_checked=ok
     return 0
@@ -289,7 +295,7 @@ binary_check() {
   fi
   echo "ablation.sh: no evaluation by $commit on this host would be comparable with the earlier" \
     "ones: they wait for a host whose binary check matches (or redo every evaluation of" \
-    "amendment 6 with this binary); trainings go on" >&2
+    "amendment 6 with this binary); a training invocation trains on without evaluating" >&2
   binary_checked=differs
   return 1
 }
@@ -525,8 +531,9 @@ for run in "${RUNS[@]}"; do
   if binary_check; then evaluate "$name"; else deferred+=("$name"); fi
 done
 if [ ${#deferred[@]} -gt 0 ]; then
-  echo "ablation.sh: trained, not evaluated on this host: ${deferred[*]}; save each" \
-    "(ablation.sh save NAME) for a host whose binary check matches"
+  echo "ablation.sh: trained, not evaluated on this host: ${deferred[*]}; save each trained here" \
+    "(ablation.sh save NAME) for a host whose binary check matches (one whose evaluation EMAs" \
+    "came from its committed resume/ keeps them there)"
   exit 0
 fi
 echo "every run of amendment 6 is trained and evaluated"
