@@ -443,11 +443,11 @@ PY
   esac
   case $name in 8obs | downscaled8obs)
     "$fovea" policy export "$out/checkpoints/030000" --dtype f16 --out "$A/$name.retrained-f16.safetensors"
-    cmp "$A/$name.retrained-f16.safetensors" "$here/weights/$variant.safetensors" || {
+    same_weights "$A/$name.retrained-f16.safetensors" "$here/weights/$variant.safetensors" || {
       echo "ablation.sh: $name's retrained weights differ from weights/$variant.safetensors" >&2
       exit 1
     }
-    report+="; its float16 export equals weights/$variant.safetensors byte for byte" ;;
+    report+="; its float16 export equals weights/$variant.safetensors byte for byte but for the training's time and memory in the header" ;;
   esac
   python3 - "$out/summary.json" "$report" > "$here/runs/$name/retraining.txt.tmp" <<'PY'
 import json, sys
@@ -460,6 +460,24 @@ PY
   mv "$here/runs/$name/retraining.txt.tmp" "$here/runs/$name/retraining.txt"
   touch "$A/$name.reproduced"
   echo "reproduced $name: $(cat "$here/runs/$name/retraining.txt")"
+}
+
+# same_weights A B: two safetensors exports hold the same tensors byte for byte and the same
+# metadata but for what the training's machine measured (elapsed_s, paused_s,
+# peak_memory_bytes, cpus): a retraining cannot reproduce its time.
+same_weights() {
+  python3 - "$1" "$2" <<'PY'
+import json, struct, sys
+def parts(path):
+    raw = open(path, "rb").read()
+    n = struct.unpack("<Q", raw[:8])[0]
+    header = json.loads(raw[8:8 + n])
+    meta = json.loads(header.pop("__metadata__", {}).get("fovea", "{}"))
+    for key in ("elapsed_s", "paused_s", "peak_memory_bytes", "cpus"):
+        meta.get("checkpoint", {}).pop(key, None)
+    return header, meta, raw[8 + n:]
+sys.exit(0 if parts(sys.argv[1]) == parts(sys.argv[2]) else 1)
+PY
 }
 
 # published NAME: the run's committed summary is its amendment-6 training's.
