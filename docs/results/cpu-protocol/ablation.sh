@@ -472,10 +472,11 @@ def parts(path):
     raw = open(path, "rb").read()
     n = struct.unpack("<Q", raw[:8])[0]
     header = json.loads(raw[8:8 + n])
-    meta = json.loads(header.pop("__metadata__", {}).get("fovea", "{}"))
+    metadata = header.pop("__metadata__", {})  # every key compared, "fovea" parsed
+    fovea = json.loads(metadata.pop("fovea", "{}"))
     for key in ("elapsed_s", "paused_s", "peak_memory_bytes", "cpus"):
-        meta.get("checkpoint", {}).pop(key, None)
-    return header, meta, raw[8 + n:]
+        fovea.get("checkpoint", {}).pop(key, None)
+    return header, metadata, fovea, raw[8 + n:]
 sys.exit(0 if parts(sys.argv[1]) == parts(sys.argv[2]) else 1)
 PY
 }
